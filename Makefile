@@ -1,0 +1,45 @@
+# twor_sim: set up a virtual environment with ROS 2 Kilted from PyPI, run, test, benchmark.
+# DDS stays on this machine (LOCALHOST) in a domain of its own; override on the command line.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export PYTHONPATH := $(CURDIR)$(if $(PYTHONPATH),:$(PYTHONPATH))
+ARGS ?=
+
+.PHONY: run test bench venv clean
+
+# The main job: simulator + gravity-compensation controller, arm state shown live; Ctrl-C stops.
+run: $(VENV)/.run-stamp
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(PY) -m twor_sim.demo $(ARGS)
+
+# The whole test suite (core, nodes in-process and out of process, colcon packaging).
+test: $(VENV)/.test-stamp
+	$(PY) -m pytest $(ARGS)
+
+# Benchmarks (not part of the tests): figures and ratios, written to bench/results.json.
+bench: $(VENV)/.bench-stamp
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-43} $(PY) -m bench.run $(ARGS)
+
+$(VENV)/.created:
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	touch $@
+
+$(VENV)/.run-stamp: requirements.txt $(VENV)/.created
+	$(PY) -m pip install --quiet -r requirements.txt
+	touch $@
+
+$(VENV)/.test-stamp: requirements.txt requirements-test.txt $(VENV)/.created
+	$(PY) -m pip install --quiet -r requirements-test.txt
+	touch $@ $(VENV)/.run-stamp
+
+$(VENV)/.bench-stamp: requirements.txt requirements-test.txt bench/requirements.txt $(VENV)/.created
+	$(PY) -m pip install --quiet -r bench/requirements.txt
+	touch $@ $(VENV)/.run-stamp $(VENV)/.test-stamp
+
+venv: $(VENV)/.test-stamp
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache

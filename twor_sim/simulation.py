@@ -1,0 +1,267 @@
+"""A ROS-free simulator of one 2R arm: state, simulated time, commands, limits, stepping.
+
+The ROS node (:mod:`twor_sim.simulator_node`) is a thin shell over :class:`Simulator`;
+everything that decides what the arm does lives here, so it can be tested without ROS.
+
+Time is an integer count of fixed steps of ``dt = 1 / physics_rate``; simulated time is
+derived from that count (exactly, in integer nanoseconds), never accumulated in floats.
+
+Commands:
+
+* :meth:`Simulator.set_command` validates a torque command (two finite numbers). A bad
+  one raises :class:`CommandRejected` with the reason and changes nothing.
+* Applied torque = the last valid command clamped to ±``effort_limits``.
+* ``command_timeout`` (simulated seconds, 0 disables): once that much simulated time has
+  passed since the last valid command, the applied torque is 0 until a new one arrives.
+  Simulated time, not wall time, so the behaviour is the same in every time mode and
+  deterministic in tests.
+* ``wait_for_command``: until the first valid command (after start or :meth:`reset`)
+  the arm is held still ("brakes on"): θ stays, θ̇ = 0, applied torque 0, time runs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from fractions import Fraction
+from typing import Sequence
+
+from .dynamics import ArmParams, energy
+from .integrators import INTEGRATORS, make_stepper
+
+__all__ = ["CommandRejected", "SimConfig", "Simulator", "CommandStatus"]
+
+
+class CommandRejected(ValueError):
+    """A torque command that was not applied; the message says why."""
+
+
+class CommandStatus:
+    """What drives the arm now (see :attr:`Simulator.command_status`)."""
+
+    HELD = "held"  # wait_for_command and no valid command yet: brakes on
+    NONE = "none"  # no command yet: zero torque
+    ACTIVE = "active"  # a valid command in force
+    TIMED_OUT = "timed_out"  # the last command is older than command_timeout: zero torque
+
+
+def _pair(name: str, values, *, minimum: float | None = None, strict: bool = False,
+          allow_inf: bool = False) -> tuple[float, float]:
+    try:
+        vals = [float(v) for v in values]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a list of two numbers (got {values!r})") from None
+    if len(vals) != 2:
+        raise ValueError(f"{name} must have exactly 2 values (got {len(vals)})")
+    for v in vals:
+        if math.isnan(v) or (math.isinf(v) and not allow_inf):
+            raise ValueError(f"{name} must be finite (got {vals})")
+        if minimum is not None and (v <= minimum if strict else v < minimum):
+            raise ValueError(f"{name} must be {'>' if strict else '>='} {minimum:g} (got {vals})")
+    return vals[0], vals[1]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything a :class:`Simulator` is configured with, validated on construction.
+
+    Raises ``ValueError`` naming the offending field, in the words of the ROS parameter
+    of the same name.
+    """
+
+    params: ArmParams = ArmParams(1.0, 1.0, 1.0, 1.0)
+    physics_rate: float = 1000.0
+    integrator: str = "rk4"
+    initial_positions: tuple[float, float] = (0.0, 0.0)
+    initial_velocities: tuple[float, float] = (0.0, 0.0)
+    damping: tuple[float, float] = (0.0, 0.0)
+    effort_limits: tuple[float, float] = (100.0, 100.0)
+    command_timeout: float = 0.5
+    wait_for_command: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, ArmParams):
+            raise ValueError("params must be an ArmParams")
+        rate = float(self.physics_rate)
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ValueError(f"physics_rate must be finite and > 0 (got {self.physics_rate})")
+        object.__setattr__(self, "physics_rate", rate)
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(
+                f"integrator must be one of {', '.join(INTEGRATORS)} (got {self.integrator!r})")
+        object.__setattr__(self, "initial_positions", _pair("initial_positions", self.initial_positions))
+        object.__setattr__(self, "initial_velocities", _pair("initial_velocities", self.initial_velocities))
+        object.__setattr__(self, "damping", _pair("damping", self.damping, minimum=0.0))
+        object.__setattr__(self, "effort_limits",
+                           _pair("effort_limits", self.effort_limits, minimum=0.0, strict=True, allow_inf=True))
+        timeout = float(self.command_timeout)
+        if not (math.isfinite(timeout) and timeout >= 0.0):
+            raise ValueError(f"command_timeout must be finite and >= 0 (got {self.command_timeout})")
+        object.__setattr__(self, "command_timeout", timeout)
+        object.__setattr__(self, "wait_for_command", bool(self.wait_for_command))
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.physics_rate
+
+
+class Simulator:
+    """One simulated arm. Not thread-safe: drive it from one thread.
+
+    >>> sim = Simulator(SimConfig(initial_positions=(-math.pi / 2, 0.0)))  # hanging down
+    >>> sim.step(1000)
+    >>> sim.time_ns, abs(sim.positions[0] + math.pi / 2) < 1e-12
+    (1000000000, True)
+    """
+
+    def __init__(self, config: SimConfig = SimConfig()) -> None:
+        self._config = config
+        self._rate = Fraction(config.physics_rate)
+        self._stepper = self._make_stepper(config)
+        self._steps = 0
+        self.reset()
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def config(self) -> SimConfig:
+        return self._config
+
+    def reconfigure(self, **changes) -> None:
+        """Change configuration at run time (validated as a whole; on error nothing changes).
+
+        ``physics_rate`` cannot change while running (simulated time is a step count).
+        Initial state changes take effect at the next :meth:`reset`.
+        """
+        if "physics_rate" in changes and float(changes["physics_rate"]) != self._config.physics_rate:
+            raise ValueError("physics_rate cannot change at run time (restart the simulator)")
+        new = replace(self._config, **changes)
+        stepper = self._make_stepper(new)
+        self._config, self._stepper = new, stepper
+        self._update_applied()
+
+    @staticmethod
+    def _make_stepper(c: SimConfig):
+        return make_stepper(c.integrator, c.params, c.dt, c.damping)
+
+    # ------------------------------------------------------------------------- state
+    @property
+    def positions(self) -> tuple[float, float]:
+        return self._state[0], self._state[1]
+
+    @property
+    def velocities(self) -> tuple[float, float]:
+        return self._state[2], self._state[3]
+
+    @property
+    def applied_effort(self) -> tuple[float, float]:
+        """The torque applied in the most recent step (and in the next, unless a command
+        arrives or times out first)."""
+        return self._applied
+
+    @property
+    def steps(self) -> int:
+        """Number of physics steps taken since construction (never reset)."""
+        return self._steps
+
+    @property
+    def time_ns(self) -> int:
+        """Simulated time since construction in integer nanoseconds: steps / physics_rate."""
+        return self.steps_to_ns(self._steps)
+
+    @property
+    def time(self) -> float:
+        return self.time_ns * 1e-9
+
+    def steps_to_ns(self, steps: int) -> int:
+        return round(steps * 1_000_000_000 / self._rate)
+
+    def energy(self) -> tuple[float, float]:
+        """(T, V) of the current state."""
+        return energy(self.positions, self.velocities, self._config.params)
+
+    @property
+    def command_status(self) -> str:
+        return self._status
+
+    @property
+    def last_command(self) -> tuple[float, float] | None:
+        """The last valid command as received (before clamping), None after reset."""
+        return self._command
+
+    # ---------------------------------------------------------------------- commands
+    def set_command(self, effort: Sequence[float]) -> tuple[float, float]:
+        """Take a torque command [τ1, τ2] (N·m). Returns it as clamped for application.
+
+        Raises :class:`CommandRejected` (and changes nothing) unless ``effort`` is exactly
+        two finite numbers.
+        """
+        try:
+            n = len(effort)
+        except TypeError:
+            raise CommandRejected(f"command must be a list of 2 torques (got {effort!r})") from None
+        if n != 2:
+            raise CommandRejected(f"command must have 2 torques [tau1, tau2], got {n}")
+        try:
+            t1, t2 = float(effort[0]), float(effort[1])
+        except (TypeError, ValueError):
+            raise CommandRejected(f"command torques must be numbers (got {list(effort)!r})") from None
+        if not (math.isfinite(t1) and math.isfinite(t2)):
+            raise CommandRejected(f"command torques must be finite (got [{t1}, {t2}])")
+        self._command = (t1, t2)
+        self._command_step = self._steps
+        self._update_applied()
+        return self._applied
+
+    def _update_applied(self) -> None:
+        c = self._config
+        if self._command is None:
+            self._status = CommandStatus.HELD if c.wait_for_command else CommandStatus.NONE
+            self._applied = (0.0, 0.0)
+        elif c.command_timeout > 0.0 and self._steps - self._command_step >= self._timeout_steps():
+            self._status = CommandStatus.TIMED_OUT
+            self._applied = (0.0, 0.0)
+        else:
+            self._status = CommandStatus.ACTIVE
+            l1, l2 = c.effort_limits
+            t1, t2 = self._command
+            self._applied = (min(max(t1, -l1), l1), min(max(t2, -l2), l2))
+
+    def _timeout_steps(self) -> int:
+        """How many steps a command stays in force: ceil(command_timeout · physics_rate)."""
+        return max(1, math.ceil(self._config.command_timeout * self._config.physics_rate - 1e-9))
+
+    # ---------------------------------------------------------------------- stepping
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` fixed steps of dt (n ≥ 0)."""
+        if n < 0:
+            raise ValueError(f"n must be >= 0 (got {n})")
+        while n > 0:
+            status = self._status
+            if status == CommandStatus.ACTIVE and self._config.command_timeout > 0.0:
+                # Steps that can run before the command times out.
+                chunk = min(n, self._command_step + self._timeout_steps() - self._steps)
+            else:
+                chunk = n
+            if status == CommandStatus.HELD:
+                self._state = (self._state[0], self._state[1], 0.0, 0.0)
+            else:
+                s = self._state
+                t1, t2 = self._applied
+                step = self._stepper
+                for _ in range(chunk):
+                    s = step(*s, t1, t2)
+                self._state = s
+            self._steps += chunk
+            n -= chunk
+            self._update_applied()
+
+    def reset(self) -> None:
+        """Back to the initial state, commands cleared (hold re-engages with
+        ``wait_for_command``). Simulated time keeps running, so stamps stay monotonic."""
+        c = self._config
+        self._state = (*c.initial_positions, *c.initial_velocities)
+        if c.wait_for_command:
+            self._state = (*c.initial_positions, 0.0, 0.0)
+        self._command: tuple[float, float] | None = None
+        self._command_step = self._steps
+        self._update_applied()
