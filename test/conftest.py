@@ -56,3 +56,42 @@ def spin_until(executor, predicate: Callable[[], bool], timeout: float = 10.0,
         if time.monotonic() > deadline:
             pytest.fail(f"timed out after {timeout} s waiting for {what}")
         executor.spin_once(timeout_sec=0.01)
+
+
+REPO = Path(__file__).resolve().parent.parent
+_NOT_SOURCE = {".venv", ".git", "build", "install", "log", "__pycache__", ".pytest_cache", "bench"}
+
+
+@pytest.fixture(scope="session")
+def colcon_install(tmp_path_factory):
+    """The package built and installed by a real ``colcon build`` into a temporary
+    workspace (once per session). Returns the package's install prefix
+    (``<ws>/install/twor_sim``), laid out as ``ros2 run`` / ``ros2 launch`` expect."""
+    import shutil
+    import subprocess
+
+    if shutil.which("colcon", path=str(Path(sys.executable).parent)) is None and shutil.which("colcon") is None:
+        pytest.fail("colcon is not installed (see requirements-test.txt)")
+    ws = tmp_path_factory.mktemp("colcon_ws")
+    shutil.copytree(REPO, ws / "src" / "twor_sim",
+                    ignore=lambda d, names: [n for n in names if n in _NOT_SOURCE or n.endswith(".egg-info")])
+    colcon = shutil.which("colcon", path=str(Path(sys.executable).parent)) or "colcon"
+    proc = subprocess.run(
+        [colcon, "--log-base", str(ws / "log"), "build", "--base-paths", str(ws / "src"),
+         "--build-base", str(ws / "build"), "--install-base", str(ws / "install")],
+        cwd=ws, capture_output=True, text=True, timeout=300)
+    if proc.returncode != 0:
+        pytest.fail(f"colcon build failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+    return ws / "install" / "twor_sim"
+
+
+def installed_env(prefix: Path) -> dict:
+    """Environment for running the installed executables as ``ros2 run`` would (what
+    ``install/setup.sh`` adds: PYTHONPATH and AMENT_PREFIX_PATH), without the repo on
+    the path, so the test proves the installed copy works."""
+    env = dict(os.environ)
+    site = next((prefix / "lib").glob("python3*/site-packages"))
+    env["PYTHONPATH"] = str(site)
+    env["AMENT_PREFIX_PATH"] = f"{prefix}:{env['AMENT_PREFIX_PATH']}" if env.get("AMENT_PREFIX_PATH") else str(prefix)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env

@@ -1,0 +1,76 @@
+"""When to step and when to publish: simulated time against a steady wall clock.
+
+ROS-free and clock-free: callers pass the steady (monotonic) time in nanoseconds, so the
+logic is tested without waiting.
+
+* :class:`PublishSchedule` — JointState goes out at every 1/publish_rate of *simulated*
+  time: sample k is published after step ceil(k · physics_rate / publish_rate).
+* :class:`Pacer` — in real-time mode (real_time_factor > 0) the steps due at wall time
+  ``now`` are those that bring simulated time up to ``rtf · (now − anchor)``, counted
+  from an anchor (never accumulated), so simulated time tracks wall time over hours with
+  no drift. Falling behind by more than ``max_lag`` simulated seconds (a stall, an
+  overloaded machine) drops the excess instead of bursting through it, and says so.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+__all__ = ["PublishSchedule", "Pacer"]
+
+
+class PublishSchedule:
+    """Which physics steps end with a published sample."""
+
+    def __init__(self, physics_rate: float, publish_rate: float) -> None:
+        if not 0.0 < publish_rate <= physics_rate:
+            raise ValueError(f"publish_rate must be in (0, physics_rate] (got {publish_rate})")
+        ratio = Fraction(physics_rate) / Fraction(publish_rate)  # steps per sample, exact
+        self._p, self._q = ratio.numerator, ratio.denominator
+
+    def next_publish_step(self, step: int) -> int:
+        """The first publishing step strictly after ``step``."""
+        k = step * self._q // self._p + 1  # the next sample's index
+        return -(-k * self._p // self._q)  # ceil(k · ratio)
+
+    def is_publish_step(self, step: int) -> bool:
+        return self.next_publish_step(step - 1) == step
+
+
+class Pacer:
+    """Maps steady wall time to the physics steps that are due (real-time mode)."""
+
+    def __init__(self, physics_rate: float, real_time_factor: float, max_lag: float = 0.25) -> None:
+        if not (math.isfinite(real_time_factor) and real_time_factor > 0.0):
+            raise ValueError(f"real_time_factor must be > 0 for pacing (got {real_time_factor})")
+        speed = Fraction(physics_rate) * Fraction(real_time_factor)  # steps per wall second
+        self._num, self._den = speed.numerator, speed.denominator * 1_000_000_000
+        self._max_lag_steps = max(1, math.ceil(max_lag * physics_rate))
+        self._anchor_ns: int | None = None
+        self._anchor_step = 0
+
+    def anchor(self, now_ns: int, step: int) -> None:
+        """Simulated step ``step`` corresponds to wall time ``now_ns`` (start, resume,
+        change of rate)."""
+        self._anchor_ns, self._anchor_step = now_ns, step
+
+    def target_step(self, now_ns: int) -> int:
+        """The step simulated time should have reached at wall time ``now_ns``."""
+        return self._anchor_step + (now_ns - self._anchor_ns) * self._num // self._den
+
+    def due(self, now_ns: int, step: int) -> tuple[int, int]:
+        """(steps to run now, steps dropped because we fell too far behind)."""
+        if self._anchor_ns is None:
+            self.anchor(now_ns, step)
+        n = self.target_step(now_ns) - step
+        if n > self._max_lag_steps:
+            dropped = n - self._max_lag_steps
+            # Re-anchor so that after this catch-up we are exactly on time again.
+            self._anchor_step -= dropped
+            return self._max_lag_steps, dropped
+        return max(n, 0), 0
+
+    def wall_ns_of_step(self, step: int) -> int:
+        """The wall time at which ``step`` becomes due."""
+        return self._anchor_ns - (-(step - self._anchor_step) * self._den // self._num)

@@ -1,0 +1,308 @@
+"""ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
+
+A thin shell over :class:`twor_sim.simulation.Simulator` (all physics, commands, limits
+and time live there) and :mod:`twor_sim.pacing` (when to step and publish):
+
+* subscribes ``effort_commands`` (std_msgs/Float64MultiArray ``[τ1, τ2]``),
+* publishes ``joint_states`` (sensor_msgs/JointState) every 1/publish_rate of simulated
+  time, stamped start time + simulated time, and ``/clock`` with ``publish_clock``,
+* serves ``~/reset`` (std_srvs/Trigger) and ``~/set_paused`` (std_srvs/SetBool).
+
+Threads: physics runs in its own thread on the steady clock (never on the ``/clock`` it
+publishes), waking once per published sample and running every step that is due;
+commands, services and parameters are handled by the executor. One lock guards the
+Simulator. A command therefore takes effect at the next sample boundary (zero-order hold
+over a publish period), which is what a discrete controller answering each JointState
+expects, and makes closed loops deterministic. This costs a fraction of the CPU of an
+rclpy timer ticking at the physics rate.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from .integrators import INTEGRATORS
+from .pacing import Pacer, PublishSchedule
+from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec,
+                         arm_params_from, exit_on_configuration_error, joint_names_from, pair)
+from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
+
+__all__ = ["SimulatorNode", "main"]
+
+#: Most simulated time run in one catch-up after a stall (real-time mode); the rest is dropped.
+MAX_CATCH_UP = 0.25
+#: Fast mode: wall time spent stepping before letting the executor thread in.
+FAST_SLICE_NS = 2_000_000
+
+SPECS = ROBOT_SPECS + [
+    ParamSpec("physics_rate", 1000.0, "integration steps per simulated second (dt = 1/physics_rate)",
+              read_only=True, range=(1.0, 1e6)),
+    ParamSpec("publish_rate", 100.0, "JointState messages per simulated second, <= physics_rate",
+              range=(0.001, 1e6)),
+    ParamSpec("integrator", "rk4", "integration scheme: " + " | ".join(INTEGRATORS)),
+    ParamSpec("initial_positions", [0.0, 0.0], "theta1, theta2 at start and after ~/reset (rad)"),
+    ParamSpec("initial_velocities", [0.0, 0.0], "joint velocities at start and after ~/reset (rad/s)"),
+    ParamSpec("damping", [0.0, 0.0], "viscous joint friction b1, b2 (N*m*s/rad), >= 0"),
+    ParamSpec("effort_limits", [100.0, 100.0], "applied torque is clamped to +-limit (N*m), > 0 (.inf: none)"),
+    ParamSpec("command_timeout", 0.5,
+              "simulated seconds without a valid command before the torque drops to 0 (0 disables)",
+              range=(0.0, 1e9)),
+    ParamSpec("wait_for_command", False, "hold the arm still until the first valid command", read_only=True),
+    ParamSpec("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as possible",
+              range=(0.0, 1e6)),
+    ParamSpec("publish_clock", False, "publish the simulated time on /clock", read_only=True),
+]
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    sim: SimConfig
+    joint_names: tuple[str, str]
+    publish_rate: float
+    real_time_factor: float
+    publish_clock: bool
+
+
+def build_config(v: dict) -> NodeConfig:
+    """The node's configuration from parameter values; ValueError names the parameter."""
+    try:
+        sim = SimConfig(
+            params=arm_params_from(v),
+            physics_rate=v["physics_rate"],
+            integrator=v["integrator"],
+            initial_positions=pair(v, "initial_positions"),
+            initial_velocities=pair(v, "initial_velocities"),
+            damping=pair(v, "damping", nonnegative=True),
+            effort_limits=pair(v, "effort_limits", positive=True, allow_inf=True),
+            command_timeout=v["command_timeout"],
+            wait_for_command=v["wait_for_command"],
+        )
+    except ValueError as e:
+        msg = str(e)
+        raise ValueError(msg if msg.startswith("parameter") else f"parameter {msg}") from None
+    rate, rtf = float(v["publish_rate"]), float(v["real_time_factor"])
+    if not (math.isfinite(rate) and 0.0 < rate <= sim.physics_rate):
+        raise ValueError(f"parameter 'publish_rate' must be > 0 and <= physics_rate "
+                         f"({sim.physics_rate:g}) (got {rate:g})")
+    if not (math.isfinite(rtf) and rtf >= 0.0):
+        raise ValueError(f"parameter 'real_time_factor' must be >= 0 (got {rtf:g}); 0 runs as fast as possible")
+    return NodeConfig(sim, joint_names_from(v), rate, rtf, bool(v["publish_clock"]))
+
+
+class SimulatorNode(Node):
+    """The ``simulator`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
+    parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
+    parameters, before creating any topic."""
+
+    def __init__(self, *, node_name: str = "simulator", autostart: bool = True, **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
+        cfg: NodeConfig = self._binding.config
+        self._cfg = cfg
+        self._lock = threading.Lock()
+        self._sim = Simulator(cfg.sim)
+        self._paused = False
+        self._schedule = PublishSchedule(cfg.sim.physics_rate, cfg.publish_rate)
+        self._pacer: Pacer | None = None
+        self._start_ns = 0 if cfg.publish_clock else self.get_clock().now().nanoseconds
+        self._last_status = self._sim.command_status
+
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self._js_pub = self.create_publisher(JointState, "joint_states", qos)
+        self._clock_pub = self.create_publisher(Clock, "/clock", qos) if cfg.publish_clock else None
+        self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, qos)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/set_paused", self._on_set_paused)
+
+        self._msg = JointState()
+        self._msg.name = list(cfg.joint_names)
+        self._clock_msg = Clock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="twor_sim_physics", daemon=True)
+        self._publish_sample()  # the initial state, at t = 0
+        if autostart:
+            self._thread.start()
+
+    # ----------------------------------------------------------------- read-only view
+    @property
+    def simulator(self) -> Simulator:
+        """The simulator (hold :attr:`lock` to read it consistently while running)."""
+        return self._sim
+
+    @property
+    def lock(self) -> threading.Lock:
+        return self._lock
+
+    @property
+    def start_time_ns(self) -> int:
+        """Stamp of simulated time 0 (0 with ``publish_clock``, else the start wall time)."""
+        return self._start_ns
+
+    # ---------------------------------------------------------------------- callbacks
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        with self._lock:
+            try:
+                self._sim.set_command(msg.data)
+            except CommandRejected as e:
+                self.get_logger().warning(f"rejected effort command: {e}; keeping the previous command",
+                                          throttle_duration_sec=1.0)
+            self._report_status()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            self._sim.reset()
+            self._last_status = self._sim.command_status
+        response.success = True
+        response.message = "state reset to initial_positions / initial_velocities; commands cleared"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_set_paused(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        with self._lock:
+            was, self._paused = self._paused, bool(request.data)
+            if was and not self._paused and self._pacer is not None:
+                self._pacer.anchor(time.monotonic_ns(), self._sim.steps)
+        response.success = True
+        response.message = "paused" if self._paused else "running"
+        return response
+
+    def _apply(self, cfg: NodeConfig) -> None:
+        """A run-time parameter change, already validated as a whole."""
+        with self._lock:
+            s = cfg.sim
+            self._sim.reconfigure(params=s.params, integrator=s.integrator, damping=s.damping,
+                                  effort_limits=s.effort_limits, command_timeout=s.command_timeout,
+                                  initial_positions=s.initial_positions,
+                                  initial_velocities=s.initial_velocities)
+            if cfg.publish_rate != self._cfg.publish_rate:
+                self._schedule = PublishSchedule(s.physics_rate, cfg.publish_rate)
+            if cfg.real_time_factor != self._cfg.real_time_factor:
+                self._pacer = None  # re-anchored by the physics thread
+            self._msg.name = list(cfg.joint_names)
+            self._cfg = cfg
+
+    def _report_status(self) -> None:
+        status = self._sim.command_status
+        if status == self._last_status:
+            return
+        previous, self._last_status = self._last_status, status
+        if status == CommandStatus.TIMED_OUT:
+            self.get_logger().warning(
+                f"no valid effort command for {self._cfg.sim.command_timeout:g} s (simulated): applying zero torque")
+        elif status == CommandStatus.ACTIVE and previous == CommandStatus.TIMED_OUT:
+            self.get_logger().info("effort commands resumed")
+        elif status == CommandStatus.ACTIVE and previous == CommandStatus.HELD:
+            self.get_logger().info("first effort command received: releasing the hold")
+
+    # ------------------------------------------------------------------ physics thread
+    def _publish_sample(self) -> None:
+        """Publish the current state (call with the lock held or before the thread starts)."""
+        sim, msg = self._sim, self._msg
+        stamp = Time(nanoseconds=self._start_ns + sim.time_ns).to_msg()
+        msg.header.stamp = stamp
+        msg.position = list(sim.positions)
+        msg.velocity = list(sim.velocities)
+        msg.effort = list(sim.applied_effort)
+        self._js_pub.publish(msg)
+        if self._clock_pub is not None:
+            self._clock_msg.clock = stamp
+            self._clock_pub.publish(self._clock_msg)
+
+    def _advance(self, n: int) -> None:
+        """Run ``n`` steps, publishing at every sample boundary (lock held)."""
+        sim = self._sim
+        while n > 0:
+            k = min(n, self._schedule.next_publish_step(sim.steps) - sim.steps)
+            sim.step(k)
+            n -= k
+            if self._schedule.is_publish_step(sim.steps):
+                self._publish_sample()
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                wake_ns = self._tick()
+                if wake_ns is None:
+                    time.sleep(0)  # fast mode: let the executor thread take commands
+                    continue
+                delay = (wake_ns - time.monotonic_ns()) * 1e-9
+                if delay > 0:
+                    self._stop.wait(delay)
+        except Exception as e:  # never die silently
+            if self.context.ok():
+                self.get_logger().fatal(f"physics thread stopped: {e!r}")
+                raise
+
+    def _tick(self) -> int | None:
+        """One wake-up of the physics thread. Returns the steady time to wake next, or
+        None to go on at once (fast mode)."""
+        dropped = 0
+        with self._lock:
+            if self._paused:
+                return time.monotonic_ns() + 10_000_000
+            sim, cfg = self._sim, self._cfg
+            if cfg.real_time_factor == 0.0:
+                deadline = time.monotonic_ns() + FAST_SLICE_NS
+                while time.monotonic_ns() < deadline:
+                    self._advance(self._schedule.next_publish_step(sim.steps) - sim.steps)
+                wake = None
+            else:
+                now = time.monotonic_ns()
+                if self._pacer is None:
+                    self._pacer = Pacer(cfg.sim.physics_rate, cfg.real_time_factor, MAX_CATCH_UP)
+                    self._pacer.anchor(now, sim.steps)
+                n, dropped = self._pacer.due(now, sim.steps)
+                self._advance(n)
+                wake = self._pacer.wall_ns_of_step(self._schedule.next_publish_step(sim.steps))
+            self._report_status()
+        if dropped:
+            self.get_logger().warning(
+                f"simulation fell behind real time: skipped {dropped / cfg.sim.physics_rate:.3f} s "
+                "of simulated time (machine overloaded or process stalled)", throttle_duration_sec=5.0)
+        return wake
+
+    def start(self) -> None:
+        """Start the physics thread (when built with ``autostart=False``)."""
+        if not self._thread.is_alive():
+            self._thread.start()
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimulatorNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except ConfigurationError as e:
+        exit_on_configuration_error("simulator", e)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
