@@ -242,20 +242,25 @@ def gravity(q, p: ArmParams) -> np.ndarray:
     return _join(*_gravity(coefficients(p), q1, q2, ARRAY))
 
 
+def _manipulator_terms(q, dq, p: ArmParams):
+    """((M11, M12, M22), (h1, h2)) with h = C(θ, θ̇)θ̇ + G(θ), on arrays."""
+    q1, q2 = _split(q, "q")
+    dq1, dq2 = _split(dq, "dq")
+    k = coefficients(p)
+    c1, c2 = _coriolis(k, q2, dq1, dq2, ARRAY)
+    g1, g2 = _gravity(k, q1, q2, ARRAY)
+    return _mass(k, q2, ARRAY), (c1 + g1, c2 + g2)
+
+
 def forward_dynamics(q, dq, tau, p: ArmParams) -> np.ndarray:
     """θ̈ = M(θ)⁻¹ (τ − C(θ, θ̇)θ̇ − G(θ)), shape (..., 2).
 
     >>> forward_dynamics([0.0, 0.0], [0.0, 0.0], [30.0, 10.0], ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
     array([0., 0.])
     """
-    q1, q2 = _split(q, "q")
-    dq1, dq2 = _split(dq, "dq")
     t1, t2 = _split(tau, "tau")
-    k = coefficients(p)
-    m11, m12, m22 = _mass(k, q2, ARRAY)
-    c1, c2 = _coriolis(k, q2, dq1, dq2, ARRAY)
-    g1, g2 = _gravity(k, q1, q2, ARRAY)
-    return _join(*_solve(m11, m12, m22, t1 - c1 - g1, t2 - c2 - g2))
+    (m11, m12, m22), (h1, h2) = _manipulator_terms(q, dq, p)
+    return _join(*_solve(m11, m12, m22, t1 - h1, t2 - h2))
 
 
 def inverse_dynamics(q, dq, ddq, p: ArmParams) -> np.ndarray:
@@ -264,14 +269,9 @@ def inverse_dynamics(q, dq, ddq, p: ArmParams) -> np.ndarray:
     >>> inverse_dynamics([0.0, 0.0], [0.0, 0.0], [1.0, 0.0], ArmParams(1.0, 1.0, 1.0, 1.0, g=0.0))
     array([5., 2.])
     """
-    q1, q2 = _split(q, "q")
-    dq1, dq2 = _split(dq, "dq")
     a1, a2 = _split(ddq, "ddq")
-    k = coefficients(p)
-    m11, m12, m22 = _mass(k, q2, ARRAY)
-    c1, c2 = _coriolis(k, q2, dq1, dq2, ARRAY)
-    g1, g2 = _gravity(k, q1, q2, ARRAY)
-    return _join(m11 * a1 + m12 * a2 + c1 + g1, m12 * a1 + m22 * a2 + c2 + g2)
+    (m11, m12, m22), (h1, h2) = _manipulator_terms(q, dq, p)
+    return _join(m11 * a1 + m12 * a2 + h1, m12 * a1 + m22 * a2 + h2)
 
 
 def energy(q, dq, p: ArmParams):
