@@ -64,6 +64,17 @@ def _coerce(spec_type: Parameter.Type, param: Parameter) -> Parameter:
     return param
 
 
+def _coerce_empty(spec: ParamSpec, param: Parameter) -> Parameter:
+    """An empty list set at run time for a typed list parameter, as that type: `ros2 param
+    set` sends `[]` as bool[], and NOT_SET would undeclare the parameter."""
+    if spec.type is None or param.type_ == spec.type:
+        return param
+    if param.type_ == Parameter.Type.NOT_SET or (
+            param.type_.name.endswith("_ARRAY") and len(param.value) == 0):
+        return Parameter(param.name, spec.type, [])
+    return param
+
+
 def _plain(value: Any) -> Any:
     """Parameter values as plain Python (array.array and numpy arrays to lists)."""
     if isinstance(value, (str, bytes, bool, int, float)) or value is None:
@@ -95,7 +106,11 @@ class ParameterBinding:
         for spec in specs:
             try:
                 if spec.type is not None and not spec.default:
+                    # An empty list (default, YAML `[]`, `-p name:=[]`) arrives NOT_SET and
+                    # would stay uninitialised: give it the typed value [].
                     node.declare_parameter(spec.name, spec.type, spec.descriptor())
+                    if node.get_parameter_or(spec.name).type_ == Parameter.Type.NOT_SET:
+                        node.set_parameters([Parameter(spec.name, spec.type, [])])
                 else:
                     node.declare_parameter(spec.name, spec.default, spec.descriptor())
             except InvalidParameterTypeException:
@@ -123,8 +138,8 @@ class ParameterBinding:
 
     # Run-time changes: coerce → validate as a whole → apply.
     def _pre_set(self, params: list[Parameter]) -> list[Parameter]:
-        return [_coerce(self._specs[p.name].param_type, p) if p.name in self._specs else p
-                for p in params]
+        return [_coerce_empty(self._specs[p.name], _coerce(self._specs[p.name].param_type, p))
+                if p.name in self._specs else p for p in params]
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         mine = [p for p in params if p.name in self._specs]

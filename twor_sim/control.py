@@ -1,0 +1,247 @@
+"""The control law of the ``gravity_compensation`` node, without ROS.
+
+    τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
+
+G is the gravity torque of the model the controller *believes* (its own
+:class:`~twor_sim.dynamics.ArmParams`, which may differ from the simulator's); Kp and Kd
+are diagonal gains; the position term is left out when there is no target; τ_ff is the
+feed-forward torque other nodes add on top.
+
+Everything here is a pure function of its inputs, plus :class:`FeedforwardHold`, a small
+value object for the latest feed-forward and its age. Input that cannot be used raises
+:class:`Rejected` with the reason, in words meant for a log line. No rclpy import, by
+design: the node (:mod:`twor_sim.gravity_compensation_node`) is a thin shell over this.
+
+>>> law = ControlConfig(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
+>>> q, dq = match_joints(law.joint_names, ["joint2", "joint1"], [0.0, 0.0], [])
+>>> control_effort(law, q, dq)
+(30.0, 10.0)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+from .dynamics import SCALAR, ArmParams, Coefficients, _gravity, coefficients
+
+__all__ = [
+    "ControlConfig",
+    "Rejected",
+    "match_joints",
+    "validate_feedforward",
+    "control_effort",
+    "FeedforwardHold",
+]
+
+Pair = tuple[float, float]
+
+
+class Rejected(ValueError):
+    """An input the controller does not use (no command is computed); the message says why."""
+
+
+def _pair(name: str, values, *, nonnegative: bool = False) -> Pair:
+    vals = tuple(float(v) for v in values)
+    if len(vals) != 2:
+        raise ValueError(f"parameter '{name}' must have exactly 2 values (got {len(vals)}: {list(vals)})")
+    if not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"parameter '{name}' must be finite (got {list(vals)})")
+    if nonnegative and not all(v >= 0.0 for v in vals):
+        raise ValueError(f"parameter '{name}' must be >= 0 (got {list(vals)})")
+    return vals
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """What the controller is configured with, validated on construction.
+
+    ``params`` is the model used for G(θ); ``kp`` (N·m/rad) and ``kd`` (N·m·s/rad) are
+    the diagonal gains, ≥ 0; ``target_positions`` (rad) is None for no position term;
+    ``feedforward_timeout`` (s of JointState time, 0 disables) is how long a feed-forward
+    stays in force. Raises ``ValueError`` naming the parameter.
+    """
+
+    params: ArmParams
+    joint_names: tuple[str, str] = ("joint1", "joint2")
+    kp: Pair = (0.0, 0.0)
+    kd: Pair = (0.0, 0.0)
+    target_positions: Pair | None = None
+    feedforward_timeout: float = 0.5
+    coefficients: Coefficients = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, ArmParams):
+            raise ValueError("params must be an ArmParams")
+        names = tuple(self.joint_names)
+        if len(names) != 2 or not all(isinstance(n, str) and n for n in names) or names[0] == names[1]:
+            raise ValueError(f"parameter 'joint_names' must be 2 distinct non-empty names (got {list(names)})")
+        object.__setattr__(self, "joint_names", names)
+        object.__setattr__(self, "kp", _pair("kp", self.kp, nonnegative=True))
+        object.__setattr__(self, "kd", _pair("kd", self.kd, nonnegative=True))
+        if self.target_positions is not None:
+            target = tuple(self.target_positions)
+            if len(target) == 0:
+                target = None
+            else:
+                target = _pair("target_positions", target)
+            object.__setattr__(self, "target_positions", target)
+        timeout = float(self.feedforward_timeout)
+        if not (math.isfinite(timeout) and timeout >= 0.0):
+            raise ValueError(f"parameter 'feedforward_timeout' must be finite and >= 0 (got {timeout:g}); "
+                             "0 disables the timeout")
+        object.__setattr__(self, "feedforward_timeout", timeout)
+        object.__setattr__(self, "coefficients", coefficients(self.params))
+
+
+def match_joints(joint_names: Sequence[str], names: Sequence[str], positions: Sequence[float],
+                 velocities: Sequence[float]) -> tuple[Pair, Pair | None]:
+    """θ and θ̇ of the configured joints, found by *name* in a JointState's arrays.
+
+    Extra joints in the message are ignored. ``velocities`` may be empty (no velocity
+    measured: returns None for θ̇), as sensor_msgs/JointState allows; otherwise every
+    array must have one entry per name. Raises :class:`Rejected` for a configured joint
+    missing or named twice, arrays of the wrong length, or a NaN/±inf value.
+
+    >>> match_joints(("a", "b"), ["x", "b", "a"], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0])
+    ((3.0, 2.0), (6.0, 5.0))
+    >>> match_joints(("a", "b"), ["a"], [0.0], [])
+    Traceback (most recent call last):
+    ...
+    twor_sim.control.Rejected: joint 'b' is missing (JointState names: ['a'])
+    """
+    n = len(names)
+    if len(positions) != n:
+        raise Rejected(f"JointState has {n} names but {len(positions)} positions")
+    if len(velocities) not in (0, n):
+        raise Rejected(f"JointState has {n} names but {len(velocities)} velocities")
+    names = list(names)
+    idx = []
+    for j in joint_names:
+        count = names.count(j)
+        if count == 0:
+            raise Rejected(f"joint '{j}' is missing (JointState names: {names})")
+        if count > 1:
+            raise Rejected(f"joint '{j}' appears {count} times (JointState names: {names})")
+        idx.append(names.index(j))
+    q = (float(positions[idx[0]]), float(positions[idx[1]]))
+    for j, v in zip(joint_names, q):
+        if not math.isfinite(v):
+            raise Rejected(f"position of joint '{j}' is {v}")
+    if not velocities:
+        return q, None
+    dq = (float(velocities[idx[0]]), float(velocities[idx[1]]))
+    for j, v in zip(joint_names, dq):
+        if not math.isfinite(v):
+            raise Rejected(f"velocity of joint '{j}' is {v}")
+    return q, dq
+
+
+def validate_feedforward(data: Sequence[float]) -> Pair:
+    """A feed-forward torque [τ1, τ2] (N·m) in joint_names order, as two floats.
+
+    The same rule as the simulator's effort commands: exactly two finite numbers, else
+    :class:`Rejected`.
+
+    >>> validate_feedforward([1.0, -2.0])
+    (1.0, -2.0)
+    >>> validate_feedforward([1.0, float("nan")])
+    Traceback (most recent call last):
+    ...
+    twor_sim.control.Rejected: feed-forward torques must be finite (got [1.0, nan])
+    """
+    try:
+        n = len(data)
+    except TypeError:
+        raise Rejected(f"feed-forward must be a list of 2 torques (got {data!r})") from None
+    if n != 2:
+        raise Rejected(f"feed-forward must have 2 torques [tau1, tau2], got {n}")
+    try:
+        f = (float(data[0]), float(data[1]))
+    except (TypeError, ValueError):
+        raise Rejected(f"feed-forward torques must be numbers (got {list(data)!r})") from None
+    if not (math.isfinite(f[0]) and math.isfinite(f[1])):
+        raise Rejected(f"feed-forward torques must be finite (got [{f[0]}, {f[1]}])")
+    return f
+
+
+def control_effort(config: ControlConfig, q: Pair, dq: Pair | None, feedforward: Pair = (0.0, 0.0)) -> Pair:
+    """τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff, componentwise (diagonal gains).
+
+    No position term when ``config.target_positions`` is None; ``dq`` may be None only
+    when Kd = 0. With zero gains and no feed-forward the result is G(θ) exactly (the same
+    floating-point value as :func:`twor_sim.dynamics.gravity`). Raises :class:`Rejected`
+    if θ̇ is needed but missing, or the result is not finite.
+
+    >>> cfg = ControlConfig(ArmParams(1.0, 1.0, 1.0, 1.0, g=0.0), kp=(2.0, 3.0), kd=(1.0, 1.0),
+    ...                     target_positions=(1.0, 1.0))
+    >>> control_effort(cfg, (0.5, 0.0), (0.25, -1.0), (0.0, 0.5))
+    (0.75, 4.5)
+    """
+    t1, t2 = _gravity(config.coefficients, q[0], q[1], SCALAR)
+    target = config.target_positions
+    if target is not None:
+        kp1, kp2 = config.kp
+        t1 += kp1 * (target[0] - q[0])
+        t2 += kp2 * (target[1] - q[1])
+    kd1, kd2 = config.kd
+    if kd1 != 0.0 or kd2 != 0.0:
+        if dq is None:
+            raise Rejected("JointState has no velocities, but kd is not zero")
+        t1 -= kd1 * dq[0]
+        t2 -= kd2 * dq[1]
+    t1 += feedforward[0]
+    t2 += feedforward[1]
+    if not (math.isfinite(t1) and math.isfinite(t2)):
+        raise Rejected(f"computed effort is not finite ([{t1}, {t2}])")
+    return t1, t2
+
+
+class FeedforwardHold:
+    """The latest feed-forward torque and how old it is, in *measurement time*.
+
+    Age is counted on the JointState stamps (the arm's own clock: simulated time from the
+    simulator), not on the wall clock, so a timeout means the same in every time mode of
+    the simulator and tests are deterministic. A feed-forward is stamped with the latest
+    JointState time the controller had when it arrived (or, if none yet, with the next
+    one), so its age has a resolution of one sample. It is *stale* once its age exceeds
+    ``timeout_ns`` (0: never), or if the JointState time jumps backwards (a new time
+    base: the old feed-forward is dropped); stale feed-forward counts as zero.
+
+    >>> ff = FeedforwardHold()
+    >>> ff.set((1.0, 2.0), now_ns=0)
+    >>> ff.value_at(500_000_000, timeout_ns=500_000_000), ff.value_at(500_000_001, 500_000_000)
+    ((1.0, 2.0), (0.0, 0.0))
+    """
+
+    ZERO: Pair = (0.0, 0.0)
+
+    def __init__(self) -> None:
+        self._value: Pair = self.ZERO
+        self._stamp_ns: int | None = None
+        self._active = False
+
+    @property
+    def active(self) -> bool:
+        """True while a feed-forward has been set and has not gone stale."""
+        return self._active
+
+    def set(self, value: Pair, now_ns: int | None) -> None:
+        """Take a new feed-forward at measurement time ``now_ns`` (None: not known yet)."""
+        self._value, self._stamp_ns, self._active = value, now_ns, True
+
+    def clear(self) -> None:
+        self._value, self._stamp_ns, self._active = self.ZERO, None, False
+
+    def value_at(self, now_ns: int, timeout_ns: int) -> Pair:
+        """The feed-forward in force at measurement time ``now_ns``."""
+        if not self._active:
+            return self.ZERO
+        if self._stamp_ns is None:
+            self._stamp_ns = now_ns
+        age = now_ns - self._stamp_ns
+        if age < 0 or (timeout_ns > 0 and age > timeout_ns):
+            self.clear()
+            return self.ZERO
+        return self._value

@@ -1,0 +1,187 @@
+"""The main job (``make run``, ``python -m twor_sim.demo``): the simulated arm held up by
+the gravity-compensation controller, its state shown live in the terminal.
+
+One process, one executor, three nodes on one context:
+
+* ``simulator`` (:class:`~twor_sim.simulator_node.SimulatorNode`) with
+  ``wait_for_command: true`` — brakes on until the controller's first command,
+* ``gravity_compensation`` (:class:`~twor_sim.gravity_compensation_node.GravityCompensationNode`),
+* ``twor_sim_monitor``, which prints t, θ1, θ2, θ̇1, θ̇2, the applied τ and the total
+  energy a few times per second: one line rewritten in place on a terminal, plain lines
+  otherwise (a pipe, a log file).
+
+All three read ``config/twor_sim.yaml`` (the source tree's, else the installed package's,
+or ``--config``), so they share one robot model. Other nodes can join: publish torques on
+``feedforward_efforts`` to push the weightless arm, or change the controller's
+parameters with ``ros2 param set /gravity_compensation kp "[20.0, 10.0]"``.
+
+DDS stays on this machine unless told otherwise: ROS_AUTOMATIC_DISCOVERY_RANGE defaults to
+LOCALHOST when unset. Ctrl-C or SIGTERM stops cleanly (exit status 0); invalid parameters
+exit with status 2 and the reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["main", "find_config"]
+
+DEFAULT_POSE = [0.3, -0.5]  # used when no configuration file is found
+
+
+def find_config() -> Path | None:
+    """config/twor_sim.yaml next to this package (source tree), else the installed one."""
+    here = Path(__file__).resolve().parent.parent / "config" / "twor_sim.yaml"
+    if here.is_file():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        installed = Path(get_package_share_directory("twor_sim")) / "config" / "twor_sim.yaml"
+        return installed if installed.is_file() else None
+    except Exception:  # not installed with an ament index: run on defaults
+        return None
+
+
+def _parse_args(argv):
+    ap = argparse.ArgumentParser(
+        prog="python -m twor_sim.demo",
+        description="Simulate the 2R arm with gravity compensation and show its state live. "
+                    "Ctrl-C stops.")
+    ap.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                    help="stop after this many (wall-clock) seconds; default (or 0): run until Ctrl-C")
+    ap.add_argument("--rate", type=float, default=4.0, metavar="HZ",
+                    help="display refreshes per second (default: 4)")
+    ap.add_argument("--config", type=Path, default=None, metavar="YAML",
+                    help="parameter file (default: config/twor_sim.yaml)")
+    args = ap.parse_args(argv)
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration >= 0):
+        ap.error("--duration must be a number of seconds >= 0")
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        ap.error("--rate must be > 0")
+    if args.config is not None and not args.config.is_file():
+        ap.error(f"--config: no such file: {args.config}")
+    return args
+
+
+def _make_monitor(rate: float, out):
+    """The monitor node class (built here so rclpy is imported only after the env is set)."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from .control import Rejected, match_joints
+    from .dynamics import energy
+    from .ros_params import ROBOT_SPECS, ParameterBinding, arm_params_from, joint_names_from
+
+    class Monitor(Node):
+        def __init__(self, **kwargs):
+            super().__init__("twor_sim_monitor", **kwargs)
+            self._binding = ParameterBinding(
+                self, ROBOT_SPECS, lambda v: (arm_params_from(v), joint_names_from(v)))
+            self._latest = None
+            self._t0 = None
+            self._tty = out.isatty()
+            self.lines = 0
+            self.create_subscription(JointState, "joint_states", self._on_js, 10)
+            self.create_timer(1.0 / rate, self._show)
+
+        def _on_js(self, msg):
+            params, names = self._binding.config
+            try:
+                q, dq = match_joints(names, msg.name, msg.position, msg.velocity)
+            except Rejected:
+                return
+            dq = dq or (0.0, 0.0)
+            idx = [list(msg.name).index(n) for n in names]
+            tau = [msg.effort[i] for i in idx] if len(msg.effort) == len(msg.name) else [math.nan, math.nan]
+            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            if self._t0 is None:
+                self._t0 = t
+            kinetic, potential = energy(q, dq, params)
+            self._latest = (t - self._t0, q, dq, tau, kinetic + potential)
+
+        def _show(self):
+            if self._latest is None:
+                text = "waiting for joint_states ..."
+            else:
+                t, q, dq, tau, e = self._latest
+                q, dq = [round(v, 6) + 0.0 for v in q], [round(v, 6) + 0.0 for v in dq]  # no "-0.000000"
+                text = (f"t={t:8.2f} s  theta=[{q[0]:+.6f}, {q[1]:+.6f}] rad  "
+                        f"dtheta=[{dq[0]:+.6f}, {dq[1]:+.6f}] rad/s  "
+                        f"tau=[{tau[0]:+8.4f}, {tau[1]:+8.4f}] N*m  E={e:+.9f} J")
+            if self._tty:  # one line, rewritten in place: keep it within the terminal's width
+                width = shutil.get_terminal_size((200, 24)).columns
+                out.write("\r" + text[:max(width - 1, 20)] + "\x1b[K")
+            else:
+                out.write(text + "\n")
+            out.flush()
+            self.lines += 1
+
+        def finish(self):
+            if self._tty and self.lines:
+                out.write("\n")
+                out.flush()
+
+    return Monitor
+
+
+def main(argv=None) -> int:
+    args = _parse_args(sys.argv[1:] if argv is None else argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # before rclpy starts DDS
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from .gravity_compensation_node import GravityCompensationNode
+    from .ros_params import ConfigurationError
+    from .simulator_node import SimulatorNode
+
+    config = args.config or find_config()
+    ros_args = ["--ros-args", "--params-file", str(config)] if config else []
+    sim_overrides = [Parameter("wait_for_command", value=True)]
+    if config is None:
+        sim_overrides.append(Parameter("initial_positions", value=DEFAULT_POSE))
+    out = sys.stdout
+    print(f"twor_sim demo: simulator + gravity compensation "
+          f"({'config ' + str(config) if config else 'no config file found: defaults'}; "
+          f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
+          f"discovery {os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}). Ctrl-C stops.", file=out, flush=True)
+
+    rclpy.init(args=ros_args)
+    nodes = []
+    monitor = None
+    status = 0
+    try:
+        nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
+        nodes.append(GravityCompensationNode())
+        monitor = _make_monitor(args.rate, out)()
+        nodes.append(monitor)
+        executor = SingleThreadedExecutor()
+        for n in nodes:
+            executor.add_node(n)
+        deadline = None if not args.duration else time.monotonic() + args.duration
+        while rclpy.ok() and (deadline is None or time.monotonic() < deadline):
+            executor.spin_once(timeout_sec=0.05)
+    except ConfigurationError as e:
+        print(f"[twor_sim demo] invalid configuration: {e}", file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if monitor is not None:
+            monitor.finish()
+        for n in reversed(nodes):
+            n.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,184 @@
+"""ROS 2 node ``gravity_compensation``: makes the arm weightless (``ros2 run twor_sim
+gravity_compensation_node``).
+
+A thin shell over :mod:`twor_sim.control`. On every JointState it receives it publishes,
+at once and from the callback, one command on ``effort_commands``
+
+    τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
+
+* ``joint_states`` (sensor_msgs/JointState): joints matched by name. A message missing a
+  configured joint, naming one twice, with arrays of the wrong length or a NaN/±inf is
+  rejected with a throttled warning, and no command is sent for it.
+* ``feedforward_efforts`` (std_msgs/Float64MultiArray ``[τ1, τ2]``, joint_names order):
+  added on top. Validated like the simulator's commands (a bad one is rejected and the
+  previous one stays); it drops to zero once older than ``feedforward_timeout`` seconds of
+  *JointState time* (the stamps: simulated time when driven by the simulator; see
+  :class:`twor_sim.control.FeedforwardHold`), so it behaves the same in every time mode.
+* ``effort_commands`` (std_msgs/Float64MultiArray): the output, ``[τ1, τ2]``.
+
+Parameters (all changeable at run time, each change validated as a whole and refused
+with a reason): the model ``masses``, ``lengths``, ``gravity``, ``joint_names`` (shared
+with the simulator through ``/**`` in config/twor_sim.yaml; set them differently to study
+model mismatch), ``kp``, ``kd``, ``target_positions`` (empty: no position term) and
+``feedforward_timeout``.
+
+On exit the node sends nothing more: the last command stays in force until the
+simulator's ``command_timeout`` drops the torque to zero, as for any controller that
+stops (a zero command on exit would drop the arm at once, which is no safer).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from .control import ControlConfig, FeedforwardHold, Rejected, control_effort, match_joints, validate_feedforward
+from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
+                         exit_on_configuration_error, joint_names_from, pair)
+
+__all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
+
+SPECS = ROBOT_SPECS + [
+    ParamSpec("kp", [0.0, 0.0], "proportional gains Kp1, Kp2 (N*m/rad), >= 0; used with target_positions"),
+    ParamSpec("kd", [0.0, 0.0], "derivative (damping) gains Kd1, Kd2 (N*m*s/rad), >= 0"),
+    ParamSpec("target_positions", [], "position target theta*1, theta*2 (rad); empty: no position term",
+              type=Parameter.Type.DOUBLE_ARRAY),
+    ParamSpec("feedforward_timeout", 0.5,
+              "seconds of JointState time after which a feed-forward drops to zero (0 disables)",
+              range=(0.0, 1e9)),
+]
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    control: ControlConfig
+    timeout_ns: int
+
+
+def build_config(v: dict) -> NodeConfig:
+    """The node's configuration from parameter values; ValueError names the parameter."""
+    target = list(v["target_positions"])
+    control = ControlConfig(
+        params=arm_params_from(v),
+        joint_names=joint_names_from(v),
+        kp=pair(v, "kp", nonnegative=True),
+        kd=pair(v, "kd", nonnegative=True),
+        target_positions=pair(v, "target_positions") if target else None,
+        feedforward_timeout=float(v["feedforward_timeout"]),
+    )
+    return NodeConfig(control, round(control.feedforward_timeout * 1e9))
+
+
+class GravityCompensationNode(Node):
+    """The ``gravity_compensation`` node. ``kwargs`` go to :class:`rclpy.node.Node`
+    (context, parameter_overrides, namespace, ...). Raises :class:`ConfigurationError`
+    for invalid parameters, before creating any topic."""
+
+    def __init__(self, *, node_name: str = "gravity_compensation", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        try:
+            self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
+        except ConfigurationError:
+            super().destroy_node()  # never half-start: leave nothing in the ROS graph
+            raise
+        self._cfg: NodeConfig = self._binding.config
+        self._ff = FeedforwardHold()
+        self._last_stamp_ns: int | None = None
+        self._commands_sent = 0
+        self._rejected = 0
+        self._last_rejection = ""
+
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self._pub = self.create_publisher(Float64MultiArray, "effort_commands", qos)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self.create_subscription(Float64MultiArray, "feedforward_efforts", self._on_feedforward, qos)
+        self._out = Float64MultiArray()
+
+    # ----------------------------------------------------------------- read-only view
+    @property
+    def config(self) -> ControlConfig:
+        return self._cfg.control
+
+    @property
+    def commands_sent(self) -> int:
+        return self._commands_sent
+
+    @property
+    def rejected(self) -> int:
+        """Number of JointState and feed-forward messages rejected so far."""
+        return self._rejected
+
+    @property
+    def last_rejection(self) -> str:
+        """The reason of the most recent rejection ('' if none)."""
+        return self._last_rejection
+
+    # ---------------------------------------------------------------------- callbacks
+    def _reject(self, what: str, reason: str) -> None:
+        self._rejected += 1
+        self._last_rejection = reason
+        self.get_logger().warning(f"rejected {what}: {reason}", throttle_duration_sec=1.0)
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        cfg = self._cfg
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._last_stamp_ns = stamp_ns
+        try:
+            q, dq = match_joints(cfg.control.joint_names, msg.name, msg.position, msg.velocity)
+            was_active = self._ff.active
+            ff = self._ff.value_at(stamp_ns, cfg.timeout_ns)
+            if was_active and not self._ff.active:
+                self.get_logger().info(
+                    f"feed-forward older than {cfg.control.feedforward_timeout:g} s: dropped to zero")
+            tau = control_effort(cfg.control, q, dq, ff)
+        except Rejected as e:
+            self._reject("joint_states message (no command sent)", str(e))
+            return
+        self._out.data = [tau[0], tau[1]]
+        self._pub.publish(self._out)
+        self._commands_sent += 1
+
+    def _on_feedforward(self, msg: Float64MultiArray) -> None:
+        try:
+            value = validate_feedforward(msg.data)
+        except Rejected as e:
+            self._reject("feed-forward (keeping the previous one)", str(e))
+            return
+        self._ff.set(value, self._last_stamp_ns)
+
+    def _apply(self, cfg: NodeConfig) -> None:
+        """A run-time parameter change, already validated as a whole."""
+        self._cfg = cfg
+        c = cfg.control
+        self.get_logger().info(
+            f"model m={[c.params.m1, c.params.m2]} L={[c.params.l1, c.params.l2]} g={c.params.g:g}, "
+            f"kp={list(c.kp)} kd={list(c.kd)} target={list(c.target_positions or [])}")
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = GravityCompensationNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except ConfigurationError as e:
+        exit_on_configuration_error("gravity_compensation", e)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
