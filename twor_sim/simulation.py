@@ -22,6 +22,7 @@ Commands:
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, replace
 from fractions import Fraction
 from typing import Sequence
@@ -45,12 +46,26 @@ class CommandStatus:
     TIMED_OUT = "timed_out"  # the last command is older than command_timeout: zero torque
 
 
+def _is_real(x) -> bool:
+    """A real number, and not a bool (nor a string that float() would parse)."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and type(x).__name__ != "bool_"
+
+
+def _real(name: str, value) -> float:
+    if not _is_real(value):
+        raise ValueError(f"{name} must be a number (got {value!r})")
+    return float(value)
+
+
+def _sequence(x) -> bool:
+    return not isinstance(x, (str, bytes, dict)) and hasattr(x, "__len__") and hasattr(x, "__getitem__")
+
+
 def _pair(name: str, values, *, minimum: float | None = None, strict: bool = False,
           allow_inf: bool = False) -> tuple[float, float]:
-    try:
-        vals = [float(v) for v in values]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a list of two numbers (got {values!r})") from None
+    if not _sequence(values) or not all(_is_real(v) for v in values):
+        raise ValueError(f"{name} must be a list of two numbers (got {values!r})")
+    vals = [float(v) for v in values]
     if len(vals) != 2:
         raise ValueError(f"{name} must have exactly 2 values (got {len(vals)})")
     for v in vals:
@@ -82,7 +97,7 @@ class SimConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.params, ArmParams):
             raise ValueError("params must be an ArmParams")
-        rate = float(self.physics_rate)
+        rate = _real("physics_rate", self.physics_rate)
         if not (math.isfinite(rate) and rate > 0.0):
             raise ValueError(f"physics_rate must be finite and > 0 (got {self.physics_rate})")
         object.__setattr__(self, "physics_rate", rate)
@@ -94,11 +109,12 @@ class SimConfig:
         object.__setattr__(self, "damping", _pair("damping", self.damping, minimum=0.0))
         object.__setattr__(self, "effort_limits",
                            _pair("effort_limits", self.effort_limits, minimum=0.0, strict=True, allow_inf=True))
-        timeout = float(self.command_timeout)
+        timeout = _real("command_timeout", self.command_timeout)
         if not (math.isfinite(timeout) and timeout >= 0.0):
             raise ValueError(f"command_timeout must be finite and >= 0 (got {self.command_timeout})")
         object.__setattr__(self, "command_timeout", timeout)
-        object.__setattr__(self, "wait_for_command", bool(self.wait_for_command))
+        if not isinstance(self.wait_for_command, bool):
+            raise ValueError(f"wait_for_command must be true or false (got {self.wait_for_command!r})")
 
     @property
     def dt(self) -> float:
@@ -195,16 +211,14 @@ class Simulator:
         Raises :class:`CommandRejected` (and changes nothing) unless ``effort`` is exactly
         two finite numbers.
         """
-        try:
-            n = len(effort)
-        except TypeError:
-            raise CommandRejected(f"command must be a list of 2 torques (got {effort!r})") from None
+        if not _sequence(effort):
+            raise CommandRejected(f"command must be a list of 2 torques (got {effort!r})")
+        n = len(effort)
         if n != 2:
             raise CommandRejected(f"command must have 2 torques [tau1, tau2], got {n}")
-        try:
-            t1, t2 = float(effort[0]), float(effort[1])
-        except (TypeError, ValueError):
-            raise CommandRejected(f"command torques must be numbers (got {list(effort)!r})") from None
+        if not (_is_real(effort[0]) and _is_real(effort[1])):
+            raise CommandRejected(f"command torques must be numbers (got {list(effort)!r})")
+        t1, t2 = float(effort[0]), float(effort[1])
         if not (math.isfinite(t1) and math.isfinite(t2)):
             raise CommandRejected(f"command torques must be finite (got [{t1}, {t2}])")
         self._command = (t1, t2)
