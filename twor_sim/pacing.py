@@ -34,6 +34,11 @@ class PublishSchedule:
         k = step * self._q // self._p + 1  # the next sample's index
         return -(-k * self._p // self._q)  # ceil(k · ratio)
 
+    def last_publish_step(self, step: int) -> int:
+        """The last publishing step at or before ``step`` (0, the initial sample, if none)."""
+        k = step * self._q // self._p  # the last sample's index
+        return -(-k * self._p // self._q)
+
     def is_publish_step(self, step: int) -> bool:
         return self.next_publish_step(step - 1) == step
 

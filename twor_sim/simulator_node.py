@@ -43,9 +43,12 @@ from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
 __all__ = ["SimulatorNode", "main"]
 
 #: Most simulated time run in one catch-up after a stall (real-time mode); the rest is dropped.
+#: (At least two publish periods, when publishing is slower than that.)
 MAX_CATCH_UP = 0.25
 #: Fast mode: wall time spent stepping before letting the executor thread in.
 FAST_SLICE_NS = 2_000_000
+#: Most steps run between checks for a stop request (long samples must not delay shutdown).
+STOP_CHECK_STEPS = 10_000
 
 SPECS = ROBOT_SPECS + [
     ParamSpec("physics_rate", 1000.0, "integration steps per simulated second (dt = 1/physics_rate)",
@@ -92,7 +95,10 @@ def build_config(v: dict) -> NodeConfig:
         )
     except ValueError as e:
         msg = str(e)
-        raise ValueError(msg if msg.startswith("parameter") else f"parameter {msg}") from None
+        if not msg.startswith("parameter"):  # SimConfig's "<field> must ...": quote the name
+            field, _, rest = msg.partition(" ")
+            msg = f"parameter '{field}' {rest}"
+        raise ValueError(msg) from None
     rate, rtf = float(v["publish_rate"]), float(v["real_time_factor"])
     if not (math.isfinite(rate) and 0.0 < rate <= sim.physics_rate):
         raise ValueError(f"parameter 'publish_rate' must be > 0 and <= physics_rate "
@@ -109,7 +115,13 @@ class SimulatorNode(Node):
 
     def __init__(self, *, node_name: str = "simulator", autostart: bool = True, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        try:
+            self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
+        except ConfigurationError:
+            super().destroy_node()  # never half-start: leave nothing in the ROS graph
+            raise
         cfg: NodeConfig = self._binding.config
         self._cfg = cfg
         self._lock = threading.Lock()
@@ -130,7 +142,6 @@ class SimulatorNode(Node):
         self._msg = JointState()
         self._msg.name = list(cfg.joint_names)
         self._clock_msg = Clock()
-        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="twor_sim_physics", daemon=True)
         self._publish_sample()  # the initial state, at t = 0
         if autostart:
@@ -189,8 +200,8 @@ class SimulatorNode(Node):
                                   initial_velocities=s.initial_velocities)
             if cfg.publish_rate != self._cfg.publish_rate:
                 self._schedule = PublishSchedule(s.physics_rate, cfg.publish_rate)
-            if cfg.real_time_factor != self._cfg.real_time_factor:
-                self._pacer = None  # re-anchored by the physics thread
+            if (cfg.real_time_factor, cfg.publish_rate) != (self._cfg.real_time_factor, self._cfg.publish_rate):
+                self._pacer = None  # rebuilt (catch-up cap) and re-anchored by the physics thread
             self._msg.name = list(cfg.joint_names)
             self._cfg = cfg
 
@@ -208,14 +219,15 @@ class SimulatorNode(Node):
             self.get_logger().info("first effort command received: releasing the hold")
 
     # ------------------------------------------------------------------ physics thread
-    def _publish_sample(self) -> None:
-        """Publish the current state (call with the lock held or before the thread starts)."""
+    def _publish_sample(self, effort: tuple[float, float] | None = None) -> None:
+        """Publish the current state (call with the lock held or before the thread starts).
+        ``effort``: the torque applied in the step that just ended (default: the current)."""
         sim, msg = self._sim, self._msg
         stamp = Time(nanoseconds=self._start_ns + sim.time_ns).to_msg()
         msg.header.stamp = stamp
         msg.position = list(sim.positions)
         msg.velocity = list(sim.velocities)
-        msg.effort = list(sim.applied_effort)
+        msg.effort = list(sim.applied_effort if effort is None else effort)
         self._js_pub.publish(msg)
         if self._clock_pub is not None:
             self._clock_msg.clock = stamp
@@ -226,10 +238,19 @@ class SimulatorNode(Node):
         sim = self._sim
         while n > 0:
             k = min(n, self._schedule.next_publish_step(sim.steps) - sim.steps)
-            sim.step(k)
+            left = k - 1
+            while left > 0:
+                if self._stop.is_set():
+                    return
+                sim.step(min(left, STOP_CHECK_STEPS))
+                left -= STOP_CHECK_STEPS
+            # The torque of the last step, which a timeout ending at that step would
+            # already have replaced in sim.applied_effort.
+            effort = sim.applied_effort
+            sim.step(1)
             n -= k
             if self._schedule.is_publish_step(sim.steps):
-                self._publish_sample()
+                self._publish_sample(effort)
 
     def _run(self) -> None:
         try:
@@ -262,10 +283,14 @@ class SimulatorNode(Node):
             else:
                 now = time.monotonic_ns()
                 if self._pacer is None:
-                    self._pacer = Pacer(cfg.sim.physics_rate, cfg.real_time_factor, MAX_CATCH_UP)
+                    # The cap must leave room for whole samples, however slow the publishing.
+                    max_lag = max(MAX_CATCH_UP, 2.0 / cfg.publish_rate)
+                    self._pacer = Pacer(cfg.sim.physics_rate, cfg.real_time_factor, max_lag)
                     self._pacer.anchor(now, sim.steps)
                 n, dropped = self._pacer.due(now, sim.steps)
-                self._advance(n)
+                # Stop at the last sample boundary that is due (the rest runs next time), so
+                # commands, services and parameter changes always act at a sample boundary.
+                self._advance(self._schedule.last_publish_step(sim.steps + n) - sim.steps)
                 wake = self._pacer.wall_ns_of_step(self._schedule.next_publish_step(sim.steps))
             self._report_status()
         if dropped:
@@ -281,8 +306,9 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self._stop.set()
-        if self._thread.is_alive() and threading.current_thread() is not self._thread:
-            self._thread.join(timeout=5.0)
+        thread = self._thread
+        if thread is not None and thread.is_alive() and threading.current_thread() is not thread:
+            thread.join(timeout=5.0)
         super().destroy_node()
 
 
@@ -293,7 +319,16 @@ def main(args=None) -> None:
         node = SimulatorNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        # Not executor.spin(), whose wait has no timeout: on SIGTERM rclpy wakes it and
+        # shuts the context down from another thread, and when the wake-up is consumed
+        # before the shutdown lands it waits forever. A bounded wait re-checks ok().
+        while rclpy.ok():
+            try:
+                executor.spin_once(timeout_sec=0.2)
+            except Exception:
+                if rclpy.ok():
+                    raise
+                break  # the context went down mid-wait (signal): that is a normal exit
     except ConfigurationError as e:
         exit_on_configuration_error("simulator", e)
     except (KeyboardInterrupt, ExternalShutdownException):

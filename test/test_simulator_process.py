@@ -1,0 +1,170 @@
+"""The installed ``simulator_node`` console script, out of process.
+
+Built and installed by a real ``colcon build`` (conftest.colcon_install), run as ``ros2
+run`` would run it (<prefix>/lib/twor_sim/simulator_node with conftest.installed_env, so
+the installed copy is used, not the repository), with ``--ros-args -p ...``. The test
+receives its joint_states in-process (same ROS_DOMAIN_ID and LOCALHOST discovery, set by
+conftest and inherited by the child), then stops it with SIGINT or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from conftest import installed_env, spin_until  # noqa: E402
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+
+START_TIMEOUT = 30.0  # s: a cold Python + rclpy start on a loaded 2-core machine
+EXIT_TIMEOUT = 10.0
+
+
+@pytest.fixture
+def launch(colcon_install, tmp_path):
+    """``launch(*params)`` starts the installed simulator_node with ``-p`` for each
+    ``name:=value``; every process started is killed (by its pid) after the test."""
+    procs: list[subprocess.Popen] = []
+    exe = colcon_install / "lib" / "twor_sim" / "simulator_node"
+    env = installed_env(colcon_install)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"]
+
+    def start(*params: str) -> subprocess.Popen:
+        cmd = [str(exe), "--ros-args"]
+        for p in params:
+            cmd += ["-p", p]
+        proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate(timeout=EXIT_TIMEOUT)
+
+
+class Listener:
+    def __init__(self, ros_context, executor):
+        self.node = Node("process_test_listener", context=ros_context)
+        executor.add_node(self.node)
+        self.executor = executor
+        self.msgs: list[JointState] = []
+        self.node.create_subscription(JointState, "joint_states", self.msgs.append,
+                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.cmd_pub = self.node.create_publisher(Float64MultiArray, "effort_commands", 10)
+
+    def wait_for(self, predicate, proc, timeout, what):
+        def check():
+            if proc.poll() is not None:
+                out, err = proc.communicate()
+                pytest.fail(f"simulator_node exited ({proc.returncode}) while waiting for {what}:\n{err}")
+            return predicate()
+
+        spin_until(self.executor, check, timeout=timeout, what=what)
+
+
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def stop(proc, sig):
+    proc.send_signal(sig)
+    try:
+        out, err = proc.communicate(timeout=EXIT_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        pytest.fail(f"simulator_node did not exit within {EXIT_TIMEOUT} s of {sig.name}:\n{err}")
+    return proc.returncode, out, err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("rtf", ["1.0", "0.0"], ids=["real_time", "fast"])
+def test_installed_node_publishes_and_exits_cleanly(launch, ros_context, executor, sig, rtf):
+    listener = Listener(ros_context, executor)
+    proc = launch(f"real_time_factor:={rtf}", "joint_names:=[shoulder,elbow]",
+                  "initial_positions:=[0.25,-0.5]", "wait_for_command:=true", "publish_rate:=50.0")
+    listener.wait_for(lambda: len(listener.msgs) >= 5, proc, START_TIMEOUT, "5 joint_states from the process")
+    msgs = list(listener.msgs)
+    assert all(list(m.name) == ["shoulder", "elbow"] for m in msgs)
+    # Held still at the initial positions (wait_for_command), stamps 20 ms apart on the grid.
+    assert all(list(m.position) == [0.25, -0.5] and list(m.velocity) == [0.0, 0.0] for m in msgs)
+    stamps = [stamp_ns(m) for m in msgs]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert len({(b - a) % 20_000_000 for a, b in zip(stamps, stamps[1:])}) == 1
+    # It takes commands from another process.
+    listener.wait_for(lambda: listener.cmd_pub.get_subscription_count() > 0, proc, START_TIMEOUT,
+                      "the process's effort_commands subscription")
+    listener.cmd_pub.publish(Float64MultiArray(data=[0.5, -0.25]))
+    listener.wait_for(lambda: list(listener.msgs[-1].effort) == [0.5, -0.25], proc, EXIT_TIMEOUT,
+                      "the command to be applied")
+    code, out, err = stop(proc, sig)
+    assert code == 0, f"exit status {code} on {sig.name}\n{err}"
+    assert "Traceback" not in err and "Traceback" not in out, err
+
+
+@pytest.mark.parametrize("param, name", [
+    ("masses:=[0.0,1.0]", "masses"),
+    ("publish_rate:=5000.0", "publish_rate"),
+    ("integrator:=euler", "integrator"),
+    ("gravity:=strong", "gravity"),
+    ("physics_rate:=0.0", "physics_rate"),
+])
+def test_invalid_parameter_exits_nonzero_with_a_one_line_reason(launch, param, name):
+    proc = launch(param)
+    try:
+        out, err = proc.communicate(timeout=START_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"simulator_node with {param} did not exit")
+    assert proc.returncode not in (0, None)
+    assert "Traceback" not in err and "Traceback" not in out, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert f"'{name}'" in lines[0] and "simulator" in lines[0], lines[0]
+
+
+def test_integer_literals_start_fine(launch, ros_context, executor):
+    """``-p gravity:=10 -p masses:=[1, 2]`` start the node, and the arm then moves exactly
+    as the reference with g = 10 and m = (1, 2) says (publish_clock: stamps are simulated
+    time from 0; wait_for_command holds it until the test releases it)."""
+    import numpy as np
+
+    from test_simulator_node import closed_form_accel, rk4
+
+    listener = Listener(ros_context, executor)
+    proc = launch("gravity:=10", "masses:=[1, 2]", "lengths:=[1,1]", "real_time_factor:=0",
+                  "initial_positions:=[0.5,0.0]", "publish_clock:=true", "wait_for_command:=true",
+                  "command_timeout:=0")
+    listener.wait_for(lambda: len(listener.msgs) >= 3 and listener.cmd_pub.get_subscription_count() > 0,
+                      proc, START_TIMEOUT, "joint_states")
+    held = [stamp_ns(m) // 1_000_000 for m in listener.msgs]
+    assert all(list(m.position) == [0.5, 0.0] for m in listener.msgs)
+    listener.cmd_pub.publish(Float64MultiArray(data=[0.0, 0.0]))
+    listener.wait_for(lambda: listener.msgs[-1].position[0] != 0.5 and
+                      stamp_ns(listener.msgs[-1]) // 1_000_000 > held[-1] + 2000,
+                      proc, EXIT_TIMEOUT, "the arm to be released")
+    code, out, err = stop(proc, signal.SIGINT)
+    assert code == 0 and "Traceback" not in err, err
+    samples = [(stamp_ns(m) // 1_000_000, np.array(list(m.position) + list(m.velocity))) for m in listener.msgs]
+    assert all(ns % 1_000_000 == 0 for ns in (stamp_ns(m) for m in listener.msgs))
+    moving = [(k, x) for k, x in samples if x[0] != 0.5 or x[2] != 0.0]
+    first_moving = moving[0][0]
+    ref = {g: rk4(closed_form_accel(1.0, 2.0, 1.0, 1.0, g), (0.5, 0.0, 0.0, 0.0), 1e-3, 2000) for g in (10.0, 9.81)}
+    # The release happened at a sample boundary between the last held and first moving sample.
+    candidates = range(max(held[-1], first_moving - 1000), first_moving, 10)
+    window = [(k, x) for k, x in moving if k <= first_moving + 900]
+    best = {g: min(max(float(np.max(np.abs(x - r[k - s0]))) for k, x in window) for s0 in candidates)
+            for g, r in ref.items()}
+    assert best[10.0] < 1e-9, best
+    assert best[9.81] > 1e-6, best  # g really is 10, not the default
