@@ -140,6 +140,7 @@ def main(argv=None) -> int:
     from rclpy.parameter import Parameter
 
     from .gravity_compensation_node import GravityCompensationNode
+    from .node_main import spin_until_shutdown
     from .ros_params import ConfigurationError
     from .simulator_node import SimulatorNode
 
@@ -167,8 +168,7 @@ def main(argv=None) -> int:
         for n in nodes:
             executor.add_node(n)
         deadline = None if not args.duration else time.monotonic() + args.duration
-        while rclpy.ok() and (deadline is None or time.monotonic() < deadline):
-            executor.spin_once(timeout_sec=0.05)
+        spin_until_shutdown(executor, 0.05, until=lambda: deadline is not None and time.monotonic() >= deadline)
     except ConfigurationError as e:
         print(f"[twor_sim demo] invalid configuration: {e}", file=sys.stderr)
         status = 2

@@ -31,8 +31,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -40,8 +38,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .control import ControlConfig, FeedforwardHold, Rejected, control_effort, match_joints, validate_feedforward
+from .node_main import run_node
 from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
-                         exit_on_configuration_error, joint_names_from, pair)
+                         joint_names_from, pair)
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
 
@@ -163,21 +162,7 @@ class GravityCompensationNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = GravityCompensationNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ConfigurationError as e:
-        exit_on_configuration_error("gravity_compensation", e)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(GravityCompensationNode, "gravity_compensation", args)
 
 
 if __name__ == "__main__":

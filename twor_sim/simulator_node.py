@@ -24,8 +24,6 @@ import threading
 import time
 from dataclasses import dataclass
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -36,8 +34,9 @@ from std_srvs.srv import SetBool, Trigger
 
 from .integrators import INTEGRATORS
 from .pacing import Pacer, PublishSchedule
+from .node_main import run_node
 from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec,
-                         arm_params_from, exit_on_configuration_error, joint_names_from, pair)
+                         arm_params_from, joint_names_from, pair)
 from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
 
 __all__ = ["SimulatorNode", "main"]
@@ -313,30 +312,7 @@ class SimulatorNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        # Not executor.spin(), whose wait has no timeout: on SIGTERM rclpy wakes it and
-        # shuts the context down from another thread, and when the wake-up is consumed
-        # before the shutdown lands it waits forever. A bounded wait re-checks ok().
-        while rclpy.ok():
-            try:
-                executor.spin_once(timeout_sec=0.2)
-            except Exception:
-                if rclpy.ok():
-                    raise
-                break  # the context went down mid-wait (signal): that is a normal exit
-    except ConfigurationError as e:
-        exit_on_configuration_error("simulator", e)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SimulatorNode, "simulator", args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,49 @@
+"""The ``main()`` of a twor_sim executable: start one node, spin it, exit cleanly.
+
+* invalid parameters: the reason on one line, exit status 2, no traceback;
+* Ctrl-C (SIGINT) and SIGTERM: status 0, no traceback.
+
+Spins with a bounded ``spin_once`` instead of ``executor.spin()``, whose wait has no
+timeout: on SIGTERM rclpy wakes the executor and shuts the context down from another
+thread, and when the wake-up is consumed before the shutdown lands ``spin()`` waits
+forever (seen about 1 run in 20). A bounded wait re-checks ``rclpy.ok()``.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from .ros_params import ConfigurationError, exit_on_configuration_error
+
+
+def spin_until_shutdown(executor, poll: float = 0.2, *, until: Callable[[], bool] = lambda: False) -> None:
+    """Spin ``executor`` until the default context shuts down (or ``until()`` is true)."""
+    while rclpy.ok() and not until():
+        try:
+            executor.spin_once(timeout_sec=poll)
+        except Exception:
+            if rclpy.ok():
+                raise
+            break  # the context went down mid-wait (signal): a normal exit
+
+
+def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin_until_shutdown(executor)
+    except ConfigurationError as e:
+        exit_on_configuration_error(name, e)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
