@@ -5,10 +5,31 @@ run takes a ROS_DOMAIN_ID of its own (TWOR_SIM_TEST_DOMAIN_ID overrides), so con
 runs on one machine never hear each other. Set here, before anything imports rclpy.
 """
 
+import fcntl
 import os
 
+
+def _claim_domain_id() -> str:
+    """A ROS domain no other pytest run on this machine holds (an flock per id, kept for
+    the session), in 110..209: clear of 0 (the ROS default) and of the Makefile's
+    `run` (42) and `bench` (43) domains."""
+    first = os.getpid() % 100
+    for i in range(100):
+        domain = 110 + (first + i) % 100
+        fd = os.open(f"/tmp/twor_sim_test_domain_{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _DOMAIN_LOCKS.append(fd)  # held until this process exits
+        return str(domain)
+    raise RuntimeError("no free ROS domain id for the tests in 110..209")
+
+
+_DOMAIN_LOCKS: list = []
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_DOMAIN_ID"] = os.environ.get("TWOR_SIM_TEST_DOMAIN_ID", str(1 + os.getpid() % 100))
+os.environ["ROS_DOMAIN_ID"] = os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") or _claim_domain_id()
 
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402

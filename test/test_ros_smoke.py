@@ -5,7 +5,7 @@ import os
 
 def test_network_rule_is_set():
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    assert 0 <= int(os.environ["ROS_DOMAIN_ID"]) <= 101
+    assert 0 <= int(os.environ["ROS_DOMAIN_ID"]) <= 232  # the largest Fast DDS allows
 
 
 def test_create_and_destroy_node(ros_context):

@@ -93,8 +93,11 @@ def stop(proc, sig):
 @pytest.mark.parametrize("rtf", ["1.0", "0.0"], ids=["real_time", "fast"])
 def test_installed_node_publishes_and_exits_cleanly(launch, ros_context, executor, sig, rtf):
     listener = Listener(ros_context, executor)
+    # command_timeout counts simulated time: in fast mode 0.5 s of it passes in a few ms of
+    # wall time, so a command sent once would be timed out before the listener sees it.
     proc = launch(f"real_time_factor:={rtf}", "joint_names:=[shoulder,elbow]",
-                  "initial_positions:=[0.25,-0.5]", "wait_for_command:=true", "publish_rate:=50.0")
+                  "initial_positions:=[0.25,-0.5]", "wait_for_command:=true", "publish_rate:=50.0",
+                  "command_timeout:=0.0")
     listener.wait_for(lambda: len(listener.msgs) >= 5, proc, START_TIMEOUT, "5 joint_states from the process")
     msgs = list(listener.msgs)
     assert all(list(m.name) == ["shoulder", "elbow"] for m in msgs)
