@@ -16,7 +16,7 @@ run: $(VENV)/.run-stamp
 
 # The whole test suite (core, nodes in-process and out of process, colcon packaging).
 test: $(VENV)/.test-stamp
-	$(PY) -m pytest $(ARGS)
+	$(PY) -m pytest --timeout=300 $(ARGS)
 
 # Benchmarks (not part of the tests): figures and ratios, written to bench/results.json.
 bench: $(VENV)/.bench-stamp

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -21,6 +22,8 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-sympy</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>pinocchio</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

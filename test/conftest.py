@@ -80,7 +80,7 @@ def spin_until(executor, predicate: Callable[[], bool], timeout: float = 10.0,
 
 
 REPO = Path(__file__).resolve().parent.parent
-_NOT_SOURCE = {".venv", ".git", "build", "install", "log", "__pycache__", ".pytest_cache", "bench"}
+_NOT_SOURCE = {".venv", ".git", "build", "install", "log", "__pycache__", ".pytest_cache", ".hypothesis"}
 
 
 @pytest.fixture(scope="session")

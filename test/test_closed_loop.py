@@ -458,7 +458,7 @@ def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, ex
 
 def _demo(*args, **kwargs):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)  # the demo must default it to LOCALHOST itself
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"  # from conftest: the network rule
     return subprocess.Popen([sys.executable, "-u", "-m", "twor_sim.demo", *args], cwd=REPO, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
 

@@ -47,3 +47,14 @@ def test_installed_python_package_is_importable_without_the_repo(colcon_install)
                          cwd="/", env=env, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert str(colcon_install) in out.stdout
+
+
+def test_urdf_installed(colcon_install):
+    assert (colcon_install / "share/twor_sim/urdf/twor_arm.urdf").is_file()
+
+
+def test_only_the_twor_sim_package_is_installed(colcon_install):
+    """Nothing else from the source tree (bench/, test/) lands in site-packages."""
+    site = next((colcon_install / "lib").glob("python3*/site-packages"))
+    top = {p.name for p in site.iterdir() if p.is_dir() and not p.name.endswith(("-info", "__pycache__"))}
+    assert top == {"twor_sim"}

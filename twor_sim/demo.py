@@ -15,8 +15,8 @@ or ``--config``), so they share one robot model. Other nodes can join: publish t
 ``feedforward_efforts`` to push the weightless arm, or change the controller's
 parameters with ``ros2 param set /gravity_compensation kp "[20.0, 10.0]"``.
 
-DDS stays on this machine unless told otherwise: ROS_AUTOMATIC_DISCOVERY_RANGE defaults to
-LOCALHOST when unset. Ctrl-C or SIGTERM stops cleanly (exit status 0); invalid parameters
+Networking follows the ROS environment (``make run`` sets ROS_AUTOMATIC_DISCOVERY_RANGE=
+LOCALHOST and its own ROS_DOMAIN_ID; elsewhere the ROS defaults apply). Ctrl-C or SIGTERM stops cleanly (exit status 0); invalid parameters
 exit with status 2 and the reason.
 """
 
@@ -133,14 +133,13 @@ def _make_monitor(rate: float, out):
 
 def main(argv=None) -> int:
     args = _parse_args(sys.argv[1:] if argv is None else argv)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # before rclpy starts DDS
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
     from .gravity_compensation_node import GravityCompensationNode
-    from .node_main import spin_until_shutdown
+    from .node_main import init_or_exit, spin_until_shutdown
     from .ros_params import ConfigurationError
     from .simulator_node import SimulatorNode
 
@@ -153,9 +152,9 @@ def main(argv=None) -> int:
     print(f"twor_sim demo: simulator + gravity compensation "
           f"({'config ' + str(config) if config else 'no config file found: defaults'}; "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
-          f"discovery {os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}). Ctrl-C stops.", file=out, flush=True)
+          f"discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')}). Ctrl-C stops.", file=out, flush=True)
 
-    rclpy.init(args=ros_args)
+    init_or_exit("twor_sim demo", ros_args)
     nodes = []
     monitor = None
     status = 0

@@ -11,6 +11,7 @@ forever (seen about 1 run in 20). A bounded wait re-checks ``rclpy.ok()``.
 
 from __future__ import annotations
 
+import sys
 from typing import Callable
 
 import rclpy
@@ -31,8 +32,19 @@ def spin_until_shutdown(executor, poll: float = 0.2, *, until: Callable[[], bool
             break  # the context went down mid-wait (signal): a normal exit
 
 
+def init_or_exit(name: str, args=None) -> None:
+    """``rclpy.init``; malformed ROS arguments (a bad ``-p`` rule, an unreadable params
+    file) end the process with the reason on one line and status 2, not a traceback."""
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as e:  # rclpy's RCLError: "failed to initialize rcl: Couldn't parse ..."
+        reason = str(e).split(", at /")[0].removeprefix("failed to initialize rcl: ")
+        print(f"[{name}] invalid ROS arguments: {reason}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
-    rclpy.init(args=args)
+    init_or_exit(name, args)
     node = None
     try:
         node = make_node()
