@@ -203,15 +203,30 @@ def test_stale_feedforward_drops_to_zero_on_joint_state_time(executor, setup):
     ("masses", [1.0, 0.0], "'masses' must be > 0"),
     ("lengths", [1.0], "'lengths' must have exactly 2 values"),
     ("joint_names", ["a", "a"], "'joint_names' must be 2 distinct"),
-    ("feedforward_timeout", -0.1, "feedforward_timeout"),
-    ("kp", "high", "type"),  # refused by rclpy itself ("Wrong parameter type, ...")
+    ("feedforward_timeout", -0.1,
+     "parameter 'feedforward_timeout' must be finite and between 0 and 1000000000 (got -0.1)"),
+    ("feedforward_timeout", float("nan"),
+     "parameter 'feedforward_timeout' must be finite and between 0 and 1000000000 (got nan)"),
+    ("kp", "high", "parameter 'kp' must be a list of doubles (got the string 'high')"),
+    ("kp", None, "parameter 'kp' cannot be unset or deleted"),  # NOT_SET: `ros2 param delete`
+    ("target_positions", None, "parameter 'target_positions' cannot be unset or deleted"),
+    ("target_positions", ["a", "b"],
+     "parameter 'target_positions' must be a list of doubles (got the string list ['a', 'b'])"),
+    ("gravity", [1, 2], "parameter 'gravity' must be a double (got the integer list [1, 2])"),
 ])
 def test_invalid_run_time_change_refused_with_reason(executor, setup, name, value, reason):
     ctl, probe = setup(kp=[5.0, 5.0], target_positions=[0.1, 0.2])
     before = ctl.config
+    values = {n: ctl.get_parameter(n) for n in ("kp", "target_positions", name)}
     result = ctl.set_parameters([Parameter(name, value=value)])[0]
     assert not result.successful and reason in result.reason
+    if reason.startswith("parameter"):
+        assert result.reason == reason
     assert ctl.config == before
+    for n, p in values.items():
+        assert ctl.get_parameter(n).type_ == p.type_ and list(np.atleast_1d(ctl.get_parameter(n).value)) == \
+            list(np.atleast_1d(p.value)), n
+        assert ctl.describe_parameter(n).type == p.type_.value, n
     tau = exchange(executor, probe, 0, q=(0.3, -0.5))
     np.testing.assert_allclose(tau, expected(P, (0.3, -0.5), kp=(5.0, 5.0), target=(0.1, 0.2)), atol=1e-12)
 
@@ -238,13 +253,39 @@ def test_run_time_changes_take_effect(executor, setup):
     np.testing.assert_allclose(tau, expected(p2, q), atol=1e-12)
 
 
-def test_invalid_start_up_parameters_raise_configuration_error(ros_context):
-    for name, value, reason in [("kd", [-1.0, 0.0], "'kd' must be >= 0"),
-                                ("target_positions", [0.1], "exactly 2 values"),
-                                ("gravity", "down", "must be of type double")]:
+@pytest.mark.parametrize("name, value, reason", [
+    ("kd", [-1.0, 0.0], "parameter 'kd' must be >= 0 (got [-1.0, 0.0])"),
+    ("target_positions", [0.1], "parameter 'target_positions' must have exactly 2 values (got 1: [0.1])"),
+    ("gravity", "down", "parameter 'gravity' must be a double (got the string 'down')"),
+    ("gravity", float("nan"), "parameter 'gravity' must be finite and between -1000 and 1000 (got nan)"),
+    ("feedforward_timeout", -1, "parameter 'feedforward_timeout' must be finite and between 0 and 1000000000 (got -1)"),
+    ("kp", None, "parameter 'kp' must have exactly 2 values (got 0: [])"),  # None: as `-p kp:=[]` arrives
+    ("kp", "high", "parameter 'kp' must be a list of doubles (got the string 'high')"),
+    ("joint_names", None, "parameter 'joint_names' must be 2 distinct non-empty names (got [])"),
+])
+def test_invalid_start_up_parameters_raise_configuration_error(ros_context, name, value, reason):
+    with pytest.raises(ConfigurationError) as e:
+        GravityCompensationNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+    assert str(e.value) == reason
+
+
+@pytest.mark.parametrize("name, reason", [
+    ("kp", "parameter 'kp' must have exactly 2 values (got 0: [])"),
+    ("kd", "parameter 'kd' must have exactly 2 values (got 0: [])"),
+    ("masses", "parameter 'masses' must have exactly 2 values (got 0: [])"),
+    ("gravity", "parameter 'gravity' must be a double (got an empty list)"),
+])
+def test_empty_list_on_the_command_line_is_refused_with_a_sentence(name, reason):
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["--ros-args", "-p", f"{name}:=[]"])
+    try:
         with pytest.raises(ConfigurationError) as e:
-            GravityCompensationNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
-        assert reason in str(e.value)
+            GravityCompensationNode(context=ctx)
+        assert str(e.value) == reason
+    finally:
+        rclpy.shutdown(context=ctx)
 
 
 @pytest.mark.parametrize("args", [
@@ -267,14 +308,19 @@ def test_empty_target_from_yaml_and_command_line(args):
 
 
 @pytest.mark.slow
-def test_installed_executable_exits_2_with_a_reason_on_bad_parameters(colcon_install):
+@pytest.mark.parametrize("arg, reason", [
+    ("kp:=[-1.0, 2.0]", "parameter 'kp' must be >= 0 (got [-1.0, 2.0])"),
+    ("kp:=[]", "parameter 'kp' must have exactly 2 values (got 0: [])"),
+    ("gravity:=abc", "parameter 'gravity' must be a double (got the string 'abc')"),
+])
+def test_installed_executable_exits_2_with_a_reason_on_bad_parameters(colcon_install, arg, reason):
     exe = colcon_install / "lib/twor_sim/gravity_compensation_node"
-    proc = subprocess.run([str(exe), "--ros-args", "-p", "kp:=[-1.0, 2.0]"], env=installed_env(colcon_install),
+    proc = subprocess.run([str(exe), "--ros-args", "-p", arg], env=installed_env(colcon_install),
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert lines == ["[gravity_compensation] invalid configuration: parameter 'kp' must be >= 0 (got [-1.0, 2.0])"]
+    assert lines == [f"[gravity_compensation] invalid configuration: {reason}"]
 
 
 @pytest.mark.slow

@@ -35,6 +35,7 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from conftest import spin_until  # noqa: E402
 from twor_sim.ros_params import ConfigurationError  # noqa: E402
+from twor_sim.simulator_node import SPECS as SIM_SPECS  # noqa: E402
 from twor_sim.simulator_node import SimulatorNode  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -491,14 +492,17 @@ def graph_has_node(h_node, name):
     ("masses", [0.0, 1.0]),
     ("masses", [1.0]),
     ("masses", [1.0, float("nan")]),
+    ("masses", None),  # None: no type, as `-p masses:=[]` or YAML `masses: []` arrive
     ("lengths", [-1.0, 1.0]),
     ("gravity", float("nan")),
     ("gravity", 5000.0),
     ("gravity", "strong"),
+    ("gravity", None),
     ("physics_rate", 0.0),
     ("publish_rate", 2000.0),
     ("publish_rate", 0.0),
     ("integrator", "euler"),
+    ("integrator", None),
     ("initial_positions", [float("inf"), 0.0]),
     ("initial_velocities", [0.0]),
     ("damping", [-0.1, 0.0]),
@@ -507,12 +511,13 @@ def graph_has_node(h_node, name):
     ("real_time_factor", -1.0),
     ("joint_names", ["a", "a"]),
     ("joint_names", ["a", ""]),
+    ("joint_names", None),
     ("wait_for_command", "yes"),
 ])
 def test_invalid_parameters_are_refused_at_startup(ros_context, name, value):
     watcher = Node("watcher", context=ros_context)
     try:
-        with pytest.raises(ConfigurationError, match=f"'{name}'") as excinfo:
+        with pytest.raises(ConfigurationError, match=f"^parameter '{name}' ") as excinfo:
             SimulatorNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
         assert "\n" not in str(excinfo.value)
         # The refused node does not linger half-started in the ROS graph (with its
@@ -528,6 +533,113 @@ def test_invalid_parameters_are_refused_at_startup(ros_context, name, value):
             ok.destroy_node()
     finally:
         watcher.destroy_node()
+
+
+RANGES = {s.name: s.range for s in SIM_SPECS}
+
+
+def out_of_range(name, got):
+    """The refusal of a value outside a parameter's declared range (bounds from SPECS)."""
+    lo, hi = RANGES[name]
+    return f"parameter '{name}' must be finite and between {lo:.15g} and {hi:.15g} (got {got})"
+
+
+# Expected refusals: a sentence of the binding's own (type, range, unset, fixed after
+# start-up), compared whole; one ending in "..." comes from the node's build_config and
+# is compared by its beginning (its wording belongs to simulator_node).
+STARTUP_REFUSALS = [
+    ("masses", None, "parameter 'masses' must have exactly 2 values (got 0: [])"),
+    ("masses", [], "parameter 'masses' must have exactly 2 values (got 0: [])"),
+    ("masses", ["a", "b"], "parameter 'masses' must be a list of doubles (got the string list ['a', 'b'])"),
+    ("masses", 1.0, "parameter 'masses' must be a list of doubles (got the double 1)"),
+    ("gravity", None, "parameter 'gravity' must be a double (got an empty list)"),
+    ("gravity", "strong", "parameter 'gravity' must be a double (got the string 'strong')"),
+    ("gravity", True, "parameter 'gravity' must be a double (got the bool true)"),
+    ("gravity", float("nan"), "parameter 'gravity' must be finite and between -1000 and 1000 (got nan)"),
+    ("gravity", 5000.0, "parameter 'gravity' must be finite and between -1000 and 1000 (got 5000)"),
+    ("gravity", -5000, "parameter 'gravity' must be finite and between -1000 and 1000 (got -5000)"),
+    ("integrator", None, "parameter 'integrator' must be a string (got an empty list)"),
+    ("integrator", 4, "parameter 'integrator' must be a string (got the integer 4)"),
+    ("integrator", "euler", "parameter 'integrator' ..."),
+    ("joint_names", None, "parameter 'joint_names' must be 2 distinct non-empty names (got [])"),
+    ("joint_names", [1, 2], "parameter 'joint_names' must be a list of strings (got the integer list [1, 2])"),
+    ("physics_rate", 0.0, out_of_range("physics_rate", "0")),
+    ("physics_rate", float("inf"), out_of_range("physics_rate", "inf")),
+    ("real_time_factor", float("-inf"), out_of_range("real_time_factor", "-inf")),
+    ("command_timeout", -1, out_of_range("command_timeout", "-1")),
+    ("wait_for_command", "yes", "parameter 'wait_for_command' must be a bool (true or false) (got the string 'yes')"),
+    ("publish_clock", 1, "parameter 'publish_clock' must be a bool (true or false) (got the integer 1)"),
+    ("initial_positions", None, "parameter 'initial_positions' must have exactly 2 values (got 0: [])"),
+    ("initial_positions", [True, False],
+     "parameter 'initial_positions' must be a list of doubles (got the bool list [true, false])"),
+    ("publish_rate", 2000.0, "parameter 'publish_rate' ..."),
+]
+
+
+def assert_sentence(reason, expected):
+    if expected.endswith("..."):
+        assert reason.startswith(expected[:-3]) and len(reason) > len(expected) - 3, reason
+    else:
+        assert reason == expected
+    assert "\n" not in reason and "Traceback" not in reason
+
+
+@pytest.mark.parametrize("name, value, expected", STARTUP_REFUSALS)
+def test_start_up_refusals_are_one_clear_sentence(ros_context, name, value, expected):
+    with pytest.raises(ConfigurationError) as excinfo:
+        SimulatorNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)], autostart=False)
+    assert_sentence(str(excinfo.value), expected)
+
+
+@pytest.mark.parametrize("name, kind", [("masses", "must have exactly 2 values (got 0: [])"),
+                                        ("gravity", "must be a double (got an empty list)"),
+                                        ("integrator", "must be a string (got an empty list)"),
+                                        ("joint_names", "must be 2 distinct non-empty names (got [])")])
+def test_empty_list_on_the_command_line_is_refused_with_a_sentence(name, kind):
+    """`-p name:=[]` through rcl's own argument parsing (it arrives with no type)."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["--ros-args", "-p", f"{name}:=[]"])
+    try:
+        with pytest.raises(ConfigurationError) as excinfo:
+            SimulatorNode(context=ctx, autostart=False)
+        assert str(excinfo.value) == f"parameter '{name}' {kind}"
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
+def test_yaml_and_command_line_values_of_every_type(ros_context, tmp_path):
+    """A parameters file and -p overrides reach the node with their declared types (double,
+    double[], string, string[], bool), integer literals as doubles, -p over the file."""
+    yaml = tmp_path / "params.yaml"
+    yaml.write_text(
+        "/**:\n  ros__parameters:\n    masses: [1, 2]\n    gravity: 10\n    joint_names: [a, b]\n"
+        "simulator:\n  ros__parameters:\n    integrator: symplectic_euler\n    physics_rate: 2000\n"
+        "    publish_rate: 50.0\n    wait_for_command: true\n    initial_positions: [0.5, -0.25]\n"
+        "    damping: [0.1, 0.2]\n")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["--ros-args", "--params-file", str(yaml), "-p", "lengths:=[2, 1]",
+                                  "-p", "gravity:=3", "-p", "publish_clock:=true", "-p", "command_timeout:=2",
+                                  "-p", "joint_names:=[shoulder, elbow]"])
+    try:
+        sim = SimulatorNode(context=ctx, autostart=False)
+        T = Parameter.Type
+        want = {"masses": (T.DOUBLE_ARRAY, [1.0, 2.0]), "lengths": (T.DOUBLE_ARRAY, [2.0, 1.0]),
+                "gravity": (T.DOUBLE, 3.0), "joint_names": (T.STRING_ARRAY, ["shoulder", "elbow"]),
+                "integrator": (T.STRING, "symplectic_euler"), "physics_rate": (T.DOUBLE, 2000.0),
+                "publish_rate": (T.DOUBLE, 50.0), "wait_for_command": (T.BOOL, True),
+                "publish_clock": (T.BOOL, True), "command_timeout": (T.DOUBLE, 2.0),
+                "initial_positions": (T.DOUBLE_ARRAY, [0.5, -0.25]), "damping": (T.DOUBLE_ARRAY, [0.1, 0.2])}
+        for name, (type_, value) in want.items():
+            p = sim.get_parameter(name)
+            assert p.type_ == type_, name
+            assert (list(p.value) if isinstance(value, list) else p.value) == value, name
+            assert sim.describe_parameter(name).type == type_.value, name
+        c = sim.simulator.config
+        assert (c.params.m2, c.params.l1, c.params.g, c.physics_rate, c.integrator, c.damping) == \
+            (2.0, 2.0, 3.0, 2000.0, "symplectic_euler", (0.1, 0.2))
+        sim.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
 
 
 def test_integer_literals_are_accepted_for_doubles_at_startup(ros_context, executor):
@@ -548,47 +660,136 @@ def test_integer_literals_are_accepted_for_doubles_at_startup(ros_context, execu
     assert deviation([s for s in h.samples if s.step <= 500], ref) < TOL
 
 
-@pytest.mark.parametrize("param, reason_has", [
-    (Parameter("masses", value=[0.0, 1.0]), "masses"),
-    (Parameter("masses", value=[0, 1]), "masses"),  # integer array: coerced, then refused as <= 0
-    (Parameter("lengths", value=[1.0, 2.0, 3.0]), "lengths"),
-    (Parameter("gravity", value=float("inf")), "gravity"),
-    (Parameter("publish_rate", value=5000.0), "publish_rate"),
-    (Parameter("integrator", value="euler"), "integrator"),
-    (Parameter("damping", value=[-1.0, 0.0]), "damping"),
-    (Parameter("effort_limits", value=[1.0, -1.0]), "effort_limits"),
-    (Parameter("command_timeout", value=float("nan")), "command_timeout"),
-    (Parameter("real_time_factor", value=-2.0), "real_time_factor"),
-    (Parameter("joint_names", value=["j", "j"]), "joint_names"),
-    (Parameter("initial_positions", value=[float("nan"), 0.0]), "initial_positions"),
-    # read-only after start-up
-    (Parameter("physics_rate", value=500.0), "physics_rate"),
-    (Parameter("wait_for_command", value=True), "wait_for_command"),
-    (Parameter("publish_clock", value=True), "publish_clock"),
-    # wrong type (rclpy's own reason)
-    (Parameter("gravity", value="strong"), ""),
+T = Parameter.Type
+FIXED = "is fixed after start-up; restart the node with -p {0}:=<value>"
+
+
+@pytest.mark.parametrize("param, expected", [
+    (Parameter("masses", value=[0.0, 1.0]), "parameter 'masses' ..."),
+    (Parameter("masses", value=[0, 1]), "parameter 'masses' ..."),  # integer array: coerced, then refused as <= 0
+    (Parameter("masses", value="abc"), "parameter 'masses' must be a list of doubles (got the string 'abc')"),
+    # `ros2 param set masses "[]"` sends an empty bool[]: taken as an empty list of doubles
+    (Parameter("masses", T.BOOL_ARRAY, []), "parameter 'masses' must have exactly 2 values (got 0: [])"),
+    (Parameter("masses"), "parameter 'masses' cannot be unset or deleted"),  # NOT_SET: `ros2 param delete`
+    (Parameter("lengths", value=[1.0, 2.0, 3.0]), "parameter 'lengths' ..."),
+    (Parameter("gravity", value=float("inf")),
+     "parameter 'gravity' must be finite and between -1000 and 1000 (got inf)"),
+    (Parameter("gravity", value=float("nan")),
+     "parameter 'gravity' must be finite and between -1000 and 1000 (got nan)"),
+    (Parameter("gravity", value=5000), "parameter 'gravity' must be finite and between -1000 and 1000 (got 5000)"),
+    (Parameter("gravity", value="strong"), "parameter 'gravity' must be a double (got the string 'strong')"),
+    (Parameter("gravity", value=[9.81]), "parameter 'gravity' must be a double (got the double list [9.81])"),
+    (Parameter("gravity"), "parameter 'gravity' cannot be unset or deleted"),
+    (Parameter("publish_rate", value=5000.0), "parameter 'publish_rate' ..."),
+    (Parameter("publish_rate", value=0.0), out_of_range("publish_rate", "0")),
+    (Parameter("integrator", value="euler"), "parameter 'integrator' ..."),
+    (Parameter("integrator", value=[]), "parameter 'integrator' must be a string (got an empty list)"),
+    (Parameter("damping", value=[-1.0, 0.0]), "parameter 'damping' ..."),
+    (Parameter("effort_limits", value=[1.0, -1.0]), "parameter 'effort_limits' ..."),
+    (Parameter("command_timeout", value=float("nan")), out_of_range("command_timeout", "nan")),
+    (Parameter("command_timeout", value=-1), out_of_range("command_timeout", "-1")),
+    (Parameter("real_time_factor", value=-2.0), out_of_range("real_time_factor", "-2")),
+    (Parameter("joint_names", value=["j", "j"]), "parameter 'joint_names' must be 2 distinct non-empty names ..."),
+    (Parameter("joint_names", value=[1, 2]),
+     "parameter 'joint_names' must be a list of strings (got the integer list [1, 2])"),
+    (Parameter("initial_positions", value=[float("nan"), 0.0]), "parameter 'initial_positions' ..."),
+    # fixed after start-up, whatever the value
+    (Parameter("physics_rate", value=500.0), "parameter 'physics_rate' " + FIXED.format("physics_rate")),
+    (Parameter("physics_rate", value="fast"), "parameter 'physics_rate' " + FIXED.format("physics_rate")),
+    (Parameter("physics_rate"), "parameter 'physics_rate' cannot be unset or deleted"),
+    (Parameter("wait_for_command", value=True), "parameter 'wait_for_command' " + FIXED.format("wait_for_command")),
+    (Parameter("publish_clock", value=True), "parameter 'publish_clock' " + FIXED.format("publish_clock")),
 ])
-def test_invalid_parameters_are_refused_at_run_time(ros_context, executor, param, reason_has):
+def test_invalid_parameters_are_refused_at_run_time(ros_context, executor, param, expected):
     h = Harness(ros_context, executor, real_time_factor=FAST)
-    values = {n: h.sim.get_parameter(n).value for n in ("masses", "gravity", param.name)}
+    names = ("masses", "gravity", param.name)
+    before = {n: h.sim.get_parameter(n) for n in names}
+    described = {n: h.sim.describe_parameter(n).type for n in names}
     config = h.sim.simulator.config
+
+    def unchanged():
+        for n, p in before.items():
+            now = h.sim.get_parameter(n)
+            assert now.type_ == p.type_, n
+            assert np.array_equal(np.atleast_1d(now.value), np.atleast_1d(p.value)), n
+            assert h.sim.describe_parameter(n).type == described[n], n  # `ros2 param describe` too
+        assert h.sim.simulator.config == config
+
     (result,) = h.set_params(param)  # through the parameter service, as `ros2 param set` does
     assert not result.successful
-    assert reason_has in result.reason and result.reason
-    # Nothing changed.
-    for n, v in values.items():
-        assert np.all(np.atleast_1d(h.sim.get_parameter(n).value) == np.atleast_1d(v)), n
-    assert h.sim.simulator.config == config
-    # Also when called in-process.
+    assert_sentence(result.reason, expected)
+    unchanged()
+    # Also when called in-process, alone and atomically with a valid change.
     (result,) = h.sim.set_parameters([param])
-    assert not result.successful and reason_has in result.reason
+    assert not result.successful
+    assert_sentence(result.reason, expected)
+    result = h.sim.set_parameters_atomically([Parameter("gravity", value=1.5), param])
+    assert not result.successful
+    assert_sentence(result.reason, expected)
+    unchanged()
 
 
-def test_read_only_refusal_says_so(ros_context, executor):
+def test_fixed_parameters_say_how_to_change_them(ros_context, executor):
     h = Harness(ros_context, executor, real_time_factor=FAST)
     (result,) = h.set_params(Parameter("physics_rate", value=2000.0))
-    assert not result.successful and "read-only" in result.reason
+    assert not result.successful
+    assert result.reason == ("parameter 'physics_rate' is fixed after start-up; "
+                             "restart the node with -p physics_rate:=<value>")
     assert h.sim.get_parameter("physics_rate").value == 1000.0
+    # Setting a fixed parameter to the value it has is a no-op, not an error (so
+    # `ros2 param load` of the start-up file works); 1000 is the integer literal.
+    results = h.set_params(Parameter("physics_rate", value=1000), Parameter("wait_for_command", value=False),
+                           Parameter("publish_clock", value=False))
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert h.sim.get_parameter("physics_rate").type_ == Parameter.Type.DOUBLE
+
+
+def test_run_time_changes_of_every_type_are_accepted(ros_context, executor):
+    """double, double[], string, string[] and bool (a fixed one, to the value it has)
+    through the parameter service; each keeps its type."""
+    h = Harness(ros_context, executor, real_time_factor=FAST)
+    results = h.set_params(Parameter("gravity", value=2.5), Parameter("masses", value=[2.0, 3.0]),
+                           Parameter("integrator", value="symplectic_euler"),
+                           Parameter("joint_names", value=["a", "b"]), Parameter("wait_for_command", value=False))
+    assert all(r.successful for r in results), [r.reason for r in results]
+    for name, type_ in [("gravity", T.DOUBLE), ("masses", T.DOUBLE_ARRAY), ("integrator", T.STRING),
+                        ("joint_names", T.STRING_ARRAY), ("wait_for_command", T.BOOL)]:
+        assert h.sim.get_parameter(name).type_ == type_, name
+        assert h.sim.describe_parameter(name).type == type_.value, name
+    c = h.sim.simulator.config
+    assert (c.params.g, c.params.m1, c.params.m2, c.integrator) == (2.5, 2.0, 3.0, "symplectic_euler")
+
+
+def test_descriptors_for_ros2_param_describe(ros_context, executor):
+    """What `ros2 param describe` and `ros2 param get` show, through the node's services."""
+    h = Harness(ros_context, executor, real_time_factor=FAST)
+    names = ["gravity", "physics_rate", "masses", "integrator", "joint_names", "publish_clock", "command_timeout"]
+    h.set_params(Parameter("gravity", value="strong"))  # refused: must not change the type shown
+
+    def ask(call):
+        assert h.params.wait_for_services(timeout_sec=10.0)
+        future = call()
+        h.spin_until(future.done, what="a parameter service")
+        return future.result()
+
+    d = {n: x for n, x in zip(names, ask(lambda: h.params.describe_parameters(names)).descriptors)}
+    types = ask(lambda: h.params.get_parameter_types(names)).types
+    assert [T(t) for t in types] == [T.DOUBLE, T.DOUBLE, T.DOUBLE_ARRAY, T.STRING, T.STRING_ARRAY,
+                                     T.BOOL, T.DOUBLE]
+    assert [T(d[n].type) for n in names] == [T(t) for t in types]
+    g = d["gravity"]
+    assert g.description.startswith("gravity (m/s^2)")
+    assert [(r.from_value, r.to_value) for r in g.floating_point_range] == [(-1000.0, 1000.0)]
+    assert g.additional_constraints == "must be a double (integers accepted), finite and between -1000 and 1000"
+    lo, hi = RANGES["physics_rate"]
+    assert [(r.from_value, r.to_value) for r in d["physics_rate"].floating_point_range] == [(lo, hi)]
+    for n in ("physics_rate", "publish_clock"):
+        assert d[n].additional_constraints.endswith("; fixed after start-up"), n
+    assert d["publish_clock"].additional_constraints == "must be a bool (true or false); fixed after start-up"
+    assert d["masses"].additional_constraints == "must be a list of doubles (integers accepted)"
+    assert d["joint_names"].additional_constraints == "must be a list of strings"
+    values = ask(lambda: h.params.get_parameters(names)).values
+    assert values[0].double_value == 9.81 and list(values[2].double_array_value) == [1.0, 1.0]
 
 
 def test_integer_literals_are_accepted_at_run_time(ros_context, executor):
@@ -755,6 +956,116 @@ def test_commands_take_effect_at_sample_boundaries(ros_context, executor, rtf, p
         worst = max(worst, float(np.max(np.abs(x - np.array(b.x)))))
         checked += 1
     assert worst < TOL, f"worst interval deviation {worst:.2e} over {checked} intervals"
+
+
+def test_start_up_is_logged_in_one_line(ros_context, capfd):
+    sim = SimulatorNode(context=ros_context, autostart=False, parameter_overrides=[
+        Parameter("publish_rate", value=50.0), Parameter("wait_for_command", value=True)])
+    try:
+        deadline = time.monotonic() + 5.0
+        err = ""
+        while "simulating 2R arm" not in err:  # (console output may lag a little)
+            assert time.monotonic() < deadline, err
+            err += capfd.readouterr().err
+            time.sleep(0.01)
+        line = next(ln for ln in err.splitlines() if "simulating 2R arm" in ln)
+        assert "INFO" in line
+        assert line.endswith("simulating 2R arm: rk4 at 1000 Hz, joint_states at 50 Hz, real time x1 "
+                             "(wait_for_command=true, publish_clock=false)"), line
+    finally:
+        sim.destroy_node()
+
+
+def test_publish_rate_below_one_hertz_is_refused():
+    """A sample runs with the lock held: one per 1000 s would block commands for long."""
+    from twor_sim.simulator_node import SPECS, build_config
+
+    spec = next(p for p in SPECS if p.name == "publish_rate")
+    assert spec.range[0] == 1.0
+    values = {p.name: p.default for p in SPECS}
+    assert build_config({**values, "publish_rate": 1.0}).publish_rate == 1.0
+    with pytest.raises(ValueError, match="'publish_rate' must be >= 1 "):
+        build_config({**values, "publish_rate": 0.5})
+
+
+def test_a_failing_physics_thread_shuts_the_node_down(ros_context):
+    """An unexpected error in the physics thread must not leave a node running without
+    physics: it is logged (FATAL) and the node's context goes down."""
+    sim = SimulatorNode(context=ros_context, autostart=False,
+                        parameter_overrides=[Parameter("real_time_factor", value=QUICK)])
+    try:
+        calls = []
+
+        def broken_step(n=1):
+            calls.append(n)
+            raise RuntimeError("injected failure")
+
+        sim.simulator.step = broken_step
+        assert not sim.failed
+        sim.start()
+        deadline = time.monotonic() + 5.0
+        while ros_context.ok():
+            assert time.monotonic() < deadline, "the context is still up after the physics thread failed"
+            time.sleep(0.01)
+        assert sim.failed and calls
+        deadline = time.monotonic() + 5.0
+        while any(t.name == "twor_sim_physics" for t in threading.enumerate()):
+            assert time.monotonic() < deadline, "the physics thread did not end"
+            time.sleep(0.01)
+    finally:
+        sim.destroy_node()
+
+
+def test_run_node_exits_with_status_1_when_the_physics_thread_fails():
+    """node_main.run_node (the executables' main) on the default context: the failure ends
+    the spin and the process's exit status is 1."""
+    from twor_sim.node_main import run_node
+
+    def make_node():
+        node = SimulatorNode(autostart=False)
+
+        def broken_step(n=1):
+            raise RuntimeError("injected failure")
+
+        node.simulator.step = broken_step
+        node.start()
+        return node
+
+    t0 = time.monotonic()
+    with pytest.raises(SystemExit) as excinfo:
+        run_node(make_node, "simulator", args=[])
+    assert excinfo.value.code == 1
+    assert time.monotonic() - t0 < 5.0
+    assert not rclpy.ok()
+
+
+def test_changes_wake_the_physics_thread_at_once(ros_context, executor):
+    """At real_time_factor 0.01 and 1 sample per simulated second the physics thread's
+    next wake-up is 100 s away: a change of real_time_factor must act now, not then.
+    While paused it sleeps until resumed (no polling)."""
+    h = Harness(ros_context, executor, real_time_factor=0.01, publish_rate=1.0)
+    ticks = []
+    inner = h.sim._tick
+
+    def counted():
+        ticks.append(time.monotonic())
+        return inner()
+
+    h.sim._tick = counted
+    t0 = time.monotonic()
+    (result,) = h.set_params(Parameter("real_time_factor", value=QUICK))
+    assert result.successful, result.reason
+    h.until_step(2000, timeout=5.0)  # 2 s of simulated time: 0.1 s of wall time at x20
+    assert time.monotonic() - t0 < 3.0
+    paused_at = h.pause(True)
+    n = len(ticks)
+    h.spin_for(0.3)
+    assert len(ticks) - n <= 1, "the physics thread polls while paused"
+    assert h.steps() == paused_at
+    t0 = time.monotonic()
+    h.pause(False)
+    h.until_step(paused_at + 1000, timeout=5.0)
+    assert time.monotonic() - t0 < 3.0
 
 
 def test_destroy_stops_the_physics_thread(ros_context):

@@ -117,24 +117,34 @@ def test_installed_node_publishes_and_exits_cleanly(launch, ros_context, executo
     assert "Traceback" not in err and "Traceback" not in out, err
 
 
-@pytest.mark.parametrize("param, name", [
-    ("masses:=[0.0,1.0]", "masses"),
-    ("publish_rate:=5000.0", "publish_rate"),
-    ("integrator:=euler", "integrator"),
-    ("gravity:=strong", "gravity"),
-    ("physics_rate:=0.0", "physics_rate"),
+@pytest.mark.parametrize("param, name, sentence", [
+    ("masses:=[0.0,1.0]", "masses", None),
+    ("publish_rate:=5000.0", "publish_rate", None),
+    ("integrator:=euler", "integrator", None),
+    ("gravity:=strong", "gravity", "parameter 'gravity' must be a double (got the string 'strong')"),
+    ("physics_rate:=0.0", "physics_rate", None),
+    # `[]` arrives with no type: an empty list, refused in a sentence (it used to crash)
+    ("masses:=[]", "masses", "parameter 'masses' must have exactly 2 values (got 0: [])"),
+    ("gravity:=[]", "gravity", "parameter 'gravity' must be a double (got an empty list)"),
+    ("integrator:=[]", "integrator", "parameter 'integrator' must be a string (got an empty list)"),
+    ("joint_names:=[]", "joint_names", "parameter 'joint_names' must be 2 distinct non-empty names (got [])"),
+    ("gravity:=.nan", "gravity", "parameter 'gravity' must be finite and between -1000 and 1000 (got nan)"),
+    ("wait_for_command:=maybe", "wait_for_command",
+     "parameter 'wait_for_command' must be a bool (true or false) (got the string 'maybe')"),
 ])
-def test_invalid_parameter_exits_nonzero_with_a_one_line_reason(launch, param, name):
+def test_invalid_parameter_exits_nonzero_with_a_one_line_reason(launch, param, name, sentence):
     proc = launch(param)
     try:
         out, err = proc.communicate(timeout=START_TIMEOUT)
     except subprocess.TimeoutExpired:
         pytest.fail(f"simulator_node with {param} did not exit")
-    assert proc.returncode not in (0, None)
+    assert proc.returncode == 2, err
     assert "Traceback" not in err and "Traceback" not in out, err
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1, err
     assert f"'{name}'" in lines[0] and "simulator" in lines[0], lines[0]
+    if sentence is not None:
+        assert lines[0] == f"[simulator] invalid configuration: {sentence}"
 
 
 def test_integer_literals_start_fine(launch, ros_context, executor):

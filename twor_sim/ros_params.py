@@ -4,30 +4,59 @@ Both nodes describe their parameters as a list of :class:`ParamSpec` and hand a
 ``build(values) -> config`` function that raises ``ValueError`` with a sentence naming
 the parameter when the set of values is invalid. :class:`ParameterBinding` then
 
-* declares every parameter with a descriptor (description, range, read-only),
+* declares every parameter with a descriptor (description, range, constraints),
 * accepts integer literals for double parameters (``-p gravity:=10``,
-  ``masses:=[1, 2]``), at start-up and at run time,
+  ``masses:=[1, 2]``) and an empty list of any type for a list parameter (``[]``), at
+  start-up and at run time,
 * validates at start-up (raising :class:`ConfigurationError`, for ``main`` to print
   and exit non-zero) and on every run-time change (refusing it with the reason), and
 * hands each accepted configuration to ``apply(config)``.
+
+Every refusal is one sentence of ours naming the parameter: rclpy's own checks (type,
+range, read-only) answer in its words ("Wrong parameter type, expected '3' got '4'")
+and come before any callback, so the parameters are declared with dynamic typing and
+without rclpy's read-only flag, and the binding checks type, range and "fixed after
+start-up" itself. The descriptor still carries the description, the range and the
+constraints, for ``ros2 param describe``.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import threading
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
 
 __all__ = ["ConfigurationError", "ParamSpec", "ParameterBinding", "exit_on_configuration_error"]
 
+T = Parameter.Type
+
+#: What a parameter of each type must be, in the refusal sentences.
+_KIND = {
+    T.BOOL: "a bool (true or false)", T.INTEGER: "an integer", T.DOUBLE: "a double",
+    T.STRING: "a string", T.BYTE_ARRAY: "a list of bytes", T.BOOL_ARRAY: "a list of bools",
+    T.INTEGER_ARRAY: "a list of integers", T.DOUBLE_ARRAY: "a list of doubles",
+    T.STRING_ARRAY: "a list of strings",
+}
+_ELEMENT = {T.BYTE_ARRAY: "byte", T.BOOL_ARRAY: "bool", T.INTEGER_ARRAY: "integer",
+            T.DOUBLE_ARRAY: "double", T.STRING_ARRAY: "string"}
+
 
 class ConfigurationError(ValueError):
     """A node's parameters are invalid; the message is the sentence to show the user."""
+
+
+def _num(x: float) -> str:
+    """A number as a user wrote it: 1000000 (not 1e+06), 0.001, nan, -inf."""
+    return format(x, ".15g")
+
+
+def _is_array(t: Parameter.Type) -> bool:
+    return t in _ELEMENT
 
 
 @dataclass(frozen=True)
@@ -35,44 +64,36 @@ class ParamSpec:
     name: str
     default: Any
     description: str
-    read_only: bool = False  # fixed after start-up (changing it is refused with a reason)
-    range: tuple[float, float] | None = None  # for scalar doubles: shown by `ros2 param describe`
+    read_only: bool = False  # fixed after start-up: a run-time change is refused with a reason
+    range: tuple[float, float] | None = None  # for scalar doubles: checked, and shown by `ros2 param describe`
     type: Parameter.Type | None = None  # needed where the default is an empty list
-
-    def descriptor(self) -> ParameterDescriptor:
-        d = ParameterDescriptor(description=self.description, read_only=self.read_only)
-        if self.range is not None:
-            d.floating_point_range = [FloatingPointRange(
-                from_value=float(self.range[0]), to_value=float(self.range[1]), step=0.0)]
-        if self.read_only:
-            d.additional_constraints = "fixed after start-up"
-        return d
 
     @property
     def param_type(self) -> Parameter.Type:
         if self.type is not None:
             return self.type
-        return Parameter.Type.from_parameter_value(self.default)
+        return T.from_parameter_value(self.default)
 
+    def constraints(self) -> str:
+        """The rules of this parameter in words (``additional_constraints``)."""
+        text = f"must be {_KIND[self.param_type]}"
+        if self.param_type in (T.DOUBLE, T.DOUBLE_ARRAY):
+            text += " (integers accepted)"
+        if self.range is not None:
+            text += f", finite and between {_num(self.range[0])} and {_num(self.range[1])}"
+        if self.read_only:
+            text += "; fixed after start-up"
+        return text
 
-def _coerce(spec_type: Parameter.Type, param: Parameter) -> Parameter:
-    """An integer (array) given for a double (array) parameter, as doubles."""
-    if spec_type == Parameter.Type.DOUBLE and param.type_ == Parameter.Type.INTEGER:
-        return Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
-    if spec_type == Parameter.Type.DOUBLE_ARRAY and param.type_ == Parameter.Type.INTEGER_ARRAY:
-        return Parameter(param.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in param.value])
-    return param
-
-
-def _coerce_empty(spec: ParamSpec, param: Parameter) -> Parameter:
-    """An empty list set at run time for a typed list parameter, as that type: `ros2 param
-    set` sends `[]` as bool[], and NOT_SET would undeclare the parameter."""
-    if spec.type is None or param.type_ == spec.type:
-        return param
-    if param.type_ == Parameter.Type.NOT_SET or (
-            param.type_.name.endswith("_ARRAY") and len(param.value) == 0):
-        return Parameter(param.name, spec.type, [])
-    return param
+    def descriptor(self) -> ParameterDescriptor:
+        """The descriptor ``ros2 param describe`` shows. Dynamically typed and never
+        rclpy-read-only, so that every check (and its sentence) is the binding's."""
+        d = ParameterDescriptor(description=self.description, dynamic_typing=True,
+                                additional_constraints=self.constraints())
+        if self.range is not None:
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(self.range[0]), to_value=float(self.range[1]), step=0.0)]
+        return d
 
 
 def _plain(value: Any) -> Any:
@@ -82,12 +103,79 @@ def _plain(value: Any) -> Any:
     return list(value)
 
 
+def _shown(p: Parameter) -> str:
+    """A parameter value in words, for "(got ...)"."""
+    t, v = p.type_, _plain(p.value)
+    if t == T.NOT_SET:
+        return "no value"
+    if _is_array(t):
+        if not v:
+            return "an empty list"
+        if t == T.BOOL_ARRAY:
+            items = ", ".join("true" if b else "false" for b in v)
+        elif t == T.DOUBLE_ARRAY:
+            items = ", ".join(_num(x) for x in v)
+        else:
+            items = ", ".join(repr(x) for x in v)
+        return f"the {_ELEMENT[t]} list [{items}]"
+    if t == T.BOOL:
+        return f"the bool {'true' if v else 'false'}"
+    if t == T.STRING:
+        return f"the string {v!r}"
+    if t == T.DOUBLE:
+        return f"the double {_num(v)}"
+    return f"the integer {v}"
+
+
+def _coerce(spec: ParamSpec, p: Parameter) -> Parameter:
+    """The value as the parameter's own type where that is unambiguous: an integer
+    (list) for a double (list), an empty list of any type for a list (``ros2 param set``
+    sends ``[]`` as bool[]; ``-p name:=[]`` and YAML ``[]`` arrive with no type)."""
+    want = spec.param_type
+    if want == T.DOUBLE and p.type_ == T.INTEGER:
+        return Parameter(p.name, T.DOUBLE, float(p.value))
+    if want == T.DOUBLE_ARRAY and p.type_ == T.INTEGER_ARRAY:
+        return Parameter(p.name, T.DOUBLE_ARRAY, [float(v) for v in p.value])
+    if _is_array(want) and _is_array(p.type_) and p.type_ != want and len(p.value) == 0:
+        return Parameter(p.name, want, [])
+    return p
+
+
+def _check(spec: ParamSpec, p: Parameter) -> str | None:
+    """Why the (coerced) value is not acceptable for this parameter on its own, or None."""
+    name = spec.name
+    if p.type_ != spec.param_type:
+        return f"parameter '{name}' must be {_KIND[spec.param_type]} (got {_shown(p)})"
+    if spec.range is not None and p.type_ == T.DOUBLE:
+        lo, hi = spec.range
+        x = float(p.value)
+        if not (math.isfinite(x) and lo <= x <= hi):
+            return (f"parameter '{name}' must be finite and between {_num(lo)} and {_num(hi)} "
+                    f"(got {_num(x)})")
+    return None
+
+
+class _Refused(Parameter):
+    """Stands in, between the pre-set and the on-set callback, for a value the binding
+    has already refused: a string, so that rclpy's own descriptor checks (a range on a
+    double) let it through to the on-set callback, which answers with ``reason``."""
+
+    def __init__(self, name: str, reason: str) -> None:
+        super().__init__(name, T.STRING, reason)
+        self.reason = reason
+
+
+def _same(a: Parameter, b: Parameter) -> bool:
+    return a.type_ == b.type_ and _plain(a.value) == _plain(b.value)
+
+
 class ParameterBinding:
     """Declares ``specs`` on ``node``, builds the configuration, keeps it valid.
 
     ``build(values: dict[name, value]) -> config`` raises ``ValueError`` (reason) for an
     invalid set; ``apply(config)`` is called with each accepted run-time configuration.
-    The start-up configuration is :attr:`config`.
+    The start-up configuration is :attr:`config`. Raises :class:`ConfigurationError`
+    (one sentence naming the parameter) for invalid start-up values.
     """
 
     def __init__(self, node, specs: Sequence[ParamSpec], build: Callable[[dict], Any],
@@ -96,31 +184,23 @@ class ParameterBinding:
         self._specs = {s.name: s for s in specs}
         self._build = build
         self._apply = apply
-        self._pending = None
-        # Integer literals for doubles: fix the overrides before declaring. rclpy keeps
-        # them in Node._parameter_overrides (stable since Foxy; no public accessor).
-        overrides = getattr(node, "_parameter_overrides", {})
-        for name, spec in self._specs.items():
-            if name in overrides:
-                overrides[name] = _coerce(spec.param_type, overrides[name])
+        self._local = threading.local()  # pending config between on-set and post-set, per call
+        # Declared with no range and dynamic typing first, so that rclpy accepts whatever
+        # the overrides hold (YAML, -p) and the checks below give the reasons. A YAML or
+        # -p `[]` arrives with no type (NOT_SET): an empty list.
         for spec in specs:
-            try:
-                if spec.type is not None and not spec.default:
-                    # An empty list (default, YAML `[]`, `-p name:=[]`) arrives NOT_SET and
-                    # would stay uninitialised: give it the typed value [].
-                    node.declare_parameter(spec.name, spec.type, spec.descriptor())
-                    if node.get_parameter_or(spec.name).type_ == Parameter.Type.NOT_SET:
-                        node.set_parameters([Parameter(spec.name, spec.type, [])])
-                else:
-                    node.declare_parameter(spec.name, spec.default, spec.descriptor())
-            except InvalidParameterTypeException:
-                raise ConfigurationError(
-                    f"parameter '{spec.name}' must be of type "
-                    f"{spec.param_type.name.lower().replace('_array', '[]')} "
-                    f"(got {overrides[spec.name].value!r})" if spec.name in overrides else
-                    f"parameter '{spec.name}' has the wrong type") from None
-            except InvalidParameterValueException as e:
-                raise ConfigurationError(f"parameter '{spec.name}': {e}") from None
+            node.declare_parameter(spec.name, spec.default, ParameterDescriptor(dynamic_typing=True))
+        for spec in specs:
+            p = node.get_parameter(spec.name)
+            if p.type_ == T.NOT_SET:
+                p = Parameter(spec.name, T.BOOL_ARRAY, [])
+            p = _coerce(spec, p)
+            reason = _check(spec, p)
+            if reason is not None:
+                raise ConfigurationError(reason)
+            if not _same(p, node.get_parameter(spec.name)):
+                node.set_parameters([p])
+            node.set_descriptor(spec.name, spec.descriptor())
         try:
             self.config = build(self.values())
         except ValueError as e:
@@ -130,40 +210,67 @@ class ParameterBinding:
         node.add_post_set_parameters_callback(self._post_set)
 
     def values(self) -> dict[str, Any]:
-        out = {}
-        for name, spec in self._specs.items():
-            p = self._node.get_parameter(name)
-            out[name] = _plain(p.value) if p.type_ != Parameter.Type.NOT_SET else []
+        return {name: _plain(self._node.get_parameter(name).value) for name in self._specs}
+
+    # Run-time changes: coerce and check each → validate as a whole → apply.
+    def _refusal(self, p: Parameter) -> str | None:
+        """Why a run-time change of one of our parameters is refused on its own, or None."""
+        spec = self._specs[p.name]
+        if isinstance(p, _Refused):
+            return p.reason
+        if p.type_ == T.NOT_SET:
+            return f"parameter '{p.name}' cannot be unset or deleted"
+        if spec.read_only and not _same(p, self._node.get_parameter(p.name)):
+            return (f"parameter '{p.name}' is fixed after start-up; "
+                    f"restart the node with -p {p.name}:=<value>")
+        return _check(spec, p)
+
+    def _pre_set(self, params: list[Parameter]) -> list[Parameter]:
+        out = []
+        for p in params:
+            if p.name in self._specs:
+                p = _coerce(self._specs[p.name], p)
+                reason = self._refusal(p)
+                if reason is not None:
+                    p = _Refused(p.name, reason)
+            out.append(p)
         return out
 
-    # Run-time changes: coerce → validate as a whole → apply.
-    def _pre_set(self, params: list[Parameter]) -> list[Parameter]:
-        return [_coerce_empty(self._specs[p.name], _coerce(self._specs[p.name].param_type, p))
-                if p.name in self._specs else p for p in params]
-
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        self._local.pending = None
         mine = [p for p in params if p.name in self._specs]
         if not mine:
             return SetParametersResult(successful=True)
         values = self.values()
+        reason = None
         for p in mine:
-            spec = self._specs[p.name]
-            if p.type_ != spec.param_type and not (
-                    p.type_ == Parameter.Type.NOT_SET and spec.type is not None):
-                return SetParametersResult(
-                    successful=False,
-                    reason=f"parameter '{p.name}' must be of type {spec.param_type.name.lower()}")
-            values[p.name] = _plain(p.value) if p.type_ != Parameter.Type.NOT_SET else []
-        try:
-            self._pending = self._build(values)
-        except ValueError as e:
-            return SetParametersResult(successful=False, reason=str(e))
+            reason = self._refusal(p)
+            if reason is not None:
+                break
+            values[p.name] = _plain(p.value)
+        if reason is None:
+            try:
+                pending = self._build(values)
+            except ValueError as e:
+                reason = str(e)
+        if reason is not None:
+            self._restore_descriptor_types(mine)
+            return SetParametersResult(successful=False, reason=reason)
+        self._local.pending = pending
         return SetParametersResult(successful=True)
 
+    def _restore_descriptor_types(self, params: list[Parameter]) -> None:
+        # With dynamic typing rclpy writes the offered value's type into the stored
+        # descriptor before asking us; a refused value must not change what
+        # `ros2 param describe` reports.
+        for p in params:
+            self._node.describe_parameter(p.name).type = self._node.get_parameter(p.name).type_.value
+
     def _post_set(self, params: list[Parameter]) -> None:
-        if self._pending is None:
+        config = getattr(self._local, "pending", None)
+        if config is None or not any(p.name in self._specs for p in params):
             return
-        config, self._pending = self._pending, None
+        self._local.pending = None
         self.config = config
         if self._apply is not None:
             self._apply(config)
