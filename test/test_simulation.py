@@ -22,6 +22,7 @@ def snapshot(sim: Simulator) -> dict:
     """Everything observable about a simulator, for "nothing changed" checks."""
     return dict(
         positions=sim.positions, velocities=sim.velocities, applied=sim.applied_effort,
+        last_applied=sim.last_applied_effort,
         last_command=sim.last_command, status=sim.command_status, steps=sim.steps,
         time_ns=sim.time_ns, config=sim.config,
     )
@@ -264,6 +265,53 @@ def test_command_timeout_boundary_is_exact(rate, timeout):
     assert sim.command_status == CommandStatus.ACTIVE and sim.applied_effort == (0.25, 0.5)
     sim.step(1)
     assert sim.command_status == CommandStatus.TIMED_OUT and sim.applied_effort == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("before", [0, 123])
+def test_last_applied_effort_is_the_torque_of_the_last_step_taken(before):
+    """A timeout that fires at the end of step(n): all n steps used the command, so
+    last_applied_effort is the command, while applied_effort (the next step's) is 0."""
+    sim = Simulator(SimConfig(params=PARAMS, command_timeout=0.5, effort_limits=(2.0, 5.0),
+                              initial_positions=(0.3, -0.5)))
+    assert sim.last_applied_effort == (0.0, 0.0)  # no step yet
+    sim.step(before)
+    assert sim.last_applied_effort == (0.0, 0.0)  # no command: zero torque
+    sim.set_command((3.0, -1.0))
+    assert sim.applied_effort == (2.0, -1.0)  # clamped, for the next step
+    assert sim.last_applied_effort == (0.0, 0.0)  # the last step taken had none
+    sim.step(500)  # exactly the timeout: it fires at the end of this call
+    assert sim.command_status == CommandStatus.TIMED_OUT
+    assert sim.last_applied_effort == (2.0, -1.0)
+    assert sim.applied_effort == (0.0, 0.0)
+    # The same history step by step: the 500th step still used the command.
+    twin = Simulator(SimConfig(params=PARAMS, command_timeout=0.5, effort_limits=(2.0, 5.0),
+                               initial_positions=(0.3, -0.5)))
+    twin.step(before)
+    twin.set_command((3.0, -1.0))
+    for _ in range(500):
+        twin.step()
+        assert twin.last_applied_effort == (2.0, -1.0)
+    assert snapshot(twin) == snapshot(sim)
+    sim.step(1)  # the first step after the timeout
+    assert sim.last_applied_effort == (0.0, 0.0) == sim.applied_effort
+    sim.step(0)  # no step: nothing to report
+    assert sim.last_applied_effort == (0.0, 0.0)
+
+
+def test_last_applied_effort_while_held_and_across_reset_and_reconfigure():
+    sim = Simulator(SimConfig(params=PARAMS, command_timeout=0.0, wait_for_command=True))
+    sim.step(10)
+    assert sim.last_applied_effort == (0.0, 0.0) == sim.applied_effort  # brakes on
+    sim.set_command((1.5, -0.5))
+    sim.step(3)
+    assert sim.last_applied_effort == (1.5, -0.5)
+    # Both describe different things: the next step's torque changes, the last one's not.
+    sim.reconfigure(effort_limits=(1.0, 1.0))
+    assert sim.applied_effort == (1.0, -0.5) and sim.last_applied_effort == (1.5, -0.5)
+    sim.reset()
+    assert sim.applied_effort == (0.0, 0.0) and sim.last_applied_effort == (1.5, -0.5)
+    sim.step(1)
+    assert sim.last_applied_effort == (0.0, 0.0)  # held again after the reset
 
 
 def test_timeout_torque_history_matches_the_stepper():

@@ -1,7 +1,9 @@
 """The ``main()`` of a twor_sim executable: start one node, spin it, exit cleanly.
 
 * invalid parameters: the reason on one line, exit status 2, no traceback;
-* Ctrl-C (SIGINT) and SIGTERM: status 0, no traceback.
+* Ctrl-C (SIGINT) and SIGTERM: status 0, no traceback;
+* a node that reports ``failed`` (e.g. the simulator's physics thread died; it shuts the
+  context down itself): status 1.
 
 Spins with a bounded ``spin_once`` instead of ``executor.spin()``, whose wait has no
 timeout: on SIGTERM rclpy wakes the executor and shuts the context down from another
@@ -45,7 +47,8 @@ def init_or_exit(name: str, args=None) -> None:
 
 def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     init_or_exit(name, args)
-    node = None
+    node = executor = None
+    failed = False
     try:
         node = make_node()
         executor = SingleThreadedExecutor()
@@ -56,6 +59,11 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
+            failed = bool(getattr(node, "failed", False))
             node.destroy_node()
         rclpy.try_shutdown()
+    if failed:
+        sys.exit(1)

@@ -10,7 +10,9 @@ Commands:
 
 * :meth:`Simulator.set_command` validates a torque command (two finite numbers). A bad
   one raises :class:`CommandRejected` with the reason and changes nothing.
-* Applied torque = the last valid command clamped to ±``effort_limits``.
+* Applied torque = the last valid command clamped to ±``effort_limits``
+  (:attr:`Simulator.applied_effort`: for the next step; :attr:`Simulator.last_applied_effort`:
+  the torque the last step taken used, which is what a published sample reports).
 * ``command_timeout`` (simulated seconds, 0 disables): once that much simulated time has
   passed since the last valid command, the applied torque is 0 until a new one arrives.
   Simulated time, not wall time, so the behaviour is the same in every time mode and
@@ -135,6 +137,7 @@ class Simulator:
         self._rate = Fraction(config.physics_rate)
         self._stepper = self._make_stepper(config)
         self._steps = 0
+        self._last_applied = (0.0, 0.0)
         self.reset()
 
     # ------------------------------------------------------------------ configuration
@@ -170,9 +173,21 @@ class Simulator:
 
     @property
     def applied_effort(self) -> tuple[float, float]:
-        """The torque applied in the most recent step (and in the next, unless a command
-        arrives or times out first)."""
+        """The torque the *next* step will apply, given what is known now (the last valid
+        command clamped to ±effort_limits; 0 with no command, while held, or once the
+        command has timed out). It changes when a command arrives or times out, on
+        :meth:`reset` and on :meth:`reconfigure`. For the torque of the step just taken
+        see :attr:`last_applied_effort`."""
         return self._applied
+
+    @property
+    def last_applied_effort(self) -> tuple[float, float]:
+        """The torque applied in the most recent step taken, (0, 0) before the first one.
+        Differs from :attr:`applied_effort` when something changed since that step: e.g.
+        when a command times out at the end of :meth:`step`, every step of it used the
+        command (this) but the next gets 0 (``applied_effort``). :meth:`reset` and
+        :meth:`reconfigure` leave it as it is: it describes the past step."""
+        return self._last_applied
 
     @property
     def steps(self) -> int:
@@ -256,6 +271,7 @@ class Simulator:
                 chunk = min(n, self._command_step + self._timeout_steps() - self._steps)
             else:
                 chunk = n
+            self._last_applied = self._applied  # the torque of every step of this chunk
             if status == CommandStatus.HELD:
                 self._state = (self._state[0], self._state[1], 0.0, 0.0)
             else:

@@ -9,19 +9,28 @@ and time live there) and :mod:`twor_sim.pacing` (when to step and publish):
 * serves ``~/reset`` (std_srvs/Trigger) and ``~/set_paused`` (std_srvs/SetBool).
 
 Threads: physics runs in its own thread on the steady clock (never on the ``/clock`` it
-publishes), waking once per published sample and running every step that is due;
-commands, services and parameters are handled by the executor. One lock guards the
-Simulator. A command therefore takes effect at the next sample boundary (zero-order hold
+publishes), waking once per published sample and running every step that is due, and
+woken at once (an Event) by a parameter change, a pause or resume, a reset or shutdown;
+while paused it sleeps until woken. Commands, services and parameters are handled by the
+executor. One lock guards the Simulator, and the physics thread holds it for one sample
+at a time (also in fast mode, where it yields after each sample so the executor thread
+gets in). A command therefore takes effect at the next sample boundary (zero-order hold
 over a publish period), which is what a discrete controller answering each JointState
 expects, and makes closed loops deterministic. This costs a fraction of the CPU of an
 rclpy timer ticking at the physics rate.
+
+If the physics thread dies of an unexpected error, the node logs it (FATAL) and shuts its
+context down, so the process exits (with status 1, see :mod:`twor_sim.node_main`)
+instead of running on without physics.
 """
 
 from __future__ import annotations
 
 import math
 import threading
+from contextlib import contextmanager
 import time
+import traceback
 from dataclasses import dataclass
 
 from rclpy.node import Node
@@ -44,16 +53,18 @@ __all__ = ["SimulatorNode", "main"]
 #: Most simulated time run in one catch-up after a stall (real-time mode); the rest is dropped.
 #: (At least two publish periods, when publishing is slower than that.)
 MAX_CATCH_UP = 0.25
-#: Fast mode: wall time spent stepping before letting the executor thread in.
-FAST_SLICE_NS = 2_000_000
 #: Most steps run between checks for a stop request (long samples must not delay shutdown).
 STOP_CHECK_STEPS = 10_000
+#: Lowest publish_rate (Hz): a sample is run with the lock held, so it must not be long.
+MIN_PUBLISH_RATE = 1.0
+#: Fast mode: longest wall time between two releases of the GIL to the executor thread.
+FAST_YIELD_NS = 500_000
 
 SPECS = ROBOT_SPECS + [
     ParamSpec("physics_rate", 1000.0, "integration steps per simulated second (dt = 1/physics_rate)",
               read_only=True, range=(1.0, 1e6)),
     ParamSpec("publish_rate", 100.0, "JointState messages per simulated second, <= physics_rate",
-              range=(0.001, 1e6)),
+              range=(MIN_PUBLISH_RATE, 1e6)),
     ParamSpec("integrator", "rk4", "integration scheme: " + " | ".join(INTEGRATORS)),
     ParamSpec("initial_positions", [0.0, 0.0], "theta1, theta2 at start and after ~/reset (rad)"),
     ParamSpec("initial_velocities", [0.0, 0.0], "joint velocities at start and after ~/reset (rad/s)"),
@@ -99,8 +110,8 @@ def build_config(v: dict) -> NodeConfig:
             msg = f"parameter '{field}' {rest}"
         raise ValueError(msg) from None
     rate, rtf = float(v["publish_rate"]), float(v["real_time_factor"])
-    if not (math.isfinite(rate) and 0.0 < rate <= sim.physics_rate):
-        raise ValueError(f"parameter 'publish_rate' must be > 0 and <= physics_rate "
+    if not (math.isfinite(rate) and MIN_PUBLISH_RATE <= rate <= sim.physics_rate):
+        raise ValueError(f"parameter 'publish_rate' must be >= {MIN_PUBLISH_RATE:g} and <= physics_rate "
                          f"({sim.physics_rate:g}) (got {rate:g})")
     if not (math.isfinite(rtf) and rtf >= 0.0):
         raise ValueError(f"parameter 'real_time_factor' must be >= 0 (got {rtf:g}); 0 runs as fast as possible")
@@ -115,6 +126,11 @@ class SimulatorNode(Node):
     def __init__(self, *, node_name: str = "simulator", autostart: bool = True, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
+        self._wake = threading.Event()  # something changed: the physics thread looks again
+        self._failed = False
+        self._waiting = 0  # executor callbacks waiting for the lock (fast mode lets them in)
+        self._waiting_lock = threading.Lock()
+        self._next_yield_ns = 0
         self._thread: threading.Thread | None = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
@@ -143,6 +159,12 @@ class SimulatorNode(Node):
         self._clock_msg = Clock()
         self._thread = threading.Thread(target=self._run, name="twor_sim_physics", daemon=True)
         self._publish_sample()  # the initial state, at t = 0
+        s = cfg.sim
+        speed = "as fast as possible" if cfg.real_time_factor == 0.0 else f"real time x{cfg.real_time_factor:g}"
+        self.get_logger().info(
+            f"simulating 2R arm: {s.integrator} at {s.physics_rate:g} Hz, joint_states at "
+            f"{cfg.publish_rate:g} Hz, {speed} (wait_for_command={str(s.wait_for_command).lower()}, "
+            f"publish_clock={str(cfg.publish_clock).lower()})")
         if autostart:
             self._thread.start()
 
@@ -157,13 +179,35 @@ class SimulatorNode(Node):
         return self._lock
 
     @property
+    def failed(self) -> bool:
+        """True once the physics thread has died of an unexpected error (the node has then
+        shut its context down)."""
+        return self._failed
+
+    @property
     def start_time_ns(self) -> int:
         """Stamp of simulated time 0 (0 with ``publish_clock``, else the start wall time)."""
         return self._start_ns
 
     # ---------------------------------------------------------------------- callbacks
+    @contextmanager
+    def _locked(self):
+        """The lock, for executor callbacks: counted while waiting, so that the physics
+        thread in fast mode hands the lock over at the next sample boundary."""
+        with self._waiting_lock:
+            self._waiting += 1
+        try:
+            self._lock.acquire()
+        finally:
+            with self._waiting_lock:
+                self._waiting -= 1
+        try:
+            yield
+        finally:
+            self._lock.release()
+
     def _on_command(self, msg: Float64MultiArray) -> None:
-        with self._lock:
+        with self._locked():
             try:
                 self._sim.set_command(msg.data)
             except CommandRejected as e:
@@ -172,26 +216,28 @@ class SimulatorNode(Node):
             self._report_status()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        with self._lock:
+        with self._locked():
             self._sim.reset()
             self._last_status = self._sim.command_status
+        self._wake.set()
         response.success = True
         response.message = "state reset to initial_positions / initial_velocities; commands cleared"
         self.get_logger().info(response.message)
         return response
 
     def _on_set_paused(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        with self._lock:
+        with self._locked():
             was, self._paused = self._paused, bool(request.data)
             if was and not self._paused and self._pacer is not None:
                 self._pacer.anchor(time.monotonic_ns(), self._sim.steps)
+        self._wake.set()
         response.success = True
         response.message = "paused" if self._paused else "running"
         return response
 
     def _apply(self, cfg: NodeConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
-        with self._lock:
+        with self._locked():
             s = cfg.sim
             self._sim.reconfigure(params=s.params, integrator=s.integrator, damping=s.damping,
                                   effort_limits=s.effort_limits, command_timeout=s.command_timeout,
@@ -203,6 +249,7 @@ class SimulatorNode(Node):
                 self._pacer = None  # rebuilt (catch-up cap) and re-anchored by the physics thread
             self._msg.name = list(cfg.joint_names)
             self._cfg = cfg
+        self._wake.set()
 
     def _report_status(self) -> None:
         status = self._sim.command_status
@@ -218,15 +265,15 @@ class SimulatorNode(Node):
             self.get_logger().info("first effort command received: releasing the hold")
 
     # ------------------------------------------------------------------ physics thread
-    def _publish_sample(self, effort: tuple[float, float] | None = None) -> None:
-        """Publish the current state (call with the lock held or before the thread starts).
-        ``effort``: the torque applied in the step that just ended (default: the current)."""
+    def _publish_sample(self) -> None:
+        """Publish the current state and the torque of the step that led to it (call with
+        the lock held or before the thread starts)."""
         sim, msg = self._sim, self._msg
         stamp = Time(nanoseconds=self._start_ns + sim.time_ns).to_msg()
         msg.header.stamp = stamp
         msg.position = list(sim.positions)
         msg.velocity = list(sim.velocities)
-        msg.effort = list(sim.applied_effort if effort is None else effort)
+        msg.effort = list(sim.last_applied_effort)
         self._js_pub.publish(msg)
         if self._clock_pub is not None:
             self._clock_msg.clock = stamp
@@ -234,51 +281,65 @@ class SimulatorNode(Node):
 
     def _advance(self, n: int) -> None:
         """Run ``n`` steps, publishing at every sample boundary (lock held)."""
-        sim = self._sim
+        sim, schedule = self._sim, self._schedule
         while n > 0:
-            k = min(n, self._schedule.next_publish_step(sim.steps) - sim.steps)
-            left = k - 1
-            while left > 0:
+            k = min(n, schedule.next_publish_step(sim.steps) - sim.steps)
+            n -= k
+            while k > 0:  # in chunks, so that a stop request is seen within a long sample
                 if self._stop.is_set():
                     return
-                sim.step(min(left, STOP_CHECK_STEPS))
-                left -= STOP_CHECK_STEPS
-            # The torque of the last step, which a timeout ending at that step would
-            # already have replaced in sim.applied_effort.
-            effort = sim.applied_effort
-            sim.step(1)
-            n -= k
-            if self._schedule.is_publish_step(sim.steps):
-                self._publish_sample(effort)
+                chunk = min(k, STOP_CHECK_STEPS)
+                sim.step(chunk)
+                k -= chunk
+            if schedule.is_publish_step(sim.steps):
+                self._publish_sample()
 
     def _run(self) -> None:
         try:
             while not self._stop.is_set():
-                wake_ns = self._tick()
-                if wake_ns is None:
-                    time.sleep(0)  # fast mode: let the executor thread take commands
-                    continue
-                delay = (wake_ns - time.monotonic_ns()) * 1e-9
-                if delay > 0:
-                    self._stop.wait(delay)
-        except Exception as e:  # never die silently
-            if self.context.ok():
-                self.get_logger().fatal(f"physics thread stopped: {e!r}")
-                raise
+                self._wake.clear()  # before looking: a change from now on wakes the wait below
+                delay = self._tick()
+                if delay is None:  # paused: until resumed (or anything else changes)
+                    self._wake.wait()
+                elif delay > 0.0:
+                    self._wake.wait(delay)
+                else:
+                    self._yield_to_executor()
+        except Exception as e:  # never die silently, never run on without physics
+            self._fail(e)
 
-    def _tick(self) -> int | None:
-        """One wake-up of the physics thread. Returns the steady time to wake next, or
-        None to go on at once (fast mode)."""
+    def _yield_to_executor(self) -> None:
+        """Fast mode, between two samples (lock released): let the executor thread in.
+
+        A callback waiting for the lock gets it now (sleeping hands over both the lock
+        and the GIL; the lock alone is not fair). Otherwise release the GIL briefly every
+        FAST_YIELD_NS of wall time, so that a message that has arrived reaches its
+        callback within about that long (without this, only after CPython's 5 ms thread
+        switch interval); a sleep costs ~0.1 ms, so not after every sample."""
+        now = time.monotonic_ns()
+        if self._waiting or now >= self._next_yield_ns:
+            time.sleep(0)
+            self._next_yield_ns = time.monotonic_ns() + FAST_YIELD_NS
+
+    def _fail(self, error: Exception) -> None:
+        if self._stop.is_set() or not self.context.ok():
+            return  # shutting down: a consequence of that (e.g. publishing on a closed context)
+        self._failed = True
+        self.get_logger().fatal(f"physics thread failed: {error!r}; shutting down\n{traceback.format_exc()}")
+        self.context.try_shutdown()
+
+    def _tick(self) -> float | None:
+        """One wake-up of the physics thread. Returns the wall seconds to wait before the
+        next one (0: go on at once, fast mode), or None to wait until woken (paused)."""
         dropped = 0
         with self._lock:
             if self._paused:
-                return time.monotonic_ns() + 10_000_000
+                return None
             sim, cfg = self._sim, self._cfg
             if cfg.real_time_factor == 0.0:
-                deadline = time.monotonic_ns() + FAST_SLICE_NS
-                while time.monotonic_ns() < deadline:
-                    self._advance(self._schedule.next_publish_step(sim.steps) - sim.steps)
-                wake = None
+                # One sample per hold of the lock: a command waits at most one sample.
+                self._advance(self._schedule.next_publish_step(sim.steps) - sim.steps)
+                delay = 0.0
             else:
                 now = time.monotonic_ns()
                 if self._pacer is None:
@@ -290,13 +351,14 @@ class SimulatorNode(Node):
                 # Stop at the last sample boundary that is due (the rest runs next time), so
                 # commands, services and parameter changes always act at a sample boundary.
                 self._advance(self._schedule.last_publish_step(sim.steps + n) - sim.steps)
-                wake = self._pacer.wall_ns_of_step(self._schedule.next_publish_step(sim.steps))
+                wake_ns = self._pacer.wall_ns_of_step(self._schedule.next_publish_step(sim.steps))
+                delay = max(0.0, (wake_ns - time.monotonic_ns()) * 1e-9)
             self._report_status()
         if dropped:
             self.get_logger().warning(
                 f"simulation fell behind real time: skipped {dropped / cfg.sim.physics_rate:.3f} s "
                 "of simulated time (machine overloaded or process stalled)", throttle_duration_sec=5.0)
-        return wake
+        return delay
 
     def start(self) -> None:
         """Start the physics thread (when built with ``autostart=False``)."""
@@ -305,6 +367,7 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self._stop.set()
+        self._wake.set()
         thread = self._thread
         if thread is not None and thread.is_alive() and threading.current_thread() is not thread:
             thread.join(timeout=5.0)
