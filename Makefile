@@ -35,9 +35,9 @@ $(VENV)/.test-stamp: requirements.txt requirements-test.txt $(VENV)/.created
 	$(PY) -m pip install --quiet -r requirements-test.txt
 	touch $@ $(VENV)/.run-stamp
 
-$(VENV)/.bench-stamp: requirements.txt requirements-test.txt bench/requirements.txt $(VENV)/.created
+$(VENV)/.bench-stamp: bench/requirements.txt $(VENV)/.test-stamp
 	$(PY) -m pip install --quiet -r bench/requirements.txt
-	touch $@ $(VENV)/.run-stamp $(VENV)/.test-stamp
+	touch $@
 
 venv: $(VENV)/.test-stamp
 

@@ -1,0 +1,351 @@
+"""Node benchmarks: the simulator and controller as separate processes, measured from outside.
+
+Each benchmark starts its processes (:mod:`bench.procs`), records with
+:mod:`bench.probe` (a subscriber in a process of its own) and samples CPU time and RSS
+of the node processes with psutil. Nothing here runs inside the measured processes.
+
+* ``node_cpu``: CPU % of one core, simulator_node at its defaults vs the naive baseline
+  (:mod:`bench.naive_node`), each with one subscriber, measured one after the other.
+* ``realtime``: physics_rate 10 kHz, publish_rate 1 kHz: simulated / wall time (header
+  stamps vs DDS receive times) and the intervals between messages.
+* ``fast``: real_time_factor 0 with /clock: simulated seconds per wall second.
+* ``latency``: simulator + gravity_compensation + probe; see :func:`latency_stats`.
+* ``memory``: simulator + controller in fast mode, closed loop; RSS over time.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .procs import REPO, BenchError, Processes
+
+__all__ = ["nodes_available", "bench_node_cpu", "bench_realtime", "bench_fast", "bench_latency",
+           "bench_memory", "realtime_stats", "latency_stats"]
+
+SIM = "twor_sim.simulator_node"
+CTRL = "twor_sim.gravity_compensation_node"
+NAIVE = "bench.naive_node"
+PROBE = "bench.probe"
+START_TIMEOUT = 30.0  # s for a node to come up and publish its first message
+WARMUP = 2.0  # s discarded after the first message (discovery, caches, first allocations); run.py
+#               shortens it for --quick
+
+
+#: The nodes each part needs.
+NEEDS = {"node_cpu": (SIM,), "realtime": (SIM,), "fast": (SIM,), "latency": (SIM, CTRL), "memory": (SIM, CTRL)}
+
+
+def nodes_available(part: str) -> str | None:
+    """None if the nodes ``part`` needs exist in this checkout, else why it can't run."""
+    missing = [m for m in NEEDS[part] if not (REPO / (m.replace(".", "/") + ".py")).exists()]
+    if missing:
+        return "not in this checkout yet: " + ", ".join(missing)
+    try:
+        import psutil  # noqa: F401
+    except ImportError:
+        return "psutil not installed (pip install -r bench/requirements.txt)"
+    return None
+
+
+def _psutil():
+    try:
+        import psutil
+    except ImportError:
+        raise BenchError("psutil not installed (pip install -r bench/requirements.txt)") from None
+    return psutil
+
+
+def _cpu_seconds(proc) -> float:
+    t = proc.cpu_times()
+    return t.user + t.system
+
+
+def _probe(ps: Processes, logdir: Path, name: str, duration: float, *flags: str) -> Path:
+    out = logdir / f"{name}.npz"
+    ps.start(name, ["-m", PROBE, "--out", str(out), "--duration", str(duration),
+                    "--wait", str(START_TIMEOUT), *flags])
+    return out
+
+
+def _load(ps: Processes, name: str, out: Path, timeout: float) -> dict:
+    ps.wait(name, timeout)
+    if not out.exists():
+        raise BenchError(f"{name} wrote no data:\n{ps.log_tail(name)}")
+    with np.load(out) as z:
+        data = {k: z[k] for k in z.files}
+    if len(data["stamp_ns"]) < 3:
+        raise BenchError(f"{name} received {len(data['stamp_ns'])} joint_states messages")
+    return data
+
+
+def _pct(x: np.ndarray, q: float) -> float:
+    return float(np.percentile(x, q)) if len(x) else float("nan")
+
+
+# --------------------------------------------------------------------------- CPU
+
+
+def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: float) -> dict:
+    psutil = _psutil()
+    with Processes(logdir) as ps:
+        node = ps.start_module(label, module, params)
+        out = _probe(ps, logdir, f"{label}_probe", WARMUP + seconds + 30.0)
+        ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=(label, f"{label}_probe"))
+        time.sleep(WARMUP)
+        proc = psutil.Process(node.pid)
+        probe_proc = psutil.Process(ps.procs[f"{label}_probe"].pid)
+        t0, c0, p0 = time.monotonic(), _cpu_seconds(proc), _cpu_seconds(probe_proc)
+        per_second = []
+        last_t, last_c = t0, c0
+        while time.monotonic() - t0 < seconds:
+            time.sleep(min(1.0, max(0.0, seconds - (time.monotonic() - t0))))
+            now, c = time.monotonic(), _cpu_seconds(proc)
+            if now > last_t:
+                per_second.append(100.0 * (c - last_c) / (now - last_t))
+            last_t, last_c = now, c
+        ps.check_alive(label)
+        wall = last_t - t0
+        return {
+            "cpu_percent": 100.0 * (last_c - c0) / wall,
+            "cpu_percent_median_1s": float(np.median(per_second)),
+            "probe_cpu_percent": 100.0 * (_cpu_seconds(probe_proc) - p0) / wall,
+            "rss_mib": proc.memory_info().rss / 2**20,
+            "threads": proc.num_threads(),
+            "seconds": wall,
+        }
+
+
+def bench_node_cpu(logdir: Path, seconds: float) -> dict:
+    """CPU % of one core of simulator_node at defaults vs the naive node (one subscriber each)."""
+    naive = _measure_cpu(logdir, "naive_node", NAIVE, {}, seconds)
+    sim = _measure_cpu(logdir, "simulator_node", SIM, {}, seconds)
+    return {
+        "method": (f"psutil user+system CPU time of the node process over {seconds:g} s, after "
+                   f"{WARMUP:g} s warm-up; one reliable joint_states subscriber (bench.probe) in its "
+                   "own process; naive node first, then simulator_node, never together"),
+        "simulator_node": sim,
+        "naive_node": naive,
+        "ratio_vs_naive": sim["cpu_percent"] / naive["cpu_percent"],
+    }
+
+
+# --------------------------------------------------------------------- real time
+
+
+def realtime_stats(d: dict, warmup: float | None = None) -> dict:
+    """Simulated / wall time and intervals between messages from a probe recording.
+
+    Wall time is the DDS receive time in the subscriber (``received_timestamp``); the
+    same figures from the publisher's ``source_timestamp`` are given beside.
+    """
+    rcv = d["received_ns"]
+    keep = rcv >= rcv[0] + int((WARMUP if warmup is None else warmup) * 1e9)
+    stamp, src, rcv = d["stamp_ns"][keep], d["source_ns"][keep], rcv[keep]
+    sim_span = float(stamp[-1] - stamp[0])
+    period = np.diff(stamp)
+    nominal = float(np.median(period)) if len(period) else float("nan")
+    di_rcv = np.diff(rcv) / 1e6
+    di_src = np.diff(src) / 1e6
+    return {
+        "messages": int(len(stamp)),
+        "sim_seconds": sim_span / 1e9,
+        "wall_seconds": float(rcv[-1] - rcv[0]) / 1e9,
+        "sim_per_wall": sim_span / float(rcv[-1] - rcv[0]),
+        "sim_per_wall_source": sim_span / float(src[-1] - src[0]),
+        "stamp_period_ms": nominal / 1e6,
+        "missing_messages": int(round(sim_span / nominal)) + 1 - len(stamp) if nominal > 0 else None,
+        "interval_ms": {"p50": _pct(di_rcv, 50), "p99": _pct(di_rcv, 99), "p99.9": _pct(di_rcv, 99.9),
+                        "max": float(di_rcv.max())},
+        "interval_ms_source": {"p50": _pct(di_src, 50), "p99": _pct(di_src, 99), "p99.9": _pct(di_src, 99.9),
+                               "max": float(di_src.max())},
+    }
+
+
+def timer_floor(seconds: float, period_s: float = 1e-3) -> dict:
+    """What a thread that sleeps to a 1 kHz deadline gets on this machine, no ROS at all:
+    the floor under any sleeping publisher's intervals (vCPU wake-up latency)."""
+    period = int(period_s * 1e9)
+    n = max(10, int(seconds / period_s))
+    wakes = np.empty(n, dtype=np.int64)
+    t0 = time.monotonic_ns() + period
+    for k in range(n):
+        delay = (t0 + k * period - time.monotonic_ns()) * 1e-9
+        if delay > 0:
+            time.sleep(delay)
+        wakes[k] = time.monotonic_ns()
+    late = (wakes - (t0 + np.arange(n) * period)) / 1e3
+    iv = np.diff(wakes) / 1e6
+    return {"what": f"Python thread sleeping to 1 kHz deadlines for {seconds:g} s, no ROS",
+            "late_us": {"p50": _pct(late, 50), "p99": _pct(late, 99), "max": float(late.max())},
+            "interval_ms": {"p50": _pct(iv, 50), "p99": _pct(iv, 99), "max": float(iv.max())}}
+
+
+def bench_realtime(logdir: Path, seconds: float) -> dict:
+    params = {"physics_rate": 10000.0, "publish_rate": 1000.0}
+    psutil = _psutil()
+    with Processes(logdir) as ps:
+        node = ps.start_module("sim_realtime", SIM, params)
+        out = _probe(ps, logdir, "realtime_probe", WARMUP + seconds)
+        ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=("sim_realtime", "realtime_probe"))
+        proc = psutil.Process(node.pid)
+        c0, t0 = _cpu_seconds(proc), time.monotonic()
+        data = _load(ps, "realtime_probe", out, WARMUP + seconds + 30.0)
+        cpu = 100.0 * (_cpu_seconds(proc) - c0) / (time.monotonic() - t0)
+        ps.check_alive("sim_realtime")
+    stats = realtime_stats(data)
+    floor = timer_floor(min(seconds, 5.0))
+    return {"params": params, "timer_floor": floor, "method": f"probe records {seconds:g} s after {WARMUP:g} s warm-up; "
+            "simulated time from header stamps, wall time from DDS receive timestamps",
+            "simulator_cpu_percent": cpu, **stats}
+
+
+# -------------------------------------------------------------------------- fast
+
+
+def bench_fast(logdir: Path, seconds: float) -> dict:
+    params = {"real_time_factor": 0.0, "publish_clock": True}
+    psutil = _psutil()
+    with Processes(logdir) as ps:
+        node = ps.start_module("sim_fast", SIM, params)
+        out = _probe(ps, logdir, "fast_probe", WARMUP + seconds, "--best-effort")
+        ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=("sim_fast", "fast_probe"))
+        proc = psutil.Process(node.pid)
+        c0, t0 = _cpu_seconds(proc), time.monotonic()
+        data = _load(ps, "fast_probe", out, WARMUP + seconds + 30.0)
+        cpu = 100.0 * (_cpu_seconds(proc) - c0) / (time.monotonic() - t0)
+        ps.check_alive("sim_fast")
+    st = realtime_stats(data)
+    return {"params": params,
+            "method": (f"one best-effort joint_states subscriber records {seconds:g} s after {WARMUP:g} s "
+                       "warm-up (it may drop messages; only the stamps of the first and last count); "
+                       "simulated time from header stamps over DDS receive time"),
+            "sim_seconds_per_wall_second": st["sim_per_wall"],
+            "received_messages": st["messages"], "sim_seconds": st["sim_seconds"],
+            "wall_seconds": st["wall_seconds"], "simulator_cpu_percent": cpu}
+
+
+# ----------------------------------------------------------------------- latency
+
+
+def latency_stats(d: dict, warmup: float | None = None) -> dict:
+    """Closed-loop latency from a probe recording of joint_states and effort_commands.
+
+    For each command, the state it answers is the last joint_states message published
+    before the command was (DDS source timestamps: one wall clock, one machine; the
+    controller publishes one command per state). A command has been applied once a
+    joint_states message carries it in ``effort`` (the torque actually applied in the
+    last step before that message); the simulator computes a step just before it
+    publishes, so that message's publication time is when the command was applied.
+
+    * ``reaction_ms`` (per command): state published → command published (DDS and the
+      controller's turn-around), exact.
+    * ``applied_ms`` (per state): state published → first publication showing a command
+      computed from that state or a later one, i.e. "joint_states published → the
+      controller's answer applied by the simulator", in wall time. A command superseded
+      by a newer one before the simulator applied it (``superseded``) is never applied;
+      the state it answered counts with the newer command's application.
+    * ``sim_lag_ms`` (per state): simulated time from the state's stamp to the start of
+      the sample period over which that answer was first applied (0: from the very next
+      step, as if the controller were instantaneous).
+    """
+    rcv = d["received_ns"]
+    t_min = rcv[0] + int((WARMUP if warmup is None else warmup) * 1e9)
+    order = np.argsort(d["source_ns"], kind="stable")
+    src, stamp, effort = d["source_ns"][order], d["stamp_ns"][order], d["effort"][order]
+    period = float(np.median(np.diff(stamp)))
+    n = len(src)
+    echo_of_state = np.full(n, n, dtype=np.int64)  # earliest echo of an answer to state k
+    reaction = []
+    applied_commands = superseded = 0
+    for t_cmd, c in zip(d["cmd_source_ns"], d["cmd_data"]):
+        k = int(np.searchsorted(src, t_cmd, side="left")) - 1  # last state published before it
+        if k < 0:
+            continue
+        if src[k] >= t_min:
+            reaction.append((t_cmd - src[k]) / 1e6)
+        later = np.nonzero((src > t_cmd) & np.all(effort == c, axis=1))[0]
+        if len(later) == 0:
+            superseded += src[k] >= t_min and t_cmd < src[-1]
+            continue
+        applied_commands += src[k] >= t_min
+        echo_of_state[k] = min(echo_of_state[k], int(later[0]))
+    first_answer = np.minimum.accumulate(echo_of_state[::-1])[::-1]  # answers to this or a later state
+    states = np.nonzero((src >= t_min) & (first_answer < n))[0]
+    applied = (src[first_answer[states]] - src[states]) / 1e6
+    lag = ((stamp[first_answer[states]] - stamp[states]).astype(float) - period) / 1e6
+
+    def q(xs):
+        a = np.asarray(xs, dtype=float)
+        if not len(a):
+            return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+        return {"p50": _pct(a, 50), "p99": _pct(a, 99), "max": float(a.max())}
+
+    return {"states": int(len(states)), "commands": len(reaction), "applied_commands": int(applied_commands),
+            "superseded_commands": int(superseded), "publish_period_ms": period / 1e6,
+            "reaction_ms": q(reaction), "applied_ms": q(applied), "sim_lag_ms": q(lag)}
+
+
+def bench_latency(logdir: Path, seconds: float) -> dict:
+    """Closed loop at the simulator's defaults (the arm set moving so every state differs)."""
+    sim_params = {"initial_velocities": [1.0, -0.5]}
+    runs = {}
+    for label, extra in (("defaults", {}), ("publish_1kHz", {"publish_rate": 1000.0})):
+        params = {**sim_params, **extra}
+        with Processes(logdir) as ps:
+            ps.start_module(f"sim_latency_{label}", SIM, params)
+            ps.start_module(f"ctrl_latency_{label}", CTRL, {})
+            out = _probe(ps, logdir, f"latency_probe_{label}", WARMUP + seconds, "--commands")
+            ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT,
+                             watch=(f"sim_latency_{label}", f"ctrl_latency_{label}"))
+            data = _load(ps, f"latency_probe_{label}", out, WARMUP + seconds + 30.0)
+            ps.check_alive(f"sim_latency_{label}", f"ctrl_latency_{label}")
+        runs[label] = {"params": params, **latency_stats(data)}
+    doc = latency_stats.__doc__.split("\n\n", 1)[1]
+    return {"method": " ".join(doc.split()), "seconds": seconds, **runs}
+
+
+# ------------------------------------------------------------------------ memory
+
+
+def bench_memory(logdir: Path, minutes: float) -> dict:
+    """RSS of simulator_node and the controller in fast mode (closed loop) over ``minutes``;
+    compares the RSS at the end with the RSS at a tenth of the run (1 min of 10)."""
+    psutil = _psutil()
+    total = minutes * 60.0
+    ref_at = total / 10.0
+    interval = max(0.5, min(10.0, total / 60.0))
+    params = {"real_time_factor": 0.0, "publish_clock": True}
+    series = {"t_s": [], "simulator_node": [], "gravity_compensation_node": []}
+    with Processes(logdir) as ps:
+        sim = ps.start_module("sim_memory", SIM, params)
+        ctrl = ps.start_module("ctrl_memory", CTRL, {})
+        procs = {"simulator_node": psutil.Process(sim.pid), "gravity_compensation_node": psutil.Process(ctrl.pid)}
+        time.sleep(WARMUP)
+        t0 = time.monotonic()
+        sim_cpu0 = _cpu_seconds(procs["simulator_node"])
+        while True:
+            ps.check_alive("sim_memory", "ctrl_memory")
+            t = time.monotonic() - t0
+            series["t_s"].append(round(t, 2))
+            for name, p in procs.items():
+                series[name].append(p.memory_info().rss)
+            if t >= total:
+                break
+            time.sleep(min(interval, max(0.0, total - t)))
+        sim_cpu = 100.0 * (_cpu_seconds(procs["simulator_node"]) - sim_cpu0) / (time.monotonic() - t0)
+    t = np.array(series["t_s"])
+    i_ref = int(np.argmin(np.abs(t - ref_at)))
+    out = {"params": params, "minutes": minutes, "reference_at_s": float(t[i_ref]), "end_at_s": float(t[-1]),
+           "method": (f"simulator_node (fast mode, /clock) and gravity_compensation_node in closed loop; "
+                      f"psutil RSS every {interval:g} s after {WARMUP:g} s; growth = RSS(end) / RSS(ref) - 1"),
+           "simulator_cpu_percent": sim_cpu}
+    for name in procs:
+        rss = np.array(series[name], dtype=float)
+        out[name] = {"rss_ref_mib": rss[i_ref] / 2**20, "rss_end_mib": rss[-1] / 2**20,
+                     "rss_max_mib": rss.max() / 2**20, "growth_percent": 100.0 * (rss[-1] / rss[i_ref] - 1.0)}
+    out["series_mib"] = {"t_s": series["t_s"],
+                         **{n: [round(x / 2**20, 2) for x in series[n]] for n in procs}}
+    return out

@@ -1,0 +1,40 @@
+"""Smoke run of the benchmark suite (``python -m bench.run --quick``): it runs end to end
+and writes every part to its JSON file. The figures themselves are not checked here
+(benchmarks are not tests); bench/RESULTS.md has a full run."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PARTS = ("step", "batch", "node_cpu", "realtime", "fast", "latency", "memory")
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+@pytest.mark.timeout(300)
+def test_quick_benchmark_writes_every_part(tmp_path):
+    out = tmp_path / "results.json"
+    # ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE come from conftest.py (this test
+    # run's own domain); bench.run passes them on to every process it starts.
+    proc = subprocess.run([sys.executable, "-m", "bench.run", "--quick", "--output", str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    results = json.loads(out.read_text())
+
+    assert set(("meta", "table") + PARTS) <= set(results)
+    assert results["meta"]["quick"] is True
+    for part in PARTS:
+        assert "error" not in results[part], f"{part}: {results[part].get('error')}"
+    assert results["table"] and all(
+        set(row) == {"what", "figure", "baseline", "ratio", "target", "met"} for row in results["table"])
+
+    step = results["step"]
+    assert step["us_per_step"]["twor_sim"]["median"] > 0
+    assert step["trajectory_check"]["same_arm"]
+    assert results["batch"]["by_n_arms"]["100000"]["arm_steps_per_s"] > 0
+    for part in ("node_cpu", "realtime", "fast", "latency", "memory"):
+        assert "skipped" in results[part] or len(results[part]) > 2, part
