@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from .dynamics import SCALAR, ArmParams, Coefficients, _gravity, coefficients
+from .validation import (InvalidParameter, InvalidValue, is_sequence, joint_name_pair, real_number, real_pair,
+                         torque_pair)
 
 __all__ = [
     "ControlConfig",
@@ -42,17 +44,6 @@ class Rejected(ValueError):
     """An input the controller does not use (no command is computed); the message says why."""
 
 
-def _pair(name: str, values, *, nonnegative: bool = False) -> Pair:
-    vals = tuple(float(v) for v in values)
-    if len(vals) != 2:
-        raise ValueError(f"parameter '{name}' must have exactly 2 values (got {len(vals)}: {list(vals)})")
-    if not all(math.isfinite(v) for v in vals):
-        raise ValueError(f"parameter '{name}' must be finite (got {list(vals)})")
-    if nonnegative and not all(v >= 0.0 for v in vals):
-        raise ValueError(f"parameter '{name}' must be >= 0 (got {list(vals)})")
-    return vals
-
-
 @dataclass(frozen=True)
 class ControlConfig:
     """What the controller is configured with, validated on construction.
@@ -60,7 +51,8 @@ class ControlConfig:
     ``params`` is the model used for G(θ); ``kp`` (N·m/rad) and ``kd`` (N·m·s/rad) are
     the diagonal gains, ≥ 0; ``target_positions`` (rad) is None for no position term;
     ``feedforward_timeout`` (s of JointState time, 0 disables) is how long a feed-forward
-    stays in force. Raises ``ValueError`` naming the parameter.
+    stays in force. Raises :class:`~twor_sim.validation.InvalidParameter` (a
+    ``ValueError``) naming the parameter: these fields are the node's parameters.
     """
 
     params: ArmParams
@@ -73,25 +65,19 @@ class ControlConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, ArmParams):
-            raise ValueError("params must be an ArmParams")
-        names = tuple(self.joint_names)
-        if len(names) != 2 or not all(isinstance(n, str) and n for n in names) or names[0] == names[1]:
-            raise ValueError(f"parameter 'joint_names' must be 2 distinct non-empty names (got {list(names)})")
-        object.__setattr__(self, "joint_names", names)
-        object.__setattr__(self, "kp", _pair("kp", self.kp, nonnegative=True))
-        object.__setattr__(self, "kd", _pair("kd", self.kd, nonnegative=True))
-        if self.target_positions is not None:
-            target = tuple(self.target_positions)
-            if len(target) == 0:
-                target = None
-            else:
-                target = _pair("target_positions", target)
+            raise InvalidValue("params", "must be an ArmParams")
+        object.__setattr__(self, "joint_names",
+                           joint_name_pair("joint_names", self.joint_names, error=InvalidParameter))
+        object.__setattr__(self, "kp", real_pair("kp", self.kp, nonnegative=True, error=InvalidParameter))
+        object.__setattr__(self, "kd", real_pair("kd", self.kd, nonnegative=True, error=InvalidParameter))
+        target = self.target_positions
+        if target is not None:
+            empty = is_sequence(target) and len(target) == 0  # an empty list: no target either
+            target = None if empty else real_pair("target_positions", target, error=InvalidParameter)
             object.__setattr__(self, "target_positions", target)
-        timeout = float(self.feedforward_timeout)
-        if not (math.isfinite(timeout) and timeout >= 0.0):
-            raise ValueError(f"parameter 'feedforward_timeout' must be finite and >= 0 (got {timeout:g}); "
-                             "0 disables the timeout")
-        object.__setattr__(self, "feedforward_timeout", timeout)
+        object.__setattr__(self, "feedforward_timeout",
+                           real_number("feedforward_timeout", self.feedforward_timeout, minimum=0.0,
+                                       hint="0 disables the timeout", error=InvalidParameter))
         object.__setattr__(self, "coefficients", coefficients(self.params))
 
 
@@ -141,7 +127,8 @@ def match_joints(joint_names: Sequence[str], names: Sequence[str], positions: Se
 def validate_feedforward(data: Sequence[float]) -> Pair:
     """A feed-forward torque [τ1, τ2] (N·m) in joint_names order, as two floats.
 
-    The same rule as the simulator's effort commands: exactly two finite numbers, else
+    The same rule as the simulator's effort commands
+    (:func:`twor_sim.validation.torque_pair`): exactly two finite numbers, else
     :class:`Rejected`.
 
     >>> validate_feedforward([1.0, -2.0])
@@ -151,19 +138,7 @@ def validate_feedforward(data: Sequence[float]) -> Pair:
     ...
     twor_sim.control.Rejected: feed-forward torques must be finite (got [1.0, nan])
     """
-    try:
-        n = len(data)
-    except TypeError:
-        raise Rejected(f"feed-forward must be a list of 2 torques (got {data!r})") from None
-    if n != 2:
-        raise Rejected(f"feed-forward must have 2 torques [tau1, tau2], got {n}")
-    try:
-        f = (float(data[0]), float(data[1]))
-    except (TypeError, ValueError):
-        raise Rejected(f"feed-forward torques must be numbers (got {list(data)!r})") from None
-    if not (math.isfinite(f[0]) and math.isfinite(f[1])):
-        raise Rejected(f"feed-forward torques must be finite (got [{f[0]}, {f[1]}])")
-    return f
+    return torque_pair(data, what="feed-forward", error=Rejected)
 
 
 def control_effort(config: ControlConfig, q: Pair, dq: Pair | None, feedforward: Pair = (0.0, 0.0)) -> Pair:

@@ -39,8 +39,7 @@ from std_msgs.msg import Float64MultiArray
 
 from .control import ControlConfig, FeedforwardHold, Rejected, control_effort, match_joints, validate_feedforward
 from .node_main import run_node
-from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
-                         joint_names_from, pair)
+from .ros_params import ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
 
@@ -62,15 +61,15 @@ class NodeConfig:
 
 
 def build_config(v: dict) -> NodeConfig:
-    """The node's configuration from parameter values; ValueError names the parameter."""
-    target = list(v["target_positions"])
+    """The node's configuration from parameter values; ValueError names the parameter
+    (:class:`ControlConfig` validates the values, its fields being these parameters)."""
     control = ControlConfig(
         params=arm_params_from(v),
-        joint_names=joint_names_from(v),
-        kp=pair(v, "kp", nonnegative=True),
-        kd=pair(v, "kd", nonnegative=True),
-        target_positions=pair(v, "target_positions") if target else None,
-        feedforward_timeout=float(v["feedforward_timeout"]),
+        joint_names=v["joint_names"],
+        kp=v["kp"],
+        kd=v["kd"],
+        target_positions=v["target_positions"],  # empty: no position term
+        feedforward_timeout=v["feedforward_timeout"],
     )
     return NodeConfig(control, round(control.feedforward_timeout * 1e9))
 

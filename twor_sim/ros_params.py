@@ -1,8 +1,11 @@
 """ROS parameters as a contract: declared with descriptors, validated as a whole.
 
 Both nodes describe their parameters as a list of :class:`ParamSpec` and hand a
-``build(values) -> config`` function that raises ``ValueError`` with a sentence naming
-the parameter when the set of values is invalid. :class:`ParameterBinding` then
+``build(values) -> config`` function that raises ``ValueError`` naming the parameter
+when the set of values is invalid: a :class:`~twor_sim.validation.InvalidValue` (from
+the core, whose fields are named after the parameters; phrased here with
+:meth:`~twor_sim.validation.InvalidValue.as_parameter`), or any other ``ValueError``
+whose message is the sentence. :class:`ParameterBinding` then
 
 * declares every parameter with a descriptor (description, range, constraints),
 * accepts integer literals for double parameters (``-p gravity:=10``,
@@ -31,6 +34,8 @@ from typing import Any, Callable, Sequence
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
+from .validation import InvalidParameter, InvalidValue, joint_name_pair, parameter_message, real_number, real_pair
+
 __all__ = ["ConfigurationError", "ParamSpec", "ParameterBinding", "exit_on_configuration_error"]
 
 T = Parameter.Type
@@ -48,6 +53,13 @@ _ELEMENT = {T.BYTE_ARRAY: "byte", T.BOOL_ARRAY: "bool", T.INTEGER_ARRAY: "intege
 
 class ConfigurationError(ValueError):
     """A node's parameters are invalid; the message is the sentence to show the user."""
+
+
+def _reason(error: ValueError) -> str:
+    """The sentence refusing a configuration ``build`` raised ``error`` for: an
+    :class:`~twor_sim.validation.InvalidValue` of the core (whose fields are named after
+    the parameters) is phrased as a parameter's, any other error says it itself."""
+    return error.as_parameter() if isinstance(error, InvalidValue) else str(error)
 
 
 def _num(x: float) -> str:
@@ -145,13 +157,13 @@ def _check(spec: ParamSpec, p: Parameter) -> str | None:
     """Why the (coerced) value is not acceptable for this parameter on its own, or None."""
     name = spec.name
     if p.type_ != spec.param_type:
-        return f"parameter '{name}' must be {_KIND[spec.param_type]} (got {_shown(p)})"
+        return parameter_message(name, f"must be {_KIND[spec.param_type]} (got {_shown(p)})")
     if spec.range is not None and p.type_ == T.DOUBLE:
         lo, hi = spec.range
         x = float(p.value)
         if not (math.isfinite(x) and lo <= x <= hi):
-            return (f"parameter '{name}' must be finite and between {_num(lo)} and {_num(hi)} "
-                    f"(got {_num(x)})")
+            return parameter_message(name, f"must be finite and between {_num(lo)} and {_num(hi)} "
+                                           f"(got {_num(x)})")
     return None
 
 
@@ -172,7 +184,8 @@ def _same(a: Parameter, b: Parameter) -> bool:
 class ParameterBinding:
     """Declares ``specs`` on ``node``, builds the configuration, keeps it valid.
 
-    ``build(values: dict[name, value]) -> config`` raises ``ValueError`` (reason) for an
+    ``build(values: dict[name, value]) -> config`` raises ``ValueError`` (an
+    :class:`~twor_sim.validation.InvalidValue`, or one whose message is the reason) for an
     invalid set; ``apply(config)`` is called with each accepted run-time configuration.
     The start-up configuration is :attr:`config`. Raises :class:`ConfigurationError`
     (one sentence naming the parameter) for invalid start-up values.
@@ -204,7 +217,7 @@ class ParameterBinding:
         try:
             self.config = build(self.values())
         except ValueError as e:
-            raise ConfigurationError(str(e)) from None
+            raise ConfigurationError(_reason(e)) from None
         node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
@@ -219,10 +232,9 @@ class ParameterBinding:
         if isinstance(p, _Refused):
             return p.reason
         if p.type_ == T.NOT_SET:
-            return f"parameter '{p.name}' cannot be unset or deleted"
+            return parameter_message(p.name, "cannot be unset or deleted")
         if spec.read_only and not _same(p, self._node.get_parameter(p.name)):
-            return (f"parameter '{p.name}' is fixed after start-up; "
-                    f"restart the node with -p {p.name}:=<value>")
+            return parameter_message(p.name, f"is fixed after start-up; restart the node with -p {p.name}:=<value>")
         return _check(spec, p)
 
     def _pre_set(self, params: list[Parameter]) -> list[Parameter]:
@@ -252,7 +264,7 @@ class ParameterBinding:
             try:
                 pending = self._build(values)
             except ValueError as e:
-                reason = str(e)
+                reason = _reason(e)
         if reason is not None:
             self._restore_descriptor_types(mine)
             return SetParametersResult(successful=False, reason=reason)
@@ -276,23 +288,6 @@ class ParameterBinding:
             self._apply(config)
 
 
-def pair(values: dict, name: str, *, positive: bool = False, nonnegative: bool = False,
-         allow_inf: bool = False) -> tuple[float, float]:
-    """``values[name]`` as two floats, or ValueError naming the parameter."""
-    v = values[name]
-    if len(v) != 2:
-        raise ValueError(f"parameter '{name}' must have exactly 2 values (got {len(v)}: {list(v)})")
-    a, b = float(v[0]), float(v[1])
-    for x in (a, b):
-        if math.isnan(x) or (math.isinf(x) and not allow_inf):
-            raise ValueError(f"parameter '{name}' must be finite (got {[a, b]})")
-        if positive and not x > 0.0:
-            raise ValueError(f"parameter '{name}' must be > 0 (got {[a, b]})")
-        if nonnegative and not x >= 0.0:
-            raise ValueError(f"parameter '{name}' must be >= 0 (got {[a, b]})")
-    return a, b
-
-
 def exit_on_configuration_error(node_name: str, error: ConfigurationError) -> None:
     """Print the reason (no traceback) and exit with status 2."""
     print(f"[{node_name}] invalid configuration: {error}", file=sys.stderr)
@@ -310,19 +305,16 @@ ROBOT_SPECS = [
 
 
 def arm_params_from(values: dict):
-    """ArmParams from the ``masses``, ``lengths``, ``gravity`` parameter values."""
+    """ArmParams from the ``masses``, ``lengths``, ``gravity`` parameter values;
+    :class:`~twor_sim.validation.InvalidParameter` names the parameter."""
     from .dynamics import ArmParams
 
-    m1, m2 = pair(values, "masses", positive=True)
-    l1, l2 = pair(values, "lengths", positive=True)
-    g = float(values["gravity"])
-    if not math.isfinite(g):
-        raise ValueError(f"parameter 'gravity' must be finite (got {g})")
+    m1, m2 = real_pair("masses", values["masses"], positive=True, error=InvalidParameter)
+    l1, l2 = real_pair("lengths", values["lengths"], positive=True, error=InvalidParameter)
+    g = real_number("gravity", values["gravity"], error=InvalidParameter)
     return ArmParams(m1, m2, l1, l2, g)
 
 
 def joint_names_from(values: dict) -> tuple[str, str]:
-    names = list(values["joint_names"])
-    if len(names) != 2 or not all(isinstance(n, str) and n for n in names) or names[0] == names[1]:
-        raise ValueError(f"parameter 'joint_names' must be 2 distinct non-empty names (got {names})")
-    return names[0], names[1]
+    """The ``joint_names`` parameter value as two distinct non-empty names."""
+    return joint_name_pair("joint_names", values["joint_names"], error=InvalidParameter)

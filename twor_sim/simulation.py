@@ -8,8 +8,8 @@ derived from that count (exactly, in integer nanoseconds), never accumulated in 
 
 Commands:
 
-* :meth:`Simulator.set_command` validates a torque command (two finite numbers). A bad
-  one raises :class:`CommandRejected` with the reason and changes nothing.
+* :meth:`Simulator.set_command` validates a torque command (two finite numbers,
+  :func:`twor_sim.validation.torque_pair`). A bad one raises :class:`CommandRejected` with the reason and changes nothing.
 * Applied torque = the last valid command clamped to ±``effort_limits``
   (:attr:`Simulator.applied_effort`: for the next step; :attr:`Simulator.last_applied_effort`:
   the torque the last step taken used, which is what a published sample reports).
@@ -24,13 +24,13 @@ Commands:
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, replace
 from fractions import Fraction
 from typing import Sequence
 
 from .dynamics import ArmParams, energy
 from .integrators import INTEGRATORS, make_stepper
+from .validation import InvalidValue, real_number, real_pair, torque_pair
 
 __all__ = ["CommandRejected", "SimConfig", "Simulator", "CommandStatus"]
 
@@ -48,42 +48,13 @@ class CommandStatus:
     TIMED_OUT = "timed_out"  # the last command is older than command_timeout: zero torque
 
 
-def _is_real(x) -> bool:
-    """A real number, and not a bool (nor a string that float() would parse)."""
-    return isinstance(x, numbers.Real) and not isinstance(x, bool) and type(x).__name__ != "bool_"
-
-
-def _real(name: str, value) -> float:
-    if not _is_real(value):
-        raise ValueError(f"{name} must be a number (got {value!r})")
-    return float(value)
-
-
-def _sequence(x) -> bool:
-    return not isinstance(x, (str, bytes, dict)) and hasattr(x, "__len__") and hasattr(x, "__getitem__")
-
-
-def _pair(name: str, values, *, minimum: float | None = None, strict: bool = False,
-          allow_inf: bool = False) -> tuple[float, float]:
-    if not _sequence(values) or not all(_is_real(v) for v in values):
-        raise ValueError(f"{name} must be a list of two numbers (got {values!r})")
-    vals = [float(v) for v in values]
-    if len(vals) != 2:
-        raise ValueError(f"{name} must have exactly 2 values (got {len(vals)})")
-    for v in vals:
-        if math.isnan(v) or (math.isinf(v) and not allow_inf):
-            raise ValueError(f"{name} must be finite (got {vals})")
-        if minimum is not None and (v <= minimum if strict else v < minimum):
-            raise ValueError(f"{name} must be {'>' if strict else '>='} {minimum:g} (got {vals})")
-    return vals[0], vals[1]
-
-
 @dataclass(frozen=True)
 class SimConfig:
     """Everything a :class:`Simulator` is configured with, validated on construction.
 
-    Raises ``ValueError`` naming the offending field, in the words of the ROS parameter
-    of the same name.
+    Raises :class:`~twor_sim.validation.InvalidValue` (a ``ValueError``) naming the
+    offending field, which is also the name of the ROS parameter it comes from (the ROS
+    layer phrases it with :meth:`~twor_sim.validation.InvalidValue.as_parameter`).
     """
 
     params: ArmParams = ArmParams(1.0, 1.0, 1.0, 1.0)
@@ -98,25 +69,20 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, ArmParams):
-            raise ValueError("params must be an ArmParams")
-        rate = _real("physics_rate", self.physics_rate)
-        if not (math.isfinite(rate) and rate > 0.0):
-            raise ValueError(f"physics_rate must be finite and > 0 (got {self.physics_rate})")
-        object.__setattr__(self, "physics_rate", rate)
+            raise InvalidValue("params", "must be an ArmParams")
+        object.__setattr__(self, "physics_rate",
+                           real_number("physics_rate", self.physics_rate, minimum=0.0, strict=True))
         if self.integrator not in INTEGRATORS:
-            raise ValueError(
-                f"integrator must be one of {', '.join(INTEGRATORS)} (got {self.integrator!r})")
-        object.__setattr__(self, "initial_positions", _pair("initial_positions", self.initial_positions))
-        object.__setattr__(self, "initial_velocities", _pair("initial_velocities", self.initial_velocities))
-        object.__setattr__(self, "damping", _pair("damping", self.damping, minimum=0.0))
+            raise InvalidValue("integrator", f"must be one of {', '.join(INTEGRATORS)} (got {self.integrator!r})")
+        object.__setattr__(self, "initial_positions", real_pair("initial_positions", self.initial_positions))
+        object.__setattr__(self, "initial_velocities", real_pair("initial_velocities", self.initial_velocities))
+        object.__setattr__(self, "damping", real_pair("damping", self.damping, nonnegative=True))
         object.__setattr__(self, "effort_limits",
-                           _pair("effort_limits", self.effort_limits, minimum=0.0, strict=True, allow_inf=True))
-        timeout = _real("command_timeout", self.command_timeout)
-        if not (math.isfinite(timeout) and timeout >= 0.0):
-            raise ValueError(f"command_timeout must be finite and >= 0 (got {self.command_timeout})")
-        object.__setattr__(self, "command_timeout", timeout)
+                           real_pair("effort_limits", self.effort_limits, positive=True, allow_inf=True))
+        object.__setattr__(self, "command_timeout",
+                           real_number("command_timeout", self.command_timeout, minimum=0.0))
         if not isinstance(self.wait_for_command, bool):
-            raise ValueError(f"wait_for_command must be true or false (got {self.wait_for_command!r})")
+            raise InvalidValue("wait_for_command", f"must be true or false (got {self.wait_for_command!r})")
 
     @property
     def dt(self) -> float:
@@ -226,16 +192,7 @@ class Simulator:
         Raises :class:`CommandRejected` (and changes nothing) unless ``effort`` is exactly
         two finite numbers.
         """
-        if not _sequence(effort):
-            raise CommandRejected(f"command must be a list of 2 torques (got {effort!r})")
-        n = len(effort)
-        if n != 2:
-            raise CommandRejected(f"command must have 2 torques [tau1, tau2], got {n}")
-        if not (_is_real(effort[0]) and _is_real(effort[1])):
-            raise CommandRejected(f"command torques must be numbers (got {list(effort)!r})")
-        t1, t2 = float(effort[0]), float(effort[1])
-        if not (math.isfinite(t1) and math.isfinite(t2)):
-            raise CommandRejected(f"command torques must be finite (got [{t1}, {t2}])")
+        t1, t2 = torque_pair(effort, what="command", error=CommandRejected)
         self._command = (t1, t2)
         self._command_step = self._steps
         self._update_applied()

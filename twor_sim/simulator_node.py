@@ -44,9 +44,10 @@ from std_srvs.srv import SetBool, Trigger
 from .integrators import INTEGRATORS
 from .pacing import Pacer, PublishSchedule
 from .node_main import run_node
-from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec,
-                         arm_params_from, joint_names_from, pair)
+from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
+                         joint_names_from)
 from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
+from .validation import InvalidParameter, real_number
 
 __all__ = ["SimulatorNode", "main"]
 
@@ -90,31 +91,26 @@ class NodeConfig:
 
 
 def build_config(v: dict) -> NodeConfig:
-    """The node's configuration from parameter values; ValueError names the parameter."""
-    try:
-        sim = SimConfig(
-            params=arm_params_from(v),
-            physics_rate=v["physics_rate"],
-            integrator=v["integrator"],
-            initial_positions=pair(v, "initial_positions"),
-            initial_velocities=pair(v, "initial_velocities"),
-            damping=pair(v, "damping", nonnegative=True),
-            effort_limits=pair(v, "effort_limits", positive=True, allow_inf=True),
-            command_timeout=v["command_timeout"],
-            wait_for_command=v["wait_for_command"],
-        )
-    except ValueError as e:
-        msg = str(e)
-        if not msg.startswith("parameter"):  # SimConfig's "<field> must ...": quote the name
-            field, _, rest = msg.partition(" ")
-            msg = f"parameter '{field}' {rest}"
-        raise ValueError(msg) from None
-    rate, rtf = float(v["publish_rate"]), float(v["real_time_factor"])
+    """The node's configuration from parameter values; the ``ValueError`` names the
+    parameter (SimConfig's :class:`~twor_sim.validation.InvalidValue` names its field,
+    which is the parameter of the same name: :class:`ParameterBinding` phrases it)."""
+    sim = SimConfig(
+        params=arm_params_from(v),
+        physics_rate=v["physics_rate"],
+        integrator=v["integrator"],
+        initial_positions=v["initial_positions"],
+        initial_velocities=v["initial_velocities"],
+        damping=v["damping"],
+        effort_limits=v["effort_limits"],
+        command_timeout=v["command_timeout"],
+        wait_for_command=v["wait_for_command"],
+    )
+    rate = float(v["publish_rate"])
     if not (math.isfinite(rate) and MIN_PUBLISH_RATE <= rate <= sim.physics_rate):
-        raise ValueError(f"parameter 'publish_rate' must be >= {MIN_PUBLISH_RATE:g} and <= physics_rate "
-                         f"({sim.physics_rate:g}) (got {rate:g})")
-    if not (math.isfinite(rtf) and rtf >= 0.0):
-        raise ValueError(f"parameter 'real_time_factor' must be >= 0 (got {rtf:g}); 0 runs as fast as possible")
+        raise InvalidParameter("publish_rate", f"must be >= {MIN_PUBLISH_RATE:g} and <= physics_rate "
+                               f"({sim.physics_rate:g}) (got {rate:g})")
+    rtf = real_number("real_time_factor", v["real_time_factor"], minimum=0.0,
+                      hint="0 runs as fast as possible", error=InvalidParameter)
     return NodeConfig(sim, joint_names_from(v), rate, rtf, bool(v["publish_clock"]))
 
 

@@ -1,0 +1,203 @@
+"""The validation rules of twor_sim, each written once: the core and the ROS shells call these.
+
+Each check returns the value normalised (floats, tuples) or raises. A check of a named value
+raises :class:`InvalidValue` (a ``ValueError``) that keeps the field and the problem apart,
+so that every layer can phrase it without parsing a sentence:
+
+* ``str(error)`` is ``"<field> <problem>"`` (the core's words, e.g. :class:`SimConfig
+  <twor_sim.simulation.SimConfig>`),
+* :meth:`InvalidValue.as_parameter` is ``"parameter '<field>' <problem>"`` (the ROS
+  layer's words, :mod:`twor_sim.ros_params`), and
+* :class:`InvalidParameter` is the same error whose ``str`` already is the parameter
+  sentence, for code whose fields *are* ROS parameters (``error=InvalidParameter``).
+
+>>> real_pair("damping", [0.5, -1.0], nonnegative=True)
+Traceback (most recent call last):
+...
+twor_sim.validation.InvalidValue: damping must be >= 0 (got [0.5, -1.0])
+>>> try:
+...     real_pair("kp", [1.0], error=InvalidParameter)
+... except InvalidValue as e:
+...     (e.field, e.problem, str(e))
+('kp', 'must have exactly 2 values (got 1: [1.0])', "parameter 'kp' must have exactly 2 values (got 1: [1.0])")
+
+No ROS import here, by design.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any, Callable
+
+__all__ = [
+    "InvalidValue",
+    "InvalidParameter",
+    "parameter_message",
+    "is_real",
+    "is_sequence",
+    "real_number",
+    "real_pair",
+    "torque_pair",
+    "joint_name_pair",
+]
+
+Pair = tuple[float, float]
+
+
+def parameter_message(name: str, problem: str) -> str:
+    """The sentence that refuses a value of ROS parameter ``name``.
+
+    >>> parameter_message("gravity", "must be a double (got the string 'down')")
+    "parameter 'gravity' must be a double (got the string 'down')"
+    """
+    return f"parameter '{name}' {problem}"
+
+
+class InvalidValue(ValueError):
+    """A value that breaks a rule: :attr:`field` names it, :attr:`problem` says what is
+    wrong (``"must be ... (got ...)"``). ``str`` is ``"<field> <problem>"``.
+
+    >>> e = InvalidValue("physics_rate", "must be finite and > 0 (got 0.0)")
+    >>> str(e), e.as_parameter()
+    ('physics_rate must be finite and > 0 (got 0.0)', "parameter 'physics_rate' must be finite and > 0 (got 0.0)")
+    """
+
+    def __init__(self, field: str, problem: str) -> None:
+        super().__init__(field, problem)
+        self.field = field
+        self.problem = problem
+
+    def __str__(self) -> str:
+        return f"{self.field} {self.problem}"
+
+    def as_parameter(self) -> str:
+        """The same problem phrased for the ROS parameter of the same name."""
+        return parameter_message(self.field, self.problem)
+
+
+class InvalidParameter(InvalidValue):
+    """An :class:`InvalidValue` of a ROS parameter: ``str`` is :meth:`as_parameter`."""
+
+    def __str__(self) -> str:
+        return self.as_parameter()
+
+
+ErrorType = Callable[[str, str], Exception]
+
+
+def is_real(x: Any) -> bool:
+    """A real number, and not a bool (nor a string that ``float()`` would parse).
+
+    >>> is_real(1), is_real(2.5), is_real(True), is_real("1.0")
+    (True, True, False, False)
+    """
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and type(x).__name__ != "bool_"
+
+
+def is_sequence(x: Any) -> bool:
+    """Indexable with a length, and not a string, bytes or a dict (lists, tuples, arrays).
+
+    >>> is_sequence((1, 2)), is_sequence("12"), is_sequence(None)
+    (True, False, False)
+    """
+    return not isinstance(x, (str, bytes, dict)) and hasattr(x, "__len__") and hasattr(x, "__getitem__")
+
+
+def real_number(field: str, value: Any, *, minimum: float | None = None, strict: bool = False,
+                hint: str = "", error: ErrorType = InvalidValue) -> float:
+    """``value`` as a float: a real number (not a bool or string), finite, and with a
+    ``minimum`` ``>= minimum`` (``> minimum`` if ``strict``). ``hint`` is added to the
+    problem after a semicolon. Raises ``error(field, problem)``.
+
+    >>> real_number("command_timeout", 0)
+    0.0
+    >>> real_number("physics_rate", 0.0, minimum=0.0, strict=True)
+    Traceback (most recent call last):
+    ...
+    twor_sim.validation.InvalidValue: physics_rate must be finite and > 0 (got 0.0)
+    """
+    if not is_real(value):
+        raise error(field, f"must be a number (got {value!r})")
+    x = float(value)
+    ok = math.isfinite(x)
+    rule = "finite"
+    if minimum is not None:
+        ok = ok and (x > minimum if strict else x >= minimum)
+        rule += f" and {'>' if strict else '>='} {minimum:g}"
+    if not ok:
+        raise error(field, f"must be {rule} (got {value})" + (f"; {hint}" if hint else ""))
+    return x
+
+
+def real_pair(field: str, values: Any, *, positive: bool = False, nonnegative: bool = False,
+              allow_inf: bool = False, error: ErrorType = InvalidValue) -> Pair:
+    """``values`` as two floats: a list (tuple, array) of exactly two real numbers (not
+    bools or strings), finite (NaN never; ±inf only with ``allow_inf``), each ``> 0`` with
+    ``positive``, ``>= 0`` with ``nonnegative``. The values are checked in order, each
+    for finiteness and then sign. Raises ``error(field, problem)``.
+
+    >>> real_pair("effort_limits", [5, float("inf")], positive=True, allow_inf=True)
+    (5.0, inf)
+    >>> real_pair("initial_positions", "12")
+    Traceback (most recent call last):
+    ...
+    twor_sim.validation.InvalidValue: initial_positions must be a list of two numbers (got '12')
+    """
+    if not is_sequence(values) or not all(is_real(v) for v in values):
+        raise error(field, f"must be a list of two numbers (got {values!r})")
+    vals = [float(v) for v in values]
+    if len(vals) != 2:
+        raise error(field, f"must have exactly 2 values (got {len(vals)}: {vals})")
+    for v in vals:
+        if math.isnan(v) or (math.isinf(v) and not allow_inf):
+            raise error(field, f"must be finite (got {vals})")
+        if positive and not v > 0.0:
+            raise error(field, f"must be > 0 (got {vals})")
+        if nonnegative and not v >= 0.0:
+            raise error(field, f"must be >= 0 (got {vals})")
+    return vals[0], vals[1]
+
+
+def torque_pair(values: Any, *, what: str, error: Callable[[str], Exception]) -> Pair:
+    """A torque vector [τ1, τ2] (N·m): exactly two finite real numbers, as floats.
+
+    The one rule for every torque a node receives (the simulator's commands, the
+    controller's feed-forward). ``what`` names it in the message ("command",
+    "feed-forward"); ``error(message)`` is what is raised.
+
+    >>> torque_pair((1, -2.5), what="command", error=ValueError)
+    (1.0, -2.5)
+    >>> torque_pair([1.0], what="feed-forward", error=ValueError)
+    Traceback (most recent call last):
+    ...
+    ValueError: feed-forward must have 2 torques [tau1, tau2], got 1
+    """
+    if not is_sequence(values):
+        raise error(f"{what} must be a list of 2 torques (got {values!r})")
+    n = len(values)
+    if n != 2:
+        raise error(f"{what} must have 2 torques [tau1, tau2], got {n}")
+    if not (is_real(values[0]) and is_real(values[1])):
+        raise error(f"{what} torques must be numbers (got {list(values)!r})")
+    t1, t2 = float(values[0]), float(values[1])
+    if not (math.isfinite(t1) and math.isfinite(t2)):
+        raise error(f"{what} torques must be finite (got [{t1}, {t2}])")
+    return t1, t2
+
+
+def joint_name_pair(field: str, names: Any, *, error: ErrorType = InvalidValue) -> tuple[str, str]:
+    """Two distinct non-empty joint names (a list or tuple of two strings).
+
+    >>> joint_name_pair("joint_names", ["shoulder", "elbow"])
+    ('shoulder', 'elbow')
+    >>> joint_name_pair("joint_names", ["j", "j"], error=InvalidParameter)
+    Traceback (most recent call last):
+    ...
+    twor_sim.validation.InvalidParameter: parameter 'joint_names' must be 2 distinct non-empty names (got ['j', 'j'])
+    """
+    if not is_sequence(names):
+        raise error(field, f"must be 2 distinct non-empty names (got {names!r})")
+    if len(names) != 2 or not all(isinstance(n, str) and n for n in names) or names[0] == names[1]:
+        raise error(field, f"must be 2 distinct non-empty names (got {list(names)})")
+    return names[0], names[1]
