@@ -101,6 +101,8 @@ class Simulator:
     def __init__(self, config: SimConfig = SimConfig()) -> None:
         self._config = config
         self._rate = Fraction(config.physics_rate)
+        ns_per_step = Fraction(1_000_000_000) / self._rate  # exact
+        self._ns_num, self._ns_den = ns_per_step.numerator, ns_per_step.denominator
         self._stepper = self._make_stepper(config)
         self._steps = 0
         self._last_applied = (0.0, 0.0)
@@ -170,7 +172,8 @@ class Simulator:
         return self.time_ns * 1e-9
 
     def steps_to_ns(self, steps: int) -> int:
-        return round(steps * 1_000_000_000 / self._rate)
+        q, r = divmod(steps * self._ns_num, self._ns_den)  # round(steps · 1e9 / rate), in integers
+        return q + (2 * r > self._ns_den or (2 * r == self._ns_den and q % 2 == 1))
 
     def energy(self) -> tuple[float, float]:
         """(T, V) of the current state."""

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
+from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -59,7 +59,7 @@ STOP_CHECK_STEPS = 10_000
 #: Lowest publish_rate (Hz): a sample is run with the lock held, so it must not be long.
 MIN_PUBLISH_RATE = 1.0
 #: Fast mode: longest wall time between two releases of the GIL to the executor thread.
-FAST_YIELD_NS = 500_000
+FAST_YIELD_NS = 5_000_000  # = CPython's thread switch interval; a sleep(0) costs ~0.1 ms
 
 SPECS = ROBOT_SPECS + [
     ParamSpec("physics_rate", 1000.0, "integration steps per simulated second (dt = 1/physics_rate)",
@@ -254,9 +254,10 @@ class SimulatorNode(Node):
         previous, self._last_status = self._last_status, status
         if status == CommandStatus.TIMED_OUT:
             self.get_logger().warning(
-                f"no valid effort command for {self._cfg.sim.command_timeout:g} s (simulated): applying zero torque")
+                f"no valid effort command for {self._cfg.sim.command_timeout:g} s (simulated): applying zero torque",
+                throttle_duration_sec=5.0)  # (in fast mode a wall-clock controller flips this often)
         elif status == CommandStatus.ACTIVE and previous == CommandStatus.TIMED_OUT:
-            self.get_logger().info("effort commands resumed")
+            self.get_logger().info("effort commands resumed", throttle_duration_sec=5.0)
         elif status == CommandStatus.ACTIVE and previous == CommandStatus.HELD:
             self.get_logger().info("first effort command received: releasing the hold")
 
@@ -265,7 +266,8 @@ class SimulatorNode(Node):
         """Publish the current state and the torque of the step that led to it (call with
         the lock held or before the thread starts)."""
         sim, msg = self._sim, self._msg
-        stamp = Time(nanoseconds=self._start_ns + sim.time_ns).to_msg()
+        ns = self._start_ns + sim.time_ns
+        stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)  # 0.8 µs, not 5 µs via rclpy.time
         msg.header.stamp = stamp
         msg.position = list(sim.positions)
         msg.velocity = list(sim.velocities)
