@@ -485,6 +485,33 @@ def test_demo_shows_the_held_arm_and_exits_0_after_duration():
     assert f"E={v:+.9f} J" in last
 
 
+def _numbers(line: str, key: str):
+    return [float(x) for x in line.split(key + "=[", 1)[1].split("]", 1)[0].split(",")]
+
+
+def test_demo_push_sets_the_weightless_arm_coasting():
+    """--push 3 0: the arm leaves the pose in the direction of M⁻¹τ (θ̈1 = M22 τ1 / det M > 0,
+    θ̈2 = −M12 τ1 / det M < 0 here) and then coasts: gravity compensated, no damping, so
+    the kinetic energy T = ½ θ̇ᵀMθ̇ (Pinocchio) stays nearly constant. Not exactly: the
+    controller's G(θ_k) is held over each 10 ms sample while the arm moves, and that lag
+    does work ∫ θ̇ᵀ(G(θ_k) − G(θ)) dt ≈ ½ T_s θ̇ᵀ(∂G/∂θ)θ̇ per second ≈ 0.01 J/s here, about
+    5 % of T per second (the feed-forward pulse test bounds this lag rigorously)."""
+    proc = _demo("--duration", "3", "--push", "3", "0")
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    lines = _state_lines(out)
+    held = [ln for ln in lines if "dtheta=[+0.000000, +0.000000]" in ln]
+    moving = [ln for ln in lines if ln not in held]
+    assert held and len(moving) >= 3, out
+    q, dq = _numbers(moving[-1], "theta"), _numbers(moving[-1], "dtheta")
+    assert q[0] > 0.3 + 0.1 and q[1] < -0.5 - 0.1
+    pin = PinocchioArm(P)
+    kinetic = [pin.energy(_numbers(ln, "theta"), _numbers(ln, "dtheta"))[0] for ln in moving[1:]]
+    assert 0.05 < kinetic[0] and max(kinetic) - min(kinetic) < 0.2 * max(kinetic)
+    held_q = _numbers(held[-1], "theta")
+    assert held_q == [0.3, -0.5]
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_demo_stops_cleanly_on_signal(sig):
     proc = _demo()

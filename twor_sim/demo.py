@@ -60,7 +60,11 @@ def _parse_args(argv):
                     help="display refreshes per second (default: 4)")
     ap.add_argument("--config", type=Path, default=None, metavar="YAML",
                     help="parameter file (default: config/twor_sim.yaml)")
+    ap.add_argument("--push", type=float, nargs=2, default=None, metavar=("TAU1", "TAU2"),
+                    help="at t = 1 s, push the weightless arm: feed-forward torques (N*m) for 0.2 s")
     args = ap.parse_args(argv)
+    if args.push is not None and not all(math.isfinite(v) for v in args.push):
+        ap.error("--push torques must be finite")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration >= 0):
         ap.error("--duration must be a number of seconds >= 0")
     if not (math.isfinite(args.rate) and args.rate > 0):
@@ -70,10 +74,16 @@ def _parse_args(argv):
     return args
 
 
-def _make_monitor(rate: float, out):
-    """The monitor node class (built here so rclpy is imported only after the env is set)."""
+PUSH_START, PUSH_LENGTH = 1.0, 0.2  # s of simulated time
+
+
+def _make_monitor(rate: float, out, push=None):
+    """The monitor node class (built here so rclpy is imported only after the env is set).
+    With ``push`` it also publishes that feed-forward torque on the samples of
+    [PUSH_START, PUSH_START + PUSH_LENGTH), then zero."""
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
 
     from .control import Rejected, match_joints
     from .dynamics import energy
@@ -89,7 +99,19 @@ def _make_monitor(rate: float, out):
             self._tty = out.isatty()
             self.lines = 0
             self.create_subscription(JointState, "joint_states", self._on_js, 10)
+            self._ff = self.create_publisher(Float64MultiArray, "feedforward_efforts", 10) if push else None
+            self._push_state = "before"
             self.create_timer(1.0 / rate, self._show)
+
+        def _push(self, t):
+            if self._ff is None or self._push_state == "done" or t < PUSH_START:
+                return
+            if t < PUSH_START + PUSH_LENGTH:
+                self._ff.publish(Float64MultiArray(data=[float(push[0]), float(push[1])]))
+                self._push_state = "pushing"
+            else:
+                self._ff.publish(Float64MultiArray(data=[0.0, 0.0]))
+                self._push_state = "done"
 
         def _on_js(self, msg):
             params, names = self._binding.config
@@ -105,6 +127,7 @@ def _make_monitor(rate: float, out):
                 self._t0 = t
             kinetic, potential = energy(q, dq, params)
             self._latest = (t - self._t0, q, dq, tau, kinetic + potential)
+            self._push(t - self._t0)
 
         def _show(self):
             if self._latest is None:
@@ -153,6 +176,12 @@ def main(argv=None) -> int:
           f"({'config ' + str(config) if config else 'no config file found: defaults'}; "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
           f"discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')}). Ctrl-C stops.", file=out, flush=True)
+    if args.push:
+        print(f"At t = {PUSH_START:g} s a feed-forward push of {list(args.push)} N*m for {PUSH_LENGTH:g} s sets "
+              "the weightless arm moving; it then coasts (no gravity, no damping).", file=out, flush=True)
+    else:
+        print("The controller holds the arm where it is released (tau = G(theta)). Push it with --push 2 0, "
+              "or publish torques on feedforward_efforts.", file=out, flush=True)
 
     init_or_exit("twor_sim demo", ros_args)
     nodes = []
@@ -161,7 +190,7 @@ def main(argv=None) -> int:
     try:
         nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
         nodes.append(GravityCompensationNode())
-        monitor = _make_monitor(args.rate, out)()
+        monitor = _make_monitor(args.rate, out, args.push)()
         nodes.append(monitor)
         executor = SingleThreadedExecutor()
         for n in nodes:
