@@ -33,12 +33,12 @@ from dataclasses import dataclass
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .control import ControlConfig, FeedforwardHold, Rejected, control_effort, match_joints, validate_feedforward
-from .node_main import run_node
+from .node_main import DEFAULT_QOS, run_node
 from .ros_params import ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
@@ -79,7 +79,8 @@ class GravityCompensationNode(Node):
     (context, parameter_overrides, namespace, ...). Raises :class:`ConfigurationError`
     for invalid parameters, before creating any topic."""
 
-    def __init__(self, *, node_name: str = "gravity_compensation", **kwargs) -> None:
+    def __init__(self, *, node_name: str = "gravity_compensation", qos: QoSProfile | None = None,
+                 **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
@@ -93,7 +94,7 @@ class GravityCompensationNode(Node):
         self._rejected = 0
         self._last_rejection = ""
 
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = qos or DEFAULT_QOS
         self._pub = self.create_publisher(Float64MultiArray, "effort_commands", qos)
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
         self.create_subscription(Float64MultiArray, "feedforward_efforts", self._on_feedforward, qos)

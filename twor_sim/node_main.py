@@ -1,4 +1,5 @@
-"""The ``main()`` of a twor_sim executable: start one node, spin it, exit cleanly.
+"""What both executables share: the interface's QoS, and ``main()``: start one node, spin it,
+exit cleanly.
 
 * invalid parameters: the reason on one line, exit status 2, no traceback;
 * Ctrl-C (SIGINT) and SIGTERM: status 0, no traceback;
@@ -19,8 +20,13 @@ from typing import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from .ros_params import ConfigurationError, exit_on_configuration_error
+
+#: interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
+#: ``qos=`` to use another profile, e.g. in tests or for a lossy link).
+DEFAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def spin_until_shutdown(executor, poll: float = 0.2, *, until: Callable[[], bool] = lambda: False) -> None:

@@ -34,7 +34,7 @@ import traceback
 from dataclasses import dataclass
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -43,7 +43,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from .integrators import INTEGRATORS
 from .pacing import Pacer, PublishSchedule
-from .node_main import run_node
+from .node_main import DEFAULT_QOS, run_node
 from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
                          joint_names_from)
 from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
@@ -119,7 +119,8 @@ class SimulatorNode(Node):
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic."""
 
-    def __init__(self, *, node_name: str = "simulator", autostart: bool = True, **kwargs) -> None:
+    def __init__(self, *, node_name: str = "simulator", autostart: bool = True,
+                 qos: QoSProfile | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._wake = threading.Event()  # something changed: the physics thread looks again
@@ -143,7 +144,7 @@ class SimulatorNode(Node):
         self._start_ns = 0 if cfg.publish_clock else self.get_clock().now().nanoseconds
         self._last_status = self._sim.command_status
 
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = qos or DEFAULT_QOS
         self._js_pub = self.create_publisher(JointState, "joint_states", qos)
         self._clock_pub = self.create_publisher(Clock, "/clock", qos) if cfg.publish_clock else None
         self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, qos)
