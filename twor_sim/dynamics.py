@@ -6,12 +6,14 @@ the end of link 1 and m2 at the end of link 2. θ1 is measured from the base +x 
 
     M(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = τ
 
-This module is the only place the equations are written. Each formula is written once,
+This module is the only place the equations are written. Each of M, Cθ̇, G is written
 in a *kernel* that works on plain floats (with :mod:`math`) and on numpy arrays (with
 numpy's ufuncs) alike, because it uses only arithmetic and the ``cos``/``sin`` it is
 given. The public functions are the numpy front (single state of shape (2,) or batch
-of shape (N, 2)); the integrators use the kernels directly on floats for one arm
-(~25× faster than numpy 2×2 algebra) and on arrays for a batch of arms.
+of shape (N, 2)) over the kernels. The integrators' hot path, :func:`make_accel`, is the
+one deliberate second copy: the kernels fused by hand for speed on floats (~25× faster
+than numpy 2×2 algebra for one arm), also used on arrays for a batch of arms; the tests
+hold it to the kernels and to independent oracles (sympy, Pinocchio).
 
 No ROS import here, by design.
 """
