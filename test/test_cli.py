@@ -35,4 +35,4 @@ def test_release_table_matches_reference_and_conserves_energy():
 def test_bad_arguments_exit_2_with_a_reason():
     out = run_cli("--masses", "0", "1")
     assert out.returncode == 2
-    assert "m1 must be > 0" in out.stderr and "Traceback" not in out.stderr
+    assert "m1 must be finite and > 0" in out.stderr and "Traceback" not in out.stderr

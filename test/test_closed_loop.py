@@ -505,6 +505,7 @@ def test_demo_push_sets_the_weightless_arm_coasting():
     assert held and len(moving) >= 3, out
     q, dq = _numbers(moving[-1], "theta"), _numbers(moving[-1], "dtheta")
     assert q[0] > 0.3 + 0.1 and q[1] < -0.5 - 0.1
+    assert dq[0] > 0.0 and dq[1] < 0.0  # still coasting in the push's direction
     pin = PinocchioArm(P)
     kinetic = [pin.energy(_numbers(ln, "theta"), _numbers(ln, "dtheta"))[0] for ln in moving[1:]]
     assert 0.05 < kinetic[0] and max(kinetic) - min(kinetic) < 0.2 * max(kinetic)

@@ -26,6 +26,8 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from .validation import real_number
+
 __all__ = [
     "ArmParams",
     "mass_matrix",
@@ -45,14 +47,15 @@ class ArmParams:
     """The arm's constants: masses m1, m2 (kg), lengths l1, l2 (m), gravity g (m/s²).
 
     Validated on construction: masses and lengths must be finite and > 0, g finite
-    (any sign; 0 is a horizontal arm). A bad value raises ``ValueError`` naming the field.
+    (any sign; 0 is a horizontal arm). A bad value raises
+    :class:`~twor_sim.validation.InvalidValue` (a ``ValueError``) naming the field.
 
     >>> ArmParams(1.0, 2.0, 0.5, 0.5).m2
     2.0
     >>> ArmParams(0.0, 1.0, 1.0, 1.0)
     Traceback (most recent call last):
     ...
-    ValueError: m1 must be > 0 (got 0.0)
+    twor_sim.validation.InvalidValue: m1 must be finite and > 0 (got 0.0)
     """
 
     m1: float
@@ -63,15 +66,8 @@ class ArmParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise ValueError(f"{f.name} must be a real number (got {value!r})")
-            value = float(value)
-            if not math.isfinite(value):
-                raise ValueError(f"{f.name} must be finite (got {value})")
-            if f.name != "g" and value <= 0.0:
-                raise ValueError(f"{f.name} must be > 0 (got {value})")
-            object.__setattr__(self, f.name, value)
+            minimum = None if f.name == "g" else 0.0
+            object.__setattr__(self, f.name, real_number(f.name, getattr(self, f.name), minimum=minimum, strict=True))
 
 
 class Backend(NamedTuple):
