@@ -80,6 +80,11 @@ class ControlConfig:
                                        hint="0 disables the timeout", error=InvalidParameter))
         object.__setattr__(self, "coefficients", coefficients(self.params))
 
+    @property
+    def feedforward_timeout_ns(self) -> int:
+        """``feedforward_timeout`` in integer nanoseconds, the unit of JointState stamps."""
+        return round(self.feedforward_timeout * 1e9)
+
 
 def match_joints(joint_names: Sequence[str], names: Sequence[str], positions: Sequence[float],
                  velocities: Sequence[float]) -> tuple[Pair, Pair | None]:

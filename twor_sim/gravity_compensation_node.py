@@ -29,8 +29,6 @@ stops (a zero command on exit would drop the arm at once, which is no safer).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -54,16 +52,10 @@ SPECS = ROBOT_SPECS + [
 ]
 
 
-@dataclass(frozen=True)
-class NodeConfig:
-    control: ControlConfig
-    timeout_ns: int
-
-
-def build_config(v: dict) -> NodeConfig:
+def build_config(v: dict) -> ControlConfig:
     """The node's configuration from parameter values; ValueError names the parameter
     (:class:`ControlConfig` validates the values, its fields being these parameters)."""
-    control = ControlConfig(
+    return ControlConfig(
         params=arm_params_from(v),
         joint_names=v["joint_names"],
         kp=v["kp"],
@@ -71,7 +63,6 @@ def build_config(v: dict) -> NodeConfig:
         target_positions=v["target_positions"],  # empty: no position term
         feedforward_timeout=v["feedforward_timeout"],
     )
-    return NodeConfig(control, round(control.feedforward_timeout * 1e9))
 
 
 class GravityCompensationNode(Node):
@@ -87,7 +78,7 @@ class GravityCompensationNode(Node):
         except ConfigurationError:
             super().destroy_node()  # never half-start: leave nothing in the ROS graph
             raise
-        self._cfg: NodeConfig = self._binding.config
+        self._cfg: ControlConfig = self._binding.config
         self._ff = FeedforwardHold()
         self._last_stamp_ns: int | None = None
         self._commands_sent = 0
@@ -103,7 +94,7 @@ class GravityCompensationNode(Node):
     # ----------------------------------------------------------------- read-only view
     @property
     def config(self) -> ControlConfig:
-        return self._cfg.control
+        return self._cfg
 
     @property
     def commands_sent(self) -> int:
@@ -130,13 +121,13 @@ class GravityCompensationNode(Node):
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self._last_stamp_ns = stamp_ns
         try:
-            q, dq = match_joints(cfg.control.joint_names, msg.name, msg.position, msg.velocity)
+            q, dq = match_joints(cfg.joint_names, msg.name, msg.position, msg.velocity)
             was_active = self._ff.active
-            ff = self._ff.value_at(stamp_ns, cfg.timeout_ns)
+            ff = self._ff.value_at(stamp_ns, cfg.feedforward_timeout_ns)
             if was_active and not self._ff.active:
                 self.get_logger().info(
-                    f"feed-forward older than {cfg.control.feedforward_timeout:g} s: dropped to zero")
-            tau = control_effort(cfg.control, q, dq, ff)
+                    f"feed-forward older than {cfg.feedforward_timeout:g} s: dropped to zero")
+            tau = control_effort(cfg, q, dq, ff)
         except Rejected as e:
             self._reject("joint_states message (no command sent)", str(e))
             return
@@ -152,10 +143,9 @@ class GravityCompensationNode(Node):
             return
         self._ff.set(value, self._last_stamp_ns)
 
-    def _apply(self, cfg: NodeConfig) -> None:
+    def _apply(self, cfg: ControlConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
-        self._cfg = cfg
-        c = cfg.control
+        self._cfg = c = cfg
         self.get_logger().info(
             f"model m={[c.params.m1, c.params.m2]} L={[c.params.l1, c.params.l2]} g={c.params.g:g}, "
             f"kp={list(c.kp)} kd={list(c.kd)} target={list(c.target_positions or [])}")
