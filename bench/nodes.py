@@ -183,18 +183,27 @@ def timer_floor(seconds: float, period_s: float = 1e-3) -> dict:
             "interval_ms": {"p50": _pct(iv, 50), "p99": _pct(iv, 99), "max": float(iv.max())}}
 
 
-def bench_realtime(logdir: Path, seconds: float) -> dict:
-    params = {"physics_rate": 10000.0, "publish_rate": 1000.0}
+def _record_simulator(logdir: Path, name: str, params: dict, seconds: float, *probe_args) -> tuple[dict, float]:
+    """Start simulator_node with ``params`` (process ``sim_<name>``) and a probe recording
+    its joint_states for ``seconds`` after the warm-up; return (the recording, the
+    simulator's CPU % of a core over it)."""
     psutil = _psutil()
+    sim, probe = f"sim_{name}", f"{name}_probe"
     with Processes(logdir) as ps:
-        node = ps.start_module("sim_realtime", SIM, params)
-        out = _probe(ps, logdir, "realtime_probe", WARMUP + seconds)
-        ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=("sim_realtime", "realtime_probe"))
+        node = ps.start_module(sim, SIM, params)
+        out = _probe(ps, logdir, probe, WARMUP + seconds, *probe_args)
+        ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=(sim, probe))
         proc = psutil.Process(node.pid)
         c0, t0 = _cpu_seconds(proc), time.monotonic()
-        data = _load(ps, "realtime_probe", out, WARMUP + seconds + 30.0)
+        data = _load(ps, probe, out, WARMUP + seconds + 30.0)
         cpu = 100.0 * (_cpu_seconds(proc) - c0) / (time.monotonic() - t0)
-        ps.check_alive("sim_realtime")
+        ps.check_alive(sim)
+    return data, cpu
+
+
+def bench_realtime(logdir: Path, seconds: float) -> dict:
+    params = {"physics_rate": 10000.0, "publish_rate": 1000.0}
+    data, cpu = _record_simulator(logdir, "realtime", params, seconds)
     stats = realtime_stats(data)
     floor = timer_floor(min(seconds, 5.0))
     return {"params": params, "timer_floor": floor, "method": f"probe records {seconds:g} s after {WARMUP:g} s warm-up; "
@@ -207,16 +216,7 @@ def bench_realtime(logdir: Path, seconds: float) -> dict:
 
 def bench_fast(logdir: Path, seconds: float) -> dict:
     params = {"real_time_factor": 0.0, "publish_clock": True}
-    psutil = _psutil()
-    with Processes(logdir) as ps:
-        node = ps.start_module("sim_fast", SIM, params)
-        out = _probe(ps, logdir, "fast_probe", WARMUP + seconds, "--best-effort")
-        ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=("sim_fast", "fast_probe"))
-        proc = psutil.Process(node.pid)
-        c0, t0 = _cpu_seconds(proc), time.monotonic()
-        data = _load(ps, "fast_probe", out, WARMUP + seconds + 30.0)
-        cpu = 100.0 * (_cpu_seconds(proc) - c0) / (time.monotonic() - t0)
-        ps.check_alive("sim_fast")
+    data, cpu = _record_simulator(logdir, "fast", params, seconds, "--best-effort")
     st = realtime_stats(data)
     return {"params": params,
             "method": (f"one best-effort joint_states subscriber records {seconds:g} s after {WARMUP:g} s "
