@@ -34,7 +34,8 @@ os.environ["ROS_DOMAIN_ID"] = os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") or _clai
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # oracles, conftest helpers
+sys.path.insert(1, str(Path(__file__).resolve().parent.parent))  # twor_sim and bench from the source tree
 
 import time  # noqa: E402
 from typing import Callable  # noqa: E402

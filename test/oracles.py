@@ -157,19 +157,12 @@ class PinocchioArm:
     def __init__(self, p) -> None:
         import pinocchio as pin
 
+        from bench.models import pinocchio_arm  # the one Pinocchio model of the arm (bench uses it too)
+
         self.pin = pin
-        model = pin.Model()
-        model.gravity = pin.Motion(np.array([0.0, -p.g, 0.0]), np.zeros(3))
         # Point masses: mass m at the link end, zero rotational inertia about the centre
         # of mass (Pinocchio accepts it; the joint-space inertia stays m L² > 0).
-        j1 = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "joint1")
-        model.appendBodyToJoint(j1, pin.Inertia(p.m1, np.array([p.l1, 0.0, 0.0]), np.zeros((3, 3))),
-                                pin.SE3.Identity())
-        j2 = model.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([p.l1, 0.0, 0.0])), "joint2")
-        model.appendBodyToJoint(j2, pin.Inertia(p.m2, np.array([p.l2, 0.0, 0.0]), np.zeros((3, 3))),
-                                pin.SE3.Identity())
-        self.model = model
-        self.data = model.createData()
+        self.model, self.data = pinocchio_arm(p)
 
     @staticmethod
     def _v(x) -> np.ndarray:
