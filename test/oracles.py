@@ -23,6 +23,7 @@ The oracles take one state at a time (shape (2,)); :func:`each` maps them over a
 from __future__ import annotations
 
 import functools
+import math
 from typing import Callable
 
 import numpy as np
@@ -204,6 +205,27 @@ class PinocchioArm:
 
 
 # ------------------------------------------------------------------ reference stepping
+
+
+def closed_form_accel(m1, m2, l1, l2, g) -> Callable:
+    """θ̈ = M(θ)⁻¹ (τ − C(θ, θ̇)θ̇ − G(θ)) transcribed by hand from shared/design/dynamics.md
+    (Modern Robotics §8.1), on floats: a third reference beside the sympy derivation and
+    Pinocchio, numerically close to the closed form (for long chaotic runs compared at 1e-9,
+    where the sympy solve's different rounding is amplified past the tolerance)."""
+
+    def accel(q1, q2, v1, v2, t1, t2):
+        c2, s2 = math.cos(q2), math.sin(q2)
+        m11 = m1 * l1 * l1 + m2 * (l1 * l1 + 2.0 * l1 * l2 * c2 + l2 * l2)
+        m12 = m2 * (l1 * l2 * c2 + l2 * l2)
+        m22 = m2 * l2 * l2
+        c12 = math.cos(q1 + q2)
+        h1 = -m2 * l1 * l2 * s2 * (2.0 * v1 * v2 + v2 * v2) + (m1 + m2) * l1 * g * math.cos(q1) + m2 * g * l2 * c12
+        h2 = m2 * l1 * l2 * s2 * v1 * v1 + m2 * g * l2 * c12
+        r1, r2 = t1 - h1, t2 - h2
+        det = m11 * m22 - m12 * m12
+        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+    return accel
 
 
 def rk4_reference(accel: Callable, state, dt: float, n: int, torque: Callable | tuple = (0.0, 0.0),

@@ -34,6 +34,8 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from conftest import spin_until  # noqa: E402
+from oracles import PinocchioArm, closed_form_accel, rk4_reference  # noqa: E402
+from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
 from twor_sim.ros_params import ConfigurationError  # noqa: E402
 from twor_sim.simulator_node import SPECS as SIM_SPECS  # noqa: E402
 from twor_sim.simulator_node import SimulatorNode  # noqa: E402
@@ -48,66 +50,14 @@ QUICK = 20.0
 
 
 # ------------------------------------------------------------------ reference physics
-
-
-def closed_form_accel(m1, m2, l1, l2, g):
-    """θ̈ = M(θ)⁻¹ (τ − C(θ, θ̇)θ̇ − G(θ)), Modern Robotics §8.1, point masses at the link
-    ends, gravity along −y (transcribed from shared/design/dynamics.md)."""
-
-    def accel(q1, q2, v1, v2, t1, t2):
-        c2, s2 = math.cos(q2), math.sin(q2)
-        m11 = m1 * l1 * l1 + m2 * (l1 * l1 + 2.0 * l1 * l2 * c2 + l2 * l2)
-        m12 = m2 * (l1 * l2 * c2 + l2 * l2)
-        m22 = m2 * l2 * l2
-        c12 = math.cos(q1 + q2)
-        h1 = -m2 * l1 * l2 * s2 * (2.0 * v1 * v2 + v2 * v2) + (m1 + m2) * l1 * g * math.cos(q1) + m2 * g * l2 * c12
-        h2 = m2 * l1 * l2 * s2 * v1 * v1 + m2 * g * l2 * c12
-        r1, r2 = t1 - h1, t2 - h2
-        det = m11 * m22 - m12 * m12
-        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
-
-    return accel
+# The independent references of test/oracles.py: θ̈ transcribed from dynamics.md or from
+# Pinocchio's ABA, integrated by a textbook RK4.
 
 
 def pinocchio_accel(m1, m2, l1, l2, g):
-    """The same arm as a Pinocchio model (two revolute-z joints, point masses); ABA."""
-    pin = pytest.importorskip("pinocchio")
-    model = pin.Model()
-    model.gravity = pin.Motion(np.array([0.0, -g, 0.0]), np.zeros(3))
-    j1 = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "joint1")
-    model.appendBodyToJoint(j1, pin.Inertia(m1, np.array([l1, 0.0, 0.0]), np.zeros((3, 3))), pin.SE3.Identity())
-    j2 = model.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([l1, 0.0, 0.0])), "joint2")
-    model.appendBodyToJoint(j2, pin.Inertia(m2, np.array([l2, 0.0, 0.0]), np.zeros((3, 3))), pin.SE3.Identity())
-    data = model.createData()
-
-    def accel(q1, q2, v1, v2, t1, t2):
-        a = pin.aba(model, data, np.array([q1, q2]), np.array([v1, v2]), np.array([t1, t2]))
-        return float(a[0]), float(a[1])
-
-    return accel
-
-
-def rk4(accel, x0, dt, n, torque=(0.0, 0.0), damping=(0.0, 0.0)):
-    """Textbook classic RK4 on x = (θ1, θ2, θ̇1, θ̇2), ẋ = (θ̇, accel(θ, θ̇, τ − bθ̇)), with τ
-    held over each step (``torque`` a pair, or a function of the step index k = 0..n−1).
-    Returns the n + 1 states, shape (n + 1, 4)."""
-    b1, b2 = damping
-
-    def f(x, t):
-        a1, a2 = accel(x[0], x[1], x[2], x[3], t[0] - b1 * x[2], t[1] - b2 * x[3])
-        return (x[2], x[3], a1, a2)
-
-    x = tuple(float(v) for v in x0)
-    out = [x]
-    for k in range(n):
-        t = torque(k) if callable(torque) else torque
-        k1 = f(x, t)
-        k2 = f(tuple(xi + 0.5 * dt * ki for xi, ki in zip(x, k1)), t)
-        k3 = f(tuple(xi + 0.5 * dt * ki for xi, ki in zip(x, k2)), t)
-        k4 = f(tuple(xi + dt * ki for xi, ki in zip(x, k3)), t)
-        x = tuple(xi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
-        out.append(x)
-    return np.array(out)
+    """The same arm in Pinocchio (test/oracles.py); ABA."""
+    pytest.importorskip("pinocchio")
+    return PinocchioArm(ArmParams(m1, m2, l1, l2, g)).accel()
 
 
 # ------------------------------------------------------------------------ harness
@@ -245,7 +195,7 @@ def test_passive_motion_matches_reference(ros_context, executor, physics_rate, p
                 publish_rate=publish_rate, damping=damping, initial_positions=list(X0[:2]),
                 initial_velocities=list(X0[2:]), **ARM)
     n = int(3 * physics_rate)
-    ref = rk4(closed_form_accel(*ARM_ARGS), X0, 1.0 / physics_rate, n, damping=damping)
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1.0 / physics_rate, n, damping=damping)
     h.sim.start()
     h.until_step(n)
     samples = [s for s in h.samples if s.step <= n]
@@ -274,10 +224,10 @@ def test_constant_torque_matches_closed_form_and_pinocchio(ros_context, executor
                 joint_names=["shoulder", "elbow"], **ARM)
     assert h.send_and_wait(tau) == 0  # taken before the physics thread starts: in force from step 0
     n = 2000
-    ref = rk4(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
-    ref_pin = rk4(pinocchio_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
+    ref_pin = rk4_reference(pinocchio_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
     assert np.max(np.abs(ref - ref_pin)) < 1e-10  # the two references agree
-    passive = rk4(closed_form_accel(*ARM_ARGS), X0, 1e-3, n)
+    passive = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n)
     assert np.max(np.abs(ref - passive)) > 0.1  # and the torque matters
     h.sim.start()
     h.until_step(n)
@@ -313,7 +263,7 @@ def test_commands_are_clamped_to_effort_limits(ros_context, executor, command, l
                 effort_limits=limits, initial_positions=list(X0[:2]), initial_velocities=list(X0[2:]), **ARM)
     h.send_and_wait(command)
     n = 1000
-    ref = rk4(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=applied)
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=applied)
     h.sim.start()
     h.until_step(n)
     samples = [s for s in h.samples if s.step <= n]
@@ -327,7 +277,7 @@ def test_command_timeout_zeroes_the_torque_after_that_much_simulated_time(ros_co
                 initial_positions=list(X0[:2]), initial_velocities=list(X0[2:]), **ARM)
     h.send_and_wait(tau)
     n, cut = 800, round(timeout * 1000)
-    ref = rk4(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=lambda k: tau if k < cut else (0.0, 0.0))
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=lambda k: tau if k < cut else (0.0, 0.0))
     h.sim.start()
     h.until_step(n)
     samples = [s for s in h.samples if s.step <= n]
@@ -408,7 +358,7 @@ def test_wait_for_command_holds_exactly_still_then_releases(ros_context, executo
     tau = (0.5, -0.2)
     release = h.send_and_wait(tau)
     h.until_step(release + 1000)
-    ref = rk4(closed_form_accel(*ARM_ARGS), (*q0, 0.0, 0.0), 1e-3, 1000, torque=tau)
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), (*q0, 0.0, 0.0), 1e-3, 1000, torque=tau)
     after = [s for s in h.after(release) if s.step <= release + 1000]
     assert all(s.effort == tau for s in after)
     assert deviation(after, ref, offset=release) < TOL
@@ -424,7 +374,7 @@ def test_reset_restores_the_initial_state_and_clears_commands(ros_context, execu
     assert response.success and response.message
     reset_step = h.resets_done[-1]
     h.until_step(reset_step + 1000)
-    ref = rk4(closed_form_accel(*ARM_ARGS), X0, 1e-3, 1000)  # from the initial state, zero torque
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, 1000)  # from the initial state, zero torque
     after = [s for s in h.after(reset_step) if s.step <= reset_step + 1000]
     assert deviation(after, ref, offset=reset_step) < TOL
     assert all(s.effort == (0.0, 0.0) for s in after)
@@ -458,7 +408,7 @@ def test_pause_stops_integration_and_resume_continues_seamlessly(ros_context, ex
     assert any(s.step > paused_at for s in h.samples)
     # The motion is unaffected by the pause: one reference across it, no gap in time.
     n = h.samples[-1].step
-    ref = rk4(closed_form_accel(*ARM_ARGS), X0, 1e-3, n)
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n)
     assert deviation(h.samples, ref) < TOL
     steps = [s.step for s in h.samples]
     assert steps == sorted(set(steps))
@@ -654,7 +604,7 @@ def test_integer_literals_are_accepted_for_doubles_at_startup(ros_context, execu
     p = h.sim.simulator.config.params
     assert (p.m1, p.m2, p.l1, p.l2, p.g) == (1.0, 2.0, 1.0, 1.0, 10.0)
     # ... and the node runs with them: 1 s at 500 Hz, g = 10.
-    ref = rk4(closed_form_accel(1.0, 2.0, 1.0, 1.0, 10.0), (0.0, 1.0, 0.0, 0.0), 1.0 / 500, 500)
+    ref = rk4_reference(closed_form_accel(1.0, 2.0, 1.0, 1.0, 10.0), (0.0, 1.0, 0.0, 0.0), 1.0 / 500, 500)
     h.sim.start()
     h.until_step(500)
     assert deviation([s for s in h.samples if s.step <= 500], ref) < TOL
@@ -819,11 +769,11 @@ def test_run_time_changes_of_gravity_damping_and_limits_take_effect(ros_context,
     h.pause(False)
     n = change + 800
     h.until_step(n)
-    phase1 = rk4(closed_form_accel(*ARM_ARGS), X0, 1e-3, change, torque=tau)
-    phase2 = rk4(closed_form_accel(1.0, 2.0, 0.8, 0.6, 3.0), phase1[-1], 1e-3, n - change,
+    phase1 = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, change, torque=tau)
+    phase2 = rk4_reference(closed_form_accel(1.0, 2.0, 0.8, 0.6, 3.0), phase1[-1], 1e-3, n - change,
                  torque=(0.5, -0.25), damping=(0.4, 0.2))
     ref = np.vstack([phase1, phase2[1:]])
-    unchanged = rk4(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
+    unchanged = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
     assert np.max(np.abs(ref[-1] - unchanged[-1])) > 0.05  # the change matters
     samples = [s for s in h.samples if s.step <= n]
     assert deviation(samples, ref) < TOL
@@ -952,7 +902,7 @@ def test_commands_take_effect_at_sample_boundaries(ros_context, executor, rtf, p
     accel = closed_form_accel(*ARM_ARGS)
     checked, worst = 0, 0.0
     for a, b in intervals():
-        x = rk4(accel, a.x, 1.0 / physics_rate, per, torque=b.effort)[-1]
+        x = rk4_reference(accel, a.x, 1.0 / physics_rate, per, torque=b.effort)[-1]
         worst = max(worst, float(np.max(np.abs(x - np.array(b.x)))))
         checked += 1
     assert worst < TOL, f"worst interval deviation {worst:.2e} over {checked} intervals"

@@ -153,7 +153,7 @@ def test_integer_literals_start_fine(launch, ros_context, executor):
     time from 0; wait_for_command holds it until the test releases it)."""
     import numpy as np
 
-    from test_simulator_node import closed_form_accel, rk4
+    from oracles import closed_form_accel, rk4_reference
 
     listener = Listener(ros_context, executor)
     proc = launch("gravity:=10", "masses:=[1, 2]", "lengths:=[1,1]", "real_time_factor:=0",
@@ -173,7 +173,7 @@ def test_integer_literals_start_fine(launch, ros_context, executor):
     assert all(ns % 1_000_000 == 0 for ns in (stamp_ns(m) for m in listener.msgs))
     moving = [(k, x) for k, x in samples if x[0] != 0.5 or x[2] != 0.0]
     first_moving = moving[0][0]
-    ref = {g: rk4(closed_form_accel(1.0, 2.0, 1.0, 1.0, g), (0.5, 0.0, 0.0, 0.0), 1e-3, 2000) for g in (10.0, 9.81)}
+    ref = {g: rk4_reference(closed_form_accel(1.0, 2.0, 1.0, 1.0, g), (0.5, 0.0, 0.0, 0.0), 1e-3, 2000) for g in (10.0, 9.81)}
     # The release happened at a sample boundary between the last held and first moving sample.
     candidates = range(max(held[-1], first_moving - 1000), first_moving, 10)
     window = [(k, x) for k, x in moving if k <= first_moving + 900]
