@@ -70,14 +70,21 @@ def executor(ros_context):
     ex.shutdown()
 
 
-def spin_until(executor, predicate: Callable[[], bool], timeout: float = 10.0,
-               what: str = "condition") -> None:
-    """Spin ``executor`` until ``predicate()`` is true; fail the test after ``timeout`` s."""
+def wait_until(predicate: Callable[[], bool], timeout: float = 10.0, what: str = "condition",
+               poll: Callable[[], None] = lambda: time.sleep(0.01)) -> None:
+    """Until ``predicate()`` is true, ``poll()`` (by default: a 10 ms pause for other
+    threads); fail the test after ``timeout`` s, saying ``what`` it waited for."""
     deadline = time.monotonic() + timeout
     while not predicate():
         if time.monotonic() > deadline:
             pytest.fail(f"timed out after {timeout} s waiting for {what}")
-        executor.spin_once(timeout_sec=0.01)
+        poll()
+
+
+def spin_until(executor, predicate: Callable[[], bool], timeout: float = 10.0,
+               what: str = "condition") -> None:
+    """Spin ``executor`` until ``predicate()`` is true; fail the test after ``timeout`` s."""
+    wait_until(predicate, timeout, what, poll=lambda: executor.spin_once(timeout_sec=0.01))
 
 
 REPO = Path(__file__).resolve().parent.parent

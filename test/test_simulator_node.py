@@ -33,7 +33,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
-from conftest import spin_until  # noqa: E402
+from conftest import spin_until, wait_until  # noqa: E402
 from oracles import PinocchioArm, closed_form_accel, rk4_reference  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
 from twor_sim.ros_params import ConfigurationError  # noqa: E402
@@ -474,10 +474,7 @@ def test_invalid_parameters_are_refused_at_startup(ros_context, name, value):
         # parameter services): a valid node built after it is seen, it is not.
         ok = SimulatorNode(node_name="valid_sim", context=ros_context, autostart=False)
         try:
-            deadline = time.monotonic() + 5.0
-            while not graph_has_node(watcher, "valid_sim"):
-                assert time.monotonic() < deadline, "valid node never appeared in the graph"
-                time.sleep(0.01)
+            wait_until(lambda: graph_has_node(watcher, "valid_sim"), 5.0, "the valid node in the graph")
             assert not graph_has_node(watcher, "simulator"), watcher.get_node_names()
         finally:
             ok.destroy_node()
@@ -912,12 +909,14 @@ def test_start_up_is_logged_in_one_line(ros_context, capfd):
     sim = SimulatorNode(context=ros_context, autostart=False, parameter_overrides=[
         Parameter("publish_rate", value=50.0), Parameter("wait_for_command", value=True)])
     try:
-        deadline = time.monotonic() + 5.0
-        err = ""
-        while "simulating 2R arm" not in err:  # (console output may lag a little)
-            assert time.monotonic() < deadline, err
-            err += capfd.readouterr().err
-            time.sleep(0.01)
+        captured = []
+
+        def logged():  # (console output may lag a little)
+            captured.append(capfd.readouterr().err)
+            return "simulating 2R arm" in "".join(captured)
+
+        wait_until(logged, 5.0, "the start-up log line")
+        err = "".join(captured)
         line = next(ln for ln in err.splitlines() if "simulating 2R arm" in ln)
         assert "INFO" in line
         assert line.endswith("simulating 2R arm: rk4 at 1000 Hz, joint_states at 50 Hz, real time x1 "
@@ -953,15 +952,10 @@ def test_a_failing_physics_thread_shuts_the_node_down(ros_context):
         sim.simulator.step = broken_step
         assert not sim.failed
         sim.start()
-        deadline = time.monotonic() + 5.0
-        while ros_context.ok():
-            assert time.monotonic() < deadline, "the context is still up after the physics thread failed"
-            time.sleep(0.01)
+        wait_until(lambda: not ros_context.ok(), 5.0, "the context to go down after the physics thread failed")
         assert sim.failed and calls
-        deadline = time.monotonic() + 5.0
-        while any(t.name == "twor_sim_physics" for t in threading.enumerate()):
-            assert time.monotonic() < deadline, "the physics thread did not end"
-            time.sleep(0.01)
+        wait_until(lambda: not any(t.name == "twor_sim_physics" for t in threading.enumerate()), 5.0,
+                   "the physics thread to end")
     finally:
         sim.destroy_node()
 
@@ -1033,10 +1027,8 @@ def test_destroy_is_prompt_even_inside_a_very_long_sample(ros_context):
     sim = SimulatorNode(context=ros_context, parameter_overrides=[
         Parameter("real_time_factor", value=FAST), Parameter("physics_rate", value=1e6),
         Parameter("publish_rate", value=1.0)])
-    deadline = time.monotonic() + 10.0
-    while not sim.lock.locked():  # the physics thread is inside its first sample
-        assert time.monotonic() < deadline, "the physics thread never started stepping"
-        time.sleep(0.001)
+    wait_until(sim.lock.locked, 10.0, "the physics thread inside its first sample",
+               poll=lambda: time.sleep(0.001))
     assert sim.simulator.steps < 1_000_000  # (an int read without the lock)
     t0 = time.monotonic()
     sim.destroy_node()
