@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .procs import REPO, BenchError, Processes
+from .procs import BenchError, Processes
 
 __all__ = ["nodes_available", "bench_node_cpu", "bench_realtime", "bench_fast", "bench_latency",
            "bench_memory", "realtime_stats", "latency_stats"]
@@ -34,19 +34,16 @@ WARMUP = 2.0  # s discarded after the first message (discovery, caches, first al
 #               shortens it for --quick
 
 
-#: The nodes each part needs.
-NEEDS = {"node_cpu": (SIM,), "realtime": (SIM,), "fast": (SIM,), "latency": (SIM, CTRL), "memory": (SIM, CTRL)}
+#: The parts that run ROS nodes (they need psutil to measure them).
+NODE_PARTS = ("node_cpu", "realtime", "fast", "latency", "memory")
 
 
-def nodes_available(part: str) -> str | None:
-    """None if the nodes ``part`` needs exist in this checkout, else why it can't run."""
-    missing = [m for m in NEEDS[part] if not (REPO / (m.replace(".", "/") + ".py")).exists()]
-    if missing:
-        return "not in this checkout yet: " + ", ".join(missing)
+def nodes_available() -> str | None:
+    """None if the node parts can run, else why not."""
     try:
-        import psutil  # noqa: F401
-    except ImportError:
-        return "psutil not installed (pip install -r bench/requirements.txt)"
+        _psutil()
+    except BenchError as e:
+        return str(e)
     return None
 
 

@@ -340,7 +340,7 @@ def main(argv=None) -> int:
             if name not in only:
                 results[name] = {"skipped": "not selected (--only)"}
                 continue
-            node_reason = nodes.nodes_available(name) if name in nodes.NEEDS else None
+            node_reason = nodes.nodes_available() if name in nodes.NODE_PARTS else None
             if node_reason:
                 results[name] = {"skipped": node_reason}
                 print(f"[bench] {name}: skipped ({node_reason})", flush=True)
