@@ -124,3 +124,23 @@ def installed_env(prefix: Path) -> dict:
     env["AMENT_PREFIX_PATH"] = f"{prefix}:{env['AMENT_PREFIX_PATH']}" if env.get("AMENT_PREFIX_PATH") else str(prefix)
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def stop_cleanly(proc, sig=None, timeout: float = 20.0, name: str = "process") -> tuple[str, str]:
+    """Send ``sig`` (default SIGINT) to a ``subprocess.Popen`` started with text pipes and
+    assert it exits cleanly: within ``timeout`` s, status 0, no traceback. Returns
+    (stdout, stderr)."""
+    import signal
+    import subprocess
+
+    sig = signal.SIGINT if sig is None else sig
+    proc.send_signal(sig)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        pytest.fail(f"{name} did not exit within {timeout} s of {sig.name}:\n{err[-2000:]}")
+    assert proc.returncode == 0, f"{name} exited {proc.returncode} on {sig.name}:\n{err[-2000:]}"
+    assert "Traceback" not in err and "Traceback" not in out, f"{name}:\n{err[-2000:]}"
+    return out, err

@@ -41,7 +41,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from conftest import REPO, installed_env, spin_until
+from conftest import REPO, installed_env, spin_until, stop_cleanly
 from oracles import PinocchioArm, rk4_reference
 from twor_sim.control import ControlConfig, control_effort
 from twor_sim.dynamics import ArmParams
@@ -403,18 +403,6 @@ def test_model_mismatch_steady_state_error_is_the_linear_prediction(ros_context,
 # --------------------------------------------------------------------- out of process
 
 
-def _wait_clean_exit(proc, name):
-    proc.send_signal(signal.SIGINT)
-    try:
-        out, err = proc.communicate(timeout=20)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-        pytest.fail(f"{name} did not exit on SIGINT:\n{err[-2000:]}")
-    assert proc.returncode == 0, f"{name} exited {proc.returncode}:\n{err[-2000:]}"
-    assert "Traceback" not in err, f"{name}:\n{err[-2000:]}"
-
-
 @pytest.mark.slow
 def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, executor):
     """Both nodes as installed by colcon, started as `ros2 run` would with the installed
@@ -448,7 +436,7 @@ def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, ex
     finally:
         for p, name in ((ctl, "gravity_compensation_node"), (sim, "simulator_node")):
             if p.poll() is None:
-                _wait_clean_exit(p, name)
+                stop_cleanly(p, signal.SIGINT, 20, name)
             else:
                 pytest.fail(f"{name} exited early ({p.returncode}): {p.communicate()[1][-2000:]}")
 
@@ -523,10 +511,7 @@ def test_demo_stops_cleanly_on_signal(sig):
                 break
             assert time.monotonic() < deadline
     finally:
-        proc.send_signal(sig)
-        out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
-    assert "Traceback" not in err
+        stop_cleanly(proc, sig, 20, "the demo")
 
 
 def test_demo_help_and_bad_arguments():

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from conftest import REPO, installed_env, spin_until
+from conftest import REPO, installed_env, spin_until, stop_cleanly
 from oracles import PinocchioArm
 from twor_sim.dynamics import ArmParams
 from twor_sim.gravity_compensation_node import GravityCompensationNode
@@ -357,7 +357,4 @@ def test_module_runs_and_exits_cleanly_on_sigint():
         ex.shutdown()
         rclpy.shutdown(context=ctx)
     finally:
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
-    assert "Traceback" not in err
+        stop_cleanly(proc, signal.SIGINT, 20, "gravity_compensation_node")

@@ -21,7 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from conftest import installed_env, spin_until  # noqa: E402
+from conftest import installed_env, spin_until, stop_cleanly  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
@@ -78,17 +78,6 @@ def stamp_ns(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def stop(proc, sig):
-    proc.send_signal(sig)
-    try:
-        out, err = proc.communicate(timeout=EXIT_TIMEOUT)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-        pytest.fail(f"simulator_node did not exit within {EXIT_TIMEOUT} s of {sig.name}:\n{err}")
-    return proc.returncode, out, err
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("rtf", ["1.0", "0.0"], ids=["real_time", "fast"])
 def test_installed_node_publishes_and_exits_cleanly(launch, ros_context, executor, sig, rtf):
@@ -112,9 +101,7 @@ def test_installed_node_publishes_and_exits_cleanly(launch, ros_context, executo
     listener.cmd_pub.publish(Float64MultiArray(data=[0.5, -0.25]))
     listener.wait_for(lambda: list(listener.msgs[-1].effort) == [0.5, -0.25], proc, EXIT_TIMEOUT,
                       "the command to be applied")
-    code, out, err = stop(proc, sig)
-    assert code == 0, f"exit status {code} on {sig.name}\n{err}"
-    assert "Traceback" not in err and "Traceback" not in out, err
+    stop_cleanly(proc, sig, EXIT_TIMEOUT, "simulator_node")
 
 
 @pytest.mark.parametrize("param, name, sentence", [
@@ -167,8 +154,7 @@ def test_integer_literals_start_fine(launch, ros_context, executor):
     listener.wait_for(lambda: listener.msgs[-1].position[0] != 0.5 and
                       stamp_ns(listener.msgs[-1]) // 1_000_000 > held[-1] + 2000,
                       proc, EXIT_TIMEOUT, "the arm to be released")
-    code, out, err = stop(proc, signal.SIGINT)
-    assert code == 0 and "Traceback" not in err, err
+    stop_cleanly(proc, signal.SIGINT, EXIT_TIMEOUT, "simulator_node")
     samples = [(stamp_ns(m) // 1_000_000, np.array(list(m.position) + list(m.velocity))) for m in listener.msgs]
     assert all(ns % 1_000_000 == 0 for ns in (stamp_ns(m) for m in listener.msgs))
     moving = [(k, x) for k, x in samples if x[0] != 0.5 or x[2] != 0.0]
