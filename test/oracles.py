@@ -207,6 +207,15 @@ class PinocchioArm:
 # ------------------------------------------------------------------ reference stepping
 
 
+def expected_effort(p, q, dq=(0.0, 0.0), kp=(0.0, 0.0), kd=(0.0, 0.0), target=None, ff=(0.0, 0.0)) -> np.ndarray:
+    """The controller's law τ = G(θ) + Kp(θ* − θ) − Kd θ̇ + τ_ff, with G from Pinocchio and
+    no position term without a target."""
+    tau = PinocchioArm(p).gravity(q) - np.multiply(kd, dq) + ff
+    if target is not None:
+        tau = tau + np.multiply(kp, np.subtract(target, q))
+    return tau
+
+
 def closed_form_accel(m1, m2, l1, l2, g) -> Callable:
     """θ̈ = M(θ)⁻¹ (τ − C(θ, θ̇)θ̇ − G(θ)) transcribed by hand from shared/design/dynamics.md
     (Modern Robotics §8.1), on floats: a third reference beside the sympy derivation and

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from oracles import PinocchioArm
+from oracles import PinocchioArm, expected_effort
 from twor_sim.control import (ControlConfig, FeedforwardHold, Rejected, control_effort, match_joints,
                               validate_feedforward)
 from twor_sim.dynamics import ArmParams, gravity
@@ -49,11 +49,10 @@ def test_pure_compensation_is_bitwise_the_dynamics_gravity():
 
 @pytest.mark.parametrize("p", [P, ODD])
 def test_pd_and_feedforward_terms(p):
-    pin = PinocchioArm(p)
     kp, kd, target, ff = (30.0, 12.0), (4.0, 1.5), (0.4, -1.2), (0.7, -0.3)
     cfg = ControlConfig(p, kp=kp, kd=kd, target_positions=target)
     for q, dq in zip(*rng_states()):
-        expected = pin.gravity(q) + np.multiply(kp, np.subtract(target, q)) - np.multiply(kd, dq) + ff
+        expected = expected_effort(p, q, dq, kp, kd, target, ff)
         np.testing.assert_allclose(control_effort(cfg, tuple(q), tuple(dq), ff), expected, rtol=1e-13, atol=1e-12)
 
 

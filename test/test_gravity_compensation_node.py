@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from conftest import REPO, installed_env, spin_until, stop_cleanly
-from oracles import PinocchioArm
+from oracles import expected_effort
 from twor_sim.dynamics import ArmParams
 from twor_sim.gravity_compensation_node import GravityCompensationNode
 from twor_sim.ros_params import ConfigurationError
@@ -86,13 +86,6 @@ def exchange(executor, probe, n_before, **send_kwargs):
     return np.array(probe.commands[n_before])
 
 
-def expected(p, q, dq=(0.0, 0.0), kp=(0.0, 0.0), kd=(0.0, 0.0), target=None, ff=(0.0, 0.0)):
-    tau = PinocchioArm(p).gravity(q) - np.multiply(kd, dq) + ff
-    if target is not None:
-        tau = tau + np.multiply(kp, np.subtract(target, q))
-    return tau
-
-
 # ------------------------------------------------------------------------------ topics
 
 
@@ -105,14 +98,14 @@ def test_names_matched_in_any_order(executor, setup):
         order = rng.permutation(3)
         tau = exchange(executor, probe, i, names=[names[j] for j in order], q=[pos[j] for j in order],
                        dq=[0.0, 0.0, 0.0])
-        np.testing.assert_allclose(tau, expected(P, q), atol=1e-12)
+        np.testing.assert_allclose(tau, expected_effort(P, q), atol=1e-12)
 
 
 def test_custom_joint_names_and_model(executor, setup):
     p = ArmParams(0.5, 2.0, 0.8, 1.3, g=3.0)
     ctl, probe = setup(joint_names=["elbow", "shoulder"], masses=[0.5, 2.0], lengths=[0.8, 1.3], gravity=3.0)
     tau = exchange(executor, probe, 0, names=["shoulder", "elbow"], q=[-0.4, 1.1])
-    np.testing.assert_allclose(tau, expected(p, [1.1, -0.4]), atol=1e-12)  # [elbow, shoulder] = [θ1, θ2]
+    np.testing.assert_allclose(tau, expected_effort(p, [1.1, -0.4]), atol=1e-12)  # [elbow, shoulder] = [θ1, θ2]
 
 
 @pytest.mark.parametrize("bad, reason", [
@@ -129,19 +122,19 @@ def test_bad_joint_state_gets_no_command(executor, setup, bad, reason):
     probe.send(**bad)
     tau = exchange(executor, probe, 0, q=(0.7, 0.2))
     assert len(probe.commands) == 1  # the bad message produced nothing before it
-    np.testing.assert_allclose(tau, expected(P, (0.7, 0.2)), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(P, (0.7, 0.2)), atol=1e-12)
     assert ctl.rejected == 1 and reason in ctl.last_rejection
 
 
 def test_empty_velocity_accepted_without_kd_rejected_with_kd(executor, setup):
     ctl, probe = setup()
     tau = exchange(executor, probe, 0, q=(0.2, 0.4), dq=[])
-    np.testing.assert_allclose(tau, expected(P, (0.2, 0.4)), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(P, (0.2, 0.4)), atol=1e-12)
     assert ctl.set_parameters([Parameter("kd", value=[1.0, 1.0])])[0].successful
     probe.send(dq=[])
     tau = exchange(executor, probe, 1, q=(0.2, 0.4), dq=(1.0, -1.0))
     assert len(probe.commands) == 2 and "no velocities" in ctl.last_rejection
-    np.testing.assert_allclose(tau, expected(P, (0.2, 0.4), (1.0, -1.0), kd=(1.0, 1.0)), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(P, (0.2, 0.4), (1.0, -1.0), kd=(1.0, 1.0)), atol=1e-12)
 
 
 def test_exactly_one_command_per_joint_state(executor, setup):
@@ -155,7 +148,7 @@ def test_exactly_one_command_per_joint_state(executor, setup):
     probe.send(q=(0.0, 0.0))  # sentinel: its answer arrives after any extra answers
     spin_until(executor, lambda: len(probe.commands) >= 41, what="sentinel command")
     assert len(probe.commands) == 41 and ctl.commands_sent == 41
-    np.testing.assert_allclose(probe.commands[:40], [expected(P, q) for q in qs], atol=1e-12)
+    np.testing.assert_allclose(probe.commands[:40], [expected_effort(P, q) for q in qs], atol=1e-12)
 
 
 def test_pd_and_feedforward_terms(executor, setup):
@@ -163,12 +156,12 @@ def test_pd_and_feedforward_terms(executor, setup):
     ctl, probe = setup(kp=list(kp), kd=list(kd), target_positions=list(target))
     q, dq, ff = (0.1, 0.3), (0.5, -2.0), (0.7, -0.25)
     tau = exchange(executor, probe, 0, q=q, dq=dq)
-    np.testing.assert_allclose(tau, expected(P, q, dq, kp, kd, target), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(P, q, dq, kp, kd, target), atol=1e-12)
     probe.send_ff(ff)
     probe.send_ff([1.0, float("nan")])  # rejected: the previous feed-forward stays
     spin_until(executor, lambda: ctl.rejected == 1, what="feed-forward rejection")
     tau = exchange(executor, probe, 1, q=q, dq=dq)
-    np.testing.assert_allclose(tau, expected(P, q, dq, kp, kd, target, ff), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(P, q, dq, kp, kd, target, ff), atol=1e-12)
     assert "finite" in ctl.last_rejection
 
 
@@ -181,7 +174,7 @@ def test_stale_feedforward_drops_to_zero_on_joint_state_time(executor, setup):
     spin_until(executor, lambda: ctl._ff.active, what="feed-forward received")
     answers = [exchange(executor, probe, i + 1, q=q, stamp_ns=t0 + dt)
                for i, dt in enumerate([100_000_000, 500_000_000, 500_000_001, 400_000_000])]
-    g = expected(P, q)
+    g = expected_effort(P, q)
     np.testing.assert_allclose(answers[0], g + ff, atol=1e-12)
     np.testing.assert_allclose(answers[1], g + ff, atol=1e-12)  # age = timeout: still in force
     np.testing.assert_allclose(answers[2], g, atol=1e-12)  # older: dropped
@@ -228,7 +221,7 @@ def test_invalid_run_time_change_refused_with_reason(executor, setup, name, valu
             list(np.atleast_1d(p.value)), n
         assert ctl.describe_parameter(n).type == p.type_.value, n
     tau = exchange(executor, probe, 0, q=(0.3, -0.5))
-    np.testing.assert_allclose(tau, expected(P, (0.3, -0.5), kp=(5.0, 5.0), target=(0.1, 0.2)), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(P, (0.3, -0.5), kp=(5.0, 5.0), target=(0.1, 0.2)), atol=1e-12)
 
 
 def test_run_time_changes_take_effect(executor, setup):
@@ -239,18 +232,18 @@ def test_run_time_changes_take_effect(executor, setup):
         Parameter("kd", value=[1.0, 2.0]),
         Parameter("target_positions", value=[0.0, 0.0])]))
     tau = exchange(executor, probe, 0, q=q, dq=dq)
-    np.testing.assert_allclose(tau, expected(P, q, dq, (10, 20), (1, 2), (0, 0)), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(P, q, dq, (10, 20), (1, 2), (0, 0)), atol=1e-12)
     # Empty target: no position term. `ros2 param set` sends `[]` as an empty bool array.
     assert ctl.set_parameters([Parameter("target_positions", Parameter.Type.BOOL_ARRAY, [])])[0].successful
     assert ctl.config.target_positions is None
     tau = exchange(executor, probe, 1, q=q, dq=dq)
-    np.testing.assert_allclose(tau, expected(P, q, dq, kd=(1, 2)), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(P, q, dq, kd=(1, 2)), atol=1e-12)
     # A different model (mismatch studies), changed as a whole.
     p2 = ArmParams(1.0, 1.1, 1.0, 1.0, g=9.81)
     assert ctl.set_parameters_atomically([Parameter("masses", value=[1.0, 1.1]),
                                           Parameter("kd", value=[0.0, 0.0])]).successful
     tau = exchange(executor, probe, 2, q=q, dq=dq)
-    np.testing.assert_allclose(tau, expected(p2, q), atol=1e-12)
+    np.testing.assert_allclose(tau, expected_effort(p2, q), atol=1e-12)
 
 
 @pytest.mark.parametrize("name, value, reason", [
@@ -352,7 +345,7 @@ def test_module_runs_and_exits_cleanly_on_sigint():
             if probe.js.get_subscription_count() >= 1:
                 probe.send()
             ex.spin_once(timeout_sec=0.05)
-        np.testing.assert_allclose(probe.commands[0], expected(P, (0.3, -0.5)), atol=1e-12)
+        np.testing.assert_allclose(probe.commands[0], expected_effort(P, (0.3, -0.5)), atol=1e-12)
         probe.destroy_node()
         ex.shutdown()
         rclpy.shutdown(context=ctx)
