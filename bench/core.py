@@ -30,6 +30,18 @@ CHECK_STEPS = 1000  # 1 s of simulated time
 TRAJECTORY_TOLERANCE = 1e-9  # rad, rad/s: "the same arm" (observed ~3e-12 and ~1e-15)
 
 
+def single_arm_loop():
+    """``loop(n)``: n RK4 steps of one arm through twor_sim's scalar stepper, from START."""
+    step = make_stepper("rk4", ARM, DT)
+
+    def twor(n):
+        s = START
+        for _ in range(n):
+            s = step(*s, 0.0, 0.0)
+
+    return twor
+
+
 def bench_step(quick: bool) -> dict:
     """One RK4 step of one arm (µs), twor_sim vs MuJoCo vs Pinocchio, plus Simulator.step."""
     seconds, rounds = (0.02, 3) if quick else (0.15, 9)
@@ -45,14 +57,7 @@ def bench_step(quick: bool) -> dict:
         "same_arm": all(d is None or max(d.values()) <= TRAJECTORY_TOLERANCE for d in dev.values()),
     }
 
-    step = make_stepper("rk4", ARM, DT)
-
-    def twor(n):
-        s = START
-        for _ in range(n):
-            s = step(*s, 0.0, 0.0)
-
-    loops = {"twor_sim": twor}
+    loops = {"twor_sim": single_arm_loop()}
 
     try:
         import mujoco
@@ -116,13 +121,15 @@ def bench_step(quick: bool) -> dict:
     return out
 
 
-def bench_batch(quick: bool, single_arm_us: float) -> dict:
-    """Arm-steps per second of the numpy batch stepper for several batch sizes N."""
+def bench_batch(quick: bool) -> dict:
+    """Arm-steps per second of the numpy batch stepper for several batch sizes N, against
+    the single-arm loop timed in the same rounds."""
     sizes = [1000, 100_000] if quick else [1, 100, 1000, 10_000, 100_000, 1_000_000]
     seconds, rounds = (0.05, 3) if quick else (0.4, 5)
     step = make_stepper("rk4", ARM, DT, bk=ARRAY)
     rng = np.random.default_rng(0)
     per_n = {}
+    single_s = []
     for n_arms in sizes:
         state = (rng.uniform(-np.pi, np.pi, n_arms), rng.uniform(-np.pi, np.pi, n_arms),
                  rng.uniform(-1.0, 1.0, n_arms), rng.uniform(-1.0, 1.0, n_arms))
@@ -133,7 +140,9 @@ def bench_batch(quick: bool, single_arm_us: float) -> dict:
             for _ in range(n):
                 s = step(*s, t1, t2)
 
-        s = summary(interleaved({"batch": batch}, seconds, rounds)["batch"])
+        rounds_by_loop = interleaved({"batch": batch, "single": single_arm_loop()}, seconds, rounds)
+        single_s += rounds_by_loop["single"]
+        s = summary(rounds_by_loop["batch"])
         steps_per_s = n_arms / s["median"]
         per_n[str(n_arms)] = {
             "us_per_batch_step": s["median"] * 1e6,
@@ -141,7 +150,7 @@ def bench_batch(quick: bool, single_arm_us: float) -> dict:
             "arm_steps_per_s": steps_per_s,
             "spread": s["spread"],
         }
-    single = 1e6 / single_arm_us
+    single = 1.0 / summary(single_s)["median"]
     for v in per_n.values():
         v["ratio_vs_single_arm_loop"] = v["arm_steps_per_s"] / single
     return {

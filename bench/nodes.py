@@ -132,14 +132,14 @@ def bench_node_cpu(logdir: Path, seconds: float) -> dict:
 # --------------------------------------------------------------------- real time
 
 
-def realtime_stats(d: dict, warmup: float | None = None) -> dict:
+def realtime_stats(d: dict) -> dict:
     """Simulated / wall time and intervals between messages from a probe recording.
 
     Wall time is the DDS receive time in the subscriber (``received_timestamp``); the
     same figures from the publisher's ``source_timestamp`` are given beside.
     """
     rcv = d["received_ns"]
-    keep = rcv >= rcv[0] + int((WARMUP if warmup is None else warmup) * 1e9)
+    keep = rcv >= rcv[0] + int(WARMUP * 1e9)
     stamp, src, rcv = d["stamp_ns"][keep], d["source_ns"][keep], rcv[keep]
     sim_span = float(stamp[-1] - stamp[0])
     period = np.diff(stamp)
@@ -227,7 +227,7 @@ def bench_fast(logdir: Path, seconds: float) -> dict:
 # ----------------------------------------------------------------------- latency
 
 
-def latency_stats(d: dict, warmup: float | None = None) -> dict:
+def latency_stats(d: dict) -> dict:
     """Closed-loop latency from a probe recording of joint_states and effort_commands.
 
     For each command, the state it answers is the last joint_states message published
@@ -249,7 +249,7 @@ def latency_stats(d: dict, warmup: float | None = None) -> dict:
       step, as if the controller were instantaneous).
     """
     rcv = d["received_ns"]
-    t_min = rcv[0] + int((WARMUP if warmup is None else warmup) * 1e9)
+    t_min = rcv[0] + int(WARMUP * 1e9)
     order = np.argsort(d["source_ns"], kind="stable")
     src, stamp, effort = d["source_ns"][order], d["stamp_ns"][order], d["effort"][order]
     period = float(np.median(np.diff(stamp)))

@@ -328,8 +328,7 @@ def main(argv=None) -> int:
         logdir = Path(tmp)
         jobs = {
             "step": lambda: core.bench_step(q),
-            "batch": lambda: core.bench_batch(q, results["step"]["us_per_step"]["twor_sim"]["median"]
-                                              if "us_per_step" in results.get("step", {}) else _single_arm_us()),
+            "batch": lambda: core.bench_batch(q),
             "node_cpu": lambda: nodes.bench_node_cpu(logdir, durations["node_cpu"]),
             "realtime": lambda: nodes.bench_realtime(logdir, durations["realtime"]),
             "fast": lambda: nodes.bench_fast(logdir, durations["fast"]),
@@ -382,11 +381,6 @@ def main(argv=None) -> int:
         print(f"\n[bench] table written to {args.results_md}")
     print(f"\n[bench] {results['meta']['elapsed_s']:.0f} s; results in {args.output}")
     return 0
-
-
-def _single_arm_us() -> float:
-    """The single-arm loop's µs per step, when the step part was not run."""
-    return core.bench_step(True)["us_per_step"]["twor_sim"]["median"]
 
 
 if __name__ == "__main__":
