@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from oracles import PinocchioArm, expected_effort
+from twor_sim.validation import InvalidValue
 from twor_sim.control import (ControlConfig, FeedforwardHold, Rejected, control_effort, match_joints,
                               validate_feedforward)
 from twor_sim.dynamics import ArmParams, gravity
@@ -164,9 +165,9 @@ def test_feedforward_dropped_when_time_jumps_back_and_kept_forever_with_timeout_
     (dict(joint_names=("a", "")), "'joint_names' must be 2 distinct"),
 ])
 def test_config_validation_names_the_parameter(kwargs, reason):
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(InvalidValue) as e:  # a ValueError the node phrases as its parameter's
         ControlConfig(P, **kwargs)
-    assert reason in str(e.value)
+    assert reason in e.value.as_parameter()
 
 
 def test_config_normalises_values():

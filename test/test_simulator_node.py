@@ -395,12 +395,15 @@ def test_reset_with_wait_for_command_holds_again(ros_context, executor):
 
 
 def test_pause_stops_integration_and_resume_continues_seamlessly(ros_context, executor):
-    h = Harness(ros_context, executor, real_time_factor=FAST, command_timeout=0.0,
+    # Paced at 20x, not fast mode: in fast mode the step the pause lands on depends on
+    # the machine's load (up to tens of thousands of steps), and this chaotic motion
+    # compared over that long exceeds 1e-9 by rounding alone.
+    h = Harness(ros_context, executor, real_time_factor=QUICK, command_timeout=0.0,
                 initial_positions=list(X0[:2]), initial_velocities=list(X0[2:]), **ARM)
     h.until_step(300)
     paused_at = h.pause(True)
     seen = len(h.samples)
-    h.spin_for(0.3)  # at full speed this would be tens of simulated seconds
+    h.spin_for(0.3)  # running, this would be 6 simulated seconds
     assert h.steps() == paused_at
     assert all(s.step <= paused_at for s in h.samples[seen:])
     h.pause(False)
@@ -933,8 +936,11 @@ def test_publish_rate_below_one_hertz_is_refused():
     assert spec.range[0] == 1.0
     values = {p.name: p.default for p in SPECS}
     assert build_config({**values, "publish_rate": 1.0}).publish_rate == 1.0
-    with pytest.raises(ValueError, match="'publish_rate' must be >= 1 "):
+    from twor_sim.validation import InvalidValue
+
+    with pytest.raises(InvalidValue) as e:
         build_config({**values, "publish_rate": 0.5})
+    assert e.value.as_parameter().startswith("parameter 'publish_rate' must be >= 1 ")
 
 
 def test_a_failing_physics_thread_shuts_the_node_down(ros_context):

@@ -16,7 +16,7 @@ import pytest
 from twor_sim.control import ControlConfig, Rejected, validate_feedforward
 from twor_sim.dynamics import ArmParams
 from twor_sim.simulation import CommandRejected, SimConfig, Simulator
-from twor_sim.validation import (InvalidParameter, InvalidValue, is_real, is_sequence, joint_name_pair,
+from twor_sim.validation import (InvalidValue, is_real, is_sequence, joint_name_pair,
                                  parameter_message, real_number, real_pair, torque_pair)
 
 NAN, INF = float("nan"), float("inf")
@@ -34,13 +34,17 @@ def test_invalid_value_keeps_field_and_problem_apart():
     assert e.as_parameter() == parameter_message(e.field, e.problem)
 
 
-def test_invalid_parameter_reads_as_a_parameter():
-    e = InvalidParameter("kp", "must be >= 0 (got [-1.0, 0.0])")
-    assert isinstance(e, InvalidValue)
-    assert str(e) == e.as_parameter() == "parameter 'kp' must be >= 0 (got [-1.0, 0.0])"
+def test_invalid_value_reads_as_a_parameter():
+    e = InvalidValue("kp", "must be >= 0 (got [-1.0, 0.0])")
+    assert e.as_parameter() == "parameter 'kp' must be >= 0 (got [-1.0, 0.0])"
+    assert str(e) == "kp must be >= 0 (got [-1.0, 0.0])"
 
 
-@pytest.mark.parametrize("cls", [InvalidValue, InvalidParameter])
+class _OtherError(InvalidValue):
+    pass
+
+
+@pytest.mark.parametrize("cls", [InvalidValue, _OtherError])
 def test_errors_survive_pickling(cls):
     e = pickle.loads(pickle.dumps(cls("a", "must be b")))
     assert type(e) is cls and (e.field, e.problem, str(e)) == ("a", "must be b", str(cls("a", "must be b")))
@@ -105,8 +109,8 @@ def test_real_pair_refuses_with_a_problem(values, kwargs, problem):
 
 
 def test_real_pair_raises_the_error_asked_for():
-    with pytest.raises(InvalidParameter, match=r"^parameter 'kp' must be >= 0 \(got \[-1.0, 0.0\]\)$"):
-        real_pair("kp", [-1.0, 0.0], nonnegative=True, error=InvalidParameter)
+    with pytest.raises(_OtherError, match=r"^kp must be >= 0 \(got \[-1.0, 0.0\]\)$"):
+        real_pair("kp", [-1.0, 0.0], nonnegative=True, error=_OtherError)
 
 
 # ------------------------------------------------------------------- a scalar real
@@ -178,9 +182,9 @@ def test_joint_names_must_be_two_distinct_non_empty_strings(names):
 
 
 def test_joint_names_sentence():
-    with pytest.raises(InvalidParameter) as e:
-        joint_name_pair("joint_names", ("j", "j"), error=InvalidParameter)
-    assert str(e.value) == "parameter 'joint_names' must be 2 distinct non-empty names (got ['j', 'j'])"
+    with pytest.raises(InvalidValue) as e:
+        joint_name_pair("joint_names", ("j", "j"))
+    assert e.value.as_parameter() == "parameter 'joint_names' must be 2 distinct non-empty names (got ['j', 'j'])"
     assert joint_name_pair("joint_names", ("a", "b")) == ("a", "b")
 
 
@@ -205,12 +209,13 @@ def test_simconfig_errors_name_the_field_in_both_phrasings():
 
 def test_control_config_errors_read_as_parameters():
     p = ArmParams(1.0, 1.0, 1.0, 1.0)
-    with pytest.raises(InvalidParameter) as e:
+    with pytest.raises(InvalidValue) as e:
         ControlConfig(p, feedforward_timeout=-1.0)
-    assert str(e.value) == ("parameter 'feedforward_timeout' must be finite and >= 0 (got -1.0); "
-                            "0 disables the timeout")
-    with pytest.raises(InvalidParameter, match=r"^parameter 'target_positions' must have exactly 2 values"):
+    assert e.value.as_parameter() == ("parameter 'feedforward_timeout' must be finite and >= 0 (got -1.0); "
+                                      "0 disables the timeout")
+    with pytest.raises(InvalidValue) as e:
         ControlConfig(p, target_positions=[0.1])
+    assert e.value.as_parameter().startswith("parameter 'target_positions' must have exactly 2 values")
     with pytest.raises(InvalidValue, match=r"^params must be an ArmParams$"):
         ControlConfig((1.0, 1.0, 1.0, 1.0))
     assert ControlConfig(p, target_positions=np.array([])).target_positions is None

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from .dynamics import SCALAR, ArmParams, Coefficients, _gravity, coefficients
-from .validation import (InvalidParameter, InvalidValue, is_sequence, joint_name_pair, real_number, real_pair,
+from .validation import (InvalidValue, is_sequence, joint_name_pair, real_number, real_pair,
                          torque_pair)
 
 __all__ = [
@@ -51,8 +51,8 @@ class ControlConfig:
     ``params`` is the model used for G(θ); ``kp`` (N·m/rad) and ``kd`` (N·m·s/rad) are
     the diagonal gains, ≥ 0; ``target_positions`` (rad) is None for no position term;
     ``feedforward_timeout`` (s of JointState time, 0 disables) is how long a feed-forward
-    stays in force. Raises :class:`~twor_sim.validation.InvalidParameter` (a
-    ``ValueError``) naming the parameter: these fields are the node's parameters.
+    stays in force. Raises :class:`~twor_sim.validation.InvalidValue` (a ``ValueError``)
+    naming the field, which is the node's parameter of the same name.
     """
 
     params: ArmParams
@@ -67,17 +67,17 @@ class ControlConfig:
         if not isinstance(self.params, ArmParams):
             raise InvalidValue("params", "must be an ArmParams")
         object.__setattr__(self, "joint_names",
-                           joint_name_pair("joint_names", self.joint_names, error=InvalidParameter))
-        object.__setattr__(self, "kp", real_pair("kp", self.kp, nonnegative=True, error=InvalidParameter))
-        object.__setattr__(self, "kd", real_pair("kd", self.kd, nonnegative=True, error=InvalidParameter))
+                           joint_name_pair("joint_names", self.joint_names))
+        object.__setattr__(self, "kp", real_pair("kp", self.kp, nonnegative=True))
+        object.__setattr__(self, "kd", real_pair("kd", self.kd, nonnegative=True))
         target = self.target_positions
         if target is not None:
             empty = is_sequence(target) and len(target) == 0  # an empty list: no target either
-            target = None if empty else real_pair("target_positions", target, error=InvalidParameter)
+            target = None if empty else real_pair("target_positions", target)
             object.__setattr__(self, "target_positions", target)
         object.__setattr__(self, "feedforward_timeout",
                            real_number("feedforward_timeout", self.feedforward_timeout, minimum=0.0,
-                                       hint="0 disables the timeout", error=InvalidParameter))
+                                       hint="0 disables the timeout"))
         object.__setattr__(self, "coefficients", coefficients(self.params))
 
     @property

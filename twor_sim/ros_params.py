@@ -34,7 +34,7 @@ from typing import Any, Callable, Sequence
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
-from .validation import InvalidParameter, InvalidValue, joint_name_pair, parameter_message, real_number, real_pair
+from .validation import InvalidValue, joint_name_pair, parameter_message, real_number, real_pair
 
 __all__ = ["ConfigurationError", "ParamSpec", "ParameterBinding", "exit_on_configuration_error"]
 
@@ -306,15 +306,15 @@ ROBOT_SPECS = [
 
 def arm_params_from(values: dict):
     """ArmParams from the ``masses``, ``lengths``, ``gravity`` parameter values;
-    :class:`~twor_sim.validation.InvalidParameter` names the parameter."""
+    an :class:`~twor_sim.validation.InvalidValue` names the parameter."""
     from .dynamics import ArmParams
 
-    m1, m2 = real_pair("masses", values["masses"], positive=True, error=InvalidParameter)
-    l1, l2 = real_pair("lengths", values["lengths"], positive=True, error=InvalidParameter)
-    g = real_number("gravity", values["gravity"], error=InvalidParameter)
+    m1, m2 = real_pair("masses", values["masses"], positive=True)
+    l1, l2 = real_pair("lengths", values["lengths"], positive=True)
+    g = real_number("gravity", values["gravity"])
     return ArmParams(m1, m2, l1, l2, g)
 
 
 def joint_names_from(values: dict) -> tuple[str, str]:
     """The ``joint_names`` parameter value as two distinct non-empty names."""
-    return joint_name_pair("joint_names", values["joint_names"], error=InvalidParameter)
+    return joint_name_pair("joint_names", values["joint_names"])

@@ -47,7 +47,7 @@ from .node_main import DEFAULT_QOS, run_node
 from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
                          joint_names_from)
 from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
-from .validation import InvalidParameter, real_number
+from .validation import InvalidValue, real_number
 
 __all__ = ["SimulatorNode", "main"]
 
@@ -107,10 +107,10 @@ def build_config(v: dict) -> NodeConfig:
     )
     rate = float(v["publish_rate"])
     if not (math.isfinite(rate) and MIN_PUBLISH_RATE <= rate <= sim.physics_rate):
-        raise InvalidParameter("publish_rate", f"must be >= {MIN_PUBLISH_RATE:g} and <= physics_rate "
+        raise InvalidValue("publish_rate", f"must be >= {MIN_PUBLISH_RATE:g} and <= physics_rate "
                                f"({sim.physics_rate:g}) (got {rate:g})")
     rtf = real_number("real_time_factor", v["real_time_factor"], minimum=0.0,
-                      hint="0 runs as fast as possible", error=InvalidParameter)
+                      hint="0 runs as fast as possible")
     return NodeConfig(sim, joint_names_from(v), rate, rtf, bool(v["publish_clock"]))
 
 

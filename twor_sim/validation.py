@@ -7,18 +7,17 @@ so that every layer can phrase it without parsing a sentence:
 * ``str(error)`` is ``"<field> <problem>"`` (the core's words, e.g. :class:`SimConfig
   <twor_sim.simulation.SimConfig>`),
 * :meth:`InvalidValue.as_parameter` is ``"parameter '<field>' <problem>"`` (the ROS
-  layer's words, :mod:`twor_sim.ros_params`), and
-* :class:`InvalidParameter` is the same error whose ``str`` already is the parameter
-  sentence, for code whose fields *are* ROS parameters (``error=InvalidParameter``).
+  layer's words: :mod:`twor_sim.ros_params` phrases every such error of a node's
+  configuration this way, the fields being named after the parameters).
 
 >>> real_pair("damping", [0.5, -1.0], nonnegative=True)
 Traceback (most recent call last):
 ...
 twor_sim.validation.InvalidValue: damping must be >= 0 (got [0.5, -1.0])
 >>> try:
-...     real_pair("kp", [1.0], error=InvalidParameter)
+...     real_pair("kp", [1.0])
 ... except InvalidValue as e:
-...     (e.field, e.problem, str(e))
+...     (e.field, e.problem, e.as_parameter())
 ('kp', 'must have exactly 2 values (got 1: [1.0])', "parameter 'kp' must have exactly 2 values (got 1: [1.0])")
 
 No ROS import here, by design.
@@ -32,7 +31,6 @@ from typing import Any, Callable
 
 __all__ = [
     "InvalidValue",
-    "InvalidParameter",
     "parameter_message",
     "is_real",
     "is_sequence",
@@ -74,13 +72,6 @@ class InvalidValue(ValueError):
     def as_parameter(self) -> str:
         """The same problem phrased for the ROS parameter of the same name."""
         return parameter_message(self.field, self.problem)
-
-
-class InvalidParameter(InvalidValue):
-    """An :class:`InvalidValue` of a ROS parameter: ``str`` is :meth:`as_parameter`."""
-
-    def __str__(self) -> str:
-        return self.as_parameter()
 
 
 ErrorType = Callable[[str, str], Exception]
@@ -191,10 +182,10 @@ def joint_name_pair(field: str, names: Any, *, error: ErrorType = InvalidValue) 
 
     >>> joint_name_pair("joint_names", ["shoulder", "elbow"])
     ('shoulder', 'elbow')
-    >>> joint_name_pair("joint_names", ["j", "j"], error=InvalidParameter)
+    >>> joint_name_pair("joint_names", ["j", "j"])
     Traceback (most recent call last):
     ...
-    twor_sim.validation.InvalidParameter: parameter 'joint_names' must be 2 distinct non-empty names (got ['j', 'j'])
+    twor_sim.validation.InvalidValue: joint_names must be 2 distinct non-empty names (got ['j', 'j'])
     """
     if not is_sequence(names):
         raise error(field, f"must be 2 distinct non-empty names (got {names!r})")
