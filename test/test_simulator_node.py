@@ -898,7 +898,9 @@ def test_commands_take_effect_at_sample_boundaries(ros_context, executor, rtf, p
         return [(a, b) for a, b in zip(h.samples, h.samples[1:]) if b.step - a.step == per]
 
     h.spin_until(lambda: h.samples and h.samples[-1].step >= 0.6 * physics_rate and len(intervals()) >= 20
-                 and len({b.effort for a, b in intervals()}) > 10, timeout=20, what="a closed-loop run")
+                 and len({b.effort for a, b in intervals()}) > 10, timeout=60, what="a closed-loop run")
+    # (60 s: a hang guard. Normally 2-5 s; in fast mode the test's own subscriber, sharing
+    # the process and the GIL with the physics thread, once needed longer in a full CI run.)
     accel = closed_form_accel(*ARM_ARGS)
     checked, worst = 0, 0.0
     for a, b in intervals():
