@@ -59,7 +59,7 @@ STOP_CHECK_STEPS = 10_000
 #: Lowest publish_rate (Hz): a sample is run with the lock held, so it must not be long.
 MIN_PUBLISH_RATE = 1.0
 #: Fast mode: longest wall time between two releases of the GIL to the executor thread.
-FAST_YIELD_NS = 5_000_000  # = CPython's thread switch interval; a sleep(0) costs ~0.1 ms
+FAST_YIELD_NS = 500_000  # 5 ms (the switch interval) starved in-process subscribers: fast-mode stalls in CI
 
 SPECS = ROBOT_SPECS + [
     ParamSpec("physics_rate", 1000.0, "integration steps per simulated second (dt = 1/physics_rate)",
