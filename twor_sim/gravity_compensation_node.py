@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .control import ControlConfig, FeedforwardHold, Rejected, control_effort, match_joints, validate_feedforward
-from .node_main import DEFAULT_QOS, run_node
+from .node_runtime import DEFAULT_QOS, run_node
 from .ros_params import ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]

@@ -20,7 +20,7 @@ expects, and makes closed loops deterministic. This costs a fraction of the CPU 
 rclpy timer ticking at the physics rate.
 
 If the physics thread dies of an unexpected error, the node logs it (FATAL) and shuts its
-context down, so the process exits (with status 1, see :mod:`twor_sim.node_main`)
+context down, so the process exits (with status 1, see :mod:`twor_sim.node_runtime`)
 instead of running on without physics.
 """
 
@@ -43,7 +43,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from .integrators import INTEGRATORS
 from .pacing import Pacer, PublishSchedule
-from .node_main import DEFAULT_QOS, run_node
+from .node_runtime import DEFAULT_QOS, run_node
 from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
                          joint_names_from)
 from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
