@@ -1,4 +1,5 @@
-# twor_sim: one robot model shared by both nodes (/**), then each node's own settings.
+# twor_sim: one robot model shared by every node (/**), then each node's own settings under
+# /**/<node name>, so that they apply in any namespace (ros2 launch ... arms:=N: /arm0/simulator, ...).
 /**:
   ros__parameters:
     masses: [1.0, 1.0]        # m1, m2 (kg), > 0
@@ -6,7 +7,7 @@
     gravity: 9.81             # m/s^2, along -y of the base frame
     joint_names: [joint1, joint2]
 
-simulator:
+/**/simulator:
   ros__parameters:
     physics_rate: 1000.0      # integration steps per simulated second
     publish_rate: 100.0       # joint_states per simulated second
@@ -20,7 +21,7 @@ simulator:
     real_time_factor: 1.0
     publish_clock: false
 
-gravity_compensation:
+/**/gravity_compensation:
   ros__parameters:
     kp: [0.0, 0.0]
     kd: [0.0, 0.0]

@@ -1,24 +1,141 @@
-"""Start the simulator and the gravity-compensation controller with config/twor_sim.yaml.
+"""Start the simulated arm, its controller and the browser view, with config/twor_sim.yaml.
 
-    ros2 launch twor_sim twor_sim.launch.py
+    ros2 launch twor_sim twor_sim.launch.py                       # one arm, gravity compensation, viewer
+    ros2 launch twor_sim twor_sim.launch.py --show-args           # the arguments below
+    ros2 launch twor_sim twor_sim.launch.py arms:=8 viewer:=false # 8 arms in /arm0 ... /arm7
+    ros2 launch twor_sim twor_sim.launch.py controller:=computed_torque use_sim_time:=true
 
-Both nodes read the same file: the robot model under ``/**`` (so they share one model),
-each node's own settings under its name. Change settings in a copy of the file, or at run
-time with ``ros2 param set /gravity_compensation kp "[20.0, 10.0]"``.
+Every node reads the same file: the robot model under ``/**`` (so they share one model),
+each node's own settings under ``/**/<node name>`` (so they apply in any namespace). The
+launch arguments ``use_sim_time``, ``lockstep`` and ``real_time_factor`` win over the file
+(they are passed under the node's full name, after the file). Change other settings in a
+copy of the file (``config:=my.yaml``) or at run time with
+``ros2 param set /gravity_compensation kp "[20.0, 10.0]"``.
+
+``arms:=N`` (N > 1) starts N simulator + controller pairs (and viewers) in the namespaces
+``<namespace>/arm0`` ... ``<namespace>/arm{N-1}``; with ``use_sim_time:=true`` each arm's
+simulator then publishes its own ``<ns>/armK/clock`` (``/clock`` remapped), which that arm's
+nodes follow. Each arm's viewer listens on port 8080 + K.
 """
 
+import math
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+#: controller argument -> (executable, node name)
+CONTROLLERS = {
+    "gravity_compensation": ("gravity_compensation_node", "gravity_compensation"),
+    "computed_torque": ("computed_torque_node", "computed_torque"),
+}
+VIEWER_PORT = 8080  # the viewer's default port; arm K of several gets VIEWER_PORT + K
+BOOLS = ("true", "false")
+
+
+def _arguments(default_config):
+    """(name, default, description, choices or None) of every launch argument."""
+    return [
+        ("config", default_config, "parameter file read by every node (robot model under /**, "
+         "each node's settings under /**/<node name>)", None),
+        ("namespace", "", "namespace of the nodes (empty: the root namespace; with arms > 1 the "
+         "arms go in <namespace>/arm0 ...)", None),
+        ("use_sim_time", "false", "true: the simulator publishes its simulated time on /clock "
+         "(publish_clock) and every other node follows it", list(BOOLS)),
+        ("lockstep", "", "true: the simulator waits for the controller's answer to every sample; "
+         "empty: as in the config file (default false)", ["", *BOOLS]),
+        ("viewer", "true", "start the browser view (viewer_node, node viewer)", list(BOOLS)),
+        ("real_time_factor", "", "simulated seconds per wall second, 0 = as fast as possible; "
+         "empty: as in the config file (1.0)", None),
+        ("controller", "gravity_compensation", "the arm's controller: gravity_compensation "
+         "(hold / PD) or computed_torque (trajectory tracking)", list(CONTROLLERS)),
+        ("arms", "1", "number of simulator + controller pairs; more than 1: in namespaces "
+         "<namespace>/arm0 ... /arm{N-1}", None),
+    ]
+
+
+def _refuse(name, value, rule):
+    raise ValueError(f"launch argument '{name}' {rule} (got '{value}')")
+
+
+def _bool(name, value):
+    if value.lower() not in BOOLS:
+        _refuse(name, value, "must be true or false")
+    return value.lower() == "true"
+
+
+def node_actions(values):
+    """The Node actions for the launch arguments' ``values`` (a dict of strings); a bad
+    value raises ValueError with a sentence naming the argument."""
+    config = values["config"]
+    if not os.path.isfile(config):
+        _refuse("config", config, "must name an existing parameter file")
+    use_sim_time = _bool("use_sim_time", values["use_sim_time"])
+    viewer = _bool("viewer", values["viewer"])
+    controller = values["controller"]
+    if controller not in CONTROLLERS:
+        _refuse("controller", controller, "must be one of " + ", ".join(CONTROLLERS))
+    try:
+        arms = int(values["arms"])
+    except ValueError:
+        arms = 0
+    if arms < 1:
+        _refuse("arms", values["arms"], "must be a whole number >= 1")
+    sim_overrides = {}
+    if values["lockstep"] != "":
+        sim_overrides["lockstep"] = _bool("lockstep", values["lockstep"])
+    if values["real_time_factor"] != "":
+        try:
+            rtf = float(values["real_time_factor"])
+        except ValueError:
+            rtf = math.nan
+        if not (math.isfinite(rtf) and rtf >= 0.0):
+            _refuse("real_time_factor", values["real_time_factor"], "must be a number >= 0")
+        sim_overrides["real_time_factor"] = rtf
+    if use_sim_time:
+        sim_overrides["publish_clock"] = True
+    others = {"use_sim_time": True} if use_sim_time else {}
+
+    base = values["namespace"].strip("/")
+    spaces = [base] if arms == 1 else [f"{base}/arm{k}".lstrip("/") for k in range(arms)]
+    executable, controller_name = CONTROLLERS[controller]
+    actions = []
+    for k, ns in enumerate(spaces):
+        # Several arms: each arm's /clock is its own (remapped into the arm's namespace).
+        remap = [("/clock", "clock")] if arms > 1 and use_sim_time else []
+        prefix = f"/{ns}" if ns else ""
+
+        def node(exe, name, extra):
+            # Name and namespace given: launch_ros writes the dict under the node's full name,
+            # so it wins over the file's /**/<name> section.
+            return Node(package="twor_sim", executable=exe, name=name, namespace=ns,
+                        parameters=[config, extra] if extra else [config], remappings=remap,
+                        output="screen")
+
+        actions.append(node("simulator_node", "simulator", sim_overrides))
+        actions.append(node(executable, controller_name, others))
+        if viewer:
+            view = {**others, "simulator_node_name": f"{prefix}/simulator",
+                    "controller_node_name": f"{prefix}/{controller_name}"}
+            if arms > 1:
+                view["port"] = VIEWER_PORT + k
+            actions.append(node("viewer_node", "viewer", view))
+    return actions
+
+
+def _launch_nodes(context):
+    names = [name for name, *_ in _arguments("")]
+    return node_actions({name: LaunchConfiguration(name).perform(context) for name in names})
 
 
 def generate_launch_description():
-    config = os.path.join(get_package_share_directory("twor_sim"), "config", "twor_sim.yaml")
-    return LaunchDescription([
-        Node(package="twor_sim", executable="simulator_node", name="simulator",
-             parameters=[config], output="screen"),
-        Node(package="twor_sim", executable="gravity_compensation_node", name="gravity_compensation",
-             parameters=[config], output="screen"),
-    ])
+    default_config = os.path.join(get_package_share_directory("twor_sim"), "config", "twor_sim.yaml")
+    declared = []
+    for name, default, description, choices in _arguments(default_config):
+        kwargs = {"choices": choices} if choices else {}
+        declared.append(DeclareLaunchArgument(name, default_value=default, description=description,
+                                              **kwargs))
+    return LaunchDescription([*declared, OpaqueFunction(function=_launch_nodes)])

@@ -409,9 +409,8 @@ def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, ex
     config/twor_sim.yaml: PD + G reaches the step target; SIGINT ends both cleanly."""
     env = installed_env(colcon_install)
     config = colcon_install / "share/twor_sim/config/twor_sim.yaml"
-    # Root namespace: the YAML's `simulator:` / `gravity_compensation:` keys match the
-    # node names only there (this pytest run has a ROS_DOMAIN_ID of its own). A plain
-    # `-p kp:=...` counts as `/**` and loses to the file's node section: name the node.
+    # Root namespace (this pytest run has a ROS_DOMAIN_ID of its own). A plain `-p kp:=...`
+    # counts as `/**` and loses to the file's `/**/gravity_compensation:` section: name the node.
     ns = "/"
     common = ["--ros-args", "--params-file", str(config)]
     sim = subprocess.Popen([str(colcon_install / "lib/twor_sim/simulator_node"), *common,
@@ -441,7 +440,8 @@ def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, ex
                 pytest.fail(f"{name} exited early ({p.returncode}): {p.communicate()[1][-2000:]}")
 
 
-# --------------------------------------------------------------------- demo and launch
+# --------------------------------------------------------------------- demo
+# (the launch file: test_launch.py)
 
 
 def _demo(*args, **kwargs):
@@ -521,26 +521,3 @@ def test_demo_help_and_bad_arguments():
     proc = _demo("--duration", "-1")
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 2 and "--duration" in err and "Traceback" not in err
-
-
-def test_launch_file_starts_both_nodes_with_the_config():
-    """ROS launch is not installable here: check the file compiles, has the standard entry
-    point, and names both executables and the shared config file."""
-    import ast
-    import py_compile
-
-    path = REPO / "launch/twor_sim.launch.py"
-    py_compile.compile(str(path), doraise=True)
-    tree = ast.parse(path.read_text())
-    assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description" for n in tree.body)
-    imports = {(n.module, a.name) for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
-    assert {("launch", "LaunchDescription"), ("launch_ros.actions", "Node"),
-            ("ament_index_python.packages", "get_package_share_directory")} <= imports
-    nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "Node"]
-    kw = [{k.arg: k.value for k in n.keywords} for n in nodes]
-    assert sorted(ast.literal_eval(k["executable"]) for k in kw) == ["gravity_compensation_node", "simulator_node"]
-    assert sorted(ast.literal_eval(k["name"]) for k in kw) == ["gravity_compensation", "simulator"]
-    assert all(ast.literal_eval(k["package"]) == "twor_sim" for k in kw)
-    assert all(isinstance(k["parameters"], ast.List) and ast.unparse(k["parameters"]) == "[config]" for k in kw)
-    text = path.read_text()
-    assert '"config", "twor_sim.yaml"' in text and 'get_package_share_directory("twor_sim")' in text
