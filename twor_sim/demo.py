@@ -1,7 +1,8 @@
 """The main job (``make run``, ``python -m twor_sim.demo``): the simulated arm held up by
 the gravity-compensation controller, its state shown live in the terminal.
 
-One process, one executor, three nodes on one context:
+One process, one executor, three nodes on one context (``--arms N``: N simulator +
+controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, the view showing ``/arm0``):
 
 * ``simulator`` (:class:`~twor_sim.simulator_node.SimulatorNode`) with
   ``wait_for_command: true`` — brakes on until the controller's first command,
@@ -61,7 +62,12 @@ def _parse_args(argv):
                     help="parameter file (default: config/twor_sim.yaml)")
     ap.add_argument("--push", type=float, nargs=2, default=None, metavar=("TAU1", "TAU2"),
                     help="at t = 1 s, push the weightless arm: feed-forward torques (N*m) for 0.2 s")
+    ap.add_argument("--arms", type=int, default=1, metavar="N",
+                    help="simulate N arms, each with its controller, in namespaces /arm0 ... /arm{N-1} "
+                         "(default 1: one arm in the root namespace); the view shows /arm0")
     args = ap.parse_args(argv)
+    if args.arms < 1:
+        ap.error("--arms must be >= 1")
     if args.push is not None and not all(math.isfinite(v) for v in args.push):
         ap.error("--push torques must be finite")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration >= 0):
@@ -103,14 +109,20 @@ def main(argv=None) -> int:
         print("The controller holds the arm where it is released (tau = G(theta)). Push it with --push 2 0, "
               "or publish torques on feedforward_efforts.", file=out, flush=True)
 
+    spaces = [""] if args.arms == 1 else [f"arm{k}" for k in range(args.arms)]
+    if args.arms > 1:
+        print(f"{args.arms} arms, each with its controller, in /arm0 ... /arm{args.arms - 1} "
+              "(one executor, one physics thread per arm); showing /arm0.", file=out, flush=True)
+
     init_or_exit("twor_sim demo", ros_args)
     nodes = []
     monitor = None
     status = 0
     try:
-        nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
-        nodes.append(GravityCompensationNode())
-        monitor = MonitorNode(args.rate, out, args.push)
+        for ns in spaces:
+            nodes.append(SimulatorNode(parameter_overrides=sim_overrides, namespace=ns))
+            nodes.append(GravityCompensationNode(namespace=ns))
+        monitor = MonitorNode(args.rate, out, args.push, namespace=spaces[0])
         nodes.append(monitor)
         executor = SingleThreadedExecutor()
         for n in nodes:
