@@ -11,10 +11,19 @@ of the node processes with psutil. Nothing here runs inside the measured process
 * ``fast``: real_time_factor 0 with /clock: simulated seconds per wall second.
 * ``latency``: simulator + gravity_compensation + probe; see :func:`latency_stats`.
 * ``memory``: simulator + controller in fast mode, closed loop; RSS over time.
+* floors (:mod:`bench.floors`), measured in the same part as the figure they are under:
+  ``node_cpu`` beside a bare rclpy JointState publisher at 100 Hz, ``fast`` beside a
+  back-to-back stepping-and-publishing loop, ``lockstep`` beside the ping-pong round trip.
+* ``lockstep``: the lockstep loop (real_time_factor 0) in simulated s per wall s,
+  controller out of process and in process, against the ping-pong floor (skipped while
+  the simulator has no ``lockstep`` parameter).
+* ``fleet``: the largest number of arms (simulator + controller each) that keep real time
+  with every arm held, separate processes vs one process (:mod:`bench.fleet`).
 """
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -23,19 +32,22 @@ import numpy as np
 from .procs import BenchError, Processes
 
 __all__ = ["nodes_available", "bench_node_cpu", "bench_realtime", "bench_fast", "bench_latency",
-           "bench_memory", "realtime_stats", "latency_stats"]
+           "bench_memory", "bench_lockstep", "bench_fleet", "lockstep_available", "realtime_stats",
+           "latency_stats", "fleet_verdict"]
 
 SIM = "twor_sim.simulator_node"
 CTRL = "twor_sim.gravity_compensation_node"
 NAIVE = "bench.naive_node"
 PROBE = "bench.probe"
+FLOORS = "bench.floors"
+FLEET = "bench.fleet"
 START_TIMEOUT = 30.0  # s for a node to come up and publish its first message
 WARMUP = 2.0  # s discarded after the first message (discovery, caches, first allocations); run.py
 #               shortens it for --quick
 
 
 #: The parts that run ROS nodes (they need psutil to measure them).
-NODE_PARTS = ("node_cpu", "realtime", "fast", "latency", "memory")
+NODE_PARTS = ("node_cpu", "realtime", "fast", "latency", "memory", "lockstep", "fleet")
 
 
 def nodes_available() -> str | None:
@@ -85,10 +97,11 @@ def _pct(x: np.ndarray, q: float) -> float:
 # --------------------------------------------------------------------------- CPU
 
 
-def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: float) -> dict:
+def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: float,
+                 extra: list | None = None) -> dict:
     psutil = _psutil()
     with Processes(logdir) as ps:
-        node = ps.start_module(label, module, params)
+        node = ps.start_module(label, module, params, extra)
         out = _probe(ps, logdir, f"{label}_probe", WARMUP + seconds + 30.0)
         ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=(label, f"{label}_probe"))
         time.sleep(WARMUP)
@@ -116,16 +129,21 @@ def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: f
 
 
 def bench_node_cpu(logdir: Path, seconds: float) -> dict:
-    """CPU % of one core of simulator_node at defaults vs the naive node (one subscriber each)."""
+    """CPU % of one core of simulator_node at defaults vs the naive node and vs the CPU
+    floor (a bare rclpy JointState publisher at 100 Hz), one subscriber each."""
     naive = _measure_cpu(logdir, "naive_node", NAIVE, {}, seconds)
+    floor = _measure_cpu(logdir, "cpu_floor", FLOORS, {}, seconds, extra=["cpu"])
     sim = _measure_cpu(logdir, "simulator_node", SIM, {}, seconds)
     return {
         "method": (f"psutil user+system CPU time of the node process over {seconds:g} s, after "
                    f"{WARMUP:g} s warm-up; one reliable joint_states subscriber (bench.probe) in its "
-                   "own process; naive node first, then simulator_node, never together"),
+                   "own process; naive node, CPU floor (bench.floors cpu: an rclpy timer publishing a "
+                   "JointState at 100 Hz), then simulator_node, one at a time"),
         "simulator_node": sim,
         "naive_node": naive,
+        "cpu_floor": floor,
         "ratio_vs_naive": sim["cpu_percent"] / naive["cpu_percent"],
+        "ratio_vs_floor": sim["cpu_percent"] / floor["cpu_percent"],
     }
 
 
@@ -180,14 +198,18 @@ def timer_floor(seconds: float, period_s: float = 1e-3) -> dict:
             "interval_ms": {"p50": _pct(iv, 50), "p99": _pct(iv, 99), "max": float(iv.max())}}
 
 
-def _record_simulator(logdir: Path, name: str, params: dict, seconds: float, *probe_args) -> tuple[dict, float]:
-    """Start simulator_node with ``params`` (process ``sim_<name>``) and a probe recording
-    its joint_states for ``seconds`` after the warm-up; return (the recording, the
-    simulator's CPU % of a core over it)."""
+def _record_simulator(logdir: Path, name: str, params: dict, seconds: float, *probe_args,
+                      argv: list | None = None, others: tuple = ()) -> tuple[dict, float]:
+    """Start simulator_node with ``params`` (process ``sim_<name>``; or the process
+    ``argv``, plus the processes ``others`` = ((name, argv), ...) first) and a probe
+    recording its joint_states for ``seconds`` after the warm-up; return (the recording,
+    the simulator process's CPU % of a core over it)."""
     psutil = _psutil()
     sim, probe = f"sim_{name}", f"{name}_probe"
     with Processes(logdir) as ps:
-        node = ps.start_module(sim, SIM, params)
+        for other, other_argv in others:
+            ps.start(other, other_argv)
+        node = ps.start(sim, argv) if argv else ps.start_module(sim, SIM, params)
         out = _probe(ps, logdir, probe, WARMUP + seconds, *probe_args)
         ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=(sim, probe))
         proc = psutil.Process(node.pid)
@@ -212,16 +234,24 @@ def bench_realtime(logdir: Path, seconds: float) -> dict:
 
 
 def bench_fast(logdir: Path, seconds: float) -> dict:
+    """Fast mode vs its floor (bench.floors fast: step and publish back to back in one
+    thread), measured the same way one after the other."""
     params = {"real_time_factor": 0.0, "publish_clock": True}
+    floor_data, floor_cpu = _record_simulator(logdir, "fast_floor", {}, seconds, "--best-effort",
+                                              argv=["-m", FLOORS, "fast"])
     data, cpu = _record_simulator(logdir, "fast", params, seconds, "--best-effort")
-    st = realtime_stats(data)
+    st, fl = realtime_stats(data), realtime_stats(floor_data)
     return {"params": params,
             "method": (f"one best-effort joint_states subscriber records {seconds:g} s after {WARMUP:g} s "
                        "warm-up (it may drop messages; only the stamps of the first and last count); "
-                       "simulated time from header stamps over DDS receive time"),
+                       "simulated time from header stamps over DDS receive time; the floor (bench.floors "
+                       "fast) first, then simulator_node"),
             "sim_seconds_per_wall_second": st["sim_per_wall"],
             "received_messages": st["messages"], "sim_seconds": st["sim_seconds"],
-            "wall_seconds": st["wall_seconds"], "simulator_cpu_percent": cpu}
+            "wall_seconds": st["wall_seconds"], "simulator_cpu_percent": cpu,
+            "floor": {"sim_seconds_per_wall_second": fl["sim_per_wall"], "received_messages": fl["messages"],
+                      "cpu_percent": floor_cpu},
+            "ratio_vs_floor": st["sim_per_wall"] / fl["sim_per_wall"]}
 
 
 # ----------------------------------------------------------------------- latency
@@ -345,4 +375,189 @@ def bench_memory(logdir: Path, minutes: float) -> dict:
                      "rss_max_mib": rss.max() / 2**20, "growth_percent": 100.0 * (rss[-1] / rss[i_ref] - 1.0)}
     out["series_mib"] = {"t_s": series["t_s"],
                          **{n: [round(x / 2**20, 2) for x in series[n]] for n in procs}}
+    return out
+
+
+# ---------------------------------------------------------------------- lockstep
+
+
+def lockstep_available() -> bool:
+    """True once the simulator declares the ``lockstep`` parameter (interface.md "Lockstep")."""
+    from twor_sim.simulator_node import SPECS
+
+    return any(spec.name == "lockstep" for spec in SPECS)
+
+
+def _ping_pong(logdir: Path, seconds: float, in_process: bool) -> dict:
+    label = "pingpong_one_process" if in_process else "pingpong_two_processes"
+    out = logdir / f"{label}.json"
+    args = ["--out", str(out), "--seconds", str(seconds), "--warmup", str(WARMUP), "--wait", str(START_TIMEOUT)]
+    with Processes(logdir) as ps:
+        if in_process:
+            ps.start(label, ["-m", FLOORS, "pingpong", *args])
+        else:
+            ps.start(f"{label}_pong", ["-m", FLOORS, "pong"])
+            ps.start(label, ["-m", FLOORS, "ping", *args])
+        ps.wait(label, START_TIMEOUT + WARMUP + seconds + 30.0)
+        if not out.exists():
+            raise BenchError(f"{label} wrote no result:\n{ps.log_tail(label)}")
+    return json.loads(out.read_text())
+
+
+def bench_lockstep(logdir: Path, seconds: float) -> dict:
+    """The ping-pong floor (two bare rclpy nodes answering each other's JointState /
+    Float64MultiArray as fast as they can), in two processes and in one, and the lockstep
+    loop (real_time_factor 0, the other parameters at their defaults) with the controller
+    out of process and in process, in simulated s per wall s against it."""
+    out = {"method": (f"round trips counted by the pinging side over {seconds:g} s after {WARMUP:g} s; "
+                      "lockstep: a best-effort joint_states subscriber records the simulator's stamps over "
+                      "DDS receive time; floor in simulated s per wall s = round trips per s / publish_rate "
+                      "(one answered sample per round trip)"),
+           "floor_two_processes": _ping_pong(logdir, seconds, in_process=False),
+           "floor_one_process": _ping_pong(logdir, seconds, in_process=True)}
+    publish_rate = 100.0  # the simulator's default
+    for key in ("floor_two_processes", "floor_one_process"):
+        out[key]["sim_seconds_per_wall_second"] = out[key]["round_trips_per_s"] / publish_rate
+    if not lockstep_available():
+        out["lockstep"] = {"skipped": "the simulator has no lockstep parameter yet"}
+        return out
+    params = {"lockstep": True, "real_time_factor": 0.0}
+    data, cpu = _record_simulator(logdir, "lockstep_two_processes", params, seconds, "--best-effort",
+                                  others=(("ctrl_lockstep", ["-m", CTRL]),))
+    two = realtime_stats(data)["sim_per_wall"]
+    data, cpu_one = _record_simulator(logdir, "lockstep_one_process", {}, seconds, "--best-effort",
+                                      argv=["-m", FLEET, "host", "--arms", "1", "--lockstep"])
+    one = realtime_stats(data)["sim_per_wall"]
+    floor2, floor1 = (out[k]["sim_seconds_per_wall_second"] for k in ("floor_two_processes", "floor_one_process"))
+    out["lockstep"] = {
+        "params": params,
+        "two_processes": {"sim_seconds_per_wall_second": two, "simulator_cpu_percent": cpu,
+                          "ratio_vs_floor": two / floor2},
+        "one_process": {"sim_seconds_per_wall_second": one, "process_cpu_percent": cpu_one,
+                        "ratio_vs_floor": one / floor1, "ratio_vs_two_process_floor": one / floor2},
+    }
+    return out
+
+
+# ------------------------------------------------------------------------- fleet
+
+#: The fleet part's ways of running N arms: how each arm's two nodes are hosted.
+FLEET_MODES = {
+    "processes": "every node its own process (2N processes, as ros2 launch ... arms:=N)",
+    "one_process": "all arms in one process on one executor, one physics thread per arm "
+                   "(make run ARGS=\"--arms N\")",
+    "shared_physics": "all arms in one process on one executor and ONE physics thread "
+                      "(prototype in bench.fleet: the lever; needs simulator_node.py support)",
+}
+FLEET_RTF = 0.99  # every arm: simulated / wall time over the window at least this
+FLEET_DRIFT = 1e-6  # rad (and rad/s): every arm still held at its configured pose
+
+
+def _fleet_expectation():
+    """(pose, G at the pose) from config/twor_sim.yaml: where every held arm must be and
+    the torque its controller applies there."""
+    import yaml
+
+    from twor_sim.demo import find_config
+    from twor_sim.dynamics import ArmParams, gravity
+
+    cfg = yaml.safe_load(find_config().read_text())
+    model = cfg["/**"]["ros__parameters"]
+    pose = cfg["/**/simulator"]["ros__parameters"]["initial_positions"]
+    p = ArmParams(*model["masses"], *model["lengths"], g=model["gravity"])
+    return [float(x) for x in pose], [float(x) for x in gravity(pose, p)]
+
+
+def fleet_verdict(per_arm: list, pose, g) -> dict:
+    """Real time kept with every arm held: each arm's simulated / wall time >= FLEET_RTF,
+    its position within FLEET_DRIFT of the pose, at rest, and the controller's G applied."""
+    worst_rtf, worst_drift, bad = float("inf"), 0.0, []
+    for a in per_arm:
+        if "error" in a:
+            bad.append(f"arm{a['arm']}: {a['error']}")
+            continue
+        end = a["end"]
+        drift = max(max(abs(q - p) for q, p in zip(end["position"], pose)), max(abs(v) for v in end["velocity"]))
+        torque_off = max(abs(t - x) for t, x in zip(end["effort"], g))
+        worst_rtf, worst_drift = min(worst_rtf, a["sim_per_wall"]), max(worst_drift, drift)
+        if a["sim_per_wall"] < FLEET_RTF:
+            bad.append(f"arm{a['arm']}: real-time factor {a['sim_per_wall']:.4f}")
+        if drift >= FLEET_DRIFT:
+            bad.append(f"arm{a['arm']}: drifted {drift:.2e} from the pose")
+        if torque_off >= FLEET_DRIFT:
+            bad.append(f"arm{a['arm']}: applied torque {end['effort']} is not the controller's G")
+    return {"ok": not bad and bool(per_arm), "worst_rtf": worst_rtf, "worst_drift": worst_drift,
+            "problems": bad[:8]}
+
+
+def _fleet_run(logdir: Path, mode: str, arms: int, seconds: float) -> dict:
+    psutil = _psutil()
+    from twor_sim.demo import find_config
+
+    config = str(find_config())
+    tag = f"fleet_{mode}_{arms}"
+    out = logdir / f"{tag}.json"
+    with Processes(logdir) as ps:
+        names = []
+        if mode == "processes":
+            for k in range(arms):
+                ns = ["-r", f"__ns:=/arm{k}"] if arms > 1 else []
+                for exe, mod in (("sim", SIM), ("ctrl", CTRL)):
+                    names.append(f"{tag}_{exe}{k}")
+                    ps.start(names[-1], ["-m", mod, "--ros-args", *ns, "--params-file", config])
+        else:
+            names.append(f"{tag}_host")
+            ps.start(names[-1], ["-m", FLEET, "host", "--arms", str(arms)]
+                     + (["--shared-physics"] if mode == "shared_physics" else []))
+        probe = f"{tag}_probe"
+        ps.start(probe, ["-m", FLEET, "probe", "--arms", str(arms), "--window", str(seconds),
+                         "--out", str(out), "--started", str(out) + ".started"])
+        ps.wait_for_file(Path(str(out) + ".started"), 180.0, watch=tuple(names) + (probe,))
+        procs = [psutil.Process(ps.procs[n].pid) for n in names]
+        c0, t0 = sum(_cpu_seconds(p) for p in procs), time.monotonic()
+        ps.wait(probe, seconds + 120.0)
+        cpu = 100.0 * (sum(_cpu_seconds(p) for p in procs) - c0) / (time.monotonic() - t0)
+        ps.check_alive(*names)
+        logs = "\n".join((logdir / f"{n}.log").read_text(errors="replace") for n in names)
+    result = json.loads(out.read_text())
+    if "error" in result:
+        raise BenchError(f"fleet {mode} with {arms} arms: {result['error']}")
+    pose, g = _fleet_expectation()
+    verdict = fleet_verdict(result["per_arm"], pose, g)
+    return {"arms": arms, **verdict, "cpu_percent_of_one_core": cpu,
+            "fell_behind_warnings": logs.count("fell behind"),
+            "rtf_per_arm": [round(a.get("sim_per_wall", float("nan")), 5) for a in result["per_arm"]]}
+
+
+def bench_fleet(logdir: Path, seconds: float, arms_list: list, modes: list, start_at: int = 8) -> dict:
+    """For each mode, the largest N of ``arms_list`` that keeps real time with every arm
+    held: from ``start_at`` up while it holds, or down until it does."""
+    arms_list = sorted(set(arms_list))
+    out = {"method": (f"N simulator + gravity_compensation pairs with config/twor_sim.yaml (arm held at its "
+                      f"pose) in /arm0 ... /arm{{N-1}}; bench.fleet probe looks at every arm's joint_states "
+                      f"(best effort) at the start and the end of a {seconds:g}-s window and sleeps in "
+                      f"between; kept: every arm's simulated/wall >= {FLEET_RTF}, |θ - pose|, |θ̇| < "
+                      f"{FLEET_DRIFT:g} and the controller's G applied; CPU = all the fleet's processes"),
+           "seconds": seconds, "modes": {m: FLEET_MODES[m] for m in modes}}
+    for mode in modes:
+        runs = {}
+        i = min(range(len(arms_list)), key=lambda j: abs(arms_list[j] - start_at))
+        step = None
+        while 0 <= i < len(arms_list):
+            n = arms_list[i]
+            print(f"[bench]   fleet {mode}: {n} arms ...", flush=True)
+            try:
+                runs[n] = _fleet_run(logdir, mode, n, seconds)
+            except BenchError as e:
+                runs[n] = {"arms": n, "ok": False, "problems": [str(e).splitlines()[0]]}
+            ok = runs[n]["ok"]
+            print(f"[bench]   fleet {mode}: {n} arms {'kept real time' if ok else 'did NOT'} "
+                  f"(worst RTF {runs[n].get('worst_rtf', float('nan')):.4f})", flush=True)
+            if step is None:
+                step = 1 if ok else -1
+            elif (step == 1) != ok:
+                break  # going up it failed, or going down it held: the answer is known
+            i += step
+        kept = [n for n, r in runs.items() if r["ok"]]
+        out[mode] = {"largest_n_kept": max(kept) if kept else 0, "runs": {str(n): r for n, r in sorted(runs.items())}}
     return out

@@ -36,7 +36,7 @@ from . import core, nodes  # noqa: E402
 from .procs import BenchError  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-SECTIONS = ("step", "batch", "node_cpu", "realtime", "fast", "latency", "memory")
+SECTIONS = ("step", "batch", "node_cpu", "realtime", "fast", "latency", "memory", "lockstep", "fleet")
 BUSY_WARNING = 25.0  # % of all cores used by other people's processes during a part: say so
 
 
@@ -191,6 +191,10 @@ def table(r: dict) -> list:
         row("simulator_node CPU at defaults (% of a core)", f"{sim:.1f}", f"naive node {naive:.1f}",
             f"{ratio:.3f} (1/{1 / ratio:.1f})" if ratio > 0 else "0", "≤ 5 and ≤ 1/8 of naive",
             sim <= 5.0 and ratio <= 1 / 8)
+        if "cpu_floor" in c:
+            fr = c["ratio_vs_floor"]
+            row("  vs CPU floor: bare rclpy JointState publisher, 100 Hz", f"{sim:.1f}",
+                f"floor {c['cpu_floor']['cpu_percent']:.1f}", f"{fr:.2f}× floor", "≤ 1.25× floor", fr <= 1.25)
     else:
         skipped("simulator_node CPU (% of a core)", c)
 
@@ -212,8 +216,48 @@ def table(r: dict) -> list:
         v = f["sim_seconds_per_wall_second"]
         row("fast mode (rtf 0, /clock): sim s per wall s", f"{v:.1f}", "real time 1.0", f"{v:.1f}×", "≥ 100",
             v >= 100)
+        if "floor" in f:
+            fr = f["ratio_vs_floor"]
+            row("  vs fast-mode floor: step + publish back to back, one thread", f"{v:.1f}",
+                f"floor {f['floor']['sim_seconds_per_wall_second']:.1f}", f"{fr:.2f}× floor", "≥ 0.8× floor",
+                fr >= 0.8)
     else:
         skipped("fast mode", f)
+
+    ls = r.get("lockstep", {})
+    if "floor_two_processes" in ls:
+        for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process")):
+            fl = ls[key]
+            row(f"ping-pong floor, {label}: round trips per wall s", f"{fl['round_trips_per_s']:.0f}",
+                f"= {fl['sim_seconds_per_wall_second']:.2f} sim s/wall s at 100 Hz", "—", "reported")
+        lk = ls.get("lockstep", {})
+        if "skipped" in lk:
+            row("lockstep loop (rtf 0): sim s per wall s", "skipped: " + lk["skipped"])
+        elif "two_processes" in lk:
+            for key, fkey, label in (("two_processes", "floor_two_processes", "controller out of process"),
+                                     ("one_process", "floor_one_process", "controller in process")):
+                v = lk[key]
+                row(f"lockstep loop (rtf 0), {label}: sim s per wall s", f"{v['sim_seconds_per_wall_second']:.2f}",
+                    f"ping-pong floor {ls[fkey]['sim_seconds_per_wall_second']:.2f}",
+                    f"{v['ratio_vs_floor']:.2f}× floor", "≥ 0.8× floor", v["ratio_vs_floor"] >= 0.8)
+    else:
+        skipped("lockstep / ping-pong floor", ls)
+
+    fl = r.get("fleet", {})
+    if "modes" in fl:
+        for mode in fl["modes"]:
+            m = fl.get(mode, {})
+            if "largest_n_kept" not in m:
+                continue
+            n = m["largest_n_kept"]
+            tried = ", ".join(f"{k}{'✔' if v['ok'] else '✘'}" for k, v in m["runs"].items())
+            best = m["runs"].get(str(n), {})
+            cpu = best.get("cpu_percent_of_one_core")
+            row(f"fleet, {mode.replace('_', ' ')}: most arms in real time, all held", str(n),
+                f"tried {tried}" + (f"; CPU {cpu:.0f}% of a core at {n}" if cpu is not None else ""),
+                "—", "≥ 16 arms", n >= 16)
+    else:
+        skipped("fleet (many arms)", fl)
 
     la = r.get("latency", {})
     if "defaults" in la:
@@ -302,6 +346,13 @@ def main(argv=None) -> int:
                     help="length of the memory soak (default 2, quick 0.05; the issue's figure: 10)")
     ap.add_argument("--only", default=",".join(SECTIONS),
                     help=f"comma-separated parts to run (default all: {','.join(SECTIONS)})")
+    ap.add_argument("--fleet-seconds", type=float, default=None,
+                    help="fleet: wall seconds each arm count must keep real time (default 20, quick 2; "
+                         "the issue's figure: 60)")
+    ap.add_argument("--fleet-arms", default=None,
+                    help="fleet: comma-separated arm counts to try (default 1,2,4,8,12,16,20,24; quick 1,2)")
+    ap.add_argument("--fleet-modes", default=",".join(nodes.FLEET_MODES),
+                    help=f"fleet: ways of hosting the arms (default all: {','.join(nodes.FLEET_MODES)})")
     ap.add_argument("--output", type=Path, default=HERE / "results.json", help="JSON file to write")
     ap.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
                     help="before each part, wait up to S seconds for the machine to be idle (shared machines)")
@@ -318,7 +369,17 @@ def main(argv=None) -> int:
     minutes = args.memory_minutes if args.memory_minutes is not None else (0.05 if args.quick else 2.0)
     q = args.quick
     durations = {"node_cpu": 1.0 if q else 20.0, "realtime": 1.0 if q else 30.0,
-                 "fast": 1.0 if q else 10.0, "latency": 1.0 if q else 10.0}
+                 "fast": 1.0 if q else 10.0, "latency": 1.0 if q else 10.0, "lockstep": 1.0 if q else 10.0,
+                 "fleet": args.fleet_seconds if args.fleet_seconds is not None else (2.0 if q else 20.0)}
+    try:
+        fleet_arms = [int(x) for x in (args.fleet_arms or ("1,2" if q else "1,2,4,8,12,16,20,24")).split(",")]
+    except ValueError:
+        ap.error("--fleet-arms must be whole numbers separated by commas")
+    if not fleet_arms or min(fleet_arms) < 1:
+        ap.error("--fleet-arms must be whole numbers >= 1")
+    fleet_modes = [m.strip() for m in args.fleet_modes.split(",") if m.strip()]
+    if not fleet_modes or set(fleet_modes) - set(nodes.FLEET_MODES):
+        ap.error(f"--fleet-modes: choose from {', '.join(nodes.FLEET_MODES)}")
 
     if q:
         nodes.WARMUP = 0.5
@@ -334,6 +395,9 @@ def main(argv=None) -> int:
             "fast": lambda: nodes.bench_fast(logdir, durations["fast"]),
             "latency": lambda: nodes.bench_latency(logdir, durations["latency"]),
             "memory": lambda: nodes.bench_memory(logdir, minutes),
+            "lockstep": lambda: nodes.bench_lockstep(logdir, durations["lockstep"]),
+            "fleet": lambda: nodes.bench_fleet(logdir, durations["fleet"], fleet_arms, fleet_modes,
+                                               start_at=1 if q else 8),
         }
         for name in SECTIONS:
             if name not in only:

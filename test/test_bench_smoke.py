@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-PARTS = ("step", "batch", "node_cpu", "realtime", "fast", "latency", "memory")
+PARTS = ("step", "batch", "node_cpu", "realtime", "fast", "latency", "memory", "lockstep", "fleet")
 
 
 @pytest.mark.slow
@@ -36,5 +36,11 @@ def test_quick_benchmark_writes_every_part(tmp_path):
     assert step["us_per_step"]["twor_sim"]["median"] > 0
     assert step["trajectory_check"]["same_arm"]
     assert results["batch"]["by_n_arms"]["100000"]["arm_steps_per_s"] > 0
-    for part in ("node_cpu", "realtime", "fast", "latency", "memory"):
+    for part in ("node_cpu", "realtime", "fast", "latency", "memory", "lockstep", "fleet"):
         assert "skipped" in results[part] or len(results[part]) > 2, part
+    if "cpu_floor" in results["node_cpu"]:  # the floors are measured in the same run
+        assert results["node_cpu"]["cpu_floor"]["cpu_percent"] > 0
+        assert results["fast"]["floor"]["sim_seconds_per_wall_second"] > 0
+        assert results["lockstep"]["floor_two_processes"]["round_trips_per_s"] > 0
+    for mode in results["fleet"].get("modes", {}):
+        assert results["fleet"][mode]["runs"], mode

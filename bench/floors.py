@@ -1,0 +1,190 @@
+"""The floors under the node figures: the least the ROS stack itself costs, measured in the
+same run so that every figure can be shown as a ratio to its floor.
+
+    python -m bench.floors cpu                 # CPU floor: a bare rclpy JointState publisher at 100 Hz
+    python -m bench.floors fast                # fast-mode floor: step the Simulator and publish, back to back
+    python -m bench.floors ping --out F.json --seconds S [--warmup W]   # ping-pong floor, one side
+    python -m bench.floors pong                # ... the other side (its own process)
+    python -m bench.floors pingpong --out F.json --seconds S            # both sides in one process
+
+* ``cpu``: an rclpy timer at the simulator's default publish rate (100 Hz) publishing a
+  JointState filled as the simulator fills it, spun by a SingleThreadedExecutor, nothing
+  else: what any rclpy node publishing at that rate costs here.
+* ``fast``: one thread running :class:`~twor_sim.simulation.Simulator` one sample (10 steps
+  at the defaults) at a time and publishing joint_states and /clock after each, back to
+  back, with no executor, no lock and no yields: what fast mode would reach if the node
+  cost nothing beyond stepping and publishing.
+* ``ping`` / ``pong``: the lockstep round trip with nothing else: ``ping`` publishes a
+  JointState, ``pong`` answers each with a Float64MultiArray, and ``ping`` publishes the
+  next one when the answer arrives (the topics and QoS of the closed loop; ping sends
+  again every 0.1 s until the first answer, as the lockstep simulator does). ``ping``
+  writes the round trips per wall second to ``--out`` (JSON). ``pingpong``: both nodes in
+  one process on one executor.
+
+Every process exits cleanly on SIGINT / SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from twor_sim.node_runtime import DEFAULT_QOS
+from twor_sim.simulation import SimConfig, Simulator
+
+PUBLISH_RATE = 100.0  # the simulator's default
+SAMPLE_STEPS = 10  # physics_rate 1000 / publish_rate 100: steps per sample
+NAMES = ["joint1", "joint2"]
+
+
+def _stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _fill(msg: JointState, sim: Simulator, ns: int) -> None:
+    msg.header.stamp = _stamp(ns)
+    msg.position = list(sim.positions)
+    msg.velocity = list(sim.velocities)
+    msg.effort = list(sim.last_applied_effort)
+
+
+class CpuFloor(Node):
+    def __init__(self) -> None:
+        super().__init__("cpu_floor")
+        self.sim = Simulator(SimConfig())
+        self.msg = JointState(name=NAMES)
+        self.pub = self.create_publisher(JointState, "joint_states", DEFAULT_QOS)
+        self.create_timer(1.0 / PUBLISH_RATE, self.tick)
+
+    def tick(self) -> None:
+        _fill(self.msg, self.sim, self.get_clock().now().nanoseconds)
+        self.pub.publish(self.msg)
+
+
+def fast_floor(node: Node) -> None:
+    """Step and publish back to back until the context shuts down (Ctrl-C)."""
+    sim = Simulator(SimConfig(command_timeout=0.0))
+    msg, clock = JointState(name=NAMES), Clock()
+    js = node.create_publisher(JointState, "joint_states", DEFAULT_QOS)
+    ck = node.create_publisher(Clock, "/clock", DEFAULT_QOS)
+    ok = node.context.ok
+    while ok():
+        sim.step(SAMPLE_STEPS)
+        _fill(msg, sim, sim.time_ns)
+        js.publish(msg)
+        clock.clock = msg.header.stamp
+        ck.publish(clock)
+
+
+class Ping(Node):
+    """Publishes the next JointState as soon as the answer to the last one arrives."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("ping_floor", **kwargs)
+        self.k = 0
+        self.answers = 0
+        self.first_answer: float | None = None
+        self.msg = JointState(name=NAMES, position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+        self.pub = self.create_publisher(JointState, "joint_states", DEFAULT_QOS)
+        self.create_subscription(Float64MultiArray, "effort_commands", self.on_answer, DEFAULT_QOS)
+        self.kick = self.create_timer(0.1, self.send)  # until the first answer (matching takes a moment)
+
+    def send(self) -> None:
+        self.msg.header.stamp = _stamp(self.k * 10_000_000)
+        self.pub.publish(self.msg)
+
+    def on_answer(self, msg: Float64MultiArray) -> None:
+        if self.first_answer is None:
+            self.first_answer = time.monotonic()
+            self.kick.cancel()
+        self.answers += 1
+        self.k += 1
+        self.send()
+
+
+class Pong(Node):
+    """Answers every JointState with one Float64MultiArray at once."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("pong_floor", **kwargs)
+        self.out = Float64MultiArray(data=[0.0, 0.0])
+        self.pub = self.create_publisher(Float64MultiArray, "effort_commands", DEFAULT_QOS)
+        self.create_subscription(JointState, "joint_states", self.on_state, DEFAULT_QOS)
+
+    def on_state(self, msg: JointState) -> None:
+        self.out.data = [msg.position[0], msg.position[1]]
+        self.pub.publish(self.out)
+
+
+def _measure_ping(executor, ping: Ping, seconds: float, warmup: float, wait: float) -> dict:
+    start = time.monotonic()
+    while ping.first_answer is None:
+        if time.monotonic() - start > wait:
+            raise SystemExit(f"no answer from pong within {wait:g} s")
+        executor.spin_once(timeout_sec=0.05)
+    t_end = ping.first_answer + warmup
+    while time.monotonic() < t_end:
+        executor.spin_once(timeout_sec=0.05)
+    a0, t0 = ping.answers, time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        executor.spin_once(timeout_sec=0.05)
+    wall = time.monotonic() - t0
+    return {"round_trips": ping.answers - a0, "seconds": wall,
+            "round_trips_per_s": (ping.answers - a0) / wall}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.floors", description=__doc__.splitlines()[0])
+    ap.add_argument("what", choices=("cpu", "fast", "ping", "pong", "pingpong"))
+    ap.add_argument("--out", type=Path, help="ping / pingpong: JSON file for the result")
+    ap.add_argument("--seconds", type=float, default=10.0, help="ping / pingpong: seconds measured")
+    ap.add_argument("--warmup", type=float, default=2.0, help="ping / pingpong: seconds after the first answer")
+    ap.add_argument("--wait", type=float, default=30.0, help="ping / pingpong: give up without an answer")
+    args = ap.parse_args(argv)
+    rclpy.init()
+    executor = SingleThreadedExecutor()
+    nodes = []
+    try:
+        if args.what == "fast":
+            nodes.append(Node("fast_floor"))
+            fast_floor(nodes[0])
+            return 0
+        if args.what == "cpu":
+            nodes.append(CpuFloor())
+        if args.what in ("pong", "pingpong"):
+            nodes.append(Pong())
+        if args.what in ("ping", "pingpong"):
+            nodes.append(Ping())
+        for n in nodes:
+            executor.add_node(n)
+        if args.what in ("ping", "pingpong"):
+            result = _measure_ping(executor, nodes[-1], args.seconds, args.warmup, args.wait)
+            args.out.write_text(json.dumps(result))
+            return 0
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
