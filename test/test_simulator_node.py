@@ -937,7 +937,7 @@ def test_publish_rate_below_one_hertz_is_refused():
     spec = next(p for p in SPECS if p.name == "publish_rate")
     assert spec.range[0] == 1.0
     values = {p.name: p.default for p in SPECS}
-    assert build_config({**values, "publish_rate": 1.0}).publish_rate == 1.0
+    assert build_config({**values, "publish_rate": 1.0}).timing.publish_rate == 1.0
     from twor_sim.validation import InvalidValue
 
     with pytest.raises(InvalidValue) as e:
@@ -1052,7 +1052,7 @@ def test_a_stall_is_capped_dropped_and_reported(ros_context, executor):
     goes on in real time instead of bursting through the backlog."""
     from rcl_interfaces.msg import Log
 
-    from twor_sim.simulator_node import MAX_CATCH_UP
+    from twor_sim.pacing import MAX_CATCH_UP
 
     h = Harness(ros_context, executor, real_time_factor=1.0)
     rosout = []

@@ -1,7 +1,8 @@
 """ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
 
 A thin shell over :class:`twor_sim.simulation.Simulator` (all physics, commands, limits
-and time live there) and :mod:`twor_sim.pacing` (when to step and publish):
+and time live there) and the time modes of :mod:`twor_sim.pacing` (real time, as fast as
+possible, lockstep: when to step, publish and take commands):
 
 * subscribes ``effort_commands`` (std_msgs/Float64MultiArray ``[τ1, τ2]``),
 * publishes ``joint_states`` (sensor_msgs/JointState) every 1/publish_rate of simulated
@@ -9,15 +10,16 @@ and time live there) and :mod:`twor_sim.pacing` (when to step and publish):
 * serves ``~/reset`` (std_srvs/Trigger) and ``~/set_paused`` (std_srvs/SetBool).
 
 Threads: physics runs in its own thread on the steady clock (never on the ``/clock`` it
-publishes), waking once per published sample and running every step that is due, and
-woken at once (an Event) by a parameter change, a pause or resume, a reset or shutdown;
-while paused it sleeps until woken. Commands, services and parameters are handled by the
-executor. One lock guards the Simulator, and the physics thread holds it for one sample
-at a time (also in fast mode, where it yields after each sample so the executor thread
-gets in). A command therefore takes effect at the next sample boundary (zero-order hold
+publishes). At each look it asks the time mode for a :class:`~twor_sim.pacing.Plan`
+(steps to run, what to republish, when to look again), carries it out and sleeps until
+then, or until woken (an Event) by a parameter change, a pause or resume, a reset or
+shutdown. Commands, services and parameters are handled by the executor. One lock guards
+the Simulator and the mode; the physics thread holds it for one plan at a time (at most a
+catch-up, one sample in fast mode, where it yields after each sample so the executor
+thread gets in). A command therefore takes effect at a sample boundary (zero-order hold
 over a publish period), which is what a discrete controller answering each JointState
-expects, and makes closed loops deterministic. This costs a fraction of the CPU of an
-rclpy timer ticking at the physics rate.
+expects, and makes closed loops deterministic. In lockstep the answer's callback runs the
+sample itself when it is due (no hand-over to the physics thread).
 
 If the physics thread dies of an unexpected error, the node logs it (FATAL) and shuts its
 context down, so the process exits (with status 1, see :mod:`twor_sim.node_runtime`)
@@ -26,92 +28,82 @@ instead of running on without physics.
 
 from __future__ import annotations
 
-import math
 import threading
-from contextlib import contextmanager
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import dataclass
 
+from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from .integrators import INTEGRATORS
-from .pacing import Pacer, PublishSchedule
 from .node_runtime import DEFAULT_QOS, run_node
+from .pacing import MIN_PUBLISH_RATE, Hold, Plan, Timing
 from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
                          joint_names_from)
 from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
-from .validation import InvalidValue, real_number
 
 __all__ = ["SimulatorNode", "main"]
 
-#: Most simulated time run in one catch-up after a stall (real-time mode); the rest is dropped.
-#: (At least two publish periods, when publishing is slower than that.)
-MAX_CATCH_UP = 0.25
 #: Most steps run between checks for a stop request (long samples must not delay shutdown).
 STOP_CHECK_STEPS = 10_000
-#: Lowest publish_rate (Hz): a sample is run with the lock held, so it must not be long.
-MIN_PUBLISH_RATE = 1.0
 #: Fast mode: longest wall time between two releases of the GIL to the executor thread.
 FAST_YIELD_NS = 500_000  # 5 ms (the switch interval) starved in-process subscribers: fast-mode stalls in CI
 
+_SIM, _TIMING = SimConfig(), Timing(SimConfig().physics_rate)  # the defaults, written once: there
 SPECS = ROBOT_SPECS + [
-    ParamSpec("physics_rate", 1000.0, "integration steps per simulated second (dt = 1/physics_rate)",
+    ParamSpec("physics_rate", _SIM.physics_rate, "integration steps per simulated second (dt = 1/physics_rate)",
               read_only=True, range=(1.0, 1e6)),
-    ParamSpec("publish_rate", 100.0, "JointState messages per simulated second, <= physics_rate",
+    ParamSpec("publish_rate", _TIMING.publish_rate, "JointState messages per simulated second, <= physics_rate",
               range=(MIN_PUBLISH_RATE, 1e6)),
-    ParamSpec("integrator", "rk4", "integration scheme: " + " | ".join(INTEGRATORS)),
-    ParamSpec("initial_positions", [0.0, 0.0], "theta1, theta2 at start and after ~/reset (rad)"),
-    ParamSpec("initial_velocities", [0.0, 0.0], "joint velocities at start and after ~/reset (rad/s)"),
-    ParamSpec("damping", [0.0, 0.0], "viscous joint friction b1, b2 (N*m*s/rad), >= 0"),
-    ParamSpec("effort_limits", [100.0, 100.0], "applied torque is clamped to +-limit (N*m), > 0 (.inf: none)"),
-    ParamSpec("command_timeout", 0.5,
+    ParamSpec("integrator", _SIM.integrator, "integration scheme: " + " | ".join(INTEGRATORS)),
+    ParamSpec("initial_positions", list(_SIM.initial_positions), "theta1, theta2 at start and after ~/reset (rad)"),
+    ParamSpec("initial_velocities", list(_SIM.initial_velocities),
+              "joint velocities at start and after ~/reset (rad/s)"),
+    ParamSpec("damping", list(_SIM.damping), "viscous joint friction b1, b2 (N*m*s/rad), >= 0"),
+    ParamSpec("effort_limits", list(_SIM.effort_limits),
+              "applied torque is clamped to +-limit (N*m), > 0 (.inf: none)"),
+    ParamSpec("command_timeout", _SIM.command_timeout,
               "simulated seconds without a valid command before the torque drops to 0 (0 disables)",
               range=(0.0, 1e9)),
-    ParamSpec("wait_for_command", False, "hold the arm still until the first valid command", read_only=True),
-    ParamSpec("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as possible",
-              range=(0.0, 1e6)),
+    ParamSpec("wait_for_command", _SIM.wait_for_command, "hold the arm still until the first valid command",
+              read_only=True),
+    ParamSpec("real_time_factor", _TIMING.real_time_factor,
+              "simulated seconds per wall second; 0 = as fast as possible", range=(0.0, 1e6)),
     ParamSpec("publish_clock", False, "publish the simulated time on /clock", read_only=True),
+    ParamSpec("lockstep", _TIMING.lockstep, "wait for the controller's answer to every sample", read_only=True),
+    ParamSpec("lockstep_timeout", _TIMING.lockstep_timeout,
+              "wall seconds to wait for an answer before going on without it; 0 = wait for ever",
+              range=(0.0, 1e9)),
 ]
 
 
 @dataclass(frozen=True)
 class NodeConfig:
     sim: SimConfig
+    timing: Timing
     joint_names: tuple[str, str]
-    publish_rate: float
-    real_time_factor: float
     publish_clock: bool
 
 
-def build_config(v: dict) -> NodeConfig:
+def build_config(values: dict) -> NodeConfig:
     """The node's configuration from parameter values; the ``ValueError`` names the
-    parameter (SimConfig's :class:`~twor_sim.validation.InvalidValue` names its field,
+    parameter (the core's :class:`~twor_sim.validation.InvalidValue` names its field,
     which is the parameter of the same name: :class:`ParameterBinding` phrases it)."""
     sim = SimConfig(
-        params=arm_params_from(v),
-        physics_rate=v["physics_rate"],
-        integrator=v["integrator"],
-        initial_positions=v["initial_positions"],
-        initial_velocities=v["initial_velocities"],
-        damping=v["damping"],
-        effort_limits=v["effort_limits"],
-        command_timeout=v["command_timeout"],
-        wait_for_command=v["wait_for_command"],
-    )
-    rate = float(v["publish_rate"])
-    if not (math.isfinite(rate) and MIN_PUBLISH_RATE <= rate <= sim.physics_rate):
-        raise InvalidValue("publish_rate", f"must be >= {MIN_PUBLISH_RATE:g} and <= physics_rate "
-                               f"({sim.physics_rate:g}) (got {rate:g})")
-    rtf = real_number("real_time_factor", v["real_time_factor"], minimum=0.0,
-                      hint="0 runs as fast as possible")
-    return NodeConfig(sim, joint_names_from(v), rate, rtf, bool(v["publish_clock"]))
+        params=arm_params_from(values),
+        **{name: values[name] for name in ("physics_rate", "integrator", "initial_positions",
+                                           "initial_velocities", "damping", "effort_limits",
+                                           "command_timeout", "wait_for_command")})
+    timing = Timing(sim.physics_rate, **{name: values[name] for name in (
+        "publish_rate", "real_time_factor", "lockstep", "lockstep_timeout")})
+    return NodeConfig(sim, timing, joint_names_from(values), bool(values["publish_clock"]))
 
 
 class SimulatorNode(Node):
@@ -139,8 +131,8 @@ class SimulatorNode(Node):
         self._lock = threading.Lock()
         self._sim = Simulator(cfg.sim)
         self._paused = False
-        self._schedule = PublishSchedule(cfg.sim.physics_rate, cfg.publish_rate)
-        self._pacer: Pacer | None = None
+        self._limit_step: int | None = None  # run_until: hold at this step
+        self._schedule = cfg.timing.schedule
         self._start_ns = 0 if cfg.publish_clock else self.get_clock().now().nanoseconds
         self._last_status = self._sim.command_status
 
@@ -155,12 +147,14 @@ class SimulatorNode(Node):
         self._msg.name = list(cfg.joint_names)
         self._clock_msg = Clock()
         self._thread = threading.Thread(target=self._run, name="twor_sim_physics", daemon=True)
+        self._mode = cfg.timing.mode(time.monotonic_ns())
         self._publish_sample()  # the initial state, at t = 0
-        s = cfg.sim
-        speed = "as fast as possible" if cfg.real_time_factor == 0.0 else f"real time x{cfg.real_time_factor:g}"
+        s, t = cfg.sim, cfg.timing
+        speed = "as fast as possible" if t.real_time_factor == 0.0 else f"real time x{t.real_time_factor:g}"
         self.get_logger().info(
             f"simulating 2R arm: {s.integrator} at {s.physics_rate:g} Hz, joint_states at "
-            f"{cfg.publish_rate:g} Hz, {speed} (wait_for_command={str(s.wait_for_command).lower()}, "
+            f"{t.publish_rate:g} Hz, {speed}{', lockstep' if t.lockstep else ''} "
+            f"(wait_for_command={str(s.wait_for_command).lower()}, "
             f"publish_clock={str(cfg.publish_clock).lower()})")
         if autostart:
             self._thread.start()
@@ -186,6 +180,42 @@ class SimulatorNode(Node):
         """Stamp of simulated time 0 (0 with ``publish_clock``, else the start wall time)."""
         return self._start_ns
 
+    @property
+    def time_ns(self) -> int:
+        """Simulated time now (integer ns since the start)."""
+        with self._lock:
+            return self._sim.time_ns
+
+    @property
+    def lockstep_timeouts(self) -> int:
+        """How often lockstep went on without an answer (lockstep_timeout)."""
+        return self._mode.timeouts
+
+    # --------------------------------------------------------------------- run limit
+    def run_until(self, time_ns: int | None) -> int | None:
+        """Simulate up to simulated time ``time_ns`` (rounded up to a sample boundary) and
+        hold there, as if paused but republishing nothing; None lifts the limit. Returns the
+        simulated time (ns) of the boundary. For in-process drivers (``twor_sim.testing``)."""
+        with self._locked():
+            was_held = self._held()
+            if time_ns is None:
+                self._limit_step = None
+            else:
+                step = -(-time_ns * self._sim.config.physics_rate // 1_000_000_000)
+                self._limit_step = self._schedule.first_publish_step_at_or_after(max(int(step), 0))
+            if was_held and self._held() is None:
+                self._mode.resume(time.monotonic_ns(), self._sim.steps)
+            limit = None if self._limit_step is None else self._sim.steps_to_ns(self._limit_step)
+        self._wake.set()
+        return limit
+
+    def _held(self) -> str | None:
+        if self._paused:
+            return Hold.PAUSED
+        if self._limit_step is not None and self._sim.steps >= self._limit_step:
+            return Hold.LIMIT
+        return None
+
     # ---------------------------------------------------------------------- callbacks
     @contextmanager
     def _locked(self):
@@ -205,16 +235,26 @@ class SimulatorNode(Node):
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         with self._locked():
+            now = time.monotonic_ns()
+            if not self._mode.takes_command(now):
+                return  # lockstep: not an answer (e.g. to a copy of the waiting sample)
             try:
                 self._sim.set_command(msg.data)
             except CommandRejected as e:
                 self.get_logger().warning(f"rejected effort command: {e}; keeping the previous command",
                                           throttle_duration_sec=1.0)
+                return
+            n = self._mode.answered(now, self._sim.steps, self._held())
+            if n:
+                self._advance(n)
             self._report_status()
+        if n == 0:
+            self._wake.set()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._locked():
             self._sim.reset()
+            self._mode.reset(time.monotonic_ns())
             self._last_status = self._sim.command_status
         self._wake.set()
         response.success = True
@@ -224,9 +264,10 @@ class SimulatorNode(Node):
 
     def _on_set_paused(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         with self._locked():
-            was, self._paused = self._paused, bool(request.data)
-            if was and not self._paused and self._pacer is not None:
-                self._pacer.anchor(time.monotonic_ns(), self._sim.steps)
+            was = self._held()
+            self._paused = bool(request.data)
+            if was is not None and self._held() is None:
+                self._mode.resume(time.monotonic_ns(), self._sim.steps)
         self._wake.set()
         response.success = True
         response.message = "paused" if self._paused else "running"
@@ -240,10 +281,9 @@ class SimulatorNode(Node):
                                   effort_limits=s.effort_limits, command_timeout=s.command_timeout,
                                   initial_positions=s.initial_positions,
                                   initial_velocities=s.initial_velocities)
-            if cfg.publish_rate != self._cfg.publish_rate:
-                self._schedule = PublishSchedule(s.physics_rate, cfg.publish_rate)
-            if (cfg.real_time_factor, cfg.publish_rate) != (self._cfg.real_time_factor, self._cfg.publish_rate):
-                self._pacer = None  # rebuilt (catch-up cap) and re-anchored by the physics thread
+            if cfg.timing != self._cfg.timing:
+                self._schedule = cfg.timing.schedule
+                self._mode.retime(cfg.timing)
             self._msg.name = list(cfg.joint_names)
             self._cfg = cfg
         self._wake.set()
@@ -263,9 +303,15 @@ class SimulatorNode(Node):
             self.get_logger().info("first effort command received: releasing the hold")
 
     # ------------------------------------------------------------------ physics thread
+    def _republish(self) -> None:
+        """The last sample again, unchanged (lock held)."""
+        self._js_pub.publish(self._msg)
+        if self._clock_pub is not None:
+            self._clock_pub.publish(self._clock_msg)
+
     def _publish_sample(self) -> None:
-        """Publish the current state and the torque of the step that led to it (call with
-        the lock held or before the thread starts)."""
+        """Publish the current state and the torque of the step that led to it (lock held,
+        or before the thread starts)."""
         sim, msg = self._sim, self._msg
         ns = self._start_ns + sim.time_ns
         stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)  # 0.8 µs, not 5 µs via rclpy.time
@@ -273,14 +319,16 @@ class SimulatorNode(Node):
         msg.position = list(sim.positions)
         msg.velocity = list(sim.velocities)
         msg.effort = list(sim.last_applied_effort)
-        self._js_pub.publish(msg)
-        if self._clock_pub is not None:
-            self._clock_msg.clock = stamp
-            self._clock_pub.publish(self._clock_msg)
+        self._clock_msg.clock = stamp
+        self._republish()
+        self._mode.published(time.monotonic_ns())
 
     def _advance(self, n: int) -> None:
-        """Run ``n`` steps, publishing at every sample boundary (lock held)."""
+        """Run ``n`` steps (never past the run limit), publishing at every sample boundary
+        (lock held)."""
         sim, schedule = self._sim, self._schedule
+        if self._limit_step is not None:
+            n = min(n, self._limit_step - sim.steps)
         while n > 0:
             k = min(n, schedule.next_publish_step(sim.steps) - sim.steps)
             n -= k
@@ -297,11 +345,13 @@ class SimulatorNode(Node):
         try:
             while not self._stop.is_set():
                 self._wake.clear()  # before looking: a change from now on wakes the wait below
-                delay = self._tick()
-                if delay is None:  # paused: until resumed (or anything else changes)
+                wake_ns = self._tick()
+                if wake_ns is None:  # held, or waiting without a deadline: until woken
                     self._wake.wait()
-                elif delay > 0.0:
-                    self._wake.wait(delay)
+                    continue
+                delay = wake_ns - time.monotonic_ns()
+                if delay > 0:
+                    self._wake.wait(delay * 1e-9)
                 else:
                     self._yield_to_executor()
         except Exception as e:  # never die silently, never run on without physics
@@ -327,37 +377,27 @@ class SimulatorNode(Node):
         self.get_logger().fatal(f"physics thread failed: {error!r}; shutting down\n{traceback.format_exc()}")
         self.context.try_shutdown()
 
-    def _tick(self) -> float | None:
-        """One wake-up of the physics thread. Returns the wall seconds to wait before the
-        next one (0: go on at once, fast mode), or None to wait until woken (paused)."""
-        dropped = 0
+    def _tick(self) -> int | None:
+        """One look of the physics thread: carry out the time mode's plan. Returns the
+        wall time (monotonic ns) of the next look, None to wait until woken."""
         with self._lock:
-            if self._paused:
-                return None
-            sim, cfg = self._sim, self._cfg
-            if cfg.real_time_factor == 0.0:
-                # One sample per hold of the lock: a command waits at most one sample.
-                self._advance(self._schedule.next_publish_step(sim.steps) - sim.steps)
-                delay = 0.0
-            else:
-                now = time.monotonic_ns()
-                if self._pacer is None:
-                    # The cap must leave room for whole samples, however slow the publishing.
-                    max_lag = max(MAX_CATCH_UP, 2.0 / cfg.publish_rate)
-                    self._pacer = Pacer(cfg.sim.physics_rate, cfg.real_time_factor, max_lag)
-                    self._pacer.anchor(now, sim.steps)
-                n, dropped = self._pacer.due(now, sim.steps)
-                # Stop at the last sample boundary that is due (the rest runs next time), so
-                # commands, services and parameter changes always act at a sample boundary.
-                self._advance(self._schedule.last_publish_step(sim.steps + n) - sim.steps)
-                wake_ns = self._pacer.wall_ns_of_step(self._schedule.next_publish_step(sim.steps))
-                delay = max(0.0, (wake_ns - time.monotonic_ns()) * 1e-9)
+            plan: Plan = self._mode.plan(time.monotonic_ns(), self._sim.steps, self._held())
+            if plan.republish:
+                self._republish()
+            if plan.publish:
+                self._publish_sample()
+            if plan.steps:
+                self._advance(plan.steps)
             self._report_status()
-        if dropped:
+        if plan.dropped:
             self.get_logger().warning(
-                f"simulation fell behind real time: skipped {dropped / cfg.sim.physics_rate:.3f} s "
+                f"simulation fell behind real time: skipped {plan.dropped / self._cfg.sim.physics_rate:.3f} s "
                 "of simulated time (machine overloaded or process stalled)", throttle_duration_sec=5.0)
-        return delay
+        if plan.timed_out:
+            self.get_logger().warning(
+                f"lockstep: no answer from the controller for {self._cfg.timing.lockstep_timeout:g} s "
+                "(wall); going on without waiting until commands come again", throttle_duration_sec=5.0)
+        return plan.wake_ns
 
     def start(self) -> None:
         """Start the physics thread (when built with ``autostart=False``)."""
