@@ -61,6 +61,8 @@ def _parse_args(argv):
                     help="parameter file (default: config/twor_sim.yaml)")
     ap.add_argument("--push", type=float, nargs=2, default=None, metavar=("TAU1", "TAU2"),
                     help="at t = 1 s, push the weightless arm: feed-forward torques (N*m) for 0.2 s")
+    ap.add_argument("--lockstep", action="store_true",
+                    help="run the simulator in lockstep: it waits for the controller's answer to every sample")
     args = ap.parse_args(argv)
     if args.push is not None and not all(math.isfinite(v) for v in args.push):
         ap.error("--push torques must be finite")
@@ -89,6 +91,8 @@ def main(argv=None) -> int:
     config = args.config or find_config()
     ros_args = ["--ros-args", "--params-file", str(config)] if config else []
     sim_overrides = [Parameter("wait_for_command", value=True)]
+    if args.lockstep:
+        sim_overrides.append(Parameter("lockstep", value=True))
     if config is None:
         sim_overrides.append(Parameter("initial_positions", value=DEFAULT_POSE))
     out = sys.stdout

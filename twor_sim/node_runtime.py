@@ -56,14 +56,20 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     node = executor = None
     failed = False
     try:
-        node = make_node()
         executor = SingleThreadedExecutor()
+        node = make_node()
         executor.add_node(node)
         spin_until_shutdown(executor)
     except ConfigurationError as e:
         exit_on_configuration_error(name, e)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # A signal during start-up shut the context down under us (e.g. between creating
+        # the node and the executor, rclpy raises RCLError "context is not valid"): a
+        # normal exit.
     finally:
         if executor is not None:
             executor.shutdown()
