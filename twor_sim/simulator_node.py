@@ -1,29 +1,20 @@
 """ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
 
-A thin shell over :class:`twor_sim.simulation.Simulator` (all physics, commands, limits
-and time live there) and the time modes of :mod:`twor_sim.pacing` (real time, as fast as
-possible, lockstep: when to step, publish and take commands):
+A thin shell over :class:`twor_sim.simulation.Simulator` (physics, commands, limits) and
+the time modes of :mod:`twor_sim.pacing` (real time, as fast as possible, lockstep: when to
+step, publish and take commands); its parameters are :mod:`twor_sim.simulator_params`.
+Subscribes ``effort_commands``, publishes ``joint_states`` (stamped start time + simulated
+time) and ``/clock`` with ``publish_clock``, serves ``~/reset`` and ``~/set_paused``.
 
-* subscribes ``effort_commands`` (std_msgs/Float64MultiArray ``[τ1, τ2]``),
-* publishes ``joint_states`` (sensor_msgs/JointState) every 1/publish_rate of simulated
-  time, stamped start time + simulated time, and ``/clock`` with ``publish_clock``,
-* serves ``~/reset`` (std_srvs/Trigger) and ``~/set_paused`` (std_srvs/SetBool).
-
-Threads: physics runs in its own thread on the steady clock (never on the ``/clock`` it
-publishes). At each look it asks the time mode for a :class:`~twor_sim.pacing.Plan`
-(steps to run, what to republish, when to look again), carries it out and sleeps until
-then, or until woken (an Event) by a parameter change, a pause or resume, a reset or
-shutdown. Commands, services and parameters are handled by the executor. One lock guards
-the Simulator and the mode; the physics thread holds it for one plan at a time (at most a
-catch-up, one sample in fast mode, where it yields after each sample so the executor
-thread gets in). A command therefore takes effect at a sample boundary (zero-order hold
-over a publish period), which is what a discrete controller answering each JointState
-expects, and makes closed loops deterministic. In lockstep the answer's callback runs the
-sample itself when it is due (no hand-over to the physics thread).
-
-If the physics thread dies of an unexpected error, the node logs it (FATAL) and shuts its
-context down, so the process exits (with status 1, see :mod:`twor_sim.node_runtime`)
-instead of running on without physics.
+Threads: physics runs in its own thread on the steady clock. At each look it asks the time
+mode for a :class:`~twor_sim.pacing.Plan` (steps, what to republish, when to look again),
+carries it out and sleeps until then or until woken (an Event: parameter change, pause,
+reset, shutdown). The executor handles commands, services and parameters. One lock guards
+the Simulator and the mode, held for one plan at a time, so commands act at sample
+boundaries (a zero-order hold over a publish period: closed loops are deterministic). In
+lockstep the answer's callback runs the sample itself when it is due (no hand-over).
+If the physics thread dies, the node logs it (FATAL) and shuts its context down: the
+process exits with status 1 (:mod:`twor_sim.node_runtime`), never runs on without physics.
 """
 
 from __future__ import annotations
@@ -32,7 +23,6 @@ import threading
 import time
 import traceback
 from contextlib import contextmanager
-from dataclasses import dataclass
 
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
@@ -42,68 +32,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from .integrators import INTEGRATORS
 from .node_runtime import DEFAULT_QOS, run_node
-from .pacing import MIN_PUBLISH_RATE, Hold, Plan, Timing
-from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
-                         joint_names_from)
-from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
+from .pacing import Hold, Plan
+from .ros_params import ConfigurationError, ParameterBinding
+from .simulation import CommandRejected, CommandStatus, Simulator
+from .simulator_params import SPECS, NodeConfig, build_config
 
-__all__ = ["SimulatorNode", "main"]
+__all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
 #: Most steps run between checks for a stop request (long samples must not delay shutdown).
 STOP_CHECK_STEPS = 10_000
 #: Fast mode: longest wall time between two releases of the GIL to the executor thread.
 FAST_YIELD_NS = 500_000  # 5 ms (the switch interval) starved in-process subscribers: fast-mode stalls in CI
-
-_SIM, _TIMING = SimConfig(), Timing(SimConfig().physics_rate)  # the defaults, written once: there
-SPECS = ROBOT_SPECS + [
-    ParamSpec("physics_rate", _SIM.physics_rate, "integration steps per simulated second (dt = 1/physics_rate)",
-              read_only=True, range=(1.0, 1e6)),
-    ParamSpec("publish_rate", _TIMING.publish_rate, "JointState messages per simulated second, <= physics_rate",
-              range=(MIN_PUBLISH_RATE, 1e6)),
-    ParamSpec("integrator", _SIM.integrator, "integration scheme: " + " | ".join(INTEGRATORS)),
-    ParamSpec("initial_positions", list(_SIM.initial_positions), "theta1, theta2 at start and after ~/reset (rad)"),
-    ParamSpec("initial_velocities", list(_SIM.initial_velocities),
-              "joint velocities at start and after ~/reset (rad/s)"),
-    ParamSpec("damping", list(_SIM.damping), "viscous joint friction b1, b2 (N*m*s/rad), >= 0"),
-    ParamSpec("effort_limits", list(_SIM.effort_limits),
-              "applied torque is clamped to +-limit (N*m), > 0 (.inf: none)"),
-    ParamSpec("command_timeout", _SIM.command_timeout,
-              "simulated seconds without a valid command before the torque drops to 0 (0 disables)",
-              range=(0.0, 1e9)),
-    ParamSpec("wait_for_command", _SIM.wait_for_command, "hold the arm still until the first valid command",
-              read_only=True),
-    ParamSpec("real_time_factor", _TIMING.real_time_factor,
-              "simulated seconds per wall second; 0 = as fast as possible", range=(0.0, 1e6)),
-    ParamSpec("publish_clock", False, "publish the simulated time on /clock", read_only=True),
-    ParamSpec("lockstep", _TIMING.lockstep, "wait for the controller's answer to every sample", read_only=True),
-    ParamSpec("lockstep_timeout", _TIMING.lockstep_timeout,
-              "wall seconds to wait for an answer before going on without it; 0 = wait for ever",
-              range=(0.0, 1e9)),
-]
-
-
-@dataclass(frozen=True)
-class NodeConfig:
-    sim: SimConfig
-    timing: Timing
-    joint_names: tuple[str, str]
-    publish_clock: bool
-
-
-def build_config(values: dict) -> NodeConfig:
-    """The node's configuration from parameter values; the ``ValueError`` names the
-    parameter (the core's :class:`~twor_sim.validation.InvalidValue` names its field,
-    which is the parameter of the same name: :class:`ParameterBinding` phrases it)."""
-    sim = SimConfig(
-        params=arm_params_from(values),
-        **{name: values[name] for name in ("physics_rate", "integrator", "initial_positions",
-                                           "initial_velocities", "damping", "effort_limits",
-                                           "command_timeout", "wait_for_command")})
-    timing = Timing(sim.physics_rate, **{name: values[name] for name in (
-        "publish_rate", "real_time_factor", "lockstep", "lockstep_timeout")})
-    return NodeConfig(sim, timing, joint_names_from(values), bool(values["publish_clock"]))
 
 
 class SimulatorNode(Node):
