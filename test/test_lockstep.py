@@ -32,6 +32,9 @@ PHYSICS_RATE, PUBLISH_RATE = 1000.0, 100.0
 STEPS, T_NS = 10, 10_000_000
 START, TARGET = (0.3, -0.5), (0.8, 0.2)
 KP, KD = (150.0, 100.0), (40.0, 10.0)
+# Exactness tests wait up to 10 s for an answer: a timeout there is a failure, not the
+# machine's load (a shared 2-core machine can stall a process for over a second).
+LONG_TIMEOUT = 10.0
 RECORD_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -102,7 +105,7 @@ def assert_on_oracle(samples: dict, n: int, what: str, tol=1e-9):
 
 def sim_params(**extra):
     base = dict(physics_rate=PHYSICS_RATE, publish_rate=PUBLISH_RATE, lockstep=True, real_time_factor=0.0,
-                initial_positions=list(START), effort_limits=[1000.0, 1000.0])
+                initial_positions=list(START), effort_limits=[1000.0, 1000.0], lockstep_timeout=LONG_TIMEOUT)
     base.update(extra)
     return [Parameter(k, value=v) for k, v in base.items()]
 
@@ -135,6 +138,33 @@ def test_in_process_lockstep_is_the_zero_delay_loop(ros_context, executor):
     spin_until(executor, lambda: rec.last_ns() - sim.start_time_ns >= 5 * 10**9, 120.0, "5 s simulated")
     assert_on_oracle(rec.indexed(sim.start_time_ns), 500, "in-process")
     assert sim.lockstep_timeouts == 0
+
+
+def test_arms_sharing_one_physics_thread_are_each_exact(ros_context, executor):
+    """Three arms in one process (namespaces /fleet0..2) share one physics thread and one
+    executor, the rclpy counterpart of composition: each loop is the zero-delay loop."""
+    import threading
+
+    from twor_sim.physics_thread import PhysicsThread
+
+    physics = PhysicsThread(name="twor_sim_fleet_physics")
+    arms = []
+    try:
+        for i in range(3):
+            ns = f"/fleet{i}"
+            sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params(), physics=physics)
+            node = helper_node(ros_context, ns)
+            arms.append((sim, Recorder(node)))
+            for n in (sim, controller(ros_context, ns), node):
+                executor.add_node(n)
+        physics.start()
+        assert not any(t.name == "twor_sim_physics" for t in threading.enumerate())
+        spin_until(executor, lambda: all(r.last_ns() - s.start_time_ns >= 2 * 10**9 for s, r in arms), 120.0,
+                   "2 s simulated on every arm")
+        for i, (sim, rec) in enumerate(arms):
+            assert_on_oracle(rec.indexed(sim.start_time_ns), 200, f"arm {i} of 3")
+    finally:
+        physics.stop()
 
 
 def test_pause_and_reset_keep_the_loop_exact(ros_context, executor):
@@ -234,7 +264,7 @@ def run_installed(colcon_install, ros_context, executor, ns, rtf, seconds=5.0):
     rec = Recorder(node)
     executor.add_node(node)
     sim = _start(colcon_install, "simulator_node", f"__ns:={ns}", "lockstep:=true", f"real_time_factor:={rtf}",
-                 "publish_clock:=true",
+                 "publish_clock:=true", f"lockstep_timeout:={LONG_TIMEOUT}",
                  f"initial_positions:=[{START[0]}, {START[1]}]", "effort_limits:=[1000.0, 1000.0]")
     ctl = _start(colcon_install, "gravity_compensation_node", f"__ns:={ns}", f"kp:=[{KP[0]}, {KP[1]}]",
                  f"kd:=[{KD[0]}, {KD[1]}]", f"target_positions:=[{TARGET[0]}, {TARGET[1]}]")

@@ -34,6 +34,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from .node_runtime import DEFAULT_QOS, run_node
 from .pacing import Hold, Plan
+from .physics_thread import PhysicsThread
 from .ros_params import ConfigurationError, ParameterBinding
 from .simulation import CommandRejected, CommandStatus, Simulator
 from .simulator_params import SPECS, NodeConfig, build_config
@@ -42,25 +43,23 @@ __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
 #: Most steps run between checks for a stop request (long samples must not delay shutdown).
 STOP_CHECK_STEPS = 10_000
-#: Fast mode: longest wall time between two releases of the GIL to the executor thread.
-FAST_YIELD_NS = 500_000  # 5 ms (the switch interval) starved in-process subscribers: fast-mode stalls in CI
 
 
 class SimulatorNode(Node):
     """The ``simulator`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
-    parameters, before creating any topic."""
+    parameters, before creating any topic. ``physics``: a
+    :class:`~twor_sim.physics_thread.PhysicsThread` shared with other simulators (its owner
+    starts and stops it); by default the node runs its own."""
 
     def __init__(self, *, node_name: str = "simulator", autostart: bool = True,
-                 qos: QoSProfile | None = None, **kwargs) -> None:
+                 qos: QoSProfile | None = None, physics: PhysicsThread | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
-        self._wake = threading.Event()  # something changed: the physics thread looks again
         self._failed = False
         self._waiting = 0  # executor callbacks waiting for the lock (fast mode lets them in)
         self._waiting_lock = threading.Lock()
-        self._next_yield_ns = 0
-        self._thread: threading.Thread | None = None
+        self._physics = self._member = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
         except ConfigurationError:
@@ -86,7 +85,8 @@ class SimulatorNode(Node):
         self._msg = JointState()
         self._msg.name = list(cfg.joint_names)
         self._clock_msg = Clock()
-        self._thread = threading.Thread(target=self._run, name="twor_sim_physics", daemon=True)
+        self._own_physics = physics is None
+        self._physics = PhysicsThread() if physics is None else physics
         self._mode = cfg.timing.mode(time.monotonic_ns())
         self._publish_sample()  # the initial state, at t = 0
         s, t = cfg.sim, cfg.timing
@@ -97,7 +97,7 @@ class SimulatorNode(Node):
             f"(wait_for_command={str(s.wait_for_command).lower()}, "
             f"publish_clock={str(cfg.publish_clock).lower()})")
         if autostart:
-            self._thread.start()
+            self.start()
 
     # ----------------------------------------------------------------- read-only view
     @property
@@ -146,7 +146,7 @@ class SimulatorNode(Node):
             if was_held and self._held() is None:
                 self._mode.resume(time.monotonic_ns(), self._sim.steps)
             limit = None if self._limit_step is None else self._sim.steps_to_ns(self._limit_step)
-        self._wake.set()
+        self._wake()
         return limit
 
     def _held(self) -> str | None:
@@ -189,14 +189,14 @@ class SimulatorNode(Node):
                 self._advance(n)
             self._report_status()
         if n == 0:
-            self._wake.set()
+            self._wake()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._locked():
             self._sim.reset()
             self._mode.reset(time.monotonic_ns())
             self._last_status = self._sim.command_status
-        self._wake.set()
+        self._wake()
         response.success = True
         response.message = "state reset to initial_positions / initial_velocities; commands cleared"
         self.get_logger().info(response.message)
@@ -208,7 +208,7 @@ class SimulatorNode(Node):
             self._paused = bool(request.data)
             if was is not None and self._held() is None:
                 self._mode.resume(time.monotonic_ns(), self._sim.steps)
-        self._wake.set()
+        self._wake()
         response.success = True
         response.message = "paused" if self._paused else "running"
         return response
@@ -226,7 +226,7 @@ class SimulatorNode(Node):
                 self._mode.retime(cfg.timing)
             self._msg.name = list(cfg.joint_names)
             self._cfg = cfg
-        self._wake.set()
+        self._wake()
 
     def _report_status(self) -> None:
         status = self._sim.command_status
@@ -281,36 +281,7 @@ class SimulatorNode(Node):
             if schedule.is_publish_step(sim.steps):
                 self._publish_sample()
 
-    def _run(self) -> None:
-        try:
-            while not self._stop.is_set():
-                self._wake.clear()  # before looking: a change from now on wakes the wait below
-                wake_ns = self._tick()
-                if wake_ns is None:  # held, or waiting without a deadline: until woken
-                    self._wake.wait()
-                    continue
-                delay = wake_ns - time.monotonic_ns()
-                if delay > 0:
-                    self._wake.wait(delay * 1e-9)
-                else:
-                    self._yield_to_executor()
-        except Exception as e:  # never die silently, never run on without physics
-            self._fail(e)
-
-    def _yield_to_executor(self) -> None:
-        """Fast mode, between two samples (lock released): let the executor thread in.
-
-        A callback waiting for the lock gets it now (sleeping hands over both the lock
-        and the GIL; the lock alone is not fair). Otherwise release the GIL briefly every
-        FAST_YIELD_NS of wall time, so that a message that has arrived reaches its
-        callback within about that long (without this, only after CPython's 5 ms thread
-        switch interval); a sleep costs ~0.1 ms, so not after every sample."""
-        now = time.monotonic_ns()
-        if self._waiting or now >= self._next_yield_ns:
-            time.sleep(0)
-            self._next_yield_ns = time.monotonic_ns() + FAST_YIELD_NS
-
-    def _fail(self, error: Exception) -> None:
+    def _fail(self, error: BaseException) -> None:
         if self._stop.is_set() or not self.context.ok():
             return  # shutting down: a consequence of that (e.g. publishing on a closed context)
         self._failed = True
@@ -340,16 +311,23 @@ class SimulatorNode(Node):
         return plan.wake_ns
 
     def start(self) -> None:
-        """Start the physics thread (when built with ``autostart=False``)."""
-        if not self._thread.is_alive():
-            self._thread.start()
+        """Start simulating (when built with ``autostart=False``)."""
+        if self._member is None:
+            self._member = self._physics.add(self._tick, self._fail, lambda: self._waiting > 0)
+        if self._own_physics:
+            self._physics.start()
+
+    def _wake(self) -> None:
+        """Something changed: the physics thread looks again at once."""
+        if self._member is not None:
+            self._physics.wake(self._member)
 
     def destroy_node(self) -> None:
         self._stop.set()
-        self._wake.set()
-        thread = self._thread
-        if thread is not None and thread.is_alive() and threading.current_thread() is not thread:
-            thread.join(timeout=5.0)
+        if self._member is not None:
+            self._physics.remove(self._member)
+        if self._own_physics and self._physics is not None:
+            self._physics.stop()
         super().destroy_node()
 
 

@@ -1,0 +1,125 @@
+"""The thread that runs simulated arms: one or many, each a *member* with a ``tick``.
+
+ROS-free. A member's ``tick()`` carries out one look of its time mode and returns the
+wall time (``time.monotonic_ns``) of its next look, or None to wait until woken. The
+thread ticks every member that is due or was woken (:meth:`PhysicsThread.wake`), then
+sleeps until the earliest next look. Members that want to go on at once (as fast as
+possible) are ticked round-robin, and between rounds the thread lets the rest of the
+process in (:meth:`_yield`): a callback waiting for a member's lock gets it now, and the
+GIL is released briefly every ``yield_ns`` of wall time so that a message that has
+arrived reaches its callback within about that long (otherwise only after CPython's 5 ms
+switch interval; a sleep costs ~0.1 ms, so not after every sample).
+
+One thread per simulator by default (:class:`~twor_sim.simulator_node.SimulatorNode`
+makes its own); several simulators in one process can share one (``physics=`` in its
+constructor), which saves a thread wake-up per sample and arm: the rclpy counterpart of
+composing nodes in one container.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+__all__ = ["PhysicsThread"]
+
+#: As fast as possible: longest wall time between two releases of the GIL to other threads.
+YIELD_NS = 500_000  # 5 ms (the switch interval) starved in-process subscribers: fast-mode stalls in CI
+
+
+@dataclass(eq=False)
+class _Member:
+    tick: Callable[[], int | None]
+    fail: Callable[[BaseException], None]
+    waiting: Callable[[], bool]  # a callback is waiting for this member's lock
+    next_ns: int | None = 0  # 0: look at once
+    woken: bool = True
+    alive: bool = field(default=True)
+
+
+class PhysicsThread:
+    """Runs the members' ticks in one daemon thread (started by :meth:`start`)."""
+
+    def __init__(self, name: str = "twor_sim_physics", yield_ns: int = YIELD_NS) -> None:
+        self._members: list[_Member] = []
+        self._members_lock = threading.Lock()
+        self._event = threading.Event()
+        self._stop = threading.Event()
+        self._yield_ns = yield_ns
+        self._next_yield_ns = 0
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    # ---------------------------------------------------------------------- members
+    def add(self, tick: Callable[[], int | None], fail: Callable[[BaseException], None],
+            waiting: Callable[[], bool] = lambda: False) -> object:
+        """Register a member; returns its handle (for :meth:`wake` and :meth:`remove`)."""
+        member = _Member(tick, fail, waiting)
+        with self._members_lock:
+            self._members = [*self._members, member]
+        self._event.set()
+        return member
+
+    def remove(self, member) -> None:
+        member.alive = False
+        with self._members_lock:
+            self._members = [m for m in self._members if m is not member]
+        self._event.set()
+
+    def wake(self, member) -> None:
+        """Something changed for ``member``: tick it at once."""
+        member.woken = True
+        self._event.set()
+
+    @property
+    def members(self) -> int:
+        return len(self._members)
+
+    # ----------------------------------------------------------------------- thread
+    def start(self) -> None:
+        if not self._thread.is_alive():
+            self._thread.start()
+
+    @property
+    def is_alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self._event.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self._event.clear()  # before looking: a wake from now on ends the wait below
+            now = time.monotonic_ns()
+            soonest = None
+            for m in self._members:
+                if m.woken or (m.next_ns is not None and m.next_ns <= now):
+                    m.woken = False
+                    try:
+                        m.next_ns = m.tick()
+                    except Exception as e:  # never die silently: the member's owner decides
+                        self.remove(m)
+                        m.fail(e)
+                        continue
+                    if self._stop.is_set():
+                        return
+                if m.next_ns is not None:
+                    soonest = m.next_ns if soonest is None else min(soonest, m.next_ns)
+            if soonest is None:
+                self._event.wait()
+                continue
+            delay = soonest - time.monotonic_ns()
+            if delay > 0:
+                self._event.wait(delay * 1e-9)
+            else:  # some member goes on at once (as fast as possible)
+                self._yield()
+
+    def _yield(self) -> None:
+        now = time.monotonic_ns()
+        if now >= self._next_yield_ns or any(m.waiting() for m in self._members):
+            time.sleep(0)
+            self._next_yield_ns = time.monotonic_ns() + self._yield_ns
