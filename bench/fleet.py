@@ -46,21 +46,22 @@ def arm_namespace(k: int, arms: int) -> str:
 SHARED_SLACK_NS = 200_000  # shared physics: arms due within 0.2 ms of the first are run in one wake-up
 
 
-def shared_physics(nodes, stop: threading.Event) -> None:
-    """One thread for every SimulatorNode: tick each, sleep until the earliest deadline."""
+def shared_physics(nodes, stop: threading.Event, wake: threading.Event) -> None:
+    """One thread for every SimulatorNode: tick each, sleep until the earliest next look
+    (or until any node is woken: they all share ``wake``)."""
     while not stop.is_set():
+        wake.clear()
         deadline = None
         for node in nodes:
-            delay = node._tick()  # noqa: SLF001 (the prototype drives the node's own step)
-            if delay is not None:
-                due = time.monotonic_ns() + int(delay * 1e9)
+            due = node._tick()  # noqa: SLF001 (the prototype drives the node's own step: wall ns or None)
+            if due is not None:
                 deadline = due if deadline is None else min(deadline, due)
         if deadline is None:
-            stop.wait(0.1)
+            wake.wait()
             continue
         wait = (deadline + SHARED_SLACK_NS - time.monotonic_ns()) * 1e-9
         if wait > 0:
-            stop.wait(wait)
+            wake.wait(wait)
 
 
 def host(args) -> int:
@@ -80,7 +81,10 @@ def host(args) -> int:
             sims.append(sim)
             nodes += [sim, GravityCompensationNode(namespace=ns)]
         if args.shared_physics:
-            thread = threading.Thread(target=shared_physics, args=(sims, stop), daemon=True)
+            wake = threading.Event()
+            for sim in sims:
+                sim._wake = wake  # noqa: SLF001 (any node's change wakes the one thread)
+            thread = threading.Thread(target=shared_physics, args=(sims, stop, wake), daemon=True)
             thread.start()
         executor = SingleThreadedExecutor()
         for n in nodes:
@@ -94,6 +98,8 @@ def host(args) -> int:
             raise
     finally:
         stop.set()
+        if sims and args.shared_physics:
+            sims[0]._wake.set()  # noqa: SLF001
         if thread is not None:
             thread.join(5.0)
         for n in reversed(nodes):

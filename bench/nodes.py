@@ -383,7 +383,7 @@ def bench_memory(logdir: Path, minutes: float) -> dict:
 
 def lockstep_available() -> bool:
     """True once the simulator declares the ``lockstep`` parameter (interface.md "Lockstep")."""
-    from twor_sim.simulator_node import SPECS
+    from twor_sim.simulator_params import SPECS
 
     return any(spec.name == "lockstep" for spec in SPECS)
 

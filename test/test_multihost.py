@@ -100,7 +100,7 @@ def two_hosts(request):
 
 
 def _lockstep_available() -> bool:
-    from twor_sim.simulator_node import SPECS
+    from twor_sim.simulator_params import SPECS
 
     return any(s.name == "lockstep" for s in SPECS)
 

@@ -65,6 +65,8 @@ def _parse_args(argv):
     ap.add_argument("--arms", type=int, default=1, metavar="N",
                     help="simulate N arms, each with its controller, in namespaces /arm0 ... /arm{N-1} "
                          "(default 1: one arm in the root namespace); the view shows /arm0")
+    ap.add_argument("--lockstep", action="store_true",
+                    help="run the simulator in lockstep: it waits for the controller's answer to every sample")
     args = ap.parse_args(argv)
     if args.arms < 1:
         ap.error("--arms must be >= 1")
@@ -95,6 +97,8 @@ def main(argv=None) -> int:
     config = args.config or find_config()
     ros_args = ["--ros-args", "--params-file", str(config)] if config else []
     sim_overrides = [Parameter("wait_for_command", value=True)]
+    if args.lockstep:
+        sim_overrides.append(Parameter("lockstep", value=True))
     if config is None:
         sim_overrides.append(Parameter("initial_positions", value=DEFAULT_POSE))
     out = sys.stdout
