@@ -9,7 +9,7 @@ the link between two processes of one machine, so it is switched off as two host
 not have it). The installed simulator_node runs in ``a``; in ``b`` the installed
 controller and a recorder of ``joint_states``: the arm must be held where the config
 puts it, the torque applied being the controller's G(θ) (Pinocchio), so every answer
-crossed the link both ways.
+crossed the link both ways; in lockstep, every sample is answered, none skipped.
 
 Root only (CI runs as root); skipped with the reason otherwise. The namespaces (and with
 them the veth pair) are deleted in a finalizer, whatever happens.
@@ -156,3 +156,10 @@ def test_closed_loop_across_two_hosts(two_hosts, colcon_install, tmp_path, locks
     # would end after command_timeout, 0.5 s, without answers, and the arm would fall).
     first = samples.index(answered[0])
     assert len(answered) == len(samples) - first
+    if lockstep:
+        # Every sample answered across the link, the first included: the only unanswered
+        # sample is t = 0 (published again until its answer, same stamp), and after it the
+        # samples follow each other one publish period (10 ms) apart, none skipped.
+        assert len({s[0] for s in samples[:first]}) <= 1
+        stamps = sorted({round(s[0] * 1e3) for s in samples})
+        assert all(b - a == 10 for a, b in zip(stamps, stamps[1:])), stamps
