@@ -4,14 +4,12 @@
     python -m bench.fleet probe --arms N --window S --out FILE.json [--started FILE]
 
 ``host`` runs N simulator + gravity_compensation pairs in the namespaces /arm0 ...
-/arm{N-1} (one arm: the root namespace) in one process on one SingleThreadedExecutor, every node reading
-config/twor_sim.yaml (as ``ros2 launch ... arms:=N`` and ``make run ARGS="--arms N"``
-configure them). Each SimulatorNode runs its own physics thread, as simulator_node.py
-does today; with ``--shared-physics``, a prototype of the lever the issue names: the nodes
-are built with ``autostart=False`` and ONE thread drives all of them, calling each node's
-(private) ``_tick()`` and sleeping until the earliest next sample. The prototype ignores
-the nodes' wake-up events (pause, reset and parameter changes are not needed here); a real
-shared physics thread needs that from simulator_node.py (see bench/RESULTS.md).
+/arm{N-1} (one arm: the root namespace) in one process on one SingleThreadedExecutor,
+every node reading config/twor_sim.yaml (as ``ros2 launch ... arms:=N`` and
+``make run ARGS="--arms N"`` configure them). Each SimulatorNode runs its own physics thread (as simulator_node does by
+default), or with ``--shared-physics`` all share one
+:class:`~twor_sim.physics_thread.PhysicsThread` (``SimulatorNode(physics=...)``): the
+lever the issue names: one thread for all arms instead of one per arm.
 
 ``probe`` measures the fleet from outside while perturbing it as little as it can: it
 subscribes (best effort) to every arm's joint_states only long enough to see one message
@@ -25,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -38,54 +35,29 @@ from sensor_msgs.msg import JointState
 
 from twor_sim.demo import find_config
 
+
 def arm_namespace(k: int, arms: int) -> str:
     """One arm: the root namespace; several: arm0 ... (as the launch file and the demo)."""
     return "" if arms == 1 else f"arm{k}"
 
 
-SHARED_SLACK_NS = 200_000  # shared physics: arms due within 0.2 ms of the first are run in one wake-up
-
-
-def shared_physics(nodes, stop: threading.Event, wake: threading.Event) -> None:
-    """One thread for every SimulatorNode: tick each, sleep until the earliest next look
-    (or until any node is woken: they all share ``wake``)."""
-    while not stop.is_set():
-        wake.clear()
-        deadline = None
-        for node in nodes:
-            due = node._tick()  # noqa: SLF001 (the prototype drives the node's own step: wall ns or None)
-            if due is not None:
-                deadline = due if deadline is None else min(deadline, due)
-        if deadline is None:
-            wake.wait()
-            continue
-        wait = (deadline + SHARED_SLACK_NS - time.monotonic_ns()) * 1e-9
-        if wait > 0:
-            wake.wait(wait)
-
-
 def host(args) -> int:
     from twor_sim.gravity_compensation_node import GravityCompensationNode
+    from twor_sim.physics_thread import PhysicsThread
     from twor_sim.simulator_node import SimulatorNode
 
     rclpy.init(args=["--ros-args", "--params-file", str(find_config())])
-    nodes, sims = [], []
-    stop = threading.Event()
-    thread = None
+    nodes = []
+    physics = PhysicsThread() if args.shared_physics else None
     overrides = [Parameter("lockstep", value=True), Parameter("real_time_factor", value=0.0)] \
         if args.lockstep else []
     try:
         for k in range(args.arms):
             ns = arm_namespace(k, args.arms)
-            sim = SimulatorNode(namespace=ns, autostart=not args.shared_physics, parameter_overrides=overrides)
-            sims.append(sim)
-            nodes += [sim, GravityCompensationNode(namespace=ns)]
-        if args.shared_physics:
-            wake = threading.Event()
-            for sim in sims:
-                sim._wake = wake  # noqa: SLF001 (any node's change wakes the one thread)
-            thread = threading.Thread(target=shared_physics, args=(sims, stop, wake), daemon=True)
-            thread.start()
+            nodes += [SimulatorNode(namespace=ns, physics=physics, parameter_overrides=overrides),
+                      GravityCompensationNode(namespace=ns)]
+        if physics is not None:
+            physics.start()  # (its owner starts and stops it)
         executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)
@@ -97,13 +69,10 @@ def host(args) -> int:
         if rclpy.ok():
             raise
     finally:
-        stop.set()
-        if sims and args.shared_physics:
-            sims[0]._wake.set()  # noqa: SLF001
-        if thread is not None:
-            thread.join(5.0)
         for n in reversed(nodes):
             n.destroy_node()
+        if physics is not None:
+            physics.stop()
         rclpy.try_shutdown()
     return 0
 
@@ -178,7 +147,7 @@ def main(argv=None) -> int:
     sub = ap.add_subparsers(dest="what", required=True)
     h = sub.add_parser("host", help="N simulator + controller pairs in one process")
     h.add_argument("--arms", type=int, required=True)
-    h.add_argument("--shared-physics", action="store_true", help="one physics thread for all arms (prototype)")
+    h.add_argument("--shared-physics", action="store_true", help="one physics thread for all arms")
     h.add_argument("--lockstep", action="store_true", help="lockstep, real_time_factor 0 (needs lockstep)")
     p = sub.add_parser("probe", help="simulated / wall time and the pose of every arm over a window")
     p.add_argument("--arms", type=int, required=True)

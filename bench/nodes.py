@@ -447,7 +447,7 @@ FLEET_MODES = {
     "one_process": "all arms in one process on one executor, one physics thread per arm "
                    "(make run ARGS=\"--arms N\")",
     "shared_physics": "all arms in one process on one executor and ONE physics thread "
-                      "(prototype in bench.fleet: the lever; needs simulator_node.py support)",
+                      "(SimulatorNode(physics=PhysicsThread()) shared)",
 }
 FLEET_RTF = 0.99  # every arm: simulated / wall time over the window at least this
 FLEET_DRIFT = 1e-6  # rad (and rad/s): every arm still held at its configured pose
