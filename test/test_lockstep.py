@@ -266,12 +266,18 @@ def run_installed(colcon_install, ros_context, executor, ns, rtf, seconds=5.0):
     sim = _start(colcon_install, "simulator_node", f"__ns:={ns}", "lockstep:=true", f"real_time_factor:={rtf}",
                  "publish_clock:=true", f"lockstep_timeout:={LONG_TIMEOUT}",
                  f"initial_positions:=[{START[0]}, {START[1]}]", "effort_limits:=[1000.0, 1000.0]")
-    ctl = _start(colcon_install, "gravity_compensation_node", f"__ns:={ns}", f"kp:=[{KP[0]}, {KP[1]}]",
-                 f"kd:=[{KD[0]}, {KD[1]}]", f"target_positions:=[{TARGET[0]}, {TARGET[1]}]")
+    ctl = None
     try:
+        # The recorder hears sample 0 (republished every 0.1 s until answered) before the
+        # controller starts: it has matched, and misses nothing of the run from there.
+        spin_until(executor, lambda: 0 in rec.samples, 60.0, "sample 0 at the recorder")
+        ctl = _start(colcon_install, "gravity_compensation_node", f"__ns:={ns}", f"kp:=[{KP[0]}, {KP[1]}]",
+                     f"kd:=[{KD[0]}, {KD[1]}]", f"target_positions:=[{TARGET[0]}, {TARGET[1]}]")
         spin_until(executor, lambda: rec.last_ns() >= seconds * 1e9, 120.0, f"{seconds} s simulated")
     finally:
         for p, name in ((ctl, "gravity_compensation_node"), (sim, "simulator_node")):
+            if p is None:
+                continue
             if p.poll() is None:
                 stop_cleanly(p, signal.SIGINT, 20, name)
             else:
