@@ -140,6 +140,31 @@ def test_in_process_lockstep_is_the_zero_delay_loop(ros_context, executor):
     assert sim.lockstep_timeouts == 0
 
 
+def test_rejected_feedforward_sends_no_extra_command(ros_context, executor):
+    """gravity_compensation answers each JointState once, also when feed-forward messages
+    are rejected: a garbage feed-forward after every sample leaves the loop exact (an extra
+    command would be taken for the next sample's answer)."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    ns = "/badff"
+    sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params())
+    ctl = controller(ros_context, ns)
+    node = helper_node(ros_context, ns)
+    rec = Recorder(node)
+    ff = node.create_publisher(Float64MultiArray, "feedforward_efforts", RECORD_QOS)
+    garbage = [[math.nan, 0.0], [1.0], [math.inf, 1.0, 2.0]]
+    node.create_subscription(JointState, "joint_states",
+                             lambda m: ff.publish(Float64MultiArray(data=garbage[m.header.stamp.nanosec % 3])),
+                             RECORD_QOS)
+    for n in (sim, ctl, node):
+        executor.add_node(n)
+    spin_until(executor, lambda: rec.last_ns() - sim.start_time_ns >= 2 * 10**9, 120.0, "2 s simulated")
+    assert ctl.rejected >= 100
+    assert_on_oracle(rec.indexed(sim.start_time_ns), 200, "with rejected feed-forward")
+    assert sim.lockstep_timeouts == 0
+
+
 def test_arms_sharing_one_physics_thread_are_each_exact(ros_context, executor):
     """Three arms in one process (namespaces /fleet0..2) share one physics thread and one
     executor, the rclpy counterpart of composition: each loop is the zero-delay loop."""
