@@ -5,7 +5,7 @@
   Pinocchio's ``aba``, all on the same arm, all driven from a Python loop, timed
   interleaved. Before timing, the three trajectories are compared (they must agree to
   :data:`TRAJECTORY_TOLERANCE`). Also the cost per step of ``Simulator.step(n)``.
-* ``batch``: arm-steps per second of the numpy batch path (``bk=ARRAY``, arrays of
+* ``batch``: arm-steps per second of the numpy batch path (``backend=ARRAY``, arrays of
   shape (N,)) for several N, vs the single-arm loop measured in ``step``.
 """
 
@@ -126,7 +126,7 @@ def bench_batch(quick: bool) -> dict:
     the single-arm loop timed in the same rounds."""
     sizes = [1000, 100_000] if quick else [1, 100, 1000, 10_000, 100_000, 1_000_000]
     seconds, rounds = (0.05, 3) if quick else (0.4, 5)
-    step = make_stepper("rk4", ARM, DT, bk=ARRAY)
+    step = make_stepper("rk4", ARM, DT, backend=ARRAY)
     rng = np.random.default_rng(0)
     per_n = {}
     single_s = []

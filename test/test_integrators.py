@@ -277,7 +277,7 @@ def test_batch_path_equals_scalar_path_arm_by_arm(name):
     rng = np.random.default_rng(6)
     x0 = np.column_stack([rng.uniform(-3, 3, (n_arms, 2)), rng.uniform(-3, 3, (n_arms, 2))])
     tau = rng.uniform(-10, 10, (n_arms, 2))
-    batch = make_stepper(name, OTHER, 2e-3, b, bk=ARRAY)
+    batch = make_stepper(name, OTHER, 2e-3, b, backend=ARRAY)
     s = tuple(x0.T.copy())
     for _ in range(n_steps):
         s = batch(*s, tau[:, 0], tau[:, 1])
@@ -297,7 +297,7 @@ def test_batch_path_equals_scalar_path_arm_by_arm(name):
 def test_batch_path_broadcasts_scalar_torque(name):
     rng = np.random.default_rng(9)
     x0 = rng.uniform(-1, 1, (5, 4))
-    batch = make_stepper(name, UNIT, 1e-3, bk=ARRAY)
+    batch = make_stepper(name, UNIT, 1e-3, backend=ARRAY)
     scalar = make_stepper(name, UNIT, 1e-3)
     got = np.column_stack(batch(*x0.T, 0.5, -0.25))
     for i in range(5):

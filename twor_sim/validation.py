@@ -17,8 +17,8 @@ twor_sim.validation.InvalidValue: damping must be >= 0 (got [0.5, -1.0])
 >>> try:
 ...     real_pair("kp", [1.0])
 ... except InvalidValue as e:
-...     (e.field, e.problem, e.as_parameter())
-('kp', 'must have exactly 2 values (got 1: [1.0])', "parameter 'kp' must have exactly 2 values (got 1: [1.0])")
+...     print(e.field, "|", e.problem, "|", e.as_parameter())
+kp | must have exactly 2 values (got 1: [1.0]) | parameter 'kp' must have exactly 2 values (got 1: [1.0])
 
 No ROS import here, by design.
 """
@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Callable
+from collections.abc import Callable, Collection
+from typing import Any
 
 __all__ = [
     "InvalidValue",
@@ -35,6 +36,7 @@ __all__ = [
     "is_real",
     "is_sequence",
     "real_number",
+    "one_of",
     "real_pair",
     "torque_pair",
     "joint_name_pair",
@@ -57,8 +59,10 @@ class InvalidValue(ValueError):
     wrong (``"must be ... (got ...)"``). ``str`` is ``"<field> <problem>"``.
 
     >>> e = InvalidValue("physics_rate", "must be finite and > 0 (got 0.0)")
-    >>> str(e), e.as_parameter()
-    ('physics_rate must be finite and > 0 (got 0.0)', "parameter 'physics_rate' must be finite and > 0 (got 0.0)")
+    >>> print(e)
+    physics_rate must be finite and > 0 (got 0.0)
+    >>> print(e.as_parameter())
+    parameter 'physics_rate' must be finite and > 0 (got 0.0)
     """
 
     def __init__(self, field: str, problem: str) -> None:
@@ -135,19 +139,35 @@ def real_pair(field: str, values: Any, *, positive: bool = False, nonnegative: b
     ...
     twor_sim.validation.InvalidValue: initial_positions must be a list of two numbers (got '12')
     """
-    if not is_sequence(values) or not all(is_real(v) for v in values):
+    if not is_sequence(values) or not all(is_real(x) for x in values):
         raise error(field, f"must be a list of two numbers (got {values!r})")
-    vals = [float(v) for v in values]
-    if len(vals) != 2:
-        raise error(field, f"must have exactly 2 values (got {len(vals)}: {vals})")
-    for v in vals:
-        if math.isnan(v) or (math.isinf(v) and not allow_inf):
-            raise error(field, f"must be finite (got {vals})")
-        if positive and not v > 0.0:
-            raise error(field, f"must be > 0 (got {vals})")
-        if nonnegative and not v >= 0.0:
-            raise error(field, f"must be >= 0 (got {vals})")
-    return vals[0], vals[1]
+    floats = [float(x) for x in values]
+    if len(floats) != 2:
+        raise error(field, f"must have exactly 2 values (got {len(floats)}: {floats})")
+    for x in floats:
+        if math.isnan(x) or (math.isinf(x) and not allow_inf):
+            raise error(field, f"must be finite (got {floats})")
+        if positive and not x > 0.0:
+            raise error(field, f"must be > 0 (got {floats})")
+        if nonnegative and not x >= 0.0:
+            raise error(field, f"must be >= 0 (got {floats})")
+    return floats[0], floats[1]
+
+
+def one_of(field: str, value: Any, choices: Collection[str], *, error: ErrorType = InvalidValue) -> str:
+    """``value`` if it is one of ``choices`` (names, such as the integrators'), else
+    ``error(field, problem)`` listing them.
+
+    >>> one_of("integrator", "rk4", ("rk4", "symplectic_euler"))
+    'rk4'
+    >>> one_of("integrator", "euler", ("rk4", "symplectic_euler"))
+    Traceback (most recent call last):
+    ...
+    twor_sim.validation.InvalidValue: integrator must be one of rk4, symplectic_euler (got 'euler')
+    """
+    if not isinstance(value, str) or value not in choices:
+        raise error(field, f"must be one of {', '.join(choices)} (got {value!r})")
+    return value
 
 
 def torque_pair(values: Any, *, what: str, error: Callable[[str], Exception]) -> Pair:
@@ -171,10 +191,10 @@ def torque_pair(values: Any, *, what: str, error: Callable[[str], Exception]) ->
         raise error(f"{what} must have 2 torques [tau1, tau2], got {n}")
     if not (is_real(values[0]) and is_real(values[1])):
         raise error(f"{what} torques must be numbers (got {list(values)!r})")
-    t1, t2 = float(values[0]), float(values[1])
-    if not (math.isfinite(t1) and math.isfinite(t2)):
-        raise error(f"{what} torques must be finite (got [{t1}, {t2}])")
-    return t1, t2
+    tau1, tau2 = float(values[0]), float(values[1])
+    if not (math.isfinite(tau1) and math.isfinite(tau2)):
+        raise error(f"{what} torques must be finite (got [{tau1}, {tau2}])")
+    return tau1, tau2
 
 
 def joint_name_pair(field: str, names: Any, *, error: ErrorType = InvalidValue) -> tuple[str, str]:
@@ -189,6 +209,6 @@ def joint_name_pair(field: str, names: Any, *, error: ErrorType = InvalidValue) 
     """
     if not is_sequence(names):
         raise error(field, f"must be 2 distinct non-empty names (got {names!r})")
-    if len(names) != 2 or not all(isinstance(n, str) and n for n in names) or names[0] == names[1]:
+    if len(names) != 2 or not all(isinstance(name, str) and name for name in names) or names[0] == names[1]:
         raise error(field, f"must be 2 distinct non-empty names (got {list(names)})")
     return names[0], names[1]
