@@ -35,33 +35,44 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from .control import ControlConfig, FeedforwardHold, Rejected, control_effort, match_joints, validate_feedforward
+from .control import (
+    ControlConfig,
+    FeedforwardHold,
+    Rejected,
+    control_effort,
+    match_joints,
+    validate_feedforward,
+)
 from .node_runtime import DEFAULT_QOS, run_node
 from .ros_params import ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from
+from .stamps import stamp_to_ns
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
 
+#: The node's parameters; the defaults of its own are :class:`ControlConfig`'s.
 SPECS = ROBOT_SPECS + [
-    ParamSpec("kp", [0.0, 0.0], "proportional gains Kp1, Kp2 (N*m/rad), >= 0; used with target_positions"),
-    ParamSpec("kd", [0.0, 0.0], "derivative (damping) gains Kd1, Kd2 (N*m*s/rad), >= 0"),
-    ParamSpec("target_positions", [], "position target theta*1, theta*2 (rad); empty: no position term",
-              type=Parameter.Type.DOUBLE_ARRAY),
-    ParamSpec("feedforward_timeout", 0.5,
-              "seconds of JointState time after which a feed-forward drops to zero (0 disables)",
-              range=(0.0, 1e9)),
+    ParamSpec.from_field(ControlConfig, "kp",
+                         "proportional gains Kp1, Kp2 (N*m/rad), >= 0; used with target_positions"),
+    ParamSpec.from_field(ControlConfig, "kd", "derivative (damping) gains Kd1, Kd2 (N*m*s/rad), >= 0"),
+    ParamSpec.from_field(ControlConfig, "target_positions",
+                         "position target theta*1, theta*2 (rad); empty: no position term",
+                         type=Parameter.Type.DOUBLE_ARRAY),
+    ParamSpec.from_field(ControlConfig, "feedforward_timeout",
+                         "seconds of JointState time after which a feed-forward drops to zero (0 disables)",
+                         range=(0.0, 1e9)),
 ]
 
 
-def build_config(v: dict) -> ControlConfig:
+def build_config(values: dict) -> ControlConfig:
     """The node's configuration from parameter values; ValueError names the parameter
     (:class:`ControlConfig` validates the values, its fields being these parameters)."""
     return ControlConfig(
-        params=arm_params_from(v),
-        joint_names=v["joint_names"],
-        kp=v["kp"],
-        kd=v["kd"],
-        target_positions=v["target_positions"],  # empty: no position term
-        feedforward_timeout=v["feedforward_timeout"],
+        params=arm_params_from(values),
+        joint_names=values["joint_names"],
+        kp=values["kp"],
+        kd=values["kd"],
+        target_positions=values["target_positions"],  # empty: no position term
+        feedforward_timeout=values["feedforward_timeout"],
     )
 
 
@@ -118,7 +129,7 @@ class GravityCompensationNode(Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         cfg = self._cfg
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         self._last_stamp_ns = stamp_ns
         try:
             q, dq = match_joints(cfg.joint_names, msg.name, msg.position, msg.velocity)
@@ -145,10 +156,11 @@ class GravityCompensationNode(Node):
 
     def _apply(self, cfg: ControlConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
-        self._cfg = c = cfg
+        self._cfg = cfg
+        arm = cfg.params
         self.get_logger().info(
-            f"model m={[c.params.m1, c.params.m2]} L={[c.params.l1, c.params.l2]} g={c.params.g:g}, "
-            f"kp={list(c.kp)} kd={list(c.kd)} target={list(c.target_positions or [])}")
+            f"model m={[arm.m1, arm.m2]} L={[arm.l1, arm.l2]} g={arm.g:g}, "
+            f"kp={list(cfg.kp)} kd={list(cfg.kd)} target={list(cfg.target_positions or [])}")
 
 
 def main(args=None) -> None:

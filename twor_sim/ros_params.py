@@ -25,18 +25,21 @@ constraints, for ``ros2 param describe``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 from .validation import InvalidValue, joint_name_pair, parameter_message, real_number, real_pair
 
-__all__ = ["ConfigurationError", "ParamSpec", "ParameterBinding", "exit_on_configuration_error"]
+__all__ = ["ConfigurationError", "ParamSpec", "ParameterBinding", "exit_on_configuration_error",
+           "parameter_value", "ROBOT_SPECS", "robot_specs", "arm_params_from", "joint_names_from"]
 
 T = Parameter.Type
 
@@ -71,14 +74,56 @@ def _is_array(t: Parameter.Type) -> bool:
     return t in _ELEMENT
 
 
+def parameter_value(value: Any) -> Any:
+    """A core default as a ROS parameter value: tuples (and other sequences) as lists,
+    None (the core's "none", e.g. no position target) as the empty list.
+
+    >>> parameter_value((0.0, 0.5)), parameter_value(None), parameter_value("rk4"), parameter_value(1000.0)
+    ([0.0, 0.5], [], 'rk4', 1000.0)
+    """
+    if value is None:
+        return []
+    if isinstance(value, (str, bytes, bool, int, float)):
+        return value
+    return list(value)
+
+
 @dataclass(frozen=True)
 class ParamSpec:
+    """One parameter of a node: its name, default, description and rules.
+
+    Where the default is a field of a core configuration dataclass, take it from there
+    with :meth:`from_field`, so that it is written once (in the dataclass).
+    """
+
     name: str
     default: Any
     description: str
     read_only: bool = False  # fixed after start-up: a run-time change is refused with a reason
-    range: tuple[float, float] | None = None  # for scalar doubles: checked, and shown by `ros2 param describe`
+    range: tuple[float, float] | None = None  # scalar doubles: checked, shown by `ros2 param describe`
     type: Parameter.Type | None = None  # needed where the default is an empty list
+
+    @classmethod
+    def from_field(cls, config: Any, name: str, description: str, **rules: Any) -> ParamSpec:
+        """The parameter ``name`` whose default is the field of the same name of ``config``:
+        a dataclass *instance* (its value) or a dataclass *class* (the field's declared
+        default), converted with :func:`parameter_value`. ``rules`` are the other
+        :class:`ParamSpec` fields (``read_only``, ``range``, ``type``).
+
+        >>> from twor_sim.simulation import SimConfig
+        >>> ParamSpec.from_field(SimConfig, "damping", "viscous friction").default
+        [0.0, 0.0]
+        >>> ParamSpec.from_field(SimConfig(physics_rate=500.0), "physics_rate", "steps per second").default
+        500.0
+        """
+        if isinstance(config, type):
+            field = next((f for f in dataclasses.fields(config) if f.name == name), None)
+            if field is None or field.default is dataclasses.MISSING:
+                raise ValueError(f"{config.__name__} has no field {name!r} with a default")
+            default = field.default
+        else:
+            default = getattr(config, name)
+        return cls(name, parameter_value(default), description, **rules)
 
     @property
     def param_type(self) -> Parameter.Type:
@@ -100,12 +145,12 @@ class ParamSpec:
     def descriptor(self) -> ParameterDescriptor:
         """The descriptor ``ros2 param describe`` shows. Dynamically typed and never
         rclpy-read-only, so that every check (and its sentence) is the binding's."""
-        d = ParameterDescriptor(description=self.description, dynamic_typing=True,
-                                additional_constraints=self.constraints())
+        descriptor = ParameterDescriptor(description=self.description, dynamic_typing=True,
+                                         additional_constraints=self.constraints())
         if self.range is not None:
-            d.floating_point_range = [FloatingPointRange(
+            descriptor.floating_point_range = [FloatingPointRange(
                 from_value=float(self.range[0]), to_value=float(self.range[1]), step=0.0)]
-        return d
+        return descriptor
 
 
 def _plain(value: Any) -> Any:
@@ -115,52 +160,52 @@ def _plain(value: Any) -> Any:
     return list(value)
 
 
-def _shown(p: Parameter) -> str:
+def _shown(param: Parameter) -> str:
     """A parameter value in words, for "(got ...)"."""
-    t, v = p.type_, _plain(p.value)
-    if t == T.NOT_SET:
+    kind, value = param.type_, _plain(param.value)
+    if kind == T.NOT_SET:
         return "no value"
-    if _is_array(t):
-        if not v:
+    if _is_array(kind):
+        if not value:
             return "an empty list"
-        if t == T.BOOL_ARRAY:
-            items = ", ".join("true" if b else "false" for b in v)
-        elif t == T.DOUBLE_ARRAY:
-            items = ", ".join(_num(x) for x in v)
+        if kind == T.BOOL_ARRAY:
+            items = ", ".join("true" if b else "false" for b in value)
+        elif kind == T.DOUBLE_ARRAY:
+            items = ", ".join(_num(x) for x in value)
         else:
-            items = ", ".join(repr(x) for x in v)
-        return f"the {_ELEMENT[t]} list [{items}]"
-    if t == T.BOOL:
-        return f"the bool {'true' if v else 'false'}"
-    if t == T.STRING:
-        return f"the string {v!r}"
-    if t == T.DOUBLE:
-        return f"the double {_num(v)}"
-    return f"the integer {v}"
+            items = ", ".join(repr(x) for x in value)
+        return f"the {_ELEMENT[kind]} list [{items}]"
+    if kind == T.BOOL:
+        return f"the bool {'true' if value else 'false'}"
+    if kind == T.STRING:
+        return f"the string {value!r}"
+    if kind == T.DOUBLE:
+        return f"the double {_num(value)}"
+    return f"the integer {value}"
 
 
-def _coerce(spec: ParamSpec, p: Parameter) -> Parameter:
+def _coerce(spec: ParamSpec, param: Parameter) -> Parameter:
     """The value as the parameter's own type where that is unambiguous: an integer
     (list) for a double (list), an empty list of any type for a list (``ros2 param set``
     sends ``[]`` as bool[]; ``-p name:=[]`` and YAML ``[]`` arrive with no type)."""
     want = spec.param_type
-    if want == T.DOUBLE and p.type_ == T.INTEGER:
-        return Parameter(p.name, T.DOUBLE, float(p.value))
-    if want == T.DOUBLE_ARRAY and p.type_ == T.INTEGER_ARRAY:
-        return Parameter(p.name, T.DOUBLE_ARRAY, [float(v) for v in p.value])
-    if _is_array(want) and _is_array(p.type_) and p.type_ != want and len(p.value) == 0:
-        return Parameter(p.name, want, [])
-    return p
+    if want == T.DOUBLE and param.type_ == T.INTEGER:
+        return Parameter(param.name, T.DOUBLE, float(param.value))
+    if want == T.DOUBLE_ARRAY and param.type_ == T.INTEGER_ARRAY:
+        return Parameter(param.name, T.DOUBLE_ARRAY, [float(x) for x in param.value])
+    if _is_array(want) and _is_array(param.type_) and param.type_ != want and len(param.value) == 0:
+        return Parameter(param.name, want, [])
+    return param
 
 
-def _check(spec: ParamSpec, p: Parameter) -> str | None:
+def _check(spec: ParamSpec, param: Parameter) -> str | None:
     """Why the (coerced) value is not acceptable for this parameter on its own, or None."""
     name = spec.name
-    if p.type_ != spec.param_type:
-        return parameter_message(name, f"must be {_KIND[spec.param_type]} (got {_shown(p)})")
-    if spec.range is not None and p.type_ == T.DOUBLE:
+    if param.type_ != spec.param_type:
+        return parameter_message(name, f"must be {_KIND[spec.param_type]} (got {_shown(param)})")
+    if spec.range is not None and param.type_ == T.DOUBLE:
         lo, hi = spec.range
-        x = float(p.value)
+        x = float(param.value)
         if not (math.isfinite(x) and lo <= x <= hi):
             return parameter_message(name, f"must be finite and between {_num(lo)} and {_num(hi)} "
                                            f"(got {_num(x)})")
@@ -178,6 +223,7 @@ class _Refused(Parameter):
 
 
 def _same(a: Parameter, b: Parameter) -> bool:
+    """The same type and value."""
     return a.type_ == b.type_ and _plain(a.value) == _plain(b.value)
 
 
@@ -204,15 +250,15 @@ class ParameterBinding:
         for spec in specs:
             node.declare_parameter(spec.name, spec.default, ParameterDescriptor(dynamic_typing=True))
         for spec in specs:
-            p = node.get_parameter(spec.name)
-            if p.type_ == T.NOT_SET:
-                p = Parameter(spec.name, T.BOOL_ARRAY, [])
-            p = _coerce(spec, p)
-            reason = _check(spec, p)
+            param = node.get_parameter(spec.name)
+            if param.type_ == T.NOT_SET:
+                param = Parameter(spec.name, T.BOOL_ARRAY, [])
+            param = _coerce(spec, param)
+            reason = _check(spec, param)
             if reason is not None:
                 raise ConfigurationError(reason)
-            if not _same(p, node.get_parameter(spec.name)):
-                node.set_parameters([p])
+            if not _same(param, node.get_parameter(spec.name)):
+                node.set_parameters([param])
             node.set_descriptor(spec.name, spec.descriptor())
         try:
             self.config = build(self.values())
@@ -223,43 +269,46 @@ class ParameterBinding:
         node.add_post_set_parameters_callback(self._post_set)
 
     def values(self) -> dict[str, Any]:
+        """The current value of every parameter of the binding, as plain Python."""
         return {name: _plain(self._node.get_parameter(name).value) for name in self._specs}
 
     # Run-time changes: coerce and check each → validate as a whole → apply.
-    def _refusal(self, p: Parameter) -> str | None:
+    def _refusal(self, param: Parameter) -> str | None:
         """Why a run-time change of one of our parameters is refused on its own, or None."""
-        spec = self._specs[p.name]
-        if isinstance(p, _Refused):
-            return p.reason
-        if p.type_ == T.NOT_SET:
-            return parameter_message(p.name, "cannot be unset or deleted")
-        if spec.read_only and not _same(p, self._node.get_parameter(p.name)):
-            return parameter_message(p.name, f"is fixed after start-up; restart the node with -p {p.name}:=<value>")
-        return _check(spec, p)
+        name = param.name
+        spec = self._specs[name]
+        if isinstance(param, _Refused):
+            return param.reason
+        if param.type_ == T.NOT_SET:
+            return parameter_message(name, "cannot be unset or deleted")
+        if spec.read_only and not _same(param, self._node.get_parameter(name)):
+            return parameter_message(name, "is fixed after start-up; "
+                                           f"restart the node with -p {name}:=<value>")
+        return _check(spec, param)
 
     def _pre_set(self, params: list[Parameter]) -> list[Parameter]:
         out = []
-        for p in params:
-            if p.name in self._specs:
-                p = _coerce(self._specs[p.name], p)
-                reason = self._refusal(p)
+        for param in params:
+            if param.name in self._specs:
+                param = _coerce(self._specs[param.name], param)
+                reason = self._refusal(param)
                 if reason is not None:
-                    p = _Refused(p.name, reason)
-            out.append(p)
+                    param = _Refused(param.name, reason)
+            out.append(param)
         return out
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         self._local.pending = None
-        mine = [p for p in params if p.name in self._specs]
+        mine = [param for param in params if param.name in self._specs]
         if not mine:
             return SetParametersResult(successful=True)
         values = self.values()
         reason = None
-        for p in mine:
-            reason = self._refusal(p)
+        for param in mine:
+            reason = self._refusal(param)
             if reason is not None:
                 break
-            values[p.name] = _plain(p.value)
+            values[param.name] = _plain(param.value)
         if reason is None:
             try:
                 pending = self._build(values)
@@ -275,12 +324,12 @@ class ParameterBinding:
         # With dynamic typing rclpy writes the offered value's type into the stored
         # descriptor before asking us; a refused value must not change what
         # `ros2 param describe` reports.
-        for p in params:
-            self._node.describe_parameter(p.name).type = self._node.get_parameter(p.name).type_.value
+        for param in params:
+            self._node.describe_parameter(param.name).type = self._node.get_parameter(param.name).type_.value
 
     def _post_set(self, params: list[Parameter]) -> None:
         config = getattr(self._local, "pending", None)
-        if config is None or not any(p.name in self._specs for p in params):
+        if config is None or not any(param.name in self._specs for param in params):
             return
         self._local.pending = None
         self.config = config
@@ -294,17 +343,33 @@ def exit_on_configuration_error(node_name: str, error: ConfigurationError) -> No
     raise SystemExit(2)
 
 
-# The robot model: the same parameters, in the same words, on both nodes (config/twor_sim.yaml
-# sets them once under /**).
-ROBOT_SPECS = [
-    ParamSpec("masses", [1.0, 1.0], "m1, m2: point masses at the ends of links 1 and 2 (kg), > 0"),
-    ParamSpec("lengths", [1.0, 1.0], "L1, L2: link lengths (m), > 0"),
-    ParamSpec("gravity", 9.81, "gravity (m/s^2) along -y of the base frame", range=(-1000.0, 1000.0)),
-    ParamSpec("joint_names", ["joint1", "joint2"], "names of the two joints in JointState"),
-]
+def robot_specs(params: Any, joint_names: Sequence[str]) -> list[ParamSpec]:
+    """The robot model's parameters (``masses``, ``lengths``, ``gravity``, ``joint_names``)
+    with the defaults of ``params`` (an :class:`~twor_sim.dynamics.ArmParams`) and
+    ``joint_names``."""
+    return [
+        ParamSpec("masses", [params.m1, params.m2],
+                  "m1, m2: point masses at the ends of links 1 and 2 (kg), > 0"),
+        ParamSpec("lengths", [params.l1, params.l2], "L1, L2: link lengths (m), > 0"),
+        ParamSpec("gravity", params.g, "gravity (m/s^2) along -y of the base frame", range=(-1000.0, 1000.0)),
+        ParamSpec("joint_names", list(joint_names), "names of the two joints in JointState"),
+    ]
 
 
-def arm_params_from(values: dict):
+def _default_robot_specs() -> list[ParamSpec]:
+    from .control import ControlConfig
+    from .simulation import SimConfig
+
+    return robot_specs(SimConfig().params, ParamSpec.from_field(ControlConfig, "joint_names", "").default)
+
+
+#: The robot model: the same parameters, in the same words and with the same defaults (the
+#: simulator's default arm, the controller's default joint names) on every node;
+#: config/twor_sim.yaml sets them once under ``/**``.
+ROBOT_SPECS = _default_robot_specs()
+
+
+def arm_params_from(values: dict[str, Any]):
     """ArmParams from the ``masses``, ``lengths``, ``gravity`` parameter values;
     an :class:`~twor_sim.validation.InvalidValue` names the parameter."""
     from .dynamics import ArmParams
@@ -315,6 +380,6 @@ def arm_params_from(values: dict):
     return ArmParams(m1, m2, l1, l2, g)
 
 
-def joint_names_from(values: dict) -> tuple[str, str]:
+def joint_names_from(values: dict[str, Any]) -> tuple[str, str]:
     """The ``joint_names`` parameter value as two distinct non-empty names."""
     return joint_name_pair("joint_names", values["joint_names"])
