@@ -19,6 +19,7 @@ from std_msgs.msg import Float64MultiArray
 from .control import Rejected, match_joints
 from .dynamics import energy
 from .ros_params import ROBOT_SPECS, ParameterBinding, arm_params_from, joint_names_from
+from .stamps import stamp_to_ns
 
 __all__ = ["MonitorNode", "PUSH_START", "PUSH_LENGTH"]
 
@@ -33,9 +34,9 @@ class MonitorNode(Node):
         self._out = out
         self._push_torque = push
         self._binding = ParameterBinding(
-            self, ROBOT_SPECS, lambda v: (arm_params_from(v), joint_names_from(v)))
+            self, ROBOT_SPECS, lambda values: (arm_params_from(values), joint_names_from(values)))
         self._latest = None
-        self._t0 = None
+        self._t0_ns = None
         self._tty = out.isatty()
         self.lines = 0
         self.create_subscription(JointState, "joint_states", self._on_js, 10)
@@ -47,7 +48,8 @@ class MonitorNode(Node):
         if self._ff is None or self._push_state == "done" or t < PUSH_START:
             return
         if t < PUSH_START + PUSH_LENGTH:
-            self._ff.publish(Float64MultiArray(data=[float(self._push_torque[0]), float(self._push_torque[1])]))
+            tau1, tau2 = self._push_torque
+            self._ff.publish(Float64MultiArray(data=[float(tau1), float(tau2)]))
             self._push_state = "pushing"
         else:
             self._ff.publish(Float64MultiArray(data=[0.0, 0.0]))
@@ -62,12 +64,13 @@ class MonitorNode(Node):
         dq = dq or (0.0, 0.0)
         idx = [list(msg.name).index(n) for n in names]
         tau = [msg.effort[i] for i in idx] if len(msg.effort) == len(msg.name) else [math.nan, math.nan]
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if self._t0 is None:
-            self._t0 = t
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        if self._t0_ns is None:
+            self._t0_ns = stamp_ns
+        t = (stamp_ns - self._t0_ns) * 1e-9  # simulated seconds since the first sample
         kinetic, potential = energy(q, dq, params)
-        self._latest = (t - self._t0, q, dq, tau, kinetic + potential)
-        self._push(t - self._t0)
+        self._latest = (t, q, dq, tau, kinetic + potential)
+        self._push(t)
 
     def _show(self):
         if self._latest is None:
