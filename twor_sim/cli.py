@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .defaults import RELEASE_POSE
 from .dynamics import ArmParams
 from .integrators import INTEGRATORS
 from .simulation import SimConfig, Simulator
@@ -21,8 +22,9 @@ from .simulation import SimConfig, Simulator
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m twor_sim", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--pose", nargs=2, type=float, default=(0.3, -0.5), metavar=("THETA1", "THETA2"),
-                    help="initial joint angles (rad), released at rest (default: 0.3 -0.5)")
+    pose = " ".join(f"{x:g}" for x in RELEASE_POSE)
+    ap.add_argument("--pose", nargs=2, type=float, default=RELEASE_POSE, metavar=("THETA1", "THETA2"),
+                    help=f"initial joint angles (rad), released at rest (default: {pose})")
     ap.add_argument("--duration", type=float, default=3.0, help="simulated seconds (default: 3)")
     ap.add_argument("--every", type=float, default=0.25, help="print interval, simulated s (default: 0.25)")
     ap.add_argument("--rate", type=float, default=1000.0, help="physics_rate, steps per second (default: 1000)")

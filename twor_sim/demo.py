@@ -31,7 +31,6 @@ from pathlib import Path
 
 __all__ = ["main", "find_config"]
 
-DEFAULT_POSE = [0.3, -0.5]  # used when no configuration file is found
 
 
 def find_config() -> Path | None:
@@ -80,6 +79,7 @@ def main(argv=None) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
+    from .defaults import RELEASE_POSE
     from .gravity_compensation_node import GravityCompensationNode
     from .monitor_node import PUSH_LENGTH, PUSH_START, MonitorNode
     from .node_runtime import init_or_exit, spin_until_shutdown
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
     ros_args = ["--ros-args", "--params-file", str(config)] if config else []
     sim_overrides = [Parameter("wait_for_command", value=True)]
     if config is None:
-        sim_overrides.append(Parameter("initial_positions", value=DEFAULT_POSE))
+        sim_overrides.append(Parameter("initial_positions", value=list(RELEASE_POSE)))
     out = sys.stdout
     print(f"twor_sim demo: simulator + gravity compensation "
           f"({'config ' + str(config) if config else 'no config file found: defaults'}; "
