@@ -95,7 +95,8 @@ def test_symplectic_euler_energy_bounded_without_trend_and_naive_euler_drifts():
 def test_symplectic_euler_energy_error_is_first_order_in_dt():
     amplitudes = []
     for dt in (2e-3, 1e-3, 5e-4):
-        E = total_energy(run(make_stepper("symplectic_euler", UNIT, dt), RELEASE, round(5.0 / dt), every=5), UNIT)
+        step = make_stepper("symplectic_euler", UNIT, dt)
+        E = total_energy(run(step, RELEASE, round(5.0 / dt), every=5), UNIT)
         amplitudes.append(np.max(np.abs(E - E[0])))
     ratios = np.array(amplitudes[:-1]) / np.array(amplitudes[1:])
     assert np.all((1.7 < ratios) & (ratios < 2.3)), ratios

@@ -16,8 +16,17 @@ import pytest
 from twor_sim.control import ControlConfig, Rejected, validate_feedforward
 from twor_sim.dynamics import ArmParams
 from twor_sim.simulation import CommandRejected, SimConfig, Simulator
-from twor_sim.validation import (InvalidValue, is_real, is_sequence, joint_name_pair,
-                                 parameter_message, real_number, real_pair, torque_pair)
+from twor_sim.validation import (
+    InvalidValue,
+    is_real,
+    is_sequence,
+    joint_name_pair,
+    one_of,
+    parameter_message,
+    real_number,
+    real_pair,
+    torque_pair,
+)
 
 NAN, INF = float("nan"), float("inf")
 
@@ -117,7 +126,8 @@ def test_real_pair_raises_the_error_asked_for():
 
 
 @pytest.mark.parametrize("value, kwargs, expected", [
-    (0, {}, 0.0), (-3.5, {}, -3.5), (0.0, dict(minimum=0.0), 0.0), (1e-9, dict(minimum=0.0, strict=True), 1e-9),
+    (0, {}, 0.0), (-3.5, {}, -3.5), (0.0, dict(minimum=0.0), 0.0),
+    (1e-9, dict(minimum=0.0, strict=True), 1e-9),
     (np.float64(2.0), dict(minimum=1.0), 2.0),
 ])
 def test_real_number_accepts(value, kwargs, expected):
@@ -160,7 +170,8 @@ def test_one_torque_rule_for_commands_and_feedforward(values, message):
     sentence, each naming itself and raising its own exception."""
     for what, error, call in [("command", CommandRejected, Simulator().set_command),
                               ("feed-forward", Rejected, validate_feedforward),
-                              ("torque", ValueError, lambda v: torque_pair(v, what="torque", error=ValueError))]:
+                              ("torque", ValueError,
+                               lambda values: torque_pair(values, what="torque", error=ValueError))]:
         with pytest.raises(error) as e:
             call(values)
         assert type(e.value) is error and str(e.value) == f"{what} {message}"
@@ -178,14 +189,42 @@ def test_torque_pair_accepts_numbers_of_any_real_type():
 def test_joint_names_must_be_two_distinct_non_empty_strings(names):
     with pytest.raises(InvalidValue) as e:
         joint_name_pair("joint_names", names)
-    assert e.value.field == "joint_names" and e.value.problem.startswith("must be 2 distinct non-empty names (got ")
+    assert e.value.field == "joint_names"
+    assert e.value.problem.startswith("must be 2 distinct non-empty names (got ")
 
 
 def test_joint_names_sentence():
     with pytest.raises(InvalidValue) as e:
         joint_name_pair("joint_names", ("j", "j"))
-    assert e.value.as_parameter() == "parameter 'joint_names' must be 2 distinct non-empty names (got ['j', 'j'])"
+    assert e.value.as_parameter() == \
+        "parameter 'joint_names' must be 2 distinct non-empty names (got ['j', 'j'])"
     assert joint_name_pair("joint_names", ("a", "b")) == ("a", "b")
+
+
+@pytest.mark.parametrize("value", ["euler", "RK4", "", ["rk4"], None, 4])
+def test_one_of_names_the_field_and_lists_the_choices(value):
+    with pytest.raises(InvalidValue) as e:
+        one_of("integrator", value, ("rk4", "symplectic_euler"))
+    assert (e.value.field, e.value.problem) == ("integrator",
+                                                f"must be one of rk4, symplectic_euler (got {value!r})")
+    assert one_of("integrator", "symplectic_euler", ("rk4", "symplectic_euler")) == "symplectic_euler"
+
+
+def test_make_stepper_refuses_through_the_same_rules():
+    from twor_sim.integrators import make_stepper
+
+    arm = ArmParams(1.0, 1.0, 1.0, 1.0)
+    for kwargs, field, problem in [
+        (dict(name="euler"), "integrator", "must be one of rk4, symplectic_euler (got 'euler')"),
+        (dict(dt=0.0), "dt", "must be finite and > 0 (got 0.0)"),
+        (dict(dt=NAN), "dt", "must be finite and > 0 (got nan)"),
+        (dict(damping=(0.1, -1.0)), "damping", "must be >= 0 (got [0.1, -1.0])"),
+        (dict(damping=(0.1,)), "damping", "must have exactly 2 values (got 1: [0.1])"),
+    ]:
+        args = {"name": "rk4", "params": arm, "dt": 1e-3, **kwargs}
+        with pytest.raises(InvalidValue) as e:
+            make_stepper(**args)
+        assert (e.value.field, e.value.problem) == (field, problem)
 
 
 # ----------------------------------------------------------------- the users' words
