@@ -24,6 +24,7 @@ from oracles import expected_effort
 from twor_sim.dynamics import ArmParams
 from twor_sim.gravity_compensation_node import GravityCompensationNode
 from twor_sim.ros_params import ConfigurationError
+from twor_sim.stamps import ns_to_sec_nanosec
 
 pytestmark = pytest.mark.ros
 
@@ -51,7 +52,7 @@ class Probe(Node):
              position=None, velocity=None):
         msg = self.JointState()
         self.stamp_ns = self.stamp_ns + 10_000_000 if stamp_ns is None else stamp_ns
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.stamp_ns, 1_000_000_000)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = ns_to_sec_nanosec(self.stamp_ns)
         msg.name = list(names)
         msg.position = [float(v) for v in (q if position is None else position)]
         msg.velocity = [float(v) for v in (dq if velocity is None else velocity)]
@@ -105,7 +106,8 @@ def test_custom_joint_names_and_model(executor, setup):
     p = ArmParams(0.5, 2.0, 0.8, 1.3, g=3.0)
     ctl, probe = setup(joint_names=["elbow", "shoulder"], masses=[0.5, 2.0], lengths=[0.8, 1.3], gravity=3.0)
     tau = exchange(executor, probe, 0, names=["shoulder", "elbow"], q=[-0.4, 1.1])
-    np.testing.assert_allclose(tau, expected_effort(p, [1.1, -0.4]), atol=1e-12)  # [elbow, shoulder] = [θ1, θ2]
+    # [elbow, shoulder] = [θ1, θ2]
+    np.testing.assert_allclose(tau, expected_effort(p, [1.1, -0.4]), atol=1e-12)
 
 
 @pytest.mark.parametrize("bad, reason", [
@@ -144,7 +146,7 @@ def test_exactly_one_command_per_joint_state(executor, setup):
     for burst in range(5):  # bursts of 8: within the depth-10 queues, so nothing is dropped
         for q in qs[8 * burst:8 * burst + 8]:
             probe.send(q=q)
-        spin_until(executor, lambda: len(probe.commands) >= 8 * burst + 8, what="a burst of commands")
+        spin_until(executor, lambda n=8 * burst + 8: len(probe.commands) >= n, what="a burst of commands")
     probe.send(q=(0.0, 0.0))  # sentinel: its answer arrives after any extra answers
     spin_until(executor, lambda: len(probe.commands) >= 41, what="sentinel command")
     assert len(probe.commands) == 41 and ctl.commands_sent == 41
@@ -181,7 +183,8 @@ def test_stale_feedforward_drops_to_zero_on_joint_state_time(executor, setup):
     np.testing.assert_allclose(answers[3], g, atol=1e-12)  # and stays dropped
     probe.send_ff(ff)  # a new one counts again
     spin_until(executor, lambda: ctl._ff.active, what="second feed-forward")
-    np.testing.assert_allclose(exchange(executor, probe, 5, q=q, stamp_ns=t0 + 900_000_000), g + ff, atol=1e-12)
+    tau = exchange(executor, probe, 5, q=q, stamp_ns=t0 + 900_000_000)
+    np.testing.assert_allclose(tau, g + ff, atol=1e-12)
 
 
 # -------------------------------------------------------------------------- parameters
@@ -200,13 +203,7 @@ def test_stale_feedforward_drops_to_zero_on_joint_state_time(executor, setup):
      "parameter 'feedforward_timeout' must be finite and between 0 and 1000000000 (got -0.1)"),
     ("feedforward_timeout", float("nan"),
      "parameter 'feedforward_timeout' must be finite and between 0 and 1000000000 (got nan)"),
-    ("kp", "high", "parameter 'kp' must be a list of doubles (got the string 'high')"),
-    ("kp", None, "parameter 'kp' cannot be unset or deleted"),  # NOT_SET: `ros2 param delete`
-    ("target_positions", None, "parameter 'target_positions' cannot be unset or deleted"),
-    ("target_positions", ["a", "b"],
-     "parameter 'target_positions' must be a list of doubles (got the string list ['a', 'b'])"),
-    ("gravity", [1, 2], "parameter 'gravity' must be a double (got the integer list [1, 2])"),
-])
+])  # (types, unset and the other checks of the parameter machinery: test_ros_params.py)
 def test_invalid_run_time_change_refused_with_reason(executor, setup, name, value, reason):
     ctl, probe = setup(kp=[5.0, 5.0], target_positions=[0.1, 0.2])
     before = ctl.config
@@ -221,7 +218,8 @@ def test_invalid_run_time_change_refused_with_reason(executor, setup, name, valu
             list(np.atleast_1d(p.value)), n
         assert ctl.describe_parameter(n).type == p.type_.value, n
     tau = exchange(executor, probe, 0, q=(0.3, -0.5))
-    np.testing.assert_allclose(tau, expected_effort(P, (0.3, -0.5), kp=(5.0, 5.0), target=(0.1, 0.2)), atol=1e-12)
+    expected = expected_effort(P, (0.3, -0.5), kp=(5.0, 5.0), target=(0.1, 0.2))
+    np.testing.assert_allclose(tau, expected, atol=1e-12)
 
 
 def test_run_time_changes_take_effect(executor, setup):
@@ -249,12 +247,9 @@ def test_run_time_changes_take_effect(executor, setup):
 @pytest.mark.parametrize("name, value, reason", [
     ("kd", [-1.0, 0.0], "parameter 'kd' must be >= 0 (got [-1.0, 0.0])"),
     ("target_positions", [0.1], "parameter 'target_positions' must have exactly 2 values (got 1: [0.1])"),
-    ("gravity", "down", "parameter 'gravity' must be a double (got the string 'down')"),
-    ("gravity", float("nan"), "parameter 'gravity' must be finite and between -1000 and 1000 (got nan)"),
-    ("feedforward_timeout", -1, "parameter 'feedforward_timeout' must be finite and between 0 and 1000000000 (got -1)"),
+    ("feedforward_timeout", -1,
+     "parameter 'feedforward_timeout' must be finite and between 0 and 1000000000 (got -1)"),
     ("kp", None, "parameter 'kp' must have exactly 2 values (got 0: [])"),  # None: as `-p kp:=[]` arrives
-    ("kp", "high", "parameter 'kp' must be a list of doubles (got the string 'high')"),
-    ("joint_names", None, "parameter 'joint_names' must be 2 distinct non-empty names (got [])"),
 ])
 def test_invalid_start_up_parameters_raise_configuration_error(ros_context, name, value, reason):
     with pytest.raises(ConfigurationError) as e:
@@ -262,23 +257,20 @@ def test_invalid_start_up_parameters_raise_configuration_error(ros_context, name
     assert str(e.value) == reason
 
 
-@pytest.mark.parametrize("name, reason", [
-    ("kp", "parameter 'kp' must have exactly 2 values (got 0: [])"),
-    ("kd", "parameter 'kd' must have exactly 2 values (got 0: [])"),
-    ("masses", "parameter 'masses' must have exactly 2 values (got 0: [])"),
-    ("gravity", "parameter 'gravity' must be a double (got an empty list)"),
-])
-def test_empty_list_on_the_command_line_is_refused_with_a_sentence(name, reason):
-    import rclpy
+def test_specs_are_the_interface_and_take_the_control_law_defaults():
+    """The node's own parameters, their defaults (ControlConfig's) and rules."""
+    from twor_sim.control import ControlConfig
+    from twor_sim.gravity_compensation_node import SPECS
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=["--ros-args", "-p", f"{name}:=[]"])
-    try:
-        with pytest.raises(ConfigurationError) as e:
-            GravityCompensationNode(context=ctx)
-        assert str(e.value) == reason
-    finally:
-        rclpy.shutdown(context=ctx)
+    specs = {s.name: s for s in SPECS}
+    assert list(specs) == ["masses", "lengths", "gravity", "joint_names", "kp", "kd", "target_positions",
+                           "feedforward_timeout"]
+    law = ControlConfig(P)
+    assert [specs[n].default for n in ("kp", "kd", "target_positions", "feedforward_timeout")] == \
+        [list(law.kp), list(law.kd), [], law.feedforward_timeout] == [[0.0, 0.0], [0.0, 0.0], [], 0.5]
+    assert specs["target_positions"].param_type == Parameter.Type.DOUBLE_ARRAY
+    assert specs["feedforward_timeout"].range == (0.0, 1e9)
+    assert not any(s.read_only for s in SPECS)  # all changeable at run time
 
 
 @pytest.mark.parametrize("args", [

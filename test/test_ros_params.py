@@ -176,6 +176,7 @@ STARTUP_REFUSALS = [
     ("enabled", "yes", "parameter 'enabled' must be a bool (true or false) (got the string 'yes')"),
     ("enabled", 1, "parameter 'enabled' must be a bool (true or false) (got the integer 1)"),
     ("offsets", None, "parameter 'offsets' must have exactly 2 values (got 0: [])"),
+    ("offsets", "high", "parameter 'offsets' must be a list of doubles (got the string 'high')"),
     ("offsets", [True, False],
      "parameter 'offsets' must be a list of doubles (got the bool list [true, false])"),
     ("offsets", [INF, 0.0], "parameter 'offsets' must be finite (got [inf, 0.0])"),
