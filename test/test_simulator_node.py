@@ -7,10 +7,15 @@ over Pinocchio's ABA), evaluated at the simulated time each JointState's stamp s
 (stamp − start stamp). Nothing here imports twor_sim's dynamics or integrators.
 
 Synchronisation is always "spin until a condition, with a deadline" (conftest.spin_until).
-Where a test must know *when* (in simulated steps) the node handled a command or a reset,
-it wraps that method of the node's Simulator and records the step count at the call (see
-:func:`record_steps`); with the simulator paused around parameter changes, the change
-step is simply the pause step.
+Where a test must know *when* (in simulated steps) the node took a command or a reset, it
+reads it off the samples, as any subscriber could: commands, resets and parameter changes
+act at sample boundaries, so the step is the boundary before the first sample that shows
+the change (its ``effort``, or its state), and the sample at that boundary is seen to be
+still unchanged (:meth:`Harness.boundary_before`). With the simulator paused around
+parameter changes, the change step is simply the pause step (the node's public
+``time_ns``). Parameter machinery common to all nodes (types, ranges, fixed parameters,
+integer literals, descriptors) is tested once in test_ros_params.py; here what is the
+simulator's own: its specs, its configuration and its rules' sentences.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -37,8 +43,10 @@ from conftest import spin_until, wait_until  # noqa: E402
 from oracles import PinocchioArm, closed_form_accel, rk4_reference  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
 from twor_sim.ros_params import ConfigurationError  # noqa: E402
+from twor_sim.simulation import Simulator  # noqa: E402
 from twor_sim.simulator_node import SPECS as SIM_SPECS  # noqa: E402
 from twor_sim.simulator_node import SimulatorNode  # noqa: E402
+from twor_sim.stamps import stamp_to_ns  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -70,23 +78,6 @@ class Sample:
         self.ns, self.step, self.x, self.effort, self.names, self.wall = ns, step, x, effort, names, wall
 
 
-def record_steps(simulator, method: str) -> list[int]:
-    """Wrap one method of the node's Simulator (``set_command``, ``reset``), which the node
-    calls with its lock held; returns the list, appended at each call (accepted or not),
-    of the step count at which the call took effect."""
-    steps: list[int] = []
-    inner = getattr(simulator, method)
-
-    def wrapped(*args, **kwargs):
-        try:
-            return inner(*args, **kwargs)
-        finally:
-            steps.append(simulator.steps)
-
-    setattr(simulator, method, wrapped)
-    return steps
-
-
 class Harness:
     """A SimulatorNode plus a test node in one context and executor."""
 
@@ -96,6 +87,7 @@ class Harness:
         self.sim = SimulatorNode(context=ros_context, parameter_overrides=overrides, autostart=autostart)
         executor.add_node(self.sim)
         self.rate = self.sim.get_parameter("physics_rate").value
+        self.steps_per_sample = Fraction(self.rate) / Fraction(self.sim.get_parameter("publish_rate").value)
         self.node = Node("sim_tester", context=ros_context)
         executor.add_node(self.node)
         self.samples: list[Sample] = []
@@ -108,13 +100,12 @@ class Harness:
         self.reset_cli = self.node.create_client(Trigger, "/simulator/reset")
         self.pause_cli = self.node.create_client(SetBool, "/simulator/set_paused")
         self.params = AsyncParameterClient(self.node, "simulator")
-        self.commands_taken = record_steps(self.sim.simulator, "set_command")
-        self.resets_done = record_steps(self.sim.simulator, "reset")
-        self.spin_until(lambda: self.cmd_pub.get_subscription_count() > 0 and self.js_sub.get_publisher_count() > 0,
+        self.spin_until(lambda: self.cmd_pub.get_subscription_count() > 0
+                        and self.js_sub.get_publisher_count() > 0,
                         what="discovery of the simulator's topics")
 
     def _on_js(self, msg: JointState) -> None:
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec - self.sim.start_time_ns
+        ns = stamp_to_ns(msg.header.stamp) - self.sim.start_time_ns
         step = round(ns * self.rate / 1e9)
         assert ns == round(step * 1_000_000_000 / self.rate), f"stamp {ns} ns is not on the step grid"
         s = Sample(ns, step, tuple(msg.position) + tuple(msg.velocity), tuple(msg.effort), tuple(msg.name),
@@ -137,18 +128,68 @@ class Harness:
                         what=f"a JointState at or after step {step}")
 
     def steps(self) -> int:
-        with self.sim.lock:
-            return self.sim.simulator.steps
+        """The simulator's step count now, from its (public) simulated time."""
+        return round(self.sim.time_ns * self.rate / 1e9)
+
+    def grid_before(self, step: int) -> int:
+        """The sample boundary before the sample at ``step``: samples are published after
+        steps ceil(k · physics_rate / publish_rate), k = 0, 1, ..."""
+        k = math.floor(Fraction(step) / self.steps_per_sample)
+        return math.ceil((k - 1) * self.steps_per_sample)
+
+    def first_sample(self, predicate, since: int = 0, timeout=10.0, what="a sample") -> Sample:
+        """The first sample received (from index ``since`` on) for which ``predicate`` holds,
+        waiting for it."""
+        found, seen = [], [since]
+
+        def scan():
+            for i in range(seen[0], len(self.samples)):
+                if predicate(self.samples[i]):
+                    found.append(self.samples[i])
+                    return True
+            seen[0] = len(self.samples)
+            return False
+
+        self.spin_until(scan, timeout, what=what)
+        return found[0]
+
+    def boundary_before(self, sample: Sample, exact: bool = True) -> int:
+        """The step at which a change first shown by ``sample`` took effect: the sample
+        boundary before it. With ``exact`` the sample at that boundary must have been
+        received (and not show the change), or be the start: otherwise the change could
+        have come earlier. Without, the step of the sample received before (a lower bound:
+        every sample received after it shows the change)."""
+        i = self.samples.index(sample)
+        before = self.samples[i - 1].step if i > 0 else 0
+        if not exact:
+            return before
+        boundary = self.grid_before(sample.step)
+        assert before == boundary, f"the sample at step {boundary}, before the change, was lost ({before})"
+        return boundary
 
     def send(self, data) -> None:
         self.cmd_pub.publish(Float64MultiArray(data=[float(v) for v in data]))
 
-    def send_and_wait(self, data, count=1) -> int:
-        """Publish and wait until the node has handled it; the step it took effect at."""
-        n = len(self.commands_taken)
+    def send_and_wait(self, data, applied=None, start=False, exact=True) -> int:
+        """Publish a command (and with ``start``, start the physics thread) and wait until
+        the samples show it applied (``effort`` equal to ``applied``, by default the command
+        itself); returns the step it took effect at (:meth:`boundary_before`)."""
+        since = len(self.samples)
         self.send(data)
-        self.spin_until(lambda: len(self.commands_taken) >= n + count, what="the node to take the command")
-        return self.commands_taken[n]
+        if start:
+            self.sim.start()
+        want = tuple(float(v) for v in (data if applied is None else applied))
+        sample = self.first_sample(lambda s: s.effort == want, since, what=f"a sample with effort {want}")
+        return self.boundary_before(sample, exact)
+
+    def reset_and_wait(self, predicate, exact=True) -> int:
+        """Call ~/reset; returns the step it took effect at, read off the first sample after
+        it for which ``predicate`` (what the reset shows) holds."""
+        since = len(self.samples)
+        response = self.call(self.reset_cli, Trigger.Request())
+        assert response.success and response.message
+        sample = self.first_sample(predicate, since, what="a sample after the reset")
+        return self.boundary_before(sample, exact)
 
     def call(self, client, request, timeout=10.0):
         assert client.wait_for_service(timeout_sec=timeout), f"service {client.srv_name} not available"
@@ -170,6 +211,11 @@ class Harness:
 
     def after(self, step):
         return [s for s in self.samples if s.step > step]
+
+
+def switched(at: int, after, before=(0.0, 0.0)):
+    """The torque of step k for a reference: ``before`` until step ``at``, then ``after``."""
+    return lambda k: after if k >= at else before
 
 
 def deviation(samples, ref, offset=0):
@@ -222,26 +268,49 @@ def test_constant_torque_matches_closed_form_and_pinocchio(ros_context, executor
     h = Harness(ros_context, executor, autostart=False, real_time_factor=QUICK, command_timeout=0.0,
                 initial_positions=list(X0[:2]), initial_velocities=list(X0[2:]),
                 joint_names=["shoulder", "elbow"], **ARM)
-    assert h.send_and_wait(tau) == 0  # taken before the physics thread starts: in force from step 0
-    n = 2000
-    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
-    ref_pin = rk4_reference(pinocchio_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
+    # Sent as the physics thread starts: in force from the sample boundary where it is taken.
+    b = h.send_and_wait(tau, start=True)
+    n = b + 2000
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=switched(b, tau))
+    ref_pin = rk4_reference(pinocchio_accel(*ARM_ARGS), X0, 1e-3, n, torque=switched(b, tau))
     assert np.max(np.abs(ref - ref_pin)) < 1e-10  # the two references agree
     passive = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n)
     assert np.max(np.abs(ref - passive)) > 0.1  # and the torque matters
-    h.sim.start()
     h.until_step(n)
     samples = [s for s in h.samples if s.step <= n]
     err = max(deviation(samples, ref), deviation(samples, ref_pin))
-    print(f"constant torque: max deviation {err:.2e} over {len(samples)} samples")
+    print(f"constant torque from step {b}: max deviation {err:.2e} over {len(samples)} samples")
     assert err < TOL
-    assert all(s.effort == tau for s in samples)
+    assert all(s.effort == (tau if s.step > b else (0.0, 0.0)) for s in samples)
     assert all(s.names == ("shoulder", "elbow") for s in samples)
+
+
+def test_a_command_taken_before_the_start_is_in_force_from_step_0(ros_context, executor):
+    """Held (wait_for_command) until the first command, which the node logs when it takes
+    it: taken before the physics thread starts, it acts from the very first step."""
+    from rcl_interfaces.msg import Log
+
+    tau, q0 = (2.0, -1.0), X0[:2]
+    h = Harness(ros_context, executor, autostart=False, real_time_factor=QUICK, command_timeout=0.0,
+                wait_for_command=True, initial_positions=list(q0), **ARM)
+    rosout = []
+    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.send(tau)
+    h.spin_until(lambda: any("first effort command received" in m.msg for m in rosout),
+                 what="the simulator to take the command (its log line)")
+    h.sim.start()
+    n = 1000
+    h.until_step(n)
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), (*q0, 0.0, 0.0), 1e-3, n, torque=tau)
+    samples = [s for s in h.samples if 0 < s.step <= n]
+    assert samples and all(s.effort == tau for s in samples)
+    assert deviation(samples, ref) < TOL
 
 
 @pytest.mark.parametrize("physics_rate, publish_rate", [(1000.0, 100.0), (3000.0, 300.0), (1000.0, 300.0)])
 def test_stamps_differ_by_exactly_the_simulated_time(ros_context, executor, physics_rate, publish_rate):
-    h = Harness(ros_context, executor, real_time_factor=QUICK, physics_rate=physics_rate, publish_rate=publish_rate)
+    h = Harness(ros_context, executor, real_time_factor=QUICK, physics_rate=physics_rate,
+                publish_rate=publish_rate)
     h.until_step(int(physics_rate))
     for a, b in zip(h.samples, h.samples[1:]):
         # stamp difference == simulated time between the two samples, in integer ns
@@ -261,13 +330,12 @@ def test_stamps_differ_by_exactly_the_simulated_time(ros_context, executor, phys
 def test_commands_are_clamped_to_effort_limits(ros_context, executor, command, limits, applied):
     h = Harness(ros_context, executor, autostart=False, real_time_factor=QUICK, command_timeout=0.0,
                 effort_limits=limits, initial_positions=list(X0[:2]), initial_velocities=list(X0[2:]), **ARM)
-    h.send_and_wait(command)
-    n = 1000
-    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=applied)
-    h.sim.start()
+    b = h.send_and_wait(command, applied=applied, start=True)
+    n = b + 1000
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=switched(b, applied))
     h.until_step(n)
     samples = [s for s in h.samples if s.step <= n]
-    assert all(s.effort == applied for s in samples)
+    assert all(s.effort == (applied if s.step > b else (0.0, 0.0)) for s in samples)
     assert deviation(samples, ref) < TOL
 
 
@@ -275,27 +343,28 @@ def test_command_timeout_zeroes_the_torque_after_that_much_simulated_time(ros_co
     tau, timeout = (3.0, 1.0), 0.25
     h = Harness(ros_context, executor, autostart=False, real_time_factor=QUICK, command_timeout=timeout,
                 initial_positions=list(X0[:2]), initial_velocities=list(X0[2:]), **ARM)
-    h.send_and_wait(tau)
-    n, cut = 800, round(timeout * 1000)
-    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=lambda k: tau if k < cut else (0.0, 0.0))
-    h.sim.start()
+    b = h.send_and_wait(tau, start=True)
+    cut = b + round(timeout * 1000)
+    n = cut + 550
+    ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n,
+                        torque=lambda k: tau if b <= k < cut else (0.0, 0.0))
     h.until_step(n)
     samples = [s for s in h.samples if s.step <= n]
     assert deviation(samples, ref) < TOL
-    # effort = the torque applied in the step that ended at the sample: τ up to and
-    # including the sample at t = timeout, 0 after it.
-    assert any(s.step <= cut for s in samples) and any(s.step > cut for s in samples)
+    # effort = the torque applied in the step that ended at the sample: τ after the
+    # boundary where it was taken, up to and including the sample `timeout` later, 0 after it.
+    assert any(b < s.step <= cut for s in samples) and any(s.step > cut for s in samples)
     for s in samples:
-        assert s.effort == (tau if s.step <= cut else (0.0, 0.0)), (s.step, s.effort)
+        assert s.effort == (tau if b < s.step <= cut else (0.0, 0.0)), (s.step, s.effort)
     # A new valid command brings the torque back.
-    step = h.send_and_wait((0.5, 0.5))
+    step = h.send_and_wait((0.5, 0.5), exact=False)
     h.until_step(step + 500)
     assert any(s.effort == (0.5, 0.5) for s in h.after(step))
 
 
 def test_timeout_disabled_keeps_the_command(ros_context, executor):
     h = Harness(ros_context, executor, real_time_factor=FAST, command_timeout=0.0)
-    step = h.send_and_wait((0.1, 0.2))
+    step = h.send_and_wait((0.1, 0.2), exact=False)
     h.until_step(step + 5000)  # 5 s of simulated time without a new command
     assert all(s.effort == (0.1, 0.2) for s in h.after(step))
 
@@ -309,41 +378,46 @@ def test_bad_commands_leave_the_last_valid_one_applied(ros_context, executor):
     rosout = []
     from rcl_interfaces.msg import Log
     h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
-    start = h.send_and_wait(good)
+    start = h.send_and_wait(good, exact=False)
     h.until_step(start + 10)
-    before = len(h.commands_taken)
+    sent_at = h.samples[-1].step
     for data in BAD_COMMANDS:
         h.send(data)
-    h.spin_until(lambda: len(h.commands_taken) == before + len(BAD_COMMANDS), what="the bad commands to be taken")
-    last_bad = h.commands_taken[-1]
-    with h.sim.lock:
-        assert h.sim.simulator.last_command == good
-    # The node keeps publishing, still applying the last valid command.
-    h.until_step(last_bad + 1000)
-    assert all(s.effort == good for s in h.samples if s.step > start)
-    assert all(math.isfinite(v) for s in h.samples for v in s.x)
+    # The node keeps publishing, still applying the last valid command ...
+    h.until_step(sent_at + 1000)
     # ... and says what was wrong (the warning is throttled: at least the first one).
-    h.spin_until(lambda: any("rejected effort command" in m.msg for m in rosout), what="the warning on /rosout")
+    h.spin_until(lambda: any("rejected effort command" in m.msg for m in rosout),
+                 what="the warning on /rosout")
     warning = next(m for m in rosout if "rejected effort command" in m.msg)
     assert warning.name == "simulator" and "finite" in warning.msg
-    # A valid command is still taken afterwards.
-    step = h.send_and_wait((-0.2, 0.1))
+    # A valid command is still taken afterwards. Commands from one publisher are taken in
+    # order, so every bad one was taken before it: up to its boundary, the good one applied.
+    step = h.send_and_wait((-0.2, 0.1), exact=False)
+    assert step >= sent_at + 1000
+    assert all(s.effort == good for s in h.samples if start < s.step <= step)
+    assert all(math.isfinite(v) for s in h.samples for v in s.x)
     h.until_step(step + 10)
     assert h.after(step)[0].effort == (-0.2, 0.1)
 
 
 def test_bad_commands_do_not_refresh_the_timeout(ros_context, executor):
-    h = Harness(ros_context, executor, autostart=False, real_time_factor=QUICK, command_timeout=0.1)
-    h.send_and_wait((1.0, 1.0))
-    for data in BAD_COMMANDS:
+    """Bad commands taken after a good one (at later sample boundaries) leave its timeout
+    counting from the good one. In real time, so that they are surely taken within it."""
+    from rcl_interfaces.msg import Log
+
+    timeout = 500  # steps: command_timeout 0.5 s
+    h = Harness(ros_context, executor, real_time_factor=1.0, command_timeout=timeout / 1000)
+    rosout = []
+    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    good = h.send_and_wait((1.0, 1.0))
+    for data in BAD_COMMANDS:  # (sent once the good one shows: taken at a later boundary)
         h.send(data)
-    h.spin_until(lambda: len(h.commands_taken) == 1 + len(BAD_COMMANDS))
-    h.sim.start()
-    h.until_step(300)
-    assert any(0 < s.step <= 100 for s in h.samples) and any(s.step > 100 for s in h.samples)
-    for s in h.samples:
-        if s.step > 0:
-            assert s.effort == ((1.0, 1.0) if s.step <= 100 else (0.0, 0.0)), s.step
+    h.spin_until(lambda: any("rejected effort command" in m.msg for m in rosout), what="the bad commands")
+    h.until_step(good + timeout + 200)
+    after = h.after(good)
+    assert any(s.step <= good + timeout for s in after) and any(s.step > good + timeout for s in after)
+    for s in after:
+        assert s.effort == ((1.0, 1.0) if s.step <= good + timeout else (0.0, 0.0)), s.step
 
 
 def test_wait_for_command_holds_exactly_still_then_releases(ros_context, executor):
@@ -368,11 +442,9 @@ def test_wait_for_command_holds_exactly_still_then_releases(ros_context, executo
 def test_reset_restores_the_initial_state_and_clears_commands(ros_context, executor):
     h = Harness(ros_context, executor, real_time_factor=QUICK, command_timeout=0.0,
                 initial_positions=list(X0[:2]), initial_velocities=list(X0[2:]), **ARM)
-    h.send_and_wait((5.0, 5.0))
-    h.until_step(h.commands_taken[-1] + 700)
-    response = h.call(h.reset_cli, Trigger.Request())
-    assert response.success and response.message
-    reset_step = h.resets_done[-1]
+    pushed = h.send_and_wait((5.0, 5.0), exact=False)
+    h.until_step(pushed + 700)
+    reset_step = h.reset_and_wait(lambda s: s.effort == (0.0, 0.0))  # commands cleared
     h.until_step(reset_step + 1000)
     ref = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, 1000)  # from the initial state, zero torque
     after = [s for s in h.after(reset_step) if s.step <= reset_step + 1000]
@@ -385,13 +457,16 @@ def test_reset_restores_the_initial_state_and_clears_commands(ros_context, execu
 def test_reset_with_wait_for_command_holds_again(ros_context, executor):
     h = Harness(ros_context, executor, real_time_factor=FAST, wait_for_command=True, command_timeout=0.0,
                 initial_positions=[0.1, 0.2], **ARM)
-    h.send_and_wait((0.0, 0.0))
-    h.until_step(h.commands_taken[-1] + 500)
+    held = (0.1, 0.2, 0.0, 0.0)
+    since = len(h.samples)
+    h.send((0.0, 0.0))  # (the effort it shows is 0 as when held: the release shows in the state)
+    moving = h.first_sample(lambda s: s.x != held, since, what="the release")
+    released = h.boundary_before(moving, exact=False)
+    h.until_step(released + 500)
     assert h.samples[-1].x[:2] != (0.1, 0.2)  # released: it fell
-    h.call(h.reset_cli, Trigger.Request())
-    step = h.resets_done[-1]
+    step = h.reset_and_wait(lambda s: s.x == held, exact=False)
     h.until_step(step + 2000)
-    assert all(s.x == (0.1, 0.2, 0.0, 0.0) for s in h.after(step))
+    assert all(s.x == held for s in h.after(step))
 
 
 def test_pause_stops_integration_and_resume_continues_seamlessly(ros_context, executor):
@@ -435,44 +510,106 @@ def test_pause_in_real_time_mode_does_not_catch_up_afterwards(ros_context, execu
 
 
 # ------------------------------------------------------------------------- parameters
+# The machinery common to every node (types, ranges, fixed parameters, integer literals,
+# empty and unset lists, descriptors, atomic changes) is tested once, in
+# test_ros_params.py; here what is the simulator's own.
+
+RANGES = {s.name: s.range for s in SIM_SPECS}
+FIXED = "is fixed after start-up; restart the node with -p {0}:=<value>"
+
+
+def out_of_range(name, got):
+    """The refusal of a value outside a parameter's declared range (bounds from SPECS)."""
+    lo, hi = RANGES[name]
+    return f"parameter '{name}' must be finite and between {lo:.15g} and {hi:.15g} (got {got})"
+
+
+def test_specs_are_the_interface_table():
+    """Names, defaults, ranges and fixed parameters as interface.md lists them."""
+    specs = {s.name: s for s in SIM_SPECS}
+    assert {n: specs[n].default for n in specs} == {
+        "masses": [1.0, 1.0], "lengths": [1.0, 1.0], "gravity": 9.81, "joint_names": ["joint1", "joint2"],
+        "physics_rate": 1000.0, "publish_rate": 100.0, "integrator": "rk4", "initial_positions": [0.0, 0.0],
+        "initial_velocities": [0.0, 0.0], "damping": [0.0, 0.0], "effort_limits": [100.0, 100.0],
+        "command_timeout": 0.5, "wait_for_command": False, "real_time_factor": 1.0, "publish_clock": False,
+        "lockstep": False, "lockstep_timeout": 1.0}
+    assert {n for n, spec in specs.items() if spec.read_only} == \
+        {"physics_rate", "wait_for_command", "publish_clock", "lockstep"}
+    assert {n: spec.range for n, spec in specs.items() if spec.range} == {
+        "gravity": (-1000.0, 1000.0), "physics_rate": (1.0, 1e6), "publish_rate": (1.0, 1e6),
+        "command_timeout": (0.0, 1e9), "real_time_factor": (0.0, 1e6), "lockstep_timeout": (0.0, 1e9)}
+    from twor_sim.integrators import INTEGRATORS
+
+    assert specs["integrator"].description.endswith(" | ".join(INTEGRATORS))
+
+
+def test_build_config_maps_every_parameter_to_the_configuration():
+    """The node's configuration building (no ROS): each parameter to its field."""
+    from twor_sim.simulator_node import build_config
+
+    values = {"masses": [1.5, 2.5], "lengths": [0.7, 0.3], "gravity": 3.5, "joint_names": ["a", "b"],
+              "physics_rate": 2000.0, "publish_rate": 50.0, "integrator": "symplectic_euler",
+              "initial_positions": [0.25, -0.5], "initial_velocities": [1.0, -2.0], "damping": [0.1, 0.2],
+              "effort_limits": [5.0, float("inf")], "command_timeout": 2.0, "wait_for_command": True,
+              "real_time_factor": 4.0, "publish_clock": True, "lockstep": True, "lockstep_timeout": 0.5}
+    cfg = build_config(values)
+    s, t, p = cfg.sim, cfg.timing, cfg.sim.params
+    assert (p.m1, p.m2, p.l1, p.l2, p.g) == (1.5, 2.5, 0.7, 0.3, 3.5)
+    assert (s.physics_rate, s.integrator, s.initial_positions, s.initial_velocities, s.damping,
+            s.effort_limits, s.command_timeout, s.wait_for_command) == \
+        (2000.0, "symplectic_euler", (0.25, -0.5), (1.0, -2.0), (0.1, 0.2), (5.0, float("inf")), 2.0, True)
+    assert (t.physics_rate, t.publish_rate, t.real_time_factor, t.lockstep, t.lockstep_timeout) == \
+        (2000.0, 50.0, 4.0, True, 0.5)
+    assert (cfg.joint_names, cfg.publish_clock) == (("a", "b"), True)
 
 
 def graph_has_node(h_node, name):
     return name in h_node.get_node_names()
 
 
-@pytest.mark.parametrize("name, value", [
-    ("masses", [0.0, 1.0]),
-    ("masses", [1.0]),
-    ("masses", [1.0, float("nan")]),
-    ("masses", None),  # None: no type, as `-p masses:=[]` or YAML `masses: []` arrive
-    ("lengths", [-1.0, 1.0]),
-    ("gravity", float("nan")),
-    ("gravity", 5000.0),
-    ("gravity", "strong"),
-    ("gravity", None),
-    ("physics_rate", 0.0),
-    ("publish_rate", 2000.0),
-    ("publish_rate", 0.0),
-    ("integrator", "euler"),
-    ("integrator", None),
-    ("initial_positions", [float("inf"), 0.0]),
-    ("initial_velocities", [0.0]),
-    ("damping", [-0.1, 0.0]),
-    ("effort_limits", [0.0, 1.0]),
-    ("command_timeout", -1.0),
-    ("real_time_factor", -1.0),
-    ("joint_names", ["a", "a"]),
-    ("joint_names", ["a", ""]),
-    ("joint_names", None),
-    ("wait_for_command", "yes"),
-])
-def test_invalid_parameters_are_refused_at_startup(ros_context, name, value):
+# The simulator's own rules, each refused with a sentence naming the parameter.
+STARTUP_REFUSALS = [
+    ("masses", [0.0, 1.0], "parameter 'masses' must be > 0 (got [0.0, 1.0])"),
+    ("masses", [1.0], "parameter 'masses' must have exactly 2 values (got 1: [1.0])"),
+    ("masses", [1.0, float("nan")], "parameter 'masses' must be finite (got [1.0, nan])"),
+    ("lengths", [-1.0, 1.0], "parameter 'lengths' must be > 0 (got [-1.0, 1.0])"),
+    ("physics_rate", 0.0, out_of_range("physics_rate", "0")),
+    ("physics_rate", float("inf"), out_of_range("physics_rate", "inf")),
+    ("publish_rate", 2000.0, "parameter 'publish_rate' must be >= 1 and <= physics_rate (1000) (got 2000)"),
+    ("publish_rate", 0.0, out_of_range("publish_rate", "0")),
+    ("integrator", "euler", "parameter 'integrator' must be one of rk4, symplectic_euler (got 'euler')"),
+    ("initial_positions", [float("inf"), 0.0],
+     "parameter 'initial_positions' must be finite (got [inf, 0.0])"),
+    ("initial_positions", None, "parameter 'initial_positions' must have exactly 2 values (got 0: [])"),
+    ("initial_positions", [True, False],
+     "parameter 'initial_positions' must be a list of doubles (got the bool list [true, false])"),
+    ("initial_velocities", [0.0], "parameter 'initial_velocities' must have exactly 2 values (got 1: [0.0])"),
+    ("damping", [-0.1, 0.0], "parameter 'damping' must be >= 0 (got [-0.1, 0.0])"),
+    ("effort_limits", [0.0, 1.0], "parameter 'effort_limits' must be > 0 (got [0.0, 1.0])"),
+    ("command_timeout", -1, out_of_range("command_timeout", "-1")),
+    ("real_time_factor", -1.0, out_of_range("real_time_factor", "-1")),
+    ("real_time_factor", float("-inf"), out_of_range("real_time_factor", "-inf")),
+    ("joint_names", ["a", "a"],
+     "parameter 'joint_names' must be 2 distinct non-empty names (got ['a', 'a'])"),
+    ("joint_names", ["a", ""], "parameter 'joint_names' must be 2 distinct non-empty names (got ['a', ''])"),
+    ("wait_for_command", "yes",
+     "parameter 'wait_for_command' must be a bool (true or false) (got the string 'yes')"),
+    ("publish_clock", 1, "parameter 'publish_clock' must be a bool (true or false) (got the integer 1)"),
+]
+
+
+def assert_sentence(reason, expected):
+    assert reason == expected
+    assert "\n" not in reason and "Traceback" not in reason
+
+
+@pytest.mark.parametrize("name, value, expected", STARTUP_REFUSALS)
+def test_invalid_parameters_are_refused_at_startup(ros_context, name, value, expected):
     watcher = Node("watcher", context=ros_context)
     try:
-        with pytest.raises(ConfigurationError, match=f"^parameter '{name}' ") as excinfo:
+        with pytest.raises(ConfigurationError) as excinfo:
             SimulatorNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
-        assert "\n" not in str(excinfo.value)
+        assert_sentence(str(excinfo.value), expected)
         # The refused node does not linger half-started in the ROS graph (with its
         # parameter services): a valid node built after it is seen, it is not.
         ok = SimulatorNode(node_name="valid_sim", context=ros_context, autostart=False)
@@ -485,108 +622,26 @@ def test_invalid_parameters_are_refused_at_startup(ros_context, name, value):
         watcher.destroy_node()
 
 
-RANGES = {s.name: s.range for s in SIM_SPECS}
+def test_the_shipped_configuration_starts_the_node_and_loads_again_at_run_time():
+    """config/twor_sim.yaml: every value reaches the node with its type; loading it again at
+    run time (`ros2 param load`, fixed parameters included, at the values they have) is
+    accepted."""
+    import yaml
 
+    from conftest import REPO
 
-def out_of_range(name, got):
-    """The refusal of a value outside a parameter's declared range (bounds from SPECS)."""
-    lo, hi = RANGES[name]
-    return f"parameter '{name}' must be finite and between {lo:.15g} and {hi:.15g} (got {got})"
-
-
-# Expected refusals: a sentence of the binding's own (type, range, unset, fixed after
-# start-up), compared whole; one ending in "..." comes from the node's build_config and
-# is compared by its beginning (its wording belongs to simulator_node).
-STARTUP_REFUSALS = [
-    ("masses", None, "parameter 'masses' must have exactly 2 values (got 0: [])"),
-    ("masses", [], "parameter 'masses' must have exactly 2 values (got 0: [])"),
-    ("masses", ["a", "b"], "parameter 'masses' must be a list of doubles (got the string list ['a', 'b'])"),
-    ("masses", 1.0, "parameter 'masses' must be a list of doubles (got the double 1)"),
-    ("gravity", None, "parameter 'gravity' must be a double (got an empty list)"),
-    ("gravity", "strong", "parameter 'gravity' must be a double (got the string 'strong')"),
-    ("gravity", True, "parameter 'gravity' must be a double (got the bool true)"),
-    ("gravity", float("nan"), "parameter 'gravity' must be finite and between -1000 and 1000 (got nan)"),
-    ("gravity", 5000.0, "parameter 'gravity' must be finite and between -1000 and 1000 (got 5000)"),
-    ("gravity", -5000, "parameter 'gravity' must be finite and between -1000 and 1000 (got -5000)"),
-    ("integrator", None, "parameter 'integrator' must be a string (got an empty list)"),
-    ("integrator", 4, "parameter 'integrator' must be a string (got the integer 4)"),
-    ("integrator", "euler", "parameter 'integrator' ..."),
-    ("joint_names", None, "parameter 'joint_names' must be 2 distinct non-empty names (got [])"),
-    ("joint_names", [1, 2], "parameter 'joint_names' must be a list of strings (got the integer list [1, 2])"),
-    ("physics_rate", 0.0, out_of_range("physics_rate", "0")),
-    ("physics_rate", float("inf"), out_of_range("physics_rate", "inf")),
-    ("real_time_factor", float("-inf"), out_of_range("real_time_factor", "-inf")),
-    ("command_timeout", -1, out_of_range("command_timeout", "-1")),
-    ("wait_for_command", "yes", "parameter 'wait_for_command' must be a bool (true or false) (got the string 'yes')"),
-    ("publish_clock", 1, "parameter 'publish_clock' must be a bool (true or false) (got the integer 1)"),
-    ("initial_positions", None, "parameter 'initial_positions' must have exactly 2 values (got 0: [])"),
-    ("initial_positions", [True, False],
-     "parameter 'initial_positions' must be a list of doubles (got the bool list [true, false])"),
-    ("publish_rate", 2000.0, "parameter 'publish_rate' ..."),
-]
-
-
-def assert_sentence(reason, expected):
-    if expected.endswith("..."):
-        assert reason.startswith(expected[:-3]) and len(reason) > len(expected) - 3, reason
-    else:
-        assert reason == expected
-    assert "\n" not in reason and "Traceback" not in reason
-
-
-@pytest.mark.parametrize("name, value, expected", STARTUP_REFUSALS)
-def test_start_up_refusals_are_one_clear_sentence(ros_context, name, value, expected):
-    with pytest.raises(ConfigurationError) as excinfo:
-        SimulatorNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)], autostart=False)
-    assert_sentence(str(excinfo.value), expected)
-
-
-@pytest.mark.parametrize("name, kind", [("masses", "must have exactly 2 values (got 0: [])"),
-                                        ("gravity", "must be a double (got an empty list)"),
-                                        ("integrator", "must be a string (got an empty list)"),
-                                        ("joint_names", "must be 2 distinct non-empty names (got [])")])
-def test_empty_list_on_the_command_line_is_refused_with_a_sentence(name, kind):
-    """`-p name:=[]` through rcl's own argument parsing (it arrives with no type)."""
+    path = REPO / "config/twor_sim.yaml"
+    doc = yaml.safe_load(path.read_text())
+    values = {**doc["/**"]["ros__parameters"], **doc["simulator"]["ros__parameters"]}
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=["--ros-args", "-p", f"{name}:=[]"])
-    try:
-        with pytest.raises(ConfigurationError) as excinfo:
-            SimulatorNode(context=ctx, autostart=False)
-        assert str(excinfo.value) == f"parameter '{name}' {kind}"
-    finally:
-        rclpy.shutdown(context=ctx)
-
-
-def test_yaml_and_command_line_values_of_every_type(ros_context, tmp_path):
-    """A parameters file and -p overrides reach the node with their declared types (double,
-    double[], string, string[], bool), integer literals as doubles, -p over the file."""
-    yaml = tmp_path / "params.yaml"
-    yaml.write_text(
-        "/**:\n  ros__parameters:\n    masses: [1, 2]\n    gravity: 10\n    joint_names: [a, b]\n"
-        "simulator:\n  ros__parameters:\n    integrator: symplectic_euler\n    physics_rate: 2000\n"
-        "    publish_rate: 50.0\n    wait_for_command: true\n    initial_positions: [0.5, -0.25]\n"
-        "    damping: [0.1, 0.2]\n")
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=["--ros-args", "--params-file", str(yaml), "-p", "lengths:=[2, 1]",
-                                  "-p", "gravity:=3", "-p", "publish_clock:=true", "-p", "command_timeout:=2",
-                                  "-p", "joint_names:=[shoulder, elbow]"])
+    rclpy.init(context=ctx, args=["--ros-args", "--params-file", str(path)])
     try:
         sim = SimulatorNode(context=ctx, autostart=False)
-        T = Parameter.Type
-        want = {"masses": (T.DOUBLE_ARRAY, [1.0, 2.0]), "lengths": (T.DOUBLE_ARRAY, [2.0, 1.0]),
-                "gravity": (T.DOUBLE, 3.0), "joint_names": (T.STRING_ARRAY, ["shoulder", "elbow"]),
-                "integrator": (T.STRING, "symplectic_euler"), "physics_rate": (T.DOUBLE, 2000.0),
-                "publish_rate": (T.DOUBLE, 50.0), "wait_for_command": (T.BOOL, True),
-                "publish_clock": (T.BOOL, True), "command_timeout": (T.DOUBLE, 2.0),
-                "initial_positions": (T.DOUBLE_ARRAY, [0.5, -0.25]), "damping": (T.DOUBLE_ARRAY, [0.1, 0.2])}
-        for name, (type_, value) in want.items():
-            p = sim.get_parameter(name)
-            assert p.type_ == type_, name
-            assert (list(p.value) if isinstance(value, list) else p.value) == value, name
-            assert sim.describe_parameter(name).type == type_.value, name
-        c = sim.simulator.config
-        assert (c.params.m2, c.params.l1, c.params.g, c.physics_rate, c.integrator, c.damping) == \
-            (2.0, 2.0, 3.0, 2000.0, "symplectic_euler", (0.1, 0.2))
+        for name, value in values.items():
+            got = sim.get_parameter(name).value
+            assert (list(got) if isinstance(value, list) else got) == value, name
+        results = sim.set_parameters([Parameter(name, value=value) for name, value in values.items()])
+        assert all(r.successful for r in results), [r.reason for r in results]
         sim.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
@@ -597,170 +652,80 @@ def test_integer_literals_are_accepted_for_doubles_at_startup(ros_context, execu
                 gravity=10, masses=[1, 2], lengths=[1, 1], physics_rate=500, publish_rate=50,
                 initial_positions=[0, 1], damping=[0, 0])
     for name, value in [("gravity", 10.0), ("masses", [1.0, 2.0]), ("physics_rate", 500.0),
-                        ("real_time_factor", 20.0), ("command_timeout", 0.0), ("initial_positions", [0.0, 1.0])]:
+                        ("real_time_factor", 20.0), ("command_timeout", 0.0),
+                        ("initial_positions", [0.0, 1.0])]:
         p = h.sim.get_parameter(name)
         assert p.type_ in (Parameter.Type.DOUBLE, Parameter.Type.DOUBLE_ARRAY), name
         assert list(np.atleast_1d(p.value)) == list(np.atleast_1d(value)), name
-    p = h.sim.simulator.config.params
-    assert (p.m1, p.m2, p.l1, p.l2, p.g) == (1.0, 2.0, 1.0, 1.0, 10.0)
-    # ... and the node runs with them: 1 s at 500 Hz, g = 10.
+    # ... and the node runs with them: 1 s at 500 Hz, g = 10 (so its model is m = (1, 2), L = (1, 1)).
     ref = rk4_reference(closed_form_accel(1.0, 2.0, 1.0, 1.0, 10.0), (0.0, 1.0, 0.0, 0.0), 1.0 / 500, 500)
     h.sim.start()
     h.until_step(500)
     assert deviation([s for s in h.samples if s.step <= 500], ref) < TOL
 
 
-T = Parameter.Type
-FIXED = "is fixed after start-up; restart the node with -p {0}:=<value>"
-
-
 @pytest.mark.parametrize("param, expected", [
-    (Parameter("masses", value=[0.0, 1.0]), "parameter 'masses' ..."),
-    (Parameter("masses", value=[0, 1]), "parameter 'masses' ..."),  # integer array: coerced, then refused as <= 0
-    (Parameter("masses", value="abc"), "parameter 'masses' must be a list of doubles (got the string 'abc')"),
-    # `ros2 param set masses "[]"` sends an empty bool[]: taken as an empty list of doubles
-    (Parameter("masses", T.BOOL_ARRAY, []), "parameter 'masses' must have exactly 2 values (got 0: [])"),
-    (Parameter("masses"), "parameter 'masses' cannot be unset or deleted"),  # NOT_SET: `ros2 param delete`
-    (Parameter("lengths", value=[1.0, 2.0, 3.0]), "parameter 'lengths' ..."),
-    (Parameter("gravity", value=float("inf")),
-     "parameter 'gravity' must be finite and between -1000 and 1000 (got inf)"),
-    (Parameter("gravity", value=float("nan")),
-     "parameter 'gravity' must be finite and between -1000 and 1000 (got nan)"),
-    (Parameter("gravity", value=5000), "parameter 'gravity' must be finite and between -1000 and 1000 (got 5000)"),
-    (Parameter("gravity", value="strong"), "parameter 'gravity' must be a double (got the string 'strong')"),
-    (Parameter("gravity", value=[9.81]), "parameter 'gravity' must be a double (got the double list [9.81])"),
-    (Parameter("gravity"), "parameter 'gravity' cannot be unset or deleted"),
-    (Parameter("publish_rate", value=5000.0), "parameter 'publish_rate' ..."),
+    (Parameter("masses", value=[0.0, 1.0]), "parameter 'masses' must be > 0 (got [0.0, 1.0])"),
+    (Parameter("lengths", value=[1.0, 2.0, 3.0]),
+     "parameter 'lengths' must have exactly 2 values (got 3: [1.0, 2.0, 3.0])"),
+    (Parameter("publish_rate", value=5000.0),
+     "parameter 'publish_rate' must be >= 1 and <= physics_rate (1000) (got 5000)"),
     (Parameter("publish_rate", value=0.0), out_of_range("publish_rate", "0")),
-    (Parameter("integrator", value="euler"), "parameter 'integrator' ..."),
-    (Parameter("integrator", value=[]), "parameter 'integrator' must be a string (got an empty list)"),
-    (Parameter("damping", value=[-1.0, 0.0]), "parameter 'damping' ..."),
-    (Parameter("effort_limits", value=[1.0, -1.0]), "parameter 'effort_limits' ..."),
+    (Parameter("integrator", value="euler"),
+     "parameter 'integrator' must be one of rk4, symplectic_euler (got 'euler')"),
+    (Parameter("damping", value=[-1.0, 0.0]), "parameter 'damping' must be >= 0 (got [-1.0, 0.0])"),
+    (Parameter("effort_limits", value=[1.0, -1.0]),
+     "parameter 'effort_limits' must be > 0 (got [1.0, -1.0])"),
     (Parameter("command_timeout", value=float("nan")), out_of_range("command_timeout", "nan")),
     (Parameter("command_timeout", value=-1), out_of_range("command_timeout", "-1")),
     (Parameter("real_time_factor", value=-2.0), out_of_range("real_time_factor", "-2")),
-    (Parameter("joint_names", value=["j", "j"]), "parameter 'joint_names' must be 2 distinct non-empty names ..."),
-    (Parameter("joint_names", value=[1, 2]),
-     "parameter 'joint_names' must be a list of strings (got the integer list [1, 2])"),
-    (Parameter("initial_positions", value=[float("nan"), 0.0]), "parameter 'initial_positions' ..."),
-    # fixed after start-up, whatever the value
+    (Parameter("joint_names", value=["j", "j"]),
+     "parameter 'joint_names' must be 2 distinct non-empty names (got ['j', 'j'])"),
+    (Parameter("initial_positions", value=[float("nan"), 0.0]),
+     "parameter 'initial_positions' must be finite (got [nan, 0.0])"),
+    # fixed after start-up
     (Parameter("physics_rate", value=500.0), "parameter 'physics_rate' " + FIXED.format("physics_rate")),
-    (Parameter("physics_rate", value="fast"), "parameter 'physics_rate' " + FIXED.format("physics_rate")),
-    (Parameter("physics_rate"), "parameter 'physics_rate' cannot be unset or deleted"),
-    (Parameter("wait_for_command", value=True), "parameter 'wait_for_command' " + FIXED.format("wait_for_command")),
+    (Parameter("wait_for_command", value=True),
+     "parameter 'wait_for_command' " + FIXED.format("wait_for_command")),
     (Parameter("publish_clock", value=True), "parameter 'publish_clock' " + FIXED.format("publish_clock")),
 ])
-def test_invalid_parameters_are_refused_at_run_time(ros_context, executor, param, expected):
-    h = Harness(ros_context, executor, real_time_factor=FAST)
-    names = ("masses", "gravity", param.name)
-    before = {n: h.sim.get_parameter(n) for n in names}
-    described = {n: h.sim.describe_parameter(n).type for n in names}
-    config = h.sim.simulator.config
-
-    def unchanged():
-        for n, p in before.items():
-            now = h.sim.get_parameter(n)
-            assert now.type_ == p.type_, n
-            assert np.array_equal(np.atleast_1d(now.value), np.atleast_1d(p.value)), n
-            assert h.sim.describe_parameter(n).type == described[n], n  # `ros2 param describe` too
-        assert h.sim.simulator.config == config
-
-    (result,) = h.set_params(param)  # through the parameter service, as `ros2 param set` does
-    assert not result.successful
-    assert_sentence(result.reason, expected)
-    unchanged()
-    # Also when called in-process, alone and atomically with a valid change.
-    (result,) = h.sim.set_parameters([param])
-    assert not result.successful
-    assert_sentence(result.reason, expected)
-    result = h.sim.set_parameters_atomically([Parameter("gravity", value=1.5), param])
-    assert not result.successful
-    assert_sentence(result.reason, expected)
-    unchanged()
+def test_invalid_parameters_are_refused_at_run_time(ros_context, param, expected):
+    sim = SimulatorNode(context=ros_context, autostart=False)
+    try:
+        before = {n: sim.get_parameter(n).value for n in ("masses", param.name)}
+        (result,) = sim.set_parameters([param])
+        assert not result.successful
+        assert_sentence(result.reason, expected)
+        result = sim.set_parameters_atomically([Parameter("gravity", value=1.5), param])
+        assert not result.successful
+        assert_sentence(result.reason, expected)
+        for n, value in before.items():
+            assert np.array_equal(np.atleast_1d(sim.get_parameter(n).value), np.atleast_1d(value)), n
+        assert sim.get_parameter("gravity").value == 9.81
+    finally:
+        sim.destroy_node()
 
 
-def test_fixed_parameters_say_how_to_change_them(ros_context, executor):
-    h = Harness(ros_context, executor, real_time_factor=FAST)
-    (result,) = h.set_params(Parameter("physics_rate", value=2000.0))
-    assert not result.successful
-    assert result.reason == ("parameter 'physics_rate' is fixed after start-up; "
-                             "restart the node with -p physics_rate:=<value>")
-    assert h.sim.get_parameter("physics_rate").value == 1000.0
-    # Setting a fixed parameter to the value it has is a no-op, not an error (so
-    # `ros2 param load` of the start-up file works); 1000 is the integer literal.
-    results = h.set_params(Parameter("physics_rate", value=1000), Parameter("wait_for_command", value=False),
-                           Parameter("publish_clock", value=False))
-    assert all(r.successful for r in results), [r.reason for r in results]
-    assert h.sim.get_parameter("physics_rate").type_ == Parameter.Type.DOUBLE
-
-
-def test_run_time_changes_of_every_type_are_accepted(ros_context, executor):
-    """double, double[], string, string[] and bool (a fixed one, to the value it has)
-    through the parameter service; each keeps its type."""
-    h = Harness(ros_context, executor, real_time_factor=FAST)
-    results = h.set_params(Parameter("gravity", value=2.5), Parameter("masses", value=[2.0, 3.0]),
-                           Parameter("integrator", value="symplectic_euler"),
-                           Parameter("joint_names", value=["a", "b"]), Parameter("wait_for_command", value=False))
-    assert all(r.successful for r in results), [r.reason for r in results]
-    for name, type_ in [("gravity", T.DOUBLE), ("masses", T.DOUBLE_ARRAY), ("integrator", T.STRING),
-                        ("joint_names", T.STRING_ARRAY), ("wait_for_command", T.BOOL)]:
-        assert h.sim.get_parameter(name).type_ == type_, name
-        assert h.sim.describe_parameter(name).type == type_.value, name
-    c = h.sim.simulator.config
-    assert (c.params.g, c.params.m1, c.params.m2, c.integrator) == (2.5, 2.0, 3.0, "symplectic_euler")
-
-
-def test_descriptors_for_ros2_param_describe(ros_context, executor):
-    """What `ros2 param describe` and `ros2 param get` show, through the node's services."""
-    h = Harness(ros_context, executor, real_time_factor=FAST)
-    names = ["gravity", "physics_rate", "masses", "integrator", "joint_names", "publish_clock", "command_timeout"]
-    h.set_params(Parameter("gravity", value="strong"))  # refused: must not change the type shown
-
-    def ask(call):
-        assert h.params.wait_for_services(timeout_sec=10.0)
-        future = call()
-        h.spin_until(future.done, what="a parameter service")
-        return future.result()
-
-    d = {n: x for n, x in zip(names, ask(lambda: h.params.describe_parameters(names)).descriptors)}
-    types = ask(lambda: h.params.get_parameter_types(names)).types
-    assert [T(t) for t in types] == [T.DOUBLE, T.DOUBLE, T.DOUBLE_ARRAY, T.STRING, T.STRING_ARRAY,
-                                     T.BOOL, T.DOUBLE]
-    assert [T(d[n].type) for n in names] == [T(t) for t in types]
-    g = d["gravity"]
-    assert g.description.startswith("gravity (m/s^2)")
-    assert [(r.from_value, r.to_value) for r in g.floating_point_range] == [(-1000.0, 1000.0)]
-    assert g.additional_constraints == "must be a double (integers accepted), finite and between -1000 and 1000"
-    lo, hi = RANGES["physics_rate"]
-    assert [(r.from_value, r.to_value) for r in d["physics_rate"].floating_point_range] == [(lo, hi)]
-    for n in ("physics_rate", "publish_clock"):
-        assert d[n].additional_constraints.endswith("; fixed after start-up"), n
-    assert d["publish_clock"].additional_constraints == "must be a bool (true or false); fixed after start-up"
-    assert d["masses"].additional_constraints == "must be a list of doubles (integers accepted)"
-    assert d["joint_names"].additional_constraints == "must be a list of strings"
-    values = ask(lambda: h.params.get_parameters(names)).values
-    assert values[0].double_value == 9.81 and list(values[2].double_array_value) == [1.0, 1.0]
-
-
-def test_integer_literals_are_accepted_at_run_time(ros_context, executor):
-    h = Harness(ros_context, executor, real_time_factor=FAST)
-    results = h.set_params(Parameter("gravity", value=3), Parameter("masses", value=[2, 3]),
-                           Parameter("command_timeout", value=1))
-    assert all(r.successful for r in results), [r.reason for r in results]
-    assert h.sim.get_parameter("gravity").type_ == Parameter.Type.DOUBLE
-    assert h.sim.get_parameter("gravity").value == 3.0
-    assert list(h.sim.get_parameter("masses").value) == [2.0, 3.0]
-    c = h.sim.simulator.config
-    assert (c.params.g, c.params.m1, c.params.m2, c.command_timeout) == (3.0, 2.0, 3.0, 1.0)
+def test_descriptors_say_what_is_fixed_and_the_ranges(ros_context):
+    sim = SimulatorNode(context=ros_context, autostart=False)
+    try:
+        lo, hi = RANGES["physics_rate"]
+        d = sim.describe_parameter("physics_rate")
+        assert [(r.from_value, r.to_value) for r in d.floating_point_range] == [(lo, hi)]
+        assert d.additional_constraints.endswith("; fixed after start-up")
+        assert sim.describe_parameter("publish_clock").additional_constraints == \
+            "must be a bool (true or false); fixed after start-up"
+        assert sim.describe_parameter("integrator").additional_constraints == "must be a string"
+    finally:
+        sim.destroy_node()
 
 
 def test_run_time_changes_of_gravity_damping_and_limits_take_effect(ros_context, executor):
     tau = (1.0, -1.0)
     h = Harness(ros_context, executor, autostart=False, real_time_factor=QUICK, command_timeout=0.0,
                 initial_positions=list(X0[:2]), initial_velocities=list(X0[2:]), **ARM)
-    h.send_and_wait(tau)
-    h.sim.start()
-    h.until_step(400)
+    b = h.send_and_wait(tau, start=True)
+    h.until_step(b + 400)
     change = h.pause(True)
     results = h.set_params(Parameter("gravity", value=3), Parameter("damping", value=[0.4, 0.2]),
                            Parameter("effort_limits", value=[0.5, 0.25]))
@@ -769,16 +734,16 @@ def test_run_time_changes_of_gravity_damping_and_limits_take_effect(ros_context,
     h.pause(False)
     n = change + 800
     h.until_step(n)
-    phase1 = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, change, torque=tau)
+    phase1 = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, change, torque=switched(b, tau))
     phase2 = rk4_reference(closed_form_accel(1.0, 2.0, 0.8, 0.6, 3.0), phase1[-1], 1e-3, n - change,
-                 torque=(0.5, -0.25), damping=(0.4, 0.2))
+                           torque=(0.5, -0.25), damping=(0.4, 0.2))
     ref = np.vstack([phase1, phase2[1:]])
-    unchanged = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=tau)
+    unchanged = rk4_reference(closed_form_accel(*ARM_ARGS), X0, 1e-3, n, torque=switched(b, tau))
     assert np.max(np.abs(ref[-1] - unchanged[-1])) > 0.05  # the change matters
     samples = [s for s in h.samples if s.step <= n]
     assert deviation(samples, ref) < TOL
     for s in samples:
-        assert s.effort == (tau if s.step <= change else (0.5, -0.25)), s.step
+        assert s.effort == ((0.0, 0.0) if s.step <= b else tau if s.step <= change else (0.5, -0.25)), s.step
 
 
 @pytest.mark.parametrize("rtf", [FAST, QUICK])
@@ -815,9 +780,10 @@ def test_clock_in_fast_mode_advances_with_the_stamps(ros_context, executor):
     h = Harness(ros_context, executor, real_time_factor=FAST, publish_clock=True)
     assert h.sim.start_time_ns == 0
     h.node.create_subscription(
-        Clock, "/clock", lambda m: h.clock.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec),
+        Clock, "/clock", lambda m: h.clock.append(stamp_to_ns(m.clock)),
         QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
-    user = Node("sim_time_user", context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
+    user = Node("sim_time_user", context=ros_context,
+                parameter_overrides=[Parameter("use_sim_time", value=True)])
     executor.add_node(user)
     wall0 = time.monotonic()
     h.spin_until(lambda: len(h.clock) > 20 and h.clock[-1] > 2_000_000_000 and h.samples
@@ -832,7 +798,8 @@ def test_clock_in_fast_mode_advances_with_the_stamps(ros_context, executor):
     # simulated time (fast mode loses messages in between, but never the newest).
     paused_at = h.pause(True)
     t = paused_at * 1_000_000
-    h.spin_until(lambda: h.clock[-1] == t and h.samples[-1].ns == t and user.get_clock().now().nanoseconds == t,
+    h.spin_until(lambda: h.clock[-1] == t and h.samples[-1].ns == t
+                 and user.get_clock().now().nanoseconds == t,
                  what=f"/clock, the stamps and a use_sim_time node all at {t} ns")
     assert t > 2_000_000_000
 
@@ -856,7 +823,8 @@ def test_real_time_mode_tracks_wall_time(ros_context, executor):
     a, b = h.samples[0], h.samples[-1]
     ratio = (b.ns - a.ns) * 1e-9 / (b.wall - a.wall)
     print(f"real time: simulated/wall = {ratio:.4f} over {b.wall - a.wall:.2f} s, {len(h.samples)} samples")
-    assert abs(ratio - 1.0) < 0.05  # loose: receive-time jitter on a loaded 2-core machine; `make bench` measures it
+    # loose: receive-time jitter on a loaded 2-core machine; `make bench` measures it
+    assert abs(ratio - 1.0) < 0.05
     # Every sample arrives (100 Hz is easy to keep up with), 10 ms of simulated time apart.
     assert {y.step - x.step for x, y in zip(h.samples, h.samples[1:])} == {10}
     # And stamps are wall-clock times: start time + simulated time tracks the system clock.
@@ -945,41 +913,74 @@ def test_publish_rate_below_one_hertz_is_refused():
     assert e.value.as_parameter().startswith("parameter 'publish_rate' must be >= 1 ")
 
 
-def test_a_failing_physics_thread_shuts_the_node_down(ros_context):
+class InstrumentedSimulator(Simulator):
+    """The Simulator with test hooks (a failure to raise, a stall, a sign of the first
+    step), put in place of the class the node module builds (fixture ``instrumented``), so
+    that the node need not expose its Simulator to be tested under faults."""
+
+    def __init__(self, config) -> None:
+        super().__init__(config)
+        self.failure: Exception | None = None
+        self.stall_s = 0.0
+        self.stalled_at: int | None = None
+        self.entered = threading.Event()
+        self.step_calls = 0
+
+    def step(self, n: int = 1) -> None:
+        self.entered.set()
+        self.step_calls += 1
+        if self.failure is not None:
+            raise self.failure
+        if self.stall_s:  # the process stalls (inside a sample, with the node's lock held)
+            self.stalled_at, seconds, self.stall_s = self.steps, self.stall_s, 0.0
+            time.sleep(seconds)
+        super().step(n)
+
+
+@pytest.fixture
+def instrumented(monkeypatch):
+    """Nodes built during the test simulate with InstrumentedSimulator; returns the list of
+    the simulators built, in order."""
+    import twor_sim.simulator_node as module
+
+    built: list[InstrumentedSimulator] = []
+
+    def make(config):
+        sim = InstrumentedSimulator(config)
+        built.append(sim)
+        return sim
+
+    monkeypatch.setattr(module, "Simulator", make)
+    return built
+
+
+def test_a_failing_physics_thread_shuts_the_node_down(ros_context, instrumented):
     """An unexpected error in the physics thread must not leave a node running without
     physics: it is logged (FATAL) and the node's context goes down."""
     sim = SimulatorNode(context=ros_context, autostart=False,
                         parameter_overrides=[Parameter("real_time_factor", value=QUICK)])
     try:
-        calls = []
-
-        def broken_step(n=1):
-            calls.append(n)
-            raise RuntimeError("injected failure")
-
-        sim.simulator.step = broken_step
+        (simulator,) = instrumented
+        simulator.failure = RuntimeError("injected failure")
         assert not sim.failed
         sim.start()
-        wait_until(lambda: not ros_context.ok(), 5.0, "the context to go down after the physics thread failed")
-        assert sim.failed and calls
+        wait_until(lambda: not ros_context.ok(), 5.0,
+                   "the context to go down after the physics thread failed")
+        assert sim.failed and simulator.step_calls
         wait_until(lambda: not any(t.name == "twor_sim_physics" for t in threading.enumerate()), 5.0,
                    "the physics thread to end")
     finally:
         sim.destroy_node()
 
 
-def test_run_node_exits_with_status_1_when_the_physics_thread_fails():
+def test_run_node_exits_with_status_1_when_the_physics_thread_fails(instrumented):
     """node_runtime.run_node (the executables' main) on the default context: the failure ends
     the spin and the process's exit status is 1."""
     from twor_sim.node_runtime import run_node
 
     def make_node():
         node = SimulatorNode(autostart=False)
-
-        def broken_step(n=1):
-            raise RuntimeError("injected failure")
-
-        node.simulator.step = broken_step
+        instrumented[-1].failure = RuntimeError("injected failure")
         node.start()
         return node
 
@@ -1029,15 +1030,16 @@ def test_destroy_stops_the_physics_thread(ros_context):
     assert not any(t.name == "twor_sim_physics" for t in threading.enumerate())
 
 
-def test_destroy_is_prompt_even_inside_a_very_long_sample(ros_context):
+def test_destroy_is_prompt_even_inside_a_very_long_sample(ros_context, instrumented):
     """physics_rate 1e6, publish_rate 1: one sample is a million steps (seconds of CPU) run
     with the lock held; destroying the node must not wait for it to end."""
     sim = SimulatorNode(context=ros_context, parameter_overrides=[
         Parameter("real_time_factor", value=FAST), Parameter("physics_rate", value=1e6),
         Parameter("publish_rate", value=1.0)])
-    wait_until(sim.lock.locked, 10.0, "the physics thread inside its first sample",
+    (simulator,) = instrumented
+    wait_until(simulator.entered.is_set, 10.0, "the physics thread inside its first sample",
                poll=lambda: time.sleep(0.001))
-    assert sim.simulator.steps < 1_000_000  # (an int read without the lock)
+    assert simulator.steps < 1_000_000  # (an int read without the lock)
     t0 = time.monotonic()
     sim.destroy_node()
     took = time.monotonic() - t0
@@ -1046,10 +1048,10 @@ def test_destroy_is_prompt_even_inside_a_very_long_sample(ros_context):
 
 
 @pytest.mark.slow
-def test_a_stall_is_capped_dropped_and_reported(ros_context, executor):
-    """Hold the simulator's lock for 1.5 s (a stalled process, as the physics thread sees
-    it): afterwards it runs at most MAX_CATCH_UP of simulated time at once, warns, and
-    goes on in real time instead of bursting through the backlog."""
+def test_a_stall_is_capped_dropped_and_reported(ros_context, executor, instrumented):
+    """Stall 1.5 s inside a step, the node's lock held (a stalled process, as the physics
+    thread sees it): afterwards it runs at most MAX_CATCH_UP of simulated time at once,
+    warns, and goes on in real time instead of bursting through the backlog."""
     from rcl_interfaces.msg import Log
 
     from twor_sim.pacing import MAX_CATCH_UP
@@ -1058,9 +1060,12 @@ def test_a_stall_is_capped_dropped_and_reported(ros_context, executor):
     rosout = []
     h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
     h.until_step(100)
-    with h.sim.lock:
-        stalled_at = h.sim.simulator.steps
-        time.sleep(1.5)  # the stall itself (not a synchronisation)
+    (simulator,) = instrumented
+    simulator.stall_s = 1.5  # the stall itself (not a synchronisation)
+    wait_until(lambda: simulator.stalled_at is not None, 5.0, "the stall to begin")
+    stalled_at = simulator.stalled_at
+    wait_until(lambda: simulator.stall_s == 0.0 and h.steps() > stalled_at, 10.0, "the stall to end",
+               poll=lambda: time.sleep(0.001))
     released = time.monotonic()
     h.spin_until(lambda: h.samples[-1].wall - released > 0.5, what="samples after the stall")
     h.spin_until(lambda: any("fell behind" in m.msg for m in rosout), what="the fell-behind warning")
@@ -1082,7 +1087,6 @@ def test_run_time_initial_state_and_joint_names_apply_at_reset(ros_context, exec
     h.until_step(step + 100)
     assert all(s.x[:2] == (0.0, 0.0) for s in h.samples)  # the new initial state waits for a reset
     assert h.samples[-1].names == ("a", "b")  # the names change at once
-    h.call(h.reset_cli, Trigger.Request())
-    reset_step = h.resets_done[-1]
+    reset_step = h.reset_and_wait(lambda s: s.x == (1.0, -1.0, 0.0, 0.0), exact=False)
     h.until_step(reset_step + 100)
     assert all(s.x == (1.0, -1.0, 0.0, 0.0) for s in h.after(reset_step))
