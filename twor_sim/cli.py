@@ -27,7 +27,8 @@ def main(argv=None) -> int:
                     help=f"initial joint angles (rad), released at rest (default: {pose})")
     ap.add_argument("--duration", type=float, default=3.0, help="simulated seconds (default: 3)")
     ap.add_argument("--every", type=float, default=0.25, help="print interval, simulated s (default: 0.25)")
-    ap.add_argument("--rate", type=float, default=1000.0, help="physics_rate, steps per second (default: 1000)")
+    ap.add_argument("--rate", type=float, default=1000.0,
+                    help="physics_rate, steps per second (default: 1000)")
     ap.add_argument("--integrator", choices=list(INTEGRATORS), default="rk4")
     ap.add_argument("--masses", nargs=2, type=float, default=(1.0, 1.0), metavar=("M1", "M2"))
     ap.add_argument("--lengths", nargs=2, type=float, default=(1.0, 1.0), metavar=("L1", "L2"))
