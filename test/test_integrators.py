@@ -95,7 +95,8 @@ def test_symplectic_euler_energy_bounded_without_trend_and_naive_euler_drifts():
 def test_symplectic_euler_energy_error_is_first_order_in_dt():
     amplitudes = []
     for dt in (2e-3, 1e-3, 5e-4):
-        E = total_energy(run(make_stepper("symplectic_euler", UNIT, dt), RELEASE, round(5.0 / dt), every=5), UNIT)
+        step = make_stepper("symplectic_euler", UNIT, dt)
+        E = total_energy(run(step, RELEASE, round(5.0 / dt), every=5), UNIT)
         amplitudes.append(np.max(np.abs(E - E[0])))
     ratios = np.array(amplitudes[:-1]) / np.array(amplitudes[1:])
     assert np.all((1.7 < ratios) & (ratios < 2.3)), ratios
@@ -277,7 +278,7 @@ def test_batch_path_equals_scalar_path_arm_by_arm(name):
     rng = np.random.default_rng(6)
     x0 = np.column_stack([rng.uniform(-3, 3, (n_arms, 2)), rng.uniform(-3, 3, (n_arms, 2))])
     tau = rng.uniform(-10, 10, (n_arms, 2))
-    batch = make_stepper(name, OTHER, 2e-3, b, bk=ARRAY)
+    batch = make_stepper(name, OTHER, 2e-3, b, backend=ARRAY)
     s = tuple(x0.T.copy())
     for _ in range(n_steps):
         s = batch(*s, tau[:, 0], tau[:, 1])
@@ -297,7 +298,7 @@ def test_batch_path_equals_scalar_path_arm_by_arm(name):
 def test_batch_path_broadcasts_scalar_torque(name):
     rng = np.random.default_rng(9)
     x0 = rng.uniform(-1, 1, (5, 4))
-    batch = make_stepper(name, UNIT, 1e-3, bk=ARRAY)
+    batch = make_stepper(name, UNIT, 1e-3, backend=ARRAY)
     scalar = make_stepper(name, UNIT, 1e-3)
     got = np.column_stack(batch(*x0.T, 0.5, -0.25))
     for i in range(5):
