@@ -154,9 +154,11 @@ def test_rejected_feedforward_sends_no_extra_command(ros_context, executor):
     rec = Recorder(node)
     ff = node.create_publisher(Float64MultiArray, "feedforward_efforts", RECORD_QOS)
     garbage = [[math.nan, 0.0], [1.0], [math.inf, 1.0, 2.0]]
-    node.create_subscription(JointState, "joint_states",
-                             lambda m: ff.publish(Float64MultiArray(data=garbage[m.header.stamp.nanosec % 3])),
-                             RECORD_QOS)
+
+    def after_each_sample(m):
+        ff.publish(Float64MultiArray(data=garbage[m.header.stamp.nanosec % 3]))
+
+    node.create_subscription(JointState, "joint_states", after_each_sample, RECORD_QOS)
     for n in (sim, ctl, node):
         executor.add_node(n)
     spin_until(executor, lambda: rec.last_ns() - sim.start_time_ns >= 2 * 10**9, 120.0, "2 s simulated")
@@ -177,7 +179,8 @@ def test_arms_sharing_one_physics_thread_are_each_exact(ros_context, executor):
     try:
         for i in range(3):
             ns = f"/fleet{i}"
-            sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params(), physics=physics)
+            sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params(),
+                                physics=physics)
             node = helper_node(ros_context, ns)
             arms.append((sim, Recorder(node)))
             for n in (sim, controller(ros_context, ns), node):
@@ -244,13 +247,13 @@ def test_no_controller_times_out_and_a_controller_engages_lockstep_again(ros_con
     import time
 
     ns = "/timeout"
+    t_start = time.monotonic()  # (the wait starts when the node publishes sample 0, in its constructor)
     sim = SimulatorNode(context=ros_context, namespace=ns,
                         parameter_overrides=sim_params(lockstep_timeout=0.3, real_time_factor=1.0))
     node = helper_node(ros_context, ns)
     rec = Recorder(node)
     executor.add_node(sim)
     executor.add_node(node)
-    t_start = time.monotonic()
     spin_until(executor, lambda: rec.last_ns() > sim.start_time_ns, 10.0, "time to move without a controller")
     assert time.monotonic() - t_start >= 0.3  # it waited lockstep_timeout first
     assert sim.lockstep_timeouts == 1
@@ -288,8 +291,8 @@ def run_installed(colcon_install, ros_context, executor, ns, rtf, seconds=5.0):
     node = helper_node(ros_context, ns)
     rec = Recorder(node)
     executor.add_node(node)
-    sim = _start(colcon_install, "simulator_node", f"__ns:={ns}", "lockstep:=true", f"real_time_factor:={rtf}",
-                 "publish_clock:=true", f"lockstep_timeout:={LONG_TIMEOUT}",
+    sim = _start(colcon_install, "simulator_node", f"__ns:={ns}", "lockstep:=true",
+                 f"real_time_factor:={rtf}", "publish_clock:=true", f"lockstep_timeout:={LONG_TIMEOUT}",
                  f"initial_positions:=[{START[0]}, {START[1]}]", "effort_limits:=[1000.0, 1000.0]")
     ctl = None
     try:
@@ -317,8 +320,8 @@ def cpu_hogs(n=2):
 
 
 @pytest.mark.slow
-def test_installed_lockstep_is_exact_and_bit_identical_under_load_and_at_any_speed(colcon_install, ros_context,
-                                                                                    executor):
+def test_installed_lockstep_is_exact_and_bit_identical_under_load_and_at_any_speed(
+        colcon_install, ros_context, executor):
     """Separate processes, as installed: the zero-delay loop to 1e-9 rad over 5 s; the
     same samples bit for bit at real_time_factor 0 and 1, and under a CPU hog on both
     cores."""
@@ -345,7 +348,8 @@ def test_signals_while_waiting_for_an_answer_exit_cleanly(colcon_install):
     """lockstep_timeout 0 (wait for ever) and no controller: SIGINT and SIGTERM still end
     the simulator at once, status 0, no traceback."""
     for sig in (signal.SIGINT, signal.SIGTERM):
-        proc = _start(colcon_install, "simulator_node", "__ns:=/ls_sig", "lockstep:=true", "lockstep_timeout:=0.0")
+        proc = _start(colcon_install, "simulator_node", "__ns:=/ls_sig", "lockstep:=true",
+                      "lockstep_timeout:=0.0")
         try:
             line = proc.stderr.readline()  # the start-up log line: the node is up
             assert "simulating 2R arm" in line and "lockstep" in line, line

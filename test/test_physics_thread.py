@@ -43,7 +43,7 @@ def test_wake_ticks_a_waiting_member_at_once():
         wait_until(lambda: c.ticks == 1, 5.0, "the first tick")
         for n in range(2, 6):
             pt.wake(handle)
-            wait_until(lambda: c.ticks == n, 5.0, f"tick {n} after a wake")
+            wait_until(lambda n=n: c.ticks == n, 5.0, f"tick {n} after a wake")
     finally:
         pt.stop()
 

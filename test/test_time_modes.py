@@ -93,7 +93,7 @@ def test_timing_selects_the_mode():
 
 def test_fast_mode_runs_one_sample_per_look_and_looks_again_at_once():
     d = Driver(real_time_factor=0.0)
-    for k in range(1, 6):
+    for _ in range(5):
         p = d.look(at=d.now + 7)
         assert (p.steps, p.wake_ns) == (10, d.now)
     assert d.samples() == [0, 10, 20, 30, 40, 50]

@@ -15,12 +15,14 @@ __all__ = ["SPECS", "NodeConfig", "build_config"]
 
 _SIM, _TIMING = SimConfig(), Timing(SimConfig().physics_rate)  # the defaults, written once: there
 SPECS = ROBOT_SPECS + [
-    ParamSpec("physics_rate", _SIM.physics_rate, "integration steps per simulated second (dt = 1/physics_rate)",
+    ParamSpec("physics_rate", _SIM.physics_rate,
+              "integration steps per simulated second (dt = 1/physics_rate)",
               read_only=True, range=(1.0, 1e6)),
-    ParamSpec("publish_rate", _TIMING.publish_rate, "JointState messages per simulated second, <= physics_rate",
-              range=(MIN_PUBLISH_RATE, 1e6)),
+    ParamSpec("publish_rate", _TIMING.publish_rate,
+              "JointState messages per simulated second, <= physics_rate", range=(MIN_PUBLISH_RATE, 1e6)),
     ParamSpec("integrator", _SIM.integrator, "integration scheme: " + " | ".join(INTEGRATORS)),
-    ParamSpec("initial_positions", list(_SIM.initial_positions), "theta1, theta2 at start and after ~/reset (rad)"),
+    ParamSpec("initial_positions", list(_SIM.initial_positions),
+              "theta1, theta2 at start and after ~/reset (rad)"),
     ParamSpec("initial_velocities", list(_SIM.initial_velocities),
               "joint velocities at start and after ~/reset (rad/s)"),
     ParamSpec("damping", list(_SIM.damping), "viscous joint friction b1, b2 (N*m*s/rad), >= 0"),
@@ -34,7 +36,8 @@ SPECS = ROBOT_SPECS + [
     ParamSpec("real_time_factor", _TIMING.real_time_factor,
               "simulated seconds per wall second; 0 = as fast as possible", range=(0.0, 1e6)),
     ParamSpec("publish_clock", False, "publish the simulated time on /clock", read_only=True),
-    ParamSpec("lockstep", _TIMING.lockstep, "wait for the controller's answer to every sample", read_only=True),
+    ParamSpec("lockstep", _TIMING.lockstep, "wait for the controller's answer to every sample",
+              read_only=True),
     ParamSpec("lockstep_timeout", _TIMING.lockstep_timeout,
               "wall seconds to wait for an answer before going on without it; 0 = wait for ever",
               range=(0.0, 1e9)),
