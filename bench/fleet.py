@@ -6,10 +6,10 @@
 ``host`` runs N simulator + gravity_compensation pairs in the namespaces /arm0 ...
 /arm{N-1} (one arm: the root namespace) in one process on one SingleThreadedExecutor,
 every node reading config/twor_sim.yaml (as ``ros2 launch ... arms:=N`` and
-``make run ARGS="--arms N"`` configure them). Each SimulatorNode runs its own physics thread (as simulator_node does by
-default), or with ``--shared-physics`` all share one
+``make run ARGS="--arms N"`` configure them). Each SimulatorNode runs its own physics
+thread (as simulator_node does by default), or with ``--shared-physics`` all share one
 :class:`~twor_sim.physics_thread.PhysicsThread` (``SimulatorNode(physics=...)``): the
-lever the issue names: one thread for all arms instead of one per arm.
+lever the issue names, one thread for all arms instead of one per arm.
 
 ``probe`` measures the fleet from outside while perturbing it as little as it can: it
 subscribes (best effort) to every arm's joint_states only long enough to see one message
@@ -87,7 +87,8 @@ def _one_message_per_arm(node: Node, executor, arms: int, timeout: float, answer
         def cb(msg, info):
             if got[k] is None and (not answered or any(msg.effort)):
                 s = msg.header.stamp
-                got[k] = {"stamp_ns": s.sec * 1_000_000_000 + s.nanosec, "source_ns": info["source_timestamp"],
+                got[k] = {"stamp_ns": s.sec * 1_000_000_000 + s.nanosec,
+                          "source_ns": info["source_timestamp"],
                           "position": list(msg.position), "velocity": list(msg.velocity),
                           "effort": list(msg.effort)}
         return cb
@@ -129,8 +130,9 @@ def probe(args) -> int:
             if a is None or b is None:
                 per_arm.append({"arm": k, "error": "no message in a measuring phase"})
                 continue
-            per_arm.append({"arm": k, "sim_per_wall": (b["stamp_ns"] - a["stamp_ns"]) / (b["source_ns"] - a["source_ns"]),
-                            "wall_s": (b["source_ns"] - a["source_ns"]) * 1e-9,
+            wall_ns = b["source_ns"] - a["source_ns"]
+            per_arm.append({"arm": k, "sim_per_wall": (b["stamp_ns"] - a["stamp_ns"]) / wall_ns,
+                            "wall_s": wall_ns * 1e-9,
                             "start": a, "end": b})
         out["per_arm"] = per_arm
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -149,7 +149,8 @@ def main(argv=None) -> int:
     ap.add_argument("what", choices=("cpu", "fast", "ping", "pong", "pingpong"))
     ap.add_argument("--out", type=Path, help="ping / pingpong: JSON file for the result")
     ap.add_argument("--seconds", type=float, default=10.0, help="ping / pingpong: seconds measured")
-    ap.add_argument("--warmup", type=float, default=2.0, help="ping / pingpong: seconds after the first answer")
+    ap.add_argument("--warmup", type=float, default=2.0,
+                    help="ping / pingpong: seconds after the first answer")
     ap.add_argument("--wait", type=float, default=30.0, help="ping / pingpong: give up without an answer")
     args = ap.parse_args(argv)
     rclpy.init()

@@ -391,7 +391,8 @@ def lockstep_available() -> bool:
 def _ping_pong(logdir: Path, seconds: float, in_process: bool) -> dict:
     label = "pingpong_one_process" if in_process else "pingpong_two_processes"
     out = logdir / f"{label}.json"
-    args = ["--out", str(out), "--seconds", str(seconds), "--warmup", str(WARMUP), "--wait", str(START_TIMEOUT)]
+    args = ["--out", str(out), "--seconds", str(seconds), "--warmup", str(WARMUP),
+            "--wait", str(START_TIMEOUT)]
     with Processes(logdir) as ps:
         if in_process:
             ps.start(label, ["-m", FLOORS, "pingpong", *args])
@@ -428,7 +429,8 @@ def bench_lockstep(logdir: Path, seconds: float) -> dict:
     data, cpu_one = _record_simulator(logdir, "lockstep_one_process", {}, seconds, "--best-effort",
                                       argv=["-m", FLEET, "host", "--arms", "1", "--lockstep"])
     one = realtime_stats(data)["sim_per_wall"]
-    floor2, floor1 = (out[k]["sim_seconds_per_wall_second"] for k in ("floor_two_processes", "floor_one_process"))
+    floor2 = out["floor_two_processes"]["sim_seconds_per_wall_second"]
+    floor1 = out["floor_one_process"]["sim_seconds_per_wall_second"]
     out["lockstep"] = {
         "params": params,
         "two_processes": {"sim_seconds_per_wall_second": two, "simulator_cpu_percent": cpu,
@@ -477,7 +479,8 @@ def fleet_verdict(per_arm: list, pose, g) -> dict:
             bad.append(f"arm{a['arm']}: {a['error']}")
             continue
         end = a["end"]
-        drift = max(max(abs(q - p) for q, p in zip(end["position"], pose)), max(abs(v) for v in end["velocity"]))
+        drift = max(max(abs(q - p) for q, p in zip(end["position"], pose)),
+                    max(abs(v) for v in end["velocity"]))
         torque_off = max(abs(t - x) for t, x in zip(end["effort"], g))
         worst_rtf, worst_drift = min(worst_rtf, a["sim_per_wall"]), max(worst_drift, drift)
         if a["sim_per_wall"] < FLEET_RTF:
@@ -559,5 +562,6 @@ def bench_fleet(logdir: Path, seconds: float, arms_list: list, modes: list, star
                 break  # going up it failed, or going down it held: the answer is known
             i += step
         kept = [n for n, r in runs.items() if r["ok"]]
-        out[mode] = {"largest_n_kept": max(kept) if kept else 0, "runs": {str(n): r for n, r in sorted(runs.items())}}
+        out[mode] = {"largest_n_kept": max(kept) if kept else 0,
+                     "runs": {str(n): r for n, r in sorted(runs.items())}}
     return out

@@ -237,7 +237,8 @@ def table(r: dict) -> list:
             for key, fkey, label in (("two_processes", "floor_two_processes", "controller out of process"),
                                      ("one_process", "floor_one_process", "controller in process")):
                 v = lk[key]
-                row(f"lockstep loop (rtf 0), {label}: sim s per wall s", f"{v['sim_seconds_per_wall_second']:.2f}",
+                row(f"lockstep loop (rtf 0), {label}: sim s per wall s",
+                    f"{v['sim_seconds_per_wall_second']:.2f}",
                     f"ping-pong floor {ls[fkey]['sim_seconds_per_wall_second']:.2f}",
                     f"{v['ratio_vs_floor']:.2f}× floor", "≥ 0.8× floor", v["ratio_vs_floor"] >= 0.8)
     else:

@@ -108,22 +108,23 @@ def node_actions(values):
         remap = [("/clock", "clock")] if arms > 1 and use_sim_time else []
         prefix = f"/{ns}" if ns else ""
 
-        def node(exe, name, extra):
-            # Name and namespace given: launch_ros writes the dict under the node's full name,
-            # so it wins over the file's /**/<name> section.
-            return Node(package="twor_sim", executable=exe, name=name, namespace=ns,
-                        parameters=[config, extra] if extra else [config], remappings=remap,
-                        output="screen")
-
-        actions.append(node("simulator_node", "simulator", sim_overrides))
-        actions.append(node(executable, controller_name, others))
+        actions.append(_node("simulator_node", "simulator", ns, config, sim_overrides, remap))
+        actions.append(_node(executable, controller_name, ns, config, others, remap))
         if viewer:
             view = {**others, "simulator_node_name": f"{prefix}/simulator",
                     "controller_node_name": f"{prefix}/{controller_name}"}
             if arms > 1:
                 view["port"] = VIEWER_PORT + k
-            actions.append(node("viewer_node", "viewer", view))
+            actions.append(_node("viewer_node", "viewer", ns, config, view, remap))
     return actions
+
+
+def _node(executable, name, namespace, config, overrides, remappings):
+    # Name and namespace both given: launch_ros writes the overrides under the node's full
+    # name, after the file, so they win over the file's /**/<name> section.
+    return Node(package="twor_sim", executable=executable, name=name, namespace=namespace,
+                parameters=[config, overrides] if overrides else [config], remappings=remappings,
+                output="screen")
 
 
 def _launch_nodes(context):

@@ -188,7 +188,8 @@ def test_controller_argument_picks_computed_torque(described):
     _, nodes = described
     got = nodes(controller="computed_torque")
     assert [(n["executable"], n["name"]) for n in got] == [
-        ("simulator_node", "simulator"), ("computed_torque_node", "computed_torque"), ("viewer_node", "viewer")]
+        ("simulator_node", "simulator"), ("computed_torque_node", "computed_torque"),
+        ("viewer_node", "viewer")]
     assert _overrides(got[2])["controller_node_name"] == "/computed_torque"
     with pytest.raises(ValueError, match="launch argument 'controller' must be one of"):
         nodes(controller="pid")

@@ -147,7 +147,7 @@ def test_closed_loop_across_two_hosts(two_hosts, colcon_install, tmp_path, locks
     g = PinocchioArm(MODEL).gravity(POSE)
     answered = [s for s in samples if s[3] != [0.0, 0.0]]  # (brakes on until the first command)
     assert answered, "no command from the controller's host was applied"
-    for _, q, dq, effort in samples:
+    for _, q, dq, _ in samples:
         # Held: the hold before the first command, G(θ) after it (rounding only, ~1e-15).
         assert q == pytest.approx(POSE, abs=1e-9) and dq == pytest.approx([0.0, 0.0], abs=1e-9)
     for _, _, _, effort in answered:
