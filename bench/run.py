@@ -352,7 +352,7 @@ def main(argv=None) -> int:
                          "the issue's figure: 60)")
     ap.add_argument("--fleet-arms", default=None,
                     help="fleet: comma-separated arm counts to try "
-                         "(default 1,2,4,8,12,16,24,32,48; quick 1,2)")
+                         "(default 1,2,4,8,12,16,24,32,48; quick 2)")
     ap.add_argument("--fleet-modes", default=",".join(nodes.FLEET_MODES),
                     help=f"fleet: ways of hosting the arms (default all: {','.join(nodes.FLEET_MODES)})")
     ap.add_argument("--output", type=Path, default=HERE / "results.json", help="JSON file to write")
@@ -374,7 +374,7 @@ def main(argv=None) -> int:
                  "fast": 1.0 if q else 10.0, "latency": 1.0 if q else 10.0, "lockstep": 1.0 if q else 10.0,
                  "fleet": args.fleet_seconds if args.fleet_seconds is not None else (2.0 if q else 20.0)}
     try:
-        default_arms = "1,2" if q else "1,2,4,8,12,16,24,32,48"
+        default_arms = "2" if q else "1,2,4,8,12,16,24,32,48"
         fleet_arms = [int(x) for x in (args.fleet_arms or default_arms).split(",")]
     except ValueError:
         ap.error("--fleet-arms must be whole numbers separated by commas")
