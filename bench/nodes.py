@@ -435,8 +435,11 @@ def bench_lockstep(logdir: Path, seconds: float) -> dict:
         "params": params,
         "two_processes": {"sim_seconds_per_wall_second": two, "simulator_cpu_percent": cpu,
                           "ratio_vs_floor": two / floor2},
+        # The floor is the two-process ping-pong (the issue's); the one-process ping-pong runs
+        # both sides on one executor thread, where the in-process lockstep has two threads
+        # (physics and executor), so it is reported beside, not used as a floor.
         "one_process": {"sim_seconds_per_wall_second": one, "process_cpu_percent": cpu_one,
-                        "ratio_vs_floor": one / floor1, "ratio_vs_two_process_floor": one / floor2},
+                        "ratio_vs_floor": one / floor2, "ratio_vs_one_process_ping_pong": one / floor1},
     }
     return out
 

@@ -228,18 +228,18 @@ def table(r: dict) -> list:
     if "floor_two_processes" in ls:
         for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process")):
             fl = ls[key]
-            row(f"ping-pong floor, {label}: round trips per wall s", f"{fl['round_trips_per_s']:.0f}",
+            row(f"ping-pong, {label}: round trips per wall s", f"{fl['round_trips_per_s']:.0f}",
                 f"= {fl['sim_seconds_per_wall_second']:.2f} sim s/wall s at 100 Hz", "—", "reported")
         lk = ls.get("lockstep", {})
         if "skipped" in lk:
             row("lockstep loop (rtf 0): sim s per wall s", "skipped: " + lk["skipped"])
         elif "two_processes" in lk:
-            for key, fkey, label in (("two_processes", "floor_two_processes", "controller out of process"),
-                                     ("one_process", "floor_one_process", "controller in process")):
+            floor = ls["floor_two_processes"]["sim_seconds_per_wall_second"]
+            for key, label in (("two_processes", "controller out of process"),
+                               ("one_process", "controller in process")):
                 v = lk[key]
                 row(f"lockstep loop (rtf 0), {label}: sim s per wall s",
-                    f"{v['sim_seconds_per_wall_second']:.2f}",
-                    f"ping-pong floor {ls[fkey]['sim_seconds_per_wall_second']:.2f}",
+                    f"{v['sim_seconds_per_wall_second']:.2f}", f"ping-pong floor {floor:.2f}",
                     f"{v['ratio_vs_floor']:.2f}× floor", "≥ 0.8× floor", v["ratio_vs_floor"] >= 0.8)
     else:
         skipped("lockstep / ping-pong floor", ls)
