@@ -4,7 +4,7 @@ SimConfig validation, and the motion against an independent reference integratio
 from __future__ import annotations
 
 import math
-from dataclasses import FrozenInstanceError
+from dataclasses import FrozenInstanceError, replace
 from fractions import Fraction
 
 import numpy as np
@@ -533,6 +533,35 @@ def test_physics_rate_change_is_refused_with_a_reason():
     with pytest.raises(ValueError, match="physics_rate"):
         sim.reconfigure(physics_rate=2000.0)
     assert sim.config.physics_rate == 1000.0
+    with pytest.raises(ValueError, match="physics_rate cannot change at run time"):
+        sim.reconfigure(SimConfig(physics_rate=2000.0))
+    assert sim.config.physics_rate == 1000.0
+
+
+def test_reconfigure_with_a_whole_config_equals_the_keyword_form():
+    a, b = _active_sim(command_timeout=0.5), _active_sim(command_timeout=0.5)
+    new = replace(a.config, params=ArmParams(2.0, 1.0, 0.5, 0.5), damping=(0.2, 0.1),
+                  effort_limits=(1.0, 1.0), integrator="symplectic_euler", initial_positions=(1.0, 0.0))
+    a.reconfigure(new)
+    b.reconfigure(params=new.params, damping=new.damping, effort_limits=new.effort_limits,
+                  integrator=new.integrator, initial_positions=new.initial_positions)
+    assert a.config == b.config == new
+    assert snapshot(a) == snapshot(b)
+    assert_same_future(a, b, n=300)
+
+
+@pytest.mark.parametrize("args, kwargs", [
+    ((SimConfig(),), dict(damping=(0.1, 0.1))),  # both forms at once
+    (("rk4",), {}),  # not a SimConfig
+    ((dict(integrator="rk4"),), {}),
+])
+def test_reconfigure_refuses_anything_but_a_config_or_fields(args, kwargs):
+    sim, twin = _active_sim(), _active_sim()
+    before = snapshot(sim)
+    with pytest.raises(TypeError):
+        sim.reconfigure(*args, **kwargs)
+    assert snapshot(sim) == before
+    assert_same_future(sim, twin, n=100)
 
 
 # ----------------------------------------------------------------------- SimConfig

@@ -9,7 +9,8 @@ derived from that count (exactly, in integer nanoseconds), never accumulated in 
 Commands:
 
 * :meth:`Simulator.set_command` validates a torque command (two finite numbers,
-  :func:`twor_sim.validation.torque_pair`). A bad one raises :class:`CommandRejected` with the reason and changes nothing.
+  :func:`twor_sim.validation.torque_pair`). A bad one raises :class:`CommandRejected` with
+  the reason and changes nothing.
 * Applied torque = the last valid command clamped to ±``effort_limits``
   (:attr:`Simulator.applied_effort`: for the next step; :attr:`Simulator.last_applied_effort`:
   the torque the last step taken used, which is what a published sample reports).
@@ -19,6 +20,17 @@ Commands:
   deterministic in tests.
 * ``wait_for_command``: until the first valid command (after start or :meth:`reset`)
   the arm is held still ("brakes on"): θ stays, θ̇ = 0, applied torque 0, time runs.
+
+Finite or nothing:
+
+* :class:`SimConfig` refuses a step too long for the arm (``physics_rate`` too low for its
+  masses, lengths, gravity and damping; see :func:`fastest_rate`): such a configuration
+  cannot be integrated stably, whatever the commands.
+* :meth:`Simulator.step` checks the state once per chunk of steps: a result that is not
+  finite, or whose joint speed exceeds :data:`MAX_SPEED`, is never kept. The simulator keeps
+  the last good state and time (the chunk is refused whole), records :attr:`Simulator.fault`
+  (a sentence naming the command and parameters that led there), raises
+  :class:`StateDiverged`, and refuses to step until :meth:`Simulator.reset`.
 """
 
 from __future__ import annotations
@@ -32,11 +44,75 @@ from .dynamics import ArmParams, energy
 from .integrators import INTEGRATORS, make_stepper
 from .validation import InvalidValue, real_number, real_pair, torque_pair
 
-__all__ = ["CommandRejected", "SimConfig", "Simulator", "CommandStatus"]
+__all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED",
+           "STIFFNESS_LIMIT", "MAX_CONDITION", "fastest_rate", "condition_bound"]
+
+#: Joint speed (rad/s) above which a state is taken as diverged, not physics: 1e6 rad/s is
+#: 160 000 revolutions per second, far beyond any arm, and far below where the
+#: integrators overflow (a state past it would be garbage within a few steps anyway).
+MAX_SPEED = 1e6
+#: Largest accepted ``fastest_rate · dt``. The explicit schemes are stable up to about 2
+#: (symplectic Euler's oscillation limit; RK4's are 2.8 on both axes), and
+#: :func:`fastest_rate` may overestimate by 2-3x, so 1 refuses every unstable step and
+#: accepts everything with ten steps or more per period of the fastest motion.
+STIFFNESS_LIMIT = 1.0
+
+
+#: Largest accepted bound on the condition number of M(θ) (:func:`condition_bound`): past
+#: it, det M = M11 M22 − M12² loses more than 6 of its 16 digits to cancellation.
+MAX_CONDITION = 1e10
 
 
 class CommandRejected(ValueError):
     """A torque command that was not applied; the message says why."""
+
+
+class StateDiverged(ValueError):
+    """A step whose result was not finite or absurd (|θ̇| > :data:`MAX_SPEED`): the
+    simulator kept its last good state and steps no more until :meth:`Simulator.reset`.
+    The message says which command and parameters led there."""
+
+
+def _mass_bounds(p: ArmParams) -> tuple[float, float]:
+    """(the smallest det M, the largest tr M) over all poses (θ2 = 0 and θ2 = 0 resp.)."""
+    det = p.m1 * p.m2 * p.l1 * p.l1 * p.l2 * p.l2  # det M = L1² L2² m2 (m1 + m2 sin² θ2)
+    trace = p.m1 * p.l1 * p.l1 + p.m2 * ((p.l1 + p.l2) ** 2 + p.l2 * p.l2)
+    return det, trace
+
+
+def condition_bound(params: ArmParams) -> float:
+    """An upper bound on the condition number of M(θ) over all poses: tr² / det (the
+    ratio of its eigenvalues is below (λ1 + λ2)² / (λ1 λ2)).
+
+    >>> condition_bound(ArmParams(1.0, 1.0, 1.0, 1.0))
+    36.0
+    """
+    det, trace = _mass_bounds(params)
+    return trace * trace / det
+
+
+def fastest_rate(params: ArmParams, damping: Sequence[float] = (0.0, 0.0)) -> float:
+    """An upper bound (1/s) on the fastest motion of the arm at rest, for any pose:
+    ω + σ with ω the fastest small oscillation under gravity and σ the fastest decay by
+    damping. A fixed-step scheme needs ``fastest_rate · dt`` well below 1 to be stable.
+
+    With μ a lower bound of the smallest eigenvalue of M(θ) (det M / tr M, over θ2),
+    K = ∂G/∂θ and B = diag(damping):
+
+        μ = m1 m2 L1² L2² / (m1 L1² + m2 ((L1 + L2)² + L2²))
+        ω² ≤ ‖M⁻¹ K‖ ≤ ‖K‖_F / μ,   ‖K‖_F ≤ |g| √((a + b)² + 3 b²),
+        a = (m1 + m2) L1,  b = m2 L2
+        σ ≤ ‖M⁻¹ B‖ ≤ max(b1, b2) / μ
+
+    >>> round(fastest_rate(ArmParams(1.0, 1.0, 1.0, 1.0)), 2)  # the default arm (exact ω: 5.79)
+    14.28
+    """
+    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, abs(params.g)
+    det, trace = _mass_bounds(params)
+    mu = det / trace
+    a, b = (m1 + m2) * l1 * g, m2 * l2 * g
+    omega = math.sqrt(math.sqrt((a + b) ** 2 + 3.0 * b * b) / mu)
+    return omega + max(float(damping[0]), float(damping[1])) / mu
 
 
 class CommandStatus:
@@ -73,9 +149,10 @@ class SimConfig:
         object.__setattr__(self, "physics_rate",
                            real_number("physics_rate", self.physics_rate, minimum=0.0, strict=True))
         if self.integrator not in INTEGRATORS:
-            raise InvalidValue("integrator", f"must be one of {', '.join(INTEGRATORS)} (got {self.integrator!r})")
-        object.__setattr__(self, "initial_positions", real_pair("initial_positions", self.initial_positions))
-        object.__setattr__(self, "initial_velocities", real_pair("initial_velocities", self.initial_velocities))
+            raise InvalidValue("integrator",
+                               f"must be one of {', '.join(INTEGRATORS)} (got {self.integrator!r})")
+        for name in ("initial_positions", "initial_velocities"):
+            object.__setattr__(self, name, real_pair(name, getattr(self, name)))
         object.__setattr__(self, "damping", real_pair("damping", self.damping, nonnegative=True))
         object.__setattr__(self, "effort_limits",
                            real_pair("effort_limits", self.effort_limits, positive=True, allow_inf=True))
@@ -83,10 +160,38 @@ class SimConfig:
                            real_number("command_timeout", self.command_timeout, minimum=0.0))
         if not isinstance(self.wait_for_command, bool):
             raise InvalidValue("wait_for_command", f"must be true or false (got {self.wait_for_command!r})")
+        p = self.params
+        cond = condition_bound(p)
+        if not cond <= MAX_CONDITION:
+            masses_apart = max(p.m1, p.m2) / min(p.m1, p.m2) >= max(p.l1, p.l2) / min(p.l1, p.l2)
+            field = "masses" if masses_apart else "lengths"
+            raise InvalidValue(field, (
+                f"must be closer to each other: masses {_pair(p.m1, p.m2)} with lengths {_pair(p.l1, p.l2)} "
+                f"make the mass matrix numerically singular (condition number up to {cond:.2g}, more than "
+                f"{MAX_CONDITION:g})"))
+        for v in self.initial_velocities:
+            if abs(v) > MAX_SPEED:
+                raise InvalidValue("initial_velocities", f"must be at most {MAX_SPEED:g} rad/s in magnitude "
+                                                         f"(got {list(self.initial_velocities)})")
+        rate = fastest_rate(self.params, self.damping)
+        if not rate / self.physics_rate <= STIFFNESS_LIMIT:  # (an overflow to inf or nan fails too)
+            raise InvalidValue("physics_rate", (
+                f"must be at least {_num(rate / STIFFNESS_LIMIT)} for masses {_pair(p.m1, p.m2)}, lengths "
+                f"{_pair(p.l1, p.l2)}, gravity {_num(p.g)} and damping {_pair(*self.damping)} (got "
+                f"{_num(self.physics_rate)}): steps of 1/physics_rate would make the integration unstable; "
+                "raise physics_rate, or use larger masses or lengths, less gravity or damping"))
 
     @property
     def dt(self) -> float:
         return 1.0 / self.physics_rate
+
+
+def _num(x: float) -> str:
+    return format(x, ".6g")
+
+
+def _pair(a: float, b: float) -> str:
+    return f"[{_num(a)}, {_num(b)}]"
 
 
 class Simulator:
@@ -113,15 +218,25 @@ class Simulator:
     def config(self) -> SimConfig:
         return self._config
 
-    def reconfigure(self, **changes) -> None:
-        """Change configuration at run time (validated as a whole; on error nothing changes).
+    def reconfigure(self, config: SimConfig | None = None, /, **changes) -> None:
+        """Change the configuration at run time: a whole :class:`SimConfig`, or (the older
+        form) fields to change in the current one, validated as a whole. On error nothing
+        changes.
 
         ``physics_rate`` cannot change while running (simulated time is a step count).
-        Initial state changes take effect at the next :meth:`reset`.
+        Initial state changes take effect at the next :meth:`reset`; a :attr:`fault` stays
+        until then too.
         """
-        if "physics_rate" in changes and float(changes["physics_rate"]) != self._config.physics_rate:
+        if config is None:
+            new = replace(self._config, **changes)
+        elif changes:
+            raise TypeError("reconfigure takes a SimConfig or fields to change, not both")
+        elif not isinstance(config, SimConfig):
+            raise TypeError(f"reconfigure takes a SimConfig (got {type(config).__name__})")
+        else:
+            new = config
+        if new.physics_rate != self._config.physics_rate:
             raise ValueError("physics_rate cannot change at run time (restart the simulator)")
-        new = replace(self._config, **changes)
         stepper = self._make_stepper(new)
         self._config, self._stepper = new, stepper
         self._update_applied()
@@ -184,6 +299,12 @@ class Simulator:
         return self._status
 
     @property
+    def fault(self) -> str | None:
+        """Why the simulator stopped stepping (its state diverged), or None. While set,
+        :meth:`step` raises :class:`StateDiverged`; :meth:`reset` clears it."""
+        return self._fault
+
+    @property
     def last_command(self) -> tuple[float, float] | None:
         """The last valid command as received (before clamping), None after reset."""
         return self._command
@@ -221,9 +342,17 @@ class Simulator:
 
     # ---------------------------------------------------------------------- stepping
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` fixed steps of dt (n ≥ 0)."""
+        """Advance ``n`` fixed steps of dt (n ≥ 0).
+
+        Raises :class:`StateDiverged` if a chunk of steps (the steps up to a command
+        timeout, or all ``n``) ends in a state that is not finite or moves faster than
+        :data:`MAX_SPEED`: that chunk is not kept (state and time stay at its start) and
+        nothing steps again until :meth:`reset`. Raises it at once while :attr:`fault` is set.
+        """
         if n < 0:
             raise ValueError(f"n must be >= 0 (got {n})")
+        if self._fault is not None:
+            raise StateDiverged(f"not stepping until reset: {self._fault}")
         while n > 0:
             status = self._status
             if status == CommandStatus.ACTIVE and self._config.command_timeout > 0.0:
@@ -231,24 +360,46 @@ class Simulator:
                 chunk = min(n, self._command_step + self._timeout_steps() - self._steps)
             else:
                 chunk = n
-            self._last_applied = self._applied  # the torque of every step of this chunk
             if status == CommandStatus.HELD:
                 self._state = (self._state[0], self._state[1], 0.0, 0.0)
             else:
                 s = self._state
                 t1, t2 = self._applied
                 step = self._stepper
-                for _ in range(chunk):
-                    s = step(*s, t1, t2)
+                try:
+                    for _ in range(chunk):
+                        s = step(*s, t1, t2)
+                except (ArithmeticError, ValueError):  # 1/0, math.cos(inf): diverged on the way
+                    s = (math.nan,) * 4
+                # Once per chunk (cheap): NaN fails every comparison, inf the speed test.
+                if not (abs(s[2]) <= MAX_SPEED and abs(s[3]) <= MAX_SPEED and math.isfinite(s[0] + s[1])):
+                    self._diverged(s, chunk)
                 self._state = s
+            self._last_applied = self._applied  # the torque of every step of this chunk
             self._steps += chunk
             n -= chunk
             self._update_applied()
 
+    def _diverged(self, state: tuple, chunk: int) -> None:
+        """Record why the chunk just computed (not kept) diverged, and raise."""
+        c, p = self._config, self._config.params
+        q1, q2, v1, v2 = state
+        command = "no command" if self._command is None else f"the command {_pair(*self._command)} N*m"
+        self._fault = (
+            f"the state diverged in the {chunk} step(s) after t = {self.time:.6f} s (reached positions "
+            f"{_pair(q1, q2)} rad, velocities {_pair(v1, v2)} rad/s; more than {MAX_SPEED:g} rad/s or not "
+            f"finite) under {command}, applied as {_pair(*self._applied)} N*m (effort_limits "
+            f"{_pair(*c.effort_limits)}), with masses {_pair(p.m1, p.m2)}, lengths {_pair(p.l1, p.l2)}, "
+            f"gravity {_num(p.g)}, damping {_pair(*c.damping)}, integrator {c.integrator} at physics_rate "
+            f"{_num(c.physics_rate)}; kept the last finite state (t = {self.time:.6f} s)")
+        raise StateDiverged(self._fault)
+
     def reset(self) -> None:
         """Back to the initial state, commands cleared (hold re-engages with
-        ``wait_for_command``). Simulated time keeps running, so stamps stay monotonic."""
+        ``wait_for_command``), :attr:`fault` cleared. Simulated time keeps running, so
+        stamps stay monotonic."""
         c = self._config
+        self._fault: str | None = None
         self._state = (*c.initial_positions, *c.initial_velocities)
         if c.wait_for_command:
             self._state = (*c.initial_positions, 0.0, 0.0)
