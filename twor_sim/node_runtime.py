@@ -2,7 +2,9 @@
 exit cleanly.
 
 * invalid parameters: the reason on one line, exit status 2, no traceback;
-* Ctrl-C (SIGINT) and SIGTERM: status 0, no traceback;
+* Ctrl-C (SIGINT) and SIGTERM: status 0, no traceback; once shutting down, further SIGINTs
+  and SIGTERMs are ignored (a double Ctrl-C, or ``ros2 launch`` forwarding one more), so the
+  shutdown finishes and the status stays 0;
 * a node that reports ``failed`` (e.g. the simulator's physics thread died; it shuts the
   context down itself): status 1.
 
@@ -14,6 +16,7 @@ forever (seen about 1 run in 20). A bounded wait re-checks ``rclpy.ok()``.
 
 from __future__ import annotations
 
+import signal
 import sys
 from typing import Callable
 
@@ -51,6 +54,16 @@ def init_or_exit(name: str, args=None) -> None:
         raise SystemExit(2) from None
 
 
+def ignore_further_signals() -> None:
+    """From now on SIGINT and SIGTERM do nothing (we are already shutting down).
+
+    Set at the Python level: rclpy's ``try_shutdown`` later puts Python's own C handler
+    back, and that one consults this table, so the signals stay ignored (one pending from
+    before is dropped too)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+
 def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     init_or_exit(name, args)
     node = executor = None
@@ -65,6 +78,7 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        ignore_further_signals()  # first thing on the way out, however we got here
         if executor is not None:
             executor.shutdown()
         if node is not None:
