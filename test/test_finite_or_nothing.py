@@ -110,16 +110,30 @@ def test_a_speed_past_the_limit_is_refused_even_when_finite():
     assert state(sim) == good
 
 
-def test_earlier_chunks_of_one_step_call_are_kept():
-    """step(n) crosses a command timeout: the chunk before it is kept when it is good."""
-    cfg = SimConfig(initial_positions=X0, command_timeout=0.01, effort_limits=UNLIMITED)
-    a, b = Simulator(cfg), Simulator(cfg)
-    for sim in (a, b):
-        sim.set_command((3.0, 1.0))
-    a.step(25)  # 10 steps under the command, then 15 at zero torque
-    for _ in range(25):
-        b.step(1)
-    assert state(a) == state(b) and a.fault is None
+def test_a_step_call_is_all_or_nothing():
+    """step(20) crosses a command timeout at 10 steps: the first chunk (under the command)
+    is fine, the second (zero torque) diverges (a stepper that returns NaN at its 15th
+    call). Nothing of the call is kept: state, time and command status (not timed out)
+    are those before it, and the fault reports the whole call."""
+    sim = Simulator(SimConfig(initial_positions=X0, command_timeout=0.01))
+    sim.set_command((1.0, 0.5))
+    before = (*state(sim), sim.command_status, sim.applied_effort, sim.last_command)
+    inner, calls = sim._stepper, []
+
+    def failing(*args):
+        calls.append(args)
+        return (math.nan,) * 4 if len(calls) == 15 else inner(*args)
+
+    sim._stepper = failing
+    with pytest.raises(StateDiverged, match=r"in the 20 step\(s\) after t = 0.000000 s"):
+        sim.step(20)
+    assert len(calls) == 20 and calls[9][4:] == (1.0, 0.5) and calls[10][4:] == (0.0, 0.0)
+    assert (*state(sim), sim.command_status, sim.applied_effort, sim.last_command) == before
+    assert sim.command_status == CommandStatus.ACTIVE
+    sim.reset()
+    sim._stepper = inner
+    sim.step(20)  # and after the reset it runs
+    assert sim.steps == 20 and finite_and_plausible(sim)
 
 
 def test_initial_velocities_past_the_speed_limit_are_refused():

@@ -28,9 +28,9 @@ Finite or nothing:
   cannot be integrated stably, whatever the commands.
 * :meth:`Simulator.step` checks the state once per chunk of steps: a result that is not
   finite, or whose joint speed exceeds :data:`MAX_SPEED`, is never kept. The simulator keeps
-  the last good state and time (the chunk is refused whole), records :attr:`Simulator.fault`
-  (a sentence naming the command and parameters that led there), raises
-  :class:`StateDiverged`, and refuses to step until :meth:`Simulator.reset`.
+  the last good state and time (the whole ``step(n)`` call is refused), records
+  :attr:`Simulator.fault` (a sentence naming the command and parameters that led there),
+  raises :class:`StateDiverged`, and refuses to step until :meth:`Simulator.reset`.
 """
 
 from __future__ import annotations
@@ -344,15 +344,27 @@ class Simulator:
     def step(self, n: int = 1) -> None:
         """Advance ``n`` fixed steps of dt (n ≥ 0).
 
-        Raises :class:`StateDiverged` if a chunk of steps (the steps up to a command
-        timeout, or all ``n``) ends in a state that is not finite or moves faster than
-        :data:`MAX_SPEED`: that chunk is not kept (state and time stay at its start) and
-        nothing steps again until :meth:`reset`. Raises it at once while :attr:`fault` is set.
+        All or nothing: if the state is not finite, or moves faster than
+        :data:`MAX_SPEED`, at the end of any chunk of the call (the steps up to a command
+        timeout, or all ``n``), nothing of the call is kept (state, time, command status
+        stay as they were before it), :attr:`fault` says why, :class:`StateDiverged` is
+        raised, and nothing steps again until :meth:`reset` (it is raised at once while
+        :attr:`fault` is set).
         """
         if n < 0:
             raise ValueError(f"n must be >= 0 (got {n})")
         if self._fault is not None:
             raise StateDiverged(f"not stepping until reset: {self._fault}")
+        before = (self._state, self._steps, self._last_applied, self._applied, self._status)
+        bad = self._run(n)
+        if bad is not None:
+            command, applied = self._command, self._applied
+            self._state, self._steps, self._last_applied, self._applied, self._status = before
+            self._fault = self._divergence(n, bad, command, applied)
+            raise StateDiverged(self._fault)
+
+    def _run(self, n: int) -> tuple | None:
+        """Step ``n`` times; the state a chunk diverged to (not kept), or None."""
         while n > 0:
             status = self._status
             if status == CommandStatus.ACTIVE and self._config.command_timeout > 0.0:
@@ -373,26 +385,26 @@ class Simulator:
                     s = (math.nan,) * 4
                 # Once per chunk (cheap): NaN fails every comparison, inf the speed test.
                 if not (abs(s[2]) <= MAX_SPEED and abs(s[3]) <= MAX_SPEED and math.isfinite(s[0] + s[1])):
-                    self._diverged(s, chunk)
+                    return s
                 self._state = s
             self._last_applied = self._applied  # the torque of every step of this chunk
             self._steps += chunk
             n -= chunk
             self._update_applied()
+        return None
 
-    def _diverged(self, state: tuple, chunk: int) -> None:
-        """Record why the chunk just computed (not kept) diverged, and raise."""
+    def _divergence(self, n: int, state: tuple, command, applied) -> str:
+        """Why ``n`` steps from now diverged to ``state``: the command and parameters."""
         c, p = self._config, self._config.params
         q1, q2, v1, v2 = state
-        command = "no command" if self._command is None else f"the command {_pair(*self._command)} N*m"
-        self._fault = (
-            f"the state diverged in the {chunk} step(s) after t = {self.time:.6f} s (reached positions "
+        said = "no command" if command is None else f"the command {_pair(*command)} N*m"
+        return (
+            f"the state diverged in the {n} step(s) after t = {self.time:.6f} s (reached positions "
             f"{_pair(q1, q2)} rad, velocities {_pair(v1, v2)} rad/s; more than {MAX_SPEED:g} rad/s or not "
-            f"finite) under {command}, applied as {_pair(*self._applied)} N*m (effort_limits "
+            f"finite) under {said}, applied as {_pair(*applied)} N*m (effort_limits "
             f"{_pair(*c.effort_limits)}), with masses {_pair(p.m1, p.m2)}, lengths {_pair(p.l1, p.l2)}, "
             f"gravity {_num(p.g)}, damping {_pair(*c.damping)}, integrator {c.integrator} at physics_rate "
             f"{_num(c.physics_rate)}; kept the last finite state (t = {self.time:.6f} s)")
-        raise StateDiverged(self._fault)
 
     def reset(self) -> None:
         """Back to the initial state, commands cleared (hold re-engages with
