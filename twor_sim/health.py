@@ -4,8 +4,9 @@
 node's counters (:class:`Counters`) into one :class:`Status`: a level (the values of
 ``diagnostic_msgs/DiagnosticStatus``: OK 0, WARN 1, ERROR 2), a message, and key/value
 pairs (interface.md, "Diagnostics"). The node copies it into a DiagnosticArray; when to
-send one is :class:`Reporter`'s call (once per wall second, and at once on a change);
-:class:`RateMeter` measures the achieved real-time factor between two reports.
+send one is :class:`HealthMonitor`'s call (once per wall second, and at once on a change),
+which also measures the achieved real-time factor (:class:`RateMeter`) between reports.
+:func:`command_status_log` is what the node logs when the command status changes.
 
 The message is the most important of (first wins):
 
@@ -34,8 +35,8 @@ from dataclasses import dataclass
 
 from .simulation import CommandStatus, Simulator
 
-__all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "Counters", "Status", "simulator_status", "RateMeter",
-           "Reporter"]
+__all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "FELL_BEHIND_NS", "Counters", "Status", "simulator_status",
+           "RateMeter", "HealthMonitor", "command_status_log", "plan_warnings"]
 
 #: diagnostic_msgs/DiagnosticStatus levels (the byte values, as ints).
 OK, WARN, ERROR = 0, 1, 2
@@ -43,6 +44,8 @@ OK, WARN, ERROR = 0, 1, 2
 #: healthy loop answers within milliseconds; the first answer takes up to ~0.2 s).
 WAIT_WARN_S = 0.5
 SECOND_NS = 1_000_000_000
+#: How long "fell behind real time" is reported after simulated time was last dropped.
+FELL_BEHIND_NS = 2 * SECOND_NS
 
 
 @dataclass(frozen=True)
@@ -146,29 +149,98 @@ class RateMeter:
         return (sim_ns - last[1]) / (wall_ns - last[0])
 
 
-class Reporter:
-    """When to send the status: once per ``period_ns`` of wall time, and at once when its
-    level or message changes.
+class HealthMonitor:
+    """The simulator node's health, ROS-free: fed what happens (:meth:`dropped`), asked at
+    every event that may change the status and once per wall second (:meth:`check`);
+    returns the :class:`Status` to send, or None when there is nothing new to say.
 
-    >>> r = Reporter()
-    >>> r.due(0, (0, "running")), r.due(1, (0, "running")), r.due(2, (0, "paused"))
-    (True, False, True)
-    >>> r.due(2 + SECOND_NS, (0, "paused"))
+    ``mode`` is the node's time mode (:class:`twor_sim.pacing.FreeRunning` or
+    :class:`~twor_sim.pacing.Lockstep`): its ``state``, ``timeouts`` and, in lockstep,
+    ``waiting_since_ns`` are read. "Fell behind" lasts :data:`FELL_BEHIND_NS` after the last
+    drop of simulated time, so that the status does not flicker.
+
+    >>> from twor_sim.pacing import Timing
+    >>> from twor_sim.simulation import Simulator
+    >>> timing = Timing(1000.0)
+    >>> h, sim, mode = HealthMonitor(), Simulator(), timing.mode(0)
+    >>> h.check(0, sim, mode, timing, paused=False, periodic=True).message
+    'running'
+    >>> h.check(1, sim, mode, timing, paused=False) is None  # nothing new
     True
+    >>> h.check(2, sim, mode, timing, paused=True).message  # a change: at once
+    'paused'
     """
 
-    def __init__(self, period_ns: int = SECOND_NS) -> None:
-        self._period = period_ns
-        self._sent_ns: int | None = None
+    def __init__(self) -> None:
+        self._meter = RateMeter()
+        self._rtf: float | None = None
+        self._dropped_steps = 0
+        self._dropped_ns: int | None = None
         self._sent: tuple[int, str] | None = None
 
-    def due(self, now_ns: int, headline: tuple[int, str]) -> bool:
-        """True if a status with this headline is to be sent now (and counts it as sent)."""
-        if self._sent_ns is not None and headline == self._sent and now_ns - self._sent_ns < self._period:
-            return False
-        self._sent_ns, self._sent = now_ns, headline
-        return True
+    def dropped(self, now_ns: int, steps: int) -> None:
+        """``steps`` of simulated time were dropped (fell behind real time) at ``now_ns``."""
+        if steps > 0:
+            self._dropped_steps += steps
+            self._dropped_ns = now_ns
 
-    def next_ns(self) -> int | None:
-        """Wall time of the next periodic report (None before the first)."""
-        return None if self._sent_ns is None else self._sent_ns + self._period
+    def counters(self, now_ns: int, sim: Simulator, mode, timing, paused: bool) -> Counters:
+        lockstep = bool(timing.lockstep)
+        waiting = 0.0
+        if lockstep and mode.state in ("sync", "wait"):
+            waiting = (now_ns - mode.waiting_since_ns) * 1e-9
+        return Counters(
+            paused=paused, lockstep=lockstep, mode=mode.state, waiting_s=waiting,
+            lockstep_timeouts=mode.timeouts,
+            fell_behind=self._dropped_ns is not None and now_ns - self._dropped_ns < FELL_BEHIND_NS,
+            dropped_s=self._dropped_steps / sim.config.physics_rate, achieved_rtf=self._rtf,
+            real_time_factor=timing.real_time_factor)
+
+    def check(self, now_ns: int, sim: Simulator, mode, timing, paused: bool,
+              periodic: bool = False) -> Status | None:
+        """The status to send now: always when ``periodic`` (then the achieved real-time
+        factor is measured since the previous periodic check), else only if its level or
+        message changed since the last one sent."""
+        if periodic:
+            self._rtf = self._meter.read(now_ns, sim.time_ns)
+        counters = self.counters(now_ns, sim, mode, timing, paused)
+        headline = _headline(sim, counters)
+        if not periodic and headline == self._sent:
+            return None
+        self._sent = headline
+        return simulator_status(sim, counters)
+
+
+def command_status_log(previous: str, status: str, command_timeout: float) -> tuple[str, str] | None:
+    """The log line (severity, text) for a change of the command status, or None.
+
+    >>> command_status_log("active", "timed_out", 0.5)
+    ('warning', 'no valid effort command for 0.5 s (simulated): applying zero torque')
+    >>> command_status_log("held", "active", 0.5)
+    ('info', 'first effort command received: releasing the hold')
+    """
+    if status == CommandStatus.TIMED_OUT:
+        return "warning", (f"no valid effort command for {command_timeout:g} s (simulated): "
+                           "applying zero torque")
+    if status == CommandStatus.ACTIVE and previous == CommandStatus.TIMED_OUT:
+        return "info", "effort commands resumed"
+    if status == CommandStatus.ACTIVE and previous == CommandStatus.HELD:
+        return "info", "first effort command received: releasing the hold"
+    return None
+
+
+def plan_warnings(plan, physics_rate: float, lockstep_timeout: float) -> list[str]:
+    """The warnings a :class:`twor_sim.pacing.Plan` calls for (the node throttles them).
+
+    >>> from twor_sim.pacing import Plan
+    >>> plan_warnings(Plan(dropped=500), 1000.0, 1.0)  # doctest: +ELLIPSIS
+    ['simulation fell behind real time: skipped 0.500 s of simulated time (machine ...)']
+    """
+    said = []
+    if plan.dropped:
+        said.append(f"simulation fell behind real time: skipped {plan.dropped / physics_rate:.3f} s "
+                    "of simulated time (machine overloaded or process stalled)")
+    if plan.timed_out:
+        said.append(f"lockstep: no answer from the controller for {lockstep_timeout:g} s (wall); going on "
+                    "without waiting until commands come again")
+    return said

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
+from contextlib import contextmanager
 from typing import Callable
 
 import rclpy
@@ -30,6 +32,42 @@ from .ros_params import ConfigurationError, exit_on_configuration_error
 #: interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
 #: ``qos=`` to use another profile, e.g. in tests or for a lossy link).
 DEFAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class CountedLock:
+    """A lock that knows how many callers wait for it (:attr:`waiting`), counting those
+    that take it with :meth:`counted`: a thread that holds it for long stretches (the
+    simulator's physics thread in fast mode) sees that an executor callback waits and hands
+    it over at the next sample boundary. ``with lock:`` takes it uncounted."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._count_lock = threading.Lock()
+        self.waiting = 0
+
+    def __enter__(self) -> "CountedLock":
+        self._lock.acquire()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._lock.release()
+
+    def locked(self) -> bool:
+        return self._lock.locked()
+
+    @contextmanager
+    def counted(self):
+        with self._count_lock:
+            self.waiting += 1
+        try:
+            self._lock.acquire()
+        finally:
+            with self._count_lock:
+                self.waiting -= 1
+        try:
+            yield
+        finally:
+            self._lock.release()
 
 
 def spin_until_shutdown(executor, poll: float = 0.2, *, until: Callable[[], bool] = lambda: False) -> None:

@@ -1,20 +1,17 @@
 """ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
 
-A thin shell over :class:`twor_sim.simulation.Simulator` (physics, commands, limits) and
-the time modes of :mod:`twor_sim.pacing` (real time, as fast as possible, lockstep: when to
-step, publish and take commands); its parameters are :mod:`twor_sim.simulator_params`.
-Subscribes ``effort_commands``, publishes ``joint_states`` (stamped start time + simulated
-time) and ``/clock`` with ``publish_clock``, serves ``~/reset`` and ``~/set_paused``.
+A thin shell over :class:`twor_sim.simulation.Simulator` (physics, commands, limits), the
+time modes of :mod:`twor_sim.pacing` (when to step, publish and take commands) and
+:class:`twor_sim.health.HealthMonitor` (what ``/diagnostics`` says, and when); parameters
+in :mod:`twor_sim.simulator_params`. Topics and services: interface.md.
 
-Threads: physics runs in its own thread on the steady clock. At each look it asks the time
-mode for a :class:`~twor_sim.pacing.Plan` (steps, what to republish, when to look again),
-carries it out and sleeps until then or until woken (an Event: parameter change, pause,
-reset, shutdown). The executor handles commands, services and parameters. One lock guards
-the Simulator and the mode, held for one plan at a time, so commands act at sample
-boundaries (a zero-order hold over a publish period: closed loops are deterministic). In
-lockstep the answer's callback runs the sample itself when it is due (no hand-over).
-If the physics thread dies, the node logs it (FATAL) and shuts its context down: the
-process exits with status 1 (:mod:`twor_sim.node_runtime`), never runs on without physics.
+Threads: physics runs in its own thread on the steady clock: at each look it carries out
+the time mode's :class:`~twor_sim.pacing.Plan` and sleeps until the next look or until
+woken (parameter change, pause, reset, shutdown). The executor handles commands, services,
+parameters and the 1 Hz diagnostics. One lock guards the Simulator and the mode, held for
+one plan at a time, so commands act at sample boundaries. A diverged state (StateDiverged)
+pauses the node until ``~/reset``; if the physics thread dies otherwise, the node logs it
+(FATAL) and shuts its context down (exit status 1): it never runs on without physics.
 """
 
 from __future__ import annotations
@@ -22,9 +19,9 @@ from __future__ import annotations
 import threading
 import time
 import traceback
-from contextlib import contextmanager
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -32,10 +29,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from .node_runtime import DEFAULT_QOS, run_node
+from .diagnostics import diagnostic_array
+from .health import HealthMonitor, command_status_log, plan_warnings
+from .node_runtime import DEFAULT_QOS, CountedLock, run_node
 from .pacing import Hold, Plan
 from .ros_params import ConfigurationError, ParameterBinding
-from .simulation import CommandRejected, CommandStatus, Simulator
+from .simulation import CommandRejected, Simulator, StateDiverged
 from .simulator_params import SPECS, NodeConfig, build_config
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
@@ -57,8 +56,6 @@ class SimulatorNode(Node):
         self._stop = threading.Event()
         self._wake = threading.Event()  # something changed: the physics thread looks again
         self._failed = False
-        self._waiting = 0  # executor callbacks waiting for the lock (fast mode lets them in)
-        self._waiting_lock = threading.Lock()
         self._next_yield_ns = 0
         self._thread: threading.Thread | None = None
         try:
@@ -68,20 +65,23 @@ class SimulatorNode(Node):
             raise
         cfg: NodeConfig = self._binding.config
         self._cfg = cfg
-        self._lock = threading.Lock()
+        self._lock = CountedLock()  # executor callbacks take it counted: fast mode lets them in
         self._sim = Simulator(cfg.sim)
         self._paused = False
         self._limit_step: int | None = None  # run_until: hold at this step
         self._schedule = cfg.timing.schedule
         self._start_ns = 0 if cfg.publish_clock else self.get_clock().now().nanoseconds
         self._last_status = self._sim.command_status
+        self._health = HealthMonitor()
 
         qos = qos or DEFAULT_QOS
         self._js_pub = self.create_publisher(JointState, "joint_states", qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         self._clock_pub = self.create_publisher(Clock, "/clock", qos) if cfg.publish_clock else None
         self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, qos)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
+        self.create_timer(1.0, self._on_diagnostics_timer)
 
         self._msg = JointState()
         self._msg.name = list(cfg.joint_names)
@@ -89,13 +89,7 @@ class SimulatorNode(Node):
         self._thread = threading.Thread(target=self._run, name="twor_sim_physics", daemon=True)
         self._mode = cfg.timing.mode(time.monotonic_ns())
         self._publish_sample()  # the initial state, at t = 0
-        s, t = cfg.sim, cfg.timing
-        speed = "as fast as possible" if t.real_time_factor == 0.0 else f"real time x{t.real_time_factor:g}"
-        self.get_logger().info(
-            f"simulating 2R arm: {s.integrator} at {s.physics_rate:g} Hz, joint_states at "
-            f"{t.publish_rate:g} Hz, {speed}{', lockstep' if t.lockstep else ''} "
-            f"(wait_for_command={str(s.wait_for_command).lower()}, "
-            f"publish_clock={str(cfg.publish_clock).lower()})")
+        self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")
         if autostart:
             self._thread.start()
 
@@ -106,13 +100,12 @@ class SimulatorNode(Node):
         return self._sim
 
     @property
-    def lock(self) -> threading.Lock:
+    def lock(self) -> CountedLock:
         return self._lock
 
     @property
     def failed(self) -> bool:
-        """True once the physics thread has died of an unexpected error (the node has then
-        shut its context down)."""
+        """True once the physics thread has died of an unexpected error (context shut down)."""
         return self._failed
 
     @property
@@ -136,7 +129,7 @@ class SimulatorNode(Node):
         """Simulate up to simulated time ``time_ns`` (rounded up to a sample boundary) and
         hold there, as if paused but republishing nothing; None lifts the limit. Returns the
         simulated time (ns) of the boundary. For in-process drivers (``twor_sim.testing``)."""
-        with self._locked():
+        with self._lock.counted():
             was_held = self._held()
             if time_ns is None:
                 self._limit_step = None
@@ -150,31 +143,15 @@ class SimulatorNode(Node):
         return limit
 
     def _held(self) -> str | None:
-        if self._paused:
+        if self._paused or self._sim.fault is not None:  # a fault pauses until ~/reset
             return Hold.PAUSED
         if self._limit_step is not None and self._sim.steps >= self._limit_step:
             return Hold.LIMIT
         return None
 
     # ---------------------------------------------------------------------- callbacks
-    @contextmanager
-    def _locked(self):
-        """The lock, for executor callbacks: counted while waiting, so that the physics
-        thread in fast mode hands the lock over at the next sample boundary."""
-        with self._waiting_lock:
-            self._waiting += 1
-        try:
-            self._lock.acquire()
-        finally:
-            with self._waiting_lock:
-                self._waiting -= 1
-        try:
-            yield
-        finally:
-            self._lock.release()
-
     def _on_command(self, msg: Float64MultiArray) -> None:
-        with self._locked():
+        with self._lock.counted():
             now = time.monotonic_ns()
             if not self._mode.takes_command(now):
                 return  # lockstep: not an answer (e.g. to a copy of the waiting sample)
@@ -192,10 +169,14 @@ class SimulatorNode(Node):
             self._wake.set()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        with self._locked():
+        with self._lock.counted():
+            was, now = self._held(), time.monotonic_ns()
             self._sim.reset()
-            self._mode.reset(time.monotonic_ns())
+            self._mode.reset(now)
+            if was is not None and self._held() is None:  # it was the fault: running again
+                self._mode.resume(now, self._sim.steps)
             self._last_status = self._sim.command_status
+            self._diagnose()
         self._wake.set()
         response.success = True
         response.message = "state reset to initial_positions / initial_velocities; commands cleared"
@@ -203,11 +184,12 @@ class SimulatorNode(Node):
         return response
 
     def _on_set_paused(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        with self._locked():
+        with self._lock.counted():
             was = self._held()
             self._paused = bool(request.data)
             if was is not None and self._held() is None:
                 self._mode.resume(time.monotonic_ns(), self._sim.steps)
+            self._diagnose()
         self._wake.set()
         response.success = True
         response.message = "paused" if self._paused else "running"
@@ -215,12 +197,8 @@ class SimulatorNode(Node):
 
     def _apply(self, cfg: NodeConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
-        with self._locked():
-            s = cfg.sim
-            self._sim.reconfigure(params=s.params, integrator=s.integrator, damping=s.damping,
-                                  effort_limits=s.effort_limits, command_timeout=s.command_timeout,
-                                  initial_positions=s.initial_positions,
-                                  initial_velocities=s.initial_velocities)
+        with self._lock.counted():
+            self._sim.reconfigure(cfg.sim)
             if cfg.timing != self._cfg.timing:
                 self._schedule = cfg.timing.schedule
                 self._mode.retime(cfg.timing)
@@ -232,15 +210,25 @@ class SimulatorNode(Node):
         status = self._sim.command_status
         if status == self._last_status:
             return
-        previous, self._last_status = self._last_status, status
-        if status == CommandStatus.TIMED_OUT:
-            self.get_logger().warning(
-                f"no valid effort command for {self._cfg.sim.command_timeout:g} s (simulated): applying zero torque",
-                throttle_duration_sec=5.0)  # (in fast mode a wall-clock controller flips this often)
-        elif status == CommandStatus.ACTIVE and previous == CommandStatus.TIMED_OUT:
-            self.get_logger().info("effort commands resumed", throttle_duration_sec=5.0)
-        elif status == CommandStatus.ACTIVE and previous == CommandStatus.HELD:
-            self.get_logger().info("first effort command received: releasing the hold")
+        line = command_status_log(self._last_status, status, self._cfg.sim.command_timeout)
+        self._last_status = status
+        if line is not None and line[0] == "warning":  # throttled: a wall-clock controller in fast mode
+            self.get_logger().warning(line[1], throttle_duration_sec=5.0)
+        elif line is not None:
+            self.get_logger().info(line[1], throttle_duration_sec=5.0)
+        self._diagnose()
+
+    def _diagnose(self, periodic: bool = False) -> None:
+        """Publish the status on /diagnostics if it changed, or ``periodic`` (lock held)."""
+        status = self._health.check(time.monotonic_ns(), self._sim, self._mode, self._cfg.timing,
+                                    self._paused, periodic)
+        if status is not None:
+            self._diag_pub.publish(diagnostic_array(status, self.get_fully_qualified_name(),
+                                                    self.get_clock().now().to_msg()))
+
+    def _on_diagnostics_timer(self) -> None:
+        with self._lock.counted():
+            self._diagnose(periodic=True)
 
     # ------------------------------------------------------------------ physics thread
     def _republish(self) -> None:
@@ -250,8 +238,7 @@ class SimulatorNode(Node):
             self._clock_pub.publish(self._clock_msg)
 
     def _publish_sample(self) -> None:
-        """Publish the current state and the torque of the step that led to it (lock held,
-        or before the thread starts)."""
+        """Publish the state and the torque of the step that led to it (lock held, or before start)."""
         sim, msg = self._sim, self._msg
         ns = self._start_ns + sim.time_ns
         stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)  # 0.8 µs, not 5 µs via rclpy.time
@@ -264,8 +251,7 @@ class SimulatorNode(Node):
         self._mode.published(time.monotonic_ns())
 
     def _advance(self, n: int) -> None:
-        """Run ``n`` steps (never past the run limit), publishing at every sample boundary
-        (lock held)."""
+        """Run ``n`` steps (not past the run limit), publishing each sample boundary (lock held)."""
         sim, schedule = self._sim, self._schedule
         if self._limit_step is not None:
             n = min(n, self._limit_step - sim.steps)
@@ -276,7 +262,12 @@ class SimulatorNode(Node):
                 if self._stop.is_set():
                     return
                 chunk = min(k, STOP_CHECK_STEPS)
-                sim.step(chunk)
+                try:
+                    sim.step(chunk)
+                except StateDiverged as e:  # nothing of it kept; held (paused) until ~/reset
+                    self.get_logger().error(f"{e}; paused until ~/reset")
+                    self._diagnose()
+                    return
                 k -= chunk
             if schedule.is_publish_step(sim.steps):
                 self._publish_sample()
@@ -298,15 +289,12 @@ class SimulatorNode(Node):
             self._fail(e)
 
     def _yield_to_executor(self) -> None:
-        """Fast mode, between two samples (lock released): let the executor thread in.
-
-        A callback waiting for the lock gets it now (sleeping hands over both the lock
-        and the GIL; the lock alone is not fair). Otherwise release the GIL briefly every
-        FAST_YIELD_NS of wall time, so that a message that has arrived reaches its
-        callback within about that long (without this, only after CPython's 5 ms thread
-        switch interval); a sleep costs ~0.1 ms, so not after every sample."""
+        """Fast mode, between two samples (lock released): let the executor thread in. A
+        callback waiting for the lock gets it now (a sleep hands over the lock and the GIL;
+        the lock alone is not fair); else release the GIL every FAST_YIELD_NS, so a message
+        reaches its callback within about that (not CPython's 5 ms switch interval)."""
         now = time.monotonic_ns()
-        if self._waiting or now >= self._next_yield_ns:
+        if self._lock.waiting or now >= self._next_yield_ns:
             time.sleep(0)
             self._next_yield_ns = time.monotonic_ns() + FAST_YIELD_NS
 
@@ -318,8 +306,7 @@ class SimulatorNode(Node):
         self.context.try_shutdown()
 
     def _tick(self) -> int | None:
-        """One look of the physics thread: carry out the time mode's plan. Returns the
-        wall time (monotonic ns) of the next look, None to wait until woken."""
+        """One look: carry out the mode's plan; the wall time (monotonic ns) of the next, None: when woken."""
         with self._lock:
             plan: Plan = self._mode.plan(time.monotonic_ns(), self._sim.steps, self._held())
             if plan.republish:
@@ -329,14 +316,11 @@ class SimulatorNode(Node):
             if plan.steps:
                 self._advance(plan.steps)
             self._report_status()
-        if plan.dropped:
-            self.get_logger().warning(
-                f"simulation fell behind real time: skipped {plan.dropped / self._cfg.sim.physics_rate:.3f} s "
-                "of simulated time (machine overloaded or process stalled)", throttle_duration_sec=5.0)
-        if plan.timed_out:
-            self.get_logger().warning(
-                f"lockstep: no answer from the controller for {self._cfg.timing.lockstep_timeout:g} s "
-                "(wall); going on without waiting until commands come again", throttle_duration_sec=5.0)
+            if plan.dropped or plan.timed_out:
+                self._health.dropped(time.monotonic_ns(), plan.dropped)  # (0: none)
+                self._diagnose()
+        for warning in plan_warnings(plan, self._cfg.sim.physics_rate, self._cfg.timing.lockstep_timeout):
+            self.get_logger().warning(warning, throttle_duration_sec=5.0)
         return plan.wake_ns
 
     def start(self) -> None:

@@ -48,6 +48,14 @@ class NodeConfig:
     joint_names: tuple[str, str]
     publish_clock: bool
 
+    def summary(self) -> str:
+        """The configuration in words, for the start-up log line."""
+        s, t = self.sim, self.timing
+        speed = "as fast as possible" if t.real_time_factor == 0.0 else f"real time x{t.real_time_factor:g}"
+        return (f"{s.integrator} at {s.physics_rate:g} Hz, joint_states at {t.publish_rate:g} Hz, {speed}"
+                f"{', lockstep' if t.lockstep else ''} (wait_for_command={str(s.wait_for_command).lower()}, "
+                f"publish_clock={str(self.publish_clock).lower()})")
+
 
 def build_config(values: dict) -> NodeConfig:
     """The node's configuration from parameter values; the ``ValueError`` names the
