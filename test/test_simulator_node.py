@@ -33,7 +33,7 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
@@ -55,6 +55,10 @@ FAST = 0.0  # real_time_factor: as fast as possible
 # real_time_factor for runs that need most samples: fast mode outruns the test's
 # subscription (on a loaded machine it may see 1 sample in 100); paced at 20x it keeps up.
 QUICK = 20.0
+# /rosout as rcl publishes it (reliable, transient local): a subscription that matches
+# late still gets the lines logged before.
+ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 # ------------------------------------------------------------------ reference physics
@@ -294,7 +298,7 @@ def test_a_command_taken_before_the_start_is_in_force_from_step_0(ros_context, e
     h = Harness(ros_context, executor, autostart=False, real_time_factor=QUICK, command_timeout=0.0,
                 wait_for_command=True, initial_positions=list(q0), **ARM)
     rosout = []
-    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.node.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
     h.send(tau)
     h.spin_until(lambda: any("first effort command received" in m.msg for m in rosout),
                  what="the simulator to take the command (its log line)")
@@ -377,7 +381,7 @@ def test_bad_commands_leave_the_last_valid_one_applied(ros_context, executor):
     h = Harness(ros_context, executor, real_time_factor=FAST, command_timeout=0.0, **ARM)
     rosout = []
     from rcl_interfaces.msg import Log
-    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.node.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
     start = h.send_and_wait(good, exact=False)
     h.until_step(start + 10)
     sent_at = h.samples[-1].step
@@ -408,7 +412,7 @@ def test_bad_commands_do_not_refresh_the_timeout(ros_context, executor):
     timeout = 500  # steps: command_timeout 0.5 s
     h = Harness(ros_context, executor, real_time_factor=1.0, command_timeout=timeout / 1000)
     rosout = []
-    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.node.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
     good = h.send_and_wait((1.0, 1.0))
     for data in BAD_COMMANDS:  # (sent once the good one shows: taken at a later boundary)
         h.send(data)
@@ -1058,7 +1062,7 @@ def test_a_stall_is_capped_dropped_and_reported(ros_context, executor, instrumen
 
     h = Harness(ros_context, executor, real_time_factor=1.0)
     rosout = []
-    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.node.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
     h.until_step(100)
     (simulator,) = instrumented
     simulator.stall_s = 1.5  # the stall itself (not a synchronisation)
