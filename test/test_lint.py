@@ -15,8 +15,8 @@ def test_ruff_finds_nothing():
     assert out.returncode == 0, f"`ruff check .` (`--fix` mends some):\n{out.stdout}{out.stderr}"
 
 
-CORE = ["dynamics", "integrators", "simulation", "pacing", "control", "validation", "stamps", "defaults",
-        "urdf", "cli"]
+CORE = ["dynamics", "integrators", "simulation", "pacing", "physics_thread", "control", "validation",
+        "stamps", "defaults", "urdf", "cli"]
 
 
 def test_the_core_imports_no_ros():
