@@ -42,6 +42,7 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 from conftest import spin_until, wait_until  # noqa: E402
 from oracles import PinocchioArm, closed_form_accel, rk4_reference  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
+from twor_sim.physics_thread import PhysicsThread  # noqa: E402
 from twor_sim.ros_params import ConfigurationError  # noqa: E402
 from twor_sim.simulation import Simulator  # noqa: E402
 from twor_sim.simulator_node import SPECS as SIM_SPECS  # noqa: E402
@@ -85,10 +86,11 @@ class Sample:
 class Harness:
     """A SimulatorNode plus a test node in one context and executor."""
 
-    def __init__(self, ros_context, executor, *, autostart=True, on_sample=None, **params):
+    def __init__(self, ros_context, executor, *, autostart=True, on_sample=None, physics=None, **params):
         self.executor = executor
         overrides = [Parameter(k, value=v) for k, v in params.items()]
-        self.sim = SimulatorNode(context=ros_context, parameter_overrides=overrides, autostart=autostart)
+        self.sim = SimulatorNode(context=ros_context, parameter_overrides=overrides, autostart=autostart,
+                                 physics=physics)
         executor.add_node(self.sim)
         self.rate = self.sim.get_parameter("physics_rate").value
         self.steps_per_sample = Fraction(self.rate) / Fraction(self.sim.get_parameter("publish_rate").value)
@@ -1000,29 +1002,43 @@ def test_changes_wake_the_physics_thread_at_once(ros_context, executor):
     """At real_time_factor 0.01 and 1 sample per simulated second the physics thread's
     next wake-up is 100 s away: a change of real_time_factor must act now, not then.
     While paused it sleeps until resumed (no polling)."""
-    h = Harness(ros_context, executor, real_time_factor=0.01, publish_rate=1.0)
-    ticks = []
-    inner = h.sim._tick
+    physics = CountingPhysics()  # (given to the node: the test starts and stops it)
+    physics.start()
+    try:
+        h = Harness(ros_context, executor, real_time_factor=0.01, publish_rate=1.0, physics=physics)
+        ticks = physics.looks
+        t0 = time.monotonic()
+        (result,) = h.set_params(Parameter("real_time_factor", value=QUICK))
+        assert result.successful, result.reason
+        h.until_step(2000, timeout=5.0)  # 2 s of simulated time: 0.1 s of wall time at x20
+        assert time.monotonic() - t0 < 3.0
+        assert ticks  # (the count below counts something)
+        paused_at = h.pause(True)
+        n = len(ticks)
+        h.spin_for(0.3)
+        assert len(ticks) - n <= 1, "the physics thread polls while paused"
+        assert h.steps() == paused_at
+        t0 = time.monotonic()
+        h.pause(False)
+        h.until_step(paused_at + 1000, timeout=5.0)
+        assert time.monotonic() - t0 < 3.0
+    finally:
+        physics.stop()
 
-    def counted():
-        ticks.append(time.monotonic())
-        return inner()
 
-    h.sim._tick = counted
-    t0 = time.monotonic()
-    (result,) = h.set_params(Parameter("real_time_factor", value=QUICK))
-    assert result.successful, result.reason
-    h.until_step(2000, timeout=5.0)  # 2 s of simulated time: 0.1 s of wall time at x20
-    assert time.monotonic() - t0 < 3.0
-    paused_at = h.pause(True)
-    n = len(ticks)
-    h.spin_for(0.3)
-    assert len(ticks) - n <= 1, "the physics thread polls while paused"
-    assert h.steps() == paused_at
-    t0 = time.monotonic()
-    h.pause(False)
-    h.until_step(paused_at + 1000, timeout=5.0)
-    assert time.monotonic() - t0 < 3.0
+class CountingPhysics(PhysicsThread):
+    """A PhysicsThread that records the wall time of every look it gives a simulator."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.looks: list[float] = []
+
+    def add(self, tick, fail, waiting=lambda: False):
+        def counted():
+            self.looks.append(time.monotonic())
+            return tick()
+
+        return super().add(counted, fail, waiting)
 
 
 def test_destroy_stops_the_physics_thread(ros_context):
