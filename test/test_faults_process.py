@@ -23,13 +23,13 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from conftest import installed_env, spin_until, stop_cleanly  # noqa: E402
-from oracles import expected_effort  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
+from conftest import installed_env, spin_until, stop_cleanly  # noqa: E402
+from oracles import expected_effort  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 import pytest
-from oracles import closed_form_accel, rk4_reference
 
+from oracles import closed_form_accel, rk4_reference
 from twor_sim.dynamics import ArmParams
 from twor_sim.integrators import make_stepper
 from twor_sim.simulation import (

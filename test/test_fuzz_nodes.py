@@ -26,8 +26,6 @@ from hypothesis import strategies as st
 
 rclpy = pytest.importorskip("rclpy")
 
-from conftest import spin_until  # noqa: E402
-from oracles import expected_effort  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically  # noqa: E402
@@ -37,6 +35,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout  # noqa: E402
 
+from conftest import spin_until  # noqa: E402
+from oracles import expected_effort  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
 from twor_sim.gravity_compensation_node import SPECS as CTL_SPECS  # noqa: E402
 from twor_sim.gravity_compensation_node import GravityCompensationNode  # noqa: E402

@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 
 import pytest
-from oracles import closed_form_accel, rk4_reference
 
+from oracles import closed_form_accel, rk4_reference
 from twor_sim.dynamics import ArmParams
 from twor_sim.health import (
     ERROR,

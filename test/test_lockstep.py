@@ -32,6 +32,9 @@ PHYSICS_RATE, PUBLISH_RATE = 1000.0, 100.0
 STEPS, T_NS = 10, 10_000_000
 START, TARGET = (0.3, -0.5), (0.8, 0.2)
 KP, KD = (150.0, 100.0), (40.0, 10.0)
+# Exactness tests wait up to 10 s for an answer: a timeout there is a failure, not the
+# machine's load (a shared 2-core machine can stall a process for over a second).
+LONG_TIMEOUT = 10.0
 RECORD_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -102,7 +105,7 @@ def assert_on_oracle(samples: dict, n: int, what: str, tol=1e-9):
 
 def sim_params(**extra):
     base = dict(physics_rate=PHYSICS_RATE, publish_rate=PUBLISH_RATE, lockstep=True, real_time_factor=0.0,
-                initial_positions=list(START), effort_limits=[1000.0, 1000.0])
+                initial_positions=list(START), effort_limits=[1000.0, 1000.0], lockstep_timeout=LONG_TIMEOUT)
     base.update(extra)
     return [Parameter(k, value=v) for k, v in base.items()]
 
@@ -135,6 +138,61 @@ def test_in_process_lockstep_is_the_zero_delay_loop(ros_context, executor):
     spin_until(executor, lambda: rec.last_ns() - sim.start_time_ns >= 5 * 10**9, 120.0, "5 s simulated")
     assert_on_oracle(rec.indexed(sim.start_time_ns), 500, "in-process")
     assert sim.lockstep_timeouts == 0
+
+
+def test_rejected_feedforward_sends_no_extra_command(ros_context, executor):
+    """gravity_compensation answers each JointState once, also when feed-forward messages
+    are rejected: a garbage feed-forward after every sample leaves the loop exact (an extra
+    command would be taken for the next sample's answer)."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    ns = "/badff"
+    sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params())
+    ctl = controller(ros_context, ns)
+    node = helper_node(ros_context, ns)
+    rec = Recorder(node)
+    ff = node.create_publisher(Float64MultiArray, "feedforward_efforts", RECORD_QOS)
+    garbage = [[math.nan, 0.0], [1.0], [math.inf, 1.0, 2.0]]
+
+    def after_each_sample(m):
+        ff.publish(Float64MultiArray(data=garbage[m.header.stamp.nanosec % 3]))
+
+    node.create_subscription(JointState, "joint_states", after_each_sample, RECORD_QOS)
+    for n in (sim, ctl, node):
+        executor.add_node(n)
+    spin_until(executor, lambda: rec.last_ns() - sim.start_time_ns >= 2 * 10**9, 120.0, "2 s simulated")
+    assert ctl.rejected >= 100
+    assert_on_oracle(rec.indexed(sim.start_time_ns), 200, "with rejected feed-forward")
+    assert sim.lockstep_timeouts == 0
+
+
+def test_arms_sharing_one_physics_thread_are_each_exact(ros_context, executor):
+    """Three arms in one process (namespaces /fleet0..2) share one physics thread and one
+    executor, the rclpy counterpart of composition: each loop is the zero-delay loop."""
+    import threading
+
+    from twor_sim.physics_thread import PhysicsThread
+
+    physics = PhysicsThread(name="twor_sim_fleet_physics")
+    arms = []
+    try:
+        for i in range(3):
+            ns = f"/fleet{i}"
+            sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params(),
+                                physics=physics)
+            node = helper_node(ros_context, ns)
+            arms.append((sim, Recorder(node)))
+            for n in (sim, controller(ros_context, ns), node):
+                executor.add_node(n)
+        physics.start()
+        assert not any(t.name == "twor_sim_physics" for t in threading.enumerate())
+        spin_until(executor, lambda: all(r.last_ns() - s.start_time_ns >= 2 * 10**9 for s, r in arms), 120.0,
+                   "2 s simulated on every arm")
+        for i, (sim, rec) in enumerate(arms):
+            assert_on_oracle(rec.indexed(sim.start_time_ns), 200, f"arm {i} of 3")
+    finally:
+        physics.stop()
 
 
 def test_pause_and_reset_keep_the_loop_exact(ros_context, executor):
@@ -189,13 +247,13 @@ def test_no_controller_times_out_and_a_controller_engages_lockstep_again(ros_con
     import time
 
     ns = "/timeout"
+    t_start = time.monotonic()  # (the wait starts when the node publishes sample 0, in its constructor)
     sim = SimulatorNode(context=ros_context, namespace=ns,
                         parameter_overrides=sim_params(lockstep_timeout=0.3, real_time_factor=1.0))
     node = helper_node(ros_context, ns)
     rec = Recorder(node)
     executor.add_node(sim)
     executor.add_node(node)
-    t_start = time.monotonic()
     spin_until(executor, lambda: rec.last_ns() > sim.start_time_ns, 10.0, "time to move without a controller")
     assert time.monotonic() - t_start >= 0.3  # it waited lockstep_timeout first
     assert sim.lockstep_timeouts == 1
@@ -233,15 +291,21 @@ def run_installed(colcon_install, ros_context, executor, ns, rtf, seconds=5.0):
     node = helper_node(ros_context, ns)
     rec = Recorder(node)
     executor.add_node(node)
-    sim = _start(colcon_install, "simulator_node", f"__ns:={ns}", "lockstep:=true", f"real_time_factor:={rtf}",
-                 "publish_clock:=true",
+    sim = _start(colcon_install, "simulator_node", f"__ns:={ns}", "lockstep:=true",
+                 f"real_time_factor:={rtf}", "publish_clock:=true", f"lockstep_timeout:={LONG_TIMEOUT}",
                  f"initial_positions:=[{START[0]}, {START[1]}]", "effort_limits:=[1000.0, 1000.0]")
-    ctl = _start(colcon_install, "gravity_compensation_node", f"__ns:={ns}", f"kp:=[{KP[0]}, {KP[1]}]",
-                 f"kd:=[{KD[0]}, {KD[1]}]", f"target_positions:=[{TARGET[0]}, {TARGET[1]}]")
+    ctl = None
     try:
+        # The recorder hears sample 0 (republished every 0.1 s until answered) before the
+        # controller starts: it has matched, and misses nothing of the run from there.
+        spin_until(executor, lambda: 0 in rec.samples, 60.0, "sample 0 at the recorder")
+        ctl = _start(colcon_install, "gravity_compensation_node", f"__ns:={ns}", f"kp:=[{KP[0]}, {KP[1]}]",
+                     f"kd:=[{KD[0]}, {KD[1]}]", f"target_positions:=[{TARGET[0]}, {TARGET[1]}]")
         spin_until(executor, lambda: rec.last_ns() >= seconds * 1e9, 120.0, f"{seconds} s simulated")
     finally:
         for p, name in ((ctl, "gravity_compensation_node"), (sim, "simulator_node")):
+            if p is None:
+                continue
             if p.poll() is None:
                 stop_cleanly(p, signal.SIGINT, 20, name)
             else:
@@ -256,8 +320,8 @@ def cpu_hogs(n=2):
 
 
 @pytest.mark.slow
-def test_installed_lockstep_is_exact_and_bit_identical_under_load_and_at_any_speed(colcon_install, ros_context,
-                                                                                    executor):
+def test_installed_lockstep_is_exact_and_bit_identical_under_load_and_at_any_speed(
+        colcon_install, ros_context, executor):
     """Separate processes, as installed: the zero-delay loop to 1e-9 rad over 5 s; the
     same samples bit for bit at real_time_factor 0 and 1, and under a CPU hog on both
     cores."""
@@ -284,7 +348,8 @@ def test_signals_while_waiting_for_an_answer_exit_cleanly(colcon_install):
     """lockstep_timeout 0 (wait for ever) and no controller: SIGINT and SIGTERM still end
     the simulator at once, status 0, no traceback."""
     for sig in (signal.SIGINT, signal.SIGTERM):
-        proc = _start(colcon_install, "simulator_node", "__ns:=/ls_sig", "lockstep:=true", "lockstep_timeout:=0.0")
+        proc = _start(colcon_install, "simulator_node", "__ns:=/ls_sig", "lockstep:=true",
+                      "lockstep_timeout:=0.0")
         try:
             line = proc.stderr.readline()  # the start-up log line: the node is up
             assert "simulating 2R arm" in line and "lockstep" in line, line

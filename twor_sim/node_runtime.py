@@ -19,8 +19,8 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from contextlib import contextmanager
-from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -45,7 +45,7 @@ class CountedLock:
         self._count_lock = threading.Lock()
         self.waiting = 0
 
-    def __enter__(self) -> "CountedLock":
+    def __enter__(self) -> CountedLock:
         self._lock.acquire()
         return self
 

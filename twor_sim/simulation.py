@@ -36,9 +36,9 @@ Finite or nothing:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from fractions import Fraction
-from typing import Sequence
 
 from .dynamics import ArmParams, energy
 from .integrators import INTEGRATORS, make_stepper
