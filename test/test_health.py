@@ -11,15 +11,19 @@ from oracles import closed_form_accel, rk4_reference
 from twor_sim.dynamics import ArmParams
 from twor_sim.health import (
     ERROR,
+    FELL_BEHIND_NS,
     OK,
     SECOND_NS,
     WAIT_WARN_S,
     WARN,
     Counters,
+    HealthMonitor,
     RateMeter,
-    Reporter,
+    command_status_log,
+    plan_warnings,
     simulator_status,
 )
+from twor_sim.pacing import Plan, Timing
 from twor_sim.simulation import SimConfig, Simulator, StateDiverged
 
 P = ArmParams(1.0, 2.0, 0.5, 0.7, g=9.81)
@@ -133,12 +137,64 @@ def test_rate_meter_measures_simulated_per_wall_time():
     assert m.read(8 * SECOND_NS, 3 * SECOND_NS) == 0.0  # paused: no simulated time
 
 
-def test_reporter_sends_once_per_period_and_at_once_on_a_change():
-    r = Reporter(period_ns=SECOND_NS)
-    ok, paused = (OK, "running"), (OK, "paused")
-    sent = [t for t in range(0, 3 * SECOND_NS, SECOND_NS // 10) if r.due(t, ok)]
-    assert sent == [0, SECOND_NS, 2 * SECOND_NS]
-    assert r.due(2 * SECOND_NS + 1, paused)  # a change: at once
-    assert not r.due(2 * SECOND_NS + 2, paused)
-    assert r.next_ns() == 3 * SECOND_NS + 1
-    assert r.due(2 * SECOND_NS + 3, ok)  # and back
+class Mode:
+    """A time mode as the node holds it (pacing.FreeRunning / Lockstep): what is read."""
+
+    def __init__(self, state="running", timeouts=0, waiting_since_ns=0):
+        self.state, self.timeouts, self.waiting_since_ns = state, timeouts, waiting_since_ns
+
+
+def test_monitor_sends_periodically_and_at_once_on_a_change_only():
+    h, sim, timing = HealthMonitor(), sim_of(), Timing(1000.0)
+    mode = Mode()
+    assert h.check(0, sim, mode, timing, paused=False, periodic=True).message == "running"
+    assert h.check(1, sim, mode, timing, paused=False) is None  # no change: nothing
+    assert h.check(2, sim, mode, timing, paused=True).message == "paused"  # a change: at once
+    assert h.check(3, sim, mode, timing, paused=True) is None
+    assert h.check(SECOND_NS, sim, mode, timing, paused=True, periodic=True).message == "paused"  # periodic
+
+
+def test_monitor_measures_the_achieved_rate_between_periodic_checks():
+    h, sim, timing = HealthMonitor(), sim_of(), Timing(1000.0)
+    h.check(0, sim, Mode(), timing, paused=False, periodic=True)
+    sim.step(500)
+    h.check(SECOND_NS // 2, sim, Mode(), timing, paused=True)  # a change in between: not a rate reading
+    sim.step(500)
+    s = h.check(2 * SECOND_NS, sim, Mode(), timing, paused=False, periodic=True)
+    assert dict(s.values)["achieved real-time factor"] == "0.5"
+
+
+def test_fell_behind_lasts_after_the_last_drop_and_counts_the_dropped_time():
+    h, sim, timing = HealthMonitor(), sim_of(), Timing(1000.0)
+    h.check(0, sim, Mode(), timing, paused=False, periodic=True)
+    h.dropped(10, 0)  # nothing dropped: nothing said
+    assert h.check(11, sim, Mode(), timing, paused=False) is None
+    h.dropped(SECOND_NS, 250)
+    s = h.check(SECOND_NS, sim, Mode(), timing, paused=False)
+    assert (s.level, s.message) == (WARN, "fell behind real time")
+    assert dict(s.values)["dropped simulated time (s)"] == "0.25"
+    assert h.check(SECOND_NS + FELL_BEHIND_NS - 1, sim, Mode(), timing, paused=False) is None  # still
+    s = h.check(SECOND_NS + FELL_BEHIND_NS, sim, Mode(), timing, paused=False)
+    assert s.message == "running" and dict(s.values)["dropped simulated time (s)"] == "0.25"
+
+
+def test_monitor_reads_the_lockstep_wait_from_the_mode():
+    h, sim = HealthMonitor(), sim_of()
+    lockstep = Timing(1000.0, lockstep=True)
+    waiting = Mode("wait", timeouts=2, waiting_since_ns=SECOND_NS)
+    s = h.check(SECOND_NS + int(WAIT_WARN_S * SECOND_NS) - 1, sim, waiting, lockstep, paused=False,
+                periodic=True)
+    assert s.message == "running" and dict(s.values)["lockstep timeouts"] == "2"
+    s = h.check(SECOND_NS + int(WAIT_WARN_S * SECOND_NS), sim, waiting, lockstep, paused=False)
+    assert (s.level, s.message) == (WARN, "waiting for the controller")
+    # Free running (not lockstep): a mode's wait means nothing.
+    assert h.check(10 * SECOND_NS, sim, waiting, Timing(1000.0), paused=False).message == "running"
+
+
+def test_log_lines_for_command_status_changes_and_plans():
+    assert command_status_log("none", "active", 0.5) is None
+    assert command_status_log("timed_out", "active", 0.5) == ("info", "effort commands resumed")
+    assert plan_warnings(Plan(), 1000.0, 1.0) == []
+    assert plan_warnings(Plan(timed_out=True), 1000.0, 2.5) == [
+        "lockstep: no answer from the controller for 2.5 s (wall); going on without waiting until commands "
+        "come again"]
