@@ -102,27 +102,32 @@ class Observer:
 
 
 def double_signal(proc: subprocess.Popen, first, second, gap: float, name: str) -> None:
-    """``first``, then ``second`` ``gap`` s later (during shutdown); clean exit asserted."""
+    """``first``, then ``second`` ``gap`` s later (during shutdown); clean exit asserted.
+    With no gap the second certainly lands during the shutdown; 20 ms later it mostly does
+    (a fast shutdown may be over by then: nothing to test, nothing to fail)."""
     proc.send_signal(first)
     time.sleep(gap)  # the spacing under test, not a wait for anything
     alive = proc.poll() is None
     stop_cleanly(proc, second, EXIT_TIMEOUT, name)
-    assert alive, f"{name} had already exited {gap} s after {first.name}: the second signal tested nothing"
+    assert alive or gap > 0, f"{name} had already exited after {first.name}: the second signal tested nothing"
 
 
 PAIRS = [(signal.SIGINT, signal.SIGINT), (signal.SIGTERM, signal.SIGTERM), (signal.SIGINT, signal.SIGTERM)]
+GAPS = [0.0, 0.02]  # s between the two signals
 
 
+@pytest.mark.parametrize("gap", GAPS, ids=["0ms", "20ms"])
 @pytest.mark.parametrize("first, second", PAIRS, ids=[f"{a.name}-{b.name}" for a, b in PAIRS])
-def test_simulator_ignores_a_second_signal_during_shutdown(start, ros_context, executor, first, second):
+def test_simulator_ignores_a_second_signal_during_shutdown(start, ros_context, executor, first, second, gap):
     obs = Observer(ros_context, executor)
     sim = start("simulator_node", "publish_rate:=50.0")
     obs.wait_for(lambda: len(obs.states) >= 3, START_TIMEOUT, "joint_states", alive=[sim])
-    double_signal(sim, first, second, 0.02, "simulator_node")
+    double_signal(sim, first, second, gap, "simulator_node")
 
 
+@pytest.mark.parametrize("gap", GAPS, ids=["0ms", "20ms"])
 @pytest.mark.parametrize("first, second", PAIRS, ids=[f"{a.name}-{b.name}" for a, b in PAIRS])
-def test_controller_ignores_a_second_signal_during_shutdown(start, ros_context, executor, first, second):
+def test_controller_ignores_a_second_signal_during_shutdown(start, ros_context, executor, first, second, gap):
     obs = Observer(ros_context, executor)
     ctl = start("gravity_compensation_node")
     obs.wait_for(lambda: obs.js_pub.get_subscription_count() > 0, START_TIMEOUT,
@@ -133,7 +138,7 @@ def test_controller_ignores_a_second_signal_during_shutdown(start, ros_context, 
         return bool(obs.commands)
 
     obs.wait_for(answered, START_TIMEOUT, "the controller's first command", alive=[ctl])
-    double_signal(ctl, first, second, 0.02, "gravity_compensation_node")
+    double_signal(ctl, first, second, gap, "gravity_compensation_node")
 
 
 def applied(m: JointState) -> tuple[float, float]:

@@ -75,3 +75,26 @@ def test_any_sequence_keeps_the_simulator_finite_and_consistent(ops):
                 assert sim.config == before[4]
         assert plausible(sim), (op, arg)
         assert sim.steps >= before[2]
+
+
+CONTROL_VALUE = st.one_of(st.sampled_from(SPECIAL + [-1e308, 1.7976931348623157e308]), ANY)
+
+
+@settings(max_examples=500, deadline=None, database=None)
+@given(names=st.lists(st.sampled_from(["joint1", "joint2", "x", ""]), max_size=4),
+       pos=st.lists(CONTROL_VALUE, max_size=4), vel=st.lists(CONTROL_VALUE, max_size=4),
+       kp=st.tuples(st.floats(0, 1e3), st.floats(0, 1e3)), kd=st.tuples(st.floats(0, 1e3), st.floats(0, 1e3)),
+       ff=st.tuples(CONTROL_VALUE, CONTROL_VALUE))
+def test_the_control_law_answers_finite_or_refuses_with_a_reason(names, pos, vel, kp, kd, ff):
+    """Any JointState arrays and feed-forward: a finite command, or Rejected with a reason
+    (never another exception: the node would die of it; 1e308 + 1e308 once did in cos)."""
+    from twor_sim.control import ControlConfig, Rejected, control_effort, match_joints, validate_feedforward
+
+    cfg = ControlConfig(ArmParams(1.0, 1.0, 1.0, 1.0), kp=kp, kd=kd, target_positions=(0.1, 0.2))
+    try:
+        q, dq = match_joints(cfg.joint_names, names, pos, vel)
+        tau = control_effort(cfg, q, dq, validate_feedforward(ff))
+    except Rejected as e:
+        assert str(e).strip()
+    else:
+        assert all(math.isfinite(t) for t in tau)

@@ -159,7 +159,10 @@ def control_effort(config: ControlConfig, q: Pair, dq: Pair | None, feedforward:
     >>> control_effort(cfg, (0.5, 0.0), (0.25, -1.0), (0.0, 0.5))
     (0.75, 4.5)
     """
-    t1, t2 = _gravity(config.coefficients, q[0], q[1], SCALAR)
+    try:
+        t1, t2 = _gravity(config.coefficients, q[0], q[1], SCALAR)
+    except ValueError:  # math.cos(inf): finite positions whose sum θ1 + θ2 overflows
+        raise Rejected(f"positions [{q[0]}, {q[1]}] are too large for cos(theta1 + theta2)") from None
     target = config.target_positions
     if target is not None:
         kp1, kp2 = config.kp
