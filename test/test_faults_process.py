@@ -145,9 +145,15 @@ def applied(m: JointState) -> tuple[float, float]:
     return m.effort[0], m.effort[1]
 
 
-def test_controller_killed_and_restarted(start, ros_context, executor):
+LOCKSTEP = pytest.mark.parametrize("lockstep", ["false", "true"], ids=["free", "lockstep"])
+
+
+@LOCKSTEP
+def test_controller_killed_and_restarted(start, ros_context, executor, lockstep):
+    """In lockstep the simulator waits lockstep_timeout for the dead controller, goes on
+    without it (then command_timeout drops the torque), and engages again with the new one."""
     obs = Observer(ros_context, executor)
-    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]")
+    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]", f"lockstep:={lockstep}")
     ctl = start("gravity_compensation_node", *GAINS)
     obs.wait_for(obs.settled, SETTLE_TIMEOUT, "the arm to settle at the target", alive=[sim, ctl])
 
@@ -174,22 +180,24 @@ def test_controller_killed_and_restarted(start, ros_context, executor):
     stop_cleanly(sim, signal.SIGINT, EXIT_TIMEOUT, "simulator_node")
 
 
-def test_simulator_killed_and_restarted_under_a_running_controller(start, ros_context, executor):
+@LOCKSTEP
+def test_simulator_killed_and_restarted_under_a_running_controller(start, ros_context, executor, lockstep):
     obs = Observer(ros_context, executor)
     ctl = start("gravity_compensation_node", *GAINS)
-    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]")
+    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]", f"lockstep:={lockstep}")
     obs.wait_for(obs.settled, SETTLE_TIMEOUT, "the arm to settle at the target", alive=[sim, ctl])
 
     sim.kill()
     sim.communicate(timeout=EXIT_TIMEOUT)
     k = len(obs.states)
-    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]")
+    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]", f"lockstep:={lockstep}")
     # The new simulator starts from its initial state; the controller that kept running
     # answers it and brings the arm to the target again.
     obs.wait_for(lambda: len(obs.states) > k + 2, START_TIMEOUT, "the new simulator's joint_states",
                  alive=[sim, ctl])
-    # (the first samples may come before the test's subscription matches the new publisher)
-    assert any(abs(m.position[0] - 0.3) + abs(m.position[1] + 0.5) < 0.05 for m in obs.states[k:])
+    # It started away from the target (the test may match the new publisher a little late,
+    # after the first samples: so "away", not "at the initial state").
+    assert any(abs(m.position[0] - TARGET[0]) + abs(m.position[1] - TARGET[1]) > 0.1 for m in obs.states[k:])
     obs.wait_for(lambda: obs.settled(since=k), SETTLE_TIMEOUT, "the arm to settle again", alive=[sim, ctl])
     assert all(math.isfinite(x) for m in obs.states for x in (*m.position, *m.velocity, *m.effort))
     stop_cleanly(sim, signal.SIGINT, EXIT_TIMEOUT, "simulator_node")
