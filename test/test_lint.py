@@ -16,7 +16,7 @@ def test_ruff_finds_nothing():
 
 
 CORE = ["dynamics", "integrators", "simulation", "pacing", "physics_thread", "control", "validation",
-        "stamps", "defaults", "urdf", "cli"]
+        "health", "stamps", "defaults", "urdf", "cli"]
 
 
 def test_the_core_imports_no_ros():
