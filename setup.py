@@ -27,5 +27,7 @@ setup(
             "simulator_node = twor_sim.simulator_node:main",
             "gravity_compensation_node = twor_sim.gravity_compensation_node:main",
         ],
+        # The testing kit's fixture twor_arm (twor_sim.testing), for users' own tests.
+        "pytest11": ["twor_sim = twor_sim.testing"],
     },
 )

@@ -2,40 +2,26 @@
 
 DDS traffic stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and each pytest
 run takes a ROS_DOMAIN_ID of its own (TWOR_SIM_TEST_DOMAIN_ID overrides), so concurrent
-runs on one machine never hear each other. Set here, before anything imports rclpy.
+runs on one machine never hear each other. Set here, before anything imports rclpy. The
+domain is claimed with :func:`twor_sim.testing.claim_domain_id` (an flock per id), from the
+same pool as the testing kit's arms, which the suite loads as a plugin (fixture ``twor_arm``).
 """
 
-import fcntl
 import os
-
-
-def _claim_domain_id() -> str:
-    """A ROS domain no other pytest run on this machine holds (an flock per id, kept for
-    the session), in 110..209: clear of 0 (the ROS default) and of the Makefile's
-    `run` (42) and `bench` (43) domains."""
-    first = os.getpid() % 100
-    for i in range(100):
-        domain = 110 + (first + i) % 100
-        fd = os.open(f"/tmp/twor_sim_test_domain_{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            continue
-        _DOMAIN_LOCKS.append(fd)  # held until this process exits
-        return str(domain)
-    raise RuntimeError("no free ROS domain id for the tests in 110..209")
-
-
-_DOMAIN_LOCKS: list = []
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_DOMAIN_ID"] = os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") or _claim_domain_id()
-
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
+import sys
+from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # oracles, conftest helpers
 sys.path.insert(1, str(Path(__file__).resolve().parent.parent))  # twor_sim and bench from the source tree
+
+from twor_sim import testing as twor_testing  # noqa: E402  (lazy: no ROS imported)
+
+# The kit's plugin (fixture twor_arm), unless pip/colcon installed it already (entry point).
+pytest_plugins = twor_testing.plugins_unless_installed()
+# The session's domain: one flock from the same pool as the kit's arms (held until exit).
+_SESSION_DOMAIN = None if os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") else twor_testing.claim_domain_id()
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ["ROS_DOMAIN_ID"] = os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") or str(_SESSION_DOMAIN.id)
 
 import time  # noqa: E402
 from typing import Callable  # noqa: E402

@@ -1,0 +1,148 @@
+"""twor_sim.testing: test your own controller against the simulated arm in plain pytest.
+
+Usage, with the pytest plugin (fixture ``twor_arm``)::
+
+    def test_holds(twor_arm):
+        arm = twor_arm(initial_positions=[0.3, -0.5])
+        arm.add_node(MyController(context=arm.context))
+        arm.run(2.0)
+        assert abs(arm.positions - [0.3, -0.5]).max() < 1e-6
+
+or without pytest, ``with simulated_arm(**parameters) as arm: ...``.
+
+Each arm is isolated: an rclpy context of its own on a ``ROS_DOMAIN_ID`` no other arm on
+this machine holds (an flock per id, see :func:`claim_domain_id`), with discovery on
+LOCALHOST (``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set to LOCALHOST for the arm's
+``rclpy.init`` only, whatever the environment says: a test's traffic never leaves the
+machine; other contexts of the process keep their setting). The simulator runs in lockstep
+by default, so a closed loop is the exact zero-delay sampled-data loop and runs as fast as
+the controller answers. See :mod:`twor_sim.testing.arm` for what an :class:`Arm` does.
+
+This module is the pytest plugin (entry point ``pytest11``: ``twor_sim =
+twor_sim.testing``) and is lazy: importing it imports neither rclpy nor numpy and touches
+no ROS state; that happens when an arm is first made.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Iterator
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .arm import Arm, Trajectory
+
+__all__ = ["simulated_arm", "claim_domain_id", "DomainClaim", "Arm", "Trajectory", "NoAnswer",
+           "plugins_unless_installed", "DOMAIN_IDS"]
+
+#: The ROS domain ids the kit (and twor_sim's own test harness) hands out: clear of 0 (the
+#: ROS default) and of the Makefile's ``run`` (42) and ``bench`` (43) domains, and below
+#: 233 (the highest id Fast DDS maps to valid ports).
+DOMAIN_IDS = range(110, 210)
+_LOCK_PATH = "/tmp/twor_sim_test_domain_{}.lock"
+#: The module to give ``pytest -p`` (or ``pytest_plugins``) when the package is not installed.
+PLUGIN = "twor_sim.testing"
+
+
+@dataclass
+class DomainClaim:
+    """A ROS domain id held (an flock on ``/tmp/twor_sim_test_domain_<id>.lock``) until
+    :meth:`release` or the end of the process; usable as a context manager."""
+
+    id: int
+    _fd: int | None
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # drops the flock
+            self._fd = None
+
+    def __enter__(self) -> "DomainClaim":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def claim_domain_id(ids: range = DOMAIN_IDS) -> DomainClaim:
+    """A ROS domain id no other claimant on this machine holds, from ``ids``.
+
+    An flock per id (on an open file description, so two claims of one process conflict
+    too), tried from a start that depends on the process id; raises ``RuntimeError``
+    when all are taken.
+
+    >>> with claim_domain_id() as a, claim_domain_id() as b:
+    ...     a.id != b.id and a.id in DOMAIN_IDS and b.id in DOMAIN_IDS
+    True
+    """
+    first = os.getpid() % len(ids)
+    for i in range(len(ids)):
+        domain = ids[(first + i) % len(ids)]
+        fd = os.open(_LOCK_PATH.format(domain), os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        return DomainClaim(domain, fd)
+    raise RuntimeError(f"no free ROS domain id in {ids.start}..{ids.stop - 1}: "
+                       "every one is held by another test run on this machine")
+
+
+def plugins_unless_installed() -> list[str]:
+    """``[PLUGIN]`` when the package's ``pytest11`` entry point is not installed (a source
+    checkout on ``PYTHONPATH``), else ``[]`` (pytest loads it already; naming it twice
+    would register it twice). For ``pytest_plugins = ...`` in a top-level conftest.py."""
+    from importlib.metadata import entry_points
+
+    installed = any(ep.value == PLUGIN for ep in entry_points(group="pytest11"))
+    return [] if installed else [PLUGIN]
+
+
+@contextlib.contextmanager
+def simulated_arm(**parameters) -> Iterator["Arm"]:
+    """An isolated simulated arm: yields a started :class:`~twor_sim.testing.arm.Arm`,
+    and leaves no node, thread, context or domain claim behind on exit (also on error).
+
+    ``parameters`` are the simulator's (``initial_positions=[0.3, -0.5]``, ``gravity=0``,
+    ...; lists as Python lists or numpy arrays, ints accepted for doubles). ``lockstep``
+    defaults to True (then ``real_time_factor`` to 0: as fast as the loop goes);
+    ``lockstep=False`` runs the simulator on its own clock. An unknown or invalid
+    parameter raises ``ValueError`` with the simulator's sentence before anything runs.
+    """
+    from .arm import Arm
+
+    arm = Arm(parameters)
+    try:
+        arm._start()
+        yield arm
+    finally:
+        arm._close()
+
+
+def __getattr__(name: str):
+    """``Arm``, ``Trajectory``, ``NoAnswer``: imported (with rclpy) on first use."""
+    if name in ("Arm", "Trajectory", "NoAnswer"):
+        from . import arm
+
+        return getattr(arm, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+# ----------------------------------------------------------------------- pytest plugin
+try:
+    import pytest
+except ImportError:  # the kit without pytest: simulated_arm() still works
+    pytest = None
+
+if pytest is not None:
+
+    @pytest.fixture
+    def twor_arm():
+        """A factory: ``twor_arm(**parameters)`` returns a started arm (see
+        :func:`simulated_arm`); every arm it made is cleaned up after the test, passed or
+        failed."""
+        with contextlib.ExitStack() as stack:
+            yield lambda **parameters: stack.enter_context(simulated_arm(**parameters))
