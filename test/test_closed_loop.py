@@ -1,25 +1,16 @@
 """Closed loops: the simulator, the gravity_compensation controller and a test node.
 
-In-process, the three nodes share one context and one SingleThreadedExecutor (the
-simulator steps physics in its own thread); each loop gets a namespace of its own, so
-several loops can run side by side. One test runs both nodes out of process, as the
-installed executables of a real colcon build.
-
-Timing, and why the loops are exact. The simulator publishes sample k at simulated time
-t_k and runs the steps of [t_k, t_k+1] only when that period is due, with the last command
-it holds (a zero-order hold). A controller that answers sample k before the simulator
-wakes for period k therefore drives that period with τ(θ_k): the ideal sampled-data loop,
-reproducible to the bit. A late answer (a loaded machine) leaves τ(θ_k−1) in force for one
-more period. The tests cope with that without giving up exactness:
-
-* holding a pose does not depend on it (the commands differ by nothing while the arm is
-  still), so that loop runs faster than real time (real_time_factor 2.5);
-* the PD loops run in real time; their steady states do not depend on it either, and
-  their transients stay stable with a sample of delay (gains chosen for that);
-* the feed-forward pulse, whose bound depends on how old each command was, runs in real
-  time and reads the age of every command from the data: the JointState's `effort` is the
-  torque the simulator applied, and the test finds, bit for bit, the sample that command
-  was computed from.
+Most loops run on the testing kit (twor_sim.testing, fixture ``twor_arm``), as a user's
+test would: each arm has its own context and domain, the simulator in lockstep waits for
+the controller's answer to every sample, so a loop is the exact zero-delay sampled-data
+loop τ_k = controller(x_k), faster than real time and reproducible to the bit whatever the
+machine's load. The arm records every sample (``arm.trajectory``: the JointState's
+``effort`` is the torque the simulator applied, so the tests read from the data which
+sample each command was computed from). One loop runs without lockstep (the simulator on
+its own clock, a single command released by hand), and one test runs both nodes out of
+process, as the installed executables of a real colcon build, in real time: a late answer
+there leaves τ(θ_k−1) in force for one more period, and the PD gains are chosen to stay
+stable with a sample of delay.
 
 Expected values come from the Pinocchio model of the arm (test/oracles.py), never from
 twor_sim.dynamics.
@@ -33,20 +24,19 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from conftest import REPO, installed_env, spin_until, stop_cleanly
+from oracles import PinocchioArm, rk4_reference
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
 
-from conftest import REPO, installed_env, spin_until, stop_cleanly
-from oracles import PinocchioArm, rk4_reference
 from twor_sim.control import ControlConfig, control_effort
 from twor_sim.dynamics import ArmParams
 from twor_sim.gravity_compensation_node import GravityCompensationNode
-from twor_sim.simulator_node import SimulatorNode
 
 pytestmark = pytest.mark.ros
 
@@ -70,18 +60,14 @@ def report(**numbers) -> None:
 
 
 class Recorder(Node):
-    """The test node: records joint_states, publishes feed-forward or raw commands."""
+    """The test node of the out-of-process loop: records joint_states."""
 
     def __init__(self, context, namespace: str):
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
 
         super().__init__("recorder", context=context, namespace=namespace)
-        self.Array = Float64MultiArray
         self.rows: list[tuple] = []
         self.js_sub = self.create_subscription(JointState, "joint_states", self._on_js, RECORD_QOS)
-        self.ff = self.create_publisher(Float64MultiArray, "feedforward_efforts", RECORD_QOS)
-        self.cmd = self.create_publisher(Float64MultiArray, "effort_commands", RECORD_QOS)
 
     def _on_js(self, m) -> None:
         s = m.header.stamp
@@ -108,50 +94,13 @@ class Recorder(Node):
         a = np.array([r[1:7] for r in rows], dtype=float)
         return stamps, a[:, 0:2], a[:, 2:4], a[:, 4:6]
 
-
-@dataclass
-class Loop:
-    sim: SimulatorNode
-    ctl: GravityCompensationNode | None
-    rec: Recorder
-
     def wait_released(self, executor, timeout=20.0):
-        spin_until(executor, lambda: self.rec.released() is not None, timeout, "the hold to release")
-        return self.rec.released()
-
-
-def start_loop(executor, context, ns: str, sim_params: dict, ctl_params: dict | None) -> Loop:
-    """Simulator (+ controller unless ctl_params is None) + recorder in namespace ``ns``;
-    the physics thread starts once everything is connected."""
-    base = dict(physics_rate=PHYSICS_RATE, publish_rate=PUBLISH_RATE, wait_for_command=True,
-                effort_limits=[1000.0, 1000.0])
-    base.update(sim_params)
-    sim = SimulatorNode(context=context, namespace=ns, autostart=False,
-                        parameter_overrides=[Parameter(k, value=v) for k, v in base.items()])
-    ctl = None
-    if ctl_params is not None:
-        ctl = GravityCompensationNode(context=context, namespace=ns,
-                                      parameter_overrides=[Parameter(k, value=v) for k, v in ctl_params.items()])
-    rec = Recorder(context, ns)
-    for n in (sim, ctl, rec):
-        if n is not None:
-            executor.add_node(n)
-    want_js = 2 if ctl is not None else 1
-
-    def connected():
-        ok = sim._js_pub.get_subscription_count() >= want_js
-        if ctl is not None:
-            ok = ok and ctl._pub.get_subscription_count() >= 1 and rec.ff.get_subscription_count() >= 1
-        return ok and rec.cmd.get_subscription_count() >= 1
-
-    spin_until(executor, connected, 20.0, f"{ns}: nodes to connect")
-    sim.start()
-    return Loop(sim, ctl, rec)
+        spin_until(executor, lambda: self.released() is not None, timeout, "the hold to release")
+        return self.released()
 
 
 # ---------------------------------------------------------------------- hold and fall
 
-HOLD_RTF = 2.5  # faster than real time: a still arm gives the same command whatever its age
 HOLD_SECONDS = 10.0
 
 
@@ -160,55 +109,81 @@ def random_poses(n=3, seed=2024):
     return [tuple(float(x) for x in rng.uniform(-math.pi, math.pi, 2)) for _ in range(n)]
 
 
+def released(tr) -> int | None:
+    """Index of the first sample whose period ran with a command (wait_for_command's hold
+    released): it moved, or a torque was applied."""
+    moved = np.any(tr.velocities != 0.0, axis=1) | np.any(tr.efforts != 0.0, axis=1)
+    return int(np.argmax(moved)) if moved.any() else None
+
+
+def stamps_ns(tr) -> np.ndarray:
+    return np.round(tr.t * 1e9).astype(np.int64)
+
+
+def compensated_arm(twor_arm, sim_params: dict, ctl_params: dict):
+    """An arm (lockstep, held until the first command, limits out of the way) with a
+    gravity_compensation controller."""
+    arm = twor_arm(wait_for_command=True, effort_limits=[1000.0, 1000.0], **sim_params)
+    ctl = GravityCompensationNode(context=arm.context,
+                                  parameter_overrides=[Parameter(k, value=v) for k, v in ctl_params.items()])
+    arm.add_node(ctl)
+    return arm, ctl
+
+
 @pytest.mark.slow
-def test_compensation_holds_random_poses(ros_context, executor):
+def test_compensation_holds_random_poses(twor_arm):
     """wait_for_command + pure compensation: no drift beyond 1e-9 rad over 10 s simulated.
 
-    command_timeout is 0 here so a stall of the (shared, 2-core) machine cannot time the
-    command out and fail the test for the wrong reason; the controller is shown to be
-    live to the end instead (last applied torque = G(θ) of the last samples)."""
+    command_timeout is 0 (as without lockstep, where a stall of the machine could time the
+    command out); the controller is shown to be live to the end instead (every sample
+    answered, last applied torque = G(θ) of the last samples)."""
     poses = random_poses()
-    loops = [start_loop(executor, ros_context, f"/hold{i}",
-                        dict(initial_positions=list(q), real_time_factor=HOLD_RTF, command_timeout=0.0), {})
-             for i, q in enumerate(poses)]
-    starts = [lp.wait_released(executor) for lp in loops]
-    spin_until(executor, lambda: all(lp.rec.span_after(i0) >= HOLD_SECONDS for lp, i0 in zip(loops, starts)),
-               HOLD_SECONDS / HOLD_RTF + 30.0, "10 s of simulated time")
     pin = PinocchioArm(P)
-    for q0, lp, i0 in zip(poses, loops, starts):
-        stamps, q, dq, eff = lp.rec.arrays()
+    for q0 in poses:
+        arm, ctl = compensated_arm(twor_arm, dict(initial_positions=list(q0), command_timeout=0.0), {})
+        arm.run(HOLD_SECONDS + T)  # 10 s after the release at the first answer
+        tr = arm.trajectory
+        stamps, q, dq, eff = stamps_ns(tr), tr.positions, tr.velocities, tr.efforts
+        i0 = released(tr)
+        assert i0 == 1  # lockstep: sample 0's answer drives the first period
         assert np.all(np.diff(stamps) > 0)
+        assert (stamps[-1] - stamps[i0]) * 1e-9 >= HOLD_SECONDS - 1e-9
         drift = float(np.max(np.abs(q - q0)))
         n_after = len(stamps) - i0
         report(pose=str(np.round(q0, 3)), drift=drift, max_speed=float(np.max(np.abs(dq))), samples=n_after,
-               commands=lp.ctl.commands_sent)
+               commands=ctl.commands_sent)
         assert drift <= 1e-9, f"pose {q0}: drift {drift:.3g} rad"
-        # The controller was live: it answered (nearly) every sample, and the torque applied
+        # The controller was live: it answered every sample (lockstep), and the torque applied
         # at the end is the gravity torque of the pose (not a stale or zero command).
-        assert lp.ctl.commands_sent >= 0.5 * n_after  # (not all: under load a depth-10 queue drops some)
+        assert ctl.commands_sent >= len(stamps) - 1
         np.testing.assert_allclose(eff[-1], pin.gravity(q[-1]), rtol=0, atol=1e-12)
         assert np.max(np.abs(pin.gravity(q0))) > 0.5  # a pose that needs holding up
 
 
-def test_without_controller_the_same_arm_falls(ros_context, executor):
-    """Same simulator set-up, no controller: released with a zero command the arm falls,
-    along the trajectory of a textbook RK4 over Pinocchio's ABA from the same pose."""
+def test_without_controller_the_same_arm_falls(twor_arm):
+    """Same simulator set-up without lockstep and without a controller: held until a
+    command comes, then released with one zero command, the arm falls along the trajectory
+    of a textbook RK4 over Pinocchio's ABA from the same pose."""
     poses = random_poses()
-    loops = [start_loop(executor, ros_context, f"/fall{i}",
-                        dict(initial_positions=list(q), real_time_factor=HOLD_RTF, command_timeout=0.0), None)
-             for i, q in enumerate(poses)]
-    # Brakes on until a command comes: the arm is held exactly while nothing is sent.
-    spin_until(executor, lambda: all(len(lp.rec.rows) >= 5 for lp in loops), 20.0, "held samples")
-    for q0, lp in zip(poses, loops):
-        assert all(r[1:5] == (*q0, 0.0, 0.0) for r in lp.rec.rows)
-        lp.rec.cmd.publish(lp.rec.Array(data=[0.0, 0.0]))
-    starts = [lp.wait_released(executor) for lp in loops]
-    spin_until(executor, lambda: all(lp.rec.span_after(i0) >= 1.0 for lp, i0 in zip(loops, starts)),
-               30.0, "1 s of falling")
     accel = PinocchioArm(P).accel()
     n = round(PUBLISH_RATE)  # 1 s of samples after the last held one (i0 - 1)
-    for q0, lp, i0 in zip(poses, loops, starts):
-        stamps, q, dq, eff = lp.rec.arrays()
+    for q0 in poses:
+        arm = twor_arm(lockstep=False, wait_for_command=True, effort_limits=[1000.0, 1000.0],
+                       initial_positions=list(q0), real_time_factor=HOLD_RTF, command_timeout=0.0)
+        # Brakes on until a command comes: the arm is held exactly while nothing is sent.
+        arm.run(0.05)
+        tr = arm.trajectory
+        assert len(tr) == 6 and np.all(tr.positions == q0) and np.all(tr.velocities == 0.0)
+        arm.node.create_publisher(Float64MultiArray, "effort_commands", 10).publish(
+            Float64MultiArray(data=[0.0, 0.0]))
+        for _ in range(40):  # the command lands when it lands (no lockstep): run until 1 s after it
+            arm.run(0.1)
+            tr = arm.trajectory
+            i0 = released(tr)
+            if i0 is not None and len(tr) > i0 - 1 + n:
+                break
+        assert i0 is not None, "the zero command never released the hold"
+        stamps, q = stamps_ns(tr), tr.positions
         assert np.all(np.diff(stamps[i0 - 1:i0 + n]) == T_NS)
         ref = rk4_reference(accel, (*q0, 0.0, 0.0), 1.0 / PHYSICS_RATE, n * STEPS)[::STEPS]
         fall = float(np.max(np.abs(q[i0 - 1 + n] - q0)))
@@ -216,6 +191,9 @@ def test_without_controller_the_same_arm_falls(ros_context, executor):
         report(pose=str(np.round(q0, 3)), fall_after_1s=fall, dev_from_oracle=dev)
         assert fall > 0.1  # eight orders of magnitude beyond the compensated drift bound
         assert dev <= 1e-9
+
+
+HOLD_RTF = 2.5  # the free-running fall: faster than real time
 
 
 # --------------------------------------------------------------------- feed-forward pulse
@@ -245,13 +223,14 @@ def _command_sources(stamps, q, dq, eff, cfg: ControlConfig, ffs, max_age=25):
     return out
 
 
-def test_feedforward_pulse_matches_gravity_free_dynamics(ros_context, executor):
+def test_feedforward_pulse_matches_gravity_free_dynamics(twor_arm):
     """A torque pulse on feedforward_efforts moves the compensated arm as if there were no
     gravity, up to what the controller's sampling explains.
 
     The bound. Over period k the simulator applies G(θ_j) + τ_ff,k, where θ_j is the sample
-    the command was computed from (j = k when on time). Against the gravity-free arm driven
-    by the same τ_ff,k, the difference is a torque disturbance d(t) = G(θ_j) − G(θ(t)), so
+    the command was computed from (j = k when on time, as always in lockstep; the ages are
+    read from the data all the same). Against the gravity-free arm driven by the same
+    τ_ff,k, the difference is a torque disturbance d(t) = G(θ_j) − G(θ(t)), so
 
         |d(t)| ≤ ‖∂G/∂θ‖ ‖θ̇‖ (t − t_j),   whose mean over the period is ‖∂G/∂θ‖ ‖θ̇‖ (k − j + ½) T,
 
@@ -268,15 +247,15 @@ def test_feedforward_pulse_matches_gravity_free_dynamics(ros_context, executor):
     at the sample boundaries (a command applied on arrival: lag ≈ 0, not T/2) or if the
     ages were misread (one sample late: 1.5 T, three times the effect).
     """
-    ctl_params = dict(feedforward_timeout=PULSE_TIMEOUT)
-    lp = start_loop(executor, ros_context, "/pulse",
-                    dict(initial_positions=list(PULSE_POSE), real_time_factor=1.0), ctl_params)
-    i0 = lp.wait_released(executor)
-    spin_until(executor, lambda: len(lp.rec.rows) >= i0 + 5, 10.0, "compensated samples")
-    lp.rec.ff.publish(lp.rec.Array(data=list(PULSE_TAU)))
-    n_sent = len(lp.rec.rows)
-    spin_until(executor, lambda: lp.rec.span_after(n_sent - 1) >= PULSE_WINDOW + 0.2, 20.0, "the pulse window")
-    stamps, q, dq, eff = lp.rec.arrays()
+    arm, _ = compensated_arm(twor_arm, dict(initial_positions=list(PULSE_POSE)),
+                             dict(feedforward_timeout=PULSE_TIMEOUT))
+    ff_pub = arm.node.create_publisher(Float64MultiArray, "feedforward_efforts", 10)
+    arm.run(5 * T)  # compensated samples
+    i0 = released(arm.trajectory)
+    ff_pub.publish(Float64MultiArray(data=list(PULSE_TAU)))
+    arm.run(PULSE_WINDOW + 0.2)  # the pulse window (it starts when the controller has the pulse)
+    tr = arm.trajectory
+    stamps, q, dq, eff = stamps_ns(tr), tr.positions, tr.velocities, tr.efforts
     assert np.all(np.diff(stamps[i0:]) == T_NS), "the recorder missed samples"
 
     cfg = ControlConfig(P)  # the controller's law, to recognise its commands bit for bit
@@ -285,11 +264,10 @@ def test_feedforward_pulse_matches_gravity_free_dynamics(ros_context, executor):
     assert not missing, f"periods whose applied torque is no command of the controller: {missing[:5]}"
     with_ff = sorted({k - src[k][0] for k in src if src[k][1] == PULSE_TAU})  # samples answered with ff
     late = sum(1 for k in src if k >= i0 and src[k][0] > 0)
-    # The stale rule ends the pulse: 30 consecutive samples answered with it (a late
-    # answer may be superseded before it is applied, hence <= when some were late).
+    assert late == 0  # lockstep: every command answers the sample just published
+    # The stale rule ends the pulse: 30 consecutive samples answered with it.
     span = with_ff[-1] - with_ff[0] + 1
-    assert span == round(PULSE_TIMEOUT / T) or (late and span <= round(PULSE_TIMEOUT / T)), with_ff
-
+    assert span == round(PULSE_TIMEOUT / T), with_ff
     # Reference: the gravity-free arm from the state at the pulse's first period, driven by
     # the feed-forward the simulator actually applied in each period.
     s0 = min(k for k in src if src[k][1] == PULSE_TAU)
@@ -353,19 +331,32 @@ STEP_FROM, STEP_TO = (0.3, -0.5), (0.8, -0.9)
 SETTLE_SECONDS, CHECK_LAST = 5.0, 0.5
 
 
-def _run_to_steady_state(executor, loop, seconds=SETTLE_SECONDS):
-    i0 = loop.wait_released(executor)
-    spin_until(executor, lambda: loop.rec.span_after(i0) >= seconds, seconds + 30.0, "settling")
-    stamps, q, dq, eff = loop.rec.arrays()
+def _last_samples(stamps, q):
     last = stamps >= stamps[-1] - round(CHECK_LAST * 1e9)
     return q[last], q
 
 
+def _run_to_steady_state(executor, rec, seconds=SETTLE_SECONDS):
+    """Out of process: spin until ``seconds`` after the release; the last CHECK_LAST s."""
+    i0 = rec.wait_released(executor)
+    spin_until(executor, lambda: rec.span_after(i0) >= seconds, seconds + 30.0, "settling")
+    stamps, q, dq, eff = rec.arrays()
+    return _last_samples(stamps, q)
+
+
+def _settle(arm, seconds=SETTLE_SECONDS):
+    """Lockstep: ``seconds`` after the release (at the first answer); the last CHECK_LAST s."""
+    arm.run(seconds + T)
+    tr = arm.trajectory
+    assert released(tr) == 1
+    return _last_samples(stamps_ns(tr), tr.positions)
+
+
 @pytest.mark.slow
-def test_pd_plus_gravity_reaches_a_step_target(ros_context, executor):
-    lp = start_loop(executor, ros_context, "/pd", dict(initial_positions=list(STEP_FROM), real_time_factor=1.0),
-                    dict(kp=list(KP), kd=list(KD), target_positions=list(STEP_TO)))
-    q_last, q = _run_to_steady_state(executor, lp)
+def test_pd_plus_gravity_reaches_a_step_target(twor_arm):
+    arm, _ = compensated_arm(twor_arm, dict(initial_positions=list(STEP_FROM)),
+                             dict(kp=list(KP), kd=list(KD), target_positions=list(STEP_TO)))
+    q_last, q = _settle(arm)
     err = float(np.max(np.abs(q_last - STEP_TO)))
     travelled = float(np.max(np.abs(q - STEP_FROM)))
     report(pd_err=err, travelled=travelled)
@@ -374,14 +365,14 @@ def test_pd_plus_gravity_reaches_a_step_target(ros_context, executor):
 
 
 @pytest.mark.slow
-def test_model_mismatch_steady_state_error_is_the_linear_prediction(ros_context, executor):
+def test_model_mismatch_steady_state_error_is_the_linear_prediction(twor_arm):
     """Controller believes m2 10 % heavier. At rest G_true(θ) = G_ctrl(θ) + Kp(θ* − θ), so
     e = θ* − θ ≈ Kp⁻¹ [G_true(θ*) − G_ctrl(θ*)] to first order in Kp⁻¹ ∂ΔG/∂θ (~1 %)."""
     believed = ArmParams(P.m1, 1.1 * P.m2, P.l1, P.l2, P.g)
-    lp = start_loop(executor, ros_context, "/mismatch",
-                    dict(initial_positions=list(STEP_FROM), real_time_factor=1.0),
-                    dict(kp=list(KP), kd=list(KD), target_positions=list(STEP_TO), masses=[believed.m1, believed.m2]))
-    q_last, _ = _run_to_steady_state(executor, lp)
+    arm, _ = compensated_arm(twor_arm, dict(initial_positions=list(STEP_FROM)),
+                             dict(kp=list(KP), kd=list(KD), target_positions=list(STEP_TO),
+                                  masses=[believed.m1, believed.m2]))
+    q_last, _ = _settle(arm)
     true, ctrl = PinocchioArm(P), PinocchioArm(believed)
     kp = np.asarray(KP)
     target = np.asarray(STEP_TO)
@@ -426,10 +417,9 @@ def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, ex
     try:
         rec = Recorder(ros_context, ns)
         executor.add_node(rec)
-        loop = Loop(None, None, rec)
         for p, name in ((sim, "simulator_node"), (ctl, "gravity_compensation_node")):
             assert p.poll() is None, f"{name} died at start: {p.communicate()[1][-2000:]}"
-        q_last, q = _run_to_steady_state(executor, loop)
+        q_last, q = _run_to_steady_state(executor, rec)
         err = float(np.max(np.abs(q_last - STEP_TO)))
         report(installed_pd_err=err)
         assert err <= 1e-6

@@ -16,20 +16,19 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import textwrap
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from conftest import REPO, installed_env  # noqa: E402
+from oracles import closed_form_accel, expected_effort, params_tuple, rk4_reference  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from conftest import REPO, installed_env  # noqa: E402
-from oracles import closed_form_accel, expected_effort, params_tuple, rk4_reference  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
 from twor_sim.gravity_compensation_node import GravityCompensationNode  # noqa: E402
 from twor_sim.testing import NoAnswer, simulated_arm  # noqa: E402
@@ -119,7 +118,8 @@ def test_without_lockstep_a_run_still_ends_on_its_sample(twor_arm):
     tr = arm.trajectory
     assert len(tr) == 51 and arm.time == pytest.approx(0.5, abs=1e-12)
     np.testing.assert_allclose(np.diff(tr.t), 1.0 / PUBLISH_RATE, rtol=0, atol=1e-12)  # no sample missed
-    ref = rk4_reference(closed_form_accel(*params_tuple(P)), (*START, 0.0, 0.0), 1.0 / PHYSICS_RATE, 50 * STEPS)
+    accel = closed_form_accel(*params_tuple(P))
+    ref = rk4_reference(accel, (*START, 0.0, 0.0), 1.0 / PHYSICS_RATE, 50 * STEPS)
     np.testing.assert_allclose(tr.positions, ref[::STEPS, :2], rtol=0, atol=1e-9)
 
 
@@ -235,7 +235,7 @@ def test_run_refuses_negative_or_infinite_seconds(twor_arm):
 
 
 def test_trajectory_plot_calls_the_viewers_plotter(twor_arm, tmp_path):
-    pytest.importorskip("twor_sim.plotting", reason="twor_sim.plotting (branch viewer) is not merged here yet")
+    pytest.importorskip("twor_sim.plotting", reason="twor_sim.plotting (branch viewer) not merged here yet")
     arm = twor_arm(lockstep=False, initial_positions=list(START), real_time_factor=5.0)
     arm.run(0.1)
     arm.trajectory.plot(tmp_path / "run.png")
@@ -368,8 +368,8 @@ def test_the_installed_package_provides_the_plugin(colcon_install, tmp_path):
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True,
                          timeout=60)
     assert out.stdout.strip() == "[]", out.stderr
-    p = subprocess.Popen([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "examples/"], cwd=tmp_path,
-                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    p = subprocess.Popen([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "examples/"],
+                         cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out = p.communicate(timeout=240)[0]
     assert p.returncode == 0 and " passed" in out, out[-4000:]
 

@@ -125,7 +125,7 @@ class _Helper(Node):
     simulator's services. The user may add publishers and subscriptions."""
 
     def __init__(self, arm: "Arm", context, lockstep: bool) -> None:
-        super().__init__("twor_sim_test", context=context)
+        super().__init__("twor_sim_test", context=context, enable_rosout=False)
         self.samples = self.create_subscription(JointState, "joint_states", arm._on_sample, RECORD_QOS)
         if lockstep:
             self.create_subscription(Float64MultiArray, "effort_commands", arm._on_command, DEFAULT_QOS)
@@ -148,7 +148,8 @@ class Arm:
         self._names = [k for k in params if k != "lockstep"]  # each must be a simulator parameter
         lockstep = params.setdefault("lockstep", True)
         if not isinstance(lockstep, bool):
-            raise ValueError(parameter_message("lockstep", f"must be a bool (true or false) (got {lockstep!r})"))
+            problem = f"must be a bool (true or false) (got {lockstep!r})"
+            raise ValueError(parameter_message("lockstep", problem))
         if lockstep:
             params.setdefault("real_time_factor", 0.0)  # as fast as the loop goes
         self._lockstep = lockstep
@@ -184,8 +185,9 @@ class Arm:
                 else:
                     os.environ[_DISCOVERY] = before
         # Invalid values: ConfigurationError (a ValueError), the simulator's sentence.
+        # (No /rosout: rcl's logging publisher is per process, and two arms' "simulator" would clash.)
         self._sim = SimulatorNode(context=self._context, autostart=False, parameter_overrides=self._overrides,
-                                  qos=RECORD_QOS)
+                                  qos=RECORD_QOS, enable_rosout=False)
         if self._lockstep and not self._sim.has_parameter("lockstep"):
             raise RuntimeError("this twor_sim's simulator has no 'lockstep' parameter: "
                                "pass lockstep=False to simulated_arm() / twor_arm()")
@@ -215,7 +217,8 @@ class Arm:
             if not self._sim.has_parameter(name) or name in _NOT_SIMULATOR:
                 declared = self._sim.list_parameters([], 0).names
                 known = ", ".join(sorted(p for p in declared if p not in _NOT_SIMULATOR))
-                raise ValueError(f"unknown simulator parameter '{name}' (the simulator's parameters: {known})")
+                raise ValueError(f"unknown simulator parameter '{name}' "
+                                 f"(the simulator's parameters: {known})")
 
     def _spin(self) -> None:
         while not self._stop.is_set():
@@ -265,7 +268,8 @@ class Arm:
     def _on_sample(self, msg: JointState) -> None:
         row = _row(msg)
         with self._cond:
-            if row != self._rows[-1]:  # (not a copy: lockstep republishes until answered, pause once a second)
+            # Not a copy (lockstep republishes a sample until answered, a pause once a second):
+            if row != self._rows[-1]:
                 self._rows.append(row)
                 self._cond.notify_all()
 
@@ -358,8 +362,8 @@ class Arm:
             no_answer()  # (gone on without the controller, to the limit: still an error)
         else:
             rtf = float(self._sim.get_parameter("real_time_factor").value)
-            self._wait(lambda: self._rows[-1][0] >= stamp, FREE_RUN_SLACK + (seconds / rtf if rtf else seconds),
-                       f"the sample at t = {limit * 1e-9:g} s")
+            wall = FREE_RUN_SLACK + (seconds / rtf if rtf else seconds)
+            self._wait(lambda: self._rows[-1][0] >= stamp, wall, f"the sample at t = {limit * 1e-9:g} s")
 
     def _no_answer_message(self, seconds: float, start_ns: int, answers: int) -> str:
         timeout = float(self._sim.get_parameter("lockstep_timeout").value)
