@@ -1,29 +1,20 @@
 """ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
 
-A thin shell over :class:`twor_sim.simulation.Simulator` (all physics, commands, limits
-and time live there) and the time modes of :mod:`twor_sim.pacing` (real time, as fast as
-possible, lockstep: when to step, publish and take commands):
+A thin shell over :class:`twor_sim.simulation.Simulator` (physics, commands, limits) and
+the time modes of :mod:`twor_sim.pacing` (real time, as fast as possible, lockstep: when to
+step, publish and take commands); its parameters are :mod:`twor_sim.simulator_params`.
+Subscribes ``effort_commands``, publishes ``joint_states`` (stamped start time + simulated
+time) and ``/clock`` with ``publish_clock``, serves ``~/reset`` and ``~/set_paused``.
 
-* subscribes ``effort_commands`` (std_msgs/Float64MultiArray ``[τ1, τ2]``),
-* publishes ``joint_states`` (sensor_msgs/JointState) every 1/publish_rate of simulated
-  time, stamped start time + simulated time, and ``/clock`` with ``publish_clock``,
-* serves ``~/reset`` (std_srvs/Trigger) and ``~/set_paused`` (std_srvs/SetBool).
-
-Threads: physics runs in its own thread on the steady clock (never on the ``/clock`` it
-publishes). At each look it asks the time mode for a :class:`~twor_sim.pacing.Plan`
-(steps to run, what to republish, when to look again), carries it out and sleeps until
-then, or until woken (an Event) by a parameter change, a pause or resume, a reset or
-shutdown. Commands, services and parameters are handled by the executor. One lock guards
-the Simulator and the mode; the physics thread holds it for one plan at a time (at most a
-catch-up, one sample in fast mode, where it yields after each sample so the executor
-thread gets in). A command therefore takes effect at a sample boundary (zero-order hold
-over a publish period), which is what a discrete controller answering each JointState
-expects, and makes closed loops deterministic. In lockstep the answer's callback runs the
-sample itself when it is due (no hand-over to the physics thread).
-
-If the physics thread dies of an unexpected error, the node logs it (FATAL) and shuts its
-context down, so the process exits (with status 1, see :mod:`twor_sim.node_runtime`)
-instead of running on without physics.
+Threads: physics runs in its own thread on the steady clock. At each look it asks the time
+mode for a :class:`~twor_sim.pacing.Plan` (steps, what to republish, when to look again),
+carries it out and sleeps until then or until woken (an Event: parameter change, pause,
+reset, shutdown). The executor handles commands, services and parameters. One lock guards
+the Simulator and the mode, held for one plan at a time, so commands act at sample
+boundaries (a zero-order hold over a publish period: closed loops are deterministic). In
+lockstep the answer's callback runs the sample itself when it is due (no hand-over).
+If the physics thread dies, the node logs it (FATAL) and shuts its context down: the
+process exits with status 1 (:mod:`twor_sim.node_runtime`), never runs on without physics.
 """
 
 from __future__ import annotations
@@ -32,7 +23,6 @@ import threading
 import time
 import traceback
 from contextlib import contextmanager
-from dataclasses import dataclass
 
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
@@ -42,85 +32,34 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from .integrators import INTEGRATORS
 from .node_runtime import DEFAULT_QOS, run_node
-from .pacing import MIN_PUBLISH_RATE, Hold, Plan, Timing
-from .ros_params import (ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from,
-                         joint_names_from)
-from .simulation import CommandRejected, CommandStatus, SimConfig, Simulator
+from .pacing import Hold, Plan
+from .physics_thread import PhysicsThread
+from .ros_params import ConfigurationError, ParameterBinding
+from .simulation import CommandRejected, CommandStatus, Simulator
+from .simulator_params import SPECS, NodeConfig, build_config
 
-__all__ = ["SimulatorNode", "main"]
+__all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
 #: Most steps run between checks for a stop request (long samples must not delay shutdown).
 STOP_CHECK_STEPS = 10_000
-#: Fast mode: longest wall time between two releases of the GIL to the executor thread.
-FAST_YIELD_NS = 500_000  # 5 ms (the switch interval) starved in-process subscribers: fast-mode stalls in CI
-
-_SIM, _TIMING = SimConfig(), Timing(SimConfig().physics_rate)  # the defaults, written once: there
-SPECS = ROBOT_SPECS + [
-    ParamSpec("physics_rate", _SIM.physics_rate, "integration steps per simulated second (dt = 1/physics_rate)",
-              read_only=True, range=(1.0, 1e6)),
-    ParamSpec("publish_rate", _TIMING.publish_rate, "JointState messages per simulated second, <= physics_rate",
-              range=(MIN_PUBLISH_RATE, 1e6)),
-    ParamSpec("integrator", _SIM.integrator, "integration scheme: " + " | ".join(INTEGRATORS)),
-    ParamSpec("initial_positions", list(_SIM.initial_positions), "theta1, theta2 at start and after ~/reset (rad)"),
-    ParamSpec("initial_velocities", list(_SIM.initial_velocities),
-              "joint velocities at start and after ~/reset (rad/s)"),
-    ParamSpec("damping", list(_SIM.damping), "viscous joint friction b1, b2 (N*m*s/rad), >= 0"),
-    ParamSpec("effort_limits", list(_SIM.effort_limits),
-              "applied torque is clamped to +-limit (N*m), > 0 (.inf: none)"),
-    ParamSpec("command_timeout", _SIM.command_timeout,
-              "simulated seconds without a valid command before the torque drops to 0 (0 disables)",
-              range=(0.0, 1e9)),
-    ParamSpec("wait_for_command", _SIM.wait_for_command, "hold the arm still until the first valid command",
-              read_only=True),
-    ParamSpec("real_time_factor", _TIMING.real_time_factor,
-              "simulated seconds per wall second; 0 = as fast as possible", range=(0.0, 1e6)),
-    ParamSpec("publish_clock", False, "publish the simulated time on /clock", read_only=True),
-    ParamSpec("lockstep", _TIMING.lockstep, "wait for the controller's answer to every sample", read_only=True),
-    ParamSpec("lockstep_timeout", _TIMING.lockstep_timeout,
-              "wall seconds to wait for an answer before going on without it; 0 = wait for ever",
-              range=(0.0, 1e9)),
-]
-
-
-@dataclass(frozen=True)
-class NodeConfig:
-    sim: SimConfig
-    timing: Timing
-    joint_names: tuple[str, str]
-    publish_clock: bool
-
-
-def build_config(values: dict) -> NodeConfig:
-    """The node's configuration from parameter values; the ``ValueError`` names the
-    parameter (the core's :class:`~twor_sim.validation.InvalidValue` names its field,
-    which is the parameter of the same name: :class:`ParameterBinding` phrases it)."""
-    sim = SimConfig(
-        params=arm_params_from(values),
-        **{name: values[name] for name in ("physics_rate", "integrator", "initial_positions",
-                                           "initial_velocities", "damping", "effort_limits",
-                                           "command_timeout", "wait_for_command")})
-    timing = Timing(sim.physics_rate, **{name: values[name] for name in (
-        "publish_rate", "real_time_factor", "lockstep", "lockstep_timeout")})
-    return NodeConfig(sim, timing, joint_names_from(values), bool(values["publish_clock"]))
 
 
 class SimulatorNode(Node):
     """The ``simulator`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
-    parameters, before creating any topic."""
+    parameters, before creating any topic. ``physics``: a
+    :class:`~twor_sim.physics_thread.PhysicsThread` shared with other simulators (its owner
+    starts and stops it); by default the node runs its own."""
 
     def __init__(self, *, node_name: str = "simulator", autostart: bool = True,
-                 qos: QoSProfile | None = None, **kwargs) -> None:
+                 qos: QoSProfile | None = None, physics: PhysicsThread | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
-        self._wake = threading.Event()  # something changed: the physics thread looks again
         self._failed = False
         self._waiting = 0  # executor callbacks waiting for the lock (fast mode lets them in)
         self._waiting_lock = threading.Lock()
-        self._next_yield_ns = 0
-        self._thread: threading.Thread | None = None
+        self._physics = self._member = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
         except ConfigurationError:
@@ -146,7 +85,8 @@ class SimulatorNode(Node):
         self._msg = JointState()
         self._msg.name = list(cfg.joint_names)
         self._clock_msg = Clock()
-        self._thread = threading.Thread(target=self._run, name="twor_sim_physics", daemon=True)
+        self._own_physics = physics is None
+        self._physics = PhysicsThread() if physics is None else physics
         self._mode = cfg.timing.mode(time.monotonic_ns())
         self._publish_sample()  # the initial state, at t = 0
         s, t = cfg.sim, cfg.timing
@@ -157,7 +97,7 @@ class SimulatorNode(Node):
             f"(wait_for_command={str(s.wait_for_command).lower()}, "
             f"publish_clock={str(cfg.publish_clock).lower()})")
         if autostart:
-            self._thread.start()
+            self.start()
 
     # ----------------------------------------------------------------- read-only view
     @property
@@ -206,7 +146,7 @@ class SimulatorNode(Node):
             if was_held and self._held() is None:
                 self._mode.resume(time.monotonic_ns(), self._sim.steps)
             limit = None if self._limit_step is None else self._sim.steps_to_ns(self._limit_step)
-        self._wake.set()
+        self._wake()
         return limit
 
     def _held(self) -> str | None:
@@ -249,14 +189,14 @@ class SimulatorNode(Node):
                 self._advance(n)
             self._report_status()
         if n == 0:
-            self._wake.set()
+            self._wake()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._locked():
             self._sim.reset()
             self._mode.reset(time.monotonic_ns())
             self._last_status = self._sim.command_status
-        self._wake.set()
+        self._wake()
         response.success = True
         response.message = "state reset to initial_positions / initial_velocities; commands cleared"
         self.get_logger().info(response.message)
@@ -268,7 +208,7 @@ class SimulatorNode(Node):
             self._paused = bool(request.data)
             if was is not None and self._held() is None:
                 self._mode.resume(time.monotonic_ns(), self._sim.steps)
-        self._wake.set()
+        self._wake()
         response.success = True
         response.message = "paused" if self._paused else "running"
         return response
@@ -286,7 +226,7 @@ class SimulatorNode(Node):
                 self._mode.retime(cfg.timing)
             self._msg.name = list(cfg.joint_names)
             self._cfg = cfg
-        self._wake.set()
+        self._wake()
 
     def _report_status(self) -> None:
         status = self._sim.command_status
@@ -341,36 +281,7 @@ class SimulatorNode(Node):
             if schedule.is_publish_step(sim.steps):
                 self._publish_sample()
 
-    def _run(self) -> None:
-        try:
-            while not self._stop.is_set():
-                self._wake.clear()  # before looking: a change from now on wakes the wait below
-                wake_ns = self._tick()
-                if wake_ns is None:  # held, or waiting without a deadline: until woken
-                    self._wake.wait()
-                    continue
-                delay = wake_ns - time.monotonic_ns()
-                if delay > 0:
-                    self._wake.wait(delay * 1e-9)
-                else:
-                    self._yield_to_executor()
-        except Exception as e:  # never die silently, never run on without physics
-            self._fail(e)
-
-    def _yield_to_executor(self) -> None:
-        """Fast mode, between two samples (lock released): let the executor thread in.
-
-        A callback waiting for the lock gets it now (sleeping hands over both the lock
-        and the GIL; the lock alone is not fair). Otherwise release the GIL briefly every
-        FAST_YIELD_NS of wall time, so that a message that has arrived reaches its
-        callback within about that long (without this, only after CPython's 5 ms thread
-        switch interval); a sleep costs ~0.1 ms, so not after every sample."""
-        now = time.monotonic_ns()
-        if self._waiting or now >= self._next_yield_ns:
-            time.sleep(0)
-            self._next_yield_ns = time.monotonic_ns() + FAST_YIELD_NS
-
-    def _fail(self, error: Exception) -> None:
+    def _fail(self, error: BaseException) -> None:
         if self._stop.is_set() or not self.context.ok():
             return  # shutting down: a consequence of that (e.g. publishing on a closed context)
         self._failed = True
@@ -400,16 +311,23 @@ class SimulatorNode(Node):
         return plan.wake_ns
 
     def start(self) -> None:
-        """Start the physics thread (when built with ``autostart=False``)."""
-        if not self._thread.is_alive():
-            self._thread.start()
+        """Start simulating (when built with ``autostart=False``)."""
+        if self._member is None:
+            self._member = self._physics.add(self._tick, self._fail, lambda: self._waiting > 0)
+        if self._own_physics:
+            self._physics.start()
+
+    def _wake(self) -> None:
+        """Something changed: the physics thread looks again at once."""
+        if self._member is not None:
+            self._physics.wake(self._member)
 
     def destroy_node(self) -> None:
         self._stop.set()
-        self._wake.set()
-        thread = self._thread
-        if thread is not None and thread.is_alive() and threading.current_thread() is not thread:
-            thread.join(timeout=5.0)
+        if self._member is not None:
+            self._physics.remove(self._member)
+        if self._own_physics and self._physics is not None:
+            self._physics.stop()
         super().destroy_node()
 
 
