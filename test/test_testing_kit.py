@@ -108,10 +108,12 @@ def test_runs_add_up_and_a_reset_starts_the_loop_again(twor_arm):
     assert arm.time == pytest.approx(0.5, abs=1e-12)
 
 
-def test_without_lockstep_a_run_still_ends_on_its_sample(twor_arm):
-    """lockstep=False: the simulator runs on its own clock (here 5x real time) and holds
-    at the run's end; no controller: the arm falls as the reference from the same pose."""
-    arm = twor_arm(lockstep=False, initial_positions=list(START), real_time_factor=5.0, command_timeout=0.0)
+@pytest.mark.parametrize("rtf", [5.0, 0.0])
+def test_without_lockstep_a_run_still_ends_on_its_sample(twor_arm, rtf):
+    """lockstep=False: the simulator runs on its own clock (5x real time, or as fast as
+    possible) and holds at the run's end, every sample recorded; no controller: the arm
+    falls as the reference from the same pose."""
+    arm = twor_arm(lockstep=False, initial_positions=list(START), real_time_factor=rtf, command_timeout=0.0)
     assert not arm.lockstep
     arm.run(0.25)
     arm.run(0.25)

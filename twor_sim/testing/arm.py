@@ -192,6 +192,12 @@ class Arm:
             raise RuntimeError("this twor_sim's simulator has no 'lockstep' parameter: "
                                "pass lockstep=False to simulated_arm() / twor_arm()")
         self._check_names(self._names)
+        # Sample 0 went out when the simulator was built, before anyone listened: it is the
+        # simulator's initial state. (In lockstep it goes out again, until answered.)
+        with self._sim.lock:
+            s = self._sim.simulator
+            self._rows.append((self._sim.start_time_ns + s.time_ns, *s.positions, *s.velocities,
+                               *s.last_applied_effort))
         self._helper = _Helper(self, self._context, self._lockstep)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._sim)
@@ -203,12 +209,6 @@ class Arm:
                    and h.count_publishers("/joint_states") >= 1  # both ends of the recorder matched
                    and h.reset_client.service_is_ready() and h.pause_client.service_is_ready(),
                    CONNECT_TIMEOUT, "the arm's nodes to connect")
-        # Sample 0 went out when the simulator was built, before anyone listened: it is the
-        # simulator's initial state. (In lockstep it goes out again, until answered.)
-        with self._sim.lock:
-            s = self._sim.simulator
-            self._rows.append((self._sim.start_time_ns + s.time_ns, *s.positions, *s.velocities,
-                               *s.last_applied_effort))
         self._limit_ns = self._sim.run_until(0)  # held at t = 0 until the first run()
         self._sim.start()
 
