@@ -27,13 +27,13 @@ import time
 
 import numpy as np
 import pytest
-from conftest import REPO, installed_env, spin_until, stop_cleanly
-from oracles import PinocchioArm, rk4_reference
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
+from conftest import REPO, installed_env, spin_until, stop_cleanly
+from oracles import PinocchioArm, rk4_reference
 from twor_sim.control import ControlConfig, control_effort
 from twor_sim.dynamics import ArmParams
 from twor_sim.gravity_compensation_node import GravityCompensationNode
@@ -528,9 +528,11 @@ def test_launch_file_starts_both_nodes_with_the_config():
             ("ament_index_python.packages", "get_package_share_directory")} <= imports
     nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "Node"]
     kw = [{k.arg: k.value for k in n.keywords} for n in nodes]
-    assert sorted(ast.literal_eval(k["executable"]) for k in kw) == ["gravity_compensation_node", "simulator_node"]
+    executables = sorted(ast.literal_eval(k["executable"]) for k in kw)
+    assert executables == ["gravity_compensation_node", "simulator_node"]
     assert sorted(ast.literal_eval(k["name"]) for k in kw) == ["gravity_compensation", "simulator"]
     assert all(ast.literal_eval(k["package"]) == "twor_sim" for k in kw)
-    assert all(isinstance(k["parameters"], ast.List) and ast.unparse(k["parameters"]) == "[config]" for k in kw)
+    assert all(isinstance(k["parameters"], ast.List) and ast.unparse(k["parameters"]) == "[config]"
+               for k in kw)
     text = path.read_text()
     assert '"config", "twor_sim.yaml"' in text and 'get_package_share_directory("twor_sim")' in text

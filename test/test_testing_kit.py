@@ -22,13 +22,13 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from conftest import REPO, installed_env  # noqa: E402
-from oracles import closed_form_accel, expected_effort, params_tuple, rk4_reference  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
+from conftest import REPO, installed_env  # noqa: E402
+from oracles import closed_form_accel, expected_effort, params_tuple, rk4_reference  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
 from twor_sim.gravity_compensation_node import GravityCompensationNode  # noqa: E402
 from twor_sim.testing import NoAnswer, simulated_arm  # noqa: E402

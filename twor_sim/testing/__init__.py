@@ -28,8 +28,9 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # pragma: no cover
     from .arm import Arm, Trajectory
@@ -59,7 +60,7 @@ class DomainClaim:
             os.close(self._fd)  # drops the flock
             self._fd = None
 
-    def __enter__(self) -> "DomainClaim":
+    def __enter__(self) -> DomainClaim:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -102,7 +103,7 @@ def plugins_unless_installed() -> list[str]:
 
 
 @contextlib.contextmanager
-def simulated_arm(**parameters) -> Iterator["Arm"]:
+def simulated_arm(**parameters) -> Iterator[Arm]:
     """An isolated simulated arm: yields a started :class:`~twor_sim.testing.arm.Arm`,
     and leaves no node, thread, context or domain claim behind on exit (also on error).
 

@@ -28,8 +28,9 @@ from __future__ import annotations
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -124,7 +125,7 @@ class _Helper(Node):
     """``arm.node``: records the samples, counts the answers (lockstep), calls the
     simulator's services. The user may add publishers and subscriptions."""
 
-    def __init__(self, arm: "Arm", context, lockstep: bool) -> None:
+    def __init__(self, arm: Arm, context, lockstep: bool) -> None:
         super().__init__("twor_sim_test", context=context, enable_rosout=False)
         self.samples = self.create_subscription(JointState, "joint_states", arm._on_sample, RECORD_QOS)
         if lockstep:
