@@ -193,6 +193,12 @@ class PinocchioArm:
         V = self.pin.computePotentialEnergy(self.model, self.data, self._v(q))
         return float(T), float(V)
 
+    def mass_positions(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """The (x, y) of the two point masses (elbow, tip) by Pinocchio's forward
+        kinematics: each body's centre of mass placed by its joint's world pose."""
+        self.pin.forwardKinematics(self.model, self.data, self._v(q))
+        return tuple(np.array(self.data.oMi[j].act(self.model.inertias[j].lever))[:2] for j in (1, 2))
+
     def accel(self) -> Callable:
         """``accel(q1, q2, dq1, dq2, t1, t2) -> (ddq1, ddq2)`` through ABA."""
         aba, model, data = self.pin.aba, self.model, self.data

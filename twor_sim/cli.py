@@ -4,6 +4,7 @@ No ROS needed: the Simulator alone. For example::
 
     python -m twor_sim --pose 0.3 -0.5 --duration 3 --every 0.5
     python -m twor_sim --integrator symplectic_euler --duration 100 --every 10
+    python -m twor_sim --plot release.png     # also save a figure (needs matplotlib)
 
 With τ = 0 and no damping the total energy E = T + V stays constant (to ~1e-10 J with
 rk4 at 1 kHz; bounded with symplectic_euler), which the last column shows.
@@ -12,11 +13,14 @@ rk4 at 1 kHz; bounded with symplectic_euler), which the last column shows.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from .dynamics import ArmParams
 from .integrators import INTEGRATORS
 from .simulation import SimConfig, Simulator
+
+PLOT_INTERVAL = 0.01  # s of simulated time between the samples of a --plot figure
 
 
 def main(argv=None) -> int:
@@ -31,6 +35,9 @@ def main(argv=None) -> int:
     ap.add_argument("--lengths", nargs=2, type=float, default=(1.0, 1.0), metavar=("L1", "L2"))
     ap.add_argument("--gravity", type=float, default=9.81)
     ap.add_argument("--damping", nargs=2, type=float, default=(0.0, 0.0), metavar=("B1", "B2"))
+    ap.add_argument("--plot", default=None, metavar="PNG",
+                    help="also save a figure of the run (theta, dtheta, tau, energy vs t, and a strobe "
+                         "picture of the arm) to this file, sampled every 10 ms; needs matplotlib")
     args = ap.parse_args(argv)
     try:
         if not (args.duration >= 0 and args.every > 0):
@@ -43,13 +50,34 @@ def main(argv=None) -> int:
         ap.error(str(e))
     every = max(1, round(args.every * args.rate))
     total = round(args.duration * args.rate)
+    # with --plot, samples every 10 ms as well (the step chunk divides both intervals)
+    chunk = math.gcd(every, max(1, round(PLOT_INTERVAL * args.rate))) if args.plot else every
+    samples = []
     print(f"{'t (s)':>8} {'theta1':>10} {'theta2':>10} {'dtheta1':>10} {'dtheta2':>10} {'E (J)':>16}")
     while True:
-        (q1, q2), (v1, v2), e = sim.positions, sim.velocities, sum(sim.energy())
-        print(f"{sim.time:8.3f} {q1:10.6f} {q2:10.6f} {v1:10.6f} {v2:10.6f} {e:16.10f}")
+        (q1, q2), (v1, v2) = sim.positions, sim.velocities
+        if args.plot:
+            samples.append((sim.time, (q1, q2), (v1, v2), sim.applied_effort))
+        if sim.steps % every == 0 or sim.steps >= total:
+            e = sum(sim.energy())
+            print(f"{sim.time:8.3f} {q1:10.6f} {q2:10.6f} {v1:10.6f} {v2:10.6f} {e:16.10f}")
         if sim.steps >= total:
-            return 0
-        sim.step(min(every, total - sim.steps))
+            break
+        sim.step(min(chunk, total - sim.steps))
+    if args.plot:
+        from .plotting import plot_trajectory
+
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            print("--plot needs matplotlib: pip install matplotlib", file=sys.stderr)
+            return 1
+        t, q, dq, tau = zip(*samples)
+        path = plot_trajectory(args.plot, t, q, dq, tau, sim.config.params,
+                               title=f"release from θ = ({args.pose[0]:g}, {args.pose[1]:g}) rad, "
+                                     f"{args.integrator} at {args.rate:g} Hz")
+        print(f"figure saved to {path}", file=sys.stderr)
+    return 0
 
 
 if __name__ == "__main__":

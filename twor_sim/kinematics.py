@@ -1,0 +1,81 @@
+"""Forward kinematics of the 2R planar arm, and a time-windowed trace buffer (no ROS).
+
+The geometry the pictures and the browser view draw: base at the origin, θ1 from the
+base +x axis, θ2 relative to link 1, lengths L1, L2 (the point masses sit at the elbow
+and at the end effector):
+
+    elbow = (L1 cos θ1, L1 sin θ1)
+    tip   = elbow + (L2 cos(θ1 + θ2), L2 sin(θ1 + θ2))
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+__all__ = ["forward_kinematics", "TraceBuffer"]
+
+
+def forward_kinematics(q, lengths) -> tuple[np.ndarray, np.ndarray]:
+    """(elbow, tip) positions in the arm's plane, each of shape (..., 2).
+
+    ``q`` is one pose (shape (2,)) or a batch (shape (N, 2)); ``lengths`` is (L1, L2).
+
+    >>> elbow, tip = forward_kinematics([np.pi / 2, -np.pi / 2], (1.0, 2.0))
+    >>> np.round(elbow, 12) + 0.0, np.round(tip, 12) + 0.0
+    (array([0., 1.]), array([2., 1.]))
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (2,):
+        raise ValueError(f"q must have shape (2,) or (N, 2), got {q.shape}")
+    l1, l2 = (float(v) for v in lengths)
+    q1 = q[..., 0]
+    q12 = q1 + q[..., 1]
+    elbow = np.stack([l1 * np.cos(q1), l1 * np.sin(q1)], axis=-1)
+    tip = elbow + np.stack([l2 * np.cos(q12), l2 * np.sin(q12)], axis=-1)
+    return elbow, tip
+
+
+class TraceBuffer:
+    """Samples ``(t, values)`` kept for the last ``window`` seconds of ``t``.
+
+    Appending a sample older than the newest (time went back: a reset, a restarted
+    simulator) starts the buffer afresh, so a trace never folds back on itself.
+
+    >>> b = TraceBuffer(1.0)
+    >>> for t in (0.0, 0.5, 1.0, 1.5):
+    ...     b.append(t, (t, 2 * t))
+    >>> b.times().tolist(), b.values()[:, 1].tolist()
+    ([0.5, 1.0, 1.5], [1.0, 2.0, 3.0])
+    """
+
+    def __init__(self, window: float):
+        if not (np.isfinite(window) and window > 0):
+            raise ValueError(f"window must be finite and > 0 (got {window})")
+        self.window = float(window)
+        self._samples: deque = deque()
+
+    def __len__(self) -> int:
+        return len(self._samples)
+
+    def clear(self) -> None:
+        self._samples.clear()
+
+    def append(self, t: float, values) -> None:
+        t = float(t)
+        if self._samples and t < self._samples[-1][0]:
+            self._samples.clear()
+        self._samples.append((t, tuple(float(v) for v in values)))
+        oldest = t - self.window
+        while self._samples and self._samples[0][0] < oldest:
+            self._samples.popleft()
+
+    def times(self) -> np.ndarray:
+        return np.array([s[0] for s in self._samples], dtype=float)
+
+    def values(self) -> np.ndarray:
+        """Shape (N, k) for samples of k values (N = 0: shape (0, 0))."""
+        if not self._samples:
+            return np.zeros((0, 0))
+        return np.array([s[1] for s in self._samples], dtype=float)
