@@ -236,12 +236,13 @@ def test_run_refuses_negative_or_infinite_seconds(twor_arm):
     assert arm.time == 0.0
 
 
-def test_trajectory_plot_calls_the_viewers_plotter(twor_arm, tmp_path):
-    pytest.importorskip("twor_sim.plotting", reason="twor_sim.plotting (branch viewer) not merged here yet")
+def test_trajectory_plot_saves_a_picture_of_the_run(twor_arm, tmp_path):
+    """Trajectory.plot hands every sample and the arm's model to
+    twor_sim.plotting.plot_trajectory (tested on its own in test_plotting.py)."""
     arm = twor_arm(lockstep=False, initial_positions=list(START), real_time_factor=5.0)
     arm.run(0.1)
-    arm.trajectory.plot(tmp_path / "run.png")
-    assert (tmp_path / "run.png").stat().st_size > 0
+    path = arm.trajectory.plot(tmp_path / "run.png", title="a fall")
+    assert path == tmp_path / "run.png" and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 # ------------------------------------------------- plugin, isolation, cleanup, example
