@@ -56,6 +56,9 @@ RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 #: Wall seconds to wait for the ROS graph to connect, or a service to answer.
 CONNECT_TIMEOUT = 30.0
 SERVICE_TIMEOUT = 10.0
+#: Lockstep: wall seconds beyond lockstep_timeout without a sample before a run gives up
+#: (the simulator goes on without an answer after lockstep_timeout: this is a hang guard).
+STALL_TIMEOUT = 30.0
 #: Without lockstep: wall seconds a run may take beyond seconds / real_time_factor.
 FREE_RUN_SLACK = 30.0
 #: Parameters every rclpy node has, not the simulator's own.
@@ -354,9 +357,17 @@ class Arm:
         self._limit_ns = limit
         stamp = self._sim.start_time_ns + limit
 
+        timeout = float(self._sim.get_parameter("lockstep_timeout").value)
+        progress = [len(self._rows), time.monotonic()]
+
         def no_answer() -> None:
             if self._sim.lockstep_timeouts > timeouts:
                 raise NoAnswer(self._no_answer_message(seconds, start_ns, self._answers - answers))
+            if len(self._rows) != progress[0]:
+                progress[:] = [len(self._rows), time.monotonic()]
+            elif timeout > 0.0 and time.monotonic() - progress[1] > STALL_TIMEOUT + timeout:
+                raise RuntimeError(f"the simulator published no sample for {STALL_TIMEOUT + timeout:g} s "
+                                   f"(wall) in run({seconds:g}) though lockstep_timeout is {timeout:g} s")
 
         if self._lockstep:
             self._wait(lambda: self._rows[-1][0] >= stamp, None, "", check=no_answer)
@@ -367,7 +378,7 @@ class Arm:
             self._wait(lambda: self._rows[-1][0] >= stamp, wall, f"the sample at t = {limit * 1e-9:g} s")
 
     def _no_answer_message(self, seconds: float, start_ns: int, answers: int) -> str:
-        timeout = float(self._sim.get_parameter("lockstep_timeout").value)
+        timeout = float(self._sim.get_parameter("lockstep_timeout").value)  # (as it was when it timed out)
         count, reason = self._rejected
         if count:
             hint = f"{count} command(s) were rejected, the last because {reason}"
