@@ -315,6 +315,10 @@ from twor_sim.gravity_compensation_node import GravityCompensationNode
 ARMS = []
 
 def test_fails_while_arms_run(twor_arm):
+    try:
+        twor_arm(masses=[1.0, -1.0])  # refused after its context and domain were made
+    except ValueError:
+        pass
     ARMS.append(twor_arm())
     ARMS[0].add_node(GravityCompensationNode(context=ARMS[0].context))
     ARMS[0].run(0.1)
@@ -324,6 +328,9 @@ def test_fails_while_arms_run(twor_arm):
 def test_nothing_is_left_behind():
     assert len(ARMS) == 2
     assert [t.name for t in threading.enumerate()] == ["MainThread"]
+    held = [os.readlink(f"/proc/self/fd/{fd}") for fd in os.listdir("/proc/self/fd")
+            if os.path.exists(f"/proc/self/fd/{fd}")]
+    assert not [f for f in held if "twor_sim_test_domain_" in f], held  # no domain claim kept
     for arm in ARMS:
         assert not arm.context.ok()
         for node in (arm.node, arm._sim, *arm._nodes):
