@@ -37,6 +37,7 @@ from oracles import PinocchioArm, rk4_reference
 from twor_sim.control import ControlConfig, control_effort
 from twor_sim.dynamics import ArmParams
 from twor_sim.gravity_compensation_node import GravityCompensationNode
+from twor_sim.stamps import stamp_to_ns
 
 pytestmark = pytest.mark.ros
 
@@ -70,8 +71,7 @@ class Recorder(Node):
         self.js_sub = self.create_subscription(JointState, "joint_states", self._on_js, RECORD_QOS)
 
     def _on_js(self, m) -> None:
-        s = m.header.stamp
-        self.rows.append((s.sec * 1_000_000_000 + s.nanosec, *m.position, *m.velocity, *m.effort))
+        self.rows.append((stamp_to_ns(m.header.stamp), *m.position, *m.velocity, *m.effort))
 
     # views ------------------------------------------------------------------------
     def released(self) -> int | None:
@@ -116,10 +116,6 @@ def released(tr) -> int | None:
     return int(np.argmax(moved)) if moved.any() else None
 
 
-def stamps_ns(tr) -> np.ndarray:
-    return np.round(tr.t * 1e9).astype(np.int64)
-
-
 def compensated_arm(twor_arm, sim_params: dict, ctl_params: dict):
     """An arm (lockstep, held until the first command, limits out of the way) with a
     gravity_compensation controller."""
@@ -143,7 +139,7 @@ def test_compensation_holds_random_poses(twor_arm):
         arm, ctl = compensated_arm(twor_arm, dict(initial_positions=list(q0), command_timeout=0.0), {})
         arm.run(HOLD_SECONDS + T)  # 10 s after the release at the first answer
         tr = arm.trajectory
-        stamps, q, dq, eff = stamps_ns(tr), tr.positions, tr.velocities, tr.efforts
+        stamps, q, dq, eff = tr.t_ns, tr.positions, tr.velocities, tr.efforts
         i0 = released(tr)
         assert i0 == 1  # lockstep: sample 0's answer drives the first period
         assert np.all(np.diff(stamps) > 0)
@@ -183,7 +179,7 @@ def test_without_controller_the_same_arm_falls(twor_arm):
             if i0 is not None and len(tr) > i0 - 1 + n:
                 break
         assert i0 is not None, "the zero command never released the hold"
-        stamps, q = stamps_ns(tr), tr.positions
+        stamps, q = tr.t_ns, tr.positions
         assert np.all(np.diff(stamps[i0 - 1:i0 + n]) == T_NS)
         ref = rk4_reference(accel, (*q0, 0.0, 0.0), 1.0 / PHYSICS_RATE, n * STEPS)[::STEPS]
         fall = float(np.max(np.abs(q[i0 - 1 + n] - q0)))
@@ -255,7 +251,7 @@ def test_feedforward_pulse_matches_gravity_free_dynamics(twor_arm):
     ff_pub.publish(Float64MultiArray(data=list(PULSE_TAU)))
     arm.run(PULSE_WINDOW + 0.2)  # the pulse window (it starts when the controller has the pulse)
     tr = arm.trajectory
-    stamps, q, dq, eff = stamps_ns(tr), tr.positions, tr.velocities, tr.efforts
+    stamps, q, dq, eff = tr.t_ns, tr.positions, tr.velocities, tr.efforts
     assert np.all(np.diff(stamps[i0:]) == T_NS), "the recorder missed samples"
 
     cfg = ControlConfig(P)  # the controller's law, to recognise its commands bit for bit
@@ -349,7 +345,7 @@ def _settle(arm, seconds=SETTLE_SECONDS):
     arm.run(seconds + T)
     tr = arm.trajectory
     assert released(tr) == 1
-    return _last_samples(stamps_ns(tr), tr.positions)
+    return _last_samples(tr.t_ns, tr.positions)
 
 
 @pytest.mark.slow

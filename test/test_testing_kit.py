@@ -75,6 +75,7 @@ def test_a_lockstep_run_is_the_zero_delay_loop_to_1e_9(twor_arm):
     xs, taus = zero_delay_loop((*START, 0.0, 0.0), n)
     assert len(tr) == n + 1 and arm.time == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(tr.t, np.arange(n + 1) / PUBLISH_RATE, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(tr.t_ns, np.arange(n + 1) * 10_000_000)  # exact: 1/publish_rate each
     dev = float(np.max(np.abs(tr.positions - xs[:, :2])))
     assert dev <= 1e-9, f"positions differ from the zero-delay loop by {dev:.3g} rad"
     np.testing.assert_allclose(tr.velocities, xs[:, 2:], rtol=0, atol=1e-9)

@@ -45,6 +45,7 @@ from std_srvs.srv import SetBool, Trigger
 from ..dynamics import ArmParams
 from ..node_runtime import DEFAULT_QOS
 from ..simulator_node import SimulatorNode
+from ..stamps import stamp_to_ns
 from ..validation import parameter_message, torque_pair
 from . import DomainClaim, claim_domain_id
 
@@ -79,7 +80,8 @@ class Trajectory:
     ``positions``, ``velocities`` (N, 2): θ, θ̇; ``efforts`` (N, 2): the torque the
     simulator applied over the period that *ended* at each sample (JointState's
     ``effort``; 0 at the first), so in lockstep ``efforts[k + 1]`` is the answer to sample
-    k, clamped to ``effort_limits``. ``params``: the arm's model (for energies).
+    k, clamped to ``effort_limits``. ``params``: the arm's model (for energies); ``t_ns``:
+    ``t`` in integer nanoseconds, exact (to compare times with ``==``).
     After :meth:`Arm.reset` in lockstep the reset state is a sample of its own, at the
     same ``t`` as the one before it.
     """
@@ -89,6 +91,7 @@ class Trajectory:
     velocities: np.ndarray
     efforts: np.ndarray
     params: ArmParams
+    t_ns: np.ndarray
 
     def __len__(self) -> int:
         return len(self.t)
@@ -120,8 +123,7 @@ def _ros_value(name: str, value: Any) -> Parameter:
 
 
 def _row(msg: JointState) -> tuple:
-    s = msg.header.stamp
-    return (s.sec * 1_000_000_000 + s.nanosec, *msg.position, *msg.velocity, *msg.effort)
+    return (stamp_to_ns(msg.header.stamp), *msg.position, *msg.velocity, *msg.effort)
 
 
 class _Helper(Node):
@@ -407,7 +409,7 @@ class Arm:
         a = np.array([r[1:7] for r in rows], dtype=float).reshape(-1, 6)
         with self._sim.lock:
             params = self._sim.simulator.config.params
-        return Trajectory(stamps * 1e-9, a[:, 0:2], a[:, 2:4], a[:, 4:6], params)
+        return Trajectory(stamps * 1e-9, a[:, 0:2], a[:, 2:4], a[:, 4:6], params, stamps)
 
     def _state(self):
         with self._sim.lock:
