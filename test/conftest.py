@@ -14,9 +14,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # oracles, conftest helpers
 sys.path.insert(1, str(Path(__file__).resolve().parent.parent))  # twor_sim and bench from the source tree
 
-import pytest  # noqa: E402
-
-pytest.register_assert_rewrite("twor_sim.testing")  # a plugin (below), imported here first
 from twor_sim import testing as twor_testing  # noqa: E402  (lazy: no ROS imported)
 
 # The kit's plugin (fixture twor_arm), unless pip/colcon installed it already (entry point).
@@ -28,6 +25,8 @@ os.environ["ROS_DOMAIN_ID"] = os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") or str(_
 
 import time  # noqa: E402
 from typing import Callable  # noqa: E402
+
+import pytest  # noqa: E402
 
 
 @pytest.fixture

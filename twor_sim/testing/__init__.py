@@ -20,7 +20,8 @@ the controller answers. See :mod:`twor_sim.testing.arm` for what an :class:`Arm`
 
 This module is the pytest plugin (entry point ``pytest11``: ``twor_sim =
 twor_sim.testing``) and is lazy: importing it imports neither rclpy nor numpy and touches
-no ROS state; that happens when an arm is first made.
+no ROS state; that happens when an arm is first made. (PYTEST_DONT_REWRITE: it has no
+asserts for pytest to rewrite, and conftest.py files import it before pytest registers it.)
 """
 
 from __future__ import annotations
