@@ -27,7 +27,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from conftest import REPO, installed_env  # noqa: E402
+from conftest import REPO, installed_env, wait_until  # noqa: E402
 from oracles import closed_form_accel, expected_effort, params_tuple, rk4_reference  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
 from twor_sim.gravity_compensation_node import GravityCompensationNode  # noqa: E402
@@ -180,19 +180,21 @@ def test_a_node_on_another_context_is_refused_with_the_context_to_use(twor_arm, 
 
 
 class Silent(Node):
-    """Answers the first ``answers`` samples, then nothing; or answers garbage."""
+    """Answers the first ``answers`` samples (copies of a sample not counted), then
+    nothing; or answers every sample with garbage."""
 
     def __init__(self, context, answers=0, garbage=False):
         super().__init__("silent", context=context)
-        self.left, self.garbage = answers, garbage
+        self.left, self.garbage, self.stamps = answers, garbage, set()
         self.pub = self.create_publisher(Float64MultiArray, "effort_commands", 10)
         self.create_subscription(JointState, "joint_states", self.on_state, 10)
 
     def on_state(self, msg):
         if self.garbage:
             self.pub.publish(Float64MultiArray(data=[1.0, 2.0, 3.0]))
-        elif self.left > 0:
-            self.left -= 1
+            return
+        self.stamps.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
+        if len(self.stamps) <= self.left:
             self.pub.publish(Float64MultiArray(data=[0.0, 0.0]))
 
 
@@ -201,12 +203,22 @@ def test_a_silent_controller_raises_no_answer_instead_of_hanging(twor_arm):
     with pytest.raises(NoAnswer, match=r"^no answer from the controller for 0.5 s \(wall\) in run\(1\) from "
                                        r"t = 0 s: .*\(no node was added with arm.add_node\(\)\)$"):
         arm.run(1.0)
-    arm = twor_arm(lockstep_timeout=0.5)
+    # Answers samples 0..4, then stops: the first run is answered (with the default 10 s,
+    # however long discovery takes here), the second stops after sample 4.
+    arm = twor_arm()
     arm.add_node(Silent(arm.context, answers=5))
-    with pytest.raises(NoAnswer, match=r"it answered \d sample\(s\) of this run, then stopped"):
+    arm.run(0.03)
+    arm.set_parameters(lockstep_timeout=0.5)
+    with pytest.raises(NoAnswer, match=r"^no answer from the controller for 0.5 s \(wall\) in run\(1\) "
+                                       r"from t = 0.03 s: .*it answered [12] sample\(s\) of this run, "
+                                       r"then stopped"):
         arm.run(1.0)
-    arm = twor_arm(lockstep_timeout=0.5)
+
+
+def test_rejected_answers_are_named_in_the_no_answer_error(twor_arm):
+    arm = twor_arm(lockstep_timeout=2.0)
     arm.add_node(Silent(arm.context, garbage=True))
+    wait_until(lambda: arm.node.count_publishers("/effort_commands") >= 1, 30.0, "the garbage publisher")
     with pytest.raises(NoAnswer, match=r"command\(s\) were rejected, the last because effort command must "
                                        r"have 2 torques \[tau1, tau2\], got 3"):
         arm.run(1.0)

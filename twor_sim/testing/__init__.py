@@ -111,7 +111,9 @@ def simulated_arm(**parameters) -> Iterator[Arm]:
     ``parameters`` are the simulator's (``initial_positions=[0.3, -0.5]``, ``gravity=0``,
     ...; lists as Python lists or numpy arrays, ints accepted for doubles). ``lockstep``
     defaults to True (then ``real_time_factor`` to 0: as fast as the loop goes);
-    ``lockstep=False`` runs the simulator on its own clock. An unknown or invalid
+    ``lockstep=False`` runs the simulator on its own clock. In lockstep ``lockstep_timeout``
+    defaults to 10 s (a controller starting up on a loaded machine may take more than the
+    simulator's 1 s to hear its first sample). An unknown or invalid
     parameter raises ``ValueError`` with the simulator's sentence before anything runs.
     """
     from .arm import Arm

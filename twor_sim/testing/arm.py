@@ -11,9 +11,9 @@ exact zero-delay sampled-data loop, as fast as the controller answers; without l
 the simulator runs on its own clock during the run (``real_time_factor``) and stops at the
 same boundary, the controller's answers landing when they land.
 
-``run()`` raises :class:`NoAnswer` when the simulator's ``lockstep_timeout`` (default 1 s
-of wall time) passes without an answer, instead of hanging (the simulator itself goes on
-without the controller then; the test has failed anyway).
+``run()`` raises :class:`NoAnswer` when the simulator's ``lockstep_timeout`` (the arm's
+default: 10 s of wall time, :data:`LOCKSTEP_TIMEOUT`) passes without an answer, instead of
+hanging (the simulator itself goes on without the controller then; the test has failed).
 
 The helper node records every sample the simulator publishes (a reliable subscription
 deep enough never to drop one; the simulator publishes with the same depth), the copies
@@ -54,6 +54,10 @@ __all__ = ["Arm", "Trajectory", "NoAnswer"]
 #: The simulator's topics, and the recorder's subscription: reliable and deep enough never
 #: to drop a sample, also as fast as possible (the simulator stops at each run's limit).
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: The arm's default lockstep_timeout (the simulator's is 1 s): a test's controller may need
+#: longer than 1 s to hear its first sample on a loaded machine (discovery); a silent one
+#: fails the run after this long.
+LOCKSTEP_TIMEOUT = 10.0
 #: Wall seconds to wait for the ROS graph to connect, or a service to answer.
 CONNECT_TIMEOUT = 30.0
 SERVICE_TIMEOUT = 10.0
@@ -158,6 +162,7 @@ class Arm:
             raise ValueError(parameter_message("lockstep", problem))
         if lockstep:
             params.setdefault("real_time_factor", 0.0)  # as fast as the loop goes
+            params.setdefault("lockstep_timeout", LOCKSTEP_TIMEOUT)
         self._lockstep = lockstep
         self._overrides = [_ros_value(k, v) for k, v in params.items()]
         self._cond = threading.Condition()
