@@ -351,8 +351,9 @@ class Arm:
     def run(self, seconds: float) -> None:
         """Advance ``seconds`` of simulated time (rounded up to a sample boundary) and
         return once the sample there is recorded. In lockstep: exactly that many samples,
-        each answered by the controller; raises :class:`NoAnswer` if one was not answered
-        within ``lockstep_timeout`` (wall)."""
+        each answered by the controller (the answer to the last one, at the new
+        :attr:`time`, may still be on its way: it drives the next run's first period);
+        raises :class:`NoAnswer` if one was not answered within ``lockstep_timeout`` (wall)."""
         seconds = float(seconds)
         if not 0.0 <= seconds < float("inf"):
             raise ValueError(f"run(seconds): seconds must be finite and >= 0 (got {seconds!r})")
@@ -360,6 +361,7 @@ class Arm:
         if self._paused:
             raise RuntimeError("the arm is paused: arm.set_paused(False) resumes it")
         start_ns, timeouts, answers = self._limit_ns, self._sim.lockstep_timeouts, self._answers
+        rejected = self._rejected[0]
         limit = self._sim.run_until(start_ns + round(seconds * 1e9))
         self._limit_ns = limit
         stamp = self._sim.start_time_ns + limit
@@ -369,7 +371,8 @@ class Arm:
 
         def no_answer() -> None:
             if self._sim.lockstep_timeouts > timeouts:
-                raise NoAnswer(self._no_answer_message(seconds, start_ns, self._answers - answers))
+                raise NoAnswer(self._no_answer_message(seconds, start_ns, self._answers - answers,
+                                                       self._rejected[0] - rejected))
             if len(self._rows) != progress[0]:
                 progress[:] = [len(self._rows), time.monotonic()]
             elif timeout > 0.0 and time.monotonic() - progress[1] > STALL_TIMEOUT + timeout:
@@ -384,9 +387,9 @@ class Arm:
             wall = FREE_RUN_SLACK + (seconds / rtf if rtf else seconds)
             self._wait(lambda: self._rows[-1][0] >= stamp, wall, f"the sample at t = {limit * 1e-9:g} s")
 
-    def _no_answer_message(self, seconds: float, start_ns: int, answers: int) -> str:
+    def _no_answer_message(self, seconds: float, start_ns: int, answers: int, count: int) -> str:
         timeout = float(self._sim.get_parameter("lockstep_timeout").value)  # (as it was when it timed out)
-        count, reason = self._rejected
+        reason = self._rejected[1]
         if count:
             hint = f"{count} command(s) were rejected, the last because {reason}"
         elif not self._nodes:
