@@ -297,3 +297,30 @@ def test_any_parameter_set_is_applied_or_refused_with_a_reason(ros_context, exec
         pub.publish(JointState(name=["joint1", "joint2"], position=[0.1, 0.2], velocity=[0.0, 0.0]))
         spin_until(executor, lambda: commands, WAIT, "the controller's answer after the fuzzing")
         assert np.allclose(commands[-1], expected_effort(ARM, (0.1, 0.2)))
+
+
+@pytest.mark.parametrize("atomic", [False, True], ids=["set_parameters", "set_parameters_atomically"])
+def test_a_parameter_type_byte_no_parameter_type_has_is_refused_with_a_reason(ros_context, executor, atomic):
+    """`{name: gravity, value: {type: 42}}` made rclpy's own callback raise (the executor,
+    and the process, died of it): refused with a sentence; the other parameters of the same
+    set_parameters request are set as usual."""
+    sim = SimulatorNode(context=ros_context)
+    executor.add_node(sim)
+    node = Node("type_byte_tester", context=ros_context)
+    executor.add_node(node)
+    srv = SetParametersAtomically if atomic else SetParameters
+    name = "set_parameters_atomically" if atomic else "set_parameters"
+    client = node.create_client(srv, f"/simulator/{name}")
+    assert client.wait_for_service(timeout_sec=WAIT)
+    bad = ParameterMsg(name="gravity", value=ParameterValue(type=42, double_value=1.0))
+    good = ParameterMsg(name="damping", value=Parameter("damping", value=[0.1, 0.2]).get_parameter_value())
+    future = client.call_async(srv.Request(parameters=[bad, good]))
+    spin_until(executor, future.done, WAIT, "the answer")
+    results = [future.result().result] if atomic else future.result().results
+    want = "parameter 'gravity' has an unknown type 42 (rcl_interfaces/msg/ParameterType defines 0 to 9)"
+    assert results[0].successful is False and results[0].reason == want
+    if atomic:
+        assert list(sim.get_parameter("damping").value) == [0.0, 0.0]  # all or nothing
+    else:
+        assert results[1].successful and list(sim.get_parameter("damping").value) == [0.1, 0.2]
+    assert sim.get_parameter("gravity").value == 9.81 and not sim.failed
