@@ -19,6 +19,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from contextlib import contextmanager
 
@@ -76,9 +77,19 @@ def spin_until_shutdown(executor, poll: float = 0.2, *, until: Callable[[], bool
         try:
             executor.spin_once(timeout_sec=poll)
         except Exception:
-            if rclpy.ok():
+            if _still_up():
                 raise
             break  # the context went down mid-wait (signal): a normal exit
+
+
+def _still_up(grace: float = 0.5) -> bool:
+    """Whether the default context is still up after ``grace`` s: a signal shuts it down
+    from rclpy's handler thread, and a callback may fail on the dying context (e.g. a take
+    from a subscription) a moment before ``rclpy.ok()`` says so."""
+    deadline = time.monotonic() + grace
+    while rclpy.ok() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return rclpy.ok()
 
 
 def init_or_exit(name: str, args=None) -> None:
@@ -103,6 +114,14 @@ def ignore_further_signals() -> None:
 
 
 def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
+    try:
+        _run_node(make_node, name, args)
+    except KeyboardInterrupt:  # a signal's, landed before ours were ignored: shutting down anyway
+        ignore_further_signals()
+        rclpy.try_shutdown()
+
+
+def _run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     init_or_exit(name, args)
     node = executor = None
     failed = False
@@ -116,7 +135,7 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if rclpy.ok():
+        if _still_up():
             raise
         # A signal during start-up shut the context down under us (e.g. between creating
         # the node and the executor, rclpy raises RCLError "context is not valid"): a
