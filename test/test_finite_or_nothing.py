@@ -159,7 +159,7 @@ def _extreme_configs():
 
 def test_every_extreme_configuration_is_refused_with_a_sentence_or_simulates_finitely():
     """Lengths 1e-6 .. 1e6, masses 1e-9, gravity ±1e6, rates 1 .. 1e6, with and without
-    damping (3456 combinations): SimConfig refuses with a sentence naming a parameter, or
+    damping (1728 combinations): SimConfig refuses with a sentence naming a parameter, or
     2000 steps of free motion stay finite and plausible; under a torque of 1 N·m they stay
     finite or the step is refused with StateDiverged (the kept state finite)."""
     accepted = refused = diverged = 0
