@@ -31,6 +31,8 @@ from twor_sim.dynamics import (
     gravity,
     inverse_dynamics,
     make_accel,
+    make_gravity,
+    make_manipulator,
     mass_matrix,
 )
 
@@ -250,6 +252,31 @@ def test_make_accel_array_matches_oracles_and_public_front(p, sym):
     b1, b2 = accel(q[:, 0], q[:, 1], dq[:, 0], dq[:, 1], 1.5, -0.5)
     want = forward_dynamics(q, dq, np.broadcast_to([1.5, -0.5], q.shape), p)
     assert rel_err(np.stack([b1, b2], -1), want) < 1e-14
+
+
+@pytest.mark.parametrize("p", PARAM_SETS, ids=PARAM_IDS)
+def test_make_gravity_and_make_manipulator_match_oracles_and_public_front(p, sym):
+    """The controllers' float paths: G, and (M, h = Cθ̇ + G) with M a + h the inverse
+    dynamics (Pinocchio's RNEA with that acceleration); G bit for bit the front's."""
+    grav, terms = make_gravity(p), make_manipulator(p)
+    arm = PinocchioArm(p)
+    q, dq, ddq, _ = random_states(29, n=25)
+    for i in range(len(q)):
+        q1, q2, v1, v2, a1, a2 = (float(x) for x in (*q[i], *dq[i], *ddq[i]))
+        g = grav(q1, q2)
+        assert all(type(x) is float for x in g) and g == tuple(gravity(q[i], p))
+        (m11, m12, m22), (h1, h2) = terms(q1, q2, v1, v2)
+        np.testing.assert_array_equal([[m11, m12], [m12, m22]], mass_matrix(q[i], p))
+        assert rel_err((h1, h2), coriolis(q[i], dq[i], p) + gravity(q[i], p)) < 1e-15
+        tau = (m11 * a1 + m12 * a2 + h1, m12 * a1 + m22 * a2 + h2)
+        assert rel_err(tau, arm.inverse_dynamics(q[i], dq[i], ddq[i])) < TOL
+        assert rel_err(tau, sym.inverse_dynamics(q[i], dq[i], ddq[i], p)) < TOL
+
+
+def test_every_public_name_is_listed():
+    """What other modules use from dynamics is public and in __all__ (no private imports)."""
+    for name in ("make_accel", "make_gravity", "make_manipulator", "make_canonical", "ArmParams"):
+        assert name in D.__all__ and hasattr(D, name)
 
 
 # -------------------------------------------------------------------- properties

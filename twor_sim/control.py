@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
-from .dynamics import SCALAR, ArmParams, Coefficients, _gravity, coefficients
+from .dynamics import ArmParams, make_gravity
 from .validation import (InvalidValue, is_sequence, joint_name_pair, real_number, real_pair,
                          torque_pair)
 
@@ -61,7 +61,7 @@ class ControlConfig:
     kd: Pair = (0.0, 0.0)
     target_positions: Pair | None = None
     feedforward_timeout: float = 0.5
-    coefficients: Coefficients = field(init=False, repr=False, compare=False)
+    gravity_torque: Callable[[float, float], Pair] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, ArmParams):
@@ -78,7 +78,7 @@ class ControlConfig:
         object.__setattr__(self, "feedforward_timeout",
                            real_number("feedforward_timeout", self.feedforward_timeout, minimum=0.0,
                                        hint="0 disables the timeout"))
-        object.__setattr__(self, "coefficients", coefficients(self.params))
+        object.__setattr__(self, "gravity_torque", make_gravity(self.params))
 
     @property
     def feedforward_timeout_ns(self) -> int:
@@ -159,7 +159,7 @@ def control_effort(config: ControlConfig, q: Pair, dq: Pair | None, feedforward:
     >>> control_effort(cfg, (0.5, 0.0), (0.25, -1.0), (0.0, 0.5))
     (0.75, 4.5)
     """
-    t1, t2 = _gravity(config.coefficients, q[0], q[1], SCALAR)
+    t1, t2 = config.gravity_torque(q[0], q[1])
     target = config.target_positions
     if target is not None:
         kp1, kp2 = config.kp

@@ -36,6 +36,10 @@ __all__ = [
     "forward_dynamics",
     "inverse_dynamics",
     "energy",
+    "make_accel",
+    "make_gravity",
+    "make_manipulator",
+    "make_canonical",
     "Backend",
     "SCALAR",
     "ARRAY",
@@ -158,6 +162,40 @@ def make_accel(p: ArmParams, bk: Backend = SCALAR):
         return (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
     return accel
+
+
+def make_gravity(p: ArmParams, bk: Backend = SCALAR):
+    """Return ``gravity(q1, q2) -> (G1, G2)``: the gravity kernel with the constants of
+    ``p`` bound (for controllers: on floats, the same value as :func:`gravity` gives).
+
+    >>> make_gravity(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))(0.0, 0.0)
+    (30.0, 10.0)
+    """
+    k = coefficients(p)
+
+    def gravity(q1, q2):
+        return _gravity(k, q1, q2, bk)
+
+    return gravity
+
+
+def make_manipulator(p: ArmParams, bk: Backend = SCALAR):
+    """Return ``terms(q1, q2, dq1, dq2) -> ((M11, M12, M22), (h1, h2))``: M(θ) and
+    h = C(θ, θ̇)θ̇ + G(θ), from the kernels with the constants of ``p`` bound, so that
+    τ = M a + h is the inverse dynamics for any acceleration ``a`` (computed-torque
+    control evaluates both once per sample, on floats).
+
+    >>> make_manipulator(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))(0.0, 0.0, 0.0, 0.0)
+    ((5.0, 2.0, 1.0), (30.0, 10.0))
+    """
+    k = coefficients(p)
+
+    def terms(q1, q2, dq1, dq2):
+        c1, c2 = _coriolis(k, q2, dq1, dq2, bk)
+        g1, g2 = _gravity(k, q1, q2, bk)
+        return _mass(k, q2, bk), (c1 + g1, c2 + g2)
+
+    return terms
 
 
 def make_canonical(p: ArmParams, bk: Backend = SCALAR):
