@@ -26,6 +26,7 @@ setup(
         "console_scripts": [
             "simulator_node = twor_sim.simulator_node:main",
             "gravity_compensation_node = twor_sim.gravity_compensation_node:main",
+            "computed_torque_node = twor_sim.computed_torque_node:main",
         ],
     },
 )

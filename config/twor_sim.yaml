@@ -25,3 +25,10 @@ gravity_compensation:
     kp: [0.0, 0.0]
     kd: [0.0, 0.0]
     target_positions: []
+
+computed_torque:
+  ros__parameters:
+    kp: [100.0, 100.0]        # 1/s^2: natural frequency of the error dynamics sqrt(kp) = 10 rad/s
+    kd: [20.0, 20.0]          # 1/s: damping ratio kd / (2 sqrt(kp)) = 1, critically damped
+    ki: [0.0, 0.0]            # 1/s^3: no integral term
+    effort_limits: [100.0, 100.0]  # N*m, commands clamped to +-limit

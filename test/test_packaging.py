@@ -22,11 +22,12 @@ def test_package_xml_and_config_installed(colcon_install):
     assert root.findtext("name") == "twor_sim"
     assert root.find("export/build_type").text == "ament_python"
     exec_deps = {e.text for e in root.findall("exec_depend")}
-    assert {"rclpy", "python3-numpy", "sensor_msgs", "std_msgs", "std_srvs", "rosgraph_msgs"} <= exec_deps
+    assert {"rclpy", "python3-numpy", "sensor_msgs", "std_msgs", "std_srvs", "rosgraph_msgs",
+            "trajectory_msgs"} <= exec_deps
     assert (share / "config/twor_sim.yaml").is_file()
 
 
-@pytest.mark.parametrize("exe", ["simulator_node", "gravity_compensation_node"])
+@pytest.mark.parametrize("exe", ["simulator_node", "gravity_compensation_node", "computed_torque_node"])
 def test_executables_installed_where_ros2_run_looks(colcon_install, exe):
     path = colcon_install / "lib/twor_sim" / exe
     assert path.is_file() and os.access(path, os.X_OK)

@@ -73,3 +73,8 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
         rclpy.try_shutdown()
     if failed:
         sys.exit(1)
+
+
+def stamp_ns(stamp) -> int:
+    """A ``builtin_interfaces`` Time (a header stamp) as integer nanoseconds, exactly."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
