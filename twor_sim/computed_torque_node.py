@@ -154,7 +154,7 @@ class ComputedTorqueNode(Node):
             self._reject("joint_trajectory (the current trajectory goes on)", str(e))
             return
         self._trajectories += 1
-        start = "at the next joint_states" if trajectory.start_ns == 0 else f"at t={trajectory.start_ns * 1e-9:.3f} s"
+        start = "the next joint_states" if trajectory.start_ns == 0 else f"t={trajectory.start_ns * 1e-9:.3f} s"
         self.get_logger().info(f"following a trajectory of {len(trajectory.points)} points from {start}, "
                                f"{trajectory.duration_ns * 1e-9:g} s long", throttle_duration_sec=1.0)
 

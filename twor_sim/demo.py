@@ -59,6 +59,10 @@ def _parse_args(argv):
                     help="display refreshes per second (default: 4)")
     ap.add_argument("--config", type=Path, default=None, metavar="YAML",
                     help="parameter file (default: config/twor_sim.yaml)")
+    ap.add_argument("--controller", choices=["gravity_compensation", "computed_torque"],
+                    default="gravity_compensation",
+                    help="gravity_compensation (default: holds the arm) or computed_torque (plays a built-in "
+                         "trajectory: a quintic move out and back, repeated)")
     ap.add_argument("--push", type=float, nargs=2, default=None, metavar=("TAU1", "TAU2"),
                     help="at t = 1 s, push the weightless arm: feed-forward torques (N*m) for 0.2 s")
     args = ap.parse_args(argv)
@@ -92,11 +96,14 @@ def main(argv=None) -> int:
     if config is None:
         sim_overrides.append(Parameter("initial_positions", value=DEFAULT_POSE))
     out = sys.stdout
-    print(f"twor_sim demo: simulator + gravity compensation "
+    print(f"twor_sim demo: simulator + {args.controller.replace('_', ' ')} "
           f"({'config ' + str(config) if config else 'no config file found: defaults'}; "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
           f"discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')}). Ctrl-C stops.", file=out, flush=True)
-    if args.push:
+    if args.controller == "computed_torque":
+        print("The computed-torque controller follows a quintic move out and back, repeated "
+              "(joint_trajectory from twor_sim_demo_trajectory; ~/desired has theta_d).", file=out, flush=True)
+    elif args.push:
         print(f"At t = {PUSH_START:g} s a feed-forward push of {list(args.push)} N*m for {PUSH_LENGTH:g} s sets "
               "the weightless arm moving; it then coasts (no gravity, no damping).", file=out, flush=True)
     else:
@@ -109,7 +116,13 @@ def main(argv=None) -> int:
     status = 0
     try:
         nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
-        nodes.append(GravityCompensationNode())
+        if args.controller == "computed_torque":
+            from .computed_torque_node import ComputedTorqueNode
+            from .demo_trajectory import DemoTrajectoryNode
+
+            nodes += [ComputedTorqueNode(), DemoTrajectoryNode()]
+        else:
+            nodes.append(GravityCompensationNode())
         monitor = MonitorNode(args.rate, out, args.push)
         nodes.append(monitor)
         executor = SingleThreadedExecutor()
