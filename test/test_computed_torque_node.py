@@ -211,3 +211,80 @@ def test_invalid_start_up_parameters_raise_configuration_error(ros_context, name
     with pytest.raises(ConfigurationError) as e:
         ComputedTorqueNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
     assert reason in str(e.value)
+
+
+def _fill(msg, values: dict) -> None:
+    """Set a message's fields from the YAML of `ros2 topic pub` (nested dicts, lists of
+    dicts for sequences of messages), as rosidl_runtime_py.set_message_fields does."""
+    import importlib
+
+    types = msg.get_fields_and_field_types()
+    for key, value in values.items():
+        if isinstance(value, dict):
+            _fill(getattr(msg, key), value)
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            pkg, name = types[key].removeprefix("sequence<").rstrip(">").split("/")
+            cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
+            items = []
+            for v in value:
+                items.append(cls())
+                _fill(items[-1], v)
+            setattr(msg, key, items)
+        else:
+            setattr(msg, key, value)
+
+
+def test_the_readme_example_moves_the_arm_out_and_back(executor, setup):
+    """The README's `ros2 topic pub --once /joint_trajectory ...` line, parsed as ros2 topic
+    pub parses it, is accepted: out to (1.2, 0.3) at 2 s, back at 4 s, cubic, at rest."""
+    import shlex
+
+    import yaml
+
+    from conftest import REPO
+
+    line = next(ln for ln in (REPO / "README.md").read_text().splitlines()
+                if ln.startswith("ros2 topic pub --once /joint_trajectory"))
+    args = shlex.split(line)
+    assert args[4:6] == ["/joint_trajectory", "trajectory_msgs/msg/JointTrajectory"]
+    ctl, probe = setup()
+    msg = probe.JointTrajectory()
+    _fill(msg, yaml.safe_load(args[6]))
+    q0 = (0.3, -0.5)
+    answer(executor, probe, S, q0)
+    probe.traj.publish(msg)
+    spin_until(executor, lambda: ctl.trajectories_accepted == 1, what="the README's trajectory")
+    t0 = S + 10_000_000  # stamp 0: it starts at the next JointState's time
+    _, des = answer(executor, probe, t0, q0)
+    assert tuple(des.position) == q0
+    _, des = answer(executor, probe, t0 + S, q0)  # halfway out: a cubic from rest, at top speed
+    np.testing.assert_allclose(des.position, [0.75, -0.1], atol=1e-12)
+    np.testing.assert_allclose(des.velocity, [1.5 * 0.9 / 2, 1.5 * 0.8 / 2], atol=1e-12)
+    for t, pose in ((2 * S, (1.2, 0.3)), (4 * S, q0), (9 * S, q0)):
+        _, des = answer(executor, probe, t0 + t, q0)
+        np.testing.assert_allclose(des.position, pose, atol=1e-12)
+        np.testing.assert_allclose(des.velocity, (0.0, 0.0), atol=1e-12)
+
+
+@pytest.mark.slow
+def test_demo_with_computed_torque_follows_the_built_in_trajectory():
+    """`make run ARGS="--controller computed_torque"`: the arm leaves the configured pose
+    toward the demo's (pose + (0.9, 0.8)) and stays on the way (no instability)."""
+    import os
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run([sys.executable, "-u", "-m", "twor_sim.demo", "--controller", "computed_torque",
+                           "--duration", "5"], cwd=REPO, env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr and "simulator + computed torque" in proc.stdout
+    thetas = [[float(x) for x in ln.split("theta=[", 1)[1].split("]", 1)[0].split(",")]
+              for ln in proc.stdout.splitlines() if ln.startswith("t=")]
+    assert len(thetas) >= 8, proc.stdout
+    assert thetas[0] == [0.3, -0.5]
+    moved = np.max(np.abs(np.subtract(thetas, [0.3, -0.5])), axis=0)
+    assert moved[0] > 0.3 and moved[1] > 0.3, proc.stdout  # it followed the move out
+    assert np.all(np.subtract(thetas, [0.3, -0.5]) > -0.05) and np.all(np.subtract(thetas, [1.2, 0.3]) < 0.05)
