@@ -15,7 +15,8 @@ the base frame):
   nonLinearEffects and computeGeneralizedGravity are Pinocchio's recursive algorithms.
 
 Plus :func:`rk4_reference`, a textbook RK4 loop over any acceleration function, for
-reference trajectories.
+reference trajectories, and :func:`boundary_polynomial`, the interpolating polynomial of
+given boundary conditions (trajectory segments), found by a linear solve.
 
 The oracles take one state at a time (shape (2,)); :func:`each` maps them over a batch.
 """
@@ -28,7 +29,8 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["SympyArm", "PinocchioArm", "sympy_arm", "each", "rk4_reference", "params_tuple"]
+__all__ = ["SympyArm", "PinocchioArm", "sympy_arm", "each", "rk4_reference", "params_tuple",
+           "boundary_polynomial"]
 
 
 def params_tuple(p) -> tuple[float, float, float, float, float]:
@@ -268,3 +270,27 @@ def rk4_reference(accel: Callable, state, dt: float, n: int, torque: Callable | 
         x = tuple(xi + (dt / 6.0) * (a + 2.0 * b + 2.0 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
         out.append(x)
     return np.array(out)
+
+
+# ------------------------------------------------------------------ trajectory segments
+
+
+def boundary_polynomial(t0: float, t1: float, start, end) -> Callable:
+    """The polynomial of lowest degree through the boundary conditions ``start`` = (p, v, a)
+    at time t0 and ``end`` at t1 (s); entries None are no condition (positions only: a
+    line; + velocities: a cubic; + accelerations: a quintic). Its coefficients are found by
+    solving the conditions as a linear system, not from a closed-form formula. Returns
+    f(t) -> (p, v, a)."""
+    conds = [(t0, k, x) for k, x in enumerate(start) if x is not None]
+    conds += [(t1, k, x) for k, x in enumerate(end) if x is not None]
+    n = len(conds)
+
+    def row(t, k):  # k-th derivative of [1, t, t², ...] at t
+        return [math.factorial(j) / math.factorial(j - k) * t ** (j - k) if j >= k else 0.0 for j in range(n)]
+
+    c = np.linalg.solve(np.array([row(t, k) for t, k, _ in conds]), np.array([x for _, _, x in conds]))
+
+    def f(t):
+        return tuple(float(np.dot(row(t, k), c)) for k in range(3))
+
+    return f

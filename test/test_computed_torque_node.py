@@ -14,12 +14,12 @@ import math
 
 import numpy as np
 import pytest
+from conftest import spin_until
+from oracles import PinocchioArm
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from conftest import spin_until
-from oracles import PinocchioArm
 from twor_sim.computed_torque_node import ComputedTorqueNode
 from twor_sim.dynamics import ArmParams
 from twor_sim.ros_params import ConfigurationError
@@ -108,7 +108,8 @@ def test_one_command_and_one_desired_per_joint_state_holding_the_first_pose(exec
     pin = PinocchioArm(P)
     rng = np.random.default_rng(3)
     q0 = (0.3, -0.5)
-    states = [(q0, (0.0, 0.0))] + [(tuple(rng.uniform(-1, 1, 2)), tuple(rng.uniform(-1, 1, 2))) for _ in range(8)]
+    states = [(q0, (0.0, 0.0))]
+    states += [(tuple(rng.uniform(-1, 1, 2)), tuple(rng.uniform(-1, 1, 2))) for _ in range(8)]
     for k, (q, dq) in enumerate(states):
         probe.send(S + k * 10_000_000, q, dq)
     spin_until(executor, lambda: len(probe.commands) >= len(states) and len(probe.desired) >= len(states),
@@ -240,7 +241,6 @@ def test_the_readme_example_moves_the_arm_out_and_back(executor, setup):
     import shlex
 
     import yaml
-
     from conftest import REPO
 
     line = next(ln for ln in (REPO / "README.md").read_text().splitlines()

@@ -13,14 +13,23 @@ import math
 
 import numpy as np
 import pytest
-
 from oracles import PinocchioArm, expected_effort
-from twor_sim.validation import InvalidValue
-from twor_sim.control import (ComputedTorqueConfig, ComputedTorqueController, ControlConfig, ErrorIntegral,
-                              FeedforwardHold, Rejected, computed_torque, control_effort, match_joints,
-                              validate_feedforward)
+
+from twor_sim.control import (
+    ComputedTorqueConfig,
+    ComputedTorqueController,
+    ControlConfig,
+    ErrorIntegral,
+    FeedforwardHold,
+    Rejected,
+    computed_torque,
+    control_effort,
+    match_joints,
+    validate_feedforward,
+)
 from twor_sim.dynamics import ArmParams, gravity
 from twor_sim.trajectory import Desired, InvalidTrajectory, Trajectory
+from twor_sim.validation import InvalidValue
 
 P = ArmParams(1.0, 1.0, 1.0, 1.0)
 ODD = ArmParams(0.7, 2.3, 1.4, 0.6, g=-4.2)  # distinct values: swapped masses/lengths show up
@@ -58,7 +67,8 @@ def test_pd_and_feedforward_terms(p):
     cfg = ControlConfig(p, kp=kp, kd=kd, target_positions=target)
     for q, dq in zip(*rng_states()):
         expected = expected_effort(p, q, dq, kp, kd, target, ff)
-        np.testing.assert_allclose(control_effort(cfg, tuple(q), tuple(dq), ff), expected, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(control_effort(cfg, tuple(q), tuple(dq), ff), expected,
+                                   rtol=1e-13, atol=1e-12)
 
 
 def test_no_target_means_no_position_term_even_with_kp():
@@ -224,7 +234,8 @@ def test_computed_torque_is_clamped_to_the_effort_limits():
     cfg = ComputedTorqueConfig(P, effort_limits=(5.0, 2.0))
     rest = Desired((0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
     out = computed_torque(cfg, (1.5, -1.5), (0.0, 0.0), rest)  # kp 100 on 1.5 rad: far beyond 5 N·m
-    unclamped = computed_torque(ComputedTorqueConfig(P, effort_limits=(INF, INF)), (1.5, -1.5), (0.0, 0.0), rest)
+    free = ComputedTorqueConfig(P, effort_limits=(INF, INF))
+    unclamped = computed_torque(free, (1.5, -1.5), (0.0, 0.0), rest)
     assert out.saturated and out.effort == tuple(np.clip(unclamped.effort, [-5.0, -2.0], [5.0, 2.0]))
     assert abs(unclamped.effort[0]) > 5.0 and abs(out.effort[0]) == 5.0  # joint 1 clamped
     assert abs(unclamped.effort[1]) < 2.0 and out.effort[1] == unclamped.effort[1]  # joint 2 not

@@ -3,42 +3,29 @@ against closed-form polynomials.
 
 The oracle for each segment is the polynomial of the lowest degree that meets the boundary
 conditions the two points give (positions; + velocities: cubic; + accelerations:
-quintic), its coefficients found here by solving the boundary conditions as a linear
-system with numpy, not from the formulas of joint_trajectory_controller that the code
-transcribes.
+quintic), its coefficients found by solving the boundary conditions as a linear system
+(oracles.boundary_polynomial), not from the formulas of joint_trajectory_controller that
+the code transcribes.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
+from oracles import boundary_polynomial
 
-from twor_sim.trajectory import Desired, InvalidTrajectory, Trajectory, TrajectoryFollower, Waypoint, interpolate
+from twor_sim.trajectory import (
+    Desired,
+    InvalidTrajectory,
+    Trajectory,
+    TrajectoryFollower,
+    Waypoint,
+    interpolate,
+)
 
 NAMES = ("joint1", "joint2")
 S = 1_000_000_000  # ns per s
 NAN, INF = float("nan"), float("inf")
-
-
-def poly(t0, t1, start, end):
-    """Position, velocity, acceleration functions of the polynomial through the boundary
-    conditions ``start`` = (p, v, a) at t0 and ``end`` at t1; entries None are not
-    conditions. Returns f(t) -> (p, v, a)."""
-    conds = [(t0, k, x) for k, x in enumerate(start) if x is not None]
-    conds += [(t1, k, x) for k, x in enumerate(end) if x is not None]
-    n = len(conds)
-
-    def row(t, k):  # k-th derivative of [1, t, t², ...] at t
-        return [math.factorial(j) / math.factorial(j - k) * t ** (j - k) if j >= k else 0.0 for j in range(n)]
-
-    c = np.linalg.solve(np.array([row(t, k) for t, k, _ in conds]), np.array([x for _, _, x in conds]))
-
-    def f(t):
-        return tuple(float(np.dot(row(t, k), c)) for k in range(3))
-
-    return f
 
 
 def oracle(a: Waypoint, b: Waypoint, t_ns: int):
@@ -50,7 +37,7 @@ def oracle(a: Waypoint, b: Waypoint, t_ns: int):
         def pick(w):
             return (w.positions[i], w.velocities[i] if cubic else None,
                     w.accelerations[i] if quintic else None)
-        out.append(poly(a.time_ns / S, b.time_ns / S, pick(a), pick(b))(t_ns / S))
+        out.append(boundary_polynomial(a.time_ns / S, b.time_ns / S, pick(a), pick(b))(t_ns / S))
     return np.array(out).T  # rows: positions, velocities, accelerations
 
 
@@ -171,7 +158,8 @@ def test_a_new_trajectory_replaces_the_current_one_from_its_start_time():
     f = TrajectoryFollower()
     f.desired(0, (0.0, 0.0))
     f.submit(a, 0)
-    a0, a1 = Waypoint(S, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)), Waypoint(5 * S, (2.0, -2.0), (0.0, 0.0), (0.0, 0.0))
+    a0 = Waypoint(S, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+    a1 = Waypoint(5 * S, (2.0, -2.0), (0.0, 0.0), (0.0, 0.0))
     close(f.desired(2 * S, (0.0, 0.0)), oracle(a0, a1, 2 * S))
     f.submit(b, 2 * S)
     close(f.desired(3 * S - 1, (0.0, 0.0)), oracle(a0, a1, 3 * S - 1))  # A goes on until B's start

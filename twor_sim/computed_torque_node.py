@@ -49,7 +49,8 @@ SPECS = ROBOT_SPECS + [
                                     "natural frequency sqrt(kp)"),
     ParamSpec("kd", [20.0, 20.0], "velocity gains Kd1, Kd2 (1/s, multiplied by M), >= 0; "
                                   "damping ratio kd / (2 sqrt(kp))"),
-    ParamSpec("ki", [0.0, 0.0], "integral gains Ki1, Ki2 (1/s^3, multiplied by M), >= 0; 0: no integral term"),
+    ParamSpec("ki", [0.0, 0.0],
+              "integral gains Ki1, Ki2 (1/s^3, multiplied by M), >= 0; 0: no integral term"),
     ParamSpec("effort_limits", [100.0, 100.0], "commands clamped to +-limit (N*m), > 0; .inf for none"),
 ]
 
@@ -77,7 +78,8 @@ class ComputedTorqueNode(Node):
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic."""
 
-    def __init__(self, *, node_name: str = "computed_torque", qos: QoSProfile | None = None, **kwargs) -> None:
+    def __init__(self, *, node_name: str = "computed_torque", qos: QoSProfile | None = None,
+                 **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
@@ -154,7 +156,8 @@ class ComputedTorqueNode(Node):
             self._reject("joint_trajectory (the current trajectory goes on)", str(e))
             return
         self._trajectories += 1
-        start = "the next joint_states" if trajectory.start_ns == 0 else f"t={trajectory.start_ns * 1e-9:.3f} s"
+        start = ("the next joint_states" if trajectory.start_ns == 0
+                 else f"t={trajectory.start_ns * 1e-9:.3f} s")
         self.get_logger().info(f"following a trajectory of {len(trajectory.points)} points from {start}, "
                                f"{trajectory.duration_ns * 1e-9:g} s long", throttle_duration_sec=1.0)
 

@@ -18,9 +18,11 @@ between samples: the trajectory being followed (:mod:`twor_sim.trajectory`) and 
 integral of the error.
 
 Everything here is a pure function of its inputs, plus :class:`FeedforwardHold`, a small
-value object for the latest feed-forward and its age, and the controller's memory. Input that cannot be used raises
-:class:`Rejected` with the reason, in words meant for a log line. No rclpy import, by
-design: the node (:mod:`twor_sim.gravity_compensation_node`) is a thin shell over this.
+value object for the latest feed-forward and its age, and the computed-torque controller's
+memory. Input that cannot be used raises :class:`Rejected` with the reason, in words meant
+for a log line. No rclpy import, by design: the nodes
+(:mod:`twor_sim.gravity_compensation_node`, :mod:`twor_sim.computed_torque_node`) are thin
+shells over this.
 
 >>> law = ControlConfig(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
 >>> q, dq = match_joints(law.joint_names, ["joint2", "joint1"], [0.0, 0.0], [])
@@ -36,8 +38,7 @@ from typing import Callable, NamedTuple, Sequence
 
 from .dynamics import ArmParams, make_gravity, make_manipulator
 from .trajectory import Desired, Trajectory, TrajectoryFollower
-from .validation import (InvalidValue, is_sequence, joint_name_pair, real_number, real_pair,
-                         torque_pair)
+from .validation import InvalidValue, is_sequence, joint_name_pair, real_number, real_pair, torque_pair
 
 __all__ = [
     "ControlConfig",

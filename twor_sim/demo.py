@@ -106,7 +106,8 @@ def main(argv=None) -> int:
           f"discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')}). Ctrl-C stops.", file=out, flush=True)
     if args.controller == "computed_torque":
         print("The computed-torque controller follows a quintic move out and back, repeated "
-              "(joint_trajectory from twor_sim_demo_trajectory; ~/desired has theta_d).", file=out, flush=True)
+              "(joint_trajectory from twor_sim_demo_trajectory; ~/desired has theta_d).",
+              file=out, flush=True)
     elif args.push:
         print(f"At t = {PUSH_START:g} s a feed-forward push of {list(args.push)} N*m for {PUSH_LENGTH:g} s sets "
               "the weightless arm moving; it then coasts (no gravity, no damping).", file=out, flush=True)

@@ -84,7 +84,8 @@ def _seconds(ns: int) -> str:
     return f"{ns / NS_PER_S:g} s"
 
 
-def _values(what: str, index: int, kind: str, values: Any, names: Sequence[str], required: bool) -> list | None:
+def _values(what: str, index: int, kind: str, values: Any, names: Sequence[str],
+            required: bool) -> list | None:
     """A point's array as floats in the message's joint order (None if empty and optional)."""
     n = len(names)
     if not is_sequence(values):
@@ -142,7 +143,8 @@ class Trajectory:
             if names.count(n) > 1:
                 raise InvalidTrajectory(f"joint '{n}' appears {names.count(n)} times in joint_names {names}")
             if n not in joint_names:
-                raise InvalidTrajectory(f"unknown joint '{n}' (the controller's joints are {list(joint_names)})")
+                raise InvalidTrajectory(
+                    f"unknown joint '{n}' (the controller's joints are {list(joint_names)})")
         for j in joint_names:
             if j not in names:
                 raise InvalidTrajectory(f"joint '{j}' is missing (trajectory joint_names: {names})")
@@ -202,7 +204,8 @@ def interpolate(a: Waypoint, b: Waypoint, elapsed_ns: int) -> Desired:
             v0, v1, a0, a1 = a.velocities[i], b.velocities[i], a.accelerations[i], b.accelerations[i]
             T2, T3 = T * T, T * T * T
             c = (p0, v0, 0.5 * a0,
-                 (-20.0 * p0 + 20.0 * p1 - 3.0 * a0 * T2 + a1 * T2 - 12.0 * v0 * T - 8.0 * v1 * T) / (2.0 * T3),
+                 (-20.0 * p0 + 20.0 * p1 - 3.0 * a0 * T2 + a1 * T2 - 12.0 * v0 * T - 8.0 * v1 * T)
+                 / (2.0 * T3),
                  (30.0 * p0 - 30.0 * p1 + 3.0 * a0 * T2 - 2.0 * a1 * T2 + 16.0 * v0 * T + 14.0 * v1 * T)
                  / (2.0 * T3 * T),
                  (-12.0 * p0 + 12.0 * p1 - a0 * T2 + a1 * T2 - 6.0 * v0 * T - 6.0 * v1 * T) / (2.0 * T3 * T2))
