@@ -318,3 +318,14 @@ def test_controller_follows_submitted_trajectories_and_restarts_on_a_new_time_ba
 
 
 P_NAMES = ("joint1", "joint2")
+
+
+def test_controller_reconfigured_keeps_its_trajectory_unless_the_joint_names_change():
+    ctl = ComputedTorqueController(ComputedTorqueConfig(P))
+    ctl.step(0, (0.0, 0.0), (0.0, 0.0))
+    ctl.submit(Trajectory.build(P_NAMES, P_NAMES, [0], [[1.0, 1.0]]))
+    assert ctl.step(10, (0.0, 0.0), (0.0, 0.0))[1].positions == (1.0, 1.0)
+    ctl.reconfigure(ComputedTorqueConfig(P, kp=(4.0, 4.0)))  # new gains: the trajectory goes on
+    assert ctl.config.kp == (4.0, 4.0) and ctl.step(20, (0.0, 0.0), (0.0, 0.0))[1].positions == (1.0, 1.0)
+    ctl.reconfigure(ComputedTorqueConfig(P, joint_names=("a", "b")))  # other joints: start-up again
+    assert ctl.step(30, (0.5, 0.5), (0.0, 0.0))[1].positions == (0.5, 0.5)

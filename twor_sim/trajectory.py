@@ -276,11 +276,6 @@ class TrajectoryFollower:
         self._pending: list[Trajectory] = []
         self._latest_ns: int | None = None
 
-    @property
-    def following(self) -> bool:
-        """True once a trajectory has been started (not only the start-up hold)."""
-        return isinstance(self._plan, _Anchored) or bool(self._pending)
-
     def submit(self, trajectory: Trajectory, now_ns: int | None) -> None:
         """Take ``trajectory``, to start at its start time. ``now_ns`` is the latest sample
         time known (None: none yet). Like joint_trajectory_controller, refuses (raises
