@@ -8,11 +8,11 @@ Pinocchio (clamped), held over [t_k, t_k+1) while a textbook RK4 over the closed
 lockstep every sample the test receives must lie on it to 1e-9 rad.
 
 Timing of the trajectory. With ``publish_clock`` the stamps are simulated time from 0, so
-the test gives the trajectory an absolute start time (1.5 s) and publishes it as soon as
-the controller subscribes, again every 0.1 s wall until 1 s of simulated time: a copy that
-arrives twice changes nothing (the controller starts it from the state it had at the start
-time either way), and the first arrives long before the start time (real_time_factor 1:
-simulated time never runs ahead of wall time).
+the test gives the trajectory an absolute start time (1.5 s) and hands it to the
+controller before its first answer (the simulator paused meanwhile: :func:`run_loop`),
+published every 0.1 s until the controller logs (on /rosout) that it took it. A copy
+that arrives twice changes nothing (the controller starts it from the state it had at the
+start time either way).
 """
 
 from __future__ import annotations
@@ -147,11 +147,20 @@ def _start(colcon_install, exe, ns, *params):
 
 
 def run_loop(colcon_install, ros_context, executor, ns, points, seconds, ctl_params=(), bad_at=None):
-    """Simulator (lockstep, publish_clock, real time), then the controller, as installed;
-    the trajectory published as the module docstring says; ``bad_at`` = (sim seconds, msg):
-    an invalid trajectory sent then. Returns (joint_states by sample index, ~/desired by
-    sample index, the controller's stderr)."""
+    """Simulator (lockstep, publish_clock, real time) and controller as installed, started
+    so that the recorder has every sample and the controller the trajectory before the
+    first answer (module docstring); ``bad_at`` = (sim seconds, msg): an invalid trajectory
+    sent then. Returns (joint_states by sample index, ~/desired by sample index, the
+    controller's stderr)."""
+    from rcl_interfaces.msg import Log
+    from std_srvs.srv import SetBool
+
     probe = Probe(ros_context, ns)
+    accepted = []  # the controller's "following a trajectory" log lines, from /rosout
+    name = f"{ns.strip('/')}.computed_torque"
+    probe.node.create_subscription(Log, "/rosout", lambda m: accepted.append(m.msg) if m.name == name
+                                   and m.msg.startswith("following a trajectory") else None, QOS)
+    pause = probe.node.create_client(SetBool, "simulator/set_paused")
     executor.add_node(probe.node)
     procs = []
     good = trajectory_msg(points)
@@ -160,39 +169,51 @@ def run_loop(colcon_install, ros_context, executor, ns, points, seconds, ctl_par
     def poll():
         nonlocal next_copy, bad_sent
         executor.spin_once(timeout_sec=0.01)
-        now = probe.last_ns()
-        if procs[-1][1] == "computed_torque_node" and probe.traj.get_subscription_count() >= 1:
-            if now < T_START - S // 2 and time.monotonic() >= next_copy:
-                probe.traj.publish(good)
-                next_copy = time.monotonic() + 0.1
-            if not bad_sent and now >= bad_at[0] * S:
-                probe.traj.publish(bad_at[1])
-                bad_sent = True
+        if len(procs) == 2 and not accepted and probe.traj.get_subscription_count() >= 1 \
+                and time.monotonic() >= next_copy:
+            probe.traj.publish(good)
+            next_copy = time.monotonic() + 0.1
+        if not bad_sent and probe.last_ns() >= bad_at[0] * S:
+            probe.traj.publish(bad_at[1])
+            bad_sent = True
+
+    def set_paused(flag: bool) -> None:
+        wait_until(pause.service_is_ready, 30.0, "the simulator's set_paused service", poll=poll)
+        future = pause.call_async(SetBool.Request(data=flag))
+        wait_until(future.done, 30.0, "set_paused", poll=poll)
+        assert future.result().success
 
     try:
-        # lockstep_timeout 0: the simulator waits for ever for each answer, so it holds
-        # sample 0 (published again every 0.1 s) until the recorder has it and the
-        # controller, started only then, answers: no sample goes unrecorded or unanswered.
+        # lockstep_timeout 0: the simulator waits for ever for each answer. Until the first
+        # it publishes sample 0 again every 0.1 s: once the recorder has it, pause (nothing
+        # is published or run while paused in lockstep), start the controller, hand it the
+        # trajectory, resume: sample 0 goes out again and the loop runs.
         procs.append((_start(colcon_install, "simulator_node", ns, "lockstep:=true", "lockstep_timeout:=0.0",
                              "real_time_factor:=1.0", "publish_clock:=true",
                              f"initial_positions:=[{START[0]}, {START[1]}]",
                              f"effort_limits:=[{LIMIT}, {LIMIT}]"), "simulator_node"))
         wait_until(lambda: 0 in probe.states, 60.0, "sample 0", poll=poll)
+        set_paused(True)
         procs.append((_start(colcon_install, "computed_torque_node", ns, f"effort_limits:=[{LIMIT}, {LIMIT}]",
                              *ctl_params), "computed_torque_node"))
+        wait_until(lambda: accepted, 60.0, "the controller to take the trajectory", poll=poll)
+        assert probe.last_ns() == 0, "the simulator ran while paused"
+        set_paused(False)
         wait_until(lambda: probe.last_ns() >= seconds * S and max(probe.desired, default=-1) >= seconds * S,
                    seconds * 10 + 60.0, f"{seconds} s simulated", poll=poll)
     finally:
         errs = {}
-        for p, name in reversed(procs):
+        for p, exe in reversed(procs):
             if p.poll() is None:
-                errs[name] = stop_cleanly(p, signal.SIGINT, 20, name)[1]
+                errs[exe] = stop_cleanly(p, signal.SIGINT, 20, exe)[1]
             else:
-                pytest.fail(f"{name} exited early ({p.returncode}): {p.communicate()[1][-2000:]}")
+                pytest.fail(f"{exe} exited early ({p.returncode}): {p.communicate()[1][-2000:]}")
         executor.remove_node(probe.node)
         probe.node.destroy_node()
-    assert "following a trajectory" in errs["computed_torque_node"]
-    return probe.indexed(probe.states), probe.indexed(probe.desired), errs["computed_torque_node"]
+    states, desired = probe.indexed(probe.states), probe.indexed(probe.desired)
+    n = round(seconds * PUBLISH_RATE)
+    assert set(range(n + 1)) <= set(states) and set(range(n + 1)) <= set(desired), "samples missed"
+    return states, desired, errs["computed_torque_node"]
 
 
 def test_lockstep_loop_is_the_zero_delay_computed_torque_loop(colcon_install, ros_context, executor):
@@ -204,7 +225,6 @@ def test_lockstep_loop_is_the_zero_delay_computed_torque_loop(colcon_install, ro
     states, desired, err = run_loop(colcon_install, ros_context, executor, "/ct_exact", QUINTIC, n / 100,
                                     bad_at=(1.8, bad))
     q, dq, d = oracle_loop(QUINTIC, n)
-    assert set(range(n + 1)) <= set(states) and set(range(n + 1)) <= set(desired)  # every sample
     worst = worst_d = 0.0
     for k, (pos, vel, _) in states.items():
         if k <= n:
