@@ -24,10 +24,10 @@ import time
 
 import numpy as np
 import pytest
-from conftest import installed_env, stop_cleanly, wait_until
-from oracles import PinocchioArm, boundary_polynomial, closed_form_accel, rk4_reference
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from conftest import installed_env, stop_cleanly, wait_until
+from oracles import PinocchioArm, boundary_polynomial, closed_form_accel, rk4_reference
 from twor_sim.dynamics import ArmParams
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

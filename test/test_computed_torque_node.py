@@ -14,12 +14,12 @@ import math
 
 import numpy as np
 import pytest
-from conftest import spin_until
-from oracles import PinocchioArm
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from conftest import spin_until
+from oracles import PinocchioArm
 from twor_sim.computed_torque_node import ComputedTorqueNode
 from twor_sim.dynamics import ArmParams
 from twor_sim.ros_params import ConfigurationError
@@ -241,6 +241,7 @@ def test_the_readme_example_moves_the_arm_out_and_back(executor, setup):
     import shlex
 
     import yaml
+
     from conftest import REPO
 
     line = next(ln for ln in (REPO / "README.md").read_text().splitlines()

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 import pytest
-from oracles import PinocchioArm, expected_effort
 
+from oracles import PinocchioArm, expected_effort
 from twor_sim.control import (
     ComputedTorqueConfig,
     ComputedTorqueController,

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from oracles import boundary_polynomial
 
+from oracles import boundary_polynomial
 from twor_sim.trajectory import (
     Desired,
     InvalidTrajectory,
@@ -34,7 +34,7 @@ def oracle(a: Waypoint, b: Waypoint, t_ns: int):
     quintic = cubic and a.accelerations is not None and b.accelerations is not None
     out = []
     for i in range(2):
-        def pick(w):
+        def pick(w, i=i):
             return (w.positions[i], w.velocities[i] if cubic else None,
                     w.accelerations[i] if quintic else None)
         out.append(boundary_polynomial(a.time_ns / S, b.time_ns / S, pick(a), pick(b))(t_ns / S))

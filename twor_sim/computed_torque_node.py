@@ -38,8 +38,9 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .control import ComputedTorqueConfig, ComputedTorqueController, Rejected, match_joints
-from .node_runtime import DEFAULT_QOS, run_node, stamp_ns
+from .node_runtime import DEFAULT_QOS, run_node
 from .ros_params import ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from
+from .stamps import stamp_to_ns
 from .trajectory import InvalidTrajectory, Trajectory
 
 __all__ = ["ComputedTorqueNode", "main", "SPECS", "build_config", "trajectory_from_msg"]
@@ -67,10 +68,10 @@ def trajectory_from_msg(msg: JointTrajectory, joint_names) -> Trajectory:
     :class:`~twor_sim.trajectory.InvalidTrajectory`)."""
     points = msg.points
     return Trajectory.build(
-        joint_names, list(msg.joint_names), [stamp_ns(p.time_from_start) for p in points],
+        joint_names, list(msg.joint_names), [stamp_to_ns(p.time_from_start) for p in points],
         [list(p.positions) for p in points], [list(p.velocities) for p in points],
         [list(p.accelerations) for p in points], [list(p.effort) for p in points],
-        start_ns=stamp_ns(msg.header.stamp))
+        start_ns=stamp_to_ns(msg.header.stamp))
 
 
 class ComputedTorqueNode(Node):
@@ -133,7 +134,7 @@ class ComputedTorqueNode(Node):
         ctl = self._ctl
         try:
             q, dq = match_joints(ctl.config.joint_names, msg.name, msg.position, msg.velocity)
-            out, desired = ctl.step(stamp_ns(msg.header.stamp), q, dq)
+            out, desired = ctl.step(stamp_to_ns(msg.header.stamp), q, dq)
         except Rejected as e:
             self._reject("joint_states message (no command sent)", str(e))
             return

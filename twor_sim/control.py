@@ -33,8 +33,9 @@ shells over this.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Sequence
+from typing import NamedTuple
 
 from .dynamics import ArmParams, make_gravity, make_manipulator
 from .trajectory import Desired, Trajectory, TrajectoryFollower

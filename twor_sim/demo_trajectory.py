@@ -16,12 +16,11 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .control import Rejected, match_joints
-from .node_runtime import stamp_ns
 from .ros_params import ROBOT_SPECS, ParameterBinding, joint_names_from
+from .stamps import NS_PER_SEC, ns_to_sec_nanosec, stamp_to_ns
 
 __all__ = ["DemoTrajectoryNode", "demo_cycle"]
 
-NS = 1_000_000_000
 
 
 def demo_cycle(home, offset, move: float, pause: float):
@@ -29,13 +28,13 @@ def demo_cycle(home, offset, move: float, pause: float):
     home, each point at rest, ``move`` seconds per move and ``pause`` at each end. The
     cycle lasts 2 (move + pause) seconds and ends at home, where the next one starts.
 
-    >>> [(t / NS, q) for t, q in demo_cycle((0.0, 0.0), (1.0, 0.5), 2.0, 0.5)]
+    >>> [(t / NS_PER_SEC, q) for t, q in demo_cycle((0.0, 0.0), (1.0, 0.5), 2.0, 0.5)]
     [(0.0, (0.0, 0.0)), (2.0, (1.0, 0.5)), (2.5, (1.0, 0.5)), (4.5, (0.0, 0.0)), (5.0, (0.0, 0.0))]
     """
     out_pose = (home[0] + offset[0], home[1] + offset[1])
     times = [0.0, move, move + pause, 2 * move + pause, 2 * (move + pause)]
     poses = [tuple(home), out_pose, out_pose, tuple(home), tuple(home)]
-    return [(round(t * NS), q) for t, q in zip(times, poses)]
+    return [(round(t * NS_PER_SEC), q) for t, q in zip(times, poses)]
 
 
 class DemoTrajectoryNode(Node):
@@ -54,25 +53,25 @@ class DemoTrajectoryNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_js, 10)
 
     def _on_js(self, msg: JointState) -> None:
-        t = stamp_ns(msg.header.stamp)
+        t = stamp_to_ns(msg.header.stamp)
         if self._home is None:
             try:
                 self._home, _ = match_joints(self._binding.config, msg.name, msg.position, msg.velocity)
             except Rejected:
                 return
-            self._next_start_ns = t + round(self._lead * NS)
+            self._next_start_ns = t + round(self._lead * NS_PER_SEC)
             self._publish(self._next_start_ns)
         elif t >= self._next_start_ns:  # that cycle has begun: queue the next one
-            self._next_start_ns += round(2 * (self._move + self._pause) * NS)
+            self._next_start_ns += round(2 * (self._move + self._pause) * NS_PER_SEC)
             self._publish(self._next_start_ns)
 
     def _publish(self, start_ns: int) -> None:
         msg = JointTrajectory()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(start_ns, NS)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = ns_to_sec_nanosec(start_ns)
         msg.joint_names = list(self._binding.config)
         for t, q in demo_cycle(self._home, self._offset, self._move, self._pause):
             pt = JointTrajectoryPoint(positions=list(q), velocities=[0.0, 0.0], accelerations=[0.0, 0.0])
-            pt.time_from_start.sec, pt.time_from_start.nanosec = divmod(t, NS)
+            pt.time_from_start.sec, pt.time_from_start.nanosec = ns_to_sec_nanosec(t)
             msg.points.append(pt)
         self._pub.publish(msg)
         self.cycles += 1

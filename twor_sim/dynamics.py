@@ -21,8 +21,9 @@ No ROS import here, by design.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -71,7 +72,8 @@ class ArmParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             minimum = None if f.name == "g" else 0.0
-            object.__setattr__(self, f.name, real_number(f.name, getattr(self, f.name), minimum=minimum, strict=True))
+            value = real_number(f.name, getattr(self, f.name), minimum=minimum, strict=True)
+            object.__setattr__(self, f.name, value)
 
 
 class Backend(NamedTuple):

@@ -41,15 +41,16 @@ from __future__ import annotations
 import bisect
 import math
 import operator
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
+from .stamps import NS_PER_SEC
 from .validation import is_real, is_sequence
 
 __all__ = ["InvalidTrajectory", "Desired", "Waypoint", "Trajectory", "interpolate", "TrajectoryFollower"]
 
 Pair = tuple[float, float]
-NS_PER_S = 1_000_000_000
 _ZERO: Pair = (0.0, 0.0)
 
 
@@ -81,7 +82,7 @@ _SINGULAR = {"positions": "position", "velocities": "velocity", "accelerations":
 
 
 def _seconds(ns: int) -> str:
-    return f"{ns / NS_PER_S:g} s"
+    return f"{ns / NS_PER_SEC:g} s"
 
 
 def _values(what: str, index: int, kind: str, values: Any, names: Sequence[str],
@@ -193,8 +194,8 @@ def interpolate(a: Waypoint, b: Waypoint, elapsed_ns: int) -> Desired:
     """
     span_ns = b.time_ns - a.time_ns
     elapsed_ns = min(max(elapsed_ns, 0), span_ns)
-    T = span_ns / NS_PER_S
-    t = elapsed_ns / NS_PER_S
+    T = span_ns / NS_PER_SEC
+    t = elapsed_ns / NS_PER_SEC
     pos, vel, acc = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
     cubic = a.velocities is not None and b.velocities is not None
     quintic = cubic and a.accelerations is not None and b.accelerations is not None
