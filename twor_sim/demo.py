@@ -119,6 +119,7 @@ def main(argv=None) -> int:
     nodes = []
     monitor = None
     status = 0
+    executor = None
     try:
         nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
         if args.controller == "computed_torque":
@@ -143,6 +144,8 @@ def main(argv=None) -> int:
     finally:
         if monitor is not None:
             monitor.finish()
+        if executor is not None:  # before the context goes: else its __del__ prints a traceback at exit
+            executor.shutdown()
         for n in reversed(nodes):
             n.destroy_node()
         rclpy.try_shutdown()
