@@ -1,4 +1,5 @@
-"""Computed torque in closed loop, in lockstep, both nodes as installed executables.
+"""Computed torque in closed loop, in lockstep: both nodes as installed executables, and once
+in-process with the testing kit (twor_sim.testing).
 
 The oracle is the exact zero-delay sampled-data loop computed here: at each sample t_k the
 desired state from the closed-form polynomials of the trajectory's segments
@@ -24,13 +25,14 @@ import time
 
 import numpy as np
 import pytest
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from conftest import installed_env, stop_cleanly, wait_until
 from oracles import PinocchioArm, boundary_polynomial, closed_form_accel, rk4_reference
 from twor_sim.dynamics import ArmParams
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = pytest.mark.ros
 
 P = ArmParams(1.0, 1.0, 1.0, 1.0)
 PHYSICS_RATE, PUBLISH_RATE = 1000.0, 100.0
@@ -216,6 +218,7 @@ def run_loop(colcon_install, ros_context, executor, ns, points, seconds, ctl_par
     return states, desired, errs["computed_torque_node"]
 
 
+@pytest.mark.slow
 def test_lockstep_loop_is_the_zero_delay_computed_torque_loop(colcon_install, ros_context, executor):
     """A fast quintic out and back: every sample on the zero-delay loop to 1e-9 rad, ~/desired
     the closed-form desired state, and an invalid trajectory sent mid-way refused with its
@@ -244,6 +247,7 @@ def test_lockstep_loop_is_the_zero_delay_computed_torque_loop(colcon_install, ro
     assert tracking < 0.01  # and followed closely (the exact model: only the sampling's error)
 
 
+@pytest.mark.slow
 def test_a_step_error_decays_as_the_critically_damped_prediction(colcon_install, ros_context, executor):
     """A first point at time 0 is a jump of e0 = 0.1 rad on both joints at 1.5 s: the error
     follows e0 (1 + ωn t) e^(−ωn t) (ë + Kd ė + Kp e = 0 with kd = 2 sqrt(kp)) within 5 % of
@@ -266,6 +270,7 @@ def test_a_step_error_decays_as_the_critically_damped_prediction(colcon_install,
     assert np.min(e) > -0.01 * e0
 
 
+@pytest.mark.slow
 def test_with_m2_twenty_percent_off_it_still_converges(colcon_install, ros_context, executor):
     """The controller believes m2 = 1.2 kg (the arm's is 1.0): the fast quintic still ends
     within 0.02 rad of its last point (and the loop is the zero-delay loop of that
@@ -282,3 +287,31 @@ def test_with_m2_twenty_percent_off_it_still_converges(colcon_install, ros_conte
     assert err > 1e-4  # the mismatch shows (the exact model ends on the point)
     worst = max(float(np.max(np.abs(np.subtract(states[k][0], q[k])))) for k in states if k <= 450)
     assert worst <= 1e-9, f"{worst:.3g} rad off the zero-delay loop of the mismatched controller"
+
+
+def test_with_the_testing_kit_the_loop_is_the_same_zero_delay_loop(twor_arm):
+    """In-process with twor_sim.testing (the arm holds between runs, so the trajectory is
+    taken before any time passes): the same samples as the oracle loop, to 1e-9 rad."""
+    from trajectory_msgs.msg import JointTrajectory
+
+    from twor_sim.computed_torque_node import ComputedTorqueNode
+
+    arm = twor_arm(initial_positions=list(START), effort_limits=[LIMIT, LIMIT], publish_clock=True)
+    ctl = ComputedTorqueNode(context=arm.context,
+                             parameter_overrides=[Parameter("effort_limits", value=[LIMIT, LIMIT])])
+    arm.add_node(ctl)
+    pub = arm.node.create_publisher(JointTrajectory, "joint_trajectory", QOS)
+
+    def offer():
+        if pub.get_subscription_count() >= 1:
+            pub.publish(trajectory_msg(QUINTIC))
+        time.sleep(0.1)
+
+    wait_until(lambda: ctl.trajectories_accepted >= 1, 30.0, "the controller to take the trajectory", poll=offer)
+    arm.run(4.0)
+    q, dq, _ = oracle_loop(QUINTIC, 400)
+    traj = arm.trajectory
+    assert len(traj.t) == 401
+    worst = float(np.max(np.abs(traj.positions - q)))
+    report(kit_worst_vs_oracle=worst)
+    assert worst <= 1e-9
