@@ -307,7 +307,8 @@ def test_with_the_testing_kit_the_loop_is_the_same_zero_delay_loop(twor_arm):
             pub.publish(trajectory_msg(QUINTIC))
         time.sleep(0.1)
 
-    wait_until(lambda: ctl.trajectories_accepted >= 1, 30.0, "the controller to take the trajectory", poll=offer)
+    wait_until(lambda: ctl.trajectories_accepted >= 1, 30.0, "the controller to take the trajectory",
+               poll=offer)
     arm.run(4.0)
     q, dq, _ = oracle_loop(QUINTIC, 400)
     traj = arm.trajectory
