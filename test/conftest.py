@@ -24,7 +24,7 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") or str(_SESSION_DOMAIN.id)
 
 import time  # noqa: E402
-from typing import Callable  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 
 import pytest  # noqa: E402
 
@@ -85,7 +85,8 @@ def colcon_install(tmp_path_factory):
     import shutil
     import subprocess
 
-    if shutil.which("colcon", path=str(Path(sys.executable).parent)) is None and shutil.which("colcon") is None:
+    venv_bin = str(Path(sys.executable).parent)
+    if shutil.which("colcon", path=venv_bin) is None and shutil.which("colcon") is None:
         pytest.fail("colcon is not installed (see requirements-test.txt)")
     ws = tmp_path_factory.mktemp("colcon_ws")
     shutil.copytree(REPO, ws / "src" / "twor_sim",
@@ -107,7 +108,8 @@ def installed_env(prefix: Path) -> dict:
     env = dict(os.environ)
     site = next((prefix / "lib").glob("python3*/site-packages"))
     env["PYTHONPATH"] = str(site)
-    env["AMENT_PREFIX_PATH"] = f"{prefix}:{env['AMENT_PREFIX_PATH']}" if env.get("AMENT_PREFIX_PATH") else str(prefix)
+    before = env.get("AMENT_PREFIX_PATH")
+    env["AMENT_PREFIX_PATH"] = f"{prefix}:{before}" if before else str(prefix)
     env["PYTHONUNBUFFERED"] = "1"
     return env
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -86,7 +86,8 @@ class SympyArm:
         Cdq = sp.simplify(h - G)
         # Christoffel symbols of the first kind: C_ij = Σ_k ½(∂M_ij/∂q_k + ∂M_ik/∂q_j − ∂M_jk/∂q_i) θ̇_k
         C = sp.Matrix(2, 2, lambda i, j: sp.simplify(sum(
-            sp.Rational(1, 2) * (sp.diff(M[i, j], q[k]) + sp.diff(M[i, k], q[j]) - sp.diff(M[j, k], q[i])) * dq[k]
+            sp.Rational(1, 2) * (sp.diff(M[i, j], q[k]) + sp.diff(M[i, k], q[j]) - sp.diff(M[j, k], q[i]))
+            * dq[k]
             for k in range(2))))
         Mdot = sp.simplify(sum((sp.diff(M, q[k]) * dq[k] for k in range(2)), sp.zeros(2, 2)))
         tvec = sp.Matrix([t1, t2])
@@ -215,7 +216,8 @@ class PinocchioArm:
 # ------------------------------------------------------------------ reference stepping
 
 
-def expected_effort(p, q, dq=(0.0, 0.0), kp=(0.0, 0.0), kd=(0.0, 0.0), target=None, ff=(0.0, 0.0)) -> np.ndarray:
+def expected_effort(p, q, dq=(0.0, 0.0), kp=(0.0, 0.0), kd=(0.0, 0.0), target=None,
+                    ff=(0.0, 0.0)) -> np.ndarray:
     """The controller's law τ = G(θ) + Kp(θ* − θ) − Kd θ̇ + τ_ff, with G from Pinocchio and
     no position term without a target."""
     tau = PinocchioArm(p).gravity(q) - np.multiply(kd, dq) + ff
@@ -236,7 +238,8 @@ def closed_form_accel(m1, m2, l1, l2, g) -> Callable:
         m12 = m2 * (l1 * l2 * c2 + l2 * l2)
         m22 = m2 * l2 * l2
         c12 = math.cos(q1 + q2)
-        h1 = -m2 * l1 * l2 * s2 * (2.0 * v1 * v2 + v2 * v2) + (m1 + m2) * l1 * g * math.cos(q1) + m2 * g * l2 * c12
+        h1 = (-m2 * l1 * l2 * s2 * (2.0 * v1 * v2 + v2 * v2) + (m1 + m2) * l1 * g * math.cos(q1)
+              + m2 * g * l2 * c12)
         h2 = m2 * l1 * l2 * s2 * v1 * v1 + m2 * g * l2 * c12
         r1, r2 = t1 - h1, t2 - h2
         det = m11 * m22 - m12 * m12

@@ -155,11 +155,13 @@ def test_integer_literals_start_fine(launch, ros_context, executor):
                       stamp_ns(listener.msgs[-1]) // 1_000_000 > held[-1] + 2000,
                       proc, EXIT_TIMEOUT, "the arm to be released")
     stop_cleanly(proc, signal.SIGINT, EXIT_TIMEOUT, "simulator_node")
-    samples = [(stamp_ns(m) // 1_000_000, np.array(list(m.position) + list(m.velocity))) for m in listener.msgs]
+    samples = [(stamp_ns(m) // 1_000_000, np.array(list(m.position) + list(m.velocity)))
+               for m in listener.msgs]
     assert all(ns % 1_000_000 == 0 for ns in (stamp_ns(m) for m in listener.msgs))
     moving = [(k, x) for k, x in samples if x[0] != 0.5 or x[2] != 0.0]
     first_moving = moving[0][0]
-    ref = {g: rk4_reference(closed_form_accel(1.0, 2.0, 1.0, 1.0, g), (0.5, 0.0, 0.0, 0.0), 1e-3, 2000) for g in (10.0, 9.81)}
+    ref = {g: rk4_reference(closed_form_accel(1.0, 2.0, 1.0, 1.0, g), (0.5, 0.0, 0.0, 0.0), 1e-3, 2000)
+           for g in (10.0, 9.81)}
     # The release happened at a sample boundary between the last held and first moving sample.
     candidates = range(max(held[-1], first_moving - 1000), first_moving, 10)
     window = [(k, x) for k, x in moving if k <= first_moving + 900]
