@@ -98,3 +98,22 @@ def test_the_control_law_answers_finite_or_refuses_with_a_reason(names, pos, vel
         assert str(e).strip()
     else:
         assert all(math.isfinite(t) for t in tau)
+
+
+@settings(max_examples=300, deadline=None, database=None)
+@given(q=st.tuples(CONTROL_VALUE, CONTROL_VALUE), dq=st.tuples(CONTROL_VALUE, CONTROL_VALUE),
+       desired=st.tuples(*[st.tuples(CONTROL_VALUE, CONTROL_VALUE)] * 3))
+def test_computed_torque_answers_finite_or_refuses_with_a_reason(q, dq, desired):
+    """The computed-torque law on any state (match_joints lets only finite ones through,
+    but 1e308 + 1e308 overflows inside cos): finite and clamped, or Rejected."""
+    from twor_sim.control import ComputedTorqueConfig, Desired, Rejected, computed_torque
+
+    if not all(math.isfinite(x) for x in (*q, *dq)):
+        return  # (refused before: match_joints)
+    cfg = ComputedTorqueConfig(ArmParams(1.0, 1.0, 1.0, 1.0))
+    try:
+        out = computed_torque(cfg, q, dq, Desired(*desired))
+    except Rejected as e:
+        assert str(e).strip()
+    else:
+        assert all(math.isfinite(t) and abs(t) <= 100.0 for t in out.effort)

@@ -303,7 +303,10 @@ def computed_torque(config: ComputedTorqueConfig, q: Pair, dq: Pair, desired: De
     >>> computed_torque(cfg, (0.0, 0.0), (0.0, 0.0), Desired((0.5, 0.0), (0.0, 0.0), (0.0, 1.0)))
     ComputedTorque(effort=(12.0, 5.0), feedforward=(2.0, 1.0), saturated=False)
     """
-    (m11, m12, m22), (h1, h2) = config.manipulator(q[0], q[1], dq[0], dq[1])
+    try:
+        (m11, m12, m22), (h1, h2) = config.manipulator(q[0], q[1], dq[0], dq[1])
+    except ValueError:  # math.cos(inf): finite positions whose sum θ1 + θ2 overflows
+        raise Rejected(f"positions [{q[0]}, {q[1]}] are too large for cos(theta1 + theta2)") from None
     (qd1, qd2), (vd1, vd2), (ad1, ad2) = desired
     kp, kd, ki = config.kp, config.kd, config.ki
     a1 = ad1 + kp[0] * (qd1 - q[0]) + ki[0] * integral[0] + kd[0] * (vd1 - dq[0])
