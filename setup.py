@@ -26,6 +26,7 @@ setup(
         "console_scripts": [
             "simulator_node = twor_sim.simulator_node:main",
             "gravity_compensation_node = twor_sim.gravity_compensation_node:main",
+            "viewer_node = twor_sim.viewer_node:main",
         ],
     },
 )
