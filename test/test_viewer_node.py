@@ -31,6 +31,7 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swi
                  "--enable-unsafe-swiftshader", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
 VIEWPORT = {"width": 1200, "height": 800}
+PAGE_TIMEOUT = 60_000  # ms: hang guards for the page (the browser renders in software on a shared machine)
 POSE = (0.6, 0.9)  # initial_positions: both masses in the upper right, clear of the page's overlays
 
 
@@ -188,8 +189,10 @@ class Arm:
 
         self.nodes = []
         self.executor = SingleThreadedExecutor(context=ros_context)
+        # Lockstep, waiting for ever: the closed loop is the exact sampled-data loop however
+        # loaded the machine is (a browser rendering in software shares its two cores).
         self.sim = SimulatorNode(context=ros_context, parameter_overrides=params(
-            initial_positions=list(POSE), wait_for_command=True))
+            initial_positions=list(POSE), lockstep=True, lockstep_timeout=0.0))
         self.controller = GravityCompensationNode(context=ros_context)
         self.viewer = ViewerNode(context=ros_context, parameter_overrides=params(port=0, **viewer_params))
         from rclpy.node import Node
@@ -239,7 +242,7 @@ def opened(browser, arm, tmp_path):
     page.on("request", lambda r: requests.append(r.url))
     try:
         page.goto(arm.viewer.url)
-        page.get_by_text("Connected").wait_for(timeout=30_000)
+        page.get_by_text("Connected").wait_for(timeout=PAGE_TIMEOUT)
         yield page
     except BaseException:
         page.screenshot(path=str(tmp_path / "failure.png"))
@@ -268,10 +271,8 @@ def _row_inputs(page, label):
 
 
 def _type(page, locator, text):
-    locator.click()
-    locator.press("Control+A")
-    locator.type(text)
-    locator.press("Enter")
+    locator.fill(text, timeout=PAGE_TIMEOUT)
+    locator.press("Enter", timeout=PAGE_TIMEOUT)
 
 
 def _expected_pixels(box, q, lengths):
@@ -306,7 +307,7 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
     from PIL import Image
 
     with opened(browser, arm, tmp_path) as page:
-        page.get_by_text("t = ").first.wait_for(timeout=30_000)  # the status line: samples arrive
+        page.get_by_text("t = ").first.wait_for(timeout=PAGE_TIMEOUT)  # the status line: samples arrive
         box = page.locator("canvas").first.bounding_box()
         elbow, tip = _expected_pixels(box, POSE, (1.0, 1.0))
         mirror_elbow, mirror_tip = _expected_pixels(box, (-POSE[0], -POSE[1]), (1.0, 1.0))
@@ -351,16 +352,16 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
         page.get_by_role("button", name="τ1 +").click()
         wait_until(lambda: abs(arm.latest[0][0] - POSE[0]) > 0.05, 20.0, "the push to move the arm")
         page.get_by_role("button", name="Reset").click()
-        page.get_by_text("reset: state reset").wait_for(timeout=20_000)
+        page.get_by_text("reset: state reset").wait_for(timeout=PAGE_TIMEOUT)
         wait_until(lambda: max(abs(a - b) for a, b in zip(arm.latest[0], POSE)) < 1e-9, 20.0,
                    "the arm back at its initial pose")
 
         page.get_by_label("Paused").check()
-        page.get_by_text("paused", exact=True).wait_for(timeout=20_000)
+        page.get_by_text("paused", exact=True).wait_for(timeout=PAGE_TIMEOUT)
         before = arm.steps()
         _holds_for(lambda: arm.steps() == before, 0.5, "the step count frozen while paused")
         page.get_by_label("Paused").uncheck()
-        page.get_by_text("resumed", exact=True).wait_for(timeout=20_000)
+        page.get_by_text("resumed", exact=True).wait_for(timeout=PAGE_TIMEOUT)
         wait_until(lambda: arm.steps() > before + 100, 20.0, "the simulation running again")
 
 
@@ -368,7 +369,7 @@ def test_a_refused_parameter_shows_its_reason(browser, arm, tmp_path):
     with opened(browser, arm, tmp_path) as page:
         wait_until(lambda: arm.viewer._synced, 30.0, "the page to read the controller's settings")
         _type(page, _row_inputs(page, "kp (N·m/rad)").first, "-1")
-        page.get_by_text("parameter 'kp' must be").wait_for(timeout=20_000)
+        page.get_by_text("parameter 'kp' must be").wait_for(timeout=PAGE_TIMEOUT)
         assert arm.controller.config.kp == (0.0, 0.0)
         page.screenshot(path=str(tmp_path / "refused.png"))
 
