@@ -1,16 +1,18 @@
 """The main job (``make run``, ``python -m twor_sim.demo``): the simulated arm held up by
-the gravity-compensation controller, its state shown live in the terminal.
+the gravity-compensation controller, its state shown live in the terminal and in a browser.
 
-One process, one executor, three nodes on one context:
+One process, one executor, four nodes on one context:
 
 * ``simulator`` (:class:`~twor_sim.simulator_node.SimulatorNode`) with
   ``wait_for_command: true`` — brakes on until the controller's first command,
 * ``gravity_compensation`` (:class:`~twor_sim.gravity_compensation_node.GravityCompensationNode`),
+* ``viewer`` (:class:`~twor_sim.viewer_node.ViewerNode`): the arm in a browser at the URL
+  it prints (http://127.0.0.1:8080/ unless ``--port``; ``--no-viewer`` leaves it out),
 * ``twor_sim_monitor`` (:class:`~twor_sim.monitor_node.MonitorNode`), which prints t, θ1, θ2, θ̇1, θ̇2, the applied τ and the total
   energy a few times per second: one line rewritten in place on a terminal, plain lines
   otherwise (a pipe, a log file).
 
-All three read ``config/twor_sim.yaml`` (the source tree's, else the installed package's,
+All of them read ``config/twor_sim.yaml`` (the source tree's, else the installed package's,
 or ``--config``), so they share one robot model. Other nodes can join: publish torques on
 ``feedforward_efforts`` to push the weightless arm, or change the controller's
 parameters with ``ros2 param set /gravity_compensation kp "[20.0, 10.0]"``.
@@ -61,6 +63,10 @@ def _parse_args(argv):
                     help="parameter file (default: config/twor_sim.yaml)")
     ap.add_argument("--push", type=float, nargs=2, default=None, metavar=("TAU1", "TAU2"),
                     help="at t = 1 s, push the weightless arm: feed-forward torques (N*m) for 0.2 s")
+    ap.add_argument("--no-viewer", dest="viewer", action="store_false",
+                    help="no browser view (by default the viewer node serves it on http://127.0.0.1:PORT/)")
+    ap.add_argument("--port", type=int, default=8080,
+                    help="the browser view's port (default: 8080; if taken, the next free one)")
     ap.add_argument("--lockstep", action="store_true",
                     help="run the simulator in lockstep: it waits for the controller's answer to every sample")
     args = ap.parse_args(argv)
@@ -70,9 +76,28 @@ def _parse_args(argv):
         ap.error("--duration must be a number of seconds >= 0")
     if not (math.isfinite(args.rate) and args.rate > 0):
         ap.error("--rate must be > 0")
+    if not 0 <= args.port <= 65535:
+        ap.error("--port must be between 0 and 65535")
     if args.config is not None and not args.config.is_file():
         ap.error(f"--config: no such file: {args.config}")
     return args
+
+
+def _viewer(port: int):
+    """The browser view (node ``viewer``), its URL printed; None (said why) without viser."""
+    from rclpy.parameter import Parameter
+
+    try:
+        import viser  # noqa: F401
+    except ImportError:
+        print("(no browser view: the viewer needs viser, `pip install viser`)", flush=True)
+        return None
+    from .viewer_node import ViewerNode
+
+    viewer = ViewerNode(parameter_overrides=[Parameter("port", value=port)])
+    print(f"See the arm in a browser: {viewer.url} (push it, move its target, reset or pause it there)",
+          flush=True)
+    return viewer
 
 
 def main(argv=None) -> int:
@@ -116,6 +141,10 @@ def main(argv=None) -> int:
         nodes.append(GravityCompensationNode())
         monitor = MonitorNode(args.rate, out, args.push)
         nodes.append(monitor)
+        if args.viewer:
+            viewer = _viewer(args.port)
+            if viewer is not None:
+                nodes.append(viewer)
         executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)

@@ -390,19 +390,26 @@ class ViewerNode(Node):
                 still.append((future, deadline, what, on_answer))
         self._pending = still
 
-    def _set_remote(self, params: AsyncParameterClient, name: str, value) -> None:
+    def _set_remote(self, params: AsyncParameterClient, name: str, value, hint: str = "") -> None:
         what = f"{params.remote_node_name}: {name} = {value}"
         if not params.services_are_ready():
             self._say(f"**not available**: {what} — is that node running?")
             return
+
         def answer(response):
             r = response.results[0]
-            self._say(f"set {what}" if r.successful else f"**refused**: {r.reason or 'no reason given'}")
+            if r.successful:
+                self._say(f"set {what}{hint}")
+            else:
+                self._say(f"**refused**: {r.reason or 'no reason given'}")
+                self._synced = False  # show the values in force again
         self._pending.append((params.set_parameters([Parameter(name, value=value)]),
                               time.monotonic() + ANSWER_TIMEOUT, what, answer))
 
     def _send_target(self) -> None:
-        self._set_remote(self._ctrl_params, "target_positions", [float(s.value) for s in self._targets])
+        no_gain = not any(self._kp.value)
+        hint = " (kp is 0, so the target has no effect: set kp, e.g. 20, and kd, e.g. 5)" if no_gain else ""
+        self._set_remote(self._ctrl_params, "target_positions", [float(s.value) for s in self._targets], hint)
 
     def _send_gain(self, name: str, value) -> None:
         self._set_remote(self._ctrl_params, name, [float(v) for v in value])
