@@ -16,7 +16,7 @@ def test_ruff_finds_nothing():
 
 
 CORE = ["dynamics", "integrators", "simulation", "pacing", "control", "validation", "stamps", "defaults",
-        "urdf", "cli"]
+        "urdf", "cli", "kinematics", "view", "plotting"]
 
 
 def test_the_core_imports_no_ros():

@@ -136,8 +136,8 @@ def test_process_exits_0_on_signal(sig, ros_context):
     port = _free_port()
     env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
     probe = Node("probe", context=ros_context)
-    proc = subprocess.Popen([sys.executable, "-m", "twor_sim.viewer_node", "--ros-args", "-p", f"port:={port}"],
-                            cwd=REPO, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+    cmd = [sys.executable, "-m", "twor_sim.viewer_node", "--ros-args", "-p", f"port:={port}"]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         wait_until(lambda: proc.poll() is not None or (probe.count_subscribers("/joint_states") > 0
@@ -316,7 +316,8 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
         def drawn():
             page.screenshot(path=str(shot))
             image = Image.open(shot).convert("RGB")
-            return (sum(map(_reddish, _patch(image, elbow))) >= 40 and sum(map(_bluish, _patch(image, tip))) >= 40)
+            red, blue = sum(map(_reddish, _patch(image, elbow))), sum(map(_bluish, _patch(image, tip)))
+            return red >= 40 and blue >= 40  # of the 49 pixels around each
         wait_until(drawn, 30.0, "the masses drawn where forward kinematics puts them", poll=lambda: None)
         image = Image.open(shot).convert("RGB")
         assert not any(map(_reddish, _patch(image, mirror_elbow))), "red where the elbow is not"
@@ -332,8 +333,9 @@ def test_target_slider_sets_the_controllers_target_and_the_arm_settles_there(bro
         for j in (0, 1):
             _type(page, kp.nth(j), "40")
             _type(page, kd.nth(j), "12")
-        wait_until(lambda: arm.controller.config.kp == (40.0, 40.0) and arm.controller.config.kd == (12.0, 12.0),
-                   20.0, "kp and kd set from the page")
+        cfg = arm.controller
+        wait_until(lambda: cfg.config.kp == (40.0, 40.0) and cfg.config.kd == (12.0, 12.0), 20.0,
+                   "kp and kd set from the page")
         for j, value in enumerate(target):
             _type(page, _row_inputs(page, f"θ{j + 1}* (rad)").first, str(value))
         wait_until(lambda: arm.controller.config.target_positions == target, 20.0,

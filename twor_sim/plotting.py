@@ -32,7 +32,8 @@ def _as_series(name: str, x, n: int) -> np.ndarray:
     return x
 
 
-def plot_trajectory(path, t, positions, velocities, efforts, params: ArmParams, title: str | None = None) -> Path:
+def plot_trajectory(path, t, positions, velocities, efforts, params: ArmParams,
+                    title: str | None = None) -> Path:
     """Save a figure of a run to ``path`` (format from its suffix, e.g. ``.png``, ``.svg``).
 
     ``t`` has shape (N,) (seconds), ``positions``, ``velocities`` (rad, rad/s) and

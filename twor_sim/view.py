@@ -90,7 +90,7 @@ class RunHistory:
     >>> h = RunHistory(10.0, ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
     >>> h.append(0.0, (math.pi / 2, 0.0), (0.0, 0.0), (0.0, 0.0), wall=100.0)
     >>> h.append(1.0, (math.pi / 2, 0.0), (0.0, 0.0), (0.0, 0.0), wall=100.5)
-    >>> h.energy()[-1], h.real_time_factor()
+    >>> float(h.energy()[-1]), h.real_time_factor()
     (30.0, 2.0)
     """
 

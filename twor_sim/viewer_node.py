@@ -30,7 +30,7 @@ import logging
 import math
 import queue
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -45,8 +45,23 @@ from std_srvs.srv import SetBool, Trigger
 from .control import Rejected, match_joints
 from .kinematics import forward_kinematics
 from .node_runtime import DEFAULT_QOS, run_node
-from .ros_params import ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from, joint_names_from
-from .view import CAMERA_FOV, RunHistory, ViewerConfig, camera_distance, decimate, simulator_status, status_line
+from .ros_params import (
+    ROBOT_SPECS,
+    ConfigurationError,
+    ParameterBinding,
+    ParamSpec,
+    arm_params_from,
+    joint_names_from,
+)
+from .view import (
+    CAMERA_FOV,
+    RunHistory,
+    ViewerConfig,
+    camera_distance,
+    decimate,
+    simulator_status,
+    status_line,
+)
 
 __all__ = ["ViewerNode", "main", "SPECS", "build_config", "MASS_COLOURS"]
 
@@ -145,7 +160,8 @@ class ViewerNode(Node):
                 self._server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
         except (OSError, RuntimeError) as e:
             super().destroy_node()
-            raise ConfigurationError(f"cannot serve the page on host '{cfg.host}', port {cfg.port}: {e}") from None
+            raise ConfigurationError(
+                f"cannot serve the page on host '{cfg.host}', port {cfg.port}: {e}") from None
         try:
             self._build_page()
         except BaseException:
@@ -221,13 +237,15 @@ class ViewerNode(Node):
         axes = {"x": {"time": False}}
         j1, j2 = MASS_COLOURS
         def rgb(c): return f"rgb({c[0]}, {c[1]}, {c[2]})"
-        pair = ({"label": "t (s)"}, {"label": "joint 1", "stroke": rgb(j1)}, {"label": "joint 2", "stroke": rgb(j2)})
+        pair = ({"label": "t (s)"}, {"label": "joint 1", "stroke": rgb(j1)},
+                {"label": "joint 2", "stroke": rgb(j2)})
         with gui.add_folder("Plots"):
             self._plots = {
                 "q": gui.add_uplot(_empty(3), pair, title="θ (rad)", scales=axes, aspect=2.0),
                 "dq": gui.add_uplot(_empty(3), pair, title="θ̇ (rad/s)", scales=axes, aspect=2.0),
                 "tau": gui.add_uplot(_empty(3), pair, title="applied τ (N·m)", scales=axes, aspect=2.0),
-                "E": gui.add_uplot(_empty(2), ({"label": "t (s)"}, {"label": "E", "stroke": "rgb(0, 140, 60)"}),
+                "E": gui.add_uplot(_empty(2), ({"label": "t (s)"},
+                                               {"label": "E", "stroke": "rgb(0, 140, 60)"}),
                                    title="total energy E = T + V (J)", scales=axes, aspect=2.0),
             }
         self._draw_static()
@@ -248,7 +266,8 @@ class ViewerNode(Node):
         self._masses = [scene.add_icosphere(f"/arm/m{j + 1}", radius=0.06 * reach * (m / mean) ** (1 / 3),
                                             color=MASS_COLOURS[j], subdivisions=3, cast_shadow=False)
                         for j, m in enumerate((p.m1, p.m2))]
-        self._links = scene.add_line_segments("/arm/links", np.zeros((2, 2, 3)), LINK_COLOUR, thickness=5.0, thickness_units="screen")
+        self._links = scene.add_line_segments("/arm/links", np.zeros((2, 2, 3)), LINK_COLOUR, thickness=5.0,
+                                              thickness_units="screen")
         self._trace = None
         self._draw_arm((0.0, 0.0))
 
@@ -359,7 +378,8 @@ class ViewerNode(Node):
         pts = np.zeros((len(tip) - 1, 2, 3))
         pts[:, 0, :2], pts[:, 1, :2] = tip[:-1], tip[1:]
         if self._trace is None:
-            self._trace = self._server.scene.add_line_segments("/trace", pts, TRACE_COLOUR, thickness=2.0, thickness_units="screen")
+            self._trace = self._server.scene.add_line_segments("/trace", pts, TRACE_COLOUR, thickness=2.0,
+                                                               thickness_units="screen")
         else:
             self._trace.points = pts
 
@@ -472,8 +492,9 @@ class ViewerNode(Node):
             if math.isfinite(value):
                 self._rtf.value = float(value)
 
-        self._pending.append((ctrl, time.monotonic() + ANSWER_TIMEOUT, "the controller's settings", show_ctrl))
-        self._pending.append((sim, time.monotonic() + ANSWER_TIMEOUT, "the simulator's settings", show_sim))
+        deadline = time.monotonic() + ANSWER_TIMEOUT
+        self._pending.append((ctrl, deadline, "the controller's settings", show_ctrl))
+        self._pending.append((sim, deadline, "the simulator's settings", show_sim))
 
     # ------------------------------------------------------------------------ the end
     def _stop_server(self) -> None:
