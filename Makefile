@@ -8,7 +8,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONPATH := $(CURDIR)$(if $(PYTHONPATH),:$(PYTHONPATH))
 ARGS ?=
 
-.PHONY: run test bench venv clean
+.PHONY: run test bench pictures venv clean
 
 # The main job: simulator + gravity-compensation controller, arm state shown live; Ctrl-C stops.
 run: $(VENV)/.run-stamp
@@ -21,6 +21,11 @@ test: $(VENV)/.test-stamp
 # Benchmarks (not part of the tests): figures and ratios, written to bench/results.json.
 bench: $(VENV)/.bench-stamp
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-43} $(PY) -m bench.run $(ARGS)
+
+# The README's pictures: docs/release.png (python -m twor_sim --plot) and docs/viewer.png (the
+# browser view, photographed with Debian's chromium: apt-get install chromium).
+pictures: $(VENV)/.test-stamp
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-44} $(PY) tools/pictures.py
 
 $(VENV)/.created:
 	$(PYTHON) -m venv $(VENV)

@@ -357,9 +357,10 @@ class ViewerNode(Node):
     def _draw_arm(self, q) -> None:
         elbow, tip = forward_kinematics(q, (self._cfg.params.l1, self._cfg.params.l2))
         e3, t3 = (*elbow, 0.0), (*tip, 0.0)
-        self._masses[0].position = e3
-        self._masses[1].position = t3
-        self._links.points = np.array([[(0.0, 0.0, 0.0), e3], [e3, t3]])
+        with self._server.atomic():  # masses and links move together, in one frame
+            self._masses[0].position = e3
+            self._masses[1].position = t3
+            self._links.points = np.array([[(0.0, 0.0, 0.0), e3], [e3, t3]])
 
     def _draw_plots(self) -> None:
         h = self._history
