@@ -26,7 +26,7 @@ def test_package_xml_and_config_installed(colcon_install):
     assert (share / "config/twor_sim.yaml").is_file()
 
 
-@pytest.mark.parametrize("exe", ["simulator_node", "gravity_compensation_node"])
+@pytest.mark.parametrize("exe", ["simulator_node", "gravity_compensation_node", "viewer_node"])
 def test_executables_installed_where_ros2_run_looks(colcon_install, exe):
     path = colcon_install / "lib/twor_sim" / exe
     assert path.is_file() and os.access(path, os.X_OK)
