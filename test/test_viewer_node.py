@@ -67,6 +67,46 @@ def test_run_time_changes_are_checked(ros_context):
         node.destroy_node()
 
 
+def test_bad_joint_states_are_rejected_and_diagnostics_reach_the_status_line(ros_context, executor):
+    """A JointState missing a joint is rejected (the node keeps running); a good one is
+    drawn; the simulator's /diagnostics status (when diagnostic_msgs is installed) shows
+    in the status line, its message and key/values."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from conftest import spin_until
+    from twor_sim.viewer_node import ViewerNode
+
+    viewer = ViewerNode(context=ros_context, parameter_overrides=[Parameter("port", value=0)])
+    probe = Node("probe", context=ros_context)
+    executor.add_node(viewer)
+    executor.add_node(probe)
+    js = probe.create_publisher(JointState, "joint_states", 10)
+    spin_until(executor, lambda: js.get_subscription_count() > 0,
+               what="the viewer's joint_states subscription")
+    bad = JointState(name=["joint1"], position=[0.1], velocity=[0.0], effort=[0.0])
+    good = JointState(name=["joint2", "joint1"], position=[0.2, 0.1], velocity=[0.0, 0.0], effort=[1.0, 2.0])
+    js.publish(bad)
+    js.publish(good)
+    spin_until(executor, lambda: len(viewer.history) == 1, what="the good sample")
+    assert viewer.history.positions().tolist() == [[0.1, 0.2]]  # matched by name
+    assert viewer.history.efforts().tolist() == [[2.0, 1.0]]
+    spin_until(executor, lambda: viewer.status.startswith("t = 0.00 s"), what="the status line")
+
+    diagnostic_msgs = pytest.importorskip("diagnostic_msgs.msg")
+    pub = probe.create_publisher(diagnostic_msgs.DiagnosticArray, "/diagnostics", 10)
+    spin_until(executor, lambda: pub.get_subscription_count() > 0,
+               what="the viewer's /diagnostics subscription")
+    status = diagnostic_msgs.DiagnosticStatus(name="simulator", message="paused", hardware_id="twor_sim",
+                                              values=[diagnostic_msgs.KeyValue(key="command status",
+                                                                               value="held")])
+    other = diagnostic_msgs.DiagnosticStatus(name="somebody_else", message="fine")
+    pub.publish(diagnostic_msgs.DiagnosticArray(status=[other, status]))
+    spin_until(executor, lambda: "paused · command status: held" in viewer.status, what="diagnostics shown")
+    assert "fine" not in viewer.status
+
+
 def _non_loopback_ipv4() -> str | None:
     """An IPv4 address of one of this machine's own interfaces other than loopback."""
     psutil = pytest.importorskip("psutil")

@@ -193,6 +193,16 @@ class ViewerNode(Node):
         return f"http://{shown}:{self.port}/"
 
     @property
+    def status(self) -> str:
+        """The page's status line as shown now."""
+        return self._status.content
+
+    @property
+    def history(self) -> RunHistory:
+        """The samples behind the plots and the trace (read it from the executor's thread)."""
+        return self._history
+
+    @property
     def message(self) -> str:
         """The page's last answer line (a service's reply or a refusal's reason)."""
         return self._message
