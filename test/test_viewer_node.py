@@ -343,6 +343,7 @@ def _bluish(p):
     return p[2] > 120 and p[0] < 90 and p[1] < 130
 
 
+@pytest.mark.slow
 def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, arm, tmp_path):
     from PIL import Image
 
@@ -365,6 +366,7 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
         assert page.get_by_text("θ (rad)").count() and page.get_by_text("total energy").count()
 
 
+@pytest.mark.slow
 def test_target_slider_sets_the_controllers_target_and_the_arm_settles_there(browser, arm, tmp_path):
     target = (0.2, -0.4)
     with opened(browser, arm, tmp_path) as page:
@@ -388,6 +390,7 @@ def test_target_slider_sets_the_controllers_target_and_the_arm_settles_there(bro
         page.screenshot(path=str(tmp_path / "settled.png"))
 
 
+@pytest.mark.slow
 def test_push_reset_and_pause_act(browser, arm, tmp_path):
     with opened(browser, arm, tmp_path) as page:
         wait_until(lambda: arm.latest is not None, 20.0, "joint_states")
@@ -407,6 +410,7 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
         wait_until(lambda: arm.steps() > before + 100, 20.0, "the simulation running again")
 
 
+@pytest.mark.slow
 def test_a_refused_parameter_shows_its_reason(browser, arm, tmp_path):
     with opened(browser, arm, tmp_path) as page:
         wait_until(lambda: arm.viewer._synced, 30.0, "the page to read the controller's settings")
