@@ -411,11 +411,17 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_refused_parameter_shows_its_reason(browser, arm, tmp_path):
+def test_a_refused_parameter_shows_its_reason_and_an_accepted_one_acts(browser, arm, tmp_path):
     with opened(browser, arm, tmp_path) as page:
         wait_until(lambda: arm.viewer._synced, 30.0, "the page to read the controller's settings")
         _type(page, _row_inputs(page, "kp (N·m/rad)").first, "-1")
         page.get_by_text("parameter 'kp' must be").wait_for(timeout=PAGE_TIMEOUT)
         assert arm.controller.config.kp == (0.0, 0.0)
         page.screenshot(path=str(tmp_path / "refused.png"))
+        # The refused field shows the value in force again; an accepted change takes effect.
+        wait_until(lambda: _row_inputs(page, "kp (N·m/rad)").first.input_value() == "0", 30.0,
+                   "the kp field back to the controller's value")
+        _type(page, _row_inputs(page, "real-time factor (0: as fast as possible)").first, "2")
+        wait_until(lambda: arm.sim.get_parameter("real_time_factor").value == 2.0, 30.0,
+                   "the simulator's real_time_factor set from the page")
 
