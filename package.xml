@@ -15,7 +15,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <!-- pictures of a run (python -m twor_sim --plot); the viewer's viser has no rosdep key: pip install viser -->
+  <!-- pictures of a run (python -m twor_sim with plot); the viewer needs viser, no rosdep key: pip install viser -->
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
