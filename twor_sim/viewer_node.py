@@ -355,14 +355,16 @@ class ViewerNode(Node):
             action()
         self._check_answers()
         self._run_push()
+        self._ticks += 1
+        if self._ticks % PLOT_EVERY == 0 and not self._synced:
+            self._sync_controls()
+        if not self._server.get_clients():
+            return  # nobody is looking: draw nothing (the next tick with a page draws it all)
         if self._latest is not None:
             self._draw_arm(self._latest[1])
             self._latest = None
-        self._ticks += 1
         if self._ticks % PLOT_EVERY == 0:
             self._draw_plots()
-            if not self._synced:
-                self._sync_controls()
 
     def _draw_arm(self, q) -> None:
         elbow, tip = forward_kinematics(q, (self._cfg.params.l1, self._cfg.params.l2))
@@ -448,8 +450,7 @@ class ViewerNode(Node):
     def _reset(self) -> None:
         def answer(r):
             if r.success:
-                self._history.clear()
-                self._t0 = None
+                self._history.clear()  # a fresh trace and plots (simulated time runs on)
             self._say(f"reset: {r.message or 'done'}" if r.success else f"**reset refused**: {r.message}")
         self._call(self._reset_client, Trigger.Request(), "the simulator's reset", answer)
 
