@@ -136,7 +136,9 @@ class ViewerNode(Node):
         cfg: ViewerConfig = self._binding.config
         self._cfg = cfg
         self._history = RunHistory(cfg.history, cfg.params)
-        self._latest = None  # (t, q, dq, tau) of the newest sample not drawn yet
+        self._pose = None  # θ of the newest sample
+        self._pose_drawn = True  # ... already drawn for the pages open now
+        self._had_pages = False
         self._t0: float | None = None
         self._diagnostics = None
         self._actions: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
@@ -194,8 +196,10 @@ class ViewerNode(Node):
 
     @property
     def status(self) -> str:
-        """The page's status line as shown now."""
-        return self._status.content
+        """The page's status line, as of now (the page shows it a few times per second)."""
+        h = self._history
+        t_now = float(h.times()[-1]) if len(h) else None
+        return status_line(t_now, h.real_time_factor(), self._diagnostics, self._diagnostics_note)
 
     @property
     def history(self) -> RunHistory:
@@ -320,7 +324,7 @@ class ViewerNode(Node):
         if self._t0 is None or t < self._t0:
             self._t0 = t
         self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic())
-        self._latest = (t - self._t0, q)
+        self._pose, self._pose_drawn = q, False
 
     def _on_diagnostics(self, msg) -> None:
         statuses = [(s.name, s.message, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
@@ -358,12 +362,14 @@ class ViewerNode(Node):
         self._ticks += 1
         if self._ticks % PLOT_EVERY == 0 and not self._synced:
             self._sync_controls()
-        if not self._server.get_clients():
+        pages = bool(self._server.get_clients())
+        first_look, self._had_pages = pages and not self._had_pages, pages
+        if not pages:
             return  # nobody is looking: draw nothing (the next tick with a page draws it all)
-        if self._latest is not None:
-            self._draw_arm(self._latest[1])
-            self._latest = None
-        if self._ticks % PLOT_EVERY == 0:
+        if self._pose is not None and (first_look or not self._pose_drawn):
+            self._draw_arm(self._pose)
+            self._pose_drawn = True
+        if first_look or self._ticks % PLOT_EVERY == 0:
             self._draw_plots()
 
     def _draw_arm(self, q) -> None:
@@ -375,11 +381,9 @@ class ViewerNode(Node):
             self._links.points = np.array([[(0.0, 0.0, 0.0), e3], [e3, t3]])
 
     def _draw_plots(self) -> None:
+        self._status.content = self.status
         h = self._history
         n = len(h)
-        rtf = h.real_time_factor()
-        t_now = h.times()[-1] if n else None
-        self._status.content = status_line(t_now, rtf, self._diagnostics, self._diagnostics_note)
         if n < 2:
             return
         k = decimate(n, PLOT_POINTS)
