@@ -169,6 +169,10 @@ def _free_port() -> int:
 def test_process_exits_0_on_signal(sig, ros_context):
     """Started as a process, serving its page and subscribed (its last step of start-up),
     it exits 0 with no traceback on SIGINT and on SIGTERM."""
+    _run_and_stop(sig, ros_context)
+
+
+def _run_and_stop(sig, ros_context, while_running=lambda port: None):
     import signal
 
     from rclpy.node import Node
@@ -184,6 +188,7 @@ def test_process_exits_0_on_signal(sig, ros_context):
                                                        and _serves_page(port)), 30.0,
                    "the viewer process serving its page and subscribed")
         assert proc.poll() is None, proc.communicate()[1][-2000:]
+        while_running(port)
         out, err = stop_cleanly(proc, getattr(signal, sig), name="viewer_node")
     finally:
         if proc.poll() is None:
@@ -425,3 +430,19 @@ def test_a_refused_parameter_shows_its_reason_and_an_accepted_one_acts(browser, 
         wait_until(lambda: arm.sim.get_parameter("real_time_factor").value == 2.0, 30.0,
                    "the simulator's real_time_factor set from the page")
 
+
+
+@pytest.mark.slow
+def test_process_exits_0_on_sigterm_with_a_page_open(browser, ros_context):
+    pages = []
+
+    def open_page(port):
+        page = browser.new_page()
+        pages.append(page)
+        page.goto(f"http://127.0.0.1:{port}/")
+        page.get_by_text("Connected").wait_for(timeout=PAGE_TIMEOUT)
+    try:
+        _run_and_stop("SIGTERM", ros_context, open_page)
+    finally:
+        for page in pages:
+            page.close()
