@@ -28,5 +28,7 @@ setup(
             "gravity_compensation_node = twor_sim.gravity_compensation_node:main",
             "viewer_node = twor_sim.viewer_node:main",
         ],
+        # The testing kit's fixture twor_arm (twor_sim.testing), for users' own tests.
+        "pytest11": ["twor_sim = twor_sim.testing"],
     },
 )

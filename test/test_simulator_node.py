@@ -33,7 +33,7 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
@@ -42,6 +42,7 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 from conftest import spin_until, wait_until  # noqa: E402
 from oracles import PinocchioArm, closed_form_accel, rk4_reference  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
+from twor_sim.physics_thread import PhysicsThread  # noqa: E402
 from twor_sim.ros_params import ConfigurationError  # noqa: E402
 from twor_sim.simulation import Simulator  # noqa: E402
 from twor_sim.simulator_node import SPECS as SIM_SPECS  # noqa: E402
@@ -55,6 +56,10 @@ FAST = 0.0  # real_time_factor: as fast as possible
 # real_time_factor for runs that need most samples: fast mode outruns the test's
 # subscription (on a loaded machine it may see 1 sample in 100); paced at 20x it keeps up.
 QUICK = 20.0
+# /rosout as rcl publishes it (reliable, transient local): a subscription that matches
+# late still gets the lines logged before.
+ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 # ------------------------------------------------------------------ reference physics
@@ -81,10 +86,11 @@ class Sample:
 class Harness:
     """A SimulatorNode plus a test node in one context and executor."""
 
-    def __init__(self, ros_context, executor, *, autostart=True, on_sample=None, **params):
+    def __init__(self, ros_context, executor, *, autostart=True, on_sample=None, physics=None, **params):
         self.executor = executor
         overrides = [Parameter(k, value=v) for k, v in params.items()]
-        self.sim = SimulatorNode(context=ros_context, parameter_overrides=overrides, autostart=autostart)
+        self.sim = SimulatorNode(context=ros_context, parameter_overrides=overrides, autostart=autostart,
+                                 physics=physics)
         executor.add_node(self.sim)
         self.rate = self.sim.get_parameter("physics_rate").value
         self.steps_per_sample = Fraction(self.rate) / Fraction(self.sim.get_parameter("publish_rate").value)
@@ -294,7 +300,7 @@ def test_a_command_taken_before_the_start_is_in_force_from_step_0(ros_context, e
     h = Harness(ros_context, executor, autostart=False, real_time_factor=QUICK, command_timeout=0.0,
                 wait_for_command=True, initial_positions=list(q0), **ARM)
     rosout = []
-    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.node.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
     h.send(tau)
     h.spin_until(lambda: any("first effort command received" in m.msg for m in rosout),
                  what="the simulator to take the command (its log line)")
@@ -377,7 +383,7 @@ def test_bad_commands_leave_the_last_valid_one_applied(ros_context, executor):
     h = Harness(ros_context, executor, real_time_factor=FAST, command_timeout=0.0, **ARM)
     rosout = []
     from rcl_interfaces.msg import Log
-    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.node.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
     start = h.send_and_wait(good, exact=False)
     h.until_step(start + 10)
     sent_at = h.samples[-1].step
@@ -408,7 +414,7 @@ def test_bad_commands_do_not_refresh_the_timeout(ros_context, executor):
     timeout = 500  # steps: command_timeout 0.5 s
     h = Harness(ros_context, executor, real_time_factor=1.0, command_timeout=timeout / 1000)
     rosout = []
-    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.node.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
     good = h.send_and_wait((1.0, 1.0))
     for data in BAD_COMMANDS:  # (sent once the good one shows: taken at a later boundary)
         h.send(data)
@@ -996,29 +1002,43 @@ def test_changes_wake_the_physics_thread_at_once(ros_context, executor):
     """At real_time_factor 0.01 and 1 sample per simulated second the physics thread's
     next wake-up is 100 s away: a change of real_time_factor must act now, not then.
     While paused it sleeps until resumed (no polling)."""
-    h = Harness(ros_context, executor, real_time_factor=0.01, publish_rate=1.0)
-    ticks = []
-    inner = h.sim._tick
+    physics = CountingPhysics()  # (given to the node: the test starts and stops it)
+    physics.start()
+    try:
+        h = Harness(ros_context, executor, real_time_factor=0.01, publish_rate=1.0, physics=physics)
+        ticks = physics.looks
+        t0 = time.monotonic()
+        (result,) = h.set_params(Parameter("real_time_factor", value=QUICK))
+        assert result.successful, result.reason
+        h.until_step(2000, timeout=5.0)  # 2 s of simulated time: 0.1 s of wall time at x20
+        assert time.monotonic() - t0 < 3.0
+        assert ticks  # (the count below counts something)
+        paused_at = h.pause(True)
+        n = len(ticks)
+        h.spin_for(0.3)
+        assert len(ticks) - n <= 1, "the physics thread polls while paused"
+        assert h.steps() == paused_at
+        t0 = time.monotonic()
+        h.pause(False)
+        h.until_step(paused_at + 1000, timeout=5.0)
+        assert time.monotonic() - t0 < 3.0
+    finally:
+        physics.stop()
 
-    def counted():
-        ticks.append(time.monotonic())
-        return inner()
 
-    h.sim._tick = counted
-    t0 = time.monotonic()
-    (result,) = h.set_params(Parameter("real_time_factor", value=QUICK))
-    assert result.successful, result.reason
-    h.until_step(2000, timeout=5.0)  # 2 s of simulated time: 0.1 s of wall time at x20
-    assert time.monotonic() - t0 < 3.0
-    paused_at = h.pause(True)
-    n = len(ticks)
-    h.spin_for(0.3)
-    assert len(ticks) - n <= 1, "the physics thread polls while paused"
-    assert h.steps() == paused_at
-    t0 = time.monotonic()
-    h.pause(False)
-    h.until_step(paused_at + 1000, timeout=5.0)
-    assert time.monotonic() - t0 < 3.0
+class CountingPhysics(PhysicsThread):
+    """A PhysicsThread that records the wall time of every look it gives a simulator."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.looks: list[float] = []
+
+    def add(self, tick, fail, waiting=lambda: False):
+        def counted():
+            self.looks.append(time.monotonic())
+            return tick()
+
+        return super().add(counted, fail, waiting)
 
 
 def test_destroy_stops_the_physics_thread(ros_context):
@@ -1058,7 +1078,7 @@ def test_a_stall_is_capped_dropped_and_reported(ros_context, executor, instrumen
 
     h = Harness(ros_context, executor, real_time_factor=1.0)
     rosout = []
-    h.node.create_subscription(Log, "/rosout", rosout.append, QoSProfile(depth=100))
+    h.node.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
     h.until_step(100)
     (simulator,) = instrumented
     simulator.stall_s = 1.5  # the stall itself (not a synchronisation)
