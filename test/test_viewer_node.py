@@ -45,7 +45,9 @@ def test_invalid_parameters_are_refused_with_the_parameter_named(ros_context):
 
     for name, value, words in (("port", 70000, "parameter 'port' must be an integer between 0 and 65535"),
                                ("history", 0.0, "parameter 'history' must be finite and between 0.1"),
-                               ("host", "", "parameter 'host' must be a non-empty string")):
+                               ("host", "", "parameter 'host' must be a non-empty string"),
+                               # TEST-NET-1 (RFC 5737): never this machine's; binding sends nothing
+                               ("host", "192.0.2.1", "parameter 'host' must be an address of this machine")):
         with pytest.raises(ConfigurationError, match=words.replace("(", r"\(")):
             ViewerNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
 

@@ -29,6 +29,7 @@ import io
 import logging
 import math
 import queue
+import socket
 import time
 from collections.abc import Callable
 
@@ -103,6 +104,18 @@ class _QuietProbes(logging.Filter):
 _QUIET_PROBES = _QuietProbes()
 
 
+def _check_bindable(host: str) -> None:
+    """Raise ConfigurationError unless this machine can serve on ``host`` (viser itself
+    would retry port after port for ever on an address that is not this machine's)."""
+    try:
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+        with socket.socket(infos[0][0], socket.SOCK_STREAM) as s:
+            s.bind(infos[0][4])
+    except OSError as e:
+        raise ConfigurationError(f"parameter 'host' must be an address of this machine "
+                                 f"(got '{host}': {e.strerror or e})") from None
+
+
 def _import_viser():
     try:
         import viser
@@ -158,6 +171,11 @@ class ViewerNode(Node):
 
         logging.getLogger("websockets.server").addFilter(_QUIET_PROBES)
         try:
+            _check_bindable(cfg.host)
+        except ConfigurationError:
+            super().destroy_node()
+            raise
+        try:
             with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner; we log the URL
                 self._server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
         except (OSError, RuntimeError) as e:
@@ -168,6 +186,7 @@ class ViewerNode(Node):
             self._build_page()
         except BaseException:
             self._stop_server()
+            super().destroy_node()
             raise
         self._timer = self.create_timer(TICK, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"the arm in the browser: {self.url}")
