@@ -30,7 +30,7 @@ CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
                  "--enable-unsafe-swiftshader", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
-VIEWPORT = {"width": 1200, "height": 800}
+VIEWPORT = {"width": 1000, "height": 700}  # small: the browser renders in software
 PAGE_TIMEOUT = 60_000  # ms: hang guards for the page (the browser renders in software on a shared machine)
 POSE = (0.6, 0.9)  # initial_positions: both masses in the upper right, clear of the page's overlays
 
@@ -285,6 +285,7 @@ def arm(ros_context):
 def opened(browser, arm, tmp_path):
     """The viewer's page, connected; every request it made is checked to stay on loopback."""
     page = browser.new_page()
+    page.set_default_timeout(PAGE_TIMEOUT)
     requests = []
     page.on("request", lambda r: requests.append(r.url))
     try:
@@ -403,6 +404,7 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
         wait_until(lambda: arm.latest is not None, 20.0, "joint_states")
         page.get_by_role("button", name="τ1 +").click()
         wait_until(lambda: abs(arm.latest[0][0] - POSE[0]) > 0.05, 20.0, "the push to move the arm")
+        wait_until(lambda: not arm.viewer.pushing, 20.0, "the push's closing zero feed-forward")
         page.get_by_role("button", name="Reset").click()
         page.get_by_text("reset: state reset").wait_for(timeout=PAGE_TIMEOUT)
         wait_until(lambda: max(abs(a - b) for a, b in zip(arm.latest[0], POSE)) < 1e-9, 20.0,

@@ -226,6 +226,11 @@ class ViewerNode(Node):
         return self._history
 
     @property
+    def pushing(self) -> bool:
+        """A push button's feed-forward pulse is being sent (its closing zero not yet)."""
+        return self._push is not None
+
+    @property
     def message(self) -> str:
         """The page's last answer line (a service's reply or a refusal's reason)."""
         return self._message
