@@ -15,7 +15,8 @@ the base frame):
   nonLinearEffects and computeGeneralizedGravity are Pinocchio's recursive algorithms.
 
 Plus :func:`rk4_reference`, a textbook RK4 loop over any acceleration function, for
-reference trajectories.
+reference trajectories, and :func:`boundary_polynomial`, the interpolating polynomial of
+given boundary conditions (trajectory segments), found by a linear solve.
 
 The oracles take one state at a time (shape (2,)); :func:`each` maps them over a batch.
 """
@@ -24,11 +25,12 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["SympyArm", "PinocchioArm", "sympy_arm", "each", "rk4_reference", "params_tuple"]
+__all__ = ["SympyArm", "PinocchioArm", "sympy_arm", "each", "rk4_reference", "params_tuple",
+           "boundary_polynomial"]
 
 
 def params_tuple(p) -> tuple[float, float, float, float, float]:
@@ -84,7 +86,8 @@ class SympyArm:
         Cdq = sp.simplify(h - G)
         # Christoffel symbols of the first kind: C_ij = Σ_k ½(∂M_ij/∂q_k + ∂M_ik/∂q_j − ∂M_jk/∂q_i) θ̇_k
         C = sp.Matrix(2, 2, lambda i, j: sp.simplify(sum(
-            sp.Rational(1, 2) * (sp.diff(M[i, j], q[k]) + sp.diff(M[i, k], q[j]) - sp.diff(M[j, k], q[i])) * dq[k]
+            sp.Rational(1, 2) * (sp.diff(M[i, j], q[k]) + sp.diff(M[i, k], q[j]) - sp.diff(M[j, k], q[i]))
+            * dq[k]
             for k in range(2))))
         Mdot = sp.simplify(sum((sp.diff(M, q[k]) * dq[k] for k in range(2)), sp.zeros(2, 2)))
         tvec = sp.Matrix([t1, t2])
@@ -213,7 +216,8 @@ class PinocchioArm:
 # ------------------------------------------------------------------ reference stepping
 
 
-def expected_effort(p, q, dq=(0.0, 0.0), kp=(0.0, 0.0), kd=(0.0, 0.0), target=None, ff=(0.0, 0.0)) -> np.ndarray:
+def expected_effort(p, q, dq=(0.0, 0.0), kp=(0.0, 0.0), kd=(0.0, 0.0), target=None,
+                    ff=(0.0, 0.0)) -> np.ndarray:
     """The controller's law τ = G(θ) + Kp(θ* − θ) − Kd θ̇ + τ_ff, with G from Pinocchio and
     no position term without a target."""
     tau = PinocchioArm(p).gravity(q) - np.multiply(kd, dq) + ff
@@ -234,7 +238,8 @@ def closed_form_accel(m1, m2, l1, l2, g) -> Callable:
         m12 = m2 * (l1 * l2 * c2 + l2 * l2)
         m22 = m2 * l2 * l2
         c12 = math.cos(q1 + q2)
-        h1 = -m2 * l1 * l2 * s2 * (2.0 * v1 * v2 + v2 * v2) + (m1 + m2) * l1 * g * math.cos(q1) + m2 * g * l2 * c12
+        h1 = (-m2 * l1 * l2 * s2 * (2.0 * v1 * v2 + v2 * v2) + (m1 + m2) * l1 * g * math.cos(q1)
+              + m2 * g * l2 * c12)
         h2 = m2 * l1 * l2 * s2 * v1 * v1 + m2 * g * l2 * c12
         r1, r2 = t1 - h1, t2 - h2
         det = m11 * m22 - m12 * m12
@@ -274,3 +279,27 @@ def rk4_reference(accel: Callable, state, dt: float, n: int, torque: Callable | 
         x = tuple(xi + (dt / 6.0) * (a + 2.0 * b + 2.0 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
         out.append(x)
     return np.array(out)
+
+
+# ------------------------------------------------------------------ trajectory segments
+
+
+def boundary_polynomial(t0: float, t1: float, start, end) -> Callable:
+    """The polynomial of lowest degree through the boundary conditions ``start`` = (p, v, a)
+    at time t0 and ``end`` at t1 (s); entries None are no condition (positions only: a
+    line; + velocities: a cubic; + accelerations: a quintic). Its coefficients are found by
+    solving the conditions as a linear system, not from a closed-form formula. Returns
+    f(t) -> (p, v, a)."""
+    conds = [(t0, k, x) for k, x in enumerate(start) if x is not None]
+    conds += [(t1, k, x) for k, x in enumerate(end) if x is not None]
+    n = len(conds)
+
+    def row(t, k):  # k-th derivative of [1, t, t², ...] at t
+        return [math.factorial(j) / math.factorial(j - k) * t ** (j - k) if j >= k else 0.0 for j in range(n)]
+
+    c = np.linalg.solve(np.array([row(t, k) for t, k, _ in conds]), np.array([x for _, _, x in conds]))
+
+    def f(t):
+        return tuple(float(np.dot(row(t, k), c)) for k in range(3))
+
+    return f

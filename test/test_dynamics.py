@@ -31,6 +31,8 @@ from twor_sim.dynamics import (
     gravity,
     inverse_dynamics,
     make_accel,
+    make_gravity,
+    make_manipulator,
     mass_matrix,
 )
 
@@ -134,13 +136,13 @@ def test_batch_matches_pinocchio(p):
 @settings(derandomize=True, database=None, max_examples=60, deadline=None)
 @given(
     m=st.tuples(st.floats(0.05, 20.0), st.floats(0.05, 20.0)),
-    l=st.tuples(st.floats(0.05, 5.0), st.floats(0.05, 5.0)),
+    lengths=st.tuples(st.floats(0.05, 5.0), st.floats(0.05, 5.0)),
     g=st.floats(-30.0, 30.0),
     x=st.lists(st.floats(-10.0, 10.0), min_size=8, max_size=8),
 )
-def test_property_matches_pinocchio_for_any_parameters(m, l, g, x):
+def test_property_matches_pinocchio_for_any_parameters(m, lengths, g, x):
     """Any physical parameters (hypothesis, deterministic): RNEA, ABA and CRBA agree."""
-    p = ArmParams(m[0], m[1], l[0], l[1], g)
+    p = ArmParams(m[0], m[1], lengths[0], lengths[1], g)
     arm = PinocchioArm(p)
     q, dq, ddq, tau = (np.array(x[i:i + 2]) for i in (0, 2, 4, 6))
     tau = tau * 10.0
@@ -252,6 +254,31 @@ def test_make_accel_array_matches_oracles_and_public_front(p, sym):
     assert rel_err(np.stack([b1, b2], -1), want) < 1e-14
 
 
+@pytest.mark.parametrize("p", PARAM_SETS, ids=PARAM_IDS)
+def test_make_gravity_and_make_manipulator_match_oracles_and_public_front(p, sym):
+    """The controllers' float paths: G, and (M, h = Cθ̇ + G) with M a + h the inverse
+    dynamics (Pinocchio's RNEA with that acceleration); G bit for bit the front's."""
+    grav, terms = make_gravity(p), make_manipulator(p)
+    arm = PinocchioArm(p)
+    q, dq, ddq, _ = random_states(29, n=25)
+    for i in range(len(q)):
+        q1, q2, v1, v2, a1, a2 = (float(x) for x in (*q[i], *dq[i], *ddq[i]))
+        g = grav(q1, q2)
+        assert all(type(x) is float for x in g) and g == tuple(gravity(q[i], p))
+        (m11, m12, m22), (h1, h2) = terms(q1, q2, v1, v2)
+        np.testing.assert_array_equal([[m11, m12], [m12, m22]], mass_matrix(q[i], p))
+        assert rel_err((h1, h2), coriolis(q[i], dq[i], p) + gravity(q[i], p)) < 1e-15
+        tau = (m11 * a1 + m12 * a2 + h1, m12 * a1 + m22 * a2 + h2)
+        assert rel_err(tau, arm.inverse_dynamics(q[i], dq[i], ddq[i])) < TOL
+        assert rel_err(tau, sym.inverse_dynamics(q[i], dq[i], ddq[i], p)) < TOL
+
+
+def test_every_public_name_is_listed():
+    """What other modules use from dynamics is public and in __all__ (no private imports)."""
+    for name in ("make_accel", "make_gravity", "make_manipulator", "make_canonical", "ArmParams"):
+        assert name in D.__all__ and hasattr(D, name)
+
+
 # -------------------------------------------------------------------- properties
 
 
@@ -314,7 +341,8 @@ def test_inverse_and_forward_dynamics_are_inverses(p):
     q, dq, ddq, tau = random_states(29, n=100)
     M = mass_matrix(q, p)
     cond = np.linalg.cond(M)[:, None]
-    scale_t = np.maximum(1.0, np.abs(tau).max(1, keepdims=True) + np.abs(coriolis(q, dq, p) + gravity(q, p)).max(1, keepdims=True))
+    h = coriolis(q, dq, p) + gravity(q, p)
+    scale_t = np.maximum(1.0, np.abs(tau).max(1, keepdims=True) + np.abs(h).max(1, keepdims=True))
     back = inverse_dynamics(q, dq, forward_dynamics(q, dq, tau, p), p)
     assert np.all(np.abs(back - tau) <= 1e-14 * cond * scale_t)
     fwd = forward_dynamics(q, dq, inverse_dynamics(q, dq, ddq, p), p)
@@ -327,12 +355,12 @@ def test_inverse_and_forward_dynamics_are_inverses(p):
 @settings(derandomize=True, database=None, max_examples=100, deadline=None)
 @given(
     m=st.tuples(st.floats(0.01, 100.0), st.floats(0.01, 100.0)),
-    l=st.tuples(st.floats(0.01, 10.0), st.floats(0.01, 10.0)),
+    lengths=st.tuples(st.floats(0.01, 10.0), st.floats(0.01, 10.0)),
     g=st.floats(-50.0, 50.0),
     x=st.lists(st.floats(-20.0, 20.0), min_size=6, max_size=6),
 )
-def test_property_round_trip_and_spd(m, l, g, x):
-    p = ArmParams(m[0], m[1], l[0], l[1], g)
+def test_property_round_trip_and_spd(m, lengths, g, x):
+    p = ArmParams(m[0], m[1], lengths[0], lengths[1], g)
     q, dq, tau = np.array(x[0:2]), np.array(x[2:4]), np.array(x[4:6])
     M = mass_matrix(q, p)
     assert M[0, 1] == M[1, 0]
