@@ -514,27 +514,16 @@ class ViewerNode(Node):
         if not (self._ctrl_params.services_are_ready() and self._sim_params.services_are_ready()):
             return
         self._synced = True
-        ctrl = self._ctrl_params.get_parameters(["kp", "kd", "target_positions"])
-        sim = self._sim_params.get_parameters(["real_time_factor"])
-
-        def show_ctrl(response):
-            kp, kd, target = (parameter_value_to_python(v) for v in response.values)
-            if kp is not None and len(kp) == 2:
-                self._kp.value = tuple(float(x) for x in kp)
-            if kd is not None and len(kd) == 2:
-                self._kd.value = tuple(float(x) for x in kd)
-            if target is not None and len(target) == 2:
-                for slider, x in zip(self._targets, target):
-                    slider.value = max(-math.pi, min(math.pi, float(x)))
-
-        def show_sim(response):
-            value = response.values[0].double_value
-            if math.isfinite(value):
-                self._rtf.value = float(value)
-
         deadline = time.monotonic() + ANSWER_TIMEOUT
-        self._pending.append((ctrl, deadline, "the controller's settings", show_ctrl))
-        self._pending.append((sim, deadline, "the simulator's settings", show_sim))
+        fields = {"kp": self._kp, "kd": self._kd, "target_positions": self._targets,
+                  "real_time_factor": self._rtf}
+        # One request per parameter: a controller without one (computed_torque has no
+        # target_positions) answers with no value for the whole request.
+        for params, name in ((self._ctrl_params, "kp"), (self._ctrl_params, "kd"),
+                             (self._ctrl_params, "target_positions"), (self._sim_params, "real_time_factor")):
+            what = f"{params.remote_node_name}'s {name}"
+            self._pending.append((params.get_parameters([name]), deadline, what,
+                                  lambda response, field=fields[name]: _show(field, response.values)))
 
     # ------------------------------------------------------------------------ the end
     def _stop_server(self) -> None:
@@ -546,6 +535,19 @@ class ViewerNode(Node):
     def destroy_node(self) -> None:
         self._stop_server()
         super().destroy_node()
+
+
+def _show(field, values) -> None:
+    """Show a remote parameter's value (a GetParameters answer) in a page field, if it fits."""
+    value = parameter_value_to_python(values[0]) if values else None
+    if isinstance(field, list):  # the θ* sliders
+        if value is not None and len(value) == len(field):
+            for slider, x in zip(field, value):
+                slider.value = max(-math.pi, min(math.pi, float(x)))
+    elif isinstance(value, float) and math.isfinite(value):
+        field.value = value
+    elif value is not None and not isinstance(value, (str, bool, int, float)) and len(value) == 2:
+        field.value = tuple(float(x) for x in value)
 
 
 def _empty(n: int):
