@@ -372,6 +372,15 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
         assert not any(map(_reddish, _patch(image, mirror_elbow))), "red where the elbow is not"
         assert not any(map(_bluish, _patch(image, mirror_tip))), "blue where the end effector is not"
         assert page.get_by_text("θ (rad)").count() and page.get_by_text("total energy").count()
+        # The applied-τ plot draws both joints' lines (red τ1 = G1 ≈ 17 N·m, blue τ2 ≈ 0.7 N·m).
+        plot = page.locator("xpath=//div[contains(@class, 'u-title') and normalize-space()='applied τ (N·m)']"
+                            "/following::canvas[1]")
+
+        def lines_drawn():
+            plot.screenshot(path=str(tmp_path / "tau_plot.png"))
+            pixels = list(Image.open(tmp_path / "tau_plot.png").convert("RGB").getdata())
+            return sum(map(_reddish, pixels)) >= 50 and sum(map(_bluish, pixels)) >= 50
+        wait_until(lambda: lines_drawn(), 30.0, "the applied-torque plot's two lines", poll=lambda: None)
 
 
 @pytest.mark.slow

@@ -304,8 +304,14 @@ class ViewerNode(Node):
         self._masses = [scene.add_icosphere(f"/arm/m{j + 1}", radius=0.06 * reach * (m / mean) ** (1 / 3),
                                             color=MASS_COLOURS[j], subdivisions=3, cast_shadow=False)
                         for j, m in enumerate((p.m1, p.m2))]
-        self._links = scene.add_line_segments("/arm/links", np.zeros((2, 2, 3)), LINK_COLOUR, thickness=5.0,
-                                              thickness_units="screen")
+        # Each link a segment along its frame's x axis; the frames (and the masses) are moved
+        # by pose updates, which the page applies together (a segment's points would lag).
+        self._links = []
+        for j, length in enumerate((p.l1, p.l2)):
+            self._links.append(scene.add_frame(f"/arm/link{j + 1}", show_axes=False))
+            segment = np.array([[(0.0, 0.0, 0.0), (length, 0.0, 0.0)]])
+            scene.add_line_segments(f"/arm/link{j + 1}/segment", segment, LINK_COLOUR, thickness=5.0,
+                                    thickness_units="screen")
         self._trace = None
         self._draw_arm((0.0, 0.0))
 
@@ -366,7 +372,7 @@ class ViewerNode(Node):
             self._actions.put(self._redraw_model)
 
     def _redraw_model(self) -> None:
-        for handle in (*self._masses, self._links):
+        for handle in (*self._masses, *self._links):
             handle.remove()
         if self._trace is not None:
             self._trace.remove()
@@ -400,9 +406,10 @@ class ViewerNode(Node):
         elbow, tip = forward_kinematics(q, (self._cfg.params.l1, self._cfg.params.l2))
         e3, t3 = (*elbow, 0.0), (*tip, 0.0)
         with self._server.atomic():  # masses and links move together, in one frame
+            self._links[0].wxyz = _about_z(q[0])
+            self._links[1].position, self._links[1].wxyz = e3, _about_z(q[0] + q[1])
             self._masses[0].position = e3
             self._masses[1].position = t3
-            self._links.points = np.array([[(0.0, 0.0, 0.0), e3], [e3, t3]])
 
     def _draw_plots(self) -> None:
         self._status.content = self.status
@@ -537,6 +544,11 @@ class ViewerNode(Node):
         super().destroy_node()
 
 
+def _about_z(angle: float) -> tuple[float, float, float, float]:
+    """The unit quaternion (w, x, y, z) of a rotation by ``angle`` about +z."""
+    return (math.cos(angle / 2.0), 0.0, 0.0, math.sin(angle / 2.0))
+
+
 def _show(field, values) -> None:
     """Show a remote parameter's value (a GetParameters answer) in a page field, if it fits."""
     value = parameter_value_to_python(values[0]) if values else None
@@ -551,7 +563,9 @@ def _show(field, values) -> None:
 
 
 def _empty(n: int):
-    return tuple(np.zeros(0) for _ in range(n))
+    """Placeholder data for a plot of n - 1 series before the first samples: two points
+    (uPlot mounted with no data at all never shows the x axis or lines afterwards)."""
+    return (np.array([0.0, 1.0]), *(np.zeros(2) for _ in range(n - 1)))
 
 
 def main(args=None) -> None:
