@@ -393,7 +393,9 @@ def test_model_mismatch_steady_state_error_is_the_linear_prediction(twor_arm):
 @pytest.mark.slow
 def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, executor):
     """Both nodes as installed by colcon, started as `ros2 run` would with the installed
-    config/twor_sim.yaml: PD + G reaches the step target; SIGINT ends both cleanly."""
+    config/twor_sim.yaml (in lockstep at the file's real_time_factor 1, so that a loaded
+    machine cannot make an answer late): PD + G reaches the step target; SIGINT ends both
+    cleanly."""
     env = installed_env(colcon_install)
     config = colcon_install / "share/twor_sim/config/twor_sim.yaml"
     # Root namespace: the YAML's `simulator:` / `gravity_compensation:` keys match the
@@ -403,7 +405,8 @@ def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, ex
     common = ["--ros-args", "--params-file", str(config)]
     sim = subprocess.Popen([str(colcon_install / "lib/twor_sim/simulator_node"), *common,
                             "-p", f"simulator:initial_positions:=[{STEP_FROM[0]}, {STEP_FROM[1]}]",
-                            "-p", "simulator:effort_limits:=[1000.0, 1000.0]"],
+                            "-p", "simulator:effort_limits:=[1000.0, 1000.0]",
+                            "-p", "simulator:lockstep:=true", "-p", "simulator:lockstep_timeout:=10.0"],
                            env=env, cwd="/", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     gc = "gravity_compensation"
     ctl = subprocess.Popen([str(colcon_install / "lib/twor_sim/gravity_compensation_node"), *common,
