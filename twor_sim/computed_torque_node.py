@@ -31,15 +31,14 @@ On exit the node sends nothing more (the simulator's ``command_timeout`` drops t
 
 from __future__ import annotations
 
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .control import ComputedTorqueConfig, ComputedTorqueController, Rejected, match_joints
-from .node_runtime import DEFAULT_QOS, run_node
-from .ros_params import ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from
+from .controller_node import ControllerNode
+from .node_runtime import run_node
+from .ros_params import ROBOT_SPECS, ParamSpec, arm_params_from
 from .stamps import stamp_to_ns
 from .trajectory import InvalidTrajectory, Trajectory
 
@@ -74,31 +73,20 @@ def trajectory_from_msg(msg: JointTrajectory, joint_names) -> Trajectory:
         start_ns=stamp_to_ns(msg.header.stamp))
 
 
-class ComputedTorqueNode(Node):
+class ComputedTorqueNode(ControllerNode):
     """The ``computed_torque`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic."""
 
     def __init__(self, *, node_name: str = "computed_torque", qos: QoSProfile | None = None,
                  **kwargs) -> None:
-        super().__init__(node_name, **kwargs)
-        try:
-            self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
-        except ConfigurationError:
-            super().destroy_node()  # never half-start: leave nothing in the ROS graph
-            raise
+        super().__init__(node_name, SPECS, build_config, qos, **kwargs)
         self._ctl = ComputedTorqueController(self._binding.config)
-        self._commands_sent = 0
         self._trajectories = 0
-        self._rejected = 0
-        self._last_rejection = ""
-
-        qos = qos or DEFAULT_QOS
-        self._pub = self.create_publisher(Float64MultiArray, "effort_commands", qos)
+        qos = self._qos
         self._desired_pub = self.create_publisher(JointState, "~/desired", qos)
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos)
-        self._out = Float64MultiArray()
         self._desired = JointState()
 
     # ----------------------------------------------------------------- read-only view
@@ -107,28 +95,10 @@ class ComputedTorqueNode(Node):
         return self._ctl.config
 
     @property
-    def commands_sent(self) -> int:
-        return self._commands_sent
-
-    @property
     def trajectories_accepted(self) -> int:
         return self._trajectories
 
-    @property
-    def rejected(self) -> int:
-        """Number of JointState and trajectory messages rejected so far."""
-        return self._rejected
-
-    @property
-    def last_rejection(self) -> str:
-        """The reason of the most recent rejection ('' if none)."""
-        return self._last_rejection
-
     # ---------------------------------------------------------------------- callbacks
-    def _reject(self, what: str, reason: str) -> None:
-        self._rejected += 1
-        self._last_rejection = reason
-        self.get_logger().warning(f"rejected {what}: {reason}", throttle_duration_sec=1.0)
 
     def _on_joint_state(self, msg: JointState) -> None:
         ctl = self._ctl
@@ -138,9 +108,7 @@ class ComputedTorqueNode(Node):
         except Rejected as e:
             self._reject("joint_states message (no command sent)", str(e))
             return
-        self._out.data = [out.effort[0], out.effort[1]]
-        self._pub.publish(self._out)
-        self._commands_sent += 1
+        self._send(out.effort)
         d = self._desired
         d.header.stamp = msg.header.stamp
         d.name = list(ctl.config.joint_names)

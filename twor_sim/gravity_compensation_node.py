@@ -29,7 +29,6 @@ stops (a zero command on exit would drop the arm at once, which is no safer).
 
 from __future__ import annotations
 
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -43,8 +42,9 @@ from .control import (
     match_joints,
     validate_feedforward,
 )
-from .node_runtime import DEFAULT_QOS, run_node
-from .ros_params import ROBOT_SPECS, ConfigurationError, ParameterBinding, ParamSpec, arm_params_from
+from .controller_node import ControllerNode
+from .node_runtime import run_node
+from .ros_params import ROBOT_SPECS, ParamSpec, arm_params_from
 from .stamps import stamp_to_ns
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
@@ -76,56 +76,27 @@ def build_config(values: dict) -> ControlConfig:
     )
 
 
-class GravityCompensationNode(Node):
+class GravityCompensationNode(ControllerNode):
     """The ``gravity_compensation`` node. ``kwargs`` go to :class:`rclpy.node.Node`
     (context, parameter_overrides, namespace, ...). Raises :class:`ConfigurationError`
     for invalid parameters, before creating any topic."""
 
     def __init__(self, *, node_name: str = "gravity_compensation", qos: QoSProfile | None = None,
                  **kwargs) -> None:
-        super().__init__(node_name, **kwargs)
-        try:
-            self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
-        except ConfigurationError:
-            super().destroy_node()  # never half-start: leave nothing in the ROS graph
-            raise
+        super().__init__(node_name, SPECS, build_config, qos, **kwargs)
         self._cfg: ControlConfig = self._binding.config
         self._ff = FeedforwardHold()
         self._last_stamp_ns: int | None = None
-        self._commands_sent = 0
-        self._rejected = 0
-        self._last_rejection = ""
-
-        qos = qos or DEFAULT_QOS
-        self._pub = self.create_publisher(Float64MultiArray, "effort_commands", qos)
+        qos = self._qos
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
         self.create_subscription(Float64MultiArray, "feedforward_efforts", self._on_feedforward, qos)
-        self._out = Float64MultiArray()
 
     # ----------------------------------------------------------------- read-only view
     @property
     def config(self) -> ControlConfig:
         return self._cfg
 
-    @property
-    def commands_sent(self) -> int:
-        return self._commands_sent
-
-    @property
-    def rejected(self) -> int:
-        """Number of JointState and feed-forward messages rejected so far."""
-        return self._rejected
-
-    @property
-    def last_rejection(self) -> str:
-        """The reason of the most recent rejection ('' if none)."""
-        return self._last_rejection
-
     # ---------------------------------------------------------------------- callbacks
-    def _reject(self, what: str, reason: str) -> None:
-        self._rejected += 1
-        self._last_rejection = reason
-        self.get_logger().warning(f"rejected {what}: {reason}", throttle_duration_sec=1.0)
 
     def _on_joint_state(self, msg: JointState) -> None:
         cfg = self._cfg
@@ -142,9 +113,7 @@ class GravityCompensationNode(Node):
         except Rejected as e:
             self._reject("joint_states message (no command sent)", str(e))
             return
-        self._out.data = [tau[0], tau[1]]
-        self._pub.publish(self._out)
-        self._commands_sent += 1
+        self._send(tau)
 
     def _on_feedforward(self, msg: Float64MultiArray) -> None:
         try:
