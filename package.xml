@@ -17,6 +17,8 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- pictures of a run (python -m twor_sim with plot); the viewer needs viser, no rosdep key: pip install viser -->
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ros2launch</exec_depend>
