@@ -13,7 +13,6 @@ from twor_sim.health import (
     ERROR,
     FELL_BEHIND_NS,
     OK,
-    SECOND_NS,
     WAIT_WARN_S,
     WARN,
     Counters,
@@ -25,6 +24,7 @@ from twor_sim.health import (
 )
 from twor_sim.pacing import Plan, Timing
 from twor_sim.simulation import SimConfig, Simulator, StateDiverged
+from twor_sim.stamps import NS_PER_SEC
 
 P = ArmParams(1.0, 2.0, 0.5, 0.7, g=9.81)
 X0 = (0.3, -0.5)
@@ -131,10 +131,10 @@ def test_a_fault_is_reported_with_its_reason_and_finite_values():
 
 def test_rate_meter_measures_simulated_per_wall_time():
     m = RateMeter()
-    assert m.read(5 * SECOND_NS, 0) is None
-    assert m.read(6 * SECOND_NS, 2 * SECOND_NS) == 2.0
-    assert m.read(6 * SECOND_NS, 3 * SECOND_NS) is None  # no wall time passed
-    assert m.read(8 * SECOND_NS, 3 * SECOND_NS) == 0.0  # paused: no simulated time
+    assert m.read(5 * NS_PER_SEC, 0) is None
+    assert m.read(6 * NS_PER_SEC, 2 * NS_PER_SEC) == 2.0
+    assert m.read(6 * NS_PER_SEC, 3 * NS_PER_SEC) is None  # no wall time passed
+    assert m.read(8 * NS_PER_SEC, 3 * NS_PER_SEC) == 0.0  # paused: no simulated time
 
 
 class Mode:
@@ -151,16 +151,16 @@ def test_monitor_sends_periodically_and_at_once_on_a_change_only():
     assert h.check(1, sim, mode, timing, paused=False) is None  # no change: nothing
     assert h.check(2, sim, mode, timing, paused=True).message == "paused"  # a change: at once
     assert h.check(3, sim, mode, timing, paused=True) is None
-    assert h.check(SECOND_NS, sim, mode, timing, paused=True, periodic=True).message == "paused"  # periodic
+    assert h.check(NS_PER_SEC, sim, mode, timing, paused=True, periodic=True).message == "paused"  # periodic
 
 
 def test_monitor_measures_the_achieved_rate_between_periodic_checks():
     h, sim, timing = HealthMonitor(), sim_of(), Timing(1000.0)
     h.check(0, sim, Mode(), timing, paused=False, periodic=True)
     sim.step(500)
-    h.check(SECOND_NS // 2, sim, Mode(), timing, paused=True)  # a change in between: not a rate reading
+    h.check(NS_PER_SEC // 2, sim, Mode(), timing, paused=True)  # a change in between: not a rate reading
     sim.step(500)
-    s = h.check(2 * SECOND_NS, sim, Mode(), timing, paused=False, periodic=True)
+    s = h.check(2 * NS_PER_SEC, sim, Mode(), timing, paused=False, periodic=True)
     assert dict(s.values)["achieved real-time factor"] == "0.5"
 
 
@@ -169,26 +169,26 @@ def test_fell_behind_lasts_after_the_last_drop_and_counts_the_dropped_time():
     h.check(0, sim, Mode(), timing, paused=False, periodic=True)
     h.dropped(10, 0)  # nothing dropped: nothing said
     assert h.check(11, sim, Mode(), timing, paused=False) is None
-    h.dropped(SECOND_NS, 250)
-    s = h.check(SECOND_NS, sim, Mode(), timing, paused=False)
+    h.dropped(NS_PER_SEC, 250)
+    s = h.check(NS_PER_SEC, sim, Mode(), timing, paused=False)
     assert (s.level, s.message) == (WARN, "fell behind real time")
     assert dict(s.values)["dropped simulated time (s)"] == "0.25"
-    assert h.check(SECOND_NS + FELL_BEHIND_NS - 1, sim, Mode(), timing, paused=False) is None  # still
-    s = h.check(SECOND_NS + FELL_BEHIND_NS, sim, Mode(), timing, paused=False)
+    assert h.check(NS_PER_SEC + FELL_BEHIND_NS - 1, sim, Mode(), timing, paused=False) is None  # still
+    s = h.check(NS_PER_SEC + FELL_BEHIND_NS, sim, Mode(), timing, paused=False)
     assert s.message == "running" and dict(s.values)["dropped simulated time (s)"] == "0.25"
 
 
 def test_monitor_reads_the_lockstep_wait_from_the_mode():
     h, sim = HealthMonitor(), sim_of()
     lockstep = Timing(1000.0, lockstep=True)
-    waiting = Mode("wait", timeouts=2, waiting_since_ns=SECOND_NS)
-    s = h.check(SECOND_NS + int(WAIT_WARN_S * SECOND_NS) - 1, sim, waiting, lockstep, paused=False,
+    waiting = Mode("wait", timeouts=2, waiting_since_ns=NS_PER_SEC)
+    s = h.check(NS_PER_SEC + int(WAIT_WARN_S * NS_PER_SEC) - 1, sim, waiting, lockstep, paused=False,
                 periodic=True)
     assert s.message == "running" and dict(s.values)["lockstep timeouts"] == "2"
-    s = h.check(SECOND_NS + int(WAIT_WARN_S * SECOND_NS), sim, waiting, lockstep, paused=False)
+    s = h.check(NS_PER_SEC + int(WAIT_WARN_S * NS_PER_SEC), sim, waiting, lockstep, paused=False)
     assert (s.level, s.message) == (WARN, "waiting for the controller")
     # Free running (not lockstep): a mode's wait means nothing.
-    assert h.check(10 * SECOND_NS, sim, waiting, Timing(1000.0), paused=False).message == "running"
+    assert h.check(10 * NS_PER_SEC, sim, waiting, Timing(1000.0), paused=False).message == "running"
 
 
 def test_log_lines_for_command_status_changes_and_plans():

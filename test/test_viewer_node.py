@@ -261,9 +261,8 @@ class Arm:
         while not self._stop.is_set():
             self.executor.spin_once(timeout_sec=0.05)
 
-    def steps(self) -> int:
-        with self.sim.lock:
-            return self.sim.simulator.steps
+    def sim_time_ns(self) -> int:
+        return self.sim.time_ns
 
     def close(self):
         self._stop.set()
@@ -421,11 +420,11 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
 
         page.get_by_label("Paused").check()
         page.get_by_text("paused", exact=True).wait_for(timeout=PAGE_TIMEOUT)
-        before = arm.steps()
-        _holds_for(lambda: arm.steps() == before, 0.5, "the step count frozen while paused")
+        before = arm.sim_time_ns()
+        _holds_for(lambda: arm.sim_time_ns() == before, 0.5, "simulated time frozen while paused")
         page.get_by_label("Paused").uncheck()
         page.get_by_text("resumed", exact=True).wait_for(timeout=PAGE_TIMEOUT)
-        wait_until(lambda: arm.steps() > before + 100, 20.0, "the simulation running again")
+        wait_until(lambda: arm.sim_time_ns() > before + 100_000_000, 20.0, "the simulation running again")
 
 
 @pytest.mark.slow

@@ -34,6 +34,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .simulation import CommandStatus, Simulator
+from .stamps import NS_PER_SEC
 
 __all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "FELL_BEHIND_NS", "Counters", "Status", "simulator_status",
            "RateMeter", "HealthMonitor", "command_status_log", "plan_warnings"]
@@ -43,9 +44,8 @@ OK, WARN, ERROR = 0, 1, 2
 #: Wall seconds a lockstep sample may wait for its answer before the status says so (a
 #: healthy loop answers within milliseconds; the first answer takes up to ~0.2 s).
 WAIT_WARN_S = 0.5
-SECOND_NS = 1_000_000_000
 #: How long "fell behind real time" is reported after simulated time was last dropped.
-FELL_BEHIND_NS = 2 * SECOND_NS
+FELL_BEHIND_NS = 2 * NS_PER_SEC
 
 
 @dataclass(frozen=True)
@@ -134,7 +134,7 @@ class RateMeter:
     """Simulated seconds per wall second between two readings.
 
     >>> m = RateMeter()
-    >>> m.read(0, 0) is None, m.read(2 * SECOND_NS, SECOND_NS)
+    >>> m.read(0, 0) is None, m.read(2 * NS_PER_SEC, NS_PER_SEC)
     (True, 0.5)
     """
 

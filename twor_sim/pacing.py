@@ -30,11 +30,11 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
+from .stamps import NS_PER_SEC
 from .validation import InvalidValue, real_number
 
 __all__ = ["PublishSchedule", "Pacer", "Plan", "Timing", "FreeRunning", "Lockstep", "Hold"]
 
-SECOND_NS = 1_000_000_000
 #: Most simulated time run in one catch-up after a stall (real time); the rest is dropped.
 #: (At least two publish periods, when publishing is slower than that.)
 MAX_CATCH_UP = 0.25
@@ -80,7 +80,7 @@ class Pacer:
         if not (math.isfinite(real_time_factor) and real_time_factor > 0.0):
             raise ValueError(f"real_time_factor must be > 0 for pacing (got {real_time_factor})")
         speed = Fraction(physics_rate) * Fraction(real_time_factor)  # steps per wall second
-        self._num, self._den = speed.numerator, speed.denominator * 1_000_000_000
+        self._num, self._den = speed.numerator, speed.denominator * NS_PER_SEC
         self._max_lag_steps = max(1, math.ceil(max_lag * physics_rate))
         self._anchor_ns: int | None = None
         self._anchor_step = 0
@@ -202,9 +202,9 @@ class FreeRunning:
             if hold != Hold.PAUSED:
                 return Plan()
             if self._republish_at is None:
-                self._republish_at = now_ns + SECOND_NS
+                self._republish_at = now_ns + NS_PER_SEC
             elif now_ns >= self._republish_at:
-                self._republish_at = now_ns + SECOND_NS
+                self._republish_at = now_ns + NS_PER_SEC
                 return Plan(wake_ns=self._republish_at, republish=True)
             return Plan(wake_ns=self._republish_at)
         self._republish_at = None
@@ -268,11 +268,11 @@ class Lockstep:
     def retime(self, timing: Timing) -> None:
         self._schedule = timing.schedule
         self._rtf = timing.real_time_factor
-        self._timeout_ns = round(timing.lockstep_timeout * SECOND_NS)
+        self._timeout_ns = round(timing.lockstep_timeout * NS_PER_SEC)
         self._period_ns = 0  # wall time of a sample at real_time_factor (0: as fast as possible)
         if self._rtf > 0.0:
             period = self._schedule.steps_per_sample / Fraction(timing.physics_rate) / Fraction(self._rtf)
-            self._period_ns = math.ceil(period * SECOND_NS)
+            self._period_ns = math.ceil(period * NS_PER_SEC)
         self._free.retime(timing)
 
     @property

@@ -286,6 +286,10 @@ class Simulator:
     def time(self) -> float:
         return self.time_ns * 1e-9
 
+    def first_step_at(self, time_ns: int) -> int:
+        """The first step at or after simulated time ``time_ns`` (0 for times <= 0)."""
+        return max(0, -(-time_ns * self._ns_den // self._ns_num))  # ceil(time_ns / ns per step), exact
+
     def steps_to_ns(self, steps: int) -> int:
         q, r = divmod(steps * self._ns_num, self._ns_den)  # round(steps · 1e9 / rate), in integers
         return q + (2 * r > self._ns_den or (2 * r == self._ns_den and q % 2 == 1))

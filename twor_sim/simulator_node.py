@@ -30,6 +30,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from .diagnostics import diagnostic_array
+from .dynamics import ArmParams
 from .health import HealthMonitor, command_status_log, plan_warnings
 from .node_runtime import DEFAULT_QOS, CountedLock, run_node
 from .pacing import Hold, Plan
@@ -37,6 +38,7 @@ from .physics_thread import PhysicsThread
 from .ros_params import ConfigurationError, ParameterBinding
 from .simulation import CommandRejected, Simulator, StateDiverged
 from .simulator_params import SPECS, NodeConfig, build_config
+from .stamps import ns_to_sec_nanosec
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
@@ -94,14 +96,16 @@ class SimulatorNode(Node):
             self.start()
 
     # ----------------------------------------------------------------- read-only view
-    @property
-    def simulator(self) -> Simulator:
-        """The simulator (hold :attr:`lock` to read it consistently while running)."""
-        return self._sim
+    def state(self) -> tuple[int, tuple[float, float], tuple[float, float], tuple[float, float]]:
+        """(simulated time ns, θ, θ̇, torque of the last step) now, read consistently."""
+        with self._lock:
+            s = self._sim
+            return s.time_ns, s.positions, s.velocities, s.last_applied_effort
 
     @property
-    def lock(self) -> CountedLock:
-        return self._lock
+    def arm_params(self) -> ArmParams:
+        """The arm simulated now (``masses``, ``lengths``, ``gravity``)."""
+        return self._cfg.sim.params
 
     @property
     def failed(self) -> bool:
@@ -134,8 +138,8 @@ class SimulatorNode(Node):
             if time_ns is None:
                 self._limit_step = None
             else:
-                step = -(-time_ns * self._sim.config.physics_rate // 1_000_000_000)
-                self._limit_step = self._schedule.first_publish_step_at_or_after(max(int(step), 0))
+                step = self._sim.first_step_at(time_ns)
+                self._limit_step = self._schedule.first_publish_step_at_or_after(step)
             if was_held and self._held() is None:
                 self._mode.resume(time.monotonic_ns(), self._sim.steps)
             limit = None if self._limit_step is None else self._sim.steps_to_ns(self._limit_step)
@@ -241,7 +245,8 @@ class SimulatorNode(Node):
         """Publish the state and the torque of the step that led to it (lock held, or before start)."""
         sim, msg = self._sim, self._msg
         ns = self._start_ns + sim.time_ns
-        stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)  # 0.8 µs, not 5 µs via rclpy.time
+        sec, nanosec = ns_to_sec_nanosec(ns)
+        stamp = Time(sec=sec, nanosec=nanosec)  # 0.8 µs, not 5 µs via rclpy.time
         msg.header.stamp = stamp
         msg.position = list(sim.positions)
         msg.velocity = list(sim.velocities)

@@ -205,10 +205,8 @@ class Arm:
         self._check_names(self._names)
         # Sample 0 went out when the simulator was built, before anyone listened: it is the
         # simulator's initial state. (In lockstep it goes out again, until answered.)
-        with self._sim.lock:
-            s = self._sim.simulator
-            self._rows.append((self._sim.start_time_ns + s.time_ns, *s.positions, *s.velocities,
-                               *s.last_applied_effort))
+        t_ns, q, dq, tau = self._sim.state()
+        self._rows.append((self._sim.start_time_ns + t_ns, *q, *dq, *tau))
         self._helper = _Helper(self, self._context, self._lockstep)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._sim)
@@ -415,14 +413,12 @@ class Arm:
             rows = list(self._rows)
         stamps = np.array([r[0] for r in rows], dtype=np.int64) - self._sim.start_time_ns
         a = np.array([r[1:7] for r in rows], dtype=float).reshape(-1, 6)
-        with self._sim.lock:
-            params = self._sim.simulator.config.params
+        params = self._sim.arm_params
         return Trajectory(stamps * 1e-9, a[:, 0:2], a[:, 2:4], a[:, 4:6], params, stamps)
 
     def _state(self):
-        with self._sim.lock:
-            s = self._sim.simulator
-            return s.time_ns, np.array(s.positions), np.array(s.velocities)
+        t_ns, q, dq, _ = self._sim.state()
+        return t_ns, np.array(q), np.array(dq)
 
     @property
     def positions(self) -> np.ndarray:
