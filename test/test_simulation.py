@@ -207,7 +207,8 @@ def test_valid_command_types_are_accepted():
 
 
 def test_applied_torque_is_clamped_to_effort_limits():
-    cfg = SimConfig(params=PARAMS, initial_positions=(0.3, -0.5), effort_limits=(2.0, 3.0), command_timeout=0.0)
+    cfg = SimConfig(params=PARAMS, initial_positions=(0.3, -0.5), effort_limits=(2.0, 3.0),
+                    command_timeout=0.0)
     sim = Simulator(cfg)
     assert sim.set_command((10.0, -10.0)) == (2.0, -3.0)
     assert sim.applied_effort == (2.0, -3.0)
@@ -475,7 +476,8 @@ def test_reset_uses_reconfigured_initial_state():
 
 
 def test_reconfigure_valid_changes_take_effect():
-    cfg = SimConfig(params=PARAMS, initial_positions=(0.3, -0.5), effort_limits=(5.0, 5.0), command_timeout=0.0)
+    cfg = SimConfig(params=PARAMS, initial_positions=(0.3, -0.5), effort_limits=(5.0, 5.0),
+                    command_timeout=0.0)
     sim = Simulator(cfg)
     sim.set_command((4.0, -4.0))
     sim.step(100)
@@ -569,7 +571,8 @@ def test_reconfigure_refuses_anything_but_a_config_or_fields(args, kwargs):
 BAD_CONFIG = [
     ("physics_rate", 0.0), ("physics_rate", -1000.0), ("physics_rate", math.nan), ("physics_rate", math.inf),
     ("integrator", "euler"), ("integrator", ""), ("integrator", None),
-    ("initial_positions", (1.0,)), ("initial_positions", (1.0, 2.0, 3.0)), ("initial_positions", (math.nan, 0.0)),
+    ("initial_positions", (1.0,)), ("initial_positions", (1.0, 2.0, 3.0)),
+    ("initial_positions", (math.nan, 0.0)),
     ("initial_positions", (0.0, math.inf)), ("initial_positions", None), ("initial_positions", ("a", "b")),
     ("initial_velocities", (0.0, -math.inf)), ("initial_velocities", ()),
     ("damping", (-0.1, 0.0)), ("damping", (0.0, math.nan)), ("damping", (math.inf, 0.0)), ("damping", (1.0,)),
@@ -592,7 +595,8 @@ def test_simconfig_rejects_bad_values_naming_the_field(field, value):
 
 def test_simconfig_defaults_normalisation_and_frozen():
     c = SimConfig()
-    assert (c.physics_rate, c.integrator, c.command_timeout, c.wait_for_command) == (1000.0, "rk4", 0.5, False)
+    assert (c.physics_rate, c.integrator, c.command_timeout, c.wait_for_command) == (
+        1000.0, "rk4", 0.5, False)
     assert c.dt == 1e-3
     assert set(INTEGRATORS) >= {c.integrator}
     c = SimConfig(physics_rate=500, initial_positions=[1, 2], damping=np.array([0.1, 0.2]),
