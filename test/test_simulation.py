@@ -4,7 +4,7 @@ SimConfig validation, and the motion against an independent reference integratio
 from __future__ import annotations
 
 import math
-from dataclasses import FrozenInstanceError
+from dataclasses import FrozenInstanceError, replace
 from fractions import Fraction
 
 import numpy as np
@@ -207,7 +207,8 @@ def test_valid_command_types_are_accepted():
 
 
 def test_applied_torque_is_clamped_to_effort_limits():
-    cfg = SimConfig(params=PARAMS, initial_positions=(0.3, -0.5), effort_limits=(2.0, 3.0), command_timeout=0.0)
+    cfg = SimConfig(params=PARAMS, initial_positions=(0.3, -0.5), effort_limits=(2.0, 3.0),
+                    command_timeout=0.0)
     sim = Simulator(cfg)
     assert sim.set_command((10.0, -10.0)) == (2.0, -3.0)
     assert sim.applied_effort == (2.0, -3.0)
@@ -475,7 +476,8 @@ def test_reset_uses_reconfigured_initial_state():
 
 
 def test_reconfigure_valid_changes_take_effect():
-    cfg = SimConfig(params=PARAMS, initial_positions=(0.3, -0.5), effort_limits=(5.0, 5.0), command_timeout=0.0)
+    cfg = SimConfig(params=PARAMS, initial_positions=(0.3, -0.5), effort_limits=(5.0, 5.0),
+                    command_timeout=0.0)
     sim = Simulator(cfg)
     sim.set_command((4.0, -4.0))
     sim.step(100)
@@ -533,6 +535,35 @@ def test_physics_rate_change_is_refused_with_a_reason():
     with pytest.raises(ValueError, match="physics_rate"):
         sim.reconfigure(physics_rate=2000.0)
     assert sim.config.physics_rate == 1000.0
+    with pytest.raises(ValueError, match="physics_rate cannot change at run time"):
+        sim.reconfigure(SimConfig(physics_rate=2000.0))
+    assert sim.config.physics_rate == 1000.0
+
+
+def test_reconfigure_with_a_whole_config_equals_the_keyword_form():
+    a, b = _active_sim(command_timeout=0.5), _active_sim(command_timeout=0.5)
+    new = replace(a.config, params=ArmParams(2.0, 1.0, 0.5, 0.5), damping=(0.2, 0.1),
+                  effort_limits=(1.0, 1.0), integrator="symplectic_euler", initial_positions=(1.0, 0.0))
+    a.reconfigure(new)
+    b.reconfigure(params=new.params, damping=new.damping, effort_limits=new.effort_limits,
+                  integrator=new.integrator, initial_positions=new.initial_positions)
+    assert a.config == b.config == new
+    assert snapshot(a) == snapshot(b)
+    assert_same_future(a, b, n=300)
+
+
+@pytest.mark.parametrize("args, kwargs", [
+    ((SimConfig(),), dict(damping=(0.1, 0.1))),  # both forms at once
+    (("rk4",), {}),  # not a SimConfig
+    ((dict(integrator="rk4"),), {}),
+])
+def test_reconfigure_refuses_anything_but_a_config_or_fields(args, kwargs):
+    sim, twin = _active_sim(), _active_sim()
+    before = snapshot(sim)
+    with pytest.raises(TypeError):
+        sim.reconfigure(*args, **kwargs)
+    assert snapshot(sim) == before
+    assert_same_future(sim, twin, n=100)
 
 
 # ----------------------------------------------------------------------- SimConfig
@@ -540,7 +571,8 @@ def test_physics_rate_change_is_refused_with_a_reason():
 BAD_CONFIG = [
     ("physics_rate", 0.0), ("physics_rate", -1000.0), ("physics_rate", math.nan), ("physics_rate", math.inf),
     ("integrator", "euler"), ("integrator", ""), ("integrator", None),
-    ("initial_positions", (1.0,)), ("initial_positions", (1.0, 2.0, 3.0)), ("initial_positions", (math.nan, 0.0)),
+    ("initial_positions", (1.0,)), ("initial_positions", (1.0, 2.0, 3.0)),
+    ("initial_positions", (math.nan, 0.0)),
     ("initial_positions", (0.0, math.inf)), ("initial_positions", None), ("initial_positions", ("a", "b")),
     ("initial_velocities", (0.0, -math.inf)), ("initial_velocities", ()),
     ("damping", (-0.1, 0.0)), ("damping", (0.0, math.nan)), ("damping", (math.inf, 0.0)), ("damping", (1.0,)),
@@ -563,7 +595,8 @@ def test_simconfig_rejects_bad_values_naming_the_field(field, value):
 
 def test_simconfig_defaults_normalisation_and_frozen():
     c = SimConfig()
-    assert (c.physics_rate, c.integrator, c.command_timeout, c.wait_for_command) == (1000.0, "rk4", 0.5, False)
+    assert (c.physics_rate, c.integrator, c.command_timeout, c.wait_for_command) == (
+        1000.0, "rk4", 0.5, False)
     assert c.dt == 1e-3
     assert set(INTEGRATORS) >= {c.integrator}
     c = SimConfig(physics_rate=500, initial_positions=[1, 2], damping=np.array([0.1, 0.2]),
