@@ -15,7 +15,7 @@ CONFIG = yaml.safe_load((REPO / "config/twor_sim.yaml").read_text())
 
 
 def test_the_yaml_releases_the_arm_from_the_release_pose():
-    assert tuple(CONFIG["simulator"]["ros__parameters"]["initial_positions"]) == RELEASE_POSE
+    assert tuple(CONFIG["/**/simulator"]["ros__parameters"]["initial_positions"]) == RELEASE_POSE
 
 
 def test_the_cli_releases_the_arm_from_the_release_pose_by_default():
@@ -35,5 +35,6 @@ def test_every_yaml_key_is_a_declared_parameter(section, module):
     import importlib
 
     declared = {spec.name for spec in importlib.import_module(module).SPECS}
-    keys = set(CONFIG[section]["ros__parameters"]) | set(CONFIG["/**"]["ros__parameters"])
+    # Node sections are keyed /**/<node name>: they apply in any namespace (launch arms:=N).
+    keys = set(CONFIG[f"/**/{section}"]["ros__parameters"]) | set(CONFIG["/**"]["ros__parameters"])
     assert keys <= declared, keys - declared

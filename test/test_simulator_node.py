@@ -638,7 +638,7 @@ def test_the_shipped_configuration_starts_the_node_and_loads_again_at_run_time()
 
     path = REPO / "config/twor_sim.yaml"
     doc = yaml.safe_load(path.read_text())
-    values = {**doc["/**"]["ros__parameters"], **doc["simulator"]["ros__parameters"]}
+    values = {**doc["/**"]["ros__parameters"], **doc["/**/simulator"]["ros__parameters"]}
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=["--ros-args", "--params-file", str(path)])
     try:
