@@ -174,6 +174,10 @@ def test_arms_sharing_one_physics_thread_are_each_exact(ros_context, executor):
 
     from twor_sim.physics_thread import PhysicsThread
 
+    def own_threads():  # (another test's leftovers do not count)
+        return {t for t in threading.enumerate() if t.name == "twor_sim_physics"}
+
+    before = own_threads()
     physics = PhysicsThread(name="twor_sim_fleet_physics")
     arms = []
     try:
@@ -186,7 +190,7 @@ def test_arms_sharing_one_physics_thread_are_each_exact(ros_context, executor):
             for n in (sim, controller(ros_context, ns), node):
                 executor.add_node(n)
         physics.start()
-        assert not any(t.name == "twor_sim_physics" for t in threading.enumerate())
+        assert own_threads() <= before  # no thread of their own: they share one
         spin_until(executor, lambda: all(r.last_ns() - s.start_time_ns >= 2 * 10**9 for s, r in arms), 120.0,
                    "2 s simulated on every arm")
         for i, (sim, rec) in enumerate(arms):

@@ -5,10 +5,13 @@ wall time (``time.monotonic_ns``) of its next look, or None to wait until woken.
 thread ticks every member that is due or was woken (:meth:`PhysicsThread.wake`), then
 sleeps until the earliest next look. Members that want to go on at once (as fast as
 possible) are ticked round-robin, and between rounds the thread lets the rest of the
-process in (:meth:`_yield`): a callback waiting for a member's lock gets it now, and the
-GIL is released briefly every ``yield_ns`` of wall time so that a message that has
-arrived reaches its callback within about that long (otherwise only after CPython's 5 ms
-switch interval; a sleep costs ~0.1 ms, so not after every sample).
+process in (:meth:`_yield`): a callback waiting for a member's lock gets it now (a sleep
+hands over both the lock and the GIL; the lock alone is not fair). For the GIL alone the
+thread does not sleep: while it runs, CPython's switch interval is at most ``yield_ns``
+(:func:`sys.setswitchinterval`, 5 ms by default), so a thread that wants the GIL (the
+executor, when a message has arrived) gets it within about that long, and nothing is
+spent when nobody wants it. (Sleeping every 0.5 ms instead cost 40 % of the thread's time
+in fast mode: under load the kernel gives the core away at each sleep.)
 
 One thread per simulator by default (:class:`~twor_sim.simulator_node.SimulatorNode`
 makes its own); several simulators in one process can share one (``physics=`` in its
@@ -18,6 +21,7 @@ composing nodes in one container.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -25,8 +29,8 @@ from dataclasses import dataclass, field
 
 __all__ = ["PhysicsThread"]
 
-#: As fast as possible: longest wall time between two releases of the GIL to other threads.
-YIELD_NS = 500_000  # 5 ms (the switch interval) starved in-process subscribers: fast-mode stalls in CI
+#: As fast as possible: longest wall time another thread waits for the GIL (the switch interval).
+YIELD_NS = 500_000  # 5 ms (CPython's default) starved in-process subscribers: fast-mode stalls in CI
 
 
 @dataclass(eq=False)
@@ -48,7 +52,6 @@ class PhysicsThread:
         self._event = threading.Event()
         self._stop = threading.Event()
         self._yield_ns = yield_ns
-        self._next_yield_ns = 0
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     # ---------------------------------------------------------------------- members
@@ -79,6 +82,8 @@ class PhysicsThread:
     # ----------------------------------------------------------------------- thread
     def start(self) -> None:
         if not self._thread.is_alive():
+            if sys.getswitchinterval() > self._yield_ns * 1e-9:
+                sys.setswitchinterval(self._yield_ns * 1e-9)  # process-wide; only lowered, never raised
             self._thread.start()
 
     @property
@@ -119,7 +124,5 @@ class PhysicsThread:
                 self._yield()
 
     def _yield(self) -> None:
-        now = time.monotonic_ns()
-        if now >= self._next_yield_ns or any(m.waiting() for m in self._members):
+        if any(m.waiting() for m in self._members):
             time.sleep(0)
-            self._next_yield_ns = time.monotonic_ns() + self._yield_ns
