@@ -13,7 +13,7 @@ mass (zero rotational inertia).
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

@@ -225,7 +225,8 @@ def bench_realtime(logdir: Path, seconds: float) -> dict:
     data, cpu = _record_simulator(logdir, "realtime", params, seconds)
     stats = realtime_stats(data)
     floor = timer_floor(min(seconds, 5.0))
-    return {"params": params, "timer_floor": floor, "method": f"probe records {seconds:g} s after {WARMUP:g} s warm-up; "
+    return {"params": params, "timer_floor": floor,
+            "method": f"probe records {seconds:g} s after {WARMUP:g} s warm-up; "
             "simulated time from header stamps, wall time from DDS receive timestamps",
             "simulator_cpu_percent": cpu, **stats}
 
@@ -349,7 +350,8 @@ def bench_memory(logdir: Path, minutes: float) -> dict:
     with Processes(logdir) as ps:
         sim = ps.start_module("sim_memory", SIM, params)
         ctrl = ps.start_module("ctrl_memory", CTRL, {})
-        procs = {"simulator_node": psutil.Process(sim.pid), "gravity_compensation_node": psutil.Process(ctrl.pid)}
+        procs = {"simulator_node": psutil.Process(sim.pid),
+                 "gravity_compensation_node": psutil.Process(ctrl.pid)}
         time.sleep(WARMUP)
         t0 = time.monotonic()
         sim_cpu0 = _cpu_seconds(procs["simulator_node"])
@@ -367,7 +369,8 @@ def bench_memory(logdir: Path, minutes: float) -> dict:
     i_ref = int(np.argmin(np.abs(t - ref_at)))
     out = {"params": params, "minutes": minutes, "reference_at_s": float(t[i_ref]), "end_at_s": float(t[-1]),
            "method": (f"simulator_node (fast mode, /clock) and gravity_compensation_node in closed loop; "
-                      f"psutil RSS every {interval:g} s after {WARMUP:g} s; growth = RSS(end) / RSS(ref) - 1"),
+                      f"psutil RSS every {interval:g} s after {WARMUP:g} s; "
+                      "growth = RSS(end) / RSS(ref) - 1"),
            "simulator_cpu_percent": sim_cpu}
     for name in procs:
         rss = np.array(series[name], dtype=float)

@@ -187,7 +187,8 @@ def table(r: dict) -> list:
 
     c = r.get("node_cpu", {})
     if "simulator_node" in c:
-        sim, naive, ratio = c["simulator_node"]["cpu_percent"], c["naive_node"]["cpu_percent"], c["ratio_vs_naive"]
+        sim, naive = c["simulator_node"]["cpu_percent"], c["naive_node"]["cpu_percent"]
+        ratio = c["ratio_vs_naive"]
         row("simulator_node CPU at defaults (% of a core)", f"{sim:.1f}", f"naive node {naive:.1f}",
             f"{ratio:.3f} (1/{1 / ratio:.1f})" if ratio > 0 else "0", "≤ 5 and ≤ 1/8 of naive",
             sim <= 5.0 and ratio <= 1 / 8)
@@ -266,7 +267,8 @@ def table(r: dict) -> list:
             v = la[label]
             a, re_ = v["applied_ms"], v["reaction_ms"]
             pub = 1000.0 / v["params"].get("publish_rate", 100.0)
-            row(f"closed loop, {label}: state published → applied (ms)", f"p50 {a['p50']:.2f}, p99 {a['p99']:.2f}",
+            row(f"closed loop, {label}: state published → applied (ms)",
+                f"p50 {a['p50']:.2f}, p99 {a['p99']:.2f}",
                 f"publish period {pub:g}", f"{a['p50'] / pub:.2f}×", "reported")
             row("  state published → command published (ms)", f"p50 {re_['p50']:.2f}, p99 {re_['p99']:.2f}",
                 f"{v['commands']} commands, {v['superseded_commands']} superseded", "—", "reported")
@@ -357,7 +359,8 @@ def main(argv=None) -> int:
                     help=f"fleet: ways of hosting the arms (default all: {','.join(nodes.FLEET_MODES)})")
     ap.add_argument("--output", type=Path, default=HERE / "results.json", help="JSON file to write")
     ap.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
-                    help="before each part, wait up to S seconds for the machine to be idle (shared machines)")
+                    help="before each part, wait up to S seconds for the machine to be idle "
+                         "(shared machines)")
     ap.add_argument("--markdown", action="store_true", help="also print the table as Markdown")
     ap.add_argument("--results-md", type=Path, default=None,
                     help="also write the table, with the machine and the command, to this Markdown file "

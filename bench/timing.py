@@ -11,7 +11,7 @@ from __future__ import annotations
 import gc
 import statistics
 import time
-from typing import Callable, Dict
+from collections.abc import Callable
 
 __all__ = ["calibrate", "interleaved", "summary"]
 
@@ -40,13 +40,13 @@ def calibrate(fn: Callable[[int], None], seconds: float, minimum: int = 3) -> in
         n *= 4
 
 
-def interleaved(loops: Dict[str, Callable[[int], None]], seconds: float, rounds: int) -> Dict[str, list]:
+def interleaved(loops: dict[str, Callable[[int], None]], seconds: float, rounds: int) -> dict[str, list]:
     """Seconds per iteration of each loop, ``rounds`` samples each, taken round-robin.
 
     ``loops[name](n)`` runs n iterations. Each sample lasts about ``seconds``.
     """
     counts = {name: calibrate(fn, seconds) for name, fn in loops.items()}
-    samples: Dict[str, list] = {name: [] for name in loops}
+    samples: dict[str, list] = {name: [] for name in loops}
     for _ in range(rounds):
         for name, fn in loops.items():
             samples[name].append(_timed(fn, counts[name]))

@@ -9,9 +9,9 @@ controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, the views showing ``
 * ``gravity_compensation`` (:class:`~twor_sim.gravity_compensation_node.GravityCompensationNode`),
 * ``viewer`` (:class:`~twor_sim.viewer_node.ViewerNode`): the arm in a browser at the URL
   it prints (http://127.0.0.1:8080/ unless ``--port``; ``--no-viewer`` leaves it out),
-* ``twor_sim_monitor`` (:class:`~twor_sim.monitor_node.MonitorNode`), which prints t, θ1, θ2, θ̇1, θ̇2, the applied τ and the total
-  energy a few times per second: one line rewritten in place on a terminal, plain lines
-  otherwise (a pipe, a log file).
+* ``twor_sim_monitor`` (:class:`~twor_sim.monitor_node.MonitorNode`), which prints t, θ1,
+  θ2, θ̇1, θ̇2, the applied τ and the total energy a few times per second: one line
+  rewritten in place on a terminal, plain lines otherwise (a pipe, a log file).
 
 All of them read ``config/twor_sim.yaml`` (the source tree's, else the installed package's,
 or ``--config``), so they share one robot model. Other nodes can join: publish torques on
@@ -19,8 +19,8 @@ or ``--config``), so they share one robot model. Other nodes can join: publish t
 parameters with ``ros2 param set /gravity_compensation kp "[20.0, 10.0]"``.
 
 Networking follows the ROS environment (``make run`` sets ROS_AUTOMATIC_DISCOVERY_RANGE=
-LOCALHOST and its own ROS_DOMAIN_ID; elsewhere the ROS defaults apply). Ctrl-C or SIGTERM stops cleanly (exit status 0); invalid parameters
-exit with status 2 and the reason.
+LOCALHOST and its own ROS_DOMAIN_ID; elsewhere the ROS defaults apply). Ctrl-C or SIGTERM
+stops cleanly (exit status 0); invalid parameters exit with status 2 and the reason.
 """
 
 from __future__ import annotations
@@ -75,7 +75,8 @@ def _parse_args(argv):
     ap.add_argument("--port", type=int, default=8080,
                     help="the browser view's port (default: 8080; if taken, the next free one)")
     ap.add_argument("--lockstep", action="store_true",
-                    help="run the simulator in lockstep: it waits for the controller's answer to every sample")
+                    help="run the simulator in lockstep: it waits for the controller's answer to every "
+                         "sample")
     args = ap.parse_args(argv)
     if args.arms < 1:
         ap.error("--arms must be >= 1")
@@ -136,14 +137,16 @@ def main(argv=None) -> int:
     print(f"twor_sim demo: simulator + {args.controller.replace('_', ' ')} "
           f"({'config ' + str(config) if config else 'no config file found: defaults'}; "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
-          f"discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')}). Ctrl-C stops.", file=out, flush=True)
+          f"discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')}). "
+          "Ctrl-C stops.", file=out, flush=True)
     if args.controller == "computed_torque":
         print("The computed-torque controller follows a quintic move out and back, repeated "
               "(joint_trajectory from twor_sim_demo_trajectory; ~/desired has theta_d).",
               file=out, flush=True)
     elif args.push:
-        print(f"At t = {PUSH_START:g} s a feed-forward push of {list(args.push)} N*m for {PUSH_LENGTH:g} s sets "
-              "the weightless arm moving; it then coasts (no gravity, no damping).", file=out, flush=True)
+        print(f"At t = {PUSH_START:g} s a feed-forward push of {list(args.push)} N*m for "
+              f"{PUSH_LENGTH:g} s sets the weightless arm moving; it then coasts (no gravity, no damping).",
+              file=out, flush=True)
     else:
         print("The controller holds the arm where it is released (tau = G(theta)). Push it with --push 2 0, "
               "or publish torques on feedforward_efforts.", file=out, flush=True)
@@ -178,7 +181,8 @@ def main(argv=None) -> int:
         for n in nodes:
             executor.add_node(n)
         deadline = None if not args.duration else time.monotonic() + args.duration
-        spin_until_shutdown(executor, 0.05, until=lambda: deadline is not None and time.monotonic() >= deadline)
+        spin_until_shutdown(executor, 0.05,
+                            until=lambda: deadline is not None and time.monotonic() >= deadline)
     except ConfigurationError as e:
         print(f"[twor_sim demo] invalid configuration: {e}", file=sys.stderr)
         status = 2
