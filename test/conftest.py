@@ -114,6 +114,33 @@ def installed_env(prefix: Path) -> dict:
     return env
 
 
+@pytest.fixture
+def start_installed(colcon_install, tmp_path):
+    """``start_installed(executable, *params)`` runs an installed executable as ``ros2 run``
+    would, with ``-p`` for each ``name:=value`` (``__ns:=/x`` is a remap); every process
+    still running after the test is killed by its pid."""
+    import subprocess
+
+    procs: list = []
+    env = installed_env(colcon_install)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"]
+
+    def start(executable: str, *params: str):
+        cmd = [str(colcon_install / "lib" / "twor_sim" / executable), "--ros-args"]
+        for p in params:
+            cmd += ["-r", p] if p.startswith("__ns:=") else ["-p", p]
+        proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate(timeout=20.0)
+
+
 def stop_cleanly(proc, sig=None, timeout: float = 20.0, name: str = "process") -> tuple[str, str]:
     """Send ``sig`` (default SIGINT) to a ``subprocess.Popen`` started with text pipes and
     assert it exits cleanly: within ``timeout`` s, status 0, no traceback. Returns

@@ -28,7 +28,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from conftest import installed_env, spin_until, stop_cleanly  # noqa: E402
+from conftest import spin_until, stop_cleanly  # noqa: E402
 from oracles import expected_effort  # noqa: E402
 from twor_sim.dynamics import ArmParams  # noqa: E402
 
@@ -43,27 +43,9 @@ ARM = ArmParams(1.0, 1.0, 1.0, 1.0)
 
 
 @pytest.fixture
-def start(colcon_install, tmp_path):
-    """``start(executable, *params)`` runs an installed executable with ``-p`` for each
-    ``name:=value``; every process still running after the test is killed by its pid."""
-    procs: list[subprocess.Popen] = []
-    env = installed_env(colcon_install)
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"]
-
-    def run(executable: str, *params: str) -> subprocess.Popen:
-        cmd = [str(colcon_install / "lib" / "twor_sim" / executable), "--ros-args"]
-        for p in params:
-            cmd += ["-p", p]
-        proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdin=subprocess.DEVNULL,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        procs.append(proc)
-        return proc
-
-    yield run
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-        proc.communicate(timeout=EXIT_TIMEOUT)
+def start(start_installed):
+    """``start(executable, *params)``: conftest's ``start_installed``."""
+    return start_installed
 
 
 class Observer:

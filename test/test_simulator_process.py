@@ -21,7 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from conftest import installed_env, spin_until, stop_cleanly  # noqa: E402
+from conftest import spin_until, stop_cleanly  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
@@ -30,28 +30,10 @@ EXIT_TIMEOUT = 10.0
 
 
 @pytest.fixture
-def launch(colcon_install, tmp_path):
+def launch(start_installed):
     """``launch(*params)`` starts the installed simulator_node with ``-p`` for each
-    ``name:=value``; every process started is killed (by its pid) after the test."""
-    procs: list[subprocess.Popen] = []
-    exe = colcon_install / "lib" / "twor_sim" / "simulator_node"
-    env = installed_env(colcon_install)
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"]
-
-    def start(*params: str) -> subprocess.Popen:
-        cmd = [str(exe), "--ros-args"]
-        for p in params:
-            cmd += ["-p", p]
-        proc = subprocess.Popen(cmd, env=env, cwd=tmp_path, stdin=subprocess.DEVNULL,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        procs.append(proc)
-        return proc
-
-    yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-        proc.communicate(timeout=EXIT_TIMEOUT)
+    ``name:=value`` (conftest's ``start_installed``)."""
+    return lambda *params: start_installed("simulator_node", *params)
 
 
 class Listener:
