@@ -97,8 +97,10 @@ class PhysicsThread:
             self._thread.join(timeout)
 
     def _run(self) -> None:
-        while not self._stop.is_set():
+        while True:
             self._event.clear()  # before looking: a wake from now on ends the wait below
+            if self._stop.is_set():  # (checked after the clear: a stop between the two is not lost)
+                return
             now = time.monotonic_ns()
             soonest = None
             for m in self._members:
