@@ -34,6 +34,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from twor_sim.demo import find_config
+from twor_sim.node_runtime import spin_until_shutdown
 
 
 def arm_namespace(k: int, arms: int) -> str:
@@ -61,13 +62,9 @@ def host(args) -> int:
         executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)
+        spin_until_shutdown(executor)  # (twor_sim's own: a context going down mid-wait is an exit)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception:
-        if rclpy.ok():
-            raise
     finally:
         for n in reversed(nodes):
             n.destroy_node()

@@ -40,7 +40,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from twor_sim.node_runtime import DEFAULT_QOS
+from twor_sim.node_runtime import DEFAULT_QOS, spin_until_shutdown
 from twor_sim.simulation import SimConfig, Simulator
 
 PUBLISH_RATE = 100.0  # the simulator's default
@@ -173,13 +173,9 @@ def main(argv=None) -> int:
             result = _measure_ping(executor, nodes[-1], args.seconds, args.warmup, args.wait)
             args.out.write_text(json.dumps(result))
             return 0
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)
+        spin_until_shutdown(executor)  # (twor_sim's own: a context going down mid-wait is an exit)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception:
-        if rclpy.ok():
-            raise
     finally:
         for n in nodes:
             n.destroy_node()
