@@ -12,7 +12,7 @@ ARGS ?=
 
 # The main job: simulator + gravity-compensation controller, arm state shown live; Ctrl-C stops.
 run: $(VENV)/.run-stamp
-	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(PY) -m twor_sim.demo $(ARGS)
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(PY) -m twor_sim.ros.demo $(ARGS)
 
 # The whole test suite (core, nodes in-process and out of process, colcon packaging).
 test: $(VENV)/.test-stamp

@@ -24,10 +24,10 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "simulator_node = twor_sim.simulator_node:main",
-            "gravity_compensation_node = twor_sim.gravity_compensation_node:main",
-            "computed_torque_node = twor_sim.computed_torque_node:main",
-            "viewer_node = twor_sim.viewer_node:main",
+            "simulator_node = twor_sim.ros.simulator_node:main",
+            "gravity_compensation_node = twor_sim.ros.gravity_compensation_node:main",
+            "computed_torque_node = twor_sim.ros.computed_torque_node:main",
+            "viewer_node = twor_sim.ros.viewer_node:main",
         ],
         # The testing kit's fixture twor_arm (twor_sim.testing), for users' own tests.
         "pytest11": ["twor_sim = twor_sim.testing"],

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from twor_sim.dynamics import ARRAY, ArmParams
-from twor_sim.integrators import make_stepper
-from twor_sim.simulation import SimConfig, Simulator
+from twor_sim.model.dynamics import ARRAY, ArmParams
+from twor_sim.model.integrators import make_stepper
+from twor_sim.sim.simulation import SimConfig, Simulator
 
 from . import models
 from .timing import interleaved, summary

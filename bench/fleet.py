@@ -8,7 +8,7 @@
 every node reading config/twor_sim.yaml (as ``ros2 launch ... arms:=N`` and
 ``make run ARGS="--arms N"`` configure them). Each SimulatorNode runs its own physics
 thread (as simulator_node does by default), or with ``--shared-physics`` all share one
-:class:`~twor_sim.physics_thread.PhysicsThread` (``SimulatorNode(physics=...)``): the
+:class:`~twor_sim.sim.physics_thread.PhysicsThread` (``SimulatorNode(physics=...)``): the
 lever the issue names, one thread for all arms instead of one per arm.
 
 ``probe`` measures the fleet from outside while perturbing it as little as it can: it
@@ -33,8 +33,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from twor_sim.demo import find_config
-from twor_sim.node_runtime import spin_until_shutdown
+from twor_sim.ros.demo import find_config
+from twor_sim.ros.runtime import spin_until_shutdown
 
 
 def arm_namespace(k: int, arms: int) -> str:
@@ -43,9 +43,9 @@ def arm_namespace(k: int, arms: int) -> str:
 
 
 def host(args) -> int:
-    from twor_sim.gravity_compensation_node import GravityCompensationNode
-    from twor_sim.physics_thread import PhysicsThread
-    from twor_sim.simulator_node import SimulatorNode
+    from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
+    from twor_sim.ros.simulator_node import SimulatorNode
+    from twor_sim.sim.physics_thread import PhysicsThread
 
     rclpy.init(args=["--ros-args", "--params-file", str(find_config())])
     nodes = []

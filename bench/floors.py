@@ -10,7 +10,7 @@ same run so that every figure can be shown as a ratio to its floor.
 * ``cpu``: an rclpy timer at the simulator's default publish rate (100 Hz) publishing a
   JointState filled as the simulator fills it, spun by a SingleThreadedExecutor, nothing
   else: what any rclpy node publishing at that rate costs here.
-* ``fast``: one thread running :class:`~twor_sim.simulation.Simulator` one sample (10 steps
+* ``fast``: one thread running :class:`~twor_sim.sim.simulation.Simulator` one sample (10 steps
   at the defaults) at a time and publishing joint_states and /clock after each, back to
   back, with no executor, no lock and no yields: what fast mode would reach if the node
   cost nothing beyond stepping and publishing.
@@ -40,8 +40,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from twor_sim.node_runtime import DEFAULT_QOS, spin_until_shutdown
-from twor_sim.simulation import SimConfig, Simulator
+from twor_sim.ros.runtime import DEFAULT_QOS, spin_until_shutdown
+from twor_sim.sim.simulation import SimConfig, Simulator
 
 PUBLISH_RATE = 100.0  # the simulator's default
 SAMPLE_STEPS = 10  # physics_rate 1000 / publish_rate 100: steps per sample

@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from twor_sim.dynamics import ArmParams
+from twor_sim.model.dynamics import ArmParams
 
 __all__ = ["POINT_INERTIA", "mujoco_xml", "mujoco_arm", "pinocchio_arm", "pinocchio_rk4", "max_deviation"]
 
@@ -105,7 +105,7 @@ def pinocchio_rk4(p: ArmParams, dt: float) -> Callable:
 def max_deviation(p: ArmParams, dt: float, state, tau, steps: int) -> dict:
     """Largest |Δθ| (rad) and |Δθ̇| (rad/s) between twor_sim's RK4 and each competitor over
     ``steps`` steps from ``state`` under constant torque ``tau``."""
-    from twor_sim.integrators import make_stepper
+    from twor_sim.model.integrators import make_stepper
 
     step = make_stepper("rk4", p, dt)
     s = tuple(float(x) for x in state)

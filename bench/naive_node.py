@@ -1,6 +1,6 @@
 """The naive baseline simulator node: what one writes first, and what the real node must beat.
 
-One RK4 step (twor_sim's own :class:`~twor_sim.simulation.Simulator`, so the physics costs
+One RK4 step (twor_sim's own :class:`~twor_sim.sim.simulation.Simulator`, so the physics costs
 the same) per tick of a 1 kHz wall timer, a fresh JointState stamped with ``clock.now()``
 every 10th tick (100 Hz), spun by a SingleThreadedExecutor. Same topics as
 ``simulator_node``. Run: ``python -m bench.naive_node`` (no parameters).
@@ -12,7 +12,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from twor_sim.simulation import CommandRejected, SimConfig, Simulator
+from twor_sim.sim.simulation import CommandRejected, SimConfig, Simulator
 
 
 class NaiveSimulator(Node):

@@ -35,8 +35,8 @@ __all__ = ["nodes_available", "bench_node_cpu", "bench_realtime", "bench_fast", 
            "bench_memory", "bench_lockstep", "bench_fleet", "lockstep_available", "realtime_stats",
            "latency_stats", "fleet_verdict"]
 
-SIM = "twor_sim.simulator_node"
-CTRL = "twor_sim.gravity_compensation_node"
+SIM = "twor_sim.ros.simulator_node"
+CTRL = "twor_sim.ros.gravity_compensation_node"
 NAIVE = "bench.naive_node"
 PROBE = "bench.probe"
 FLOORS = "bench.floors"
@@ -386,7 +386,7 @@ def bench_memory(logdir: Path, minutes: float) -> dict:
 
 def lockstep_available() -> bool:
     """True once the simulator declares the ``lockstep`` parameter (interface.md "Lockstep")."""
-    from twor_sim.simulator_params import SPECS
+    from twor_sim.ros.simulator_params import SPECS
 
     return any(spec.name == "lockstep" for spec in SPECS)
 
@@ -466,8 +466,8 @@ def _fleet_expectation():
     the torque its controller applies there."""
     import yaml
 
-    from twor_sim.demo import find_config
-    from twor_sim.dynamics import ArmParams, gravity
+    from twor_sim.model.dynamics import ArmParams, gravity
+    from twor_sim.ros.demo import find_config
 
     cfg = yaml.safe_load(find_config().read_text())
     model = cfg["/**"]["ros__parameters"]
@@ -501,7 +501,7 @@ def fleet_verdict(per_arm: list, pose, g) -> dict:
 
 def _fleet_run(logdir: Path, mode: str, arms: int, seconds: float) -> dict:
     psutil = _psutil()
-    from twor_sim.demo import find_config
+    from twor_sim.ros.demo import find_config
 
     config = str(find_config())
     tag = f"fleet_{mode}_{arms}"

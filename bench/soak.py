@@ -85,8 +85,8 @@ def soak(minutes: float, window_min: float, warmup_s: float, logdir: Path) -> di
     rows, levels = [], {}
     try:
         with Processes(logdir) as ps:
-            ctl = ps.start_module("controller", "twor_sim.gravity_compensation_node", CTL)
-            sim = ps.start_module("simulator", "twor_sim.simulator_node", SIM)
+            ctl = ps.start_module("controller", "twor_sim.ros.gravity_compensation_node", CTL)
+            sim = ps.start_module("simulator", "twor_sim.ros.simulator_node", SIM)
             procs = {"simulator": psutil.Process(sim.pid), "controller": psutil.Process(ctl.pid)}
             t_start = time.monotonic()
             next_sample, next_target, k = t_start, t_start + 30.0, 0

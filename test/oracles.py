@@ -1,6 +1,6 @@
 """Independent oracles for the 2R arm's dynamics, used by the core tests.
 
-Neither oracle reads a formula from :mod:`twor_sim.dynamics`; both start from the physics
+Neither oracle reads a formula from :mod:`twor_sim.model.dynamics`; both start from the physics
 as stated in shared/design/dynamics.md (point masses at the link ends, gravity along −y of
 the base frame):
 

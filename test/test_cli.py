@@ -22,7 +22,7 @@ def test_release_table_matches_reference_and_conserves_energy():
     assert out.returncode == 0, out.stderr
     rows = [list(map(float, line.split())) for line in out.stdout.splitlines()[1:]]
     assert [r[0] for r in rows] == [0.0, 0.5, 1.0]
-    from twor_sim.dynamics import ArmParams  # only for the parameter values
+    from twor_sim.model.dynamics import ArmParams  # only for the parameter values
     arm = PinocchioArm(ArmParams(1.0, 1.0, 1.0, 1.0, 9.81))
     ref = rk4_reference(arm.accel(), (0.3, -0.5, 0.0, 0.0), 1e-3, 1000)
     for row, k in zip(rows, (0, 500, 1000)):

@@ -10,8 +10,8 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from twor_sim.dynamics import ArmParams
-from twor_sim.simulation import MAX_SPEED, CommandRejected, SimConfig, Simulator, StateDiverged
+from twor_sim.model.dynamics import ArmParams
+from twor_sim.sim.simulation import MAX_SPEED, CommandRejected, SimConfig, Simulator, StateDiverged
 from twor_sim.validation import InvalidValue
 
 SPECIAL = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, 1e300, 0.0]
@@ -88,7 +88,13 @@ CONTROL_VALUE = st.one_of(st.sampled_from(SPECIAL + [-1e308, 1.7976931348623157e
 def test_the_control_law_answers_finite_or_refuses_with_a_reason(names, pos, vel, kp, kd, ff):
     """Any JointState arrays and feed-forward: a finite command, or Rejected with a reason
     (never another exception: the node would die of it; 1e308 + 1e308 once did in cos)."""
-    from twor_sim.control import ControlConfig, Rejected, control_effort, match_joints, validate_feedforward
+    from twor_sim.control.laws import (
+        ControlConfig,
+        Rejected,
+        control_effort,
+        match_joints,
+        validate_feedforward,
+    )
 
     cfg = ControlConfig(ArmParams(1.0, 1.0, 1.0, 1.0), kp=kp, kd=kd, target_positions=(0.1, 0.2))
     try:
@@ -106,7 +112,7 @@ def test_the_control_law_answers_finite_or_refuses_with_a_reason(names, pos, vel
 def test_computed_torque_answers_finite_or_refuses_with_a_reason(q, dq, desired):
     """The computed-torque law on any state (match_joints lets only finite ones through,
     but 1e308 + 1e308 overflows inside cos): finite and clamped, or Rejected."""
-    from twor_sim.control import ComputedTorqueConfig, Desired, Rejected, computed_torque
+    from twor_sim.control.laws import ComputedTorqueConfig, Desired, Rejected, computed_torque
 
     if not all(math.isfinite(x) for x in (*q, *dq)):
         return  # (refused before: match_joints)

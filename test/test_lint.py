@@ -15,13 +15,28 @@ def test_ruff_finds_nothing():
     assert out.returncode == 0, f"`ruff check .` (`--fix` mends some):\n{out.stdout}{out.stderr}"
 
 
-CORE = ["dynamics", "integrators", "simulation", "pacing", "physics_thread", "control", "trajectory",
-        "validation", "health", "stamps", "defaults", "urdf", "cli", "kinematics", "view", "plotting"]
+# The ROS-free core is a rule about folders: every module below these (and the shared basics
+# at the package's top level) imports without rclpy.
+CORE_FOLDERS = ("model", "sim", "control", "view")
+TOP_LEVEL_CORE = ("validation", "stamps", "defaults", "cli", "urdf")
+
+
+def core_modules() -> list[str]:
+    pkg = REPO / "twor_sim"
+    mods = [f"twor_sim.{m}" for m in TOP_LEVEL_CORE]
+    for folder in CORE_FOLDERS:
+        for f in sorted((pkg / folder).rglob("*.py")):
+            rel = f.relative_to(pkg).with_suffix("")
+            parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+            mods.append("twor_sim." + ".".join(parts))
+    return mods
 
 
 def test_the_core_imports_no_ros():
-    """The README's architecture: these modules are the ROS-free core."""
-    code = ("import sys; " + "; ".join(f"import twor_sim.{m}" for m in CORE) +
+    """model/, sim/, control/, view/ and the shared basics are the ROS-free core."""
+    mods = core_modules()
+    assert len(mods) > len(TOP_LEVEL_CORE) + len(CORE_FOLDERS)
+    code = ("import sys; " + "; ".join(f"import {m}" for m in mods) +
             "; print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces')))")
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60,
                          check=True)

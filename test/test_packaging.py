@@ -45,7 +45,7 @@ def test_installed_python_package_is_importable_without_the_repo(colcon_install)
     from conftest import installed_env
 
     env = installed_env(colcon_install)
-    out = subprocess.run([sys.executable, "-c", "import twor_sim.dynamics as d; print(d.__file__)"],
+    out = subprocess.run([sys.executable, "-c", "import twor_sim.model.dynamics as d; print(d.__file__)"],
                          cwd="/", env=env, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert str(colcon_install) in out.stdout

@@ -13,9 +13,9 @@ import sys
 import numpy as np
 import pytest
 
-from twor_sim.control import ControlConfig, Rejected, validate_feedforward
-from twor_sim.dynamics import ArmParams
-from twor_sim.simulation import CommandRejected, SimConfig, Simulator
+from twor_sim.control.laws import ControlConfig, Rejected, validate_feedforward
+from twor_sim.model.dynamics import ArmParams
+from twor_sim.sim.simulation import CommandRejected, SimConfig, Simulator
 from twor_sim.validation import (
     InvalidValue,
     is_real,
@@ -211,7 +211,7 @@ def test_one_of_names_the_field_and_lists_the_choices(value):
 
 
 def test_make_stepper_refuses_through_the_same_rules():
-    from twor_sim.integrators import make_stepper
+    from twor_sim.model.integrators import make_stepper
 
     arm = ArmParams(1.0, 1.0, 1.0, 1.0)
     for kwargs, field, problem in [
@@ -261,7 +261,7 @@ def test_control_config_errors_read_as_parameters():
 
 
 def test_validation_needs_no_ros():
-    code = ("import sys, twor_sim.validation, twor_sim.simulation, twor_sim.control; "
+    code = ("import sys, twor_sim.validation, twor_sim.sim.simulation, twor_sim.control.laws; "
             "print(any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -55,9 +55,9 @@ def viewer_screenshot() -> None:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from twor_sim.gravity_compensation_node import GravityCompensationNode
-    from twor_sim.simulator_node import SimulatorNode
-    from twor_sim.viewer_node import ViewerNode
+    from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
+    from twor_sim.ros.simulator_node import SimulatorNode
+    from twor_sim.ros.viewer_node import ViewerNode
 
     rclpy.init()
     nodes = [SimulatorNode(parameter_overrides=[Parameter("initial_positions", value=[0.3, -0.5]),

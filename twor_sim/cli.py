@@ -17,9 +17,9 @@ import math
 import sys
 
 from .defaults import RELEASE_POSE
-from .dynamics import ArmParams
-from .integrators import INTEGRATORS
-from .simulation import SimConfig, Simulator
+from .model.dynamics import ArmParams
+from .model.integrators import INTEGRATORS
+from .sim.simulation import SimConfig, Simulator
 
 PLOT_INTERVAL = 0.01  # s of simulated time between the samples of a --plot figure
 
@@ -68,7 +68,7 @@ def main(argv=None) -> int:
             break
         sim.step(min(chunk, total - sim.steps))
     if args.plot:
-        from .plotting import plot_trajectory
+        from .view.plotting import plot_trajectory
 
         try:
             import matplotlib  # noqa: F401

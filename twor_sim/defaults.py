@@ -1,10 +1,10 @@
 """Defaults that several entry points share, each written once (no ROS import).
 
 :data:`RELEASE_POSE` is the pose the arm is released from by ``make run`` (the
-``simulator``'s ``initial_positions`` in config/twor_sim.yaml, and :mod:`twor_sim.demo`
+``simulator``'s ``initial_positions`` in config/twor_sim.yaml, and :mod:`twor_sim.ros.demo`
 without a configuration file) and by ``python -m twor_sim`` (:mod:`twor_sim.cli`). It is
 not the simulator's own default (``initial_positions`` [0, 0]: :class:`SimConfig
-<twor_sim.simulation.SimConfig>`), which is a plain starting point; this one shows the arm
+<twor_sim.sim.simulation.SimConfig>`), which is a plain starting point; this one shows the arm
 bent, away from any singular or symmetric pose. test/test_config.py holds the YAML to it.
 
 >>> RELEASE_POSE

@@ -2,7 +2,7 @@
 executor thread, the ``simulator`` node, a helper node (``arm.node``) and the user's nodes.
 
 How ``run(seconds)`` is exact. Between runs the simulator holds at a run limit
-(:meth:`SimulatorNode.run_until <twor_sim.simulator_node.SimulatorNode.run_until>`): time
+(:meth:`SimulatorNode.run_until <twor_sim.ros.simulator_node.SimulatorNode.run_until>`): time
 stands still, nothing is republished, and in lockstep a pending answer waits there. A run
 moves the limit ``seconds`` on (rounded up to a sample boundary) and returns once the
 sample at the limit has been recorded. In lockstep (the default) every sample on the way
@@ -42,9 +42,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ..dynamics import ArmParams
-from ..node_runtime import DEFAULT_QOS
-from ..simulator_node import SimulatorNode
+from ..model.dynamics import ArmParams
+from ..ros.runtime import DEFAULT_QOS
+from ..ros.simulator_node import SimulatorNode
 from ..stamps import stamp_to_ns
 from ..validation import parameter_message, torque_pair
 from . import DomainClaim, claim_domain_id
@@ -102,8 +102,8 @@ class Trajectory:
 
     def plot(self, path, title: str | None = None):
         """Save θ, θ̇, τ and the energy against t to ``path`` (matplotlib, imported now):
-        :func:`twor_sim.plotting.plot_trajectory`."""
-        from ..plotting import plot_trajectory
+        :func:`twor_sim.view.plotting.plot_trajectory`."""
+        from ..view.plotting import plot_trajectory
 
         return plot_trajectory(path, self.t, self.positions, self.velocities, self.efforts, self.params,
                                title=title)

@@ -1,0 +1,186 @@
+"""Faults and signals on the installed executables, out of process (issue 11).
+
+* Two signals 20 ms apart (a double Ctrl-C, or ``ros2 launch`` forwarding one more): the
+  second arrives during shutdown and is ignored; status 0, no traceback.
+* The controller SIGKILLed and restarted under a running simulator: the torque drops to 0
+  after ``command_timeout``, and the restarted controller brings the arm back to its target.
+* The simulator SIGKILLed and restarted under a running controller: the controller answers
+  the new simulator at once, and the arm settles at the target again.
+
+The executables come from a real ``colcon build`` (conftest.colcon_install) and run as
+``ros2 run`` would (conftest.installed_env); the test listens in-process on the same
+LOCALHOST domain. Waits are on conditions, with deadlines.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import time
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from conftest import spin_until, stop_cleanly  # noqa: E402
+from oracles import expected_effort  # noqa: E402
+from twor_sim.model.dynamics import ArmParams  # noqa: E402
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+
+START_TIMEOUT = 30.0  # s: a cold Python + rclpy start on a loaded 2-core machine
+EXIT_TIMEOUT = 20.0
+SETTLE_TIMEOUT = 60.0  # s of wall time for ~4 s of simulated settling, on a loaded machine
+TARGET = (0.8, 0.2)
+GAINS = ["kp:=[20.0,10.0]", "kd:=[20.0,5.0]", f"target_positions:=[{TARGET[0]},{TARGET[1]}]"]
+ARM = ArmParams(1.0, 1.0, 1.0, 1.0)
+
+
+@pytest.fixture
+def start(start_installed):
+    """``start(executable, *params)``: conftest's ``start_installed``."""
+    return start_installed
+
+
+class Observer:
+    """The test's node: records joint_states and effort_commands, can publish either."""
+
+    def __init__(self, ros_context, executor):
+        self.node = Node("fault_test_observer", context=ros_context)
+        executor.add_node(self.node)
+        self.executor = executor
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.states: list[JointState] = []
+        self.commands: list[list[float]] = []
+        self.node.create_subscription(JointState, "joint_states", self.states.append, qos)
+        self.node.create_subscription(Float64MultiArray, "effort_commands",
+                                      lambda m: self.commands.append(list(m.data)), qos)
+        self.js_pub = self.node.create_publisher(JointState, "joint_states", 10)
+
+    def wait_for(self, predicate, timeout, what, alive=()):
+        """Spin until ``predicate()``; fail at once if a process in ``alive`` exits."""
+        def check():
+            for proc in alive:
+                if proc.poll() is not None:
+                    out, err = proc.communicate()
+                    pytest.fail(f"{proc.args[0]} exited ({proc.returncode}) while waiting for {what}:\n{err}")
+            return predicate()
+
+        spin_until(self.executor, check, timeout=timeout, what=what)
+
+    def settled(self, since: int = 0, tol: float = 1e-2) -> bool:
+        """The latest sample (after index ``since``) sits at the target, at rest."""
+        if len(self.states) <= since:
+            return False
+        m = self.states[-1]
+        return (max(abs(m.position[0] - TARGET[0]), abs(m.position[1] - TARGET[1])) < tol
+                and max(abs(v) for v in m.velocity) < tol)
+
+
+def double_signal(proc: subprocess.Popen, first, second, gap: float, name: str) -> None:
+    """``first``, then ``second`` ``gap`` s later (during shutdown); clean exit asserted.
+    With no gap the second certainly lands during the shutdown; 20 ms later it mostly does
+    (a fast shutdown may be over by then: nothing to test, nothing to fail)."""
+    proc.send_signal(first)
+    time.sleep(gap)  # the spacing under test, not a wait for anything
+    alive = proc.poll() is None
+    stop_cleanly(proc, second, EXIT_TIMEOUT, name)
+    assert alive or gap > 0, f"{name} had already exited after {first.name}: the second signal tested nothing"
+
+
+PAIRS = [(signal.SIGINT, signal.SIGINT), (signal.SIGTERM, signal.SIGTERM), (signal.SIGINT, signal.SIGTERM)]
+GAPS = [0.0, 0.02]  # s between the two signals
+
+
+@pytest.mark.parametrize("gap", GAPS, ids=["0ms", "20ms"])
+@pytest.mark.parametrize("first, second", PAIRS, ids=[f"{a.name}-{b.name}" for a, b in PAIRS])
+def test_simulator_ignores_a_second_signal_during_shutdown(start, ros_context, executor, first, second, gap):
+    obs = Observer(ros_context, executor)
+    sim = start("simulator_node", "publish_rate:=50.0")
+    obs.wait_for(lambda: len(obs.states) >= 3, START_TIMEOUT, "joint_states", alive=[sim])
+    double_signal(sim, first, second, gap, "simulator_node")
+
+
+@pytest.mark.parametrize("gap", GAPS, ids=["0ms", "20ms"])
+@pytest.mark.parametrize("first, second", PAIRS, ids=[f"{a.name}-{b.name}" for a, b in PAIRS])
+def test_controller_ignores_a_second_signal_during_shutdown(start, ros_context, executor, first, second, gap):
+    obs = Observer(ros_context, executor)
+    ctl = start("gravity_compensation_node")
+    obs.wait_for(lambda: obs.js_pub.get_subscription_count() > 0, START_TIMEOUT,
+                 "the controller's joint_states subscription", alive=[ctl])
+
+    def answered() -> bool:  # spinning: it answers a JointState
+        obs.js_pub.publish(JointState(name=["joint1", "joint2"], position=[0.0, 0.0], velocity=[0.0, 0.0]))
+        return bool(obs.commands)
+
+    obs.wait_for(answered, START_TIMEOUT, "the controller's first command", alive=[ctl])
+    double_signal(ctl, first, second, gap, "gravity_compensation_node")
+
+
+def applied(m: JointState) -> tuple[float, float]:
+    return m.effort[0], m.effort[1]
+
+
+LOCKSTEP = pytest.mark.parametrize("lockstep", ["false", "true"], ids=["free", "lockstep"])
+
+
+@LOCKSTEP
+def test_controller_killed_and_restarted(start, ros_context, executor, lockstep):
+    """In lockstep the simulator waits lockstep_timeout for the dead controller, goes on
+    without it (then command_timeout drops the torque), and engages again with the new one."""
+    obs = Observer(ros_context, executor)
+    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]", f"lockstep:={lockstep}")
+    ctl = start("gravity_compensation_node", *GAINS)
+    obs.wait_for(obs.settled, SETTLE_TIMEOUT, "the arm to settle at the target", alive=[sim, ctl])
+
+    ctl.kill()  # SIGKILL: no goodbye
+    ctl.communicate(timeout=EXIT_TIMEOUT)
+    n = len(obs.states)
+    # command_timeout (0.5 s simulated): the applied torque drops to exactly zero, and the arm falls.
+    obs.wait_for(lambda: len(obs.states) > n and applied(obs.states[-1]) == (0.0, 0.0), START_TIMEOUT,
+                 "zero torque after the controller died", alive=[sim])
+    obs.wait_for(lambda: obs.states[-1].position[0] < TARGET[0] - 0.1, START_TIMEOUT, "the arm to fall",
+                 alive=[sim])
+    assert all(math.isfinite(x) for m in obs.states for x in (*m.position, *m.velocity, *m.effort))
+
+    k = len(obs.states)
+    ctl = start("gravity_compensation_node", *GAINS)
+    obs.wait_for(lambda: obs.settled(since=k), SETTLE_TIMEOUT, "the restarted controller to bring it back",
+                 alive=[sim, ctl])
+    # What it applies is the control law (oracle) at one of the samples before (the previous
+    # one, unless the answer came late on a loaded machine).
+    laws = [tuple(expected_effort(ARM, m.position, m.velocity, kp=(20.0, 10.0), kd=(20.0, 5.0),
+                                  target=TARGET)) for m in obs.states[-6:-1]]
+    assert any(applied(obs.states[-1]) == pytest.approx(t, abs=1e-9) for t in laws)
+    stop_cleanly(ctl, signal.SIGINT, EXIT_TIMEOUT, "gravity_compensation_node")
+    stop_cleanly(sim, signal.SIGINT, EXIT_TIMEOUT, "simulator_node")
+
+
+@LOCKSTEP
+def test_simulator_killed_and_restarted_under_a_running_controller(start, ros_context, executor, lockstep):
+    obs = Observer(ros_context, executor)
+    ctl = start("gravity_compensation_node", *GAINS)
+    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]", f"lockstep:={lockstep}")
+    obs.wait_for(obs.settled, SETTLE_TIMEOUT, "the arm to settle at the target", alive=[sim, ctl])
+
+    sim.kill()
+    sim.communicate(timeout=EXIT_TIMEOUT)
+    k = len(obs.states)
+    sim = start("simulator_node", "initial_positions:=[0.3,-0.5]", f"lockstep:={lockstep}")
+    # The new simulator starts from its initial state; the controller that kept running
+    # answers it and brings the arm to the target again.
+    obs.wait_for(lambda: len(obs.states) > k + 2, START_TIMEOUT, "the new simulator's joint_states",
+                 alive=[sim, ctl])
+    # It started away from the target (the test may match the new publisher a little late,
+    # after the first samples: so "away", not "at the initial state").
+    assert any(abs(m.position[0] - TARGET[0]) + abs(m.position[1] - TARGET[1]) > 0.1 for m in obs.states[k:])
+    obs.wait_for(lambda: obs.settled(since=k), SETTLE_TIMEOUT, "the arm to settle again", alive=[sim, ctl])
+    assert all(math.isfinite(x) for m in obs.states for x in (*m.position, *m.velocity, *m.effort))
+    stop_cleanly(sim, signal.SIGINT, EXIT_TIMEOUT, "simulator_node")
+    stop_cleanly(ctl, signal.SIGINT, EXIT_TIMEOUT, "gravity_compensation_node")

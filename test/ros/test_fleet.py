@@ -1,0 +1,68 @@
+"""Many arms in one process: ``make run ARGS="--arms N"`` (twor_sim.ros.demo)."""
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REPO, spin_until, stop_cleanly
+from oracles import PinocchioArm
+from twor_sim.model.dynamics import ArmParams
+
+POSE = [0.3, -0.5]  # config/twor_sim.yaml's initial_positions, held by the compensation
+MODEL = ArmParams(1.0, 1.0, 1.0, 1.0)  # config/twor_sim.yaml's model
+
+
+def _demo(*args):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"  # from conftest: the network rule
+    return subprocess.Popen([sys.executable, "-u", "-m", "twor_sim.ros.demo", *args], cwd=REPO, env=env,
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def test_demo_arms_runs_every_arm_held_in_its_own_namespace(ros_context, executor):
+    """--arms 3: /arm0 ... /arm2 each publish joint_states, every arm held at the
+    configured pose with the gravity torque G(θ) applied (Pinocchio), time advancing."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    n_arms = 3
+    g = PinocchioArm(MODEL).gravity(POSE)
+    proc = _demo("--arms", str(n_arms))
+    try:
+        node = Node("fleet_probe", context=ros_context)
+        executor.add_node(node)
+        got = {k: [] for k in range(n_arms)}
+        for k in range(n_arms):
+            node.create_subscription(JointState, f"/arm{k}/joint_states",
+                                     lambda m, k=k: got[k].append(m), 10)
+        node.create_subscription(JointState, "/joint_states", lambda m: pytest.fail("an arm in /"), 10)
+
+        def every_arm_ran_a_second():
+            assert proc.poll() is None, proc.communicate()[1][-2000:]
+            return all(len(v) >= 2 and _t(v[-1]) - _t(v[0]) >= 1.0 for v in got.values())
+
+        spin_until(executor, every_arm_ran_a_second, 60.0, "1 s of joint_states from every arm")
+        for k, msgs in got.items():
+            last = msgs[-1]
+            # Held: G(θ) of the controller's kernel against the simulator's fused one differ by
+            # rounding only (~1e-15 rad/s after 1 s).
+            assert list(last.position) == pytest.approx(POSE, abs=1e-9), f"arm{k}"
+            assert list(last.velocity) == pytest.approx([0.0, 0.0], abs=1e-9), f"arm{k}"
+            assert list(last.effort) == pytest.approx(list(g), abs=1e-12), f"arm{k}"
+    finally:
+        out, _ = stop_cleanly(proc, signal.SIGINT, 30, "the demo")
+    assert f"{n_arms} arms" in out and "/arm0" in out
+
+
+def _t(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def test_demo_arms_must_be_at_least_one():
+    proc = _demo("--arms", "0")
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2 and "--arms" in err and "Traceback" not in err

@@ -1,0 +1,332 @@
+"""Closed-form dynamics of the 2R planar arm (Lynch & Park, *Modern Robotics*, ch. 8).
+
+Two revolute joints about +z, massless links of lengths L1, L2, point masses m1 at
+the end of link 1 and m2 at the end of link 2. θ1 is measured from the base +x axis,
+θ2 relative to link 1, gravity g acts along −y of the base frame.
+
+    M(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = τ
+
+This module is the only place the equations are written. Each of M, Cθ̇, G is written
+in a *kernel* that works on plain floats (with :mod:`math`) and on numpy arrays (with
+numpy's ufuncs) alike, because it uses only arithmetic and the ``cos``/``sin`` it is
+given. The public functions are the numpy front (single state of shape (2,) or batch
+of shape (N, 2)) over the kernels. The integrators' hot path, :func:`make_accel`, is the
+one deliberate second copy: the kernels fused by hand for speed on floats (~25× faster
+than numpy 2×2 algebra for one arm), also used on arrays for a batch of arms; the tests
+hold it to the kernels and to independent oracles (sympy, Pinocchio).
+
+No ROS import here, by design.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import NamedTuple
+
+import numpy as np
+
+from ..validation import real_number
+
+__all__ = [
+    "ArmParams",
+    "mass_matrix",
+    "coriolis",
+    "gravity",
+    "forward_dynamics",
+    "inverse_dynamics",
+    "energy",
+    "make_accel",
+    "make_gravity",
+    "make_manipulator",
+    "make_canonical",
+    "Backend",
+    "SCALAR",
+    "ARRAY",
+]
+
+
+@dataclass(frozen=True)
+class ArmParams:
+    """The arm's constants: masses m1, m2 (kg), lengths l1, l2 (m), gravity g (m/s²).
+
+    Validated on construction: masses and lengths must be finite and > 0, g finite
+    (any sign; 0 is a horizontal arm). A bad value raises
+    :class:`~twor_sim.validation.InvalidValue` (a ``ValueError``) naming the field.
+
+    >>> ArmParams(1.0, 2.0, 0.5, 0.5).m2
+    2.0
+    >>> ArmParams(0.0, 1.0, 1.0, 1.0)
+    Traceback (most recent call last):
+    ...
+    twor_sim.validation.InvalidValue: m1 must be finite and > 0 (got 0.0)
+    """
+
+    m1: float
+    m2: float
+    l1: float
+    l2: float
+    g: float = 9.81
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            minimum = None if f.name == "g" else 0.0
+            value = real_number(f.name, getattr(self, f.name), minimum=minimum, strict=True)
+            object.__setattr__(self, f.name, value)
+
+
+class Backend(NamedTuple):
+    """The few functions a kernel needs that differ between floats and arrays."""
+
+    cos: Callable
+    sin: Callable
+    amax: Callable  # largest absolute value, as a float
+
+
+SCALAR = Backend(math.cos, math.sin, abs)
+ARRAY = Backend(np.cos, np.sin, lambda x: float(np.max(np.abs(x))))
+
+
+class Coefficients(NamedTuple):
+    """Constant groups of the equations, computed once from :class:`ArmParams`.
+
+    M11 = a + 2 b cos θ2,  M12 = d + b cos θ2,  M22 = d,
+    b = m2 L1 L2,  G1 = g1 cos θ1 + g2 cos(θ1+θ2),  G2 = g2 cos(θ1+θ2).
+    """
+
+    a: float  # m1 L1² + m2 (L1² + L2²)
+    b: float  # m2 L1 L2
+    d: float  # m2 L2²
+    g1: float  # (m1 + m2) L1 g
+    g2: float  # m2 L2 g
+
+
+def coefficients(p: ArmParams) -> Coefficients:
+    """The constant groups of M, C and G for parameters ``p``."""
+    return Coefficients(
+        a=p.m1 * p.l1**2 + p.m2 * (p.l1**2 + p.l2**2),
+        b=p.m2 * p.l1 * p.l2,
+        d=p.m2 * p.l2**2,
+        g1=(p.m1 + p.m2) * p.l1 * p.g,
+        g2=p.m2 * p.l2 * p.g,
+    )
+
+
+# --------------------------------------------------------------------------- kernels
+# Each works on floats or arrays: components in, components out.
+
+
+def _mass(k: Coefficients, q2, bk: Backend):
+    """(M11, M12, M22) of M(θ)."""
+    c2 = bk.cos(q2)
+    return k.a + 2.0 * k.b * c2, k.d + k.b * c2, k.d + 0.0 * c2
+
+
+def _coriolis(k: Coefficients, q2, dq1, dq2, bk: Backend):
+    """(Cθ̇)1 = −m2 L1 L2 sin θ2 (2 θ̇1 θ̇2 + θ̇2²),  (Cθ̇)2 = m2 L1 L2 sin θ2 θ̇1²."""
+    bs2 = k.b * bk.sin(q2)
+    return -bs2 * (2.0 * dq1 * dq2 + dq2 * dq2), bs2 * dq1 * dq1
+
+
+def _gravity(k: Coefficients, q1, q2, bk: Backend):
+    """G1 = (m1+m2) L1 g cos θ1 + m2 g L2 cos(θ1+θ2),  G2 = m2 g L2 cos(θ1+θ2)."""
+    g2c12 = k.g2 * bk.cos(q1 + q2)
+    return k.g1 * bk.cos(q1) + g2c12, g2c12
+
+
+def _solve(m11, m12, m22, r1, r2):
+    """x = M⁻¹ r for the symmetric 2×2 M (det M > 0 whenever m1, m2 > 0)."""
+    det = m11 * m22 - m12 * m12
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+def make_accel(p: ArmParams, bk: Backend = SCALAR):
+    """Return ``accel(q1, q2, dq1, dq2, t1, t2) -> (ddq1, ddq2)``: θ̈ = M⁻¹(τ − Cθ̇ − G).
+
+    The hot path of the integrators: the kernels above fused by hand into one closure
+    with the constants bound (one evaluation on floats costs ~1 µs instead of ~1.5 µs
+    through four calls). The public :func:`forward_dynamics` composes the kernels
+    instead, and the tests hold the two to each other and to independent oracles.
+    """
+    a, b, d, g1, g2 = coefficients(p)
+    cos, sin = bk.cos, bk.sin
+
+    def accel(q1, q2, dq1, dq2, t1, t2):
+        c2 = cos(q2)
+        bs2 = b * sin(q2)
+        g2c12 = g2 * cos(q1 + q2)
+        m12 = d + b * c2
+        m11 = a + 2.0 * b * c2
+        r1 = t1 + bs2 * (2.0 * dq1 * dq2 + dq2 * dq2) - g1 * cos(q1) - g2c12
+        r2 = t2 - bs2 * dq1 * dq1 - g2c12
+        det = m11 * d - m12 * m12
+        return (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+    return accel
+
+
+def make_gravity(p: ArmParams, bk: Backend = SCALAR):
+    """Return ``gravity(q1, q2) -> (G1, G2)``: the gravity kernel with the constants of
+    ``p`` bound (for controllers: on floats, the same value as :func:`gravity` gives).
+
+    >>> make_gravity(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))(0.0, 0.0)
+    (30.0, 10.0)
+    """
+    k = coefficients(p)
+
+    def gravity(q1, q2):
+        return _gravity(k, q1, q2, bk)
+
+    return gravity
+
+
+def make_manipulator(p: ArmParams, bk: Backend = SCALAR):
+    """Return ``terms(q1, q2, dq1, dq2) -> ((M11, M12, M22), (h1, h2))``: M(θ) and
+    h = C(θ, θ̇)θ̇ + G(θ), from the kernels with the constants of ``p`` bound, so that
+    τ = M a + h is the inverse dynamics for any acceleration ``a`` (computed-torque
+    control evaluates both once per sample, on floats).
+
+    >>> make_manipulator(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))(0.0, 0.0, 0.0, 0.0)
+    ((5.0, 2.0, 1.0), (30.0, 10.0))
+    """
+    k = coefficients(p)
+
+    def terms(q1, q2, dq1, dq2):
+        c1, c2 = _coriolis(k, q2, dq1, dq2, bk)
+        g1, g2 = _gravity(k, q1, q2, bk)
+        return _mass(k, q2, bk), (c1 + g1, c2 + g2)
+
+    return terms
+
+
+def make_canonical(p: ArmParams, bk: Backend = SCALAR):
+    """Return the pieces of the Hamiltonian H(θ, p) = ½ pᵀM(θ)⁻¹p + V(θ), p = M(θ)θ̇.
+
+    ``mass(q2) -> (M11, M12, M22)``, and ``force(q1, q2, v1, v2) -> (F1, F2)`` with
+    F = −∂H/∂θ evaluated at θ̇ = v = M⁻¹p:
+
+        F1 = −G1,   F2 = −G2 − m2 L1 L2 sin θ2 (v1² + v1 v2)
+
+    (only θ2 enters M; ½ vᵀ ∂M/∂θ2 v = −m2 L1 L2 sin θ2 (v1² + v1 v2)).
+    """
+    k = coefficients(p)
+
+    def mass(q2):
+        return _mass(k, q2, bk)
+
+    def force(q1, q2, v1, v2):
+        gr1, gr2 = _gravity(k, q1, q2, bk)
+        return -gr1, -gr2 - k.b * bk.sin(q2) * (v1 * v1 + v1 * v2)
+
+    return mass, force
+
+
+# --------------------------------------------------------------------- numpy front
+
+
+def _split(x, name: str):
+    x = np.asarray(x, dtype=float)
+    if x.shape[-1:] != (2,):
+        raise ValueError(f"{name} must have shape (2,) or (N, 2), got {x.shape}")
+    return x[..., 0], x[..., 1]
+
+
+def _join(c1, c2) -> np.ndarray:
+    return np.stack(np.broadcast_arrays(c1, c2), axis=-1)
+
+
+def mass_matrix(q, p: ArmParams) -> np.ndarray:
+    """M(θ), shape (..., 2, 2).
+
+        M11 = m1 L1² + m2 (L1² + 2 L1 L2 cos θ2 + L2²)
+        M12 = M21 = m2 (L1 L2 cos θ2 + L2²)
+        M22 = m2 L2²
+
+    >>> mass_matrix([0.0, 0.0], ArmParams(1.0, 1.0, 1.0, 1.0))
+    array([[5., 2.],
+           [2., 1.]])
+    """
+    _, q2 = _split(q, "q")
+    m11, m12, m22 = _mass(coefficients(p), q2, ARRAY)
+    m11, m12, m22 = np.broadcast_arrays(m11, m12, m22)
+    return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
+
+
+def coriolis(q, dq, p: ArmParams) -> np.ndarray:
+    """The vector C(θ, θ̇)θ̇, shape (..., 2).
+
+        (Cθ̇)1 = −m2 L1 L2 sin θ2 (2 θ̇1 θ̇2 + θ̇2²)
+        (Cθ̇)2 =  m2 L1 L2 sin θ2 θ̇1²
+
+    >>> coriolis([0.0, np.pi / 2], [1.0, 1.0], ArmParams(1.0, 1.0, 1.0, 1.0))
+    array([-3.,  1.])
+    """
+    _, q2 = _split(q, "q")
+    dq1, dq2 = _split(dq, "dq")
+    return _join(*_coriolis(coefficients(p), q2, dq1, dq2, ARRAY))
+
+
+def gravity(q, p: ArmParams) -> np.ndarray:
+    """G(θ), shape (..., 2).
+
+        G1 = (m1 + m2) L1 g cos θ1 + m2 g L2 cos(θ1 + θ2)
+        G2 = m2 g L2 cos(θ1 + θ2)
+
+    >>> gravity([0.0, 0.0], ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
+    array([30., 10.])
+    """
+    q1, q2 = _split(q, "q")
+    return _join(*_gravity(coefficients(p), q1, q2, ARRAY))
+
+
+def _manipulator_terms(q, dq, p: ArmParams):
+    """((M11, M12, M22), (h1, h2)) with h = C(θ, θ̇)θ̇ + G(θ), on arrays."""
+    q1, q2 = _split(q, "q")
+    dq1, dq2 = _split(dq, "dq")
+    k = coefficients(p)
+    c1, c2 = _coriolis(k, q2, dq1, dq2, ARRAY)
+    g1, g2 = _gravity(k, q1, q2, ARRAY)
+    return _mass(k, q2, ARRAY), (c1 + g1, c2 + g2)
+
+
+def forward_dynamics(q, dq, tau, p: ArmParams) -> np.ndarray:
+    """θ̈ = M(θ)⁻¹ (τ − C(θ, θ̇)θ̇ − G(θ)), shape (..., 2).
+
+    >>> forward_dynamics([0.0, 0.0], [0.0, 0.0], [30.0, 10.0], ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
+    array([0., 0.])
+    """
+    t1, t2 = _split(tau, "tau")
+    (m11, m12, m22), (h1, h2) = _manipulator_terms(q, dq, p)
+    return _join(*_solve(m11, m12, m22, t1 - h1, t2 - h2))
+
+
+def inverse_dynamics(q, dq, ddq, p: ArmParams) -> np.ndarray:
+    """τ = M(θ) θ̈ + C(θ, θ̇)θ̇ + G(θ), shape (..., 2).
+
+    >>> inverse_dynamics([0.0, 0.0], [0.0, 0.0], [1.0, 0.0], ArmParams(1.0, 1.0, 1.0, 1.0, g=0.0))
+    array([5., 2.])
+    """
+    a1, a2 = _split(ddq, "ddq")
+    (m11, m12, m22), (h1, h2) = _manipulator_terms(q, dq, p)
+    return _join(m11 * a1 + m12 * a2 + h1, m12 * a1 + m22 * a2 + h2)
+
+
+def energy(q, dq, p: ArmParams):
+    """(T, V): kinetic energy T = ½ θ̇ᵀ M(θ) θ̇ and potential energy
+    V = g [(m1 + m2) L1 sin θ1 + m2 L2 sin(θ1 + θ2)] (V = 0 at base height).
+
+    Floats for a single state, arrays of shape (N,) for a batch.
+
+    >>> energy([np.pi / 2, 0.0], [1.0, 0.0], ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
+    (2.5, 30.0)
+    """
+    q1, q2 = _split(q, "q")
+    dq1, dq2 = _split(dq, "dq")
+    k = coefficients(p)
+    m11, m12, m22 = _mass(k, q2, ARRAY)
+    t = 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
+    v = k.g1 * np.sin(q1) + k.g2 * np.sin(q1 + q2)
+    if np.ndim(t) == 0:
+        return float(t), float(v)
+    return t, v

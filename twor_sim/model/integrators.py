@@ -1,0 +1,130 @@
+"""Fixed-step integrators over the closed-form dynamics.
+
+A *stepper* advances the state (θ1, θ2, θ̇1, θ̇2) by one step of length ``dt`` under a
+torque (τ1, τ2) held constant over the step (zero-order hold), with optional viscous
+joint damping τ_d = −b θ̇ added to it:
+
+    step(q1, q2, dq1, dq2, tau1, tau2) -> (q1, q2, dq1, dq2)
+
+The same code runs on floats (one arm, :data:`~twor_sim.model.dynamics.SCALAR`, the fast
+path) and on numpy arrays of shape (N,) (a batch of N arms,
+:data:`~twor_sim.model.dynamics.ARRAY`).
+
+Schemes (names are the values of the simulator's ``integrator`` parameter):
+
+``rk4``
+    Classic 4th-order Runge–Kutta in (θ, θ̇). Global error O(dt⁴); with τ = 0 and no
+    damping the energy error at dt = 1 ms is ~1e-10 J over 10 s, but it is not
+    symplectic and drifts slowly over very long runs.
+``symplectic_euler``
+    Symplectic Euler in canonical coordinates (θ, p = M(θ)θ̇), first order, implicit in
+    p (solved by fixed-point iteration to round-off):
+
+        p⁺ = p + dt (τ − b w − ∂H/∂θ(θ, w)),   w = M(θ)⁻¹ p⁺
+        θ⁺ = θ + dt w,                         θ̇⁺ = M(θ⁺)⁻¹ p⁺
+
+    (In the code: ``p1, p2`` the momentum p, ``w1, w2`` the velocity w of the implicit
+    stage; ``params`` is always the arm's :class:`~twor_sim.model.dynamics.ArmParams`.)
+
+    Its energy error stays bounded with no trend for as long as you run it. (The
+    "semi-implicit Euler" v += a dt; q += v dt in (θ, θ̇) is *not* symplectic for this
+    arm, because M depends on θ, and drifts.)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from ..validation import one_of, real_number, real_pair
+from .dynamics import SCALAR, ArmParams, Backend, make_accel, make_canonical
+
+__all__ = ["INTEGRATORS", "make_stepper"]
+
+Stepper = Callable[..., tuple]
+
+#: Fixed-point tolerance of the implicit symplectic step, relative to |v| + 1.
+_FIXED_POINT_TOL = 4e-16
+_FIXED_POINT_MAX_ITER = 60
+
+
+def _rk4(params: ArmParams, dt: float, damping: tuple[float, float], backend: Backend) -> Stepper:
+    accel = make_accel(params, backend)
+    b1, b2 = damping
+    h, h2, h6 = dt, 0.5 * dt, dt / 6.0
+
+    def step(q1, q2, dq1, dq2, tau1, tau2):
+        # Stages k1..k4 of θ̇ are dq, w, x, y; of θ̈ they are a, c, e, f.
+        a1, a2 = accel(q1, q2, dq1, dq2, tau1 - b1 * dq1, tau2 - b2 * dq2)
+        w1, w2 = dq1 + h2 * a1, dq2 + h2 * a2
+        c1, c2 = accel(q1 + h2 * dq1, q2 + h2 * dq2, w1, w2, tau1 - b1 * w1, tau2 - b2 * w2)
+        x1, x2 = dq1 + h2 * c1, dq2 + h2 * c2
+        e1, e2 = accel(q1 + h2 * w1, q2 + h2 * w2, x1, x2, tau1 - b1 * x1, tau2 - b2 * x2)
+        y1, y2 = dq1 + h * e1, dq2 + h * e2
+        f1, f2 = accel(q1 + h * x1, q2 + h * x2, y1, y2, tau1 - b1 * y1, tau2 - b2 * y2)
+        return (
+            q1 + h6 * (dq1 + 2.0 * (w1 + x1) + y1),
+            q2 + h6 * (dq2 + 2.0 * (w2 + x2) + y2),
+            dq1 + h6 * (a1 + 2.0 * (c1 + e1) + f1),
+            dq2 + h6 * (a2 + 2.0 * (c2 + e2) + f2),
+        )
+
+    return step
+
+
+def _symplectic_euler(params: ArmParams, dt: float, damping: tuple[float, float],
+                      backend: Backend) -> Stepper:
+    mass, force = make_canonical(params, backend)
+    b1, b2 = damping
+    amax = backend.amax
+
+    def step(q1, q2, dq1, dq2, tau1, tau2):
+        m11, m12, m22 = mass(q2)
+        det = m11 * m22 - m12 * m12
+        p1 = m11 * dq1 + m12 * dq2  # the momentum p = M(θ) θ̇ ...
+        p2 = m12 * dq1 + m22 * dq2
+        w1, w2 = dq1, dq2  # ... and the implicit stage's velocity w, from θ̇
+        for _ in range(_FIXED_POINT_MAX_ITER):
+            f1, f2 = force(q1, q2, w1, w2)
+            p1_next = p1 + dt * (tau1 - b1 * w1 + f1)
+            p2_next = p2 + dt * (tau2 - b2 * w2 + f2)
+            n1 = (m22 * p1_next - m12 * p2_next) / det
+            n2 = (m11 * p2_next - m12 * p1_next) / det
+            done = amax(n1 - w1) + amax(n2 - w2) <= _FIXED_POINT_TOL * (1.0 + amax(n1) + amax(n2))
+            w1, w2 = n1, n2
+            if done:
+                break
+        q1_next, q2_next = q1 + dt * w1, q2 + dt * w2
+        m11, m12, m22 = mass(q2_next)
+        det = m11 * m22 - m12 * m12
+        return (q1_next, q2_next, (m22 * p1_next - m12 * p2_next) / det,
+                (m11 * p2_next - m12 * p1_next) / det)
+
+    return step
+
+
+INTEGRATORS = {"rk4": _rk4, "symplectic_euler": _symplectic_euler}
+
+
+def make_stepper(
+    name: str,
+    params: ArmParams,
+    dt: float,
+    damping: Sequence[float] = (0.0, 0.0),
+    backend: Backend = SCALAR,
+) -> Stepper:
+    """A one-step function of scheme ``name`` (see :data:`INTEGRATORS`) for step ``dt``
+    (s, finite and > 0) with viscous ``damping`` b1, b2 (N·m·s/rad, finite and >= 0).
+    Bad arguments raise :class:`~twor_sim.validation.InvalidValue` naming them.
+
+    >>> step = make_stepper("rk4", ArmParams(1.0, 1.0, 1.0, 1.0, g=0.0), 0.001)
+    >>> step(0.0, 0.0, 1.0, 0.0, 0.0, 0.0)[0]  # free spin, no gravity: θ1 += ω dt
+    0.001
+    >>> make_stepper("euler", ArmParams(1.0, 1.0, 1.0, 1.0), 0.001)
+    Traceback (most recent call last):
+    ...
+    twor_sim.validation.InvalidValue: integrator must be one of rk4, symplectic_euler (got 'euler')
+    """
+    one_of("integrator", name, INTEGRATORS)
+    dt = real_number("dt", dt, minimum=0.0, strict=True)
+    damping = real_pair("damping", damping, nonnegative=True)
+    return INTEGRATORS[name](params, dt, damping, backend)

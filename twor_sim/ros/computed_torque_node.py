@@ -1,0 +1,147 @@
+"""ROS 2 node ``computed_torque``: follows a joint trajectory with the whole model
+(``ros2 run twor_sim computed_torque_node``).
+
+A thin shell over :class:`twor_sim.control.laws.ComputedTorqueController`. On every JointState
+it receives (at time t_k, its stamp) it publishes, at once and from the callback, one
+command on ``effort_commands``
+
+    τ = M(θ) (θ̈_d + Kp (θ_d − θ) + Ki ∫e dt + Kd (θ̇_d − θ̇)) + C(θ, θ̇)θ̇ + G(θ)
+
+clamped to ±``effort_limits``, with θ_d, θ̇_d, θ̈_d the trajectory's desired state at t_k,
+and one ``~/desired`` JointState (θ_d, θ̇_d, and the feed-forward M θ̈_d + Cθ̇ + G of the
+measured state in ``effort``, stamped t_k). One answer per JointState, so it also drives
+the simulator in lockstep.
+
+* ``joint_states`` (sensor_msgs/JointState): joints matched by name; a message missing a
+  joint, without velocities or with NaN/±inf is rejected with a throttled warning, and
+  no command is sent for it.
+* ``joint_trajectory`` (trajectory_msgs/JointTrajectory), as joint_trajectory_controller
+  reads it (:mod:`twor_sim.control.trajectory`): ``header.stamp`` is the start time (0: the next
+  JointState's stamp), joints matched by name, linear / cubic / quintic interpolation by
+  what the points give, the pose held before and after. An invalid trajectory is refused
+  whole with a throttled warning saying why; the current one goes on.
+
+Parameters (changeable at run time, validated as a whole and refused with a reason): the
+model ``masses``, ``lengths``, ``gravity``, ``joint_names`` (shared with the simulator
+through ``/**``), ``kp`` [100, 100], ``kd`` [20, 20] (critically damped error dynamics
+with ωn = 10 rad/s), ``ki`` [0, 0], ``effort_limits`` [100, 100].
+
+On exit the node sends nothing more (the simulator's ``command_timeout`` drops the torque).
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from ..control.laws import ComputedTorqueConfig, ComputedTorqueController, Rejected, match_joints
+from ..control.trajectory import InvalidTrajectory, Trajectory
+from ..stamps import stamp_to_ns
+from .controller_node import ControllerNode
+from .params import ROBOT_SPECS, ParamSpec, arm_params_from
+from .runtime import run_node
+
+__all__ = ["ComputedTorqueNode", "main", "SPECS", "build_config", "trajectory_from_msg"]
+
+SPECS = ROBOT_SPECS + [
+    ParamSpec("kp", [100.0, 100.0], "position gains Kp1, Kp2 (1/s^2, multiplied by M), >= 0; "
+                                    "natural frequency sqrt(kp)"),
+    ParamSpec("kd", [20.0, 20.0], "velocity gains Kd1, Kd2 (1/s, multiplied by M), >= 0; "
+                                  "damping ratio kd / (2 sqrt(kp))"),
+    ParamSpec("ki", [0.0, 0.0],
+              "integral gains Ki1, Ki2 (1/s^3, multiplied by M), >= 0; 0: no integral term"),
+    ParamSpec("effort_limits", [100.0, 100.0], "commands clamped to +-limit (N*m), > 0; .inf for none"),
+]
+
+
+def build_config(values: dict) -> ComputedTorqueConfig:
+    """The node's configuration from parameter values; ValueError names the parameter."""
+    return ComputedTorqueConfig(params=arm_params_from(values), joint_names=values["joint_names"],
+                                kp=values["kp"], kd=values["kd"], ki=values["ki"],
+                                effort_limits=values["effort_limits"])
+
+
+def trajectory_from_msg(msg: JointTrajectory, joint_names) -> Trajectory:
+    """The message as a validated :class:`~twor_sim.control.trajectory.Trajectory` (raises
+    :class:`~twor_sim.control.trajectory.InvalidTrajectory`)."""
+    points = msg.points
+    return Trajectory.build(
+        joint_names, list(msg.joint_names), [stamp_to_ns(p.time_from_start) for p in points],
+        [list(p.positions) for p in points], [list(p.velocities) for p in points],
+        [list(p.accelerations) for p in points], [list(p.effort) for p in points],
+        start_ns=stamp_to_ns(msg.header.stamp))
+
+
+class ComputedTorqueNode(ControllerNode):
+    """The ``computed_torque`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
+    parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
+    parameters, before creating any topic."""
+
+    def __init__(self, *, node_name: str = "computed_torque", qos: QoSProfile | None = None,
+                 **kwargs) -> None:
+        super().__init__(node_name, SPECS, build_config, qos, **kwargs)
+        self._ctl = ComputedTorqueController(self._binding.config)
+        self._trajectories = 0
+        qos = self._qos
+        self._desired_pub = self.create_publisher(JointState, "~/desired", qos)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos)
+        self._desired = JointState()
+
+    # ----------------------------------------------------------------- read-only view
+    @property
+    def config(self) -> ComputedTorqueConfig:
+        return self._ctl.config
+
+    @property
+    def trajectories_accepted(self) -> int:
+        return self._trajectories
+
+    # ---------------------------------------------------------------------- callbacks
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        ctl = self._ctl
+        try:
+            q, dq = match_joints(ctl.config.joint_names, msg.name, msg.position, msg.velocity)
+            out, desired = ctl.step(stamp_to_ns(msg.header.stamp), q, dq)
+        except Rejected as e:
+            self._reject("joint_states message (no command sent)", str(e))
+            return
+        self._send(out.effort)
+        d = self._desired
+        d.header.stamp = msg.header.stamp
+        d.name = list(ctl.config.joint_names)
+        d.position = [desired.positions[0], desired.positions[1]]
+        d.velocity = [desired.velocities[0], desired.velocities[1]]
+        d.effort = [out.feedforward[0], out.feedforward[1]]
+        self._desired_pub.publish(d)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            trajectory = trajectory_from_msg(msg, self._ctl.config.joint_names)
+            self._ctl.submit(trajectory)
+        except InvalidTrajectory as e:
+            self._reject("joint_trajectory (the current trajectory goes on)", str(e))
+            return
+        self._trajectories += 1
+        start = ("the next joint_states" if trajectory.start_ns == 0
+                 else f"t={trajectory.start_ns * 1e-9:.3f} s")
+        self.get_logger().info(f"following a trajectory of {len(trajectory.points)} points from {start}, "
+                               f"{trajectory.duration_ns * 1e-9:g} s long", throttle_duration_sec=1.0)
+
+    def _apply(self, cfg: ComputedTorqueConfig) -> None:
+        """A run-time parameter change, already validated as a whole."""
+        self._ctl.reconfigure(cfg)
+        c = cfg
+        self.get_logger().info(
+            f"model m={[c.params.m1, c.params.m2]} L={[c.params.l1, c.params.l2]} g={c.params.g:g}, "
+            f"kp={list(c.kp)} kd={list(c.kd)} ki={list(c.ki)} effort_limits={list(c.effort_limits)}")
+
+
+def main(args=None) -> None:
+    run_node(ComputedTorqueNode, "computed_torque", args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,140 @@
+"""ROS 2 node ``gravity_compensation``: makes the arm weightless (``ros2 run twor_sim
+gravity_compensation_node``).
+
+A thin shell over :mod:`twor_sim.control.laws`. On every JointState it receives it publishes,
+at once and from the callback, one command on ``effort_commands``
+
+    τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
+
+* ``joint_states`` (sensor_msgs/JointState): joints matched by name. A message missing a
+  configured joint, naming one twice, with arrays of the wrong length or a NaN/±inf is
+  rejected with a throttled warning, and no command is sent for it.
+* ``feedforward_efforts`` (std_msgs/Float64MultiArray ``[τ1, τ2]``, joint_names order):
+  added on top. Validated like the simulator's commands (a bad one is rejected and the
+  previous one stays); it drops to zero once older than ``feedforward_timeout`` seconds of
+  *JointState time* (the stamps: simulated time when driven by the simulator; see
+  :class:`twor_sim.control.laws.FeedforwardHold`), so it behaves the same in every time mode.
+* ``effort_commands`` (std_msgs/Float64MultiArray): the output, ``[τ1, τ2]``.
+
+Parameters (all changeable at run time, each change validated as a whole and refused
+with a reason): the model ``masses``, ``lengths``, ``gravity``, ``joint_names`` (shared
+with the simulator through ``/**`` in config/twor_sim.yaml; set them differently to study
+model mismatch), ``kp``, ``kd``, ``target_positions`` (empty: no position term) and
+``feedforward_timeout``.
+
+On exit the node sends nothing more: the last command stays in force until the
+simulator's ``command_timeout`` drops the torque to zero, as for any controller that
+stops (a zero command on exit would drop the arm at once, which is no safer).
+"""
+
+from __future__ import annotations
+
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ..control.laws import (
+    ControlConfig,
+    FeedforwardHold,
+    Rejected,
+    control_effort,
+    match_joints,
+    validate_feedforward,
+)
+from ..stamps import stamp_to_ns
+from .controller_node import ControllerNode
+from .params import ROBOT_SPECS, ParamSpec, arm_params_from
+from .runtime import run_node
+
+__all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
+
+#: The node's parameters; the defaults of its own are :class:`ControlConfig`'s.
+SPECS = ROBOT_SPECS + [
+    ParamSpec.from_field(ControlConfig, "kp",
+                         "proportional gains Kp1, Kp2 (N*m/rad), >= 0; used with target_positions"),
+    ParamSpec.from_field(ControlConfig, "kd", "derivative (damping) gains Kd1, Kd2 (N*m*s/rad), >= 0"),
+    ParamSpec.from_field(ControlConfig, "target_positions",
+                         "position target theta*1, theta*2 (rad); empty: no position term",
+                         type=Parameter.Type.DOUBLE_ARRAY),
+    ParamSpec.from_field(ControlConfig, "feedforward_timeout",
+                         "seconds of JointState time after which a feed-forward drops to zero (0 disables)",
+                         range=(0.0, 1e9)),
+]
+
+
+def build_config(values: dict) -> ControlConfig:
+    """The node's configuration from parameter values; ValueError names the parameter
+    (:class:`ControlConfig` validates the values, its fields being these parameters)."""
+    return ControlConfig(
+        params=arm_params_from(values),
+        joint_names=values["joint_names"],
+        kp=values["kp"],
+        kd=values["kd"],
+        target_positions=values["target_positions"],  # empty: no position term
+        feedforward_timeout=values["feedforward_timeout"],
+    )
+
+
+class GravityCompensationNode(ControllerNode):
+    """The ``gravity_compensation`` node. ``kwargs`` go to :class:`rclpy.node.Node`
+    (context, parameter_overrides, namespace, ...). Raises :class:`ConfigurationError`
+    for invalid parameters, before creating any topic."""
+
+    def __init__(self, *, node_name: str = "gravity_compensation", qos: QoSProfile | None = None,
+                 **kwargs) -> None:
+        super().__init__(node_name, SPECS, build_config, qos, **kwargs)
+        self._cfg: ControlConfig = self._binding.config
+        self._ff = FeedforwardHold()
+        self._last_stamp_ns: int | None = None
+        qos = self._qos
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self.create_subscription(Float64MultiArray, "feedforward_efforts", self._on_feedforward, qos)
+
+    # ----------------------------------------------------------------- read-only view
+    @property
+    def config(self) -> ControlConfig:
+        return self._cfg
+
+    # ---------------------------------------------------------------------- callbacks
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        cfg = self._cfg
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        self._last_stamp_ns = stamp_ns
+        try:
+            q, dq = match_joints(cfg.joint_names, msg.name, msg.position, msg.velocity)
+            was_active = self._ff.active
+            ff = self._ff.value_at(stamp_ns, cfg.feedforward_timeout_ns)
+            if was_active and not self._ff.active:
+                self.get_logger().info(
+                    f"feed-forward older than {cfg.feedforward_timeout:g} s: dropped to zero")
+            tau = control_effort(cfg, q, dq, ff)
+        except Rejected as e:
+            self._reject("joint_states message (no command sent)", str(e))
+            return
+        self._send(tau)
+
+    def _on_feedforward(self, msg: Float64MultiArray) -> None:
+        try:
+            value = validate_feedforward(msg.data)
+        except Rejected as e:
+            self._reject("feed-forward (keeping the previous one)", str(e))
+            return
+        self._ff.set(value, self._last_stamp_ns)
+
+    def _apply(self, cfg: ControlConfig) -> None:
+        """A run-time parameter change, already validated as a whole."""
+        self._cfg = cfg
+        arm = cfg.params
+        self.get_logger().info(
+            f"model m={[arm.m1, arm.m2]} L={[arm.l1, arm.l2]} g={arm.g:g}, "
+            f"kp={list(cfg.kp)} kd={list(cfg.kd)} target={list(cfg.target_positions or [])}")
+
+
+def main(args=None) -> None:
+    run_node(GravityCompensationNode, "gravity_compensation", args)
+
+
+if __name__ == "__main__":
+    main()

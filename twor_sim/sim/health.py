@@ -1,0 +1,246 @@
+"""What the simulator says about itself on ``/diagnostics``, without ROS.
+
+:func:`simulator_status` turns the :class:`~twor_sim.sim.simulation.Simulator` and the
+node's counters (:class:`Counters`) into one :class:`Status`: a level (the values of
+``diagnostic_msgs/DiagnosticStatus``: OK 0, WARN 1, ERROR 2), a message, and key/value
+pairs (interface.md, "Diagnostics"). The node copies it into a DiagnosticArray; when to
+send one is :class:`HealthMonitor`'s call (once per wall second, and at once on a change),
+which also measures the achieved real-time factor (:class:`RateMeter`) between reports.
+:func:`command_status_log` is what the node logs when the command status changes.
+
+The message is the most important of (first wins):
+
+=====================================  =====  ==============================================
+state                                  level  message
+=====================================  =====  ==============================================
+the state diverged (Simulator.fault)   ERROR  ``non-finite state: paused until ~/reset``
+paused (~/set_paused)                  OK     ``paused``
+lockstep, no answer for WAIT_WARN_S    WARN   ``waiting for the controller``
+lockstep, gone on without answers      WARN   ``running without the controller ...``
+simulated time dropped this period     WARN   ``fell behind real time``
+the command timed out                  WARN   ``no valid command for ...: zero torque``
+held (wait_for_command)                OK     ``held until the first command``
+otherwise                              OK     ``running``
+=====================================  =====  ==============================================
+
+>>> from twor_sim.sim.simulation import Simulator
+>>> s = simulator_status(Simulator(), Counters())
+>>> s.level, s.message, s.values[0]
+(0, 'running', ('simulated time (s)', '0.000000'))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..stamps import NS_PER_SEC
+from .simulation import CommandStatus, Simulator
+
+__all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "FELL_BEHIND_NS", "Counters", "Status", "simulator_status",
+           "RateMeter", "HealthMonitor", "command_status_log", "plan_warnings"]
+
+#: diagnostic_msgs/DiagnosticStatus levels (the byte values, as ints).
+OK, WARN, ERROR = 0, 1, 2
+#: Wall seconds a lockstep sample may wait for its answer before the status says so (a
+#: healthy loop answers within milliseconds; the first answer takes up to ~0.2 s).
+WAIT_WARN_S = 0.5
+#: How long "fell behind real time" is reported after simulated time was last dropped.
+FELL_BEHIND_NS = 2 * NS_PER_SEC
+
+
+@dataclass(frozen=True)
+class Counters:
+    """The node's side of the story (everything the Simulator does not know).
+
+    ``mode`` is the time mode's state: ``running`` (free running), or lockstep's ``sync``,
+    ``grace``, ``wait``, ``go``, ``free`` (see :class:`twor_sim.sim.pacing.Lockstep`);
+    ``waiting_s`` the wall seconds the current lockstep sample has waited for its answer
+    (0 when not waiting); ``fell_behind`` whether simulated time was dropped since the
+    last report, ``dropped_s`` how much in all; ``achieved_rtf`` simulated seconds per
+    wall second since the last report (None: not measured yet); ``real_time_factor`` the
+    target (0: as fast as possible).
+    """
+
+    paused: bool = False
+    lockstep: bool = False
+    mode: str = "running"
+    waiting_s: float = 0.0
+    lockstep_timeouts: int = 0
+    fell_behind: bool = False
+    dropped_s: float = 0.0
+    achieved_rtf: float | None = None
+    real_time_factor: float = 1.0
+
+
+@dataclass(frozen=True)
+class Status:
+    level: int
+    message: str
+    values: tuple[tuple[str, str], ...]
+
+    @property
+    def headline(self) -> tuple[int, str]:
+        """What a change is judged by (the values change at every step)."""
+        return self.level, self.message
+
+
+def _headline(sim: Simulator, c: Counters) -> tuple[int, str]:
+    if sim.fault is not None:
+        return ERROR, "non-finite state: paused until ~/reset"
+    if c.paused:
+        return OK, "paused"
+    if c.lockstep and c.mode in ("sync", "wait") and c.waiting_s >= WAIT_WARN_S:
+        return WARN, "waiting for the controller"
+    if c.lockstep and c.mode == "free":
+        return WARN, "running without the controller (no answer within lockstep_timeout)"
+    if c.fell_behind:
+        return WARN, "fell behind real time"
+    if sim.command_status == CommandStatus.TIMED_OUT:
+        return WARN, f"no valid command for {sim.config.command_timeout:g} s (simulated): zero torque"
+    if sim.command_status == CommandStatus.HELD:
+        return OK, "held until the first command"
+    return OK, "running"
+
+
+def simulator_status(sim: Simulator, counters: Counters) -> Status:
+    """The simulator's status now (call with its lock held, for a consistent reading).
+
+    >>> from twor_sim.sim.simulation import SimConfig
+    >>> s = simulator_status(Simulator(SimConfig(wait_for_command=True)), Counters(paused=False))
+    >>> s.message, dict(s.values)["command status"]
+    ('held until the first command', 'held')
+    """
+    c = counters
+    level, message = _headline(sim, c)
+    kinetic, potential = sim.energy()
+    rtf = "n/a" if c.achieved_rtf is None else f"{c.achieved_rtf:.4g}"
+    target = "as fast as possible" if c.real_time_factor == 0.0 else f"{c.real_time_factor:g}"
+    values = (
+        ("simulated time (s)", f"{sim.time:.6f}"),
+        ("achieved real-time factor", rtf),
+        ("target real-time factor", target),
+        ("command status", sim.command_status),
+        ("applied effort (N*m)", f"[{sim.applied_effort[0]:.6g}, {sim.applied_effort[1]:.6g}]"),
+        ("lockstep", c.mode if c.lockstep else "off"),
+        ("lockstep timeouts", str(c.lockstep_timeouts)),
+        ("dropped simulated time (s)", f"{c.dropped_s:.6g}"),
+        ("total energy (J)", f"{kinetic + potential:.9g}"),
+        ("fault", sim.fault or ""),
+    )
+    return Status(level, message, values)
+
+
+class RateMeter:
+    """Simulated seconds per wall second between two readings.
+
+    >>> m = RateMeter()
+    >>> m.read(0, 0) is None, m.read(2 * NS_PER_SEC, NS_PER_SEC)
+    (True, 0.5)
+    """
+
+    def __init__(self) -> None:
+        self._last: tuple[int, int] | None = None
+
+    def read(self, wall_ns: int, sim_ns: int) -> float | None:
+        """The rate since the previous reading (None at the first, or for no wall time)."""
+        last, self._last = self._last, (wall_ns, sim_ns)
+        if last is None or wall_ns <= last[0]:
+            return None
+        return (sim_ns - last[1]) / (wall_ns - last[0])
+
+
+class HealthMonitor:
+    """The simulator node's health, ROS-free: fed what happens (:meth:`dropped`), asked at
+    every event that may change the status and once per wall second (:meth:`check`);
+    returns the :class:`Status` to send, or None when there is nothing new to say.
+
+    ``mode`` is the node's time mode (:class:`twor_sim.sim.pacing.FreeRunning` or
+    :class:`~twor_sim.sim.pacing.Lockstep`): its ``state``, ``timeouts`` and, in lockstep,
+    ``waiting_since_ns`` are read. "Fell behind" lasts :data:`FELL_BEHIND_NS` after the last
+    drop of simulated time, so that the status does not flicker.
+
+    >>> from twor_sim.sim.pacing import Timing
+    >>> from twor_sim.sim.simulation import Simulator
+    >>> timing = Timing(1000.0)
+    >>> h, sim, mode = HealthMonitor(), Simulator(), timing.mode(0)
+    >>> h.check(0, sim, mode, timing, paused=False, periodic=True).message
+    'running'
+    >>> h.check(1, sim, mode, timing, paused=False) is None  # nothing new
+    True
+    >>> h.check(2, sim, mode, timing, paused=True).message  # a change: at once
+    'paused'
+    """
+
+    def __init__(self) -> None:
+        self._meter = RateMeter()
+        self._rtf: float | None = None
+        self._dropped_steps = 0
+        self._dropped_ns: int | None = None
+        self._sent: tuple[int, str] | None = None
+
+    def dropped(self, now_ns: int, steps: int) -> None:
+        """``steps`` of simulated time were dropped (fell behind real time) at ``now_ns``."""
+        if steps > 0:
+            self._dropped_steps += steps
+            self._dropped_ns = now_ns
+
+    def counters(self, now_ns: int, sim: Simulator, mode, timing, paused: bool) -> Counters:
+        lockstep = bool(timing.lockstep)
+        waiting = 0.0
+        if lockstep and mode.state in ("sync", "wait"):
+            waiting = (now_ns - mode.waiting_since_ns) * 1e-9
+        return Counters(
+            paused=paused, lockstep=lockstep, mode=mode.state, waiting_s=waiting,
+            lockstep_timeouts=mode.timeouts,
+            fell_behind=self._dropped_ns is not None and now_ns - self._dropped_ns < FELL_BEHIND_NS,
+            dropped_s=self._dropped_steps / sim.config.physics_rate, achieved_rtf=self._rtf,
+            real_time_factor=timing.real_time_factor)
+
+    def check(self, now_ns: int, sim: Simulator, mode, timing, paused: bool,
+              periodic: bool = False) -> Status | None:
+        """The status to send now: always when ``periodic`` (then the achieved real-time
+        factor is measured since the previous periodic check), else only if its level or
+        message changed since the last one sent."""
+        if periodic:
+            self._rtf = self._meter.read(now_ns, sim.time_ns)
+        counters = self.counters(now_ns, sim, mode, timing, paused)
+        headline = _headline(sim, counters)
+        if not periodic and headline == self._sent:
+            return None
+        self._sent = headline
+        return simulator_status(sim, counters)
+
+
+def command_status_log(previous: str, status: str, command_timeout: float) -> tuple[str, str] | None:
+    """The log line (severity, text) for a change of the command status, or None.
+
+    >>> command_status_log("active", "timed_out", 0.5)
+    ('warning', 'no valid effort command for 0.5 s (simulated): applying zero torque')
+    >>> command_status_log("held", "active", 0.5)
+    ('info', 'first effort command received: releasing the hold')
+    """
+    if status == CommandStatus.TIMED_OUT:
+        return "warning", (f"no valid effort command for {command_timeout:g} s (simulated): "
+                           "applying zero torque")
+    if status == CommandStatus.ACTIVE and previous == CommandStatus.TIMED_OUT:
+        return "info", "effort commands resumed"
+    if status == CommandStatus.ACTIVE and previous == CommandStatus.HELD:
+        return "info", "first effort command received: releasing the hold"
+    return None
+
+
+def plan_warnings(plan, physics_rate: float, lockstep_timeout: float) -> list[str]:
+    """The warnings a :class:`twor_sim.sim.pacing.Plan` calls for (the node throttles them).
+
+    >>> from twor_sim.sim.pacing import Plan
+    >>> plan_warnings(Plan(dropped=500), 1000.0, 1.0)  # doctest: +ELLIPSIS
+    ['simulation fell behind real time: skipped 0.500 s of simulated time (machine ...)']
+    """
+    said = []
+    if plan.dropped:
+        said.append(f"simulation fell behind real time: skipped {plan.dropped / physics_rate:.3f} s "
+                    "of simulated time (machine overloaded or process stalled)")
+    if plan.timed_out:
+        said.append(f"lockstep: no answer from the controller for {lockstep_timeout:g} s (wall); going on "
+                    "without waiting until commands come again")
+    return said

@@ -1,0 +1,130 @@
+"""The thread that runs simulated arms: one or many, each a *member* with a ``tick``.
+
+ROS-free. A member's ``tick()`` carries out one look of its time mode and returns the
+wall time (``time.monotonic_ns``) of its next look, or None to wait until woken. The
+thread ticks every member that is due or was woken (:meth:`PhysicsThread.wake`), then
+sleeps until the earliest next look. Members that want to go on at once (as fast as
+possible) are ticked round-robin, and between rounds the thread lets the rest of the
+process in (:meth:`_yield`): a callback waiting for a member's lock gets it now (a sleep
+hands over both the lock and the GIL; the lock alone is not fair). For the GIL alone the
+thread does not sleep: while it runs, CPython's switch interval is at most ``yield_ns``
+(:func:`sys.setswitchinterval`, 5 ms by default), so a thread that wants the GIL (the
+executor, when a message has arrived) gets it within about that long, and nothing is
+spent when nobody wants it. (Sleeping every 0.5 ms instead cost 40 % of the thread's time
+in fast mode: under load the kernel gives the core away at each sleep.)
+
+One thread per simulator by default (:class:`~twor_sim.ros.simulator_node.SimulatorNode`
+makes its own); several simulators in one process can share one (``physics=`` in its
+constructor), which saves a thread wake-up per sample and arm: the rclpy counterpart of
+composing nodes in one container.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+__all__ = ["PhysicsThread"]
+
+#: As fast as possible: longest wall time another thread waits for the GIL (the switch interval).
+YIELD_NS = 500_000  # 5 ms (CPython's default) starved in-process subscribers: fast-mode stalls in CI
+
+
+@dataclass(eq=False)
+class _Member:
+    tick: Callable[[], int | None]
+    fail: Callable[[BaseException], None]
+    waiting: Callable[[], bool]  # a callback is waiting for this member's lock
+    next_ns: int | None = 0  # 0: look at once
+    woken: bool = True
+    alive: bool = field(default=True)
+
+
+class PhysicsThread:
+    """Runs the members' ticks in one daemon thread (started by :meth:`start`)."""
+
+    def __init__(self, name: str = "twor_sim_physics", yield_ns: int = YIELD_NS) -> None:
+        self._members: list[_Member] = []
+        self._members_lock = threading.Lock()
+        self._event = threading.Event()
+        self._stop = threading.Event()
+        self._yield_ns = yield_ns
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    # ---------------------------------------------------------------------- members
+    def add(self, tick: Callable[[], int | None], fail: Callable[[BaseException], None],
+            waiting: Callable[[], bool] = lambda: False) -> object:
+        """Register a member; returns its handle (for :meth:`wake` and :meth:`remove`)."""
+        member = _Member(tick, fail, waiting)
+        with self._members_lock:
+            self._members = [*self._members, member]
+        self._event.set()
+        return member
+
+    def remove(self, member) -> None:
+        member.alive = False
+        with self._members_lock:
+            self._members = [m for m in self._members if m is not member]
+        self._event.set()
+
+    def wake(self, member) -> None:
+        """Something changed for ``member``: tick it at once."""
+        member.woken = True
+        self._event.set()
+
+    @property
+    def members(self) -> int:
+        return len(self._members)
+
+    # ----------------------------------------------------------------------- thread
+    def start(self) -> None:
+        if not self._thread.is_alive():
+            if sys.getswitchinterval() > self._yield_ns * 1e-9:
+                sys.setswitchinterval(self._yield_ns * 1e-9)  # process-wide; only lowered, never raised
+            self._thread.start()
+
+    @property
+    def is_alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self._event.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    def _run(self) -> None:
+        while True:
+            self._event.clear()  # before looking: a wake from now on ends the wait below
+            if self._stop.is_set():  # (checked after the clear: a stop between the two is not lost)
+                return
+            now = time.monotonic_ns()
+            soonest = None
+            for m in self._members:
+                if m.woken or (m.next_ns is not None and m.next_ns <= now):
+                    m.woken = False
+                    try:
+                        m.next_ns = m.tick()
+                    except Exception as e:  # never die silently: the member's owner decides
+                        self.remove(m)
+                        m.fail(e)
+                        continue
+                    if self._stop.is_set():
+                        return
+                if m.next_ns is not None:
+                    soonest = m.next_ns if soonest is None else min(soonest, m.next_ns)
+            if soonest is None:
+                self._event.wait()
+                continue
+            delay = soonest - time.monotonic_ns()
+            if delay > 0:
+                self._event.wait(delay * 1e-9)
+            else:  # some member goes on at once (as fast as possible)
+                self._yield()
+
+    def _yield(self) -> None:
+        if any(m.waiting() for m in self._members):
+            time.sleep(0)

@@ -1,0 +1,190 @@
+"""What the browser view shows, without ROS or viser: its configuration, the run's recent
+history, the face-on camera and the status line.
+
+:mod:`twor_sim.ros.viewer_node` is the shell: it feeds JointState samples in and draws what
+comes out with viser. The geometry itself is :mod:`twor_sim.model.kinematics`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.dynamics import ArmParams, energy
+from ..model.kinematics import TraceBuffer, forward_kinematics
+from ..validation import InvalidValue, real_number
+
+__all__ = ["ViewerConfig", "RunHistory", "camera_distance", "decimate", "status_line",
+           "simulator_status", "CAMERA_FOV", "FRAME_MARGIN"]
+
+CAMERA_FOV = math.radians(35.0)  # vertical field of view of the fixed face-on camera
+FRAME_MARGIN = 1.25  # the camera frames a square of half-side FRAME_MARGIN × reach
+
+
+def _name(field: str, value) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise InvalidValue(field, f"must be a non-empty string (got {value!r})")
+    return value.strip()
+
+
+@dataclass(frozen=True)
+class ViewerConfig:
+    """The viewer's settings, validated (a bad one raises :class:`InvalidValue` naming it).
+
+    ``params`` is the shared robot model (lengths to draw, masses and gravity for the
+    energy), ``history`` the seconds of plots and trace, ``host``/``port`` where the page
+    is served (port 0: any free port), and the names of the simulator and controller
+    nodes the page's controls talk to (relative to the viewer's namespace, or absolute).
+    """
+
+    params: ArmParams
+    joint_names: tuple[str, str]
+    host: str = "127.0.0.1"
+    port: int = 8080
+    history: float = 10.0
+    simulator_node_name: str = "simulator"
+    controller_node_name: str = "gravity_compensation"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "host", _name("host", self.host))
+        port = self.port
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise InvalidValue("port", f"must be an integer between 0 and 65535 (got {port!r})")
+        object.__setattr__(self, "history", real_number("history", self.history, minimum=0.0, strict=True))
+        for field in ("simulator_node_name", "controller_node_name"):
+            object.__setattr__(self, field, _name(field, getattr(self, field)))
+
+    @property
+    def reach(self) -> float:
+        return self.params.l1 + self.params.l2
+
+
+def camera_distance(reach: float, fov: float = CAMERA_FOV) -> float:
+    """Distance from the plane at which a camera of vertical field of view ``fov`` sees
+    a height of 2 × FRAME_MARGIN × ``reach``: the whole workspace, with a margin.
+
+    >>> round(camera_distance(2.0, math.radians(90.0)), 12)
+    2.5
+    """
+    return FRAME_MARGIN * reach / math.tan(fov / 2.0)
+
+
+def decimate(n: int, max_points: int) -> np.ndarray:
+    """Indices of at most ``max_points`` of ``n`` samples, evenly spread, first and last kept.
+
+    >>> decimate(10, 4).tolist(), decimate(3, 4).tolist()
+    ([0, 3, 6, 9], [0, 1, 2])
+    """
+    if n <= max_points:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
+
+
+class RunHistory:
+    """The last ``window`` seconds of samples (simulated time ``t``, θ, θ̇, applied τ,
+    total energy, and the wall time each arrived), for the plots, the trace and the
+    achieved real-time factor.
+
+    >>> h = RunHistory(10.0, ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
+    >>> h.append(0.0, (math.pi / 2, 0.0), (0.0, 0.0), (0.0, 0.0), wall=100.0)
+    >>> h.append(1.0, (math.pi / 2, 0.0), (0.0, 0.0), (0.0, 0.0), wall=100.5)
+    >>> float(h.energy()[-1]), h.real_time_factor()
+    (30.0, 2.0)
+    """
+
+    def __init__(self, window: float, params: ArmParams) -> None:
+        self._buffer = TraceBuffer(window)
+        self.params = params
+
+    def __len__(self) -> int:
+        return len(self._buffer)
+
+    @property
+    def window(self) -> float:
+        return self._buffer.window
+
+    @window.setter
+    def window(self, seconds: float) -> None:
+        old = self._buffer
+        self._buffer = TraceBuffer(seconds)
+        for t, row in zip(old.times(), old.values()):
+            self._buffer.append(t, row)
+
+    def append(self, t: float, q, dq, tau, wall: float) -> None:
+        kinetic, potential = energy(q, dq, self.params)
+        self._buffer.append(t, (*q, *dq, *tau, kinetic + potential, wall))
+
+    def clear(self) -> None:
+        self._buffer.clear()
+
+    def _column(self, *cols) -> np.ndarray:
+        v = self._buffer.values()
+        return v[:, list(cols)] if len(v) else np.zeros((0, len(cols)))
+
+    def times(self) -> np.ndarray:
+        return self._buffer.times()
+
+    def positions(self) -> np.ndarray:
+        return self._column(0, 1)
+
+    def velocities(self) -> np.ndarray:
+        return self._column(2, 3)
+
+    def efforts(self) -> np.ndarray:
+        return self._column(4, 5)
+
+    def energy(self) -> np.ndarray:
+        return self._column(6)[:, 0]
+
+    def tip_trace(self, lengths) -> np.ndarray:
+        """End-effector positions (N, 2) over the window, for the lengths drawn now."""
+        return forward_kinematics(self.positions(), lengths)[1] if len(self) else np.zeros((0, 2))
+
+    def real_time_factor(self, min_wall: float = 0.5) -> float | None:
+        """Simulated seconds per wall second over the window (None until the samples
+        span ``min_wall`` wall seconds)."""
+        if len(self) < 2:
+            return None
+        t = self.times()
+        wall = self._column(7)[:, 0]
+        span = wall[-1] - wall[0]
+        return float((t[-1] - t[0]) / span) if span >= min_wall else None
+
+
+def simulator_status(statuses, simulator_name: str):
+    """From /diagnostics statuses ``(name, message, [(key, value), ...])``, the one of the
+    simulator (its name is ``simulator_name`` or ends with ``/`` + its last part), else None.
+
+    >>> simulator_status([("other", "ok", []), ("/arm0/simulator", "paused", [])], "simulator")
+    ('/arm0/simulator', 'paused', [])
+    """
+    short = simulator_name.rstrip("/").rsplit("/", 1)[-1]
+    for status in statuses:
+        name = status[0].lstrip("/")
+        if name == simulator_name.lstrip("/") or name == short or name.endswith("/" + short):
+            return status
+    return None
+
+
+def status_line(t: float | None, rtf: float | None, diagnostics=None, note: str = "") -> str:
+    """The page's status line: simulated time, achieved real-time factor, and what the
+    simulator's /diagnostics status says (its message, then its key/values), if any.
+
+    >>> status_line(1.5, 0.998, ("simulator", "running", [("command status", "ok")]))
+    't = 1.50 s · real-time factor 1.00 · running · command status: ok'
+    >>> status_line(None, None, note="no /diagnostics")
+    'waiting for joint_states · no /diagnostics'
+    """
+    parts = ["waiting for joint_states" if t is None else f"t = {t:.2f} s"]
+    if rtf is not None:
+        parts.append(f"real-time factor {rtf:.2f}")
+    if diagnostics is not None:
+        _, message, values = diagnostics
+        if message:
+            parts.append(message)
+        parts += [f"{k}: {v}" for k, v in values]
+    if note:
+        parts.append(note)
+    return " · ".join(parts)
