@@ -38,7 +38,7 @@ __all__ = ["main", "find_config"]
 
 def find_config() -> Path | None:
     """config/twor_sim.yaml next to this package (source tree), else the installed one."""
-    here = Path(__file__).resolve().parent.parent / "config" / "twor_sim.yaml"
+    here = Path(__file__).resolve().parents[2] / "config" / "twor_sim.yaml"
     if here.is_file():
         return here
     try:
