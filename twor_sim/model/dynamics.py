@@ -102,14 +102,14 @@ class Coefficients(NamedTuple):
     g2: float  # m2 L2 g
 
 
-def coefficients(p: ArmParams) -> Coefficients:
-    """The constant groups of M, C and G for parameters ``p``."""
+def coefficients(params: ArmParams) -> Coefficients:
+    """The constant groups of M, C and G for parameters ``params``."""
     return Coefficients(
-        a=p.m1 * p.l1**2 + p.m2 * (p.l1**2 + p.l2**2),
-        b=p.m2 * p.l1 * p.l2,
-        d=p.m2 * p.l2**2,
-        g1=(p.m1 + p.m2) * p.l1 * p.g,
-        g2=p.m2 * p.l2 * p.g,
+        a=params.m1 * params.l1**2 + params.m2 * (params.l1**2 + params.l2**2),
+        b=params.m2 * params.l1 * params.l2,
+        d=params.m2 * params.l2**2,
+        g1=(params.m1 + params.m2) * params.l1 * params.g,
+        g2=params.m2 * params.l2 * params.g,
     )
 
 
@@ -117,22 +117,22 @@ def coefficients(p: ArmParams) -> Coefficients:
 # Each works on floats or arrays: components in, components out.
 
 
-def _mass(k: Coefficients, q2, bk: Backend):
+def _mass(k: Coefficients, q2, backend: Backend):
     """(M11, M12, M22) of M(θ)."""
-    c2 = bk.cos(q2)
+    c2 = backend.cos(q2)
     return k.a + 2.0 * k.b * c2, k.d + k.b * c2, k.d + 0.0 * c2
 
 
-def _coriolis(k: Coefficients, q2, dq1, dq2, bk: Backend):
+def _coriolis(k: Coefficients, q2, dq1, dq2, backend: Backend):
     """(Cθ̇)1 = −m2 L1 L2 sin θ2 (2 θ̇1 θ̇2 + θ̇2²),  (Cθ̇)2 = m2 L1 L2 sin θ2 θ̇1²."""
-    bs2 = k.b * bk.sin(q2)
+    bs2 = k.b * backend.sin(q2)
     return -bs2 * (2.0 * dq1 * dq2 + dq2 * dq2), bs2 * dq1 * dq1
 
 
-def _gravity(k: Coefficients, q1, q2, bk: Backend):
+def _gravity(k: Coefficients, q1, q2, backend: Backend):
     """G1 = (m1+m2) L1 g cos θ1 + m2 g L2 cos(θ1+θ2),  G2 = m2 g L2 cos(θ1+θ2)."""
-    g2c12 = k.g2 * bk.cos(q1 + q2)
-    return k.g1 * bk.cos(q1) + g2c12, g2c12
+    g2c12 = k.g2 * backend.cos(q1 + q2)
+    return k.g1 * backend.cos(q1) + g2c12, g2c12
 
 
 def _solve(m11, m12, m22, r1, r2):
@@ -141,66 +141,66 @@ def _solve(m11, m12, m22, r1, r2):
     return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
 
-def make_accel(p: ArmParams, bk: Backend = SCALAR):
-    """Return ``accel(q1, q2, dq1, dq2, t1, t2) -> (ddq1, ddq2)``: θ̈ = M⁻¹(τ − Cθ̇ − G).
+def make_accel(params: ArmParams, backend: Backend = SCALAR):
+    """Return ``accel(q1, q2, dq1, dq2, tau1, tau2) -> (ddq1, ddq2)``: θ̈ = M⁻¹(τ − Cθ̇ − G).
 
     The hot path of the integrators: the kernels above fused by hand into one closure
     with the constants bound (one evaluation on floats costs ~1 µs instead of ~1.5 µs
     through four calls). The public :func:`forward_dynamics` composes the kernels
     instead, and the tests hold the two to each other and to independent oracles.
     """
-    a, b, d, g1, g2 = coefficients(p)
-    cos, sin = bk.cos, bk.sin
+    a, b, d, g1, g2 = coefficients(params)
+    cos, sin = backend.cos, backend.sin
 
-    def accel(q1, q2, dq1, dq2, t1, t2):
+    def accel(q1, q2, dq1, dq2, tau1, tau2):
         c2 = cos(q2)
         bs2 = b * sin(q2)
         g2c12 = g2 * cos(q1 + q2)
         m12 = d + b * c2
         m11 = a + 2.0 * b * c2
-        r1 = t1 + bs2 * (2.0 * dq1 * dq2 + dq2 * dq2) - g1 * cos(q1) - g2c12
-        r2 = t2 - bs2 * dq1 * dq1 - g2c12
+        r1 = tau1 + bs2 * (2.0 * dq1 * dq2 + dq2 * dq2) - g1 * cos(q1) - g2c12
+        r2 = tau2 - bs2 * dq1 * dq1 - g2c12
         det = m11 * d - m12 * m12
         return (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
     return accel
 
 
-def make_gravity(p: ArmParams, bk: Backend = SCALAR):
+def make_gravity(params: ArmParams, backend: Backend = SCALAR):
     """Return ``gravity(q1, q2) -> (G1, G2)``: the gravity kernel with the constants of
-    ``p`` bound (for controllers: on floats, the same value as :func:`gravity` gives).
+    ``params`` bound (for controllers: on floats, the same value as :func:`gravity` gives).
 
     >>> make_gravity(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))(0.0, 0.0)
     (30.0, 10.0)
     """
-    k = coefficients(p)
+    k = coefficients(params)
 
     def gravity(q1, q2):
-        return _gravity(k, q1, q2, bk)
+        return _gravity(k, q1, q2, backend)
 
     return gravity
 
 
-def make_manipulator(p: ArmParams, bk: Backend = SCALAR):
+def make_manipulator(params: ArmParams, backend: Backend = SCALAR):
     """Return ``terms(q1, q2, dq1, dq2) -> ((M11, M12, M22), (h1, h2))``: M(θ) and
-    h = C(θ, θ̇)θ̇ + G(θ), from the kernels with the constants of ``p`` bound, so that
+    h = C(θ, θ̇)θ̇ + G(θ), from the kernels with the constants of ``params`` bound, so that
     τ = M a + h is the inverse dynamics for any acceleration ``a`` (computed-torque
     control evaluates both once per sample, on floats).
 
     >>> make_manipulator(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))(0.0, 0.0, 0.0, 0.0)
     ((5.0, 2.0, 1.0), (30.0, 10.0))
     """
-    k = coefficients(p)
+    k = coefficients(params)
 
     def terms(q1, q2, dq1, dq2):
-        c1, c2 = _coriolis(k, q2, dq1, dq2, bk)
-        g1, g2 = _gravity(k, q1, q2, bk)
-        return _mass(k, q2, bk), (c1 + g1, c2 + g2)
+        c1, c2 = _coriolis(k, q2, dq1, dq2, backend)
+        g1, g2 = _gravity(k, q1, q2, backend)
+        return _mass(k, q2, backend), (c1 + g1, c2 + g2)
 
     return terms
 
 
-def make_canonical(p: ArmParams, bk: Backend = SCALAR):
+def make_canonical(params: ArmParams, backend: Backend = SCALAR):
     """Return the pieces of the Hamiltonian H(θ, p) = ½ pᵀM(θ)⁻¹p + V(θ), p = M(θ)θ̇.
 
     ``mass(q2) -> (M11, M12, M22)``, and ``force(q1, q2, v1, v2) -> (F1, F2)`` with
@@ -210,14 +210,14 @@ def make_canonical(p: ArmParams, bk: Backend = SCALAR):
 
     (only θ2 enters M; ½ vᵀ ∂M/∂θ2 v = −m2 L1 L2 sin θ2 (v1² + v1 v2)).
     """
-    k = coefficients(p)
+    k = coefficients(params)
 
     def mass(q2):
-        return _mass(k, q2, bk)
+        return _mass(k, q2, backend)
 
     def force(q1, q2, v1, v2):
-        gr1, gr2 = _gravity(k, q1, q2, bk)
-        return -gr1, -gr2 - k.b * bk.sin(q2) * (v1 * v1 + v1 * v2)
+        gr1, gr2 = _gravity(k, q1, q2, backend)
+        return -gr1, -gr2 - k.b * backend.sin(q2) * (v1 * v1 + v1 * v2)
 
     return mass, force
 
@@ -236,7 +236,7 @@ def _join(c1, c2) -> np.ndarray:
     return np.stack(np.broadcast_arrays(c1, c2), axis=-1)
 
 
-def mass_matrix(q, p: ArmParams) -> np.ndarray:
+def mass_matrix(q, params: ArmParams) -> np.ndarray:
     """M(θ), shape (..., 2, 2).
 
         M11 = m1 L1² + m2 (L1² + 2 L1 L2 cos θ2 + L2²)
@@ -248,12 +248,12 @@ def mass_matrix(q, p: ArmParams) -> np.ndarray:
            [2., 1.]])
     """
     _, q2 = _split(q, "q")
-    m11, m12, m22 = _mass(coefficients(p), q2, ARRAY)
+    m11, m12, m22 = _mass(coefficients(params), q2, ARRAY)
     m11, m12, m22 = np.broadcast_arrays(m11, m12, m22)
     return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
 
 
-def coriolis(q, dq, p: ArmParams) -> np.ndarray:
+def coriolis(q, dq, params: ArmParams) -> np.ndarray:
     """The vector C(θ, θ̇)θ̇, shape (..., 2).
 
         (Cθ̇)1 = −m2 L1 L2 sin θ2 (2 θ̇1 θ̇2 + θ̇2²)
@@ -264,10 +264,10 @@ def coriolis(q, dq, p: ArmParams) -> np.ndarray:
     """
     _, q2 = _split(q, "q")
     dq1, dq2 = _split(dq, "dq")
-    return _join(*_coriolis(coefficients(p), q2, dq1, dq2, ARRAY))
+    return _join(*_coriolis(coefficients(params), q2, dq1, dq2, ARRAY))
 
 
-def gravity(q, p: ArmParams) -> np.ndarray:
+def gravity(q, params: ArmParams) -> np.ndarray:
     """G(θ), shape (..., 2).
 
         G1 = (m1 + m2) L1 g cos θ1 + m2 g L2 cos(θ1 + θ2)
@@ -277,42 +277,42 @@ def gravity(q, p: ArmParams) -> np.ndarray:
     array([30., 10.])
     """
     q1, q2 = _split(q, "q")
-    return _join(*_gravity(coefficients(p), q1, q2, ARRAY))
+    return _join(*_gravity(coefficients(params), q1, q2, ARRAY))
 
 
-def _manipulator_terms(q, dq, p: ArmParams):
+def _manipulator_terms(q, dq, params: ArmParams):
     """((M11, M12, M22), (h1, h2)) with h = C(θ, θ̇)θ̇ + G(θ), on arrays."""
     q1, q2 = _split(q, "q")
     dq1, dq2 = _split(dq, "dq")
-    k = coefficients(p)
+    k = coefficients(params)
     c1, c2 = _coriolis(k, q2, dq1, dq2, ARRAY)
     g1, g2 = _gravity(k, q1, q2, ARRAY)
     return _mass(k, q2, ARRAY), (c1 + g1, c2 + g2)
 
 
-def forward_dynamics(q, dq, tau, p: ArmParams) -> np.ndarray:
+def forward_dynamics(q, dq, tau, params: ArmParams) -> np.ndarray:
     """θ̈ = M(θ)⁻¹ (τ − C(θ, θ̇)θ̇ − G(θ)), shape (..., 2).
 
     >>> forward_dynamics([0.0, 0.0], [0.0, 0.0], [30.0, 10.0], ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))
     array([0., 0.])
     """
-    t1, t2 = _split(tau, "tau")
-    (m11, m12, m22), (h1, h2) = _manipulator_terms(q, dq, p)
-    return _join(*_solve(m11, m12, m22, t1 - h1, t2 - h2))
+    tau1, tau2 = _split(tau, "tau")
+    (m11, m12, m22), (h1, h2) = _manipulator_terms(q, dq, params)
+    return _join(*_solve(m11, m12, m22, tau1 - h1, tau2 - h2))
 
 
-def inverse_dynamics(q, dq, ddq, p: ArmParams) -> np.ndarray:
+def inverse_dynamics(q, dq, ddq, params: ArmParams) -> np.ndarray:
     """τ = M(θ) θ̈ + C(θ, θ̇)θ̇ + G(θ), shape (..., 2).
 
     >>> inverse_dynamics([0.0, 0.0], [0.0, 0.0], [1.0, 0.0], ArmParams(1.0, 1.0, 1.0, 1.0, g=0.0))
     array([5., 2.])
     """
     a1, a2 = _split(ddq, "ddq")
-    (m11, m12, m22), (h1, h2) = _manipulator_terms(q, dq, p)
+    (m11, m12, m22), (h1, h2) = _manipulator_terms(q, dq, params)
     return _join(m11 * a1 + m12 * a2 + h1, m12 * a1 + m22 * a2 + h2)
 
 
-def energy(q, dq, p: ArmParams):
+def energy(q, dq, params: ArmParams):
     """(T, V): kinetic energy T = ½ θ̇ᵀ M(θ) θ̇ and potential energy
     V = g [(m1 + m2) L1 sin θ1 + m2 L2 sin(θ1 + θ2)] (V = 0 at base height).
 
@@ -323,7 +323,7 @@ def energy(q, dq, p: ArmParams):
     """
     q1, q2 = _split(q, "q")
     dq1, dq2 = _split(dq, "dq")
-    k = coefficients(p)
+    k = coefficients(params)
     m11, m12, m22 = _mass(k, q2, ARRAY)
     t = 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
     v = k.g1 * np.sin(q1) + k.g2 * np.sin(q1 + q2)
