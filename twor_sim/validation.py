@@ -40,9 +40,29 @@ __all__ = [
     "real_pair",
     "torque_pair",
     "joint_name_pair",
+    "shown_number",
+    "shown_pair",
 ]
 
 Pair = tuple[float, float]
+
+
+def shown_number(x: float) -> str:
+    """A number in a refusal or fault sentence: six significant digits.
+
+    >>> shown_number(1000.0), shown_number(1e-7)
+    ('1000', '1e-07')
+    """
+    return format(x, ".6g")
+
+
+def shown_pair(a: float, b: float) -> str:
+    """Two numbers as ``[a, b]``, each as :func:`shown_number` shows it.
+
+    >>> shown_pair(1.0, 0.25)
+    '[1, 0.25]'
+    """
+    return f"[{shown_number(a)}, {shown_number(b)}]"
 
 
 def parameter_message(name: str, problem: str) -> str:

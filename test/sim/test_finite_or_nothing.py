@@ -18,14 +18,11 @@ from oracles import closed_form_accel, rk4_reference
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.model.integrators import make_stepper
 from twor_sim.sim.simulation import (
-    MAX_CONDITION,
     MAX_SPEED,
     CommandStatus,
     SimConfig,
     Simulator,
     StateDiverged,
-    condition_bound,
-    fastest_rate,
 )
 from twor_sim.validation import InvalidValue
 
@@ -214,27 +211,3 @@ def test_extreme_but_valid_configurations_match_the_reference(kwargs):
     ref = rk4_reference(closed_form_accel(p.m1, p.m2, p.l1, p.l2, p.g), (*X0, 0.0, 0.0), cfg.dt, n)
     scale = 1.0 + float(np.max(np.abs(ref[-1])))
     assert np.max(np.abs(np.array([*sim.positions, *sim.velocities]) - ref[-1])) < 1e-9 * scale
-
-
-def test_the_bounds_hold_against_the_exact_linearisation():
-    """fastest_rate bounds the exact fastest small oscillation (eigenvalues of M⁻¹ ∂G/∂θ,
-    over a grid of poses) from above, and condition_bound the exact condition number."""
-    from twor_sim.model.dynamics import gravity, mass_matrix
-
-    rng = np.random.default_rng(11)
-    for _ in range(40):
-        m1, m2 = 10.0 ** rng.uniform(-3, 1, 2)
-        l1, l2 = 10.0 ** rng.uniform(-2, 1, 2)
-        p = ArmParams(m1, m2, l1, l2, g=float(rng.uniform(-20, 20)))
-        omega = cond = 0.0
-        for q1, q2 in itertools.product(np.linspace(-math.pi, math.pi, 9), repeat=2):
-            q = np.array([q1, q2])
-            h = 1e-6
-            K = np.column_stack([(gravity(q + h * e, p) - gravity(q - h * e, p)) / (2 * h)
-                                 for e in np.eye(2)])
-            M = mass_matrix(q, p)
-            omega = max(omega, float(np.max(np.abs(np.linalg.eigvals(np.linalg.solve(M, K))))) ** 0.5)
-            cond = max(cond, float(np.linalg.cond(M)))
-        assert omega <= fastest_rate(p) * (1 + 1e-6)
-        assert cond <= condition_bound(p) * (1 + 1e-9)
-    assert MAX_CONDITION >= 1e10

@@ -24,8 +24,8 @@ Commands:
 Finite or nothing:
 
 * :class:`SimConfig` refuses a step too long for the arm (``physics_rate`` too low for its
-  masses, lengths, gravity and damping; see :func:`fastest_rate`): such a configuration
-  cannot be integrated stably, whatever the commands.
+  masses, lengths, gravity and damping; see :mod:`twor_sim.model.stability`): such a
+  configuration cannot be integrated stably, whatever the commands.
 * :meth:`Simulator.step` checks the state once per chunk of steps: a result that is not
   finite, or whose joint speed exceeds :data:`MAX_SPEED`, is never kept. The simulator keeps
   the last good state and time (the whole ``step(n)`` call is refused), records
@@ -42,25 +42,15 @@ from fractions import Fraction
 
 from ..model.dynamics import ArmParams, energy
 from ..model.integrators import INTEGRATORS, make_stepper
-from ..validation import InvalidValue, real_number, real_pair, torque_pair
+from ..model.stability import check_conditioning, check_step
+from ..validation import InvalidValue, real_number, real_pair, shown_number, shown_pair, torque_pair
 
-__all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED",
-           "STIFFNESS_LIMIT", "MAX_CONDITION", "fastest_rate", "condition_bound"]
+__all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED"]
 
 #: Joint speed (rad/s) above which a state is taken as diverged, not physics: 1e6 rad/s is
 #: 160 000 revolutions per second, far beyond any arm, and far below where the
 #: integrators overflow (a state past it would be garbage within a few steps anyway).
 MAX_SPEED = 1e6
-#: Largest accepted ``fastest_rate · dt``. The explicit schemes are stable up to about 2
-#: (symplectic Euler's oscillation limit; RK4's are 2.8 on both axes), and
-#: :func:`fastest_rate` may overestimate by 2-3x, so 1 refuses every unstable step and
-#: accepts everything with ten steps or more per period of the fastest motion.
-STIFFNESS_LIMIT = 1.0
-
-
-#: Largest accepted bound on the condition number of M(θ) (:func:`condition_bound`): past
-#: it, det M = M11 M22 − M12² loses more than 6 of its 16 digits to cancellation.
-MAX_CONDITION = 1e10
 
 
 class CommandRejected(ValueError):
@@ -71,48 +61,6 @@ class StateDiverged(ValueError):
     """A step whose result was not finite or absurd (|θ̇| > :data:`MAX_SPEED`): the
     simulator kept its last good state and steps no more until :meth:`Simulator.reset`.
     The message says which command and parameters led there."""
-
-
-def _mass_bounds(p: ArmParams) -> tuple[float, float]:
-    """(the smallest det M, the largest tr M) over all poses (θ2 = 0 and θ2 = 0 resp.)."""
-    det = p.m1 * p.m2 * p.l1 * p.l1 * p.l2 * p.l2  # det M = L1² L2² m2 (m1 + m2 sin² θ2)
-    trace = p.m1 * p.l1 * p.l1 + p.m2 * ((p.l1 + p.l2) ** 2 + p.l2 * p.l2)
-    return det, trace
-
-
-def condition_bound(params: ArmParams) -> float:
-    """An upper bound on the condition number of M(θ) over all poses: tr² / det (the
-    ratio of its eigenvalues is below (λ1 + λ2)² / (λ1 λ2)).
-
-    >>> condition_bound(ArmParams(1.0, 1.0, 1.0, 1.0))
-    36.0
-    """
-    det, trace = _mass_bounds(params)
-    return trace * trace / det
-
-
-def fastest_rate(params: ArmParams, damping: Sequence[float] = (0.0, 0.0)) -> float:
-    """An upper bound (1/s) on the fastest motion of the arm at rest, for any pose:
-    ω + σ with ω the fastest small oscillation under gravity and σ the fastest decay by
-    damping. A fixed-step scheme needs ``fastest_rate · dt`` well below 1 to be stable.
-
-    With μ a lower bound of the smallest eigenvalue of M(θ) (det M / tr M, over θ2),
-    K = ∂G/∂θ and B = diag(damping):
-
-        μ = m1 m2 L1² L2² / (m1 L1² + m2 ((L1 + L2)² + L2²))
-        ω² ≤ ‖M⁻¹ K‖ ≤ ‖K‖_F / μ,   ‖K‖_F ≤ |g| √((a + b)² + 3 b²),
-        a = (m1 + m2) L1,  b = m2 L2
-        σ ≤ ‖M⁻¹ B‖ ≤ max(b1, b2) / μ
-
-    >>> round(fastest_rate(ArmParams(1.0, 1.0, 1.0, 1.0)), 2)  # the default arm (exact ω: 5.79)
-    14.28
-    """
-    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, abs(params.g)
-    det, trace = _mass_bounds(params)
-    mu = det / trace
-    a, b = (m1 + m2) * l1 * g, m2 * l2 * g
-    omega = math.sqrt(math.sqrt((a + b) ** 2 + 3.0 * b * b) / mu)
-    return omega + max(float(damping[0]), float(damping[1])) / mu
 
 
 class CommandStatus:
@@ -160,38 +108,16 @@ class SimConfig:
                            real_number("command_timeout", self.command_timeout, minimum=0.0))
         if not isinstance(self.wait_for_command, bool):
             raise InvalidValue("wait_for_command", f"must be true or false (got {self.wait_for_command!r})")
-        p = self.params
-        cond = condition_bound(p)
-        if not cond <= MAX_CONDITION:
-            masses_apart = max(p.m1, p.m2) / min(p.m1, p.m2) >= max(p.l1, p.l2) / min(p.l1, p.l2)
-            field = "masses" if masses_apart else "lengths"
-            raise InvalidValue(field, (
-                f"must be closer to each other: masses {_pair(p.m1, p.m2)} with lengths {_pair(p.l1, p.l2)} "
-                f"make the mass matrix numerically singular (condition number up to {cond:.2g}, more than "
-                f"{MAX_CONDITION:g})"))
+        check_conditioning(self.params)
         for v in self.initial_velocities:
             if abs(v) > MAX_SPEED:
                 raise InvalidValue("initial_velocities", f"must be at most {MAX_SPEED:g} rad/s in magnitude "
                                                          f"(got {list(self.initial_velocities)})")
-        rate = fastest_rate(self.params, self.damping)
-        if not rate / self.physics_rate <= STIFFNESS_LIMIT:  # (an overflow to inf or nan fails too)
-            raise InvalidValue("physics_rate", (
-                f"must be at least {_num(rate / STIFFNESS_LIMIT)} for masses {_pair(p.m1, p.m2)}, lengths "
-                f"{_pair(p.l1, p.l2)}, gravity {_num(p.g)} and damping {_pair(*self.damping)} (got "
-                f"{_num(self.physics_rate)}): steps of 1/physics_rate would make the integration unstable; "
-                "raise physics_rate, or use larger masses or lengths, less gravity or damping"))
+        check_step(self.params, self.damping, self.physics_rate)
 
     @property
     def dt(self) -> float:
         return 1.0 / self.physics_rate
-
-
-def _num(x: float) -> str:
-    return format(x, ".6g")
-
-
-def _pair(a: float, b: float) -> str:
-    return f"[{_num(a)}, {_num(b)}]"
 
 
 class Simulator:
@@ -401,14 +327,15 @@ class Simulator:
         """Why ``n`` steps from now diverged to ``state``: the command and parameters."""
         c, p = self._config, self._config.params
         q1, q2, v1, v2 = state
-        said = "no command" if command is None else f"the command {_pair(*command)} N*m"
+        pair, num = shown_pair, shown_number
+        said = "no command" if command is None else f"the command {pair(*command)} N*m"
         return (
             f"the state diverged in the {n} step(s) after t = {self.time:.6f} s (reached positions "
-            f"{_pair(q1, q2)} rad, velocities {_pair(v1, v2)} rad/s; more than {MAX_SPEED:g} rad/s or not "
-            f"finite) under {said}, applied as {_pair(*applied)} N*m (effort_limits "
-            f"{_pair(*c.effort_limits)}), with masses {_pair(p.m1, p.m2)}, lengths {_pair(p.l1, p.l2)}, "
-            f"gravity {_num(p.g)}, damping {_pair(*c.damping)}, integrator {c.integrator} at physics_rate "
-            f"{_num(c.physics_rate)}; kept the last finite state (t = {self.time:.6f} s)")
+            f"{pair(q1, q2)} rad, velocities {pair(v1, v2)} rad/s; more than {MAX_SPEED:g} rad/s or not "
+            f"finite) under {said}, applied as {pair(*applied)} N*m (effort_limits "
+            f"{pair(*c.effort_limits)}), with masses {pair(p.m1, p.m2)}, lengths {pair(p.l1, p.l2)}, "
+            f"gravity {num(p.g)}, damping {pair(*c.damping)}, integrator {c.integrator} at physics_rate "
+            f"{num(c.physics_rate)}; kept the last finite state (t = {self.time:.6f} s)")
 
     def reset(self) -> None:
         """Back to the initial state, commands cleared (hold re-engages with
