@@ -88,18 +88,17 @@ CONTROL_VALUE = st.one_of(st.sampled_from(SPECIAL + [-1e308, 1.7976931348623157e
 def test_the_control_law_answers_finite_or_refuses_with_a_reason(names, pos, vel, kp, kd, ff):
     """Any JointState arrays and feed-forward: a finite command, or Rejected with a reason
     (never another exception: the node would die of it; 1e308 + 1e308 once did in cos)."""
-    from twor_sim.control.laws import (
-        ControlConfig,
-        Rejected,
-        control_effort,
-        match_joints,
+    from twor_sim.control.gravity_compensation import (
+        GravityCompensationConfig,
+        gravity_compensation_effort,
         validate_feedforward,
     )
+    from twor_sim.control.joints import Rejected, match_joints
 
-    cfg = ControlConfig(ArmParams(1.0, 1.0, 1.0, 1.0), kp=kp, kd=kd, target_positions=(0.1, 0.2))
+    cfg = GravityCompensationConfig(ArmParams(1.0, 1.0, 1.0, 1.0), kp=kp, kd=kd, target_positions=(0.1, 0.2))
     try:
         q, dq = match_joints(cfg.joint_names, names, pos, vel)
-        tau = control_effort(cfg, q, dq, validate_feedforward(ff))
+        tau = gravity_compensation_effort(cfg, q, dq, validate_feedforward(ff))
     except Rejected as e:
         assert str(e).strip()
     else:
@@ -112,7 +111,9 @@ def test_the_control_law_answers_finite_or_refuses_with_a_reason(names, pos, vel
 def test_computed_torque_answers_finite_or_refuses_with_a_reason(q, dq, desired):
     """The computed-torque law on any state (match_joints lets only finite ones through,
     but 1e308 + 1e308 overflows inside cos): finite and clamped, or Rejected."""
-    from twor_sim.control.laws import ComputedTorqueConfig, Desired, Rejected, computed_torque
+    from twor_sim.control.computed_torque import ComputedTorqueConfig, computed_torque
+    from twor_sim.control.joints import Rejected
+    from twor_sim.control.trajectory import Desired
 
     if not all(math.isfinite(x) for x in (*q, *dq)):
         return  # (refused before: match_joints)

@@ -13,7 +13,8 @@ import sys
 import numpy as np
 import pytest
 
-from twor_sim.control.laws import ControlConfig, Rejected, validate_feedforward
+from twor_sim.control.gravity_compensation import GravityCompensationConfig, validate_feedforward
+from twor_sim.control.joints import Rejected
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.sim.simulation import CommandRejected, SimConfig, Simulator
 from twor_sim.validation import (
@@ -249,19 +250,20 @@ def test_simconfig_errors_name_the_field_in_both_phrasings():
 def test_control_config_errors_read_as_parameters():
     p = ArmParams(1.0, 1.0, 1.0, 1.0)
     with pytest.raises(InvalidValue) as e:
-        ControlConfig(p, feedforward_timeout=-1.0)
+        GravityCompensationConfig(p, feedforward_timeout=-1.0)
     assert e.value.as_parameter() == ("parameter 'feedforward_timeout' must be finite and >= 0 (got -1.0); "
                                       "0 disables the timeout")
     with pytest.raises(InvalidValue) as e:
-        ControlConfig(p, target_positions=[0.1])
+        GravityCompensationConfig(p, target_positions=[0.1])
     assert e.value.as_parameter().startswith("parameter 'target_positions' must have exactly 2 values")
     with pytest.raises(InvalidValue, match=r"^params must be an ArmParams$"):
-        ControlConfig((1.0, 1.0, 1.0, 1.0))
-    assert ControlConfig(p, target_positions=np.array([])).target_positions is None
+        GravityCompensationConfig((1.0, 1.0, 1.0, 1.0))
+    assert GravityCompensationConfig(p, target_positions=np.array([])).target_positions is None
 
 
 def test_validation_needs_no_ros():
-    code = ("import sys, twor_sim.validation, twor_sim.sim.simulation, twor_sim.control.laws; "
+    code = ("import sys, twor_sim.validation, twor_sim.sim.simulation, "
+            "twor_sim.control.gravity_compensation, twor_sim.control.computed_torque; "
             "print(any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -1,11 +1,16 @@
 """Defaults that several entry points share, each written once (no ROS import).
 
+:data:`DEFAULT_ARM` is the arm every node and the URDF describe unless configured (the
+``masses``, ``lengths`` and ``gravity`` parameters), and :data:`DEFAULT_JOINT_NAMES` the names
+of its two joints (``joint_names``): in JointState, in the controllers' configurations and in
+the URDF.
+
 :data:`RELEASE_POSE` is the pose the arm is released from by ``make run`` (the
 ``simulator``'s ``initial_positions`` in config/twor_sim.yaml, and :mod:`twor_sim.ros.demo`
 without a configuration file) and by ``python -m twor_sim`` (:mod:`twor_sim.cli`). It is
 not the simulator's own default (``initial_positions`` [0, 0]: :class:`SimConfig
 <twor_sim.sim.simulation.SimConfig>`), which is a plain starting point; this one shows the arm
-bent, away from any singular or symmetric pose. test/test_config.py holds the YAML to it.
+bent, away from any singular or symmetric pose. test/ros/test_config.py holds the YAML to it.
 
 >>> RELEASE_POSE
 (0.3, -0.5)
@@ -13,7 +18,15 @@ bent, away from any singular or symmetric pose. test/test_config.py holds the YA
 
 from __future__ import annotations
 
-__all__ = ["RELEASE_POSE"]
+from .model.dynamics import ArmParams
+
+__all__ = ["RELEASE_POSE", "DEFAULT_ARM", "DEFAULT_JOINT_NAMES"]
+
+#: The arm unless configured: m1 = m2 = 1 kg, L1 = L2 = 1 m, ArmParams' gravity (9.81 m/s²).
+DEFAULT_ARM: ArmParams = ArmParams(1.0, 1.0, 1.0, 1.0)
+
+#: The joints' names: ``joint_names`` of every node, and the URDF's, unless configured.
+DEFAULT_JOINT_NAMES: tuple[str, str] = ("joint1", "joint2")
 
 #: θ1, θ2 (rad) of the demonstrations' release, at rest.
 RELEASE_POSE: tuple[float, float] = (0.3, -0.5)

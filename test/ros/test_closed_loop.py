@@ -34,7 +34,7 @@ from std_msgs.msg import Float64MultiArray
 
 from conftest import REPO, installed_env, spin_until, stop_cleanly
 from oracles import PinocchioArm, rk4_reference
-from twor_sim.control.laws import ControlConfig, control_effort
+from twor_sim.control.gravity_compensation import GravityCompensationConfig, gravity_compensation_effort
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
 from twor_sim.stamps import stamp_to_ns
@@ -204,15 +204,16 @@ def _gravity_jacobian(pin: PinocchioArm, q, h=1e-6) -> np.ndarray:
     return np.column_stack([(pin.gravity(q + h * e) - pin.gravity(q - h * e)) / (2 * h) for e in np.eye(2)])
 
 
-def _command_sources(stamps, q, dq, eff, cfg: ControlConfig, ffs, max_age=25):
+def _command_sources(stamps, q, dq, eff, cfg: GravityCompensationConfig, ffs, max_age=25):
     """For each period k (sample k → k+1), the (age, feed-forward) of the command applied
-    in it: eff[k+1] equals control_effort(θ_{k−age}, θ̇_{k−age}, ff) bit for bit."""
+    in it: eff[k+1] equals gravity_compensation_effort(θ_{k−age}, θ̇_{k−age}, ff) bit for bit."""
     out = {}
     for k in range(len(stamps) - 1):
         applied = (eff[k + 1][0], eff[k + 1][1])
         for age in range(0, min(max_age, k) + 1):
             j = k - age
-            hit = next((f for f in ffs if control_effort(cfg, tuple(q[j]), tuple(dq[j]), f) == applied), None)
+            hit = next((f for f in ffs
+                        if gravity_compensation_effort(cfg, tuple(q[j]), tuple(dq[j]), f) == applied), None)
             if hit is not None:
                 out[k] = (age, hit)
                 break
@@ -254,7 +255,7 @@ def test_feedforward_pulse_matches_gravity_free_dynamics(twor_arm):
     stamps, q, dq, eff = tr.t_ns, tr.positions, tr.velocities, tr.efforts
     assert np.all(np.diff(stamps[i0:]) == T_NS), "the recorder missed samples"
 
-    cfg = ControlConfig(P)  # the controller's law, to recognise its commands bit for bit
+    cfg = GravityCompensationConfig(P)  # the controller's law, to recognise its commands bit for bit
     src = _command_sources(stamps, q, dq, eff, cfg, [(0.0, 0.0), PULSE_TAU])
     missing = [k for k in range(i0, len(stamps) - 1) if k not in src]
     assert not missing, f"periods whose applied torque is no command of the controller: {missing[:5]}"

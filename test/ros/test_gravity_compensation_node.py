@@ -258,14 +258,14 @@ def test_invalid_start_up_parameters_raise_configuration_error(ros_context, name
 
 
 def test_specs_are_the_interface_and_take_the_control_law_defaults():
-    """The node's own parameters, their defaults (ControlConfig's) and rules."""
-    from twor_sim.control.laws import ControlConfig
+    """The node's own parameters, their defaults (GravityCompensationConfig's) and rules."""
+    from twor_sim.control.gravity_compensation import GravityCompensationConfig
     from twor_sim.ros.gravity_compensation_node import SPECS
 
     specs = {s.name: s for s in SPECS}
     assert list(specs) == ["masses", "lengths", "gravity", "joint_names", "kp", "kd", "target_positions",
                            "feedforward_timeout"]
-    law = ControlConfig(P)
+    law = GravityCompensationConfig(P)
     assert [specs[n].default for n in ("kp", "kd", "target_positions", "feedforward_timeout")] == \
         [list(law.kp), list(law.kd), [], law.feedforward_timeout] == [[0.0, 0.0], [0.0, 0.0], [], 0.5]
     assert specs["target_positions"].param_type == Parameter.Type.DOUBLE_ARRAY

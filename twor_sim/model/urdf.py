@@ -6,7 +6,7 @@ joint, with zero rotational inertia: Pinocchio and KDL take a point mass as it i
 base frame is the plane of motion; gravity, which URDF does not carry, acts along −y of
 ``base_link``. For visualisation (robot_state_publisher + RViz with twor_sim's
 joint_states) and for other tools' models; the simulator takes its model from its
-parameters, not from this file. test/test_urdf.py builds Pinocchio from this XML and holds
+parameters, not from this file. test/model/test_urdf.py builds Pinocchio from this XML and holds
 M, C, G to :mod:`twor_sim.model.dynamics`.
 
 The installed ``urdf/twor_arm.urdf`` is this module's output for the default arm; after
@@ -27,6 +27,7 @@ import math
 import sys
 from collections.abc import Sequence
 
+from ..defaults import DEFAULT_ARM, DEFAULT_JOINT_NAMES
 from .dynamics import ArmParams
 
 __all__ = ["arm_urdf", "main"]
@@ -87,17 +88,8 @@ def arm_urdf(params: ArmParams, joint_names: Sequence[str]) -> str:
 """
 
 
-def _defaults() -> tuple[ArmParams, tuple[str, str]]:
-    """The default arm (the simulator's) and joint names (the controller's, the same)."""
-    from ..control.laws import ControlConfig
-    from ..sim.simulation import SimConfig
-
-    params = SimConfig().params
-    return params, ControlConfig(params).joint_names
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    params, names = _defaults()
+    params, names = DEFAULT_ARM, DEFAULT_JOINT_NAMES
     ap = argparse.ArgumentParser(prog="python -m twor_sim.urdf",
                                  description="Print (or write) the URDF of the 2R arm.")
     ap.add_argument("--masses", nargs=2, type=float, default=(params.m1, params.m2), metavar=("M1", "M2"))

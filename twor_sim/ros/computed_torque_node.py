@@ -1,7 +1,7 @@
 """ROS 2 node ``computed_torque``: follows a joint trajectory with the whole model
 (``ros2 run twor_sim computed_torque_node``).
 
-A thin shell over :class:`twor_sim.control.laws.ComputedTorqueController`. On every JointState
+A thin shell over :class:`twor_sim.control.computed_torque.ComputedTorqueController`. On every JointState
 it receives (at time t_k, its stamp) it publishes, at once and from the callback, one
 command on ``effort_commands``
 
@@ -35,7 +35,8 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from ..control.laws import ComputedTorqueConfig, ComputedTorqueController, Rejected, match_joints
+from ..control.computed_torque import ComputedTorqueConfig, ComputedTorqueController
+from ..control.joints import Rejected, match_joints
 from ..control.trajectory import InvalidTrajectory, Trajectory
 from ..stamps import stamp_to_ns
 from .controller_node import ControllerNode

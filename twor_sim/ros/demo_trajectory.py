@@ -15,7 +15,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..control.laws import Rejected, match_joints
+from ..control.joints import Rejected, match_joints
 from ..stamps import NS_PER_SEC, ns_to_sec_nanosec, stamp_to_ns
 from .params import ROBOT_SPECS, ParameterBinding, joint_names_from
 

@@ -1,7 +1,7 @@
 """ROS 2 node ``gravity_compensation``: makes the arm weightless (``ros2 run twor_sim
 gravity_compensation_node``).
 
-A thin shell over :mod:`twor_sim.control.laws`. On every JointState it receives it publishes,
+A thin shell over :mod:`twor_sim.control.gravity_compensation`. On every JointState it receives it publishes,
 at once and from the callback, one command on ``effort_commands``
 
     τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
@@ -13,7 +13,7 @@ at once and from the callback, one command on ``effort_commands``
   added on top. Validated like the simulator's commands (a bad one is rejected and the
   previous one stays); it drops to zero once older than ``feedforward_timeout`` seconds of
   *JointState time* (the stamps: simulated time when driven by the simulator; see
-  :class:`twor_sim.control.laws.FeedforwardHold`), so it behaves the same in every time mode.
+  :class:`twor_sim.control.gravity_compensation.FeedforwardHold`), so it behaves the same in every time mode.
 * ``effort_commands`` (std_msgs/Float64MultiArray): the output, ``[τ1, τ2]``.
 
 Parameters (all changeable at run time, each change validated as a whole and refused
@@ -34,14 +34,13 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..control.laws import (
-    ControlConfig,
+from ..control.gravity_compensation import (
     FeedforwardHold,
-    Rejected,
-    control_effort,
-    match_joints,
+    GravityCompensationConfig,
+    gravity_compensation_effort,
     validate_feedforward,
 )
+from ..control.joints import Rejected, match_joints
 from ..stamps import stamp_to_ns
 from .controller_node import ControllerNode
 from .params import ROBOT_SPECS, ParamSpec, arm_params_from
@@ -49,24 +48,25 @@ from .runtime import run_node
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
 
-#: The node's parameters; the defaults of its own are :class:`ControlConfig`'s.
+#: The node's parameters; the defaults of its own are :class:`GravityCompensationConfig`'s.
+_LAW = GravityCompensationConfig
 SPECS = ROBOT_SPECS + [
-    ParamSpec.from_field(ControlConfig, "kp",
+    ParamSpec.from_field(_LAW, "kp",
                          "proportional gains Kp1, Kp2 (N*m/rad), >= 0; used with target_positions"),
-    ParamSpec.from_field(ControlConfig, "kd", "derivative (damping) gains Kd1, Kd2 (N*m*s/rad), >= 0"),
-    ParamSpec.from_field(ControlConfig, "target_positions",
+    ParamSpec.from_field(_LAW, "kd", "derivative (damping) gains Kd1, Kd2 (N*m*s/rad), >= 0"),
+    ParamSpec.from_field(_LAW, "target_positions",
                          "position target theta*1, theta*2 (rad); empty: no position term",
                          type=Parameter.Type.DOUBLE_ARRAY),
-    ParamSpec.from_field(ControlConfig, "feedforward_timeout",
+    ParamSpec.from_field(_LAW, "feedforward_timeout",
                          "seconds of JointState time after which a feed-forward drops to zero (0 disables)",
                          range=(0.0, 1e9)),
 ]
 
 
-def build_config(values: dict) -> ControlConfig:
+def build_config(values: dict) -> GravityCompensationConfig:
     """The node's configuration from parameter values; ValueError names the parameter
-    (:class:`ControlConfig` validates the values, its fields being these parameters)."""
-    return ControlConfig(
+    (:class:`GravityCompensationConfig` validates the values, its fields being these parameters)."""
+    return GravityCompensationConfig(
         params=arm_params_from(values),
         joint_names=values["joint_names"],
         kp=values["kp"],
@@ -84,7 +84,7 @@ class GravityCompensationNode(ControllerNode):
     def __init__(self, *, node_name: str = "gravity_compensation", qos: QoSProfile | None = None,
                  **kwargs) -> None:
         super().__init__(node_name, SPECS, build_config, qos, **kwargs)
-        self._cfg: ControlConfig = self._binding.config
+        self._cfg: GravityCompensationConfig = self._binding.config
         self._ff = FeedforwardHold()
         self._last_stamp_ns: int | None = None
         qos = self._qos
@@ -93,7 +93,7 @@ class GravityCompensationNode(ControllerNode):
 
     # ----------------------------------------------------------------- read-only view
     @property
-    def config(self) -> ControlConfig:
+    def config(self) -> GravityCompensationConfig:
         return self._cfg
 
     # ---------------------------------------------------------------------- callbacks
@@ -109,7 +109,7 @@ class GravityCompensationNode(ControllerNode):
             if was_active and not self._ff.active:
                 self.get_logger().info(
                     f"feed-forward older than {cfg.feedforward_timeout:g} s: dropped to zero")
-            tau = control_effort(cfg, q, dq, ff)
+            tau = gravity_compensation_effort(cfg, q, dq, ff)
         except Rejected as e:
             self._reject("joint_states message (no command sent)", str(e))
             return
@@ -123,7 +123,7 @@ class GravityCompensationNode(ControllerNode):
             return
         self._ff.set(value, self._last_stamp_ns)
 
-    def _apply(self, cfg: ControlConfig) -> None:
+    def _apply(self, cfg: GravityCompensationConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
         self._cfg = cfg
         arm = cfg.params

@@ -16,7 +16,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..control.laws import Rejected, match_joints
+from ..control.joints import Rejected, match_joints
 from ..model.dynamics import energy
 from ..stamps import stamp_to_ns
 from .params import ROBOT_SPECS, ParameterBinding, arm_params_from, joint_names_from

@@ -38,6 +38,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 
+from ..defaults import DEFAULT_ARM, DEFAULT_JOINT_NAMES
 from ..validation import InvalidValue, joint_name_pair, parameter_message, real_number, real_pair
 
 __all__ = ["ConfigurationError", "ParamSpec", "ParameterBinding", "exit_on_configuration_error",
@@ -409,17 +410,10 @@ def robot_specs(params: Any, joint_names: Sequence[str]) -> list[ParamSpec]:
     ]
 
 
-def _default_robot_specs() -> list[ParamSpec]:
-    from ..control.laws import ControlConfig
-    from ..sim.simulation import SimConfig
-
-    return robot_specs(SimConfig().params, ParamSpec.from_field(ControlConfig, "joint_names", "").default)
-
-
-#: The robot model: the same parameters, in the same words and with the same defaults (the
-#: simulator's default arm, the controller's default joint names) on every node;
+#: The robot model: the same parameters, in the same words and with the same defaults
+#: (:data:`~twor_sim.defaults.DEFAULT_ARM`, :data:`~twor_sim.defaults.DEFAULT_JOINT_NAMES`) on every node;
 #: config/twor_sim.yaml sets them once under ``/**``.
-ROBOT_SPECS = _default_robot_specs()
+ROBOT_SPECS = robot_specs(DEFAULT_ARM, DEFAULT_JOINT_NAMES)
 
 
 def arm_params_from(values: dict[str, Any]):

@@ -43,7 +43,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ..control.laws import Rejected, match_joints
+from ..control.joints import Rejected, match_joints
 from ..model.kinematics import forward_kinematics
 from ..view.history import (
     CAMERA_FOV,

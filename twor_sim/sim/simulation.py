@@ -40,6 +40,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from fractions import Fraction
 
+from ..defaults import DEFAULT_ARM
 from ..model.dynamics import ArmParams, energy
 from ..model.integrators import INTEGRATORS, make_stepper
 from ..model.stability import check_conditioning, check_step
@@ -81,7 +82,7 @@ class SimConfig:
     layer phrases it with :meth:`~twor_sim.validation.InvalidValue.as_parameter`).
     """
 
-    params: ArmParams = ArmParams(1.0, 1.0, 1.0, 1.0)
+    params: ArmParams = DEFAULT_ARM
     physics_rate: float = 1000.0
     integrator: str = "rk4"
     initial_positions: tuple[float, float] = (0.0, 0.0)
