@@ -21,8 +21,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from conftest import spin_until
 from oracles import PinocchioArm
 from twor_sim.model.dynamics import ArmParams
+from twor_sim.ros.binding import ConfigurationError
 from twor_sim.ros.computed_torque_node import ComputedTorqueNode
-from twor_sim.ros.params import ConfigurationError
 
 pytestmark = pytest.mark.ros
 

@@ -22,8 +22,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from conftest import REPO, installed_env, spin_until, stop_cleanly
 from oracles import expected_effort
 from twor_sim.model.dynamics import ArmParams
+from twor_sim.ros.binding import ConfigurationError
 from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
-from twor_sim.ros.params import ConfigurationError
 from twor_sim.stamps import ns_to_sec_nanosec
 
 pytestmark = pytest.mark.ros

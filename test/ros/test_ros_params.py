@@ -1,4 +1,4 @@
-"""The parameter machinery (twor_sim.ros.params.ParameterBinding), tested once, against a
+"""The parameter machinery (twor_sim.ros.binding.ParameterBinding), tested once, against a
 small test node of its own: types, ranges, fixed-after-start-up, integer literals for
 doubles, empty and unset lists, several changes at once, descriptors, and that every
 refusal is one sentence naming the parameter, at start-up and at run time.
@@ -25,15 +25,9 @@ from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 
 from conftest import spin_until  # noqa: E402
 from twor_sim.model.dynamics import ArmParams  # noqa: E402
-from twor_sim.ros.params import (  # noqa: E402
-    ROBOT_SPECS,
-    ConfigurationError,
-    ParameterBinding,
-    ParamSpec,
-    arm_params_from,
-    joint_names_from,
-    parameter_value,
-)
+from twor_sim.ros.binding import ConfigurationError, ParameterBinding  # noqa: E402
+from twor_sim.ros.params import ParamSpec, parameter_value  # noqa: E402
+from twor_sim.ros.robot_params import ROBOT_SPECS, arm_params_from, joint_names_from  # noqa: E402
 from twor_sim.validation import one_of, real_number, real_pair  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -486,9 +480,11 @@ def test_a_spec_takes_its_default_from_a_core_dataclass_field():
     assert ParamSpec.from_field(_Defaults, "names", "n").param_type == T.STRING_ARRAY
     spec = ParamSpec.from_field(_Defaults, "target", "t", type=T.DOUBLE_ARRAY)
     assert (spec.default, spec.param_type) == ([], T.DOUBLE_ARRAY)
-    assert ParamSpec.from_field(_Defaults(flag=False), "flag", "f", read_only=True).default is False
+    assert ParamSpec.from_field(_Defaults, "flag", "f", read_only=True).default is True
     with pytest.raises(ValueError, match="no field 'other'"):
         ParamSpec.from_field(_Defaults, "other", "o")
+    with pytest.raises(TypeError, match="not an instance"):  # one way: the default written in the class
+        ParamSpec.from_field(_Defaults(flag=False), "flag", "f")
     assert parameter_value(math.pi) == math.pi and parameter_value(("x", "y")) == ["x", "y"]
 
 

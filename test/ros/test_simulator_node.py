@@ -42,7 +42,7 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 from conftest import spin_until, wait_until  # noqa: E402
 from oracles import PinocchioArm, closed_form_accel, rk4_reference  # noqa: E402
 from twor_sim.model.dynamics import ArmParams  # noqa: E402  (a value holder; the physics is the oracles')
-from twor_sim.ros.params import ConfigurationError  # noqa: E402
+from twor_sim.ros.binding import ConfigurationError  # noqa: E402
 from twor_sim.ros.simulator_node import SPECS as SIM_SPECS  # noqa: E402
 from twor_sim.ros.simulator_node import SimulatorNode  # noqa: E402
 from twor_sim.sim.physics_thread import PhysicsThread  # noqa: E402

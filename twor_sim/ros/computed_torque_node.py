@@ -23,8 +23,9 @@ the simulator in lockstep.
 
 Parameters (changeable at run time, validated as a whole and refused with a reason): the
 model ``masses``, ``lengths``, ``gravity``, ``joint_names`` (shared with the simulator
-through ``/**``), ``kp`` [100, 100], ``kd`` [20, 20] (critically damped error dynamics
-with ωn = 10 rad/s), ``ki`` [0, 0], ``effort_limits`` [100, 100].
+through ``/**``), ``kp``, ``kd``, ``ki``, ``effort_limits``, with the defaults of
+:class:`~twor_sim.control.computed_torque.ComputedTorqueConfig` (critically damped error
+dynamics with ωn = 10 rad/s).
 
 On exit the node sends nothing more (the simulator's ``command_timeout`` drops the torque).
 """
@@ -40,19 +41,22 @@ from ..control.joints import Rejected, match_joints
 from ..control.trajectory import InvalidTrajectory, Trajectory
 from ..stamps import stamp_to_ns
 from .controller_node import ControllerNode
-from .params import ROBOT_SPECS, ParamSpec, arm_params_from
+from .params import ParamSpec
+from .robot_params import ROBOT_SPECS, arm_params_from
 from .runtime import run_node
 
 __all__ = ["ComputedTorqueNode", "main", "SPECS", "build_config", "trajectory_from_msg"]
 
+#: The node's parameters; the defaults of its own are :class:`ComputedTorqueConfig`'s.
+_LAW = ComputedTorqueConfig
 SPECS = ROBOT_SPECS + [
-    ParamSpec("kp", [100.0, 100.0], "position gains Kp1, Kp2 (1/s^2, multiplied by M), >= 0; "
-                                    "natural frequency sqrt(kp)"),
-    ParamSpec("kd", [20.0, 20.0], "velocity gains Kd1, Kd2 (1/s, multiplied by M), >= 0; "
-                                  "damping ratio kd / (2 sqrt(kp))"),
-    ParamSpec("ki", [0.0, 0.0],
-              "integral gains Ki1, Ki2 (1/s^3, multiplied by M), >= 0; 0: no integral term"),
-    ParamSpec("effort_limits", [100.0, 100.0], "commands clamped to +-limit (N*m), > 0; .inf for none"),
+    ParamSpec.from_field(_LAW, "kp", "position gains Kp1, Kp2 (1/s^2, multiplied by M), >= 0; "
+                                     "natural frequency sqrt(kp)"),
+    ParamSpec.from_field(_LAW, "kd", "velocity gains Kd1, Kd2 (1/s, multiplied by M), >= 0; "
+                                     "damping ratio kd / (2 sqrt(kp))"),
+    ParamSpec.from_field(_LAW, "ki",
+                         "integral gains Ki1, Ki2 (1/s^3, multiplied by M), >= 0; 0: no integral term"),
+    ParamSpec.from_field(_LAW, "effort_limits", "commands clamped to +-limit (N*m), > 0; .inf for none"),
 ]
 
 

@@ -11,7 +11,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray
 
-from .params import ConfigurationError, ParameterBinding, ParamSpec
+from .binding import ConfigurationError, ParameterBinding
+from .params import ParamSpec
 from .runtime import DEFAULT_QOS
 
 __all__ = ["ControllerNode"]

@@ -120,9 +120,9 @@ def main(argv=None) -> int:
     from rclpy.parameter import Parameter
 
     from ..defaults import RELEASE_POSE
+    from .binding import ConfigurationError
     from .gravity_compensation_node import GravityCompensationNode
     from .monitor_node import PUSH_LENGTH, PUSH_START, MonitorNode
-    from .params import ConfigurationError
     from .runtime import init_or_exit, spin_until_shutdown
     from .simulator_node import SimulatorNode
 

@@ -43,7 +43,8 @@ from ..control.gravity_compensation import (
 from ..control.joints import Rejected, match_joints
 from ..stamps import stamp_to_ns
 from .controller_node import ControllerNode
-from .params import ROBOT_SPECS, ParamSpec, arm_params_from
+from .params import ParamSpec
+from .robot_params import ROBOT_SPECS, arm_params_from
 from .runtime import run_node
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]

@@ -19,7 +19,8 @@ from std_msgs.msg import Float64MultiArray
 from ..control.joints import Rejected, match_joints
 from ..model.dynamics import energy
 from ..stamps import stamp_to_ns
-from .params import ROBOT_SPECS, ParameterBinding, arm_params_from, joint_names_from
+from .binding import ParameterBinding
+from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
 
 __all__ = ["MonitorNode", "PUSH_START", "PUSH_LENGTH"]
 

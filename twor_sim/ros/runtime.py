@@ -28,7 +28,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from .params import ConfigurationError, exit_on_configuration_error
+from .binding import ConfigurationError
 
 #: interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
 #: ``qos=`` to use another profile, e.g. in tests or for a lossy link).
@@ -69,6 +69,12 @@ class CountedLock:
             yield
         finally:
             self._lock.release()
+
+
+def exit_on_configuration_error(node_name: str, error: ConfigurationError) -> None:
+    """Print the reason (no traceback) and exit with status 2."""
+    print(f"[{node_name}] invalid configuration: {error}", file=sys.stderr)
+    raise SystemExit(2)
 
 
 def spin_until_shutdown(executor, poll: float = 0.2, *, until: Callable[[], bool] = lambda: False) -> None:

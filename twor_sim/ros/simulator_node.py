@@ -35,8 +35,8 @@ from ..sim.pacing import Hold, Plan
 from ..sim.physics_thread import PhysicsThread
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
 from ..stamps import ns_to_sec_nanosec
+from .binding import ConfigurationError, ParameterBinding
 from .diagnostics import diagnostic_array
-from .params import ConfigurationError, ParameterBinding
 from .runtime import DEFAULT_QOS, CountedLock, run_node
 from .simulator_params import SPECS, NodeConfig, build_config
 

@@ -1,55 +1,30 @@
-"""The ``simulator`` node's parameters as a contract: their specs (defaults taken from the
-core's :class:`~twor_sim.sim.simulation.SimConfig` and :class:`~twor_sim.sim.pacing.Timing`, so
-each is written once) and the node's configuration built from their values."""
+"""The ``simulator`` node's parameters as a contract: their specs (each default a field's of
+the core's :class:`~twor_sim.sim.simulation.SimConfig` or :class:`~twor_sim.sim.pacing.Timing`,
+or of :class:`NodeConfig`, so each is written once) and the node's configuration built from
+their values."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 from ..model.integrators import INTEGRATORS
 from ..sim.pacing import MIN_PUBLISH_RATE, Timing
 from ..sim.simulation import SimConfig
-from .params import ROBOT_SPECS, ParamSpec, arm_params_from, joint_names_from
+from .params import ParamSpec
+from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
 
 __all__ = ["SPECS", "NodeConfig", "build_config"]
-
-_SIM, _TIMING = SimConfig(), Timing(SimConfig().physics_rate)  # the defaults, written once: there
-SPECS = ROBOT_SPECS + [
-    ParamSpec("physics_rate", _SIM.physics_rate,
-              "integration steps per simulated second (dt = 1/physics_rate)",
-              read_only=True, range=(1.0, 1e6)),
-    ParamSpec("publish_rate", _TIMING.publish_rate,
-              "JointState messages per simulated second, <= physics_rate", range=(MIN_PUBLISH_RATE, 1e6)),
-    ParamSpec("integrator", _SIM.integrator, "integration scheme: " + " | ".join(INTEGRATORS)),
-    ParamSpec("initial_positions", list(_SIM.initial_positions),
-              "theta1, theta2 at start and after ~/reset (rad)"),
-    ParamSpec("initial_velocities", list(_SIM.initial_velocities),
-              "joint velocities at start and after ~/reset (rad/s)"),
-    ParamSpec("damping", list(_SIM.damping), "viscous joint friction b1, b2 (N*m*s/rad), >= 0"),
-    ParamSpec("effort_limits", list(_SIM.effort_limits),
-              "applied torque is clamped to +-limit (N*m), > 0 (.inf: none)"),
-    ParamSpec("command_timeout", _SIM.command_timeout,
-              "simulated seconds without a valid command before the torque drops to 0 (0 disables)",
-              range=(0.0, 1e9)),
-    ParamSpec("wait_for_command", _SIM.wait_for_command, "hold the arm still until the first valid command",
-              read_only=True),
-    ParamSpec("real_time_factor", _TIMING.real_time_factor,
-              "simulated seconds per wall second; 0 = as fast as possible", range=(0.0, 1e6)),
-    ParamSpec("publish_clock", False, "publish the simulated time on /clock", read_only=True),
-    ParamSpec("lockstep", _TIMING.lockstep, "wait for the controller's answer to every sample",
-              read_only=True),
-    ParamSpec("lockstep_timeout", _TIMING.lockstep_timeout,
-              "wall seconds to wait for an answer before going on without it; 0 = wait for ever",
-              range=(0.0, 1e9)),
-]
 
 
 @dataclass(frozen=True)
 class NodeConfig:
+    """The simulator node's configuration: the core's, the joint names, and ``/clock``."""
+
     sim: SimConfig
     timing: Timing
     joint_names: tuple[str, str]
-    publish_clock: bool
+    publish_clock: bool = False
 
     def summary(self) -> str:
         """The configuration in words, for the start-up log line."""
@@ -58,6 +33,32 @@ class NodeConfig:
         return (f"{s.integrator} at {s.physics_rate:g} Hz, joint_states at {t.publish_rate:g} Hz, {speed}"
                 f"{', lockstep' if t.lockstep else ''} (wait_for_command={str(s.wait_for_command).lower()}, "
                 f"publish_clock={str(self.publish_clock).lower()})")
+
+
+# Each default is the field's of the same name of the core dataclass.
+_sim, _timing = partial(ParamSpec.from_field, SimConfig), partial(ParamSpec.from_field, Timing)
+SPECS = ROBOT_SPECS + [
+    _sim("physics_rate", "integration steps per simulated second (dt = 1/physics_rate)",
+         read_only=True, range=(1.0, 1e6)),
+    _timing("publish_rate", "JointState messages per simulated second, <= physics_rate",
+            range=(MIN_PUBLISH_RATE, 1e6)),
+    _sim("integrator", "integration scheme: " + " | ".join(INTEGRATORS)),
+    _sim("initial_positions", "theta1, theta2 at start and after ~/reset (rad)"),
+    _sim("initial_velocities", "joint velocities at start and after ~/reset (rad/s)"),
+    _sim("damping", "viscous joint friction b1, b2 (N*m*s/rad), >= 0"),
+    _sim("effort_limits", "applied torque is clamped to +-limit (N*m), > 0 (.inf: none)"),
+    _sim("command_timeout",
+         "simulated seconds without a valid command before the torque drops to 0 (0 disables)",
+         range=(0.0, 1e9)),
+    _sim("wait_for_command", "hold the arm still until the first valid command", read_only=True),
+    _timing("real_time_factor", "simulated seconds per wall second; 0 = as fast as possible",
+            range=(0.0, 1e6)),
+    ParamSpec.from_field(NodeConfig, "publish_clock", "publish the simulated time on /clock", read_only=True),
+    _timing("lockstep", "wait for the controller's answer to every sample", read_only=True),
+    _timing("lockstep_timeout",
+            "wall seconds to wait for an answer before going on without it; 0 = wait for ever",
+            range=(0.0, 1e9)),
+]
 
 
 def build_config(values: dict) -> NodeConfig:

@@ -54,28 +54,25 @@ from ..view.history import (
     simulator_status,
     status_line,
 )
-from .params import (
-    ROBOT_SPECS,
-    ConfigurationError,
-    ParameterBinding,
-    ParamSpec,
-    arm_params_from,
-    joint_names_from,
-)
+from .binding import ConfigurationError, ParameterBinding
+from .params import ParamSpec
+from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
 from .runtime import DEFAULT_QOS, run_node
 
 __all__ = ["ViewerNode", "main", "SPECS", "build_config", "MASS_COLOURS"]
 
+#: The node's parameters; the defaults of its own are :class:`~twor_sim.view.history.ViewerConfig`'s.
 SPECS = ROBOT_SPECS + [
-    ParamSpec("host", "127.0.0.1", "address the page is served on (127.0.0.1: this machine only; "
-              "0.0.0.0: every interface)", read_only=True),
-    ParamSpec("port", 8080, "TCP port of the page (0: any free port; if taken, the next free one)",
-              read_only=True),
-    ParamSpec("history", 10.0, "seconds of plots and end-effector trace", range=(0.1, 3600.0)),
-    ParamSpec("simulator_node_name", "simulator", "the simulator the page's reset / pause / "
-              "real-time-factor controls talk to", read_only=True),
-    ParamSpec("controller_node_name", "gravity_compensation", "the controller whose target_positions, "
-              "kp and kd the page sets", read_only=True),
+    ParamSpec.from_field(ViewerConfig, "host", "address the page is served on (127.0.0.1: this machine "
+                         "only; 0.0.0.0: every interface)", read_only=True),
+    ParamSpec.from_field(ViewerConfig, "port", "TCP port of the page (0: any free port; if taken, the next "
+                         "free one)", read_only=True),
+    ParamSpec.from_field(ViewerConfig, "history", "seconds of plots and end-effector trace",
+                         range=(0.1, 3600.0)),
+    ParamSpec.from_field(ViewerConfig, "simulator_node_name", "the simulator the page's reset / pause / "
+                         "real-time-factor controls talk to", read_only=True),
+    ParamSpec.from_field(ViewerConfig, "controller_node_name", "the controller whose target_positions, "
+                         "kp and kd the page sets", read_only=True),
 ]
 
 MASS_COLOURS = ((220, 30, 30), (30, 70, 230))  # m1 (elbow) red, m2 (end effector) blue
