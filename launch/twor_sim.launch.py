@@ -15,7 +15,7 @@ copy of the file (``config:=my.yaml``) or at run time with
 ``arms:=N`` (N > 1) starts N simulator + controller pairs (and viewers) in the namespaces
 ``<namespace>/arm0`` ... ``<namespace>/arm{N-1}``; with ``use_sim_time:=true`` each arm's
 simulator then publishes its own ``<ns>/armK/clock`` (``/clock`` remapped), which that arm's
-nodes follow. Each arm's viewer listens on port 8080 + K.
+nodes follow. Each arm's viewer listens on port VIEWER_PORT + K (twor_sim.defaults).
 """
 
 import math
@@ -27,12 +27,13 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from twor_sim.defaults import VIEWER_PORT
+
 #: controller argument -> (executable, node name)
 CONTROLLERS = {
     "gravity_compensation": ("gravity_compensation_node", "gravity_compensation"),
     "computed_torque": ("computed_torque_node", "computed_torque"),
 }
-VIEWER_PORT = 8080  # the viewer's default port; arm K of several gets VIEWER_PORT + K
 BOOLS = ("true", "false")
 
 

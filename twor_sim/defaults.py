@@ -7,13 +7,20 @@ not the simulator's own default (``initial_positions`` [0, 0]: :class:`SimConfig
 <twor_sim.sim.simulation.SimConfig>`), which is a plain starting point; this one shows the arm
 bent, away from any singular or symmetric pose. test/test_config.py holds the YAML to it.
 
->>> RELEASE_POSE
-(0.3, -0.5)
+:data:`VIEWER_PORT` is the browser view's TCP port (the ``viewer`` node's ``port``
+default, :class:`ViewerConfig <twor_sim.view.history.ViewerConfig>`); the demo's ``--port``
+and the launch file (arm K of several: ``VIEWER_PORT + K``) take it from here.
+
+>>> RELEASE_POSE, VIEWER_PORT
+((0.3, -0.5), 8080)
 """
 
 from __future__ import annotations
 
-__all__ = ["RELEASE_POSE"]
+__all__ = ["RELEASE_POSE", "VIEWER_PORT"]
 
 #: θ1, θ2 (rad) of the demonstrations' release, at rest.
 RELEASE_POSE: tuple[float, float] = (0.3, -0.5)
+
+#: The browser view's TCP port.
+VIEWER_PORT = 8080

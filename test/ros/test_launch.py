@@ -18,6 +18,7 @@ import types
 import pytest
 
 from conftest import REPO
+from twor_sim.defaults import VIEWER_PORT
 
 LAUNCH_FILE = REPO / "launch/twor_sim.launch.py"
 CONFIG = str(REPO / "config/twor_sim.yaml")
@@ -203,7 +204,7 @@ def test_arms_argument_starts_pairs_in_arm_namespaces(described):
         # Each arm its own simulated clock: /clock remapped into the arm's namespace.
         assert all(n["remappings"] == [("/clock", "clock")] for n in got[name])
     assert all(_overrides(n) == {"publish_clock": True, "real_time_factor": 2.0} for n in got["simulator"])
-    assert [_overrides(n)["port"] for n in got["viewer"]] == [8080, 8081, 8082]
+    assert [_overrides(n)["port"] for n in got["viewer"]] == [VIEWER_PORT + k for k in range(3)]
     assert [_overrides(n)["simulator_node_name"] for n in got["viewer"]] == [
         "/fleet/arm0/simulator", "/fleet/arm1/simulator", "/fleet/arm2/simulator"]
     plain = _by_name(nodes(arms="2", viewer="false"))

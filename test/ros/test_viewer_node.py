@@ -386,7 +386,7 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
 def test_target_slider_sets_the_controllers_target_and_the_arm_settles_there(browser, arm, tmp_path):
     target = (0.2, -0.4)
     with opened(browser, arm, tmp_path) as page:
-        wait_until(lambda: arm.viewer._synced, 30.0, "the page to read the controller's settings")
+        wait_until(lambda: arm.viewer.synced, 30.0, "the page to read the controller's settings")
         kp, kd = _row_inputs(page, "kp (N·m/rad)"), _row_inputs(page, "kd (N·m·s/rad)")
         for j in (0, 1):
             _type(page, kp.nth(j), "40")
@@ -430,7 +430,7 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
 @pytest.mark.slow
 def test_a_refused_parameter_shows_its_reason_and_an_accepted_one_acts(browser, arm, tmp_path):
     with opened(browser, arm, tmp_path) as page:
-        wait_until(lambda: arm.viewer._synced, 30.0, "the page to read the controller's settings")
+        wait_until(lambda: arm.viewer.synced, 30.0, "the page to read the controller's settings")
         _type(page, _row_inputs(page, "kp (N·m/rad)").first, "-1")
         page.get_by_text("parameter 'kp' must be").wait_for(timeout=PAGE_TIMEOUT)
         assert arm.controller.config.kp == (0.0, 0.0)

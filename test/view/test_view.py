@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from twor_sim.defaults import VIEWER_PORT
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.validation import InvalidValue
 from twor_sim.view.history import RunHistory, ViewerConfig, simulator_status, status_line
@@ -13,7 +14,7 @@ P = ArmParams(1.0, 2.0, 0.5, 1.5, g=9.81)
 
 def test_config_refuses_bad_values_naming_them():
     ok = ViewerConfig(params=P, joint_names=("a", "b"))
-    assert (ok.host, ok.port, ok.history, ok.reach) == ("127.0.0.1", 8080, 10.0, 2.0)
+    assert (ok.host, ok.port, ok.history, ok.reach) == ("127.0.0.1", VIEWER_PORT, 10.0, 2.0)
     for field, value in (("port", -1), ("port", 65536), ("port", True), ("port", 80.0), ("history", 0.0),
                          ("history", math.inf), ("host", " "), ("simulator_node_name", ""),
                          ("controller_node_name", None)):

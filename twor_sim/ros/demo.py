@@ -8,7 +8,8 @@ controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, the views showing ``
   ``wait_for_command: true`` — brakes on until the controller's first command,
 * ``gravity_compensation`` (:class:`~twor_sim.ros.gravity_compensation_node.GravityCompensationNode`),
 * ``viewer`` (:class:`~twor_sim.ros.viewer_node.ViewerNode`): the arm in a browser at the URL
-  it prints (http://127.0.0.1:8080/ unless ``--port``; ``--no-viewer`` leaves it out),
+  it prints (port :data:`~twor_sim.defaults.VIEWER_PORT` unless ``--port``; ``--no-viewer``
+  leaves it out),
 * ``twor_sim_monitor`` (:class:`~twor_sim.ros.monitor_node.MonitorNode`), which prints t, θ1,
   θ2, θ̇1, θ̇2, the applied τ and the total energy a few times per second: one line
   rewritten in place on a terminal, plain lines otherwise (a pipe, a log file).
@@ -31,6 +32,8 @@ import os
 import sys
 import time
 from pathlib import Path
+
+from ..defaults import VIEWER_PORT
 
 __all__ = ["main", "find_config"]
 
@@ -72,8 +75,8 @@ def _parse_args(argv):
                          "(default 1: one arm in the root namespace); the views show /arm0")
     ap.add_argument("--no-viewer", dest="viewer", action="store_false",
                     help="no browser view (by default the viewer node serves it on http://127.0.0.1:PORT/)")
-    ap.add_argument("--port", type=int, default=8080,
-                    help="the browser view's port (default: 8080; if taken, the next free one)")
+    ap.add_argument("--port", type=int, default=VIEWER_PORT,
+                    help=f"the browser view's port (default: {VIEWER_PORT}; if taken, the next free one)")
     ap.add_argument("--lockstep", action="store_true",
                     help="run the simulator in lockstep: it waits for the controller's answer to every "
                          "sample")

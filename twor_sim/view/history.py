@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import VIEWER_PORT
 from ..model.dynamics import ArmParams, energy
 from ..model.kinematics import TraceBuffer, forward_kinematics
 from ..validation import InvalidValue, real_number
@@ -42,7 +43,7 @@ class ViewerConfig:
     params: ArmParams
     joint_names: tuple[str, str]
     host: str = "127.0.0.1"
-    port: int = 8080
+    port: int = VIEWER_PORT
     history: float = 10.0
     simulator_node_name: str = "simulator"
     controller_node_name: str = "gravity_compensation"

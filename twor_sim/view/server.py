@@ -1,0 +1,86 @@
+"""Serving the browser view: the start-up checks and the viser server's life, without ROS.
+
+:func:`serve` checks that ``host`` is an address of this machine (viser itself would retry
+port after port for ever on one that is not), imports viser (only here, and only when a
+page is served: the package works without it), and starts the server quietly (viser prints
+a banner; the caller logs the URL). A problem raises :class:`~twor_sim.validation.InvalidValue`
+naming ``host`` or ``port``, or :class:`ServeError`, before anything is served.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import socket
+
+from ..validation import InvalidValue
+
+__all__ = ["ServeError", "check_bindable", "import_viser", "serve", "stop", "page_url"]
+
+
+class ServeError(ValueError):
+    """The page cannot be served (viser missing, the port not usable); the message says why."""
+
+
+class _QuietProbes(logging.Filter):
+    """Drops websockets' "opening handshake failed" errors (with their tracebacks): a TCP
+    connection that closes without a request (a port probe, a health check) is no error."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "opening handshake failed" not in record.getMessage()
+
+
+_QUIET_PROBES = _QuietProbes()
+
+
+def check_bindable(host: str) -> None:
+    """Raise :class:`InvalidValue` (field ``host``) unless this machine can serve on ``host``.
+
+    >>> check_bindable("127.0.0.1")
+    """
+    try:
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+        with socket.socket(infos[0][0], socket.SOCK_STREAM) as s:
+            s.bind(infos[0][4])
+    except OSError as e:
+        raise InvalidValue("host", f"must be an address of this machine (got '{host}': {e.strerror or e})"
+                           ) from None
+
+
+def import_viser():
+    """The viser module; :class:`ServeError` (saying how to install it) where it is missing."""
+    try:
+        import viser
+    except ImportError as e:
+        raise ServeError(f"the viewer needs the viser package (pip install viser): {e}") from None
+    return viser
+
+
+def serve(host: str, port: int):
+    """A started ``viser.ViserServer`` on ``host``, ``port`` (0: any free port; if taken,
+    viser takes the next free one)."""
+    viser = import_viser()
+    logging.getLogger("websockets.server").addFilter(_QUIET_PROBES)
+    check_bindable(host)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner
+            return viser.ViserServer(host=host, port=port, verbose=False)
+    except (OSError, RuntimeError) as e:
+        raise ServeError(f"cannot serve the page on host '{host}', port {port}: {e}") from None
+
+
+def stop(server) -> None:
+    """Stop ``server`` quietly (viser prints "Server stopped")."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        server.stop()
+
+
+def page_url(host: str, port: int) -> str:
+    """The URL to open for a page served on ``host``, ``port`` (every interface: loopback's).
+
+    >>> page_url("0.0.0.0", 8080), page_url("::1", 8081), page_url("localhost", 80)
+    ('http://127.0.0.1:8080/', 'http://[::1]:8081/', 'http://localhost:80/')
+    """
+    shown = "127.0.0.1" if host in ("0.0.0.0", "::") else (f"[{host}]" if ":" in host else host)
+    return f"http://{shown}:{port}/"
