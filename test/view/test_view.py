@@ -7,7 +7,7 @@ import pytest
 from twor_sim.defaults import VIEWER_PORT
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.validation import InvalidValue
-from twor_sim.view.history import RunHistory, ViewerConfig, simulator_status, status_line
+from twor_sim.view.history import RunHistory, ViewerConfig, find_simulator_status, status_line
 
 P = ArmParams(1.0, 2.0, 0.5, 1.5, g=9.81)
 
@@ -52,9 +52,9 @@ def test_real_time_factor_waits_for_half_a_wall_second():
 
 def test_simulator_status_is_found_by_name_in_any_namespace():
     statuses = [("gravity_compensation", "ok", []), ("/arm1/simulator", "held", [("k", "v")])]
-    assert simulator_status(statuses, "/arm1/simulator")[1] == "held"
-    assert simulator_status(statuses, "simulator")[1] == "held"
-    assert simulator_status(statuses, "other_sim") is None
+    assert find_simulator_status(statuses, "/arm1/simulator")[1] == "held"
+    assert find_simulator_status(statuses, "simulator")[1] == "held"
+    assert find_simulator_status(statuses, "other_sim") is None
 
 
 def test_status_line_lists_what_is_known():

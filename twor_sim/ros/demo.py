@@ -124,7 +124,7 @@ def main(argv=None) -> int:
 
     from ..defaults import RELEASE_POSE
     from .gravity_compensation_node import GravityCompensationNode
-    from .monitor_node import PUSH_LENGTH, PUSH_START, MonitorNode
+    from .monitor_node import PUSH_DURATION_SIM_S, PUSH_START_SIM_S, MonitorNode
     from .params import ConfigurationError
     from .runtime import init_or_exit, spin_until_shutdown
     from .simulator_node import SimulatorNode
@@ -147,8 +147,9 @@ def main(argv=None) -> int:
               "(joint_trajectory from twor_sim_demo_trajectory; ~/desired has theta_d).",
               file=out, flush=True)
     elif args.push:
-        print(f"At t = {PUSH_START:g} s a feed-forward push of {list(args.push)} N*m for "
-              f"{PUSH_LENGTH:g} s sets the weightless arm moving; it then coasts (no gravity, no damping).",
+        print(f"At t = {PUSH_START_SIM_S:g} s a feed-forward push of {list(args.push)} N*m for "
+              f"{PUSH_DURATION_SIM_S:g} s sets the weightless arm moving; it then coasts (no gravity, "
+              "no damping).",
               file=out, flush=True)
     else:
         print("The controller holds the arm where it is released (tau = G(theta)). Push it with --push 2 0, "

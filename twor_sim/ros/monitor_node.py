@@ -3,7 +3,8 @@
 It prints t, θ1, θ2, θ̇1, θ̇2, the applied τ and the total energy ``rate`` times per
 second: one line rewritten in place on a terminal, plain lines otherwise (a pipe, a log
 file). With ``push`` it also publishes that feed-forward torque on ``feedforward_efforts``
-over the samples of [PUSH_START, PUSH_START + PUSH_LENGTH) of simulated time, then zero.
+over the samples of [PUSH_START_SIM_S, PUSH_START_SIM_S + PUSH_DURATION_SIM_S) of simulated time,
+then zero.
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ from ..model.dynamics import energy
 from ..stamps import stamp_to_ns
 from .params import ROBOT_SPECS, ParameterBinding, arm_params_from, joint_names_from
 
-__all__ = ["MonitorNode", "PUSH_START", "PUSH_LENGTH"]
+__all__ = ["MonitorNode", "PUSH_START_SIM_S", "PUSH_DURATION_SIM_S"]
 
-PUSH_START, PUSH_LENGTH = 1.0, 0.2  # s of simulated time
+PUSH_START_SIM_S, PUSH_DURATION_SIM_S = 1.0, 0.2  # s of simulated time
 
 
 class MonitorNode(Node):
@@ -45,9 +46,9 @@ class MonitorNode(Node):
         self.create_timer(1.0 / rate, self._show)
 
     def _push(self, t):
-        if self._ff is None or self._push_state == "done" or t < PUSH_START:
+        if self._ff is None or self._push_state == "done" or t < PUSH_START_SIM_S:
             return
-        if t < PUSH_START + PUSH_LENGTH:
+        if t < PUSH_START_SIM_S + PUSH_DURATION_SIM_S:
             tau1, tau2 = self._push_torque
             self._ff.publish(Float64MultiArray(data=[float(tau1), float(tau2)]))
             self._push_state = "pushing"

@@ -38,7 +38,7 @@ from sensor_msgs.msg import JointState
 from ..control.laws import Rejected, match_joints
 from ..validation import InvalidValue
 from ..view import server as serving
-from ..view.history import RunHistory, ViewerConfig, simulator_status, status_line
+from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line
 from ..view.page import Page
 from .params import (
     ROBOT_SPECS,
@@ -204,7 +204,7 @@ class ViewerNode(Node):
 
     def _on_diagnostics(self, msg) -> None:
         statuses = [(s.name, s.message, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
-        found = simulator_status(statuses, self._cfg.simulator_node_name)
+        found = find_simulator_status(statuses, self._cfg.simulator_node_name)
         if found is not None:
             self._diagnostics = found
 

@@ -18,7 +18,7 @@ from ..model.kinematics import TraceBuffer, forward_kinematics
 from ..validation import InvalidValue, real_number
 
 __all__ = ["ViewerConfig", "RunHistory", "camera_distance", "decimate", "status_line",
-           "simulator_status", "CAMERA_FOV", "FRAME_MARGIN"]
+           "find_simulator_status", "CAMERA_FOV", "FRAME_MARGIN"]
 
 CAMERA_FOV = math.radians(35.0)  # vertical field of view of the fixed face-on camera
 FRAME_MARGIN = 1.25  # the camera frames a square of half-side FRAME_MARGIN × reach
@@ -154,11 +154,11 @@ class RunHistory:
         return float((t[-1] - t[0]) / span) if span >= min_wall else None
 
 
-def simulator_status(statuses, simulator_name: str):
+def find_simulator_status(statuses, simulator_name: str):
     """From /diagnostics statuses ``(name, message, [(key, value), ...])``, the one of the
     simulator (its name is ``simulator_name`` or ends with ``/`` + its last part), else None.
 
-    >>> simulator_status([("other", "ok", []), ("/arm0/simulator", "paused", [])], "simulator")
+    >>> find_simulator_status([("other", "ok", []), ("/arm0/simulator", "paused", [])], "simulator")
     ('/arm0/simulator', 'paused', [])
     """
     short = simulator_name.rstrip("/").rsplit("/", 1)[-1]
