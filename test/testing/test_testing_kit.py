@@ -250,10 +250,15 @@ def test_run_refuses_negative_or_infinite_seconds(twor_arm):
 
 
 def test_trajectory_plot_saves_a_picture_of_the_run(twor_arm, tmp_path):
-    """Trajectory.plot hands every sample and the arm's model to
-    twor_sim.view.plotting.plot_trajectory (tested on its own in test_plotting.py)."""
+    """arm.trajectory is a Recording (also importable by its former name, Trajectory); its
+    plot hands every sample and the arm's model to twor_sim.view.plotting.plot_trajectory
+    (tested on its own in test_plotting.py)."""
+    import twor_sim.testing
+
     arm = twor_arm(lockstep=False, initial_positions=list(START), real_time_factor=5.0)
     arm.run(0.1)
+    assert isinstance(arm.trajectory, twor_sim.testing.Recording)
+    assert twor_sim.testing.Trajectory is twor_sim.testing.Recording
     path = arm.trajectory.plot(tmp_path / "run.png", title="a fall")
     assert path == tmp_path / "run.png" and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -271,7 +276,8 @@ def test_importing_the_plugin_imports_no_ros():
     code = ("import os, sys; before = dict(os.environ); import twor_sim.testing as t; "
             "assert callable(t.simulated_arm) and callable(t.twor_arm); "
             "assert 'rclpy' not in sys.modules and 'numpy' not in sys.modules, sorted(sys.modules); "
-            "assert dict(os.environ) == before; print('lazy')")
+            "assert dict(os.environ) == before; "
+            "t.Recording; assert 'rclpy' not in sys.modules, 'the recording needs no ROS'; print('lazy')")
     out = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(REPO)},
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "lazy", out.stderr

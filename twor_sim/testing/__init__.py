@@ -14,9 +14,11 @@ Each arm is isolated: an rclpy context of its own on a ``ROS_DOMAIN_ID`` no othe
 this machine holds (an flock per id, see :func:`claim_domain_id`), with discovery on
 LOCALHOST (``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set to LOCALHOST for the arm's
 ``rclpy.init`` only, whatever the environment says: a test's traffic never leaves the
-machine; other contexts of the process keep their setting). The simulator runs in lockstep
-by default, so a closed loop is the exact zero-delay sampled-data loop and runs as fast as
-the controller answers. See :mod:`twor_sim.testing.arm` for what an :class:`Arm` does.
+machine; other contexts of the process keep their setting: :mod:`twor_sim.testing.domain`).
+The simulator runs in lockstep by default, so a closed loop is the exact zero-delay
+sampled-data loop and runs as fast as the controller answers. See
+:mod:`twor_sim.testing.arm` for what an :class:`Arm` does, and
+:mod:`twor_sim.testing.recording` for what it records (:class:`Recording`).
 
 This module is the pytest plugin (entry point ``pytest11``: ``twor_sim =
 twor_sim.testing``) and is lazy: importing it imports neither rclpy nor numpy and touches
@@ -27,70 +29,20 @@ asserts for pytest to rewrite, and conftest.py files import it before pytest reg
 from __future__ import annotations
 
 import contextlib
-import fcntl
-import os
 from collections.abc import Iterator
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .arm import Arm, Trajectory
+from .domain import DOMAIN_IDS, DomainClaim, claim_domain_id
 
-__all__ = ["simulated_arm", "claim_domain_id", "DomainClaim", "Arm", "Trajectory", "NoAnswer",
+if TYPE_CHECKING:  # pragma: no cover
+    from .arm import Arm, NoAnswer
+    from .recording import Recording, Trajectory
+
+__all__ = ["simulated_arm", "claim_domain_id", "DomainClaim", "Arm", "Recording", "Trajectory", "NoAnswer",
            "plugins_unless_installed", "DOMAIN_IDS"]
 
-#: The ROS domain ids the kit (and twor_sim's own test harness) hands out: clear of 0 (the
-#: ROS default) and of the Makefile's ``run`` (42) and ``bench`` (43) domains, and below
-#: 233 (the highest id Fast DDS maps to valid ports).
-DOMAIN_IDS = range(110, 210)
-_LOCK_PATH = "/tmp/twor_sim_test_domain_{}.lock"
 #: The module to give ``pytest -p`` (or ``pytest_plugins``) when the package is not installed.
 PLUGIN = "twor_sim.testing"
-
-
-@dataclass
-class DomainClaim:
-    """A ROS domain id held (an flock on ``/tmp/twor_sim_test_domain_<id>.lock``) until
-    :meth:`release` or the end of the process; usable as a context manager."""
-
-    id: int
-    _fd: int | None
-
-    def release(self) -> None:
-        if self._fd is not None:
-            os.close(self._fd)  # drops the flock
-            self._fd = None
-
-    def __enter__(self) -> DomainClaim:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
-
-def claim_domain_id(ids: range = DOMAIN_IDS) -> DomainClaim:
-    """A ROS domain id no other claimant on this machine holds, from ``ids``.
-
-    An flock per id (on an open file description, so two claims of one process conflict
-    too), tried from a start that depends on the process id; raises ``RuntimeError``
-    when all are taken.
-
-    >>> with claim_domain_id() as a, claim_domain_id() as b:
-    ...     a.id != b.id and a.id in DOMAIN_IDS and b.id in DOMAIN_IDS
-    True
-    """
-    first = os.getpid() % len(ids)
-    for i in range(len(ids)):
-        domain = ids[(first + i) % len(ids)]
-        fd = os.open(_LOCK_PATH.format(domain), os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            continue
-        return DomainClaim(domain, fd)
-    raise RuntimeError(f"no free ROS domain id in {ids.start}..{ids.stop - 1}: "
-                       "every one is held by another test run on this machine")
 
 
 def plugins_unless_installed() -> list[str]:
@@ -127,11 +79,16 @@ def simulated_arm(**parameters) -> Iterator[Arm]:
 
 
 def __getattr__(name: str):
-    """``Arm``, ``Trajectory``, ``NoAnswer``: imported (with rclpy) on first use."""
-    if name in ("Arm", "Trajectory", "NoAnswer"):
+    """``Arm``, ``NoAnswer`` (with rclpy), ``Recording`` and its former name ``Trajectory``
+    (with numpy): imported on first use."""
+    if name in ("Arm", "NoAnswer"):
         from . import arm
 
         return getattr(arm, name)
+    if name in ("Recording", "Trajectory"):
+        from . import recording
+
+        return getattr(recording, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

@@ -12,52 +12,46 @@ the simulator runs on its own clock during the run (``real_time_factor``) and st
 same boundary, the controller's answers landing when they land.
 
 ``run()`` raises :class:`NoAnswer` when the simulator's ``lockstep_timeout`` (the arm's
-default: 10 s of wall time, :data:`LOCKSTEP_TIMEOUT`) passes without an answer, instead of
-hanging (the simulator itself goes on without the controller then; the test has failed).
+default: 10 s of wall time, :data:`~twor_sim.testing.parameters.LOCKSTEP_TIMEOUT`) passes
+without an answer, instead of hanging (the simulator itself goes on without the controller
+then; the test has failed).
 
 The helper node records every sample the simulator publishes (a reliable subscription
 deep enough never to drop one; the simulator publishes with the same depth), the copies
-lockstep republishes while waiting for a first answer counted once. Everything runs in one
-``SingleThreadedExecutor`` spun by a background thread (the simulator steps physics in its
-own thread, as always); an exception raised in a callback stops it and is raised again by
-the arm's next call.
+lockstep republishes while waiting for a first answer counted once
+(:class:`~twor_sim.testing.recording.Recorder`). Everything runs in one
+``SingleThreadedExecutor`` spun by a background thread
+(:class:`~twor_sim.testing.spinner.Spinner`; the simulator steps physics in its own thread,
+as always); an exception raised in a callback stops it and is raised again by the arm's
+next call.
 """
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ..model.dynamics import ArmParams
 from ..ros.runtime import DEFAULT_QOS
 from ..ros.simulator_node import SimulatorNode
-from ..stamps import stamp_to_ns
-from ..validation import parameter_message, torque_pair
-from . import DomainClaim, claim_domain_id
+from .domain import DomainClaim, claim_domain_id, isolated_context
+from .parameters import check_simulator_names, ros_parameter, simulator_overrides
+from .recording import Recorder, Recording, Trajectory
+from .spinner import Spinner
 
-__all__ = ["Arm", "Trajectory", "NoAnswer"]
+__all__ = ["Arm", "Recording", "Trajectory", "NoAnswer"]
 
 #: The simulator's topics, and the recorder's subscription: reliable and deep enough never
 #: to drop a sample, also as fast as possible (the simulator stops at each run's limit).
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-#: The arm's default lockstep_timeout (the simulator's is 1 s): a test's controller may need
-#: longer than 1 s to hear its first sample on a loaded machine (discovery); a silent one
-#: fails the run after this long.
-LOCKSTEP_TIMEOUT = 10.0
 #: Wall seconds to wait for the ROS graph to connect, or a service to answer.
 CONNECT_TIMEOUT = 30.0
 SERVICE_TIMEOUT = 10.0
@@ -66,79 +60,21 @@ SERVICE_TIMEOUT = 10.0
 STALL_TIMEOUT = 30.0
 #: Without lockstep: wall seconds a run may take beyond seconds / real_time_factor.
 FREE_RUN_SLACK = 30.0
-#: Parameters every rclpy node has, not the simulator's own.
-_NOT_SIMULATOR = {"use_sim_time", "start_type_description_service"}
-_DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
-_ENV_LOCK = threading.Lock()
 
 
 class NoAnswer(RuntimeError):
     """``run()`` in lockstep: the controller did not answer a sample within ``lockstep_timeout``."""
 
 
-@dataclass(frozen=True)
-class Trajectory:
-    """Every sample recorded so far, in order (a snapshot: later runs do not change it).
-
-    ``t`` (N,): simulated seconds since the start (0 for the first sample);
-    ``positions``, ``velocities`` (N, 2): θ, θ̇; ``efforts`` (N, 2): the torque the
-    simulator applied over the period that *ended* at each sample (JointState's
-    ``effort``; 0 at the first), so in lockstep ``efforts[k + 1]`` is the answer to sample
-    k, clamped to ``effort_limits``. ``params``: the arm's model (for energies); ``t_ns``:
-    ``t`` in integer nanoseconds, exact (to compare times with ``==``).
-    After :meth:`Arm.reset` in lockstep the reset state is a sample of its own, at the
-    same ``t`` as the one before it.
-    """
-
-    t: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray
-    efforts: np.ndarray
-    params: ArmParams
-    t_ns: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.t)
-
-    def plot(self, path, title: str | None = None):
-        """Save θ, θ̇, τ and the energy against t to ``path`` (matplotlib, imported now):
-        :func:`twor_sim.view.plotting.plot_trajectory`."""
-        from ..view.plotting import plot_trajectory
-
-        return plot_trajectory(path, self.t, self.positions, self.velocities, self.efforts, self.params,
-                               title=title)
-
-
-def _ros_value(name: str, value: Any) -> Parameter:
-    """A keyword argument as a ROS parameter: numpy arrays and tuples as lists, a list of
-    ints and floats as floats (ROS wants one element type)."""
-    if hasattr(value, "tolist"):
-        value = value.tolist()
-    if isinstance(value, tuple):
-        value = list(value)
-    if (isinstance(value, list) and any(isinstance(x, float) for x in value)
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)):
-        value = [float(x) for x in value]
-    try:
-        return Parameter(name, value=value)
-    except TypeError:
-        raise ValueError(parameter_message(name, f"cannot be given as {value!r} (not a ROS parameter value)")
-                         ) from None
-
-
-def _row(msg: JointState) -> tuple:
-    return (stamp_to_ns(msg.header.stamp), *msg.position, *msg.velocity, *msg.effort)
-
-
 class _Helper(Node):
     """``arm.node``: records the samples, counts the answers (lockstep), calls the
     simulator's services. The user may add publishers and subscriptions."""
 
-    def __init__(self, arm: Arm, context, lockstep: bool) -> None:
+    def __init__(self, recorder: Recorder, context, lockstep: bool) -> None:
         super().__init__("twor_sim_test", context=context, enable_rosout=False)
-        self.samples = self.create_subscription(JointState, "joint_states", arm._on_sample, RECORD_QOS)
+        self.samples = self.create_subscription(JointState, "joint_states", recorder.on_sample, RECORD_QOS)
         if lockstep:
-            self.create_subscription(Float64MultiArray, "effort_commands", arm._on_command, DEFAULT_QOS)
+            self.create_subscription(Float64MultiArray, "effort_commands", recorder.on_command, DEFAULT_QOS)
         self.reset_client = self.create_client(Trigger, "/simulator/reset")
         self.pause_client = self.create_client(SetBool, "/simulator/set_paused")
 
@@ -154,65 +90,40 @@ class Arm:
     """
 
     def __init__(self, parameters: dict) -> None:
-        params = dict(parameters)
-        self._names = [k for k in params if k != "lockstep"]  # each must be a simulator parameter
-        lockstep = params.setdefault("lockstep", True)
-        if not isinstance(lockstep, bool):
-            problem = f"must be a bool (true or false) (got {lockstep!r})"
-            raise ValueError(parameter_message("lockstep", problem))
-        if lockstep:
-            params.setdefault("real_time_factor", 0.0)  # as fast as the loop goes
-            params.setdefault("lockstep_timeout", LOCKSTEP_TIMEOUT)
-        self._lockstep = lockstep
-        self._overrides = [_ros_value(k, v) for k, v in params.items()]
+        self._lockstep, self._names, self._overrides = simulator_overrides(parameters)
         self._cond = threading.Condition()
-        self._rows: list[tuple] = []
+        self._recorder: Recorder | None = None
         self._limit_ns = 0
-        self._answers = 0  # lockstep: valid commands seen
-        self._rejected = (0, "")  # lockstep: commands seen that the simulator rejects, the last reason
         self._paused = False
         self._error: BaseException | None = None
-        self._stop = threading.Event()
         self._claim: DomainClaim | None = None
         self._context = None
-        self._executor: SingleThreadedExecutor | None = None
-        self._thread: threading.Thread | None = None
+        self._spinner: Spinner | None = None
         self._sim: SimulatorNode | None = None
         self._helper: _Helper | None = None
-        self._nodes: list[Node] = []
+        self._nodes: list[Node] = []  # the user's
 
     # ------------------------------------------------------------------ life cycle
     def _start(self) -> None:
         self._claim = claim_domain_id()
-        self._context = rclpy.Context()
-        with _ENV_LOCK:  # discovery on LOCALHOST for this context (read by rcl_init), whatever the env says
-            before = os.environ.get(_DISCOVERY)
-            os.environ[_DISCOVERY] = "LOCALHOST"
-            try:
-                rclpy.init(context=self._context, domain_id=self._claim.id)
-            finally:
-                if before is None:
-                    del os.environ[_DISCOVERY]
-                else:
-                    os.environ[_DISCOVERY] = before
+        self._context = isolated_context(self._claim.id)  # discovery on LOCALHOST, whatever the env says
+        self._spinner = Spinner(self._context, self._on_executor_error, name="twor_sim_arm_executor")
         # Invalid values: ConfigurationError (a ValueError), the simulator's sentence.
         # (No /rosout: rcl's logging publisher is per process, and two arms' "simulator" would clash.)
         self._sim = SimulatorNode(context=self._context, autostart=False, parameter_overrides=self._overrides,
                                   qos=RECORD_QOS, enable_rosout=False)
+        self._spinner.add_node(self._sim)
         if self._lockstep and not self._sim.has_parameter("lockstep"):
             raise RuntimeError("this twor_sim's simulator has no 'lockstep' parameter: "
                                "pass lockstep=False to simulated_arm() / twor_arm()")
-        self._check_names(self._names)
+        check_simulator_names(self._sim, self._names)
         # Sample 0 went out when the simulator was built, before anyone listened: it is the
         # simulator's initial state. (In lockstep it goes out again, until answered.)
         t_ns, q, dq, tau = self._sim.state()
-        self._rows.append((self._sim.start_time_ns + t_ns, *q, *dq, *tau))
-        self._helper = _Helper(self, self._context, self._lockstep)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self._sim)
-        self._executor.add_node(self._helper)
-        self._thread = threading.Thread(target=self._spin, name="twor_sim_arm_executor", daemon=True)
-        self._thread.start()
+        self._recorder = Recorder(self._cond, (self._sim.start_time_ns + t_ns, *q, *dq, *tau))
+        self._helper = _Helper(self._recorder, self._context, self._lockstep)
+        self._spinner.add_node(self._helper)
+        self._spinner.start()
         h = self._helper
         self._wait(lambda: self._sim.count_subscribers("/joint_states") >= 1
                    and h.count_publishers("/joint_states") >= 1  # both ends of the recorder matched
@@ -221,76 +132,24 @@ class Arm:
         self._limit_ns = self._sim.run_until(0)  # held at t = 0 until the first run()
         self._sim.start()
 
-    def _check_names(self, names) -> None:
-        for name in names:
-            if not self._sim.has_parameter(name) or name in _NOT_SIMULATOR:
-                declared = self._sim.list_parameters([], 0).names
-                known = ", ".join(sorted(p for p in declared if p not in _NOT_SIMULATOR))
-                raise ValueError(f"unknown simulator parameter '{name}' "
-                                 f"(the simulator's parameters: {known})")
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            try:
-                self._executor.spin_once(timeout_sec=0.05)
-            except ExternalShutdownException:
-                break
-            except BaseException as e:  # a user's callback: stop, and raise it in the test's thread
-                if not self._stop.is_set() and self._context.ok():
-                    with self._cond:
-                        self._error = e
-                        self._cond.notify_all()
-                break
+    def _on_executor_error(self, e: BaseException) -> None:  # the executor's thread
+        with self._cond:
+            self._error = e
+            self._cond.notify_all()
 
     def _close(self) -> None:
         """Destroy everything made (also after a failed start); the first error is raised
         once all is cleaned up."""
-        errors = []
-
-        def attempt(fn: Callable, *args) -> None:
-            try:
-                fn(*args)
-            except Exception as e:  # go on cleaning up
-                errors.append(e)
-
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=10.0)
-            if self._thread.is_alive():
-                errors.append(RuntimeError("the arm's executor thread did not stop within 10 s"))
-        for node in [*self._nodes, self._helper, self._sim]:
-            if node is None:
-                continue
-            if self._executor is not None:
-                attempt(self._executor.remove_node, node)
-            attempt(node.destroy_node)
-        if self._executor is not None:
-            attempt(self._executor.shutdown)
+        errors = self._spinner.close() if self._spinner is not None else []
         if self._context is not None and self._context.ok():
-            attempt(lambda: rclpy.shutdown(context=self._context))
+            try:
+                rclpy.shutdown(context=self._context)
+            except Exception as e:
+                errors.append(e)
         if self._claim is not None:
             self._claim.release()
         if errors:
             raise errors[0]
-
-    # ------------------------------------------------------------- executor callbacks
-    def _on_sample(self, msg: JointState) -> None:
-        row = _row(msg)
-        with self._cond:
-            # Not a copy (lockstep republishes a sample until answered, a pause once a second):
-            if row != self._rows[-1]:
-                self._rows.append(row)
-                self._cond.notify_all()
-
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        try:
-            torque_pair(msg.data, what="effort command", error=ValueError)  # the simulator's rule
-        except ValueError as e:
-            with self._cond:
-                self._rejected = (self._rejected[0] + 1, str(e))
-            return
-        with self._cond:
-            self._answers += 1
 
     # --------------------------------------------------------------------- waiting
     def _check(self) -> None:
@@ -344,7 +203,7 @@ class Arm:
                              f"the arm's: {type(node).__name__}(..., context=arm.context)")
         self._check()
         self._nodes.append(node)
-        self._executor.add_node(node)
+        self._spinner.add_node(node)
 
     def run(self, seconds: float) -> None:
         """Advance ``seconds`` of simulated time (rounded up to a sample boundary) and
@@ -358,36 +217,37 @@ class Arm:
         self._check()
         if self._paused:
             raise RuntimeError("the arm is paused: arm.set_paused(False) resumes it")
-        start_ns, timeouts, answers = self._limit_ns, self._sim.lockstep_timeouts, self._answers
-        rejected = self._rejected[0]
+        rec = self._recorder
+        start_ns, timeouts, answers = self._limit_ns, self._sim.lockstep_timeouts, rec.answers
+        rejected = rec.rejected[0]
         limit = self._sim.run_until(start_ns + round(seconds * 1e9))
         self._limit_ns = limit
         stamp = self._sim.start_time_ns + limit
 
         timeout = float(self._sim.get_parameter("lockstep_timeout").value)
-        progress = [len(self._rows), time.monotonic()]
+        progress = [len(rec.rows), time.monotonic()]
 
         def no_answer() -> None:
             if self._sim.lockstep_timeouts > timeouts:
-                raise NoAnswer(self._no_answer_message(seconds, start_ns, self._answers - answers,
-                                                       self._rejected[0] - rejected))
-            if len(self._rows) != progress[0]:
-                progress[:] = [len(self._rows), time.monotonic()]
+                raise NoAnswer(self._no_answer_message(seconds, start_ns, rec.answers - answers,
+                                                       rec.rejected[0] - rejected))
+            if len(rec.rows) != progress[0]:
+                progress[:] = [len(rec.rows), time.monotonic()]
             elif timeout > 0.0 and time.monotonic() - progress[1] > STALL_TIMEOUT + timeout:
                 raise RuntimeError(f"the simulator published no sample for {STALL_TIMEOUT + timeout:g} s "
                                    f"(wall) in run({seconds:g}) though lockstep_timeout is {timeout:g} s")
 
         if self._lockstep:
-            self._wait(lambda: self._rows[-1][0] >= stamp, None, "", check=no_answer)
+            self._wait(lambda: rec.last_stamp_ns >= stamp, None, "", check=no_answer)
             no_answer()  # (gone on without the controller, to the limit: still an error)
         else:
             rtf = float(self._sim.get_parameter("real_time_factor").value)
             wall = FREE_RUN_SLACK + (seconds / rtf if rtf else seconds)
-            self._wait(lambda: self._rows[-1][0] >= stamp, wall, f"the sample at t = {limit * 1e-9:g} s")
+            self._wait(lambda: rec.last_stamp_ns >= stamp, wall, f"the sample at t = {limit * 1e-9:g} s")
 
     def _no_answer_message(self, seconds: float, start_ns: int, answers: int, count: int) -> str:
         timeout = float(self._sim.get_parameter("lockstep_timeout").value)  # (as it was when it timed out)
-        reason = self._rejected[1]
+        reason = self._recorder.rejected[1]
         if count:
             hint = f"{count} command(s) were rejected, the last because {reason}"
         elif not self._nodes:
@@ -407,14 +267,9 @@ class Arm:
             raise RuntimeError(f"the simulator refused ~/set_paused: {response.message}")
 
     @property
-    def trajectory(self) -> Trajectory:
-        """Every sample so far (see :class:`Trajectory`)."""
-        with self._cond:
-            rows = list(self._rows)
-        stamps = np.array([r[0] for r in rows], dtype=np.int64) - self._sim.start_time_ns
-        a = np.array([r[1:7] for r in rows], dtype=float).reshape(-1, 6)
-        params = self._sim.arm_params
-        return Trajectory(stamps * 1e-9, a[:, 0:2], a[:, 2:4], a[:, 4:6], params, stamps)
+    def trajectory(self) -> Recording:
+        """Every sample so far (see :class:`~twor_sim.testing.recording.Recording`)."""
+        return self._recorder.recording(self._sim.start_time_ns, self._sim.arm_params)
 
     def _state(self):
         t_ns, q, dq, _ = self._sim.state()
@@ -454,8 +309,8 @@ class Arm:
         """Change simulator parameters at run time, all at once or none: an unknown or
         invalid one raises ``ValueError`` with the simulator's sentence."""
         self._check()
-        params = [_ros_value(k, v) for k, v in values.items()]
-        self._check_names([p.name for p in params])
+        params = [ros_parameter(k, v) for k, v in values.items()]
+        check_simulator_names(self._sim, [p.name for p in params])
         if params:
             result = self._sim.set_parameters_atomically(params)
             if not result.successful:
