@@ -14,7 +14,6 @@ import os
 import socket
 import subprocess
 import sys
-import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -218,64 +217,60 @@ def browser(tmp_path_factory):
             context.close()
 
 
-class Arm:
-    """Simulator + gravity_compensation + viewer + a joint_states probe on one context,
-    spun in a background thread."""
+class ViewedArm:
+    """Simulator + gravity_compensation + viewer + a joint_states probe on one context, spun
+    by the kit's :class:`~twor_sim.testing.spinner.Spinner` in a background thread. (Not the
+    kit's ``Arm``: that one holds simulated time still between runs, and the page's
+    controls need a simulator that runs on by itself.)"""
 
     def __init__(self, ros_context, **viewer_params):
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
         from rclpy.parameter import Parameter
         from sensor_msgs.msg import JointState
 
         from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
         from twor_sim.ros.simulator_node import SimulatorNode
         from twor_sim.ros.viewer_node import ViewerNode
+        from twor_sim.testing.spinner import Spinner
 
         def params(**values):
             return [Parameter(k, value=v) for k, v in values.items()]
 
-        self.nodes = []
-        self.executor = SingleThreadedExecutor(context=ros_context)
-        # Lockstep, waiting for ever: the closed loop is the exact sampled-data loop however
-        # loaded the machine is (a browser rendering in software shares its two cores).
-        self.sim = SimulatorNode(context=ros_context, parameter_overrides=params(
-            initial_positions=list(POSE), lockstep=True, lockstep_timeout=0.0))
-        self.controller = GravityCompensationNode(context=ros_context)
-        self.viewer = ViewerNode(context=ros_context, parameter_overrides=params(port=0, **viewer_params))
-        from rclpy.node import Node
-
-        self.probe = Node("probe", context=ros_context)
+        self.spinner = Spinner(ros_context)
+        try:
+            # Lockstep, waiting for ever: the closed loop is the exact sampled-data loop however
+            # loaded the machine is (a browser rendering in software shares its two cores).
+            self.sim = SimulatorNode(context=ros_context, parameter_overrides=params(
+                initial_positions=list(POSE), lockstep=True, lockstep_timeout=0.0))
+            self.spinner.add_node(self.sim)
+            self.controller = GravityCompensationNode(context=ros_context)
+            self.spinner.add_node(self.controller)
+            self.viewer = ViewerNode(context=ros_context, parameter_overrides=params(port=0, **viewer_params))
+            self.spinner.add_node(self.viewer)
+            self.probe = Node("probe", context=ros_context)
+            self.spinner.add_node(self.probe)
+        except BaseException:
+            self.close()
+            raise
         self.latest = None
         self.probe.create_subscription(JointState, "joint_states", self._on_js, 10)
-        self.nodes = [self.sim, self.controller, self.viewer, self.probe]
-        for n in self.nodes:
-            self.executor.add_node(n)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        self.spinner.start()
 
     def _on_js(self, msg):
         self.latest = (tuple(msg.position), tuple(msg.velocity))
-
-    def _spin(self):
-        while not self._stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
 
     def sim_time_ns(self) -> int:
         return self.sim.time_ns
 
     def close(self):
-        self._stop.set()
-        self._thread.join(10.0)
-        for n in reversed(self.nodes):
-            self.executor.remove_node(n)
-            n.destroy_node()
-        self.executor.shutdown()
+        errors = self.spinner.close()
+        assert not errors, errors
+        assert self.spinner.error is None, f"a callback raised: {self.spinner.error!r}"
 
 
 @pytest.fixture
 def arm(ros_context):
-    a = Arm(ros_context)
+    a = ViewedArm(ros_context)
     yield a
     a.close()
 

@@ -161,6 +161,12 @@ class Page:
             return
         self._controls.push(push_torque(label, size))
 
+    @property
+    def fields(self) -> dict:
+        """The page's fields that show a remote setting, by parameter name (:data:`SETTINGS`;
+        ``target_positions``: the two θ* sliders)."""
+        return dict(self._fields)
+
     def show_setting(self, name: str, value) -> None:
         """Show a remote node's parameter ``name`` (one of :data:`SETTINGS`; ``value`` as
         Python, None: not known) in its field, if it fits (sent nowhere)."""

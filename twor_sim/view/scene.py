@@ -61,7 +61,10 @@ def place_camera(server, reach: float, clients=()) -> None:
 class ArmDrawing:
     """One arm in ``server``'s scene under ``prefix``: each link a segment along its frame's
     x axis, each mass a sphere whose volume is in proportion to its mass, and (after the
-    first :meth:`draw_trace`) the end effector's trace. :meth:`draw` moves it to a pose."""
+    first :meth:`draw_trace`) the end effector's trace. :meth:`draw` moves it to a pose.
+
+    ``masses`` (m1, m2) and ``links`` (the two link frames) are the viser handles, to read
+    or restyle."""
 
     def __init__(self, server, params: ArmParams, prefix: str = "/arm", opacity: float | None = None,
                  trace_prefix: str = "/trace") -> None:
@@ -75,19 +78,19 @@ class ArmDrawing:
         scene, reach = self._server.scene, params.l1 + params.l2
         self.params = params
         mean = (params.m1 + params.m2) / 2.0
-        self._masses = [scene.add_icosphere(f"{self._prefix}/m{j + 1}", color=MASS_COLOURS[j],
+        self.masses = [scene.add_icosphere(f"{self._prefix}/m{j + 1}", color=MASS_COLOURS[j],
                                             radius=0.06 * reach * (m / mean) ** (1 / 3), subdivisions=3,
                                             cast_shadow=False, opacity=self._opacity)
                         for j, m in enumerate((params.m1, params.m2))]
         # The frames (and the masses) are moved by pose updates, which the page applies
         # together (a segment's points would lag).
-        self._links = []
+        self.links = []
         for j, length in enumerate((params.l1, params.l2)):
-            self._links.append(scene.add_frame(f"{self._prefix}/link{j + 1}", show_axes=False))
+            self.links.append(scene.add_frame(f"{self._prefix}/link{j + 1}", show_axes=False))
             segment = np.array([[(0.0, 0.0, 0.0), (length, 0.0, 0.0)]])
             scene.add_line_segments(f"{self._prefix}/link{j + 1}/segment", segment, LINK_COLOUR,
                                     thickness=5.0, thickness_units="screen")
-        self._handles = [*self._masses, *self._links]
+        self._handles = [*self.masses, *self.links]
         self.draw((0.0, 0.0))
 
     def rebuild(self, params: ArmParams) -> None:
@@ -104,10 +107,10 @@ class ArmDrawing:
         elbow, tip = forward_kinematics(q, (self.params.l1, self.params.l2))
         e3, t3 = (*elbow, 0.0), (*tip, 0.0)
         with self._server.atomic():
-            self._links[0].wxyz = about_z(q[0])
-            self._links[1].position, self._links[1].wxyz = e3, about_z(q[0] + q[1])
-            self._masses[0].position = e3
-            self._masses[1].position = t3
+            self.links[0].wxyz = about_z(q[0])
+            self.links[1].position, self.links[1].wxyz = e3, about_z(q[0] + q[1])
+            self.masses[0].position = e3
+            self.masses[1].position = t3
 
     def draw_trace(self, tip: np.ndarray) -> None:
         """The end effector's path through the points ``tip`` (N, 2), N >= 2."""
