@@ -12,15 +12,19 @@ not the simulator's own default (``initial_positions`` [0, 0]: :class:`SimConfig
 <twor_sim.sim.simulation.SimConfig>`), which is a plain starting point; this one shows the arm
 bent, away from any singular or symmetric pose. test/ros/test_config.py holds the YAML to it.
 
->>> RELEASE_POSE
-(0.3, -0.5)
+:data:`VIEWER_PORT` is the browser view's TCP port (the ``viewer`` node's ``port``
+default, :class:`ViewerConfig <twor_sim.view.history.ViewerConfig>`); the demo's ``--port``
+and the launch file (arm K of several: ``VIEWER_PORT + K``) take it from here.
+
+>>> RELEASE_POSE, VIEWER_PORT
+((0.3, -0.5), 8080)
 """
 
 from __future__ import annotations
 
 from .model.dynamics import ArmParams
 
-__all__ = ["RELEASE_POSE", "DEFAULT_ARM", "DEFAULT_JOINT_NAMES"]
+__all__ = ["RELEASE_POSE", "DEFAULT_ARM", "DEFAULT_JOINT_NAMES", "VIEWER_PORT"]
 
 #: The arm unless configured: m1 = m2 = 1 kg, L1 = L2 = 1 m, ArmParams' gravity (9.81 m/s²).
 DEFAULT_ARM: ArmParams = ArmParams(1.0, 1.0, 1.0, 1.0)
@@ -30,3 +34,6 @@ DEFAULT_JOINT_NAMES: tuple[str, str] = ("joint1", "joint2")
 
 #: θ1, θ2 (rad) of the demonstrations' release, at rest.
 RELEASE_POSE: tuple[float, float] = (0.3, -0.5)
+
+#: The browser view's TCP port.
+VIEWER_PORT = 8080

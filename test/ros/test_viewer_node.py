@@ -14,7 +14,6 @@ import os
 import socket
 import subprocess
 import sys
-import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -218,64 +217,60 @@ def browser(tmp_path_factory):
             context.close()
 
 
-class Arm:
-    """Simulator + gravity_compensation + viewer + a joint_states probe on one context,
-    spun in a background thread."""
+class ViewedArm:
+    """Simulator + gravity_compensation + viewer + a joint_states probe on one context, spun
+    by the kit's :class:`~twor_sim.testing.spinner.Spinner` in a background thread. (Not the
+    kit's ``Arm``: that one holds simulated time still between runs, and the page's
+    controls need a simulator that runs on by itself.)"""
 
     def __init__(self, ros_context, **viewer_params):
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
         from rclpy.parameter import Parameter
         from sensor_msgs.msg import JointState
 
         from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
         from twor_sim.ros.simulator_node import SimulatorNode
         from twor_sim.ros.viewer_node import ViewerNode
+        from twor_sim.testing.spinner import Spinner
 
         def params(**values):
             return [Parameter(k, value=v) for k, v in values.items()]
 
-        self.nodes = []
-        self.executor = SingleThreadedExecutor(context=ros_context)
-        # Lockstep, waiting for ever: the closed loop is the exact sampled-data loop however
-        # loaded the machine is (a browser rendering in software shares its two cores).
-        self.sim = SimulatorNode(context=ros_context, parameter_overrides=params(
-            initial_positions=list(POSE), lockstep=True, lockstep_timeout=0.0))
-        self.controller = GravityCompensationNode(context=ros_context)
-        self.viewer = ViewerNode(context=ros_context, parameter_overrides=params(port=0, **viewer_params))
-        from rclpy.node import Node
-
-        self.probe = Node("probe", context=ros_context)
+        self.spinner = Spinner(ros_context)
+        try:
+            # Lockstep, waiting for ever: the closed loop is the exact sampled-data loop however
+            # loaded the machine is (a browser rendering in software shares its two cores).
+            self.sim = SimulatorNode(context=ros_context, parameter_overrides=params(
+                initial_positions=list(POSE), lockstep=True, lockstep_timeout=0.0))
+            self.spinner.add_node(self.sim)
+            self.controller = GravityCompensationNode(context=ros_context)
+            self.spinner.add_node(self.controller)
+            self.viewer = ViewerNode(context=ros_context, parameter_overrides=params(port=0, **viewer_params))
+            self.spinner.add_node(self.viewer)
+            self.probe = Node("probe", context=ros_context)
+            self.spinner.add_node(self.probe)
+        except BaseException:
+            self.close()
+            raise
         self.latest = None
         self.probe.create_subscription(JointState, "joint_states", self._on_js, 10)
-        self.nodes = [self.sim, self.controller, self.viewer, self.probe]
-        for n in self.nodes:
-            self.executor.add_node(n)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        self.spinner.start()
 
     def _on_js(self, msg):
         self.latest = (tuple(msg.position), tuple(msg.velocity))
-
-    def _spin(self):
-        while not self._stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
 
     def sim_time_ns(self) -> int:
         return self.sim.time_ns
 
     def close(self):
-        self._stop.set()
-        self._thread.join(10.0)
-        for n in reversed(self.nodes):
-            self.executor.remove_node(n)
-            n.destroy_node()
-        self.executor.shutdown()
+        errors = self.spinner.close()
+        assert not errors, errors
+        assert self.spinner.error is None, f"a callback raised: {self.spinner.error!r}"
 
 
 @pytest.fixture
 def arm(ros_context):
-    a = Arm(ros_context)
+    a = ViewedArm(ros_context)
     yield a
     a.close()
 
@@ -386,7 +381,7 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
 def test_target_slider_sets_the_controllers_target_and_the_arm_settles_there(browser, arm, tmp_path):
     target = (0.2, -0.4)
     with opened(browser, arm, tmp_path) as page:
-        wait_until(lambda: arm.viewer._synced, 30.0, "the page to read the controller's settings")
+        wait_until(lambda: arm.viewer.synced, 30.0, "the page to read the controller's settings")
         kp, kd = _row_inputs(page, "kp (N·m/rad)"), _row_inputs(page, "kd (N·m·s/rad)")
         for j in (0, 1):
             _type(page, kp.nth(j), "40")
@@ -430,7 +425,7 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
 @pytest.mark.slow
 def test_a_refused_parameter_shows_its_reason_and_an_accepted_one_acts(browser, arm, tmp_path):
     with opened(browser, arm, tmp_path) as page:
-        wait_until(lambda: arm.viewer._synced, 30.0, "the page to read the controller's settings")
+        wait_until(lambda: arm.viewer.synced, 30.0, "the page to read the controller's settings")
         _type(page, _row_inputs(page, "kp (N·m/rad)").first, "-1")
         page.get_by_text("parameter 'kp' must be").wait_for(timeout=PAGE_TIMEOUT)
         assert arm.controller.config.kp == (0.0, 0.0)
