@@ -92,9 +92,12 @@ def colcon_install(tmp_path_factory):
     shutil.copytree(REPO, ws / "src" / "twor_sim",
                     ignore=lambda d, names: [n for n in names if n in _NOT_SOURCE or n.endswith(".egg-info")])
     colcon = shutil.which("colcon", path=str(Path(sys.executable).parent)) or "colcon"
+    # The README's command (`colcon build --packages-select twor_sim`: colcon-package-selection),
+    # with the workspace's paths spelled out.
     proc = subprocess.run(
-        [colcon, "--log-base", str(ws / "log"), "build", "--base-paths", str(ws / "src"),
-         "--build-base", str(ws / "build"), "--install-base", str(ws / "install")],
+        [colcon, "--log-base", str(ws / "log"), "build", "--packages-select", "twor_sim",
+         "--base-paths", str(ws / "src"), "--build-base", str(ws / "build"),
+         "--install-base", str(ws / "install")],
         cwd=ws, capture_output=True, text=True, timeout=300)
     if proc.returncode != 0:
         pytest.fail(f"colcon build failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")

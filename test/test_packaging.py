@@ -60,3 +60,21 @@ def test_only_the_twor_sim_package_is_installed(colcon_install):
     site = next((colcon_install / "lib").glob("python3*/site-packages"))
     top = {p.name for p in site.iterdir() if p.is_dir() and not p.name.endswith(("-info", "__pycache__"))}
     assert top == {"twor_sim"}
+
+
+def test_install_setup_bash_puts_the_package_on_the_paths(colcon_install):
+    """The README's `source install/setup.bash` (colcon-bash): in a fresh bash, away from
+    the repo and without PYTHONPATH, the installed package imports and ament finds it."""
+    import subprocess
+    import sys
+
+    setup = colcon_install.parent / "setup.bash"
+    assert setup.is_file()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
+    script = (f"source {setup} && {sys.executable} -c 'import os, twor_sim; "
+              "print(twor_sim.__file__); print(os.environ[\"AMENT_PREFIX_PATH\"])'")
+    out = subprocess.run(["bash", "-c", script], cwd="/", env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    module, prefixes = out.stdout.splitlines()[-2:]
+    assert module.startswith(str(colcon_install))
+    assert str(colcon_install) in prefixes.split(":")
