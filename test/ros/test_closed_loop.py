@@ -24,6 +24,7 @@ import signal
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -34,6 +35,7 @@ from std_msgs.msg import Float64MultiArray
 
 from conftest import REPO, installed_env, spin_until, stop_cleanly
 from oracles import PinocchioArm, rk4_reference
+from recorders import JointStates
 from twor_sim.control.laws import ControlConfig, control_effort
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
@@ -60,43 +62,11 @@ def report(**numbers) -> None:
 # ------------------------------------------------------------------------------ harness
 
 
-class Recorder(Node):
-    """The test node of the out-of-process loop: records joint_states."""
-
-    def __init__(self, context, namespace: str):
-        from sensor_msgs.msg import JointState
-
-        super().__init__("recorder", context=context, namespace=namespace)
-        self.rows: list[tuple] = []
-        self.js_sub = self.create_subscription(JointState, "joint_states", self._on_js, RECORD_QOS)
-
-    def _on_js(self, m) -> None:
-        self.rows.append((stamp_to_ns(m.header.stamp), *m.position, *m.velocity, *m.effort))
-
-    # views ------------------------------------------------------------------------
-    def released(self) -> int | None:
-        """Index of the first sample whose period ran with a command (hold released)."""
-        for i, r in enumerate(self.rows):
-            if r[5] != 0.0 or r[6] != 0.0 or r[3] != 0.0 or r[4] != 0.0:
-                return i
-        return None
-
-    def span_after(self, i0: int | None) -> float:
-        """Simulated seconds recorded after sample i0."""
-        if i0 is None or not self.rows:
-            return -1.0
-        return (self.rows[-1][0] - self.rows[i0][0]) * 1e-9
-
-    def arrays(self):
-        """(stamps in integer ns, θ, θ̇, applied τ) of the samples recorded so far."""
-        rows = list(self.rows)
-        stamps = np.array([r[0] for r in rows], dtype=np.int64)  # exact: float64 would round
-        a = np.array([r[1:7] for r in rows], dtype=float)
-        return stamps, a[:, 0:2], a[:, 2:4], a[:, 4:6]
-
-    def wait_released(self, executor, timeout=20.0):
-        spin_until(executor, lambda: self.released() is not None, timeout, "the hold to release")
-        return self.released()
+def span_after(rec: JointStates, i0: int | None) -> float:
+    """Simulated seconds recorded after sample i0."""
+    if i0 is None or not rec.messages:
+        return -1.0
+    return (stamp_to_ns(rec.messages[-1].header.stamp) - stamp_to_ns(rec.messages[i0].header.stamp)) * 1e-9
 
 
 # ---------------------------------------------------------------------- hold and fall
@@ -334,8 +304,13 @@ def _last_samples(stamps, q):
 
 def _run_to_steady_state(executor, rec, seconds=SETTLE_SECONDS):
     """Out of process: spin until ``seconds`` after the release; the last CHECK_LAST s."""
-    i0 = rec.wait_released(executor)
-    spin_until(executor, lambda: rec.span_after(i0) >= seconds, seconds + 30.0, "settling")
+    def recorded():  # (what released() reads, from every sample so far)
+        _, _, dq, eff = rec.arrays()
+        return SimpleNamespace(velocities=dq, efforts=eff)
+
+    spin_until(executor, lambda: released(recorded()) is not None, 20.0, "the hold to release")
+    i0 = released(recorded())
+    spin_until(executor, lambda: span_after(rec, i0) >= seconds, seconds + 30.0, "settling")
     stamps, q, dq, eff = rec.arrays()
     return _last_samples(stamps, q)
 
@@ -413,8 +388,9 @@ def test_installed_executables_close_the_pd_loop(colcon_install, ros_context, ex
                             "-p", f"{gc}:target_positions:=[{STEP_TO[0]}, {STEP_TO[1]}]"],
                            env=env, cwd="/", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        rec = Recorder(ros_context, ns)
-        executor.add_node(rec)
+        node = Node("recorder", context=ros_context, namespace=ns)
+        rec = JointStates(node)
+        executor.add_node(node)
         for p, name in ((sim, "simulator_node"), (ctl, "gravity_compensation_node")):
             assert p.poll() is None, f"{name} died at start: {p.communicate()[1][-2000:]}"
         q_last, q = _run_to_steady_state(executor, rec)

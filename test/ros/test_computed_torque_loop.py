@@ -30,6 +30,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from conftest import installed_env, stop_cleanly, wait_until
 from oracles import PinocchioArm, boundary_polynomial, closed_form_accel, rk4_reference
+from recorders import JointStates
 from twor_sim.model.dynamics import ArmParams
 
 pytestmark = pytest.mark.ros
@@ -108,36 +109,19 @@ def trajectory_msg(points, names=("joint1", "joint2"), start_ns=T_START):
 
 
 class Probe:
-    """The test's node: publishes the trajectory, records joint_states and ~/desired by stamp."""
+    """The test's node: publishes the trajectory; records joint_states and ~/desired by stamp."""
 
     def __init__(self, ros_context, ns):
         from rclpy.node import Node
-        from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import JointTrajectory
 
         self.node = Node("ct_loop_test", context=ros_context, namespace=ns)
-        self.states: dict[int, tuple] = {}
-        self.desired: dict[int, tuple] = {}
         self.traj = self.node.create_publisher(JointTrajectory, "joint_trajectory", QOS)
-        self.node.create_subscription(JointState, "joint_states", lambda m: self._on(self.states, m), QOS)
-        self.node.create_subscription(JointState, "computed_torque/desired",
-                                      lambda m: self._on(self.desired, m), QOS)
-
-    @staticmethod
-    def _on(into, m):
-        into[m.header.stamp.sec * S + m.header.stamp.nanosec] = (tuple(m.position), tuple(m.velocity),
-                                                                  tuple(m.effort))
+        self.states = JointStates(self.node, "joint_states", QOS)
+        self.desired = JointStates(self.node, "computed_torque/desired", QOS)
 
     def last_ns(self) -> int:
-        return max(self.states, default=-1)
-
-    def indexed(self, rows):
-        out = {}
-        for ns, row in rows.items():
-            k, r = divmod(ns, T_NS)
-            assert r == 0, f"stamp {ns} is not on a sample boundary"
-            out[k] = row
-        return out
+        return max(self.states.samples, default=-1)
 
 
 def _start(colcon_install, exe, ns, *params):
@@ -194,14 +178,15 @@ def run_loop(colcon_install, ros_context, executor, ns, points, seconds, ctl_par
                              "real_time_factor:=1.0", "publish_clock:=true",
                              f"initial_positions:=[{START[0]}, {START[1]}]",
                              f"effort_limits:=[{LIMIT}, {LIMIT}]"), "simulator_node"))
-        wait_until(lambda: 0 in probe.states, 60.0, "sample 0", poll=poll)
+        wait_until(lambda: 0 in probe.states.samples, 60.0, "sample 0", poll=poll)
         set_paused(True)
         procs.append((_start(colcon_install, "computed_torque_node", ns, f"effort_limits:=[{LIMIT}, {LIMIT}]",
                              *ctl_params), "computed_torque_node"))
         wait_until(lambda: accepted, 60.0, "the controller to take the trajectory", poll=poll)
         assert probe.last_ns() == 0, "the simulator ran while paused"
         set_paused(False)
-        wait_until(lambda: probe.last_ns() >= seconds * S and max(probe.desired, default=-1) >= seconds * S,
+        wait_until(lambda: probe.last_ns() >= seconds * S
+                   and max(probe.desired.samples, default=-1) >= seconds * S,
                    seconds * 10 + 60.0, f"{seconds} s simulated", poll=poll)
     finally:
         errs = {}
@@ -212,7 +197,7 @@ def run_loop(colcon_install, ros_context, executor, ns, points, seconds, ctl_par
                 pytest.fail(f"{exe} exited early ({p.returncode}): {p.communicate()[1][-2000:]}")
         executor.remove_node(probe.node)
         probe.node.destroy_node()
-    states, desired = probe.indexed(probe.states), probe.indexed(probe.desired)
+    states, desired = probe.states.indexed(T_NS), probe.desired.indexed(T_NS)
     n = round(seconds * PUBLISH_RATE)
     assert set(range(n + 1)) <= set(states) and set(range(n + 1)) <= set(desired), "samples missed"
     return states, desired, errs["computed_torque_node"]

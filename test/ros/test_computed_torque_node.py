@@ -20,6 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from conftest import spin_until
 from oracles import PinocchioArm
+from recorders import Commands, JointStates
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.ros.computed_torque_node import ComputedTorqueNode
 from twor_sim.ros.params import ConfigurationError
@@ -37,18 +38,14 @@ class Probe(Node):
 
     def __init__(self, context, ns=""):
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
         from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
         super().__init__("ct_probe", context=context)
         self.JointState, self.JointTrajectory, self.Point = JointState, JointTrajectory, JointTrajectoryPoint
         self.js = self.create_publisher(JointState, "joint_states", QOS)
         self.traj = self.create_publisher(JointTrajectory, "joint_trajectory", QOS)
-        self.commands: list[tuple[float, ...]] = []
-        self.desired: list = []
-        self.create_subscription(Float64MultiArray, "effort_commands",
-                                 lambda m: self.commands.append(tuple(m.data)), QOS)
-        self.create_subscription(JointState, "computed_torque/desired", self.desired.append, QOS)
+        self.commands = Commands(self, qos=QOS).commands
+        self.desired = JointStates(self, "computed_torque/desired", QOS).messages
 
     def send(self, t_ns, q=(0.3, -0.5), dq=(0.0, 0.0), names=("joint1", "joint2"), velocity=None):
         msg = self.JointState()

@@ -24,12 +24,11 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from conftest import spin_until, stop_cleanly  # noqa: E402
+from conftest import stop_cleanly  # noqa: E402
 from oracles import expected_effort  # noqa: E402
+from recorders import Commands, JointStates, wait_for  # noqa: E402
 from twor_sim.model.dynamics import ArmParams  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
@@ -55,24 +54,13 @@ class Observer:
         self.node = Node("fault_test_observer", context=ros_context)
         executor.add_node(self.node)
         self.executor = executor
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.states: list[JointState] = []
-        self.commands: list[list[float]] = []
-        self.node.create_subscription(JointState, "joint_states", self.states.append, qos)
-        self.node.create_subscription(Float64MultiArray, "effort_commands",
-                                      lambda m: self.commands.append(list(m.data)), qos)
+        self.states = JointStates(self.node).messages
+        self.commands = Commands(self.node)
         self.js_pub = self.node.create_publisher(JointState, "joint_states", 10)
 
     def wait_for(self, predicate, timeout, what, alive=()):
         """Spin until ``predicate()``; fail at once if a process in ``alive`` exits."""
-        def check():
-            for proc in alive:
-                if proc.poll() is not None:
-                    out, err = proc.communicate()
-                    pytest.fail(f"{proc.args[0]} exited ({proc.returncode}) while waiting for {what}:\n{err}")
-            return predicate()
-
-        spin_until(self.executor, check, timeout=timeout, what=what)
+        wait_for(self.executor, predicate, timeout, what, alive)
 
     def settled(self, since: int = 0, tol: float = 1e-2) -> bool:
         """The latest sample (after index ``since``) sits at the target, at rest."""

@@ -21,6 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from conftest import REPO, installed_env, spin_until, stop_cleanly
 from oracles import expected_effort
+from recorders import Commands
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
 from twor_sim.ros.params import ConfigurationError
@@ -43,9 +44,7 @@ class Probe(Node):
         self.JointState, self.Array = JointState, Float64MultiArray
         self.js = self.create_publisher(JointState, "joint_states", QOS)
         self.ff = self.create_publisher(Float64MultiArray, "feedforward_efforts", QOS)
-        self.commands: list[tuple[float, ...]] = []
-        self.create_subscription(Float64MultiArray, "effort_commands",
-                                 lambda m: self.commands.append(tuple(m.data)), QOS)
+        self.commands = Commands(self, qos=QOS).commands
         self.stamp_ns = 1_000_000_000
 
     def send(self, q=(0.3, -0.5), dq=(0.0, 0.0), names=("joint1", "joint2"), *, stamp_ns=None,

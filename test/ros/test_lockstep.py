@@ -21,6 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from conftest import installed_env, spin_until, stop_cleanly
 from oracles import closed_form_accel, expected_effort, rk4_reference
+from recorders import JointStates
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
 from twor_sim.ros.simulator_node import SimulatorNode
@@ -51,41 +52,6 @@ def oracle_loop(n_samples: int, start=START):
         taus.append(tau)
     xs = np.array(xs)
     return xs[:, :2], xs[:, 2:], np.array(taus)
-
-
-class Recorder:
-    """Every joint_states sample received on ``node``, by stamp (copies collapse)."""
-
-    def __init__(self, node, topic="joint_states"):
-        from sensor_msgs.msg import JointState
-
-        self.samples: dict[int, tuple] = {}
-        self.messages = 0
-        self.order: list[int] = []
-        self.replaced: list[int] = []  # stamps whose sample came again with other values (a reset)
-        node.create_subscription(JointState, topic, self._on, RECORD_QOS)
-
-    def _on(self, m):
-        ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-        self.messages += 1
-        row = (tuple(m.position), tuple(m.velocity), tuple(m.effort))
-        if ns not in self.samples:
-            self.order.append(ns)
-        elif self.samples[ns] != row:
-            self.replaced.append(ns)
-        self.samples[ns] = row
-
-    def last_ns(self) -> int:
-        return self.order[-1] if self.order else -1
-
-    def indexed(self, start_ns=0):
-        """{sample index k: (θ, θ̇, τ)} relative to ``start_ns``."""
-        out = {}
-        for ns, row in self.samples.items():
-            k, r = divmod(ns - start_ns, T_NS)
-            assert r == 0, f"stamp {ns} is not on a sample boundary"
-            out[k] = row
-        return out
 
 
 def assert_on_oracle(samples: dict, n: int, what: str, tol=1e-9):
@@ -132,11 +98,11 @@ def test_in_process_lockstep_is_the_zero_delay_loop(ros_context, executor):
     sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params())
     ctl = controller(ros_context, ns)
     rec_node = helper_node(ros_context, ns)
-    rec = Recorder(rec_node)
+    rec = JointStates(rec_node)
     for n in (sim, ctl, rec_node):
         executor.add_node(n)
     spin_until(executor, lambda: rec.last_ns() - sim.start_time_ns >= 5 * 10**9, 120.0, "5 s simulated")
-    assert_on_oracle(rec.indexed(sim.start_time_ns), 500, "in-process")
+    assert_on_oracle(rec.indexed(T_NS, sim.start_time_ns), 500, "in-process")
     assert sim.lockstep_timeouts == 0
 
 
@@ -151,7 +117,7 @@ def test_rejected_feedforward_sends_no_extra_command(ros_context, executor):
     sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params())
     ctl = controller(ros_context, ns)
     node = helper_node(ros_context, ns)
-    rec = Recorder(node)
+    rec = JointStates(node)
     ff = node.create_publisher(Float64MultiArray, "feedforward_efforts", RECORD_QOS)
     garbage = [[math.nan, 0.0], [1.0], [math.inf, 1.0, 2.0]]
 
@@ -163,7 +129,7 @@ def test_rejected_feedforward_sends_no_extra_command(ros_context, executor):
         executor.add_node(n)
     spin_until(executor, lambda: rec.last_ns() - sim.start_time_ns >= 2 * 10**9, 120.0, "2 s simulated")
     assert ctl.rejected >= 100
-    assert_on_oracle(rec.indexed(sim.start_time_ns), 200, "with rejected feed-forward")
+    assert_on_oracle(rec.indexed(T_NS, sim.start_time_ns), 200, "with rejected feed-forward")
     assert sim.lockstep_timeouts == 0
 
 
@@ -186,7 +152,7 @@ def test_arms_sharing_one_physics_thread_are_each_exact(ros_context, executor):
             sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params(),
                                 physics=physics)
             node = helper_node(ros_context, ns)
-            arms.append((sim, Recorder(node)))
+            arms.append((sim, JointStates(node)))
             for n in (sim, controller(ros_context, ns), node):
                 executor.add_node(n)
         physics.start()
@@ -194,7 +160,7 @@ def test_arms_sharing_one_physics_thread_are_each_exact(ros_context, executor):
         spin_until(executor, lambda: all(r.last_ns() - s.start_time_ns >= 2 * 10**9 for s, r in arms), 120.0,
                    "2 s simulated on every arm")
         for i, (sim, rec) in enumerate(arms):
-            assert_on_oracle(rec.indexed(sim.start_time_ns), 200, f"arm {i} of 3")
+            assert_on_oracle(rec.indexed(T_NS, sim.start_time_ns), 200, f"arm {i} of 3")
     finally:
         physics.stop()
 
@@ -209,7 +175,7 @@ def test_pause_and_reset_keep_the_loop_exact(ros_context, executor):
     sim = SimulatorNode(context=ros_context, namespace=ns, parameter_overrides=sim_params())
     ctl = controller(ros_context, ns)
     node = helper_node(ros_context, ns)
-    rec = Recorder(node)
+    rec = JointStates(node)
     pause = node.create_client(SetBool, "simulator/set_paused")
     reset = node.create_client(Trigger, "simulator/reset")
     for n in (sim, ctl, node):
@@ -223,14 +189,14 @@ def test_pause_and_reset_keep_the_loop_exact(ros_context, executor):
 
     spin_until(executor, lambda: rec.last_ns() - t0 >= 10**9, 60.0, "1 s simulated")
     assert call(pause, SetBool.Request(data=True)).success
-    held_at, messages = rec.last_ns(), rec.messages
+    held_at, messages = rec.last_ns(), len(rec.messages)
     for _ in range(150):  # 1.5 s of wall time spinning (a paused free-running node would republish)
         executor.spin_once(timeout_sec=0.01)
-    assert rec.messages == messages, "published while paused in lockstep"
+    assert len(rec.messages) == messages, "published while paused in lockstep"
     assert sim.time_ns == held_at - t0
     assert call(pause, SetBool.Request(data=False)).success
     spin_until(executor, lambda: rec.last_ns() - t0 >= 2 * 10**9, 60.0, "2 s simulated")
-    assert_on_oracle(rec.indexed(t0), 200, "across a pause")
+    assert_on_oracle(rec.indexed(T_NS, t0), 200, "across a pause")
 
     assert call(reset, Trigger.Request()).success
     spin_until(executor, lambda: rec.replaced, 10.0, "the reset state as a sample")
@@ -239,7 +205,7 @@ def test_pause_and_reset_keep_the_loop_exact(ros_context, executor):
     spin_until(executor, lambda: rec.last_ns() - reset_ns >= 2 * 10**9, 60.0, "2 s after the reset")
     # The reset state went out at the reset time itself (same stamp, new sample), then the
     # loop from START again: compare the samples after it, re-indexed from the reset.
-    after = {k: row for k, row in rec.indexed(reset_ns).items() if k >= 1}
+    after = {k: row for k, row in rec.indexed(T_NS, reset_ns).items() if k >= 1}
     assert_on_oracle(after, 200, "after a reset")
     assert sim.lockstep_timeouts == 0
 
@@ -255,7 +221,7 @@ def test_no_controller_times_out_and_a_controller_engages_lockstep_again(ros_con
     sim = SimulatorNode(context=ros_context, namespace=ns,
                         parameter_overrides=sim_params(lockstep_timeout=0.3, real_time_factor=1.0))
     node = helper_node(ros_context, ns)
-    rec = Recorder(node)
+    rec = JointStates(node)
     executor.add_node(sim)
     executor.add_node(node)
     spin_until(executor, lambda: rec.last_ns() > sim.start_time_ns, 10.0, "time to move without a controller")
@@ -293,7 +259,7 @@ def run_installed(colcon_install, ros_context, executor, ns, rtf, seconds=5.0):
     over ``seconds`` simulated, indexed by their stamp (publish_clock: simulated time 0 is
     stamp 0)."""
     node = helper_node(ros_context, ns)
-    rec = Recorder(node)
+    rec = JointStates(node)
     executor.add_node(node)
     sim = _start(colcon_install, "simulator_node", f"__ns:={ns}", "lockstep:=true",
                  f"real_time_factor:={rtf}", "publish_clock:=true", f"lockstep_timeout:={LONG_TIMEOUT}",
@@ -316,7 +282,7 @@ def run_installed(colcon_install, ros_context, executor, ns, rtf, seconds=5.0):
                 pytest.fail(f"{name} exited early ({p.returncode}): {p.communicate()[1][-2000:]}")
         executor.remove_node(node)
         node.destroy_node()
-    return rec.indexed(0)
+    return rec.indexed(T_NS, 0)
 
 
 def cpu_hogs(n=2):

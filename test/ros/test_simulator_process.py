@@ -17,11 +17,10 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from conftest import spin_until, stop_cleanly  # noqa: E402
+from conftest import stop_cleanly  # noqa: E402
+from recorders import JointStates, stamp_ns, wait_for  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
@@ -37,27 +36,17 @@ def launch(start_installed):
 
 
 class Listener:
+    """The test's node: records joint_states (``msgs``), publishes effort_commands."""
+
     def __init__(self, ros_context, executor):
         self.node = Node("process_test_listener", context=ros_context)
         executor.add_node(self.node)
         self.executor = executor
-        self.msgs: list[JointState] = []
-        self.node.create_subscription(JointState, "joint_states", self.msgs.append,
-                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.msgs = JointStates(self.node).messages
         self.cmd_pub = self.node.create_publisher(Float64MultiArray, "effort_commands", 10)
 
     def wait_for(self, predicate, proc, timeout, what):
-        def check():
-            if proc.poll() is not None:
-                out, err = proc.communicate()
-                pytest.fail(f"simulator_node exited ({proc.returncode}) while waiting for {what}:\n{err}")
-            return predicate()
-
-        spin_until(self.executor, check, timeout=timeout, what=what)
-
-
-def stamp_ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        wait_for(self.executor, predicate, timeout, what, alive=(proc,))
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
