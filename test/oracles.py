@@ -1,7 +1,7 @@
 """Independent oracles for the 2R arm's dynamics, used by the core tests.
 
 Neither oracle reads a formula from :mod:`twor_sim.model.dynamics`; both start from the physics
-as stated in shared/design/dynamics.md (point masses at the link ends, gravity along −y of
+as Modern Robotics ch. 8 states it (point masses at the link ends, gravity along −y of
 the base frame):
 
 * :class:`SympyArm` — a symbolic Euler–Lagrange derivation. Only the *positions* of the
@@ -227,8 +227,8 @@ def expected_effort(p, q, dq=(0.0, 0.0), kp=(0.0, 0.0), kd=(0.0, 0.0), target=No
 
 
 def closed_form_accel(m1, m2, l1, l2, g) -> Callable:
-    """θ̈ = M(θ)⁻¹ (τ − C(θ, θ̇)θ̇ − G(θ)) transcribed by hand from shared/design/dynamics.md
-    (Modern Robotics §8.1), on floats: a third reference beside the sympy derivation and
+    """θ̈ = M(θ)⁻¹ (τ − C(θ, θ̇)θ̇ − G(θ)) transcribed by hand from
+    Modern Robotics §8.1, on floats: a third reference beside the sympy derivation and
     Pinocchio, numerically close to the closed form (for long chaotic runs compared at 1e-9,
     where the sympy solve's different rounding is amplified past the tolerance)."""
 

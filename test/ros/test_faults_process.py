@@ -1,4 +1,4 @@
-"""Faults and signals on the installed executables, out of process (issue 11).
+"""Faults and signals on the installed executables, out of process.
 
 * Two signals 20 ms apart (a double Ctrl-C, or ``ros2 launch`` forwarding one more): the
   second arrives during shutdown and is ignored; status 0, no traceback.

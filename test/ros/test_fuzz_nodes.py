@@ -1,5 +1,5 @@
-"""Property-based fuzzing (hypothesis) of everything that reaches the nodes from outside
-(issue 11), in-process on the test's own context, through the real topics and services:
+"""Property-based fuzzing (hypothesis) of everything that reaches the nodes from outside,
+in-process on the test's own context, through the real topics and services:
 
 * ``effort_commands`` to the simulator: any length (up to 10⁵ elements), NaN, ±inf,
   1e308, subnormals;

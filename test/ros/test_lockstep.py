@@ -1,4 +1,4 @@
-"""Lockstep (interface.md): the simulator waits for the controller's answer to every sample.
+"""Lockstep (docs/interface.md): the simulator waits for the controller's answer to every sample.
 
 The oracle is the exact zero-delay sampled-data loop, computed here from the closed form
 (test/oracles.closed_form_accel) and a textbook RK4 (oracles.rk4_reference), with the

@@ -1,4 +1,4 @@
-"""The simulator node under faults, in-process (issue 11): /diagnostics (once per wall
+"""The simulator node under faults, in-process: /diagnostics (once per wall
 second and at once on a change), paused is visible (the last JointState again once per
 wall second, stamp unchanged), and a diverged state pauses the node (ERROR, with the
 reason) until ~/reset, which restarts it from the initial state; in free running and in

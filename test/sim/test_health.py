@@ -1,4 +1,4 @@
-"""twor_sim.sim.health: the simulator's /diagnostics status, without ROS (interface.md,
+"""twor_sim.sim.health: the simulator's /diagnostics status, without ROS (docs/interface.md,
 "Diagnostics"): level and message for each state, the key/values, when to report."""
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ def test_key_values_carry_time_rtf_command_lockstep_dropped_and_energy():
     assert values["dropped simulated time (s)"] == "0.25"
     assert values["fault"] == ""
     # Total energy of the state reached, against the closed-form reference motion and the
-    # energy written out from the textbook (dynamics.md), not the code's own energy().
+    # energy written out from the textbook (Modern Robotics §8.1), not the code's own energy().
     x = rk4_reference(closed_form_accel(P.m1, P.m2, P.l1, P.l2, P.g), (*X0, 0.0, 0.0), 1e-3, 1234,
                       torque=(0.5, -0.25))[-1]
     q1, q2, v1, v2 = x

@@ -2,7 +2,7 @@
 in as integer nanoseconds, and a tiny driver plays the node's part (carry out a Plan:
 republish, publish, run steps and publish each sample boundary reached).
 
-Lockstep is checked against interface.md's contract: sample k is answered by the first
+Lockstep is checked against docs/interface.md's contract: sample k is answered by the first
 command taken after its publication, nothing past t_k runs before that answer, copies of
 the waiting sample go out every 0.1 s until the first answer, answers to copies are not
 taken for answers to the next sample, a missing answer times out into free running and

@@ -2,7 +2,7 @@
 test uses them, against independent references.
 
 * determinism: a lockstep run is the exact zero-delay PD + G sampled-data loop, computed
-  here from test/oracles.py (the closed-form θ̈ transcribed from dynamics.md, a textbook
+  here from test/oracles.py (the closed-form θ̈ transcribed from the textbook, a textbook
   RK4, Pinocchio's G in the control law), to 1e-9 rad; also after a reset;
 * isolation: two pytest processes at once, each with an arm, see only their own;
 * cleanup: after a failing test no thread, context, node or domain claim is left;
