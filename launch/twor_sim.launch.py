@@ -27,11 +27,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-#: controller argument -> (executable, node name)
-CONTROLLERS = {
-    "gravity_compensation": ("gravity_compensation_node", "gravity_compensation"),
-    "computed_torque": ("computed_torque_node", "computed_torque"),
-}
+from twor_sim.names import CONTROLLERS, SIMULATOR, VIEWER, arm_namespaces
+
 VIEWER_PORT = 8080  # the viewer's default port; arm K of several gets VIEWER_PORT + K
 BOOLS = ("true", "false")
 
@@ -47,11 +44,11 @@ def _arguments(default_config):
          "(publish_clock) and every other node follows it", list(BOOLS)),
         ("lockstep", "", "true: the simulator waits for the controller's answer to every sample; "
          "empty: as in the config file (default false)", ["", *BOOLS]),
-        ("viewer", "true", "start the browser view (viewer_node, node viewer)", list(BOOLS)),
+        ("viewer", "true", f"start the browser view ({VIEWER}_node, node {VIEWER})", list(BOOLS)),
         ("real_time_factor", "", "simulated seconds per wall second, 0 = as fast as possible; "
          "empty: as in the config file (1.0)", None),
-        ("controller", "gravity_compensation", "the arm's controller: gravity_compensation "
-         "(hold / PD) or computed_torque (trajectory tracking)", list(CONTROLLERS)),
+        ("controller", CONTROLLERS[0], f"the arm's controller: {CONTROLLERS[0]} "
+         f"(hold / PD) or {CONTROLLERS[1]} (trajectory tracking)", list(CONTROLLERS)),
         ("arms", "1", "number of simulator + controller pairs; more than 1: in namespaces "
          "<namespace>/arm0 ... /arm{N-1}", None),
     ]
@@ -100,29 +97,29 @@ def node_actions(values):
     others = {"use_sim_time": True} if use_sim_time else {}
 
     base = values["namespace"].strip("/")
-    spaces = [base] if arms == 1 else [f"{base}/arm{k}".lstrip("/") for k in range(arms)]
-    executable, controller_name = CONTROLLERS[controller]
+    spaces = arm_namespaces(arms, base)
     actions = []
     for k, ns in enumerate(spaces):
         # Several arms: each arm's /clock is its own (remapped into the arm's namespace).
         remap = [("/clock", "clock")] if arms > 1 and use_sim_time else []
         prefix = f"/{ns}" if ns else ""
 
-        actions.append(_node("simulator_node", "simulator", ns, config, sim_overrides, remap))
-        actions.append(_node(executable, controller_name, ns, config, others, remap))
+        actions.append(_node(SIMULATOR, ns, config, sim_overrides, remap))
+        actions.append(_node(controller, ns, config, others, remap))
         if viewer:
-            view = {**others, "simulator_node_name": f"{prefix}/simulator",
-                    "controller_node_name": f"{prefix}/{controller_name}"}
+            view = {**others, "simulator_node_name": f"{prefix}/{SIMULATOR}",
+                    "controller_node_name": f"{prefix}/{controller}"}
             if arms > 1:
                 view["port"] = VIEWER_PORT + k
-            actions.append(_node("viewer_node", "viewer", ns, config, view, remap))
+            actions.append(_node(VIEWER, ns, config, view, remap))
     return actions
 
 
-def _node(executable, name, namespace, config, overrides, remappings):
+def _node(name, namespace, config, overrides, remappings):
     # Name and namespace both given: launch_ros writes the overrides under the node's full
-    # name, after the file, so they win over the file's /**/<name> section.
-    return Node(package="twor_sim", executable=executable, name=name, namespace=namespace,
+    # name, after the file, so they win over the file's /**/<name> section. Each node's
+    # executable is <name>_node.
+    return Node(package="twor_sim", executable=f"{name}_node", name=name, namespace=namespace,
                 parameters=[config, overrides] if overrides else [config], remappings=remappings,
                 output="screen")
 

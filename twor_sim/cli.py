@@ -19,7 +19,8 @@ import sys
 from .defaults import RELEASE_POSE
 from .model.dynamics import ArmParams
 from .model.integrators import INTEGRATORS
-from .sim.simulation import SimConfig, Simulator
+from .sim.config import SimConfig
+from .sim.simulation import Simulator
 
 PLOT_INTERVAL = 0.01  # s of simulated time between the samples of a --plot figure
 
@@ -31,13 +32,15 @@ def main(argv=None) -> int:
                     help=f"initial joint angles (rad), released at rest (default: {pose})")
     ap.add_argument("--duration", type=float, default=3.0, help="simulated seconds (default: 3)")
     ap.add_argument("--every", type=float, default=0.25, help="print interval, simulated s (default: 0.25)")
-    ap.add_argument("--rate", type=float, default=1000.0,
-                    help="physics_rate, steps per second (default: 1000)")
-    ap.add_argument("--integrator", choices=list(INTEGRATORS), default="rk4")
-    ap.add_argument("--masses", nargs=2, type=float, default=(1.0, 1.0), metavar=("M1", "M2"))
-    ap.add_argument("--lengths", nargs=2, type=float, default=(1.0, 1.0), metavar=("L1", "L2"))
-    ap.add_argument("--gravity", type=float, default=9.81)
-    ap.add_argument("--damping", nargs=2, type=float, default=(0.0, 0.0), metavar=("B1", "B2"))
+    defaults = SimConfig()  # the simulator's defaults, written there once
+    arm = defaults.params
+    ap.add_argument("--rate", type=float, default=defaults.physics_rate,
+                    help=f"physics_rate, steps per second (default: {defaults.physics_rate:g})")
+    ap.add_argument("--integrator", choices=list(INTEGRATORS), default=defaults.integrator)
+    ap.add_argument("--masses", nargs=2, type=float, default=(arm.m1, arm.m2), metavar=("M1", "M2"))
+    ap.add_argument("--lengths", nargs=2, type=float, default=(arm.l1, arm.l2), metavar=("L1", "L2"))
+    ap.add_argument("--gravity", type=float, default=arm.g)
+    ap.add_argument("--damping", nargs=2, type=float, default=defaults.damping, metavar=("B1", "B2"))
     ap.add_argument("--plot", default=None, metavar="PNG",
                     help="also save a figure of the run (theta, dtheta, tau, energy vs t, and a strobe "
                          "picture of the arm) to this file, sampled every 10 ms; needs matplotlib")

@@ -9,7 +9,7 @@ the URDF.
 ``simulator``'s ``initial_positions`` in config/twor_sim.yaml, and :mod:`twor_sim.ros.demo`
 without a configuration file) and by ``python -m twor_sim`` (:mod:`twor_sim.cli`). It is
 not the simulator's own default (``initial_positions`` [0, 0]: :class:`SimConfig
-<twor_sim.sim.simulation.SimConfig>`), which is a plain starting point; this one shows the arm
+<twor_sim.sim.config.SimConfig>`), which is a plain starting point; this one shows the arm
 bent, away from any singular or symmetric pose. test/ros/test_config.py holds the YAML to it.
 
 >>> RELEASE_POSE

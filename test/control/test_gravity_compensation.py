@@ -14,8 +14,8 @@ import pytest
 
 from oracles import PinocchioArm, expected_effort
 from twor_sim.control.gravity_compensation import (
-    FeedforwardHold,
     GravityCompensationConfig,
+    LatestFeedforward,
     gravity_compensation_effort,
     validate_feedforward,
 )
@@ -96,8 +96,8 @@ def test_bad_feedforward_is_rejected(bad, reason):
         validate_feedforward(bad)
 
 
-def test_feedforward_hold_ages_in_measurement_time():
-    ff, timeout = FeedforwardHold(), 500_000_000
+def test_latest_feedforward_ages_in_measurement_time():
+    ff, timeout = LatestFeedforward(), 500_000_000
     assert ff.value_at(0, timeout) == (0.0, 0.0) and not ff.active
     ff.set((1.0, -2.0), now_ns=1_000_000_000)
     assert ff.value_at(1_000_000_000, timeout) == (1.0, -2.0)
@@ -109,7 +109,7 @@ def test_feedforward_hold_ages_in_measurement_time():
 
 
 def test_feedforward_before_any_measurement_is_fresh_at_the_first_one():
-    ff = FeedforwardHold()
+    ff = LatestFeedforward()
     ff.set((1.0, 1.0), now_ns=None)
     assert ff.value_at(7_000_000_000, 100) == (1.0, 1.0)
     assert ff.value_at(7_000_000_100, 100) == (1.0, 1.0)
@@ -117,7 +117,7 @@ def test_feedforward_before_any_measurement_is_fresh_at_the_first_one():
 
 
 def test_feedforward_dropped_when_time_jumps_back_and_kept_forever_with_timeout_zero():
-    ff = FeedforwardHold()
+    ff = LatestFeedforward()
     ff.set((1.0, 1.0), now_ns=5_000)
     assert ff.value_at(4_999, 0) == (0.0, 0.0)  # a new time base: dropped even with no timeout
     ff.set((2.0, 2.0), now_ns=5_000)

@@ -10,6 +10,8 @@ import pytest
 from conftest import REPO, spin_until, stop_cleanly
 from oracles import PinocchioArm
 from twor_sim.model.dynamics import ArmParams
+from twor_sim.names import arm_namespace
+from twor_sim.stamps import stamp_to_sec
 
 POSE = [0.3, -0.5]  # config/twor_sim.yaml's initial_positions, held by the compensation
 MODEL = ArmParams(1.0, 1.0, 1.0, 1.0)  # config/twor_sim.yaml's model
@@ -37,7 +39,7 @@ def test_demo_arms_runs_every_arm_held_in_its_own_namespace(ros_context, executo
         executor.add_node(node)
         got = {k: [] for k in range(n_arms)}
         for k in range(n_arms):
-            node.create_subscription(JointState, f"/arm{k}/joint_states",
+            node.create_subscription(JointState, f"/{arm_namespace(k)}/joint_states",
                                      lambda m, k=k: got[k].append(m), 10)
         node.create_subscription(JointState, "/joint_states", lambda m: pytest.fail("an arm in /"), 10)
 
@@ -50,16 +52,17 @@ def test_demo_arms_runs_every_arm_held_in_its_own_namespace(ros_context, executo
             last = msgs[-1]
             # Held: G(θ) of the controller's kernel against the simulator's fused one differ by
             # rounding only (~1e-15 rad/s after 1 s).
-            assert list(last.position) == pytest.approx(POSE, abs=1e-9), f"arm{k}"
-            assert list(last.velocity) == pytest.approx([0.0, 0.0], abs=1e-9), f"arm{k}"
-            assert list(last.effort) == pytest.approx(list(g), abs=1e-12), f"arm{k}"
+            arm = arm_namespace(k)
+            assert list(last.position) == pytest.approx(POSE, abs=1e-9), arm
+            assert list(last.velocity) == pytest.approx([0.0, 0.0], abs=1e-9), arm
+            assert list(last.effort) == pytest.approx(list(g), abs=1e-12), arm
     finally:
         out, _ = stop_cleanly(proc, signal.SIGINT, 30, "the demo")
     assert f"{n_arms} arms" in out and "/arm0" in out
 
 
 def _t(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    return stamp_to_sec(msg.header.stamp)
 
 
 def test_demo_arms_must_be_at_least_one():

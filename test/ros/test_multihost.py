@@ -99,16 +99,8 @@ def two_hosts(request):
     return ns_a, ns_b, a, b
 
 
-def _lockstep_available() -> bool:
-    from twor_sim.ros.simulator_params import SPECS
-
-    return any(s.name == "lockstep" for s in SPECS)
-
-
 @pytest.mark.parametrize("lockstep", [False, True], ids=["real_time", "lockstep"])
 def test_closed_loop_across_two_hosts(two_hosts, colcon_install, tmp_path, lockstep):
-    if lockstep and not _lockstep_available():
-        pytest.skip("the simulator has no lockstep parameter on this branch yet")
     ns_a, ns_b, _, _ = two_hosts
     env = installed_env(colcon_install)
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")

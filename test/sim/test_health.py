@@ -22,8 +22,8 @@ from twor_sim.sim.health import (
     plan_warnings,
     simulator_status,
 )
-from twor_sim.sim.pacing import Plan, Timing
 from twor_sim.sim.simulation import SimConfig, Simulator, StateDiverged
+from twor_sim.sim.time_modes import Plan, Timing
 from twor_sim.stamps import NS_PER_SEC
 
 P = ArmParams(1.0, 2.0, 0.5, 0.7, g=9.81)
@@ -138,7 +138,7 @@ def test_rate_meter_measures_simulated_per_wall_time():
 
 
 class Mode:
-    """A time mode as the node holds it (pacing.FreeRunning / Lockstep): what is read."""
+    """A time mode as the node holds it (time_modes.FreeRunning / Lockstep): what is read."""
 
     def __init__(self, state="running", timeouts=0, waiting_since_ns=0):
         self.state, self.timeouts, self.waiting_since_ns = state, timeouts, waiting_since_ns

@@ -12,7 +12,7 @@ faster and never catches up.
 
 import pytest
 
-from twor_sim.sim.pacing import FreeRunning, Hold, Lockstep, Plan, Timing
+from twor_sim.sim.time_modes import FreeRunning, Halt, Lockstep, Plan, Timing
 from twor_sim.validation import InvalidValue
 
 MS = 1_000_000
@@ -30,7 +30,7 @@ class Driver:
         self.sent = []  # (wall ns, "sample" | "copy", step)
         self.mode = self.timing.mode(self.now)
         self.mode_schedule = self.timing.schedule
-        self.hold = None
+        self.halt = None
         self.publish()  # the node publishes the initial sample itself
 
     def publish(self):
@@ -53,14 +53,14 @@ class Driver:
         if at is not None:
             assert at >= self.now
             self.now = at
-        return self.carry_out(self.mode.plan(self.now, self.step, self.hold))
+        return self.carry_out(self.mode.plan(self.now, self.step, self.halt))
 
     def command(self, at) -> bool:
         """A valid command taken at wall time ``at``: True if it was taken (an answer)."""
         self.now = at
         if not self.mode.takes_command(at):
             return False
-        n = self.mode.answered(at, self.step, self.hold)
+        n = self.mode.answered(at, self.step, self.halt)
         if n:
             self.carry_out(Plan(steps=n))
         return True
@@ -111,21 +111,21 @@ def test_real_time_runs_due_samples_and_wakes_at_the_next_one():
 def test_paused_free_running_republishes_once_per_wall_second_and_does_not_catch_up():
     d = Driver(real_time_factor=1.0)
     d.look(at=0)
-    d.hold = Hold.PAUSED
+    d.halt = Halt.PAUSED
     p = d.look(at=5 * MS)
     assert p == Plan(wake_ns=5 * MS + SECOND)
     assert d.look(at=5 * MS + SECOND - 1).republish is False
     p = d.look(at=5 * MS + SECOND)
     assert p.republish and p.steps == 0 and p.wake_ns == 5 * MS + 2 * SECOND
-    d.hold = None
+    d.halt = None
     d.mode.resume(3 * SECOND, d.step)
     p = d.look(at=3 * SECOND)
     assert p.steps == 0 and p.dropped == 0  # no burst through the paused time
 
 
-def test_a_run_limit_holds_without_republishing():
+def test_a_run_limit_halts_without_republishing():
     d = Driver(real_time_factor=0.0)
-    d.hold = Hold.LIMIT
+    d.halt = Halt.LIMIT
     assert d.look(at=10 * SECOND) == Plan()
 
 
@@ -236,13 +236,13 @@ def test_reset_lets_the_old_answer_pass_then_publishes_the_reset_state_and_syncs
     assert d.command(at=d.now + 2 * MS) and d.mode.state == "grace"
 
 
-def test_held_lockstep_republishes_nothing_and_does_not_time_out():
+def test_halted_lockstep_republishes_nothing_and_does_not_time_out():
     d = started(lockstep_timeout=0.2)
-    d.hold = Hold.PAUSED
+    d.halt = Halt.PAUSED
     assert d.look(at=d.now + 10 * SECOND) == Plan()
-    assert d.command(at=d.now + 1)  # the answer is taken while held, run after resuming
+    assert d.command(at=d.now + 1)  # the answer is taken while halted, run after resuming
     assert d.samples()[-1] == 10
-    d.hold = None
+    d.halt = None
     d.mode.resume(d.now, d.step)
     assert d.look(at=d.now).steps == 10
     assert d.mode.timeouts == 0

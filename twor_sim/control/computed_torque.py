@@ -126,8 +126,8 @@ class ErrorIntegral:
     def accept(self, value: Pair, t_ns: int) -> None:
         self.value, self._t_ns = value, t_ns
 
-    def hold(self, t_ns: int) -> None:
-        """Keep the integral as it was, at time ``t_ns``."""
+    def freeze(self, t_ns: int) -> None:
+        """Keep the integral as it was, at time ``t_ns`` (no term this sample, no wind-up)."""
         if self._t_ns is None or t_ns < self._t_ns:
             self.value = (0.0, 0.0)
         self._t_ns = t_ns
@@ -179,13 +179,13 @@ class ComputedTorqueController:
         ki = self.config.ki
         if ki[0] == 0.0 and ki[1] == 0.0:
             out = computed_torque(self.config, q, dq, desired)
-            self.integral.hold(t_ns)
+            self.integral.freeze(t_ns)
         else:
             error = (desired.positions[0] - q[0], desired.positions[1] - q[1])
             integral = self.integral.propose(error, t_ns)
             out = computed_torque(self.config, q, dq, desired, integral)
             if out.saturated:
-                self.integral.hold(t_ns)
+                self.integral.freeze(t_ns)
             else:
                 self.integral.accept(integral, t_ns)
         self.latest_ns = t_ns

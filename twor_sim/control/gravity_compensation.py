@@ -6,7 +6,7 @@ G is the gravity torque of the model the controller *believes* (its own
 :class:`~twor_sim.model.dynamics.ArmParams`, which may differ from the simulator's); Kp and Kd
 are diagonal gains; the position term is left out when there is no target; τ_ff is the
 feed-forward torque other nodes add on top (:func:`validate_feedforward`), in force while
-:class:`FeedforwardHold` says it is fresh.
+:class:`LatestFeedforward` says it is fresh.
 
 :func:`gravity_compensation_effort` is a pure function of its inputs, configured by
 :class:`GravityCompensationConfig`; input that cannot be used raises
@@ -32,7 +32,7 @@ from ..validation import InvalidValue, is_sequence, joint_name_pair, real_number
 from .joints import Rejected
 
 __all__ = ["GravityCompensationConfig", "gravity_compensation_effort", "validate_feedforward",
-           "FeedforwardHold"]
+           "LatestFeedforward"]
 
 Pair = tuple[float, float]
 
@@ -132,7 +132,7 @@ def gravity_compensation_effort(config: GravityCompensationConfig, q: Pair, dq: 
     return tau1, tau2
 
 
-class FeedforwardHold:
+class LatestFeedforward:
     """The latest feed-forward torque and how old it is, in *measurement time*.
 
     Age is counted on the JointState stamps (the arm's own clock: simulated time from the
@@ -143,7 +143,7 @@ class FeedforwardHold:
     ``timeout_ns`` (0: never), or if the JointState time jumps backwards (a new time
     base: the old feed-forward is dropped); stale feed-forward counts as zero.
 
-    >>> ff = FeedforwardHold()
+    >>> ff = LatestFeedforward()
     >>> ff.set((1.0, 2.0), now_ns=0)
     >>> ff.value_at(500_000_000, timeout_ns=500_000_000), ff.value_at(500_000_001, 500_000_000)
     ((1.0, 2.0), (0.0, 0.0))

@@ -223,7 +223,7 @@ def interpolate(a: Waypoint, b: Waypoint, elapsed_ns: int) -> Desired:
     return Desired((pos[0], pos[1]), (vel[0], vel[1]), (acc[0], acc[1]))
 
 
-class _Hold:
+class _Rest:
     """A pose held at rest (start-up: the first measured pose)."""
 
     start_ns = None
@@ -298,7 +298,7 @@ class TrajectoryFollower:
         the pose held when there is no plan yet (start-up)."""
         t_ns = operator.index(t_ns)
         if self._plan is None:
-            self._plan = _Hold((float(measured_positions[0]), float(measured_positions[1])))
+            self._plan = _Rest((float(measured_positions[0]), float(measured_positions[1])))
         for trajectory in self._pending:
             start = t_ns if trajectory.start_ns == 0 else trajectory.start_ns
             self._plan = _Anchored(self._plan, start, trajectory)

@@ -3,7 +3,7 @@
 Model math, bounds over every pose of the arm (no state, no time): :func:`condition_bound`
 bounds the condition number of M(θ), :func:`fastest_rate` the fastest motion a step must
 resolve. :func:`check_conditioning` and :func:`check_step` turn them into refusals naming
-the parameter to change; :class:`~twor_sim.sim.simulation.SimConfig` calls both, so a
+the parameter to change; :class:`~twor_sim.sim.config.SimConfig` calls both, so a
 configuration that cannot be integrated stably is refused before it runs.
 """
 

@@ -39,6 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..control.computed_torque import ComputedTorqueConfig, ComputedTorqueController
 from ..control.joints import Rejected, match_joints
 from ..control.trajectory import InvalidTrajectory, Trajectory
+from ..names import COMPUTED_TORQUE
 from ..stamps import stamp_to_ns
 from .controller_node import ControllerNode
 from .params import ParamSpec
@@ -83,7 +84,7 @@ class ComputedTorqueNode(ControllerNode):
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic."""
 
-    def __init__(self, *, node_name: str = "computed_torque", qos: QoSProfile | None = None,
+    def __init__(self, *, node_name: str = COMPUTED_TORQUE, qos: QoSProfile | None = None,
                  **kwargs) -> None:
         super().__init__(node_name, SPECS, build_config, qos, **kwargs)
         self._ctl = ComputedTorqueController(self._binding.config)
@@ -145,7 +146,7 @@ class ComputedTorqueNode(ControllerNode):
 
 
 def main(args=None) -> None:
-    run_node(ComputedTorqueNode, "computed_torque", args)
+    run_node(ComputedTorqueNode, COMPUTED_TORQUE, args)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,8 @@ import sys
 import time
 from pathlib import Path
 
+from ..names import COMPUTED_TORQUE, CONTROLLERS, GRAVITY_COMPENSATION, arm_namespaces
+
 __all__ = ["main", "find_config"]
 
 
@@ -61,8 +63,7 @@ def _parse_args(argv):
                     help="display refreshes per second (default: 4)")
     ap.add_argument("--config", type=Path, default=None, metavar="YAML",
                     help="parameter file (default: config/twor_sim.yaml)")
-    ap.add_argument("--controller", choices=["gravity_compensation", "computed_torque"],
-                    default="gravity_compensation",
+    ap.add_argument("--controller", choices=CONTROLLERS, default=GRAVITY_COMPENSATION,
                     help="gravity_compensation (default: holds the arm) or computed_torque (plays a built-in "
                          "trajectory: a quintic move out and back, repeated)")
     ap.add_argument("--push", type=float, nargs=2, default=None, metavar=("TAU1", "TAU2"),
@@ -139,7 +140,7 @@ def main(argv=None) -> int:
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
           f"discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')}). "
           "Ctrl-C stops.", file=out, flush=True)
-    if args.controller == "computed_torque":
+    if args.controller == COMPUTED_TORQUE:
         print("The computed-torque controller follows a quintic move out and back, repeated "
               "(joint_trajectory from twor_sim_demo_trajectory; ~/desired has theta_d).",
               file=out, flush=True)
@@ -151,7 +152,7 @@ def main(argv=None) -> int:
         print("The controller holds the arm where it is released (tau = G(theta)). Push it with --push 2 0, "
               "or publish torques on feedforward_efforts.", file=out, flush=True)
 
-    spaces = [""] if args.arms == 1 else [f"arm{k}" for k in range(args.arms)]
+    spaces = arm_namespaces(args.arms)
     if args.arms > 1:
         print(f"{args.arms} arms, each with its controller, in /arm0 ... /arm{args.arms - 1} "
               "(one executor, one physics thread per arm); showing /arm0.", file=out, flush=True)
@@ -164,7 +165,7 @@ def main(argv=None) -> int:
     try:
         for ns in spaces:
             nodes.append(SimulatorNode(parameter_overrides=sim_overrides, namespace=ns))
-            if args.controller == "computed_torque":
+            if args.controller == COMPUTED_TORQUE:
                 from .computed_torque_node import ComputedTorqueNode
                 from .demo_trajectory import DemoTrajectoryNode
 

@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..control.joints import Rejected, match_joints
+from ..names import DEMO_TRAJECTORY
 from ..stamps import NS_PER_SEC, ns_to_sec_nanosec, stamp_to_ns
 from .binding import ParameterBinding
 from .robot_params import ROBOT_SPECS, joint_names_from
@@ -44,7 +45,7 @@ class DemoTrajectoryNode(Node):
 
     def __init__(self, offset=(0.9, 0.8), move: float = 2.0, pause: float = 0.5, lead: float = 1.0,
                  **kwargs) -> None:
-        super().__init__("twor_sim_demo_trajectory", **kwargs)
+        super().__init__(DEMO_TRAJECTORY, **kwargs)
         self._binding = ParameterBinding(self, ROBOT_SPECS, joint_names_from)
         self._offset, self._move, self._pause, self._lead = offset, move, pause, lead
         self._home = None

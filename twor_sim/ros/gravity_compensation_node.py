@@ -1,8 +1,8 @@
 """ROS 2 node ``gravity_compensation``: makes the arm weightless (``ros2 run twor_sim
 gravity_compensation_node``).
 
-A thin shell over :mod:`twor_sim.control.gravity_compensation`. On every JointState it receives it publishes,
-at once and from the callback, one command on ``effort_commands``
+A thin shell over :mod:`twor_sim.control.gravity_compensation`. On every JointState it
+receives it publishes, at once and from the callback, one command on ``effort_commands``
 
     τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
 
@@ -13,7 +13,8 @@ at once and from the callback, one command on ``effort_commands``
   added on top. Validated like the simulator's commands (a bad one is rejected and the
   previous one stays); it drops to zero once older than ``feedforward_timeout`` seconds of
   *JointState time* (the stamps: simulated time when driven by the simulator; see
-  :class:`twor_sim.control.gravity_compensation.FeedforwardHold`), so it behaves the same in every time mode.
+  :class:`twor_sim.control.gravity_compensation.LatestFeedforward`), so it behaves the same
+  in every time mode.
 * ``effort_commands`` (std_msgs/Float64MultiArray): the output, ``[τ1, τ2]``.
 
 Parameters (all changeable at run time, each change validated as a whole and refused
@@ -35,12 +36,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ..control.gravity_compensation import (
-    FeedforwardHold,
     GravityCompensationConfig,
+    LatestFeedforward,
     gravity_compensation_effort,
     validate_feedforward,
 )
 from ..control.joints import Rejected, match_joints
+from ..names import GRAVITY_COMPENSATION
 from ..stamps import stamp_to_ns
 from .controller_node import ControllerNode
 from .params import ParamSpec
@@ -82,11 +84,11 @@ class GravityCompensationNode(ControllerNode):
     (context, parameter_overrides, namespace, ...). Raises :class:`ConfigurationError`
     for invalid parameters, before creating any topic."""
 
-    def __init__(self, *, node_name: str = "gravity_compensation", qos: QoSProfile | None = None,
+    def __init__(self, *, node_name: str = GRAVITY_COMPENSATION, qos: QoSProfile | None = None,
                  **kwargs) -> None:
         super().__init__(node_name, SPECS, build_config, qos, **kwargs)
         self._cfg: GravityCompensationConfig = self._binding.config
-        self._ff = FeedforwardHold()
+        self._ff = LatestFeedforward()
         self._last_stamp_ns: int | None = None
         qos = self._qos
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
@@ -134,7 +136,7 @@ class GravityCompensationNode(ControllerNode):
 
 
 def main(args=None) -> None:
-    run_node(GravityCompensationNode, "gravity_compensation", args)
+    run_node(GravityCompensationNode, GRAVITY_COMPENSATION, args)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ..control.joints import Rejected, match_joints
 from ..model.dynamics import energy
+from ..names import MONITOR
 from ..stamps import stamp_to_ns
 from .binding import ParameterBinding
 from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
@@ -31,7 +32,7 @@ class MonitorNode(Node):
     """Shows the arm's state on ``out``; ``push`` = (τ1, τ2) or None."""
 
     def __init__(self, rate: float, out: TextIO, push=None, **kwargs):
-        super().__init__("twor_sim_monitor", **kwargs)
+        super().__init__(MONITOR, **kwargs)
         self._out = out
         self._push_torque = push
         self._binding = ParameterBinding(

@@ -83,7 +83,7 @@ class ParamSpec:
         one written in the class), converted with :func:`parameter_value`. ``rules`` are the
         other :class:`ParamSpec` fields (``read_only``, ``range``, ``type``).
 
-        >>> from twor_sim.sim.simulation import SimConfig
+        >>> from twor_sim.sim.config import SimConfig
         >>> ParamSpec.from_field(SimConfig, "damping", "viscous friction").default
         [0.0, 0.0]
         >>> ParamSpec.from_field(SimConfig, "params", "the arm")

@@ -53,9 +53,6 @@ class CountedLock:
     def __exit__(self, *exc) -> None:
         self._lock.release()
 
-    def locked(self) -> bool:
-        return self._lock.locked()
-
     @contextmanager
     def counted(self):
         with self._count_lock:

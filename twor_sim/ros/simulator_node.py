@@ -7,7 +7,7 @@ in :mod:`twor_sim.ros.simulator_params`. Topics and services: interface.md.
 
 Threads: physics runs on a :class:`~twor_sim.sim.physics_thread.PhysicsThread` (steady clock):
 at each look (:meth:`SimulatorNode._tick`) the node carries out the time mode's
-:class:`~twor_sim.sim.pacing.Plan`; a change (parameters, pause, reset) wakes it. The executor
+:class:`~twor_sim.sim.time_modes.Plan`; a change (parameters, pause, reset) wakes it. The executor
 handles commands, services, parameters and the 1 Hz diagnostics. One lock guards the
 Simulator and the mode, held for one plan at a time, so commands act at sample boundaries.
 A diverged state (StateDiverged) pauses the node until ``~/reset``; if the physics thread
@@ -30,10 +30,11 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from ..model.dynamics import ArmParams
+from ..names import SIMULATOR
 from ..sim.health import HealthMonitor, command_status_log, plan_warnings
-from ..sim.pacing import Hold, Plan
 from ..sim.physics_thread import PhysicsThread
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
+from ..sim.time_modes import Halt, Plan
 from ..stamps import ns_to_sec_nanosec
 from .binding import ConfigurationError, ParameterBinding
 from .diagnostics import diagnostic_array
@@ -53,7 +54,7 @@ class SimulatorNode(Node):
     :class:`~twor_sim.sim.physics_thread.PhysicsThread` shared with other simulators (its owner
     starts and stops it); by default the node runs its own."""
 
-    def __init__(self, *, node_name: str = "simulator", autostart: bool = True,
+    def __init__(self, *, node_name: str = SIMULATOR, autostart: bool = True,
                  qos: QoSProfile | None = None, physics: PhysicsThread | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
@@ -69,7 +70,7 @@ class SimulatorNode(Node):
         self._lock = CountedLock()  # executor callbacks take it counted: fast mode lets them in
         self._sim = Simulator(cfg.sim)
         self._paused = False
-        self._limit_step: int | None = None  # run_until: hold at this step
+        self._limit_step: int | None = None  # run_until: halt at this step
         self._schedule = cfg.timing.schedule
         self._start_ns = 0 if cfg.publish_clock else self.get_clock().now().nanoseconds
         self._last_status = self._sim.command_status
@@ -134,23 +135,23 @@ class SimulatorNode(Node):
         hold there, as if paused but republishing nothing; None lifts the limit. Returns the
         simulated time (ns) of the boundary. For in-process drivers (``twor_sim.testing``)."""
         with self._lock.counted():
-            was_held = self._held()
+            was_halted = self._halted()
             if time_ns is None:
                 self._limit_step = None
             else:
                 step = self._sim.first_step_at(time_ns)
                 self._limit_step = self._schedule.first_publish_step_at_or_after(step)
-            if was_held and self._held() is None:
+            if was_halted and self._halted() is None:
                 self._mode.resume(time.monotonic_ns(), self._sim.steps)
             limit = None if self._limit_step is None else self._sim.steps_to_ns(self._limit_step)
         self._wake()
         return limit
 
-    def _held(self) -> str | None:
+    def _halted(self) -> str | None:
         if self._paused or self._sim.fault is not None:  # a fault pauses until ~/reset
-            return Hold.PAUSED
+            return Halt.PAUSED
         if self._limit_step is not None and self._sim.steps >= self._limit_step:
-            return Hold.LIMIT
+            return Halt.LIMIT
         return None
 
     # ---------------------------------------------------------------------- callbacks
@@ -165,7 +166,7 @@ class SimulatorNode(Node):
                 self.get_logger().warning(f"rejected effort command: {e}; keeping the previous command",
                                           throttle_duration_sec=1.0)
                 return
-            n = self._mode.answered(now, self._sim.steps, self._held())
+            n = self._mode.answered(now, self._sim.steps, self._halted())
             if n:
                 self._advance(n)
             self._report_status()
@@ -174,10 +175,10 @@ class SimulatorNode(Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock.counted():
-            was, now = self._held(), time.monotonic_ns()
+            was, now = self._halted(), time.monotonic_ns()
             self._sim.reset()
             self._mode.reset(now)
-            if was is not None and self._held() is None:  # it was the fault: running again
+            if was is not None and self._halted() is None:  # it was the fault: running again
                 self._mode.resume(now, self._sim.steps)
             self._last_status = self._sim.command_status
             self._diagnose()
@@ -189,9 +190,9 @@ class SimulatorNode(Node):
 
     def _on_set_paused(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         with self._lock.counted():
-            was = self._held()
+            was = self._halted()
             self._paused = bool(request.data)
-            if was is not None and self._held() is None:
+            if was is not None and self._halted() is None:
                 self._mode.resume(time.monotonic_ns(), self._sim.steps)
             self._diagnose()
         self._wake()
@@ -287,7 +288,7 @@ class SimulatorNode(Node):
     def _tick(self) -> int | None:
         """One look: carry out the mode's plan; the wall time (monotonic ns) of the next, None: when woken."""
         with self._lock:
-            plan: Plan = self._mode.plan(time.monotonic_ns(), self._sim.steps, self._held())
+            plan: Plan = self._mode.plan(time.monotonic_ns(), self._sim.steps, self._halted())
             if plan.republish:
                 self._republish()
             if plan.publish:
@@ -324,7 +325,7 @@ class SimulatorNode(Node):
 
 
 def main(args=None) -> None:
-    run_node(SimulatorNode, "simulator", args)
+    run_node(SimulatorNode, SIMULATOR, args)
 
 
 if __name__ == "__main__":

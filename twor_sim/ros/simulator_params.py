@@ -1,5 +1,5 @@
 """The ``simulator`` node's parameters as a contract: their specs (each default a field's of
-the core's :class:`~twor_sim.sim.simulation.SimConfig` or :class:`~twor_sim.sim.pacing.Timing`,
+the core's :class:`~twor_sim.sim.config.SimConfig` or :class:`~twor_sim.sim.time_modes.Timing`,
 or of :class:`NodeConfig`, so each is written once) and the node's configuration built from
 their values."""
 
@@ -9,8 +9,8 @@ from dataclasses import dataclass
 from functools import partial
 
 from ..model.integrators import INTEGRATORS
-from ..sim.pacing import MIN_PUBLISH_RATE, Timing
-from ..sim.simulation import SimConfig
+from ..sim.config import SimConfig
+from ..sim.time_modes import MIN_PUBLISH_RATE, Timing
 from .params import ParamSpec
 from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
 

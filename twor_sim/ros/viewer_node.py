@@ -45,6 +45,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from ..control.joints import Rejected, match_joints
 from ..model.kinematics import forward_kinematics
+from ..names import VIEWER
+from ..stamps import stamp_to_sec
 from ..view.history import (
     CAMERA_FOV,
     RunHistory,
@@ -135,7 +137,7 @@ class ViewerNode(Node):
     :class:`ConfigurationError` for invalid parameters (or viser missing), before
     serving anything."""
 
-    def __init__(self, *, node_name: str = "viewer", qos: QoSProfile | None = None, **kwargs) -> None:
+    def __init__(self, *, node_name: str = VIEWER, qos: QoSProfile | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         try:
             viser = _import_viser()
@@ -347,7 +349,7 @@ class ViewerNode(Node):
             tau = tuple(float(msg.effort[list(msg.name).index(n)]) for n in names)
         else:
             tau = (math.nan, math.nan)
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        t = stamp_to_sec(msg.header.stamp)
         if self._t0 is None or t < self._t0:
             self._t0 = t
         self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic())
@@ -566,7 +568,7 @@ def _empty(n: int):
 
 
 def main(args=None) -> None:
-    run_node(ViewerNode, "viewer", args)
+    run_node(ViewerNode, VIEWER, args)
 
 
 if __name__ == "__main__":

@@ -53,7 +53,7 @@ class Counters:
     """The node's side of the story (everything the Simulator does not know).
 
     ``mode`` is the time mode's state: ``running`` (free running), or lockstep's ``sync``,
-    ``grace``, ``wait``, ``go``, ``free`` (see :class:`twor_sim.sim.pacing.Lockstep`);
+    ``grace``, ``wait``, ``go``, ``free`` (see :class:`twor_sim.sim.time_modes.Lockstep`);
     ``waiting_s`` the wall seconds the current lockstep sample has waited for its answer
     (0 when not waiting); ``fell_behind`` whether simulated time was dropped since the
     last report, ``dropped_s`` how much in all; ``achieved_rtf`` simulated seconds per
@@ -105,7 +105,7 @@ def _headline(sim: Simulator, c: Counters) -> tuple[int, str]:
 def simulator_status(sim: Simulator, counters: Counters) -> Status:
     """The simulator's status now (call with its lock held, for a consistent reading).
 
-    >>> from twor_sim.sim.simulation import SimConfig
+    >>> from twor_sim.sim.config import SimConfig
     >>> s = simulator_status(Simulator(SimConfig(wait_for_command=True)), Counters(paused=False))
     >>> s.message, dict(s.values)["command status"]
     ('held until the first command', 'held')
@@ -154,12 +154,12 @@ class HealthMonitor:
     every event that may change the status and once per wall second (:meth:`check`);
     returns the :class:`Status` to send, or None when there is nothing new to say.
 
-    ``mode`` is the node's time mode (:class:`twor_sim.sim.pacing.FreeRunning` or
-    :class:`~twor_sim.sim.pacing.Lockstep`): its ``state``, ``timeouts`` and, in lockstep,
+    ``mode`` is the node's time mode (:class:`twor_sim.sim.time_modes.FreeRunning` or
+    :class:`~twor_sim.sim.time_modes.Lockstep`): its ``state``, ``timeouts`` and, in lockstep,
     ``waiting_since_ns`` are read. "Fell behind" lasts :data:`FELL_BEHIND_NS` after the last
     drop of simulated time, so that the status does not flicker.
 
-    >>> from twor_sim.sim.pacing import Timing
+    >>> from twor_sim.sim.time_modes import Timing
     >>> from twor_sim.sim.simulation import Simulator
     >>> timing = Timing(1000.0)
     >>> h, sim, mode = HealthMonitor(), Simulator(), timing.mode(0)
@@ -230,9 +230,9 @@ def command_status_log(previous: str, status: str, command_timeout: float) -> tu
 
 
 def plan_warnings(plan, physics_rate: float, lockstep_timeout: float) -> list[str]:
-    """The warnings a :class:`twor_sim.sim.pacing.Plan` calls for (the node throttles them).
+    """The warnings a :class:`twor_sim.sim.time_modes.Plan` calls for (the node throttles them).
 
-    >>> from twor_sim.sim.pacing import Plan
+    >>> from twor_sim.sim.time_modes import Plan
     >>> plan_warnings(Plan(dropped=500), 1000.0, 1.0)  # doctest: +ELLIPSIS
     ['simulation fell behind real time: skipped 0.500 s of simulated time (machine ...)']
     """

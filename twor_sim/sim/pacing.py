@@ -10,36 +10,23 @@ logic is tested without waiting.
   from an anchor (never accumulated), so simulated time tracks wall time over hours with
   no drift. Falling behind by more than ``max_lag`` simulated seconds (a stall, an
   overloaded machine) drops the excess instead of bursting through it, and says so.
-* :class:`Timing` — the simulator's time parameters (publish_rate, real_time_factor,
-  lockstep, lockstep_timeout), validated, and the time mode they select.
-* The time modes, policy objects in the manner of rclpy's executors: *when* the
-  simulator steps, publishes and takes commands. Each answers, at wall time ``now``,
-  "how many steps now, when to look again, what to (re)publish" (:meth:`plan`, a
-  :class:`Plan`) and "is this command an answer" (:meth:`takes_command`,
-  :meth:`answered`). :class:`FreeRunning` is real time or as fast as possible;
-  :class:`Lockstep` waits for the controller's answer to every sample. The node keeps the
-  threads, the lock and the publishing; every decision about time is made here.
 
-A step count handed to these objects is always a sample boundary, and every plan ends on
-one, so commands, services and parameter changes act at sample boundaries.
+The time modes built on these (real time, as fast as possible, lockstep) are
+:mod:`twor_sim.sim.time_modes`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from fractions import Fraction
 
 from ..stamps import NS_PER_SEC
-from ..validation import InvalidValue, real_number
 
-__all__ = ["PublishSchedule", "Pacer", "Plan", "Timing", "FreeRunning", "Lockstep", "Hold"]
+__all__ = ["PublishSchedule", "Pacer", "MAX_CATCH_UP"]
 
 #: Most simulated time run in one catch-up after a stall (real time); the rest is dropped.
 #: (At least two publish periods, when publishing is slower than that.)
 MAX_CATCH_UP = 0.25
-#: Lowest publish_rate (Hz): a sample is run with the simulator's lock held, so it must not be long.
-MIN_PUBLISH_RATE = 1.0
 
 
 class PublishSchedule:
@@ -76,7 +63,7 @@ class PublishSchedule:
 class Pacer:
     """Maps steady wall time to the physics steps that are due (real-time mode)."""
 
-    def __init__(self, physics_rate: float, real_time_factor: float, max_lag: float = 0.25) -> None:
+    def __init__(self, physics_rate: float, real_time_factor: float, max_lag: float = MAX_CATCH_UP) -> None:
         if not (math.isfinite(real_time_factor) and real_time_factor > 0.0):
             raise ValueError(f"real_time_factor must be > 0 for pacing (got {real_time_factor})")
         speed = Fraction(physics_rate) * Fraction(real_time_factor)  # steps per wall second
@@ -109,256 +96,3 @@ class Pacer:
     def wall_ns_of_step(self, step: int) -> int:
         """The wall time at which ``step`` becomes due."""
         return self._anchor_ns - (-(step - self._anchor_step) * self._den // self._num)
-
-
-# ------------------------------------------------------------------------ time modes
-class Hold:
-    """Why the simulator is not to step (the ``hold`` argument of ``plan``)."""
-
-    PAUSED = "paused"  # ~/set_paused: free-running modes republish the last sample once a second
-    LIMIT = "limit"  # a run limit was reached (SimulatorNode.run_until): nothing is republished
-
-
-@dataclass(frozen=True)
-class Plan:
-    """What the simulator does at one look: republish the last sample (same stamp) and/or
-    publish a new sample of the current state, then run ``steps`` steps (ending on a sample
-    boundary; every boundary reached is published), then look again at wall time
-    ``wake_ns`` (None: only when woken; at or before now: at once)."""
-
-    steps: int = 0
-    wake_ns: int | None = None
-    republish: bool = False
-    publish: bool = False
-    dropped: int = 0  # steps of simulated time dropped: fell behind real time
-    timed_out: bool = False  # lockstep: no answer within lockstep_timeout; going on without
-
-
-@dataclass(frozen=True)
-class Timing:
-    """The simulator's time parameters, validated (the ``ValueError`` names the parameter).
-
-    >>> Timing(1000.0, publish_rate=100.0).mode(0)
-    FreeRunning(real_time_factor=1.0)
-    >>> Timing(1000.0, real_time_factor=0.0, lockstep=True).mode(0).state
-    'sync'
-    """
-
-    physics_rate: float
-    publish_rate: float = 100.0
-    real_time_factor: float = 1.0
-    lockstep: bool = False
-    lockstep_timeout: float = 1.0
-
-    def __post_init__(self) -> None:
-        rate = real_number("publish_rate", self.publish_rate)
-        if not MIN_PUBLISH_RATE <= rate <= self.physics_rate:
-            raise InvalidValue("publish_rate", f"must be >= {MIN_PUBLISH_RATE:g} and <= physics_rate "
-                                               f"({self.physics_rate:g}) (got {rate:g})")
-        object.__setattr__(self, "publish_rate", rate)
-        object.__setattr__(self, "real_time_factor", real_number(
-            "real_time_factor", self.real_time_factor, minimum=0.0, hint="0 runs as fast as possible"))
-        object.__setattr__(self, "lockstep_timeout", real_number(
-            "lockstep_timeout", self.lockstep_timeout, minimum=0.0, hint="0 waits for ever"))
-        if not isinstance(self.lockstep, bool):
-            raise InvalidValue("lockstep", f"must be true or false (got {self.lockstep!r})")
-
-    @property
-    def schedule(self) -> PublishSchedule:
-        return PublishSchedule(self.physics_rate, self.publish_rate)
-
-    def mode(self, now_ns: int) -> FreeRunning | Lockstep:
-        """A new time mode for these settings, starting at wall time ``now_ns``."""
-        return Lockstep(self, now_ns) if self.lockstep else FreeRunning(self)
-
-
-class FreeRunning:
-    """Real time (``real_time_factor`` > 0, paced by a :class:`Pacer`) or as fast as
-    possible (0: one sample per look, and look again at once). Takes every command.
-    While paused, republishes the last sample once per wall second."""
-
-    state = "running"
-    timeouts = 0
-
-    def __init__(self, timing: Timing) -> None:
-        self._republish_at: int | None = None
-        self.retime(timing)
-
-    def __repr__(self) -> str:
-        return f"FreeRunning(real_time_factor={self._rtf!r})"
-
-    def retime(self, timing: Timing) -> None:
-        """New rates (a parameter change); pacing is re-anchored at the next look."""
-        self._schedule = timing.schedule
-        self._rtf = timing.real_time_factor
-        self._pacer = None
-        if self._rtf > 0.0:
-            # The cap must leave room for whole samples, however slow the publishing.
-            two_samples = float(2 * self._schedule.steps_per_sample) / timing.physics_rate
-            self._pacer = Pacer(timing.physics_rate, self._rtf, max(MAX_CATCH_UP, two_samples))
-
-    def plan(self, now_ns: int, step: int, hold: str | None = None) -> Plan:
-        if hold is not None:
-            if hold != Hold.PAUSED:
-                return Plan()
-            if self._republish_at is None:
-                self._republish_at = now_ns + NS_PER_SEC
-            elif now_ns >= self._republish_at:
-                self._republish_at = now_ns + NS_PER_SEC
-                return Plan(wake_ns=self._republish_at, republish=True)
-            return Plan(wake_ns=self._republish_at)
-        self._republish_at = None
-        schedule = self._schedule
-        if self._pacer is None:  # as fast as possible: one sample, then look again at once
-            return Plan(steps=schedule.next_publish_step(step) - step, wake_ns=now_ns)
-        n, dropped = self._pacer.due(now_ns, step)
-        # Stop at the last sample boundary that is due (the rest runs next time).
-        target = schedule.last_publish_step(step + n)
-        return Plan(steps=target - step, dropped=dropped,
-                    wake_ns=self._pacer.wall_ns_of_step(schedule.next_publish_step(target)))
-
-    def resume(self, now_ns: int, step: int) -> None:
-        """Stepping may go on again (after a pause or a run limit): simulated time does not
-        catch up on the time spent held."""
-        if self._pacer is not None:
-            self._pacer.anchor(now_ns, step)
-        self._republish_at = None
-
-    def takes_command(self, now_ns: int) -> bool:
-        return True
-
-    def answered(self, now_ns: int, step: int, hold: str | None = None) -> int | None:
-        """A command was taken: the steps to run at once, 0 for none but look again (the
-        physics thread is woken), None for nothing to do (commands act at the next sample
-        boundary the physics thread reaches)."""
-        return None
-
-    def published(self, now_ns: int) -> None:
-        """A new sample was published at ``now_ns``."""
-
-    def reset(self, now_ns: int) -> None:
-        """The state was reset (it goes out with the next sample)."""
-
-
-class Lockstep:
-    """Wait for the controller's answer to every sample (interface.md, "Lockstep").
-
-    States: ``sync`` (start, reset, re-engaging: the waiting sample is republished every
-    :attr:`REPUBLISH_NS` until the first answer), ``grace`` (commands are discarded for
-    :attr:`GRACE_NS`, so answers to the copies are not taken for answers to the next
-    sample), ``wait`` (sample published, waiting for its answer), ``go`` (answered: run
-    the sample now, or when pacing allows with ``real_time_factor`` > 0: never faster, no
-    catch-up), ``free`` (no answer within ``lockstep_timeout``: run free, as
-    :class:`FreeRunning`, until a command comes, then ``sync`` again).
-    """
-
-    REPUBLISH_NS = 100_000_000
-    GRACE_NS = 100_000_000
-
-    def __init__(self, timing: Timing, now_ns: int) -> None:
-        self._free = FreeRunning(timing)
-        self.timeouts = 0
-        self._due_ns = now_ns
-        self.retime(timing)
-        self._sync(now_ns)
-
-    def __repr__(self) -> str:
-        return f"Lockstep(state={self.state!r}, real_time_factor={self._rtf!r})"
-
-    def retime(self, timing: Timing) -> None:
-        self._schedule = timing.schedule
-        self._rtf = timing.real_time_factor
-        self._timeout_ns = round(timing.lockstep_timeout * NS_PER_SEC)
-        self._period_ns = 0  # wall time of a sample at real_time_factor (0: as fast as possible)
-        if self._rtf > 0.0:
-            period = self._schedule.steps_per_sample / Fraction(timing.physics_rate) / Fraction(self._rtf)
-            self._period_ns = math.ceil(period * NS_PER_SEC)
-        self._free.retime(timing)
-
-    @property
-    def waiting_since_ns(self) -> int:
-        """Wall time since which the current sample waits for its answer."""
-        return self._since
-
-    def _sync(self, now_ns: int) -> None:
-        self.state = "sync"
-        self._since = now_ns
-        self._published_ns = now_ns - self.REPUBLISH_NS  # the next look republishes at once
-
-    def _deadline(self) -> int | None:
-        return self._since + self._timeout_ns if self._timeout_ns else None
-
-    def _steps_if_due(self, now_ns: int, step: int) -> int:
-        if self._period_ns and now_ns < self._due_ns:
-            return 0
-        return self._schedule.next_publish_step(step) - step
-
-    def _time_out(self, now_ns: int, step: int) -> Plan:
-        self.timeouts += 1
-        self.state = "free"
-        self._free.resume(now_ns, step)
-        p = self._free.plan(now_ns, step)
-        return Plan(steps=p.steps, wake_ns=p.wake_ns, dropped=p.dropped, timed_out=True)
-
-    def plan(self, now_ns: int, step: int, hold: str | None = None) -> Plan:
-        if hold is not None:
-            return Plan()  # nothing republished while held in lockstep
-        deadline = self._deadline()
-        if self.state == "sync":
-            if deadline is not None and now_ns >= deadline:
-                return self._time_out(now_ns, step)
-            republish = now_ns >= self._published_ns + self.REPUBLISH_NS
-            if republish:
-                self._published_ns = now_ns
-            wake = self._published_ns + self.REPUBLISH_NS
-            return Plan(wake_ns=wake if deadline is None else min(wake, deadline), republish=republish)
-        if self.state == "grace":
-            if now_ns < self._grace_end:
-                return Plan(wake_ns=self._grace_end)
-            if self._publish_after_grace:  # after a reset: its state is the sample to answer
-                self._sync(now_ns)
-                self._published_ns = now_ns
-                return Plan(publish=True, wake_ns=now_ns + self.REPUBLISH_NS)
-            self.state = "go"
-        if self.state == "go":
-            n = self._steps_if_due(now_ns, step)
-            return Plan(steps=n, wake_ns=now_ns) if n else Plan(wake_ns=self._due_ns)
-        if self.state == "wait":
-            if deadline is not None and now_ns >= deadline:
-                return self._time_out(now_ns, step)
-            return Plan(wake_ns=deadline)
-        return self._free.plan(now_ns, step)  # free
-
-    def resume(self, now_ns: int, step: int) -> None:
-        if self.state in ("sync", "wait"):
-            self._since = now_ns  # the wait for the answer starts again
-            if self.state == "sync":
-                self._published_ns = now_ns - self.REPUBLISH_NS
-        elif self.state == "free":
-            self._free.resume(now_ns, step)
-
-    def takes_command(self, now_ns: int) -> bool:
-        return self.state in ("sync", "wait", "free")
-
-    def answered(self, now_ns: int, step: int, hold: str | None = None) -> int:
-        if self.state == "sync":  # the first answer: let answers to the copies pass by
-            self.state, self._grace_end, self._publish_after_grace = "grace", now_ns + self.GRACE_NS, False
-        elif self.state == "wait":
-            self.state = "go"
-            if hold is None:
-                return self._steps_if_due(now_ns, step)
-        elif self.state == "free":  # a controller is back: engage again, as at the start
-            self._sync(now_ns)
-        return 0
-
-    def published(self, now_ns: int) -> None:
-        if self.state == "free":
-            return
-        if self.state == "go":
-            self.state = "wait"
-        self._since = self._published_ns = now_ns
-        self._due_ns = now_ns + self._period_ns
-
-    def reset(self, now_ns: int) -> None:
-        # Let an answer to the sample before the reset pass by, then publish the reset state.
-        self.state, self._grace_end, self._publish_after_grace = "grace", now_ns + self.GRACE_NS, True

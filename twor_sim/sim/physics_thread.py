@@ -25,7 +25,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 __all__ = ["PhysicsThread"]
 
@@ -40,7 +40,6 @@ class _Member:
     waiting: Callable[[], bool]  # a callback is waiting for this member's lock
     next_ns: int | None = 0  # 0: look at once
     woken: bool = True
-    alive: bool = field(default=True)
 
 
 class PhysicsThread:
@@ -65,7 +64,6 @@ class PhysicsThread:
         return member
 
     def remove(self, member) -> None:
-        member.alive = False
         with self._members_lock:
             self._members = [m for m in self._members if m is not member]
         self._event.set()

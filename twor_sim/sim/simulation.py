@@ -23,9 +23,9 @@ Commands:
 
 Finite or nothing:
 
-* :class:`SimConfig` refuses a step too long for the arm (``physics_rate`` too low for its
-  masses, lengths, gravity and damping; see :mod:`twor_sim.model.stability`): such a
-  configuration cannot be integrated stably, whatever the commands.
+* :class:`~twor_sim.sim.config.SimConfig` (:mod:`twor_sim.sim.config`, importable from here
+  too, as what a :class:`Simulator` takes) refuses a configuration that cannot be
+  integrated stably, whatever the commands.
 * :meth:`Simulator.step` checks the state once per chunk of steps: a result that is not
   finite, or whose joint speed exceeds :data:`MAX_SPEED`, is never kept. The simulator keeps
   the last good state and time (the whole ``step(n)`` call is refused), records
@@ -37,22 +37,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from fractions import Fraction
 
-from ..defaults import DEFAULT_ARM
-from ..model.dynamics import ArmParams, energy
-from ..model.integrators import INTEGRATORS, make_stepper
-from ..model.stability import check_conditioning, check_step
-from ..validation import InvalidValue, real_number, real_pair, shown_number, shown_pair, torque_pair
+from ..model.dynamics import energy
+from ..model.integrators import make_stepper
+from ..validation import shown_number, shown_pair, torque_pair
+from .config import MAX_SPEED, SimConfig
 
 __all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED"]
-
-#: Joint speed (rad/s) above which a state is taken as diverged, not physics: 1e6 rad/s is
-#: 160 000 revolutions per second, far beyond any arm, and far below where the
-#: integrators overflow (a state past it would be garbage within a few steps anyway).
-MAX_SPEED = 1e6
-
 
 class CommandRejected(ValueError):
     """A torque command that was not applied; the message says why."""
@@ -73,54 +66,6 @@ class CommandStatus:
     TIMED_OUT = "timed_out"  # the last command is older than command_timeout: zero torque
 
 
-@dataclass(frozen=True)
-class SimConfig:
-    """Everything a :class:`Simulator` is configured with, validated on construction.
-
-    Raises :class:`~twor_sim.validation.InvalidValue` (a ``ValueError``) naming the
-    offending field, which is also the name of the ROS parameter it comes from (the ROS
-    layer phrases it with :meth:`~twor_sim.validation.InvalidValue.as_parameter`).
-    """
-
-    params: ArmParams = DEFAULT_ARM
-    physics_rate: float = 1000.0
-    integrator: str = "rk4"
-    initial_positions: tuple[float, float] = (0.0, 0.0)
-    initial_velocities: tuple[float, float] = (0.0, 0.0)
-    damping: tuple[float, float] = (0.0, 0.0)
-    effort_limits: tuple[float, float] = (100.0, 100.0)
-    command_timeout: float = 0.5
-    wait_for_command: bool = False
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.params, ArmParams):
-            raise InvalidValue("params", "must be an ArmParams")
-        object.__setattr__(self, "physics_rate",
-                           real_number("physics_rate", self.physics_rate, minimum=0.0, strict=True))
-        if self.integrator not in INTEGRATORS:
-            raise InvalidValue("integrator",
-                               f"must be one of {', '.join(INTEGRATORS)} (got {self.integrator!r})")
-        for name in ("initial_positions", "initial_velocities"):
-            object.__setattr__(self, name, real_pair(name, getattr(self, name)))
-        object.__setattr__(self, "damping", real_pair("damping", self.damping, nonnegative=True))
-        object.__setattr__(self, "effort_limits",
-                           real_pair("effort_limits", self.effort_limits, positive=True, allow_inf=True))
-        object.__setattr__(self, "command_timeout",
-                           real_number("command_timeout", self.command_timeout, minimum=0.0))
-        if not isinstance(self.wait_for_command, bool):
-            raise InvalidValue("wait_for_command", f"must be true or false (got {self.wait_for_command!r})")
-        check_conditioning(self.params)
-        for v in self.initial_velocities:
-            if abs(v) > MAX_SPEED:
-                raise InvalidValue("initial_velocities", f"must be at most {MAX_SPEED:g} rad/s in magnitude "
-                                                         f"(got {list(self.initial_velocities)})")
-        check_step(self.params, self.damping, self.physics_rate)
-
-    @property
-    def dt(self) -> float:
-        return 1.0 / self.physics_rate
-
-
 class Simulator:
     """One simulated arm. Not thread-safe: drive it from one thread.
 
@@ -130,7 +75,8 @@ class Simulator:
     (1000000000, True)
     """
 
-    def __init__(self, config: SimConfig = SimConfig()) -> None:
+    def __init__(self, config: SimConfig | None = None) -> None:
+        config = SimConfig() if config is None else config
         self._config = config
         self._rate = Fraction(config.physics_rate)
         ns_per_step = Fraction(1_000_000_000) / self._rate  # exact
@@ -247,8 +193,8 @@ class Simulator:
         Raises :class:`CommandRejected` (and changes nothing) unless ``effort`` is exactly
         two finite numbers.
         """
-        t1, t2 = torque_pair(effort, what="command", error=CommandRejected)
-        self._command = (t1, t2)
+        tau1, tau2 = torque_pair(effort, what="command", error=CommandRejected)
+        self._command = (tau1, tau2)
         self._command_step = self._steps
         self._update_applied()
         return self._applied
@@ -264,8 +210,8 @@ class Simulator:
         else:
             self._status = CommandStatus.ACTIVE
             l1, l2 = c.effort_limits
-            t1, t2 = self._command
-            self._applied = (min(max(t1, -l1), l1), min(max(t2, -l2), l2))
+            tau1, tau2 = self._command
+            self._applied = (min(max(tau1, -l1), l1), min(max(tau2, -l2), l2))
 
     def _timeout_steps(self) -> int:
         """How many steps a command stays in force: ceil(command_timeout · physics_rate)."""
@@ -307,11 +253,11 @@ class Simulator:
                 self._state = (self._state[0], self._state[1], 0.0, 0.0)
             else:
                 s = self._state
-                t1, t2 = self._applied
+                tau1, tau2 = self._applied
                 step = self._stepper
                 try:
                     for _ in range(chunk):
-                        s = step(*s, t1, t2)
+                        s = step(*s, tau1, tau2)
                 except (ArithmeticError, ValueError):  # 1/0, math.cos(inf): diverged on the way
                     s = (math.nan,) * 4
                 # Once per chunk (cheap): NaN fails every comparison, inf the speed test.

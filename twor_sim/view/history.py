@@ -14,6 +14,7 @@ import numpy as np
 
 from ..model.dynamics import ArmParams, energy
 from ..model.kinematics import TraceBuffer, forward_kinematics
+from ..names import GRAVITY_COMPENSATION, SIMULATOR
 from ..validation import InvalidValue, real_number
 
 __all__ = ["ViewerConfig", "RunHistory", "camera_distance", "decimate", "status_line",
@@ -44,8 +45,8 @@ class ViewerConfig:
     host: str = "127.0.0.1"
     port: int = 8080
     history: float = 10.0
-    simulator_node_name: str = "simulator"
-    controller_node_name: str = "gravity_compensation"
+    simulator_node_name: str = SIMULATOR
+    controller_node_name: str = GRAVITY_COMPENSATION
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "host", _name("host", self.host))

@@ -1,0 +1,42 @@
+"""The names the nodes and their arms go by, each written once (no ROS import).
+
+The node names are the defaults of the nodes' constructors and executables, and what the
+launch file, the demo and the viewer's defaults call them. Several arms live side by side
+in namespaces ``arm0``, ``arm1``, ... (:func:`arm_namespace`); one arm alone lives in the
+root namespace, or the one given (:func:`arm_namespaces`).
+
+>>> arm_namespace(3), arm_namespace(0, "lab")
+('arm3', 'lab/arm0')
+>>> arm_namespaces(1), arm_namespaces(2, "/lab/")
+([''], ['lab/arm0', 'lab/arm1'])
+"""
+
+from __future__ import annotations
+
+__all__ = ["SIMULATOR", "GRAVITY_COMPENSATION", "COMPUTED_TORQUE", "VIEWER", "MONITOR", "DEMO_TRAJECTORY",
+           "CONTROLLERS", "arm_namespace", "arm_namespaces"]
+
+SIMULATOR = "simulator"
+GRAVITY_COMPENSATION = "gravity_compensation"
+COMPUTED_TORQUE = "computed_torque"
+VIEWER = "viewer"
+MONITOR = "twor_sim_monitor"  # the demo's console printer
+DEMO_TRAJECTORY = "twor_sim_demo_trajectory"  # the demo's trajectory source for computed_torque
+
+#: The controllers of the arm, by node name; each node's executable is ``<name>_node``.
+CONTROLLERS = (GRAVITY_COMPENSATION, COMPUTED_TORQUE)
+
+
+def arm_namespace(k: int, base: str = "") -> str:
+    """The namespace of arm ``k`` of several: ``arm{k}``, under ``base`` if one is given
+    (relative: no leading or trailing slash)."""
+    base = base.strip("/")
+    return f"{base}/arm{k}" if base else f"arm{k}"
+
+
+def arm_namespaces(arms: int, base: str = "") -> list[str]:
+    """The namespaces of ``arms`` arms: one arm alone in ``base`` itself (empty: the root
+    namespace), several in ``arm_namespace(k, base)`` for k = 0 … arms − 1."""
+    if arms == 1:
+        return [base.strip("/")]
+    return [arm_namespace(k, base) for k in range(arms)]
