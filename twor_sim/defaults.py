@@ -1,4 +1,4 @@
-"""Defaults that several entry points share, each written once (no ROS import).
+"""Defaults that several entry points share, each written once.
 
 :data:`DEFAULT_ARM` is the arm every node and the URDF describe unless configured (the
 ``masses``, ``lengths`` and ``gravity`` parameters), and :data:`DEFAULT_JOINT_NAMES` the names

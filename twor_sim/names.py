@@ -1,4 +1,4 @@
-"""The names the nodes and their arms go by, each written once (no ROS import).
+"""The names the nodes and their arms go by, each written once.
 
 The node names are the defaults of the nodes' constructors and executables, and what the
 launch file, the demo and the viewer's defaults call them. Several arms live side by side

@@ -19,8 +19,6 @@ twor_sim.validation.InvalidValue: damping must be >= 0 (got [0.5, -1.0])
 ... except InvalidValue as e:
 ...     print(e.field, "|", e.problem, "|", e.as_parameter())
 kp | must have exactly 2 values (got 1: [1.0]) | parameter 'kp' must have exactly 2 values (got 1: [1.0])
-
-No ROS import here, by design.
 """
 
 from __future__ import annotations

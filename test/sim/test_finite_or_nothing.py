@@ -1,4 +1,4 @@
-"""Finite or nothing: the Simulator never keeps a non-finite or absurd state (issue 11).
+"""Finite or nothing: the Simulator never keeps a non-finite or absurd state.
 
 A step whose result is not finite, or moves faster than MAX_SPEED, is refused whole: state
 and time stay at the last good values, the fault names the command and parameters, and

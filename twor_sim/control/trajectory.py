@@ -32,8 +32,6 @@ segment is turned into float seconds, from an exact integer difference.
 (0.0, 0.0)
 >>> follower.desired(500_000_000, (0.0, 0.0))  # halfway, linear (positions only)
 Desired(positions=(0.5, 0.25), velocities=(1.0, 0.5), accelerations=(0.0, 0.0))
-
-No ROS import here, by design.
 """
 
 from __future__ import annotations

@@ -14,8 +14,6 @@ of shape (N, 2)) over the kernels. The integrators' hot path, :func:`make_accel`
 one deliberate second copy: the kernels fused by hand for speed on floats (~25× faster
 than numpy 2×2 algebra for one arm), also used on arrays for a batch of arms; the tests
 hold it to the kernels and to independent oracles (sympy, Pinocchio).
-
-No ROS import here, by design.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The simulator's :class:`~twor_sim.sim.health.Status` as a ``diagnostic_msgs/DiagnosticArray``
-(interface.md, "Diagnostics"): one status named after the node, hardware_id ``twor_sim``."""
+(docs/interface.md, "Diagnostics"): one status named after the node, hardware_id ``twor_sim``."""
 
 from __future__ import annotations
 

@@ -30,7 +30,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from .binding import ConfigurationError
 
-#: interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
+#: docs/interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
 #: ``qos=`` to use another profile, e.g. in tests or for a lossy link).
 DEFAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 

@@ -3,7 +3,7 @@
 A thin shell over :class:`twor_sim.sim.simulation.Simulator` (physics, commands, limits), the
 time modes of :mod:`twor_sim.sim.pacing` (when to step, publish and take commands) and
 :class:`twor_sim.sim.health.HealthMonitor` (what ``/diagnostics`` says, and when); parameters
-in :mod:`twor_sim.ros.simulator_params`. Topics and services: interface.md.
+in :mod:`twor_sim.ros.simulator_params`. Topics and services: docs/interface.md.
 
 Threads: physics runs on a :class:`~twor_sim.sim.physics_thread.PhysicsThread` (steady clock):
 at each look (:meth:`SimulatorNode._tick`) the node carries out the time mode's

@@ -3,7 +3,7 @@
 :func:`simulator_status` turns the :class:`~twor_sim.sim.simulation.Simulator` and the
 node's counters (:class:`Counters`) into one :class:`Status`: a level (the values of
 ``diagnostic_msgs/DiagnosticStatus``: OK 0, WARN 1, ERROR 2), a message, and key/value
-pairs (interface.md, "Diagnostics"). The node copies it into a DiagnosticArray; when to
+pairs (docs/interface.md, "Diagnostics"). The node copies it into a DiagnosticArray; when to
 send one is :class:`HealthMonitor`'s call (once per wall second, and at once on a change),
 which also measures the achieved real-time factor (:class:`RateMeter`) between reports.
 :func:`command_status_log` is what the node logs when the command status changes.

@@ -162,7 +162,7 @@ class FreeRunning:
 
 
 class Lockstep:
-    """Wait for the controller's answer to every sample (interface.md, "Lockstep").
+    """Wait for the controller's answer to every sample (docs/interface.md, "Lockstep").
 
     States: ``sync`` (start, reset, re-engaging: the waiting sample is republished every
     :attr:`REPUBLISH_NS` until the first answer), ``grace`` (commands are discarded for
