@@ -1,4 +1,4 @@
-"""Defaults that several entry points share, each written once (no ROS import).
+"""Defaults that several entry points share, each written once.
 
 :data:`DEFAULT_ARM` is the arm every node and the URDF describe unless configured (the
 ``masses``, ``lengths`` and ``gravity`` parameters), and :data:`DEFAULT_JOINT_NAMES` the names
@@ -9,7 +9,7 @@ the URDF.
 ``simulator``'s ``initial_positions`` in config/twor_sim.yaml, and :mod:`twor_sim.ros.demo`
 without a configuration file) and by ``python -m twor_sim`` (:mod:`twor_sim.cli`). It is
 not the simulator's own default (``initial_positions`` [0, 0]: :class:`SimConfig
-<twor_sim.sim.simulation.SimConfig>`), which is a plain starting point; this one shows the arm
+<twor_sim.sim.config.SimConfig>`), which is a plain starting point; this one shows the arm
 bent, away from any singular or symmetric pose. test/ros/test_config.py holds the YAML to it.
 
 :data:`VIEWER_PORT` is the browser view's TCP port (the ``viewer`` node's ``port``

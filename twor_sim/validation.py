@@ -5,7 +5,7 @@ raises :class:`InvalidValue` (a ``ValueError``) that keeps the field and the pro
 so that every layer can phrase it without parsing a sentence:
 
 * ``str(error)`` is ``"<field> <problem>"`` (the core's words, e.g. :class:`SimConfig
-  <twor_sim.sim.simulation.SimConfig>`),
+  <twor_sim.sim.config.SimConfig>`),
 * :meth:`InvalidValue.as_parameter` is ``"parameter '<field>' <problem>"`` (the ROS
   layer's words: :mod:`twor_sim.ros.binding` phrases every such error of a node's
   configuration this way, the fields being named after the parameters).
@@ -19,8 +19,6 @@ twor_sim.validation.InvalidValue: damping must be >= 0 (got [0.5, -1.0])
 ... except InvalidValue as e:
 ...     print(e.field, "|", e.problem, "|", e.as_parameter())
 kp | must have exactly 2 values (got 1: [1.0]) | parameter 'kp' must have exactly 2 values (got 1: [1.0])
-
-No ROS import here, by design.
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from .binding import ConfigurationError
 
-#: interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
+#: docs/interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
 #: ``qos=`` to use another profile, e.g. in tests or for a lossy link).
 DEFAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -52,9 +52,6 @@ class CountedLock:
 
     def __exit__(self, *exc) -> None:
         self._lock.release()
-
-    def locked(self) -> bool:
-        return self._lock.locked()
 
     @contextmanager
     def counted(self):

@@ -36,6 +36,8 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
 from ..control.joints import Rejected, match_joints
+from ..names import VIEWER
+from ..stamps import stamp_to_sec
 from ..validation import InvalidValue
 from ..view import server as serving
 from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line
@@ -90,7 +92,7 @@ class ViewerNode(Node):
     :class:`ConfigurationError` for invalid parameters (or viser missing), before
     serving anything."""
 
-    def __init__(self, *, node_name: str = "viewer", qos: QoSProfile | None = None, **kwargs) -> None:
+    def __init__(self, *, node_name: str = VIEWER, qos: QoSProfile | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         qos = qos or DEFAULT_QOS
         self._server = None
@@ -191,7 +193,7 @@ class ViewerNode(Node):
             tau = tuple(float(msg.effort[list(msg.name).index(n)]) for n in names)
         else:
             tau = (math.nan, math.nan)
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        t = stamp_to_sec(msg.header.stamp)
         if self._t0 is None or t < self._t0:
             self._t0 = t
         self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic())
@@ -251,7 +253,7 @@ class ViewerNode(Node):
 
 
 def main(args=None) -> None:
-    run_node(ViewerNode, "viewer", args)
+    run_node(ViewerNode, VIEWER, args)
 
 
 if __name__ == "__main__":
