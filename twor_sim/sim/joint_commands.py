@@ -1,0 +1,75 @@
+"""Torque commands given by joint name, as ros2_control's topic hardware interface sends them.
+
+The simulator's ``joint_commands`` topic (docs/interface.md) takes a ``sensor_msgs/JointState``
+whose ``name`` lists every joint of the arm once, in any order, with the torque of each in
+``effort`` (N·m) and ``position`` / ``velocity`` empty: what
+``joint_state_topic_hardware_interface/JointStateTopicSystem`` (formerly
+``topic_based_ros2_control/TopicBasedSystem``) publishes for joints whose only command
+interface is ``effort``. :func:`efforts_by_name` turns its lists into the torque pair
+[τ1, τ2] in ``joint_names`` order, or refuses the message with the reason; the torques then
+go the way of an ``effort_commands`` message (the same rule: two finite numbers,
+:func:`twor_sim.validation.torque_pair`; the same limits, timeout and lockstep answers).
+
+>>> efforts_by_name(("joint1", "joint2"), ["joint2", "joint1"], [], [], [0.5, 2.0])
+(2.0, 0.5)
+>>> efforts_by_name(("joint1", "joint2"), ["joint1", "joint2"], [0.1, 0.2], [], [1.0, 1.0])
+Traceback (most recent call last):
+...
+twor_sim.sim.simulation.CommandRejected: joint command carries positions [0.1, 0.2]: this arm is \
+driven by torque (effort only; position and velocity must be empty)
+
+No ROS import here, by design.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from ..validation import is_sequence, torque_pair
+from .simulation import CommandRejected
+
+__all__ = ["efforts_by_name"]
+
+
+def _floats(values: Any) -> list:
+    try:
+        return [float(v) for v in values]
+    except (TypeError, ValueError):
+        return list(values)
+
+
+def efforts_by_name(joint_names: Sequence[str], names: Any, positions: Any, velocities: Any,
+                    efforts: Any) -> tuple[float, float]:
+    """The torques [τ1, τ2] (N·m) of a JointState command, in ``joint_names`` order.
+
+    ``names``, ``positions``, ``velocities``, ``efforts`` are the message's lists. Raises
+    :class:`~twor_sim.sim.simulation.CommandRejected` with the reason, and nothing is taken,
+    when positions or velocities are given (this arm is driven by torque), when a joint is
+    unknown, repeated or missing (naming it), when there is not one effort per name, or when
+    a torque is not a finite number.
+    """
+    for field, values in (("positions", positions), ("velocities", velocities)):
+        if not is_sequence(values) or len(values) != 0:
+            raise CommandRejected(f"joint command carries {field} {_floats(values)}: this arm is driven by "
+                                  "torque (effort only; position and velocity must be empty)")
+    if not is_sequence(names) or not all(isinstance(n, str) for n in names):
+        raise CommandRejected(f"joint command names must be a list of joint names (got {names!r})")
+    index: dict[str, int] = {}
+    for i, name in enumerate(names):
+        if name not in joint_names:
+            raise CommandRejected(f"joint command names unknown joint '{name}' (this arm's joints: "
+                                  f"{', '.join(joint_names)})")
+        if name in index:
+            raise CommandRejected(f"joint command names joint '{name}' twice")
+        index[name] = i
+    for name in joint_names:
+        if name not in index:
+            raise CommandRejected(f"joint command is missing joint '{name}' (every joint must be named once: "
+                                  f"{', '.join(joint_names)})")
+    if not is_sequence(efforts) or len(efforts) != len(names):
+        n = len(efforts) if is_sequence(efforts) else efforts
+        raise CommandRejected(f"joint command must have one effort per name ({len(names)} names, got {n} "
+                              "efforts)")
+    return torque_pair([efforts[index[name]] for name in joint_names], what="joint command",
+                       error=CommandRejected)
