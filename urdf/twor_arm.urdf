@@ -10,6 +10,7 @@
     <parent link="base_link"/>
     <child link="link1"/>
     <axis xyz="0 0 1"/>
+    <limit effort="100.0" velocity="1000000.0"/>
   </joint>
   <link name="link1">
     <visual>
@@ -34,6 +35,7 @@
     <child link="link2"/>
     <origin xyz="1.0 0 0"/>
     <axis xyz="0 0 1"/>
+    <limit effort="100.0" velocity="1000000.0"/>
   </joint>
   <link name="link2">
     <visual>

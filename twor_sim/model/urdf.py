@@ -6,8 +6,23 @@ joint, with zero rotational inertia: Pinocchio and KDL take a point mass as it i
 base frame is the plane of motion; gravity, which URDF does not carry, acts along −y of
 ``base_link``. For visualisation (robot_state_publisher + RViz with twor_sim's
 joint_states) and for other tools' models; the simulator takes its model from its
-parameters, not from this file. test/test_urdf.py builds Pinocchio from this XML and holds
-M, C, G to :mod:`twor_sim.model.dynamics`.
+parameters, not from this file (it publishes this URDF on ``robot_description``).
+test/model/test_urdf.py builds Pinocchio from this XML and holds M, C, G to
+:mod:`twor_sim.model.dynamics`.
+
+Limits: a finite ``effort_limits`` value is the joint's ``<limit effort>``; a joint whose
+``position_limits`` are both finite is ``revolute`` with ``lower`` / ``upper``, otherwise
+``continuous``. URDF needs a velocity limit wherever it has a ``<limit>``: the arm has none,
+so it says :data:`VELOCITY_LIMIT`.
+
+With ``ros2_control=True`` (``--ros2-control``) the URDF carries a ``<ros2_control>`` block
+for ros2_control's topic hardware interface (:data:`HARDWARE_PLUGIN`): an ``effort`` command
+interface per joint (``min`` / ``max`` = ∓ the finite effort limits), ``position``,
+``velocity`` and ``effort`` state interfaces, the two topics it talks on (the simulator's
+``joint_commands`` and ``joint_states``, remapped there by the ros2_control launch file) and
+``trigger_joint_command_threshold`` −1: the interface's default threshold compares
+*position* commands with the positions read, so with effort-only joints it would skip
+sending whenever the arm is near θ = 0.
 
 The installed ``urdf/twor_arm.urdf`` is this module's output for the default arm; after
 changing the generator, regenerate it with::
@@ -18,6 +33,10 @@ changing the generator, regenerate it with::
 >>> xml = arm_urdf(ArmParams(1.0, 2.0, 0.5, 0.25), ("shoulder", "elbow"))
 >>> '<joint name="elbow" type="continuous">' in xml, '<mass value="2.0"/>' in xml
 (True, True)
+>>> xml = arm_urdf(ArmParams(1.0, 2.0, 0.5, 0.25), ("shoulder", "elbow"), effort_limits=(5.0, 2.0),
+...                position_limits=(-1.0, 1.0, -math.inf, math.inf), ros2_control=True)
+>>> '<joint name="shoulder" type="revolute">' in xml, '<param name="max">2.0</param>' in xml
+(True, True)
 """
 
 from __future__ import annotations
@@ -26,13 +45,31 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
+from xml.sax.saxutils import escape
 
+from ..validation import InvalidValue, real_pair
 from .dynamics import ArmParams
 
-__all__ = ["arm_urdf", "main"]
+__all__ = ["arm_urdf", "main", "HARDWARE_PLUGIN", "JOINT_COMMANDS_TOPIC", "JOINT_STATES_TOPIC",
+           "ROS2_CONTROL_NAME", "VELOCITY_LIMIT"]
 
 LINK_RADIUS = 0.02  # m, the cylinders drawn for the (massless) links
 MASS_RADIUS = 0.06  # m, the spheres drawn for the point masses
+#: rad/s: the velocity of every ``<limit>`` (URDF requires one; the arm has no velocity limit).
+VELOCITY_LIMIT = 1e6
+#: The ros2_control hardware plugin of the ``<ros2_control>`` block (the topic hardware
+#: interface, formerly ``topic_based_ros2_control/TopicBasedSystem``).
+HARDWARE_PLUGIN = "joint_state_topic_hardware_interface/JointStateTopicSystem"
+ROS2_CONTROL_NAME = "twor_arm"
+#: The topics the block names (the simulator's ``joint_commands`` and ``joint_states``,
+#: remapped to these by launch/twor_sim_ros2_control.launch.py), apart from the
+#: ``/joint_states`` that ros2_control's joint_state_broadcaster publishes.
+JOINT_COMMANDS_TOPIC = "/twor_sim/joint_commands"
+JOINT_STATES_TOPIC = "/twor_sim/joint_states"
+
+
+def _attr(text: str) -> str:
+    return escape(text, {'"': "&quot;"})
 
 
 def _link(index: int, length: float, mass: float) -> str:
@@ -59,10 +96,76 @@ def _link(index: int, length: float, mass: float) -> str:
 """
 
 
-def arm_urdf(params: ArmParams, joint_names: Sequence[str]) -> str:
+def _joint(name: str, parent: str, child: str, x: float | None, effort: float, lower: float,
+           upper: float) -> str:
+    """A joint about +z at ``x`` along the parent's +x (None: at its origin)."""
+    bounded = math.isfinite(lower) and math.isfinite(upper)
+    lines = [f'  <joint name="{_attr(name)}" type="{"revolute" if bounded else "continuous"}">',
+             f'    <parent link="{parent}"/>', f'    <child link="{child}"/>']
+    if x is not None:
+        lines.append(f'    <origin xyz="{x!r} 0 0"/>')
+    lines.append('    <axis xyz="0 0 1"/>')
+    if bounded or math.isfinite(effort):
+        # A revolute joint must have a <limit> with an effort: "none" is the largest double.
+        position = f'lower="{lower!r}" upper="{upper!r}" ' if bounded else ""
+        e = effort if math.isfinite(effort) else sys.float_info.max
+        lines.append(f'    <limit {position}effort="{e!r}" velocity="{VELOCITY_LIMIT!r}"/>')
+    lines.append("  </joint>\n")
+    return "\n".join(lines)
+
+
+def _ros2_control(joint_names: Sequence[str], effort_limits: Sequence[float], topics: Sequence[str]) -> str:
+    """The ``<ros2_control>`` block for the topic hardware interface."""
+    commands, states = topics
+    out = [f'  <ros2_control name="{ROS2_CONTROL_NAME}" type="system">',
+           "    <hardware>",
+           f"      <plugin>{HARDWARE_PLUGIN}</plugin>",
+           f'      <param name="joint_commands_topic">{escape(commands)}</param>',
+           f'      <param name="joint_states_topic">{escape(states)}</param>',
+           "      <!-- -1: always send (its default compares position commands, which effort-only",
+           "           joints do not have, with the positions read, and skips near zero) -->",
+           '      <param name="trigger_joint_command_threshold">-1</param>',
+           "    </hardware>"]
+    for name, limit in zip(joint_names, effort_limits):
+        out.append(f'    <joint name="{_attr(name)}">')
+        if math.isfinite(limit):
+            out += ['      <command_interface name="effort">',
+                    f'        <param name="min">{-limit!r}</param>',
+                    f'        <param name="max">{limit!r}</param>',
+                    "      </command_interface>"]
+        else:
+            out.append('      <command_interface name="effort"/>')
+        out += ['      <state_interface name="position"/>', '      <state_interface name="velocity"/>',
+                '      <state_interface name="effort"/>', "    </joint>"]
+    out.append("  </ros2_control>\n")
+    return "\n".join(out)
+
+
+def _position_limits(values: Sequence[float] | None) -> tuple[float, float, float, float]:
+    if values is None:
+        return (-math.inf, math.inf, -math.inf, math.inf)
+    lo1, hi1, lo2, hi2 = (float(v) for v in values)
+    for lo, hi in ((lo1, hi1), (lo2, hi2)):
+        if not lo < hi:  # (NaN fails too)
+            raise InvalidValue("position_limits", f"must be [lo1, hi1, lo2, hi2] with lo < hi (got "
+                               f"{[lo1, hi1, lo2, hi2]})")
+    return lo1, hi1, lo2, hi2
+
+
+def arm_urdf(params: ArmParams, joint_names: Sequence[str], *,
+             effort_limits: Sequence[float] = (math.inf, math.inf),
+             position_limits: Sequence[float] | None = None, ros2_control: bool = False,
+             topics: Sequence[str] = (JOINT_COMMANDS_TOPIC, JOINT_STATES_TOPIC)) -> str:
     """URDF of the arm ``params`` (masses, lengths; gravity is not part of URDF) with its
-    two revolute joints named ``joint_names`` (as in JointState)."""
+    two revolute joints named ``joint_names`` (as in JointState), ``effort_limits`` (N·m, > 0,
+    ``inf``: none) and ``position_limits`` [lo1, hi1, lo2, hi2] (rad; None: none). With
+    ``ros2_control``, the ``<ros2_control>`` block for the topic hardware interface talking on
+    ``topics`` (joint commands, joint states). Bad limits raise
+    :class:`~twor_sim.validation.InvalidValue` naming the parameter."""
     j1, j2 = joint_names
+    e1, e2 = real_pair("effort_limits", effort_limits, positive=True, allow_inf=True)
+    lo1, hi1, lo2, hi2 = _position_limits(position_limits)
+    block = _ros2_control(joint_names, (e1, e2), topics) if ros2_control else ""
     return f"""\
 <?xml version="1.0"?>
 <!-- The 2R planar arm of Modern Robotics ch. 8: m1 = {params.m1!r} kg, m2 = {params.m2!r} kg,
@@ -72,18 +175,11 @@ def arm_urdf(params: ArmParams, joint_names: Sequence[str]) -> str:
      not from this file. Generated by `python -m twor_sim.urdf` (twor_sim/model/urdf.py): do not edit. -->
 <robot name="twor_arm">
   <link name="base_link"/>
-  <joint name="{j1}" type="continuous">
-    <parent link="base_link"/>
-    <child link="link1"/>
-    <axis xyz="0 0 1"/>
-  </joint>
-{_link(1, params.l1, params.m1)}  <joint name="{j2}" type="continuous">
-    <parent link="link1"/>
-    <child link="link2"/>
-    <origin xyz="{params.l1!r} 0 0"/>
-    <axis xyz="0 0 1"/>
-  </joint>
-{_link(2, params.l2, params.m2)}</robot>
+{_joint(j1, "base_link", "link1", None, e1, lo1, hi1)}\
+{_link(1, params.l1, params.m1)}\
+{_joint(j2, "link1", "link2", params.l1, e2, lo2, hi2)}\
+{_link(2, params.l2, params.m2)}\
+{block}</robot>
 """
 
 
@@ -96,6 +192,13 @@ def _defaults() -> tuple[ArmParams, tuple[str, str]]:
     return params, ControlConfig(params).joint_names
 
 
+def _default_effort_limits() -> tuple[float, float]:
+    """The simulator's default ``effort_limits``."""
+    from ..sim.simulation import SimConfig
+
+    return SimConfig().effort_limits
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     params, names = _defaults()
     ap = argparse.ArgumentParser(prog="python -m twor_sim.urdf",
@@ -103,13 +206,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--masses", nargs=2, type=float, default=(params.m1, params.m2), metavar=("M1", "M2"))
     ap.add_argument("--lengths", nargs=2, type=float, default=(params.l1, params.l2), metavar=("L1", "L2"))
     ap.add_argument("--joint-names", nargs=2, default=names, metavar=("J1", "J2"))
+    ap.add_argument("--effort-limits", nargs=2, type=float, default=_default_effort_limits(),
+                    metavar=("E1", "E2"), help="N*m, > 0 (inf: none); default: the simulator's")
+    ap.add_argument("--position-limits", nargs=4, type=float, default=None,
+                    metavar=("LO1", "HI1", "LO2", "HI2"), help="rad (default: none, continuous joints)")
+    ap.add_argument("--ros2-control", action="store_true",
+                    help="add the <ros2_control> block for ros2_control's topic hardware interface")
+    ap.add_argument("--joint-commands-topic", default=JOINT_COMMANDS_TOPIC,
+                    help=f"with --ros2-control: where it sends commands (default {JOINT_COMMANDS_TOPIC})")
+    ap.add_argument("--joint-states-topic", default=JOINT_STATES_TOPIC,
+                    help=f"with --ros2-control: where it reads states (default {JOINT_STATES_TOPIC})")
     ap.add_argument("-o", "--output", default=None, metavar="FILE", help="write here (default: stdout)")
     args = ap.parse_args(argv)
     try:
         arm = ArmParams(*args.masses, *args.lengths, params.g)
+        xml = arm_urdf(arm, args.joint_names, effort_limits=args.effort_limits,
+                       position_limits=args.position_limits, ros2_control=args.ros2_control,
+                       topics=(args.joint_commands_topic, args.joint_states_topic))
     except ValueError as e:
         ap.error(str(e))
-    xml = arm_urdf(arm, args.joint_names)
     if args.output is None:
         sys.stdout.write(xml)
     else:
