@@ -23,14 +23,16 @@ import traceback
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from ..model.dynamics import ArmParams
+from ..model.urdf import arm_urdf
 from ..sim.health import HealthMonitor, command_status_log, plan_warnings
+from ..sim.joint_commands import efforts_by_name
 from ..sim.pacing import Hold, Plan
 from ..sim.physics_thread import PhysicsThread
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
@@ -41,6 +43,10 @@ from .runtime import DEFAULT_QOS, CountedLock, run_node
 from .simulator_params import SPECS, NodeConfig, build_config
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
+
+#: robot_description as robot_state_publisher offers it: late joiners get the latest.
+DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: Most steps run between checks for a stop request (long samples must not delay shutdown).
 STOP_CHECK_STEPS = 10_000
@@ -80,6 +86,10 @@ class SimulatorNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         self._clock_pub = self.create_publisher(Clock, "/clock", qos) if cfg.publish_clock else None
         self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, qos)
+        self.create_subscription(JointState, "joint_commands", self._on_joint_command, qos)
+        self._description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        self._description: str | None = None
+        self._publish_description(cfg)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
         self.create_timer(1.0, self._on_diagnostics_timer)
@@ -172,6 +182,27 @@ class SimulatorNode(Node):
         if n == 0:
             self._wake()
 
+    def _on_joint_command(self, msg: JointState) -> None:
+        """``joint_commands``: efforts by joint name (ros2_control's topic hardware interface),
+        handed to the ``effort_commands`` path: the same validation, limits, timeout and
+        lockstep answers."""
+        try:
+            effort = efforts_by_name(self._cfg.joint_names, msg.name, msg.position, msg.velocity, msg.effort)
+        except CommandRejected as e:
+            self.get_logger().warning(f"rejected joint command: {e}; keeping the previous command",
+                                      throttle_duration_sec=1.0)
+            return
+        self._on_command(Float64MultiArray(data=effort))
+
+    def _publish_description(self, cfg: NodeConfig) -> None:
+        """``robot_description``: the URDF of the arm of ``cfg``, published if it changed."""
+        sim = cfg.sim
+        xml = arm_urdf(sim.params, cfg.joint_names, effort_limits=sim.effort_limits,
+                       position_limits=getattr(sim, "position_limits", None))
+        if xml != self._description:
+            self._description = xml
+            self._description_pub.publish(String(data=xml))
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock.counted():
             was, now = self._held(), time.monotonic_ns()
@@ -208,6 +239,7 @@ class SimulatorNode(Node):
                 self._mode.retime(cfg.timing)
             self._msg.name = list(cfg.joint_names)
             self._cfg = cfg
+        self._publish_description(cfg)
         self._wake()
 
     def _report_status(self) -> None:
