@@ -22,6 +22,10 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ros2launch</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- launch/twor_sim_ros2_control.launch.py alone also starts, where installed (apt), and not
+       needed otherwise: controller_manager, ros2_controllers, joint_state_topic_hardware_interface,
+       robot_state_publisher, rviz2 -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-sympy</test_depend>

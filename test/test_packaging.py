@@ -25,6 +25,7 @@ def test_package_xml_and_config_installed(colcon_install):
     assert {"rclpy", "python3-numpy", "sensor_msgs", "std_msgs", "std_srvs", "rosgraph_msgs",
             "trajectory_msgs"} <= exec_deps
     assert (share / "config/twor_sim.yaml").is_file()
+    assert (share / "config/ros2_controllers.yaml").is_file()
 
 
 @pytest.mark.parametrize("exe", ["simulator_node", "gravity_compensation_node", "computed_torque_node",
@@ -36,6 +37,7 @@ def test_executables_installed_where_ros2_run_looks(colcon_install, exe):
 
 def test_launch_file_installed(colcon_install):
     assert (colcon_install / "share/twor_sim/launch/twor_sim.launch.py").is_file()
+    assert (colcon_install / "share/twor_sim/launch/twor_sim_ros2_control.launch.py").is_file()
 
 
 def test_installed_python_package_is_importable_without_the_repo(colcon_install):

@@ -1,0 +1,150 @@
+"""The simulated arm driven by ros2_control and shown in RViz (README, "With ros2_control and RViz").
+
+    ros2 launch twor_sim twor_sim_ros2_control.launch.py                  # simulator + ros2_control + RSP
+    ros2 launch twor_sim twor_sim_ros2_control.launch.py rviz:=true       # ... and RViz
+    ros2 launch twor_sim twor_sim_ros2_control.launch.py ros2_control:=false   # the simulator alone
+    ros2 launch twor_sim twor_sim_ros2_control.launch.py --show-args
+
+Starts:
+
+* the ``simulator`` (config/twor_sim.yaml) with its ``joint_commands`` and ``joint_states``
+  remapped to the topics the URDF's ``<ros2_control>`` block names
+  (``/twor_sim/joint_commands``, ``/twor_sim/joint_states``) and its ``robot_description`` to
+  ``/twor_sim/robot_description``, so that ``/joint_states`` and ``/robot_description`` are
+  ros2_control's and robot_state_publisher's, as usual;
+* with ``ros2_control:=true`` (default): ``robot_state_publisher`` with the URDF made from the
+  same file's arm (``python3 -m twor_sim.urdf --ros2-control``), ``ros2_control_node`` with
+  config/ros2_controllers.yaml (it reads the URDF from ``/robot_description``), and spawners
+  for ``joint_state_broadcaster``, the active ``controller`` and, inactive, the other one;
+* with ``rviz:=true``: ``rviz2`` (add a RobotModel display and set the fixed frame to
+  ``base_link``).
+
+ros2_control, its topic hardware interface, robot_state_publisher and RViz come from apt
+(``ros-<distro>-ros2-control``, ``-ros2-controllers``, ``-joint-state-topic-hardware-interface``,
+``-robot-state-publisher``, ``-rviz2``); none of them is on PyPI.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+#: The simulator's topics remapped (its name -> the name ros2_control and RViz setups use).
+SIMULATOR_REMAPS = {
+    "joint_commands": "/twor_sim/joint_commands",  # = the block's joint_commands_topic
+    "joint_states": "/twor_sim/joint_states",  # = the block's joint_states_topic
+    "robot_description": "/twor_sim/robot_description",  # /robot_description is robot_state_publisher's
+}
+#: controller argument -> the other controller (spawned inactive: both claim the effort interfaces).
+CONTROLLERS = {"joint_trajectory_controller": "effort_controller",
+               "effort_controller": "joint_trajectory_controller"}
+BOOLS = ("true", "false")
+CONTROLLER_MANAGER = "/controller_manager"
+
+
+def _arguments(share):
+    """(name, default, description, choices or None) of every launch argument."""
+    return [
+        ("config", os.path.join(share, "config", "twor_sim.yaml"),
+         "the simulator's parameter file (robot model under /**, its settings under /**/simulator); "
+         "the URDF given to ros2_control and robot_state_publisher is made from the same values", None),
+        ("controllers", os.path.join(share, "config", "ros2_controllers.yaml"),
+         "the controller manager's parameter file (controllers and their settings)", None),
+        ("controller", "joint_trajectory_controller",
+         "the controller spawned active (the other one is loaded inactive)", list(CONTROLLERS)),
+        ("ros2_control", "true", "start ros2_control_node, the spawners and robot_state_publisher "
+         "(false: only the simulator, remapped, for a ros2_control setup of your own)", list(BOOLS)),
+        ("rviz", "false", "start rviz2 (needs an apt install of RViz)", list(BOOLS)),
+    ]
+
+
+def _refuse(name, value, rule):
+    raise ValueError(f"launch argument '{name}' {rule} (got '{value}')")
+
+
+def _bool(name, value):
+    if value.lower() not in BOOLS:
+        _refuse(name, value, "must be true or false")
+    return value.lower() == "true"
+
+
+def _simulator_values(config):
+    """The simulator's parameter values from the file ``config``, as a node named ``simulator``
+    in the root namespace reads them (sections ``/**``, then ``/**/simulator``, then its
+    own name), over the declared defaults."""
+    import yaml
+
+    from twor_sim.ros.simulator_params import SPECS
+
+    with open(config) as f:
+        sections = yaml.safe_load(f) or {}
+    values = {spec.name: spec.default for spec in SPECS}
+    for key in ("/**", "/**/simulator", "simulator", "/simulator"):
+        values.update((sections.get(key) or {}).get("ros__parameters") or {})
+    return values
+
+
+def description(config):
+    """The URDF with the ``<ros2_control>`` block for the simulator configured by ``config``."""
+    from twor_sim.model.urdf import arm_urdf
+    from twor_sim.ros.simulator_params import build_config
+
+    try:
+        cfg = build_config(_simulator_values(config))
+    except ValueError as e:
+        _refuse("config", config, f"must configure a valid simulator: {e}")
+    sim = cfg.sim
+    return arm_urdf(sim.params, cfg.joint_names, effort_limits=sim.effort_limits,
+                    position_limits=getattr(sim, "position_limits", None), ros2_control=True,
+                    topics=(SIMULATOR_REMAPS["joint_commands"], SIMULATOR_REMAPS["joint_states"]))
+
+
+def node_actions(values):
+    """The Node actions for the launch arguments' ``values`` (a dict of strings); a bad
+    value raises ValueError with a sentence naming the argument."""
+    for name in ("config", "controllers"):
+        if not os.path.isfile(values[name]):
+            _refuse(name, values[name], "must name an existing parameter file")
+    controller = values["controller"]
+    if controller not in CONTROLLERS:
+        _refuse("controller", controller, "must be one of " + ", ".join(CONTROLLERS))
+    ros2_control = _bool("ros2_control", values["ros2_control"])
+    rviz = _bool("rviz", values["rviz"])
+
+    actions = [Node(package="twor_sim", executable="simulator_node", name="simulator",
+                    parameters=[values["config"]], remappings=list(SIMULATOR_REMAPS.items()),
+                    output="screen")]
+    if ros2_control:
+        urdf = description(values["config"])
+        actions += [
+            Node(package="robot_state_publisher", executable="robot_state_publisher",
+                 parameters=[{"robot_description": urdf}], output="screen"),
+            Node(package="controller_manager", executable="ros2_control_node",
+                 parameters=[values["controllers"]],
+                 remappings=[("~/robot_description", "/robot_description")], output="screen"),
+        ]
+        for name, extra in (("joint_state_broadcaster", []), (controller, []),
+                            (CONTROLLERS[controller], ["--inactive"])):
+            actions.append(Node(package="controller_manager", executable="spawner",
+                                arguments=[name, "--controller-manager", CONTROLLER_MANAGER, *extra],
+                                output="screen"))
+    if rviz:
+        actions.append(Node(package="rviz2", executable="rviz2", output="screen"))
+    return actions
+
+
+def _launch_nodes(context):
+    names = [name for name, *_ in _arguments("")]
+    return node_actions({name: LaunchConfiguration(name).perform(context) for name in names})
+
+
+def generate_launch_description():
+    share = get_package_share_directory("twor_sim")
+    declared = []
+    for name, default, text, choices in _arguments(share):
+        kwargs = {"choices": choices} if choices else {}
+        declared.append(DeclareLaunchArgument(name, default_value=default, description=text, **kwargs))
+    return LaunchDescription([*declared, OpaqueFunction(function=_launch_nodes)])

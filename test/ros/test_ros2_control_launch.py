@@ -1,0 +1,183 @@
+"""launch/twor_sim_ros2_control.launch.py: the simulator remapped to the topics of the URDF's
+<ros2_control> block, and the ros2_control pieces around it.
+
+As in test_launch.py, ROS ``launch`` / ``launch_ros`` are not on PyPI, so the file is loaded
+with stand-ins that record what it builds, and its OpaqueFunction is run on the arguments'
+values. The simulator's remappings are then applied to a real SimulatorNode (the command
+line launch_ros would build), whose topics must be the block's.
+"""
+
+import importlib.util
+import sys
+import types
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from conftest import REPO
+
+LAUNCH_FILE = REPO / "launch/twor_sim_ros2_control.launch.py"
+CONFIG = str(REPO / "config/twor_sim.yaml")
+CONTROLLERS = str(REPO / "config/ros2_controllers.yaml")
+
+
+class _Recorded:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+class _LaunchConfiguration:
+    def __init__(self, name):
+        self.name = name
+
+    def perform(self, context):
+        return context[self.name]
+
+
+@pytest.fixture
+def described(monkeypatch):
+    """(declared arguments by name, ``nodes(**values)``), as in test_launch.py."""
+    mods = {name: types.ModuleType(name) for name in
+            ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions",
+             "ament_index_python", "ament_index_python.packages")}
+    mods["launch"].LaunchDescription = type("LaunchDescription", (_Recorded,), {})
+    mods["launch.actions"].DeclareLaunchArgument = type("DeclareLaunchArgument", (_Recorded,), {})
+    mods["launch.actions"].OpaqueFunction = type("OpaqueFunction", (_Recorded,), {})
+    mods["launch.substitutions"].LaunchConfiguration = _LaunchConfiguration
+    mods["launch_ros.actions"].Node = type("Node", (_Recorded,), {})
+    mods["ament_index_python.packages"].get_package_share_directory = \
+        lambda pkg: str(REPO) if pkg == "twor_sim" else pytest.fail(f"asked for package {pkg}")
+    for name, mod in mods.items():
+        monkeypatch.setitem(sys.modules, name, mod)
+    spec = importlib.util.spec_from_file_location("twor_sim_ros2_control_launch_under_test", LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    (entities,) = module.generate_launch_description().args
+    declared = {e.args[0]: e.kwargs for e in entities if type(e).__name__ == "DeclareLaunchArgument"}
+    (opaque,) = [e for e in entities if type(e).__name__ == "OpaqueFunction"]
+    assert entities[-1] is opaque
+
+    def nodes(**values):
+        assert not set(values) - set(declared)
+        context = {name: kw["default_value"] for name, kw in declared.items()} | values
+        return [n.kwargs for n in opaque.kwargs["function"](context)]
+
+    return declared, nodes
+
+
+def _block(urdf: str) -> dict:
+    (b,) = ET.fromstring(urdf.encode()).findall("ros2_control")
+    return {p.get("name"): p.text.strip() for p in b.find("hardware").findall("param")}, \
+        [j.get("name") for j in b.findall("joint")]
+
+
+def test_every_argument_is_declared_with_a_description(described):
+    declared, _ = described
+    assert set(declared) == {"config", "controllers", "controller", "ros2_control", "rviz"}
+    assert declared["config"]["default_value"] == CONFIG
+    assert declared["controllers"]["default_value"] == CONTROLLERS  # installed by setup.py's config glob
+    for name, kw in declared.items():
+        assert len(kw["description"]) > 20, name
+        if "choices" in kw:
+            assert kw["default_value"] in kw["choices"], name
+
+
+def test_defaults_start_the_simulator_remapped_to_the_blocks_topics_and_ros2_control(described):
+    _, nodes = described
+    got = nodes()
+    assert [(n["package"], n["executable"]) for n in got] == [
+        ("twor_sim", "simulator_node"), ("robot_state_publisher", "robot_state_publisher"),
+        ("controller_manager", "ros2_control_node"), ("controller_manager", "spawner"),
+        ("controller_manager", "spawner"), ("controller_manager", "spawner")]
+    sim, rsp, cm, *spawners = got
+    assert sim["name"] == "simulator" and sim["parameters"] == [CONFIG]
+    remaps = dict(sim["remappings"])
+    urdf = rsp["parameters"][0]["robot_description"]
+    params, joints = _block(urdf)
+    # What the topic hardware interface sends and reads is what the simulator takes and publishes.
+    assert remaps["joint_commands"] == params["joint_commands_topic"]
+    assert remaps["joint_states"] == params["joint_states_topic"]
+    # /joint_states (the broadcaster's) and /robot_description (robot_state_publisher's) stay free.
+    assert "/joint_states" not in remaps.values() and remaps["robot_description"] != "/robot_description"
+    assert joints == ["joint1", "joint2"]  # the file's joint_names
+    assert cm["parameters"] == [CONTROLLERS]
+    assert ("~/robot_description", "/robot_description") in cm["remappings"]
+    assert [s["arguments"] for s in spawners] == [
+        ["joint_state_broadcaster", "--controller-manager", "/controller_manager"],
+        ["joint_trajectory_controller", "--controller-manager", "/controller_manager"],
+        ["effort_controller", "--controller-manager", "/controller_manager", "--inactive"]]
+
+
+def test_the_urdf_is_the_configured_arm(described, tmp_path):
+    """The URDF is made from the same file's values as the simulator's (robot under /**,
+    the simulator's own section after it)."""
+    _, nodes = described
+    mine = tmp_path / "arm.yaml"
+    mine.write_text("/**:\n  ros__parameters:\n    lengths: [0.7, 0.4]\n    joint_names: [shoulder, elbow]\n"
+                    "/**/simulator:\n  ros__parameters:\n    effort_limits: [12.0, 6.0]\n")
+    got = nodes(config=str(mine))
+    assert got[0]["parameters"] == [str(mine)]
+    urdf = got[1]["parameters"][0]["robot_description"]
+    from twor_sim.model.dynamics import ArmParams
+    from twor_sim.model.urdf import arm_urdf
+
+    assert urdf == arm_urdf(ArmParams(1.0, 1.0, 0.7, 0.4), ("shoulder", "elbow"), effort_limits=(12.0, 6.0),
+                            ros2_control=True)
+    assert _block(urdf)[1] == ["shoulder", "elbow"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    lengths: [0.7, -0.4]\n")
+    with pytest.raises(ValueError, match="'config' must configure a valid simulator.*lengths"):
+        nodes(config=str(bad))
+
+
+def test_ros2_control_false_starts_only_the_simulator_and_rviz_true_adds_rviz(described):
+    _, nodes = described
+    alone = nodes(ros2_control="false")
+    assert [n["executable"] for n in alone] == ["simulator_node"]
+    assert dict(alone[0]["remappings"])["joint_commands"] == "/twor_sim/joint_commands"
+    assert [n["executable"] for n in nodes(rviz="true")][-1] == "rviz2"
+
+
+def test_controller_argument_picks_the_active_controller(described):
+    _, nodes = described
+    spawners = [n["arguments"] for n in nodes(controller="effort_controller") if n["executable"] == "spawner"]
+    assert spawners[1][0] == "effort_controller" and "--inactive" not in spawners[1]
+    assert spawners[2][0] == "joint_trajectory_controller" and spawners[2][-1] == "--inactive"
+
+
+@pytest.mark.parametrize("name, value, words", [
+    ("controller", "pid", "must be one of"), ("ros2_control", "yes", "must be true or false"),
+    ("rviz", "1", "must be true or false"), ("controllers", "/no/such.yaml", "must name an existing"),
+    ("config", "/no/such.yaml", "must name an existing"),
+])
+def test_bad_arguments_are_refused_naming_them(described, name, value, words):
+    _, nodes = described
+    with pytest.raises(ValueError, match=f"launch argument '{name}' {words}"):
+        nodes(**{name: value})
+
+
+def test_the_remapped_simulator_uses_the_blocks_topics(described):
+    """The remappings handed to a real simulator (as launch_ros passes them: -r from:=to)."""
+    rclpy = pytest.importorskip("rclpy")
+    from twor_sim.ros.simulator_node import SimulatorNode
+
+    _, nodes = described
+    sim_kw, rsp_kw = nodes()[:2]
+    params, _ = _block(rsp_kw["parameters"][0]["robot_description"])
+    args = ["--ros-args", "-r", "__node:=simulator"]
+    for a, b in sim_kw["remappings"]:
+        args += ["-r", f"{a}:={b}"]
+    ctx = rclpy.Context()
+    rclpy.init(args=args, context=ctx)
+    try:
+        sim = SimulatorNode(context=ctx, autostart=False)
+        try:
+            subs = {t for t, _ in sim.get_subscriber_names_and_types_by_node("simulator", "/")}
+            pubs = {t for t, _ in sim.get_publisher_names_and_types_by_node("simulator", "/")}
+        finally:
+            sim.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert params["joint_commands_topic"] in subs and "/effort_commands" in subs
+    assert params["joint_states_topic"] in pubs and "/twor_sim/robot_description" in pubs
+    assert "/joint_states" not in pubs and "/robot_description" not in pubs
