@@ -24,13 +24,17 @@ from __future__ import annotations
 
 from .model.dynamics import ArmParams
 
-__all__ = ["RELEASE_POSE", "DEFAULT_ARM", "DEFAULT_JOINT_NAMES", "VIEWER_PORT"]
+__all__ = ["RELEASE_POSE", "DEFAULT_ARM", "DEFAULT_JOINT_NAMES", "DEFAULT_EFFORT_LIMITS", "VIEWER_PORT"]
 
 #: The arm unless configured: m1 = m2 = 1 kg, L1 = L2 = 1 m, ArmParams' gravity (9.81 m/s²).
 DEFAULT_ARM: ArmParams = ArmParams(1.0, 1.0, 1.0, 1.0)
 
 #: The joints' names: ``joint_names`` of every node, and the URDF's, unless configured.
 DEFAULT_JOINT_NAMES: tuple[str, str] = ("joint1", "joint2")
+
+#: ±N·m the applied torque is clamped to (the simulator's and computed torque's ``effort_limits``,
+#: the URDF's ``<limit effort>``), unless configured.
+DEFAULT_EFFORT_LIMITS: tuple[float, float] = (100.0, 100.0)
 
 #: θ1, θ2 (rad) of the demonstrations' release, at rest.
 RELEASE_POSE: tuple[float, float] = (0.3, -0.5)

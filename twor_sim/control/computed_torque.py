@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from ..defaults import DEFAULT_JOINT_NAMES
+from ..defaults import DEFAULT_EFFORT_LIMITS, DEFAULT_JOINT_NAMES
 from ..model.dynamics import ArmParams, make_manipulator
 from ..validation import InvalidValue, joint_name_pair, real_pair
 from .joints import Rejected
@@ -49,7 +49,7 @@ class ComputedTorqueConfig:
     kp: Pair = (100.0, 100.0)
     kd: Pair = (20.0, 20.0)
     ki: Pair = (0.0, 0.0)
-    effort_limits: Pair = (100.0, 100.0)
+    effort_limits: Pair = DEFAULT_EFFORT_LIMITS
     manipulator: Callable = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..defaults import DEFAULT_ARM
+from ..defaults import DEFAULT_ARM, DEFAULT_EFFORT_LIMITS
 from ..model.dynamics import ArmParams
 from ..model.integrators import INTEGRATORS
 from ..model.stability import check_conditioning, check_step
@@ -42,7 +42,7 @@ class SimConfig:
     initial_positions: tuple[float, float] = (0.0, 0.0)
     initial_velocities: tuple[float, float] = (0.0, 0.0)
     damping: tuple[float, float] = (0.0, 0.0)
-    effort_limits: tuple[float, float] = (100.0, 100.0)
+    effort_limits: tuple[float, float] = DEFAULT_EFFORT_LIMITS
     command_timeout: float = 0.5
     wait_for_command: bool = False
 
