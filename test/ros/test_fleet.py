@@ -43,11 +43,16 @@ def test_demo_arms_runs_every_arm_held_in_its_own_namespace(ros_context, executo
                                      lambda m, k=k: got[k].append(m), 10)
         node.create_subscription(JointState, "/joint_states", lambda m: pytest.fail("an arm in /"), 10)
 
-        def every_arm_ran_a_second():
+        def every_arm_ran_a_second_under_its_controller():
+            # From the first sample with a torque applied: before it the simulator holds the arm
+            # (wait_for_command) while the process is still building its nodes (the viewer's
+            # server takes a while on a loaded machine).
             assert proc.poll() is None, proc.communicate()[1][-2000:]
-            return all(len(v) >= 2 and _t(v[-1]) - _t(v[0]) >= 1.0 for v in got.values())
+            driven = [[m for m in v if any(m.effort)] for v in got.values()]
+            return all(len(v) >= 2 and _t(v[-1]) - _t(v[0]) >= 1.0 for v in driven)
 
-        spin_until(executor, every_arm_ran_a_second, 60.0, "1 s of joint_states from every arm")
+        spin_until(executor, every_arm_ran_a_second_under_its_controller, 60.0,
+                   "1 s of joint_states from every arm, driven by its controller")
         for k, msgs in got.items():
             last = msgs[-1]
             # Held: G(θ) of the controller's kernel against the simulator's fused one differ by
