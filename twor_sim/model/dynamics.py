@@ -82,10 +82,11 @@ class Backend(NamedTuple):
     cos: Callable
     sin: Callable
     amax: Callable  # largest absolute value, as a float
+    tanh: Callable = math.tanh  # (the joints' friction, model.joints)
 
 
 SCALAR = Backend(math.cos, math.sin, abs)
-ARRAY = Backend(np.cos, np.sin, lambda x: float(np.max(np.abs(x))))
+ARRAY = Backend(np.cos, np.sin, lambda x: float(np.max(np.abs(x))), np.tanh)
 
 
 class Coefficients(NamedTuple):

@@ -1,8 +1,10 @@
 """Fixed-step integrators over the closed-form dynamics.
 
 A *stepper* advances the state (θ1, θ2, θ̇1, θ̇2) by one step of length ``dt`` under a
-torque (τ1, τ2) held constant over the step (zero-order hold), with optional viscous
-joint damping τ_d = −b θ̇ added to it:
+torque (τ1, τ2) held constant over the step (zero-order hold), with the joints' own torque
+added to it at every stage: viscous damping −b θ̇ and, with a
+:class:`~twor_sim.model.joints.JointLoads`, Coulomb friction and joint stops
+(:mod:`twor_sim.model.joints`):
 
     step(q1, q2, dq1, dq2, tau1, tau2) -> (q1, q2, dq1, dq2)
 
@@ -33,10 +35,12 @@ Schemes (names are the values of the simulator's ``integrator`` parameter):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
-from ..validation import one_of, real_number, real_pair
+from ..validation import InvalidValue, one_of, real_number, real_pair
 from .dynamics import SCALAR, ArmParams, Backend, make_accel, make_canonical
+from .joints import JointLoads, make_joint_torque
 
 __all__ = ["INTEGRATORS", "make_stepper"]
 
@@ -71,11 +75,102 @@ def _rk4(params: ArmParams, dt: float, damping: tuple[float, float], backend: Ba
     return step
 
 
+def _rk4_loaded(params: ArmParams, dt: float, loads: JointLoads, backend: Backend) -> Stepper:
+    """RK4 with friction and stops, the joint torque evaluated at every stage's state. On
+    floats it is fused into each stage by hand (a stop's spring-damper is called only when
+    a joint is past it); on arrays it goes through
+    :func:`~twor_sim.model.joints.make_joint_torque`."""
+    if backend is not SCALAR:
+        return _rk4_loaded_arrays(params, dt, loads, backend)
+    accel = make_accel(params, backend)
+    h, h2, h6 = dt, 0.5 * dt, dt / 6.0
+    b1, b2 = loads.damping
+    f1, f2 = loads.coulomb_friction
+    ivs = 1.0 / loads.friction_velocity
+    lo1, hi1, lo2, hi2 = loads.position_limits
+    stop = make_joint_torque(JointLoads(position_limits=loads.position_limits,
+                                        limit_stiffness=loads.limit_stiffness,
+                                        limit_damping=loads.limit_damping), backend)
+    tanh = math.tanh
+
+    def step(q1, q2, dq1, dq2, tau1, tau2):
+        # As _rk4. Each stage: u = τ − b v − Fc tanh(v / v_s) (+ the stop's torque), then θ̈.
+        u1 = tau1 - b1 * dq1 - f1 * tanh(dq1 * ivs)
+        u2 = tau2 - b2 * dq2 - f2 * tanh(dq2 * ivs)
+        if not (lo1 <= q1 <= hi1 and lo2 <= q2 <= hi2):
+            s1, s2 = stop(q1, q2, dq1, dq2)
+            u1, u2 = u1 + s1, u2 + s2
+        a1, a2 = accel(q1, q2, dq1, dq2, u1, u2)
+
+        w1, w2 = dq1 + h2 * a1, dq2 + h2 * a2
+        r1, r2 = q1 + h2 * dq1, q2 + h2 * dq2
+        u1 = tau1 - b1 * w1 - f1 * tanh(w1 * ivs)
+        u2 = tau2 - b2 * w2 - f2 * tanh(w2 * ivs)
+        if not (lo1 <= r1 <= hi1 and lo2 <= r2 <= hi2):
+            s1, s2 = stop(r1, r2, w1, w2)
+            u1, u2 = u1 + s1, u2 + s2
+        c1, c2 = accel(r1, r2, w1, w2, u1, u2)
+
+        x1, x2 = dq1 + h2 * c1, dq2 + h2 * c2
+        r1, r2 = q1 + h2 * w1, q2 + h2 * w2
+        u1 = tau1 - b1 * x1 - f1 * tanh(x1 * ivs)
+        u2 = tau2 - b2 * x2 - f2 * tanh(x2 * ivs)
+        if not (lo1 <= r1 <= hi1 and lo2 <= r2 <= hi2):
+            s1, s2 = stop(r1, r2, x1, x2)
+            u1, u2 = u1 + s1, u2 + s2
+        e1, e2 = accel(r1, r2, x1, x2, u1, u2)
+
+        y1, y2 = dq1 + h * e1, dq2 + h * e2
+        r1, r2 = q1 + h * x1, q2 + h * x2
+        u1 = tau1 - b1 * y1 - f1 * tanh(y1 * ivs)
+        u2 = tau2 - b2 * y2 - f2 * tanh(y2 * ivs)
+        if not (lo1 <= r1 <= hi1 and lo2 <= r2 <= hi2):
+            s1, s2 = stop(r1, r2, y1, y2)
+            u1, u2 = u1 + s1, u2 + s2
+        g1, g2 = accel(r1, r2, y1, y2, u1, u2)
+        return (
+            q1 + h6 * (dq1 + 2.0 * (w1 + x1) + y1),
+            q2 + h6 * (dq2 + 2.0 * (w2 + x2) + y2),
+            dq1 + h6 * (a1 + 2.0 * (c1 + e1) + g1),
+            dq2 + h6 * (a2 + 2.0 * (c2 + e2) + g2),
+        )
+
+    return step
+
+
+def _rk4_loaded_arrays(params: ArmParams, dt: float, loads: JointLoads, backend: Backend) -> Stepper:
+    accel = make_accel(params, backend)
+    joint = make_joint_torque(loads, backend)
+    h, h2, h6 = dt, 0.5 * dt, dt / 6.0
+
+    def stage(q1, q2, v1, v2, tau1, tau2):
+        j1, j2 = joint(q1, q2, v1, v2)
+        return accel(q1, q2, v1, v2, tau1 + j1, tau2 + j2)
+
+    def step(q1, q2, dq1, dq2, tau1, tau2):
+        a1, a2 = stage(q1, q2, dq1, dq2, tau1, tau2)
+        w1, w2 = dq1 + h2 * a1, dq2 + h2 * a2
+        c1, c2 = stage(q1 + h2 * dq1, q2 + h2 * dq2, w1, w2, tau1, tau2)
+        x1, x2 = dq1 + h2 * c1, dq2 + h2 * c2
+        e1, e2 = stage(q1 + h2 * w1, q2 + h2 * w2, x1, x2, tau1, tau2)
+        y1, y2 = dq1 + h * e1, dq2 + h * e2
+        g1, g2 = stage(q1 + h * x1, q2 + h * x2, y1, y2, tau1, tau2)
+        return (
+            q1 + h6 * (dq1 + 2.0 * (w1 + x1) + y1),
+            q2 + h6 * (dq2 + 2.0 * (w2 + x2) + y2),
+            dq1 + h6 * (a1 + 2.0 * (c1 + e1) + g1),
+            dq2 + h6 * (a2 + 2.0 * (c2 + e2) + g2),
+        )
+
+    return step
+
+
 def _symplectic_euler(params: ArmParams, dt: float, damping: tuple[float, float],
-                      backend: Backend) -> Stepper:
+                      backend: Backend, loads: JointLoads | None = None) -> Stepper:
     mass, force = make_canonical(params, backend)
     b1, b2 = damping
     amax = backend.amax
+    joint = None if loads is None else make_joint_torque(loads, backend)  # (it carries the damping)
 
     def step(q1, q2, dq1, dq2, tau1, tau2):
         m11, m12, m22 = mass(q2)
@@ -85,8 +180,13 @@ def _symplectic_euler(params: ArmParams, dt: float, damping: tuple[float, float]
         w1, w2 = dq1, dq2  # ... and the implicit stage's velocity w, from θ̇
         for _ in range(_FIXED_POINT_MAX_ITER):
             f1, f2 = force(q1, q2, w1, w2)
-            p1_next = p1 + dt * (tau1 - b1 * w1 + f1)
-            p2_next = p2 + dt * (tau2 - b2 * w2 + f2)
+            if joint is None:
+                p1_next = p1 + dt * (tau1 - b1 * w1 + f1)
+                p2_next = p2 + dt * (tau2 - b2 * w2 + f2)
+            else:  # friction and stops at (θ, w), as the damping
+                j1, j2 = joint(q1, q2, w1, w2)
+                p1_next = p1 + dt * (tau1 + j1 + f1)
+                p2_next = p2 + dt * (tau2 + j2 + f2)
             n1 = (m22 * p1_next - m12 * p2_next) / det
             n2 = (m11 * p2_next - m12 * p1_next) / det
             done = amax(n1 - w1) + amax(n2 - w2) <= _FIXED_POINT_TOL * (1.0 + amax(n1) + amax(n2))
@@ -111,10 +211,15 @@ def make_stepper(
     dt: float,
     damping: Sequence[float] = (0.0, 0.0),
     backend: Backend = SCALAR,
+    joints: JointLoads | None = None,
 ) -> Stepper:
     """A one-step function of scheme ``name`` (see :data:`INTEGRATORS`) for step ``dt``
-    (s, finite and > 0) with viscous ``damping`` b1, b2 (N·m·s/rad, finite and >= 0).
+    (s, finite and > 0) with viscous ``damping`` b1, b2 (N·m·s/rad, finite and >= 0), or
+    with ``joints`` (a :class:`~twor_sim.model.joints.JointLoads`, which carries its own
+    damping, friction and stops; ``damping`` must then be left at 0).
     Bad arguments raise :class:`~twor_sim.validation.InvalidValue` naming them.
+    The ideal arm (no friction, no finite stop) takes the plain hot path whichever way
+    it is given.
 
     >>> step = make_stepper("rk4", ArmParams(1.0, 1.0, 1.0, 1.0, g=0.0), 0.001)
     >>> step(0.0, 0.0, 1.0, 0.0, 0.0, 0.0)[0]  # free spin, no gravity: θ1 += ω dt
@@ -127,4 +232,12 @@ def make_stepper(
     one_of("integrator", name, INTEGRATORS)
     dt = real_number("dt", dt, minimum=0.0, strict=True)
     damping = real_pair("damping", damping, nonnegative=True)
+    if joints is not None:
+        if damping != (0.0, 0.0):
+            raise InvalidValue("damping", "must be left at 0 when joints are given (they carry it)")
+        damping = joints.damping
+        if joints.has_friction or joints.has_limits:
+            if name == "rk4":
+                return _rk4_loaded(params, dt, joints, backend)
+            return _symplectic_euler(params, dt, damping, backend, joints)
     return INTEGRATORS[name](params, dt, damping, backend)
