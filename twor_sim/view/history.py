@@ -12,12 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import VIEWER_PORT
 from ..model.dynamics import ArmParams, energy
 from ..model.kinematics import TraceBuffer, forward_kinematics
 from ..validation import InvalidValue, real_number
 
 __all__ = ["ViewerConfig", "RunHistory", "camera_distance", "decimate", "status_line",
-           "simulator_status", "CAMERA_FOV", "FRAME_MARGIN"]
+           "find_simulator_status", "CAMERA_FOV", "FRAME_MARGIN"]
 
 CAMERA_FOV = math.radians(35.0)  # vertical field of view of the fixed face-on camera
 FRAME_MARGIN = 1.25  # the camera frames a square of half-side FRAME_MARGIN × reach
@@ -42,7 +43,7 @@ class ViewerConfig:
     params: ArmParams
     joint_names: tuple[str, str]
     host: str = "127.0.0.1"
-    port: int = 8080
+    port: int = VIEWER_PORT
     history: float = 10.0
     simulator_node_name: str = "simulator"
     controller_node_name: str = "gravity_compensation"
@@ -153,11 +154,11 @@ class RunHistory:
         return float((t[-1] - t[0]) / span) if span >= min_wall else None
 
 
-def simulator_status(statuses, simulator_name: str):
+def find_simulator_status(statuses, simulator_name: str):
     """From /diagnostics statuses ``(name, message, [(key, value), ...])``, the one of the
     simulator (its name is ``simulator_name`` or ends with ``/`` + its last part), else None.
 
-    >>> simulator_status([("other", "ok", []), ("/arm0/simulator", "paused", [])], "simulator")
+    >>> find_simulator_status([("other", "ok", []), ("/arm0/simulator", "paused", [])], "simulator")
     ('/arm0/simulator', 'paused', [])
     """
     short = simulator_name.rstrip("/").rsplit("/", 1)[-1]
