@@ -236,3 +236,31 @@ def test_bad_joint_parameters_are_refused_naming_them(field, kwargs):
 def test_damping_is_given_once():
     with pytest.raises(InvalidValue, match="damping"):
         make_stepper("rk4", UNIT, DT, (0.1, 0.0), joints=FRICTION)
+
+
+def test_fastest_rate_bounds_the_exact_linearisation_with_friction_and_stops():
+    """The eigenvalues of the Jacobian of ẋ = (θ̇, M⁻¹(τ_joint − h)) at rest, 1e-4 rad inside a
+    stop on both joints (finite differences of the reference ODE here), stay within
+    fastest_rate's bound, which grows with the stops' k, d and the friction's slope Fc / v_s."""
+    from twor_sim.model.stability import fastest_rate
+
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        p = ArmParams(*10.0 ** rng.uniform(-1, 0.5, 2), *10.0 ** rng.uniform(-1, 0.3, 2))
+        loads = JointLoads(damping=tuple(rng.uniform(0, 2, 2)), coulomb_friction=tuple(rng.uniform(0, 1, 2)),
+                           friction_velocity=float(rng.uniform(0.01, 0.1)),
+                           position_limits=(-1.0, 0.5, -1.0, 0.5),
+                           limit_stiffness=float(10 ** rng.uniform(2, 4)),
+                           limit_damping=float(rng.uniform(0, 50)))
+        accel, joint = closed_form_accel(*params_tuple(p)), joint_terms(loads)
+
+        def f(x, accel=accel, joint=joint):
+            j1, j2 = joint(*x)
+            return np.array([x[2], x[3], *accel(*x, j1, j2)])
+
+        x0, h = np.array([0.5001, 0.5001, 0.0, 0.0]), 1e-7
+        J = np.column_stack([(f(x0 + h * e) - f(x0 - h * e)) / (2 * h) for e in np.eye(4)])
+        fastest = float(np.max(np.abs(np.linalg.eigvals(J))))
+        bound = fastest_rate(p, joints=loads)
+        assert fastest <= bound
+        assert bound > fastest_rate(p, loads.damping)

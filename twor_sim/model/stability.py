@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 from ..validation import InvalidValue, shown_number, shown_pair
 from .dynamics import ArmParams
+from .joints import JointLoads
 
 __all__ = ["STIFFNESS_LIMIT", "MAX_CONDITION", "condition_bound", "fastest_rate", "check_conditioning",
            "check_step"]
@@ -48,10 +49,13 @@ def condition_bound(params: ArmParams) -> float:
     return trace * trace / det
 
 
-def fastest_rate(params: ArmParams, damping: Sequence[float] = (0.0, 0.0)) -> float:
+def fastest_rate(params: ArmParams, damping: Sequence[float] = (0.0, 0.0),
+                 joints: JointLoads | None = None) -> float:
     """An upper bound (1/s) on the fastest motion of the arm at rest, for any pose:
     ω + σ with ω the fastest small oscillation under gravity and σ the fastest decay by
     damping. A fixed-step scheme needs ``fastest_rate · dt`` well below 1 to be stable.
+    With ``joints`` (which then carry the damping), the stops' spring k adds to the
+    stiffness and their damping d, with the friction's slope Fc / v_s at rest, to the decay.
 
     With μ a lower bound of the smallest eigenvalue of M(θ) (det M / tr M, over θ2),
     K = ∂G/∂θ and B = diag(damping):
@@ -61,6 +65,10 @@ def fastest_rate(params: ArmParams, damping: Sequence[float] = (0.0, 0.0)) -> fl
         a = (m1 + m2) L1,  b = m2 L2
         σ ≤ ‖M⁻¹ B‖ ≤ max(b1, b2) / μ
 
+    and with joints, k and d counted only when some stop is finite:
+
+        ω² ≤ (‖K‖_F + k) / μ,   σ ≤ maxᵢ(bᵢ + Fcᵢ / v_s + d) / μ
+
     >>> round(fastest_rate(ArmParams(1.0, 1.0, 1.0, 1.0)), 2)  # the default arm (exact ω: 5.79)
     14.28
     """
@@ -68,8 +76,14 @@ def fastest_rate(params: ArmParams, damping: Sequence[float] = (0.0, 0.0)) -> fl
     det, trace = _mass_bounds(params)
     mu = det / trace
     a, b = (m1 + m2) * l1 * g, m2 * l2 * g
-    omega = math.sqrt(math.sqrt((a + b) ** 2 + 3.0 * b * b) / mu)
-    return omega + max(float(damping[0]), float(damping[1])) / mu
+    stiffness = math.sqrt((a + b) ** 2 + 3.0 * b * b)
+    decay = [float(damping[0]), float(damping[1])]
+    if joints is not None:
+        stop = joints.has_limits
+        stiffness += joints.limit_stiffness if stop else 0.0
+        decay = [joints.damping[i] + joints.coulomb_friction[i] / joints.friction_velocity
+                 + (joints.limit_damping if stop else 0.0) for i in range(2)]
+    return math.sqrt(stiffness / mu) + max(decay) / mu
 
 
 def check_conditioning(params: ArmParams) -> None:
@@ -94,7 +108,8 @@ lengths [1, 1] make the mass matrix numerically singular (condition number up to
         f"{MAX_CONDITION:g})"))
 
 
-def check_step(params: ArmParams, damping: Sequence[float], physics_rate: float) -> None:
+def check_step(params: ArmParams, damping: Sequence[float], physics_rate: float,
+               joints: JointLoads | None = None) -> None:
     """Raise :class:`~twor_sim.validation.InvalidValue` naming ``physics_rate`` when steps
     of 1 / ``physics_rate`` are too long for the arm (``fastest_rate · dt`` above
     :data:`STIFFNESS_LIMIT`; an overflow to inf or nan fails too).
@@ -106,12 +121,22 @@ def check_step(params: ArmParams, damping: Sequence[float], physics_rate: float)
 [1, 1], gravity 9.81 and damping [0, 0] (got 10): steps of 1/physics_rate would make the integration \
 unstable; raise physics_rate, or use larger masses or lengths, less gravity or damping
     """
-    rate = fastest_rate(params, damping)
+    rate = fastest_rate(params, damping, joints)
     if rate / physics_rate <= STIFFNESS_LIMIT:
         return
     pair, num = shown_pair, shown_number
+    if joints is None or not (joints.has_friction or joints.has_limits):
+        raise InvalidValue("physics_rate", (
+            f"must be at least {num(rate / STIFFNESS_LIMIT)} for masses {pair(params.m1, params.m2)}, "
+            f"lengths {pair(params.l1, params.l2)}, gravity {num(params.g)} and damping {pair(*damping)} "
+            f"(got {num(physics_rate)}): steps of 1/physics_rate would make the integration unstable; raise "
+            "physics_rate, or use larger masses or lengths, less gravity or damping"))
+    j = joints
+    stops = (f", position_limits with limit_stiffness {num(j.limit_stiffness)} and limit_damping "
+             f"{num(j.limit_damping)}" if j.has_limits else "")
     raise InvalidValue("physics_rate", (
         f"must be at least {num(rate / STIFFNESS_LIMIT)} for masses {pair(params.m1, params.m2)}, "
-        f"lengths {pair(params.l1, params.l2)}, gravity {num(params.g)} and damping {pair(*damping)} "
-        f"(got {num(physics_rate)}): steps of 1/physics_rate would make the integration unstable; raise "
-        "physics_rate, or use larger masses or lengths, less gravity or damping"))
+        f"lengths {pair(params.l1, params.l2)}, gravity {num(params.g)}, damping {pair(*j.damping)}, "
+        f"coulomb_friction {pair(*j.coulomb_friction)} with friction_velocity {num(j.friction_velocity)}"
+        f"{stops} (got {num(physics_rate)}): steps of 1/physics_rate would make the integration unstable; "
+        "raise physics_rate or friction_velocity, or use less friction, softer or less damped stops"))

@@ -20,6 +20,16 @@ Commands:
   deterministic in tests.
 * ``wait_for_command``: until the first valid command (after start or :meth:`reset`)
   the arm is held still ("brakes on"): θ stays, θ̇ = 0, applied torque 0, time runs.
+* ``command_delay`` d (sample periods): a command taken at sample boundary k takes effect
+  at boundary k + d (:mod:`twor_sim.sim.delay`); until the first comes due after start or
+  :meth:`reset` the arm gets what it gets with no command. ``command_timeout`` counts from
+  when a command takes effect. Sample boundaries are those of :attr:`Simulator.schedule`
+  (every step when none is set).
+
+Imperfections (docs/interface.md): Coulomb friction and joint stops are terms of the ODE
+(:mod:`twor_sim.model.joints`, :attr:`SimConfig.joints`); the encoders' noise and resolution
+are :attr:`SimConfig.sensors`, applied by the publisher of the samples
+(:mod:`twor_sim.sim.sensors`).
 
 Finite or nothing:
 
@@ -42,8 +52,11 @@ from fractions import Fraction
 
 from ..model.dynamics import ArmParams, energy
 from ..model.integrators import INTEGRATORS, make_stepper
+from ..model.joints import JointLoads, friction_torque, limit_torque
 from ..model.stability import check_conditioning, check_step
 from ..validation import InvalidValue, real_number, real_pair, shown_number, shown_pair, torque_pair
+from .delay import DelayLine, due_step
+from .sensors import SensorConfig
 
 __all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED"]
 
@@ -90,6 +103,16 @@ class SimConfig:
     effort_limits: tuple[float, float] = (100.0, 100.0)
     command_timeout: float = 0.5
     wait_for_command: bool = False
+    coulomb_friction: tuple[float, float] = (0.0, 0.0)
+    friction_velocity: float = 0.01
+    position_limits: tuple[float, float, float, float] = (-math.inf, math.inf, -math.inf, math.inf)
+    limit_stiffness: float = 10000.0
+    limit_damping: float = 50.0
+    position_noise: tuple[float, float] = (0.0, 0.0)
+    velocity_noise: tuple[float, float] = (0.0, 0.0)
+    encoder_resolution: tuple[float, float] = (0.0, 0.0)
+    noise_seed: int = 0
+    command_delay: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, ArmParams):
@@ -113,11 +136,39 @@ class SimConfig:
             if abs(v) > MAX_SPEED:
                 raise InvalidValue("initial_velocities", f"must be at most {MAX_SPEED:g} rad/s in magnitude "
                                                          f"(got {list(self.initial_velocities)})")
-        check_step(self.params, self.damping, self.physics_rate)
+        joints = JointLoads(self.damping, self.coulomb_friction, self.friction_velocity, self.position_limits,
+                            self.limit_stiffness, self.limit_damping)
+        for name in ("friction_velocity", "position_limits", "limit_stiffness", "limit_damping"):
+            object.__setattr__(self, name, getattr(joints, name))
+        object.__setattr__(self, "coulomb_friction", joints.coulomb_friction)
+        if not joints.inside(*self.initial_positions):
+            raise InvalidValue("initial_positions", (
+                f"must lie within position_limits {[shown_number(x) for x in self.position_limits]} "
+                f"(got {list(self.initial_positions)})"))
+        sensors = SensorConfig(self.position_noise, self.velocity_noise, self.encoder_resolution,
+                               self.noise_seed)
+        for name in ("position_noise", "velocity_noise", "encoder_resolution", "noise_seed"):
+            object.__setattr__(self, name, getattr(sensors, name))
+        d = self.command_delay
+        if isinstance(d, bool) or not isinstance(d, int) or d < 0:
+            raise InvalidValue("command_delay", f"must be a whole number of samples >= 0 (got {d!r})")
+        check_step(self.params, self.damping, self.physics_rate, joints)
+        object.__setattr__(self, "_joints", joints)
+        object.__setattr__(self, "_sensors", sensors)
 
     @property
     def dt(self) -> float:
         return 1.0 / self.physics_rate
+
+    @property
+    def joints(self) -> JointLoads:
+        """Damping, friction and stops: the joints' terms of the ODE."""
+        return self._joints
+
+    @property
+    def sensors(self) -> SensorConfig:
+        """Noise and resolution of the encoders (what the published samples carry)."""
+        return self._sensors
 
 
 class Simulator:
@@ -129,8 +180,10 @@ class Simulator:
     (1000000000, True)
     """
 
-    def __init__(self, config: SimConfig = SimConfig()) -> None:
+    def __init__(self, config: SimConfig = SimConfig(), schedule=None) -> None:
         self._config = config
+        self.schedule = schedule
+        self._delay = DelayLine()
         self._rate = Fraction(config.physics_rate)
         ns_per_step = Fraction(1_000_000_000) / self._rate  # exact
         self._ns_num, self._ns_den = ns_per_step.numerator, ns_per_step.denominator
@@ -169,7 +222,19 @@ class Simulator:
 
     @staticmethod
     def _make_stepper(c: SimConfig):
-        return make_stepper(c.integrator, c.params, c.dt, c.damping)
+        return make_stepper(c.integrator, c.params, c.dt, joints=c.joints)
+
+    @property
+    def schedule(self):
+        """The sample boundaries ``command_delay`` counts (an object with
+        ``next_publish_step(step)``, e.g. :class:`~twor_sim.sim.pacing.PublishSchedule`);
+        None: every step is one."""
+        return self._schedule
+
+    @schedule.setter
+    def schedule(self, schedule) -> None:
+        self._schedule = schedule
+        self._next_boundary = (lambda s: s + 1) if schedule is None else schedule.next_publish_step
 
     # ------------------------------------------------------------------------- state
     @property
@@ -224,6 +289,19 @@ class Simulator:
         """(T, V) of the current state."""
         return energy(self.positions, self.velocities, self._config.params)
 
+    def joint_torques(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """(the Coulomb friction torque, the stops' torque) on each joint in the current
+        state (N·m; not in ``JointState.effort``, which is the applied command)."""
+        joints = self._config.joints
+        friction = friction_torque(self.velocities, joints)
+        stops = limit_torque(self.positions, self.velocities, joints)
+        return (float(friction[0]), float(friction[1])), (float(stops[0]), float(stops[1]))
+
+    @property
+    def pending_commands(self) -> int:
+        """Commands taken but not yet in force (``command_delay``)."""
+        return len(self._delay)
+
     @property
     def command_status(self) -> str:
         return self._status
@@ -236,7 +314,8 @@ class Simulator:
 
     @property
     def last_command(self) -> tuple[float, float] | None:
-        """The last valid command as received (before clamping), None after reset."""
+        """The valid command in force (before clamping; with ``command_delay``, the last one
+        that came due), None after reset."""
         return self._command
 
     # ---------------------------------------------------------------------- commands
@@ -244,9 +323,15 @@ class Simulator:
         """Take a torque command [τ1, τ2] (N·m). Returns it as clamped for application.
 
         Raises :class:`CommandRejected` (and changes nothing) unless ``effort`` is exactly
-        two finite numbers.
+        two finite numbers. With ``command_delay`` d > 0 it joins the delay line and takes
+        effect d sample boundaries from now.
         """
         t1, t2 = torque_pair(effort, what="command", error=CommandRejected)
+        delay = self._config.command_delay
+        if delay:
+            self._delay.push(due_step(self._steps, delay, self._next_boundary), (t1, t2))
+            l1, l2 = self._config.effort_limits
+            return (min(max(t1, -l1), l1), min(max(t2, -l2), l2))
         self._command = (t1, t2)
         self._command_step = self._steps
         self._update_applied()
@@ -286,22 +371,31 @@ class Simulator:
         if self._fault is not None:
             raise StateDiverged(f"not stepping until reset: {self._fault}")
         before = (self._state, self._steps, self._last_applied, self._applied, self._status)
+        delayed = (self._command, self._command_step, self._delay.snapshot()) if len(self._delay) else None
         bad = self._run(n)
         if bad is not None:
             command, applied = self._command, self._applied
             self._state, self._steps, self._last_applied, self._applied, self._status = before
+            if delayed is not None:
+                self._command, self._command_step, queue = delayed
+                self._delay.restore(queue)
             self._fault = self._divergence(n, bad, command, applied)
             raise StateDiverged(self._fault)
 
     def _run(self, n: int) -> tuple | None:
         """Step ``n`` times; the state a chunk diverged to (not kept), or None."""
+        delay = self._delay
         while n > 0:
+            if delay:  # (empty at defaults: nothing more per chunk)
+                self._release_due()
             status = self._status
             if status == CommandStatus.ACTIVE and self._config.command_timeout > 0.0:
                 # Steps that can run before the command times out.
                 chunk = min(n, self._command_step + self._timeout_steps() - self._steps)
             else:
                 chunk = n
+            if delay:  # ... or before the next delayed command takes effect
+                chunk = min(chunk, delay.next_due - self._steps)
             if status == CommandStatus.HELD:
                 self._state = (self._state[0], self._state[1], 0.0, 0.0)
             else:
@@ -321,7 +415,17 @@ class Simulator:
             self._steps += chunk
             n -= chunk
             self._update_applied()
+        if delay:
+            self._release_due()
         return None
+
+    def _release_due(self) -> None:
+        """Put in force the delayed command due by now (if any); its timeout counts from
+        when it is due."""
+        due = self._delay.release(self._steps)
+        if due is not None:
+            self._command_step, self._command = due
+            self._update_applied()
 
     def _divergence(self, n: int, state: tuple, command, applied) -> str:
         """Why ``n`` steps from now diverged to ``state``: the command and parameters."""
@@ -348,4 +452,5 @@ class Simulator:
             self._state = (*c.initial_positions, 0.0, 0.0)
         self._command: tuple[float, float] | None = None
         self._command_step = self._steps
+        self._delay.clear()
         self._update_applied()

@@ -1,0 +1,97 @@
+"""What the encoders report: the true joint state plus seeded Gaussian noise, quantised.
+
+    position_i = q_r(θ_i + σp_i · n_pi),   velocity_i = θ̇_i + σv_i · n_vi,
+    q_r(x) = r · rint(x / r) when r > 0 (else x)
+
+The numbers come from ``numpy.random.default_rng(noise_seed)``, made anew at start-up, at
+every reset and at every change of ``noise_seed``: each *new* sample draws
+``standard_normal(4)`` → [n_p1, n_p2, n_v1, n_v2], if any σ or r is non-zero (nothing is
+drawn while all are zero). A republished copy of a sample repeats its values (the caller
+keeps them). docs/interface.md, "Imperfections". ROS-free, clock-free.
+
+>>> s = Sensors(SensorConfig(position_noise=(0.0, 0.0), encoder_resolution=(0.01, 0.0)))
+>>> s.measure((0.123, 0.5), (1.0, 2.0))
+((0.12, 0.5), (1.0, 2.0))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..validation import InvalidValue, real_pair
+
+__all__ = ["SensorConfig", "Sensors", "quantise"]
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The encoders' parameters (names are the simulator's), validated on construction."""
+
+    position_noise: tuple[float, float] = (0.0, 0.0)
+    velocity_noise: tuple[float, float] = (0.0, 0.0)
+    encoder_resolution: tuple[float, float] = (0.0, 0.0)
+    noise_seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("position_noise", "velocity_noise", "encoder_resolution"):
+            object.__setattr__(self, name, real_pair(name, getattr(self, name), nonnegative=True))
+        seed = self.noise_seed
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InvalidValue("noise_seed", f"must be an integer >= 0 (got {seed!r})")
+        object.__setattr__(self, "noise_seed", int(seed))
+
+    @property
+    def active(self) -> bool:
+        """Any noise or quantisation: the published state differs from the truth."""
+        return any(x != 0.0 for x in (*self.position_noise, *self.velocity_noise, *self.encoder_resolution))
+
+
+def quantise(x: float, r: float) -> float:
+    """q_r(x) = r · rint(x / r) for r > 0 (rint: to the nearest, ties to even), else x.
+
+    >>> quantise(0.0249, 0.01), quantise(0.025, 0.01) == 0.02, quantise(0.3, 0.0)
+    (0.02, True, 0.3)
+    """
+    return r * round(x / r) if r > 0.0 else x
+
+
+class Sensors:
+    """The encoders of one arm: :meth:`measure` a new sample, :meth:`reset` the sequence."""
+
+    def __init__(self, config: SensorConfig = SensorConfig()) -> None:
+        self._config = config
+        self.reset()
+
+    @property
+    def config(self) -> SensorConfig:
+        return self._config
+
+    @property
+    def active(self) -> bool:
+        return self._config.active
+
+    def reconfigure(self, config: SensorConfig) -> None:
+        """New parameters; the sequence restarts only if ``noise_seed`` changed."""
+        old, self._config = self._config, config
+        if config.noise_seed != old.noise_seed:
+            self.reset()
+
+    def reset(self) -> None:
+        """Restart the random sequence from ``noise_seed``."""
+        self._rng = np.random.default_rng(self._config.noise_seed)
+
+    def measure(self, positions, velocities) -> tuple[tuple[float, float], tuple[float, float]]:
+        """(published positions, published velocities) of a new sample of the true state;
+        the truth itself, drawing nothing, when no noise or resolution is set."""
+        c = self._config
+        if not c.active:
+            return (positions[0], positions[1]), (velocities[0], velocities[1])
+        n = self._rng.standard_normal(4)
+        (sp1, sp2), (sv1, sv2), (r1, r2) = c.position_noise, c.velocity_noise, c.encoder_resolution
+        n1, n2, n3, n4 = n.tolist()
+        return ((quantise(positions[0] + sp1 * n1, r1), quantise(positions[1] + sp2 * n2, r2)),
+                (velocities[0] + sv1 * n3, velocities[1] + sv2 * n4))
+
+
