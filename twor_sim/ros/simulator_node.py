@@ -33,6 +33,7 @@ from ..model.dynamics import ArmParams
 from ..sim.health import HealthMonitor, command_status_log, plan_warnings
 from ..sim.pacing import Hold, Plan
 from ..sim.physics_thread import PhysicsThread
+from ..sim.sensors import Sensors
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
 from ..stamps import ns_to_sec_nanosec
 from .diagnostics import diagnostic_array
@@ -67,7 +68,8 @@ class SimulatorNode(Node):
         cfg: NodeConfig = self._binding.config
         self._cfg = cfg
         self._lock = CountedLock()  # executor callbacks take it counted: fast mode lets them in
-        self._sim = Simulator(cfg.sim)
+        self._sim = Simulator(cfg.sim, schedule=cfg.timing.schedule)
+        self._sensors = Sensors(cfg.sim.sensors)  # what joint_states carries (noise, resolution)
         self._paused = False
         self._limit_step: int | None = None  # run_until: hold at this step
         self._schedule = cfg.timing.schedule
@@ -77,6 +79,7 @@ class SimulatorNode(Node):
 
         qos = qos or DEFAULT_QOS
         self._js_pub = self.create_publisher(JointState, "joint_states", qos)
+        self._true_pub = self.create_publisher(JointState, "~/true_joint_states", qos)  # with sensor noise
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         self._clock_pub = self.create_publisher(Clock, "/clock", qos) if cfg.publish_clock else None
         self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, qos)
@@ -86,6 +89,7 @@ class SimulatorNode(Node):
 
         self._msg = JointState()
         self._msg.name = list(cfg.joint_names)
+        self._true_msg: JointState | None = None  # the truth, while the sensors are imperfect
         self._clock_msg = Clock()
         self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
@@ -176,6 +180,7 @@ class SimulatorNode(Node):
         with self._lock.counted():
             was, now = self._held(), time.monotonic_ns()
             self._sim.reset()
+            self._sensors.reset()
             self._mode.reset(now)
             if was is not None and self._held() is None:  # it was the fault: running again
                 self._mode.resume(now, self._sim.steps)
@@ -203,10 +208,14 @@ class SimulatorNode(Node):
         """A run-time parameter change, already validated as a whole."""
         with self._lock.counted():
             self._sim.reconfigure(cfg.sim)
+            self._sensors.reconfigure(cfg.sim.sensors)
             if cfg.timing != self._cfg.timing:
                 self._schedule = cfg.timing.schedule
+                self._sim.schedule = self._schedule
                 self._mode.retime(cfg.timing)
             self._msg.name = list(cfg.joint_names)
+            if self._true_msg is not None:
+                self._true_msg.name = list(cfg.joint_names)
             self._cfg = cfg
         self._wake()
 
@@ -238,6 +247,8 @@ class SimulatorNode(Node):
     def _republish(self) -> None:
         """The last sample again, unchanged (lock held)."""
         self._js_pub.publish(self._msg)
+        if self._true_msg is not None:
+            self._true_pub.publish(self._true_msg)
         if self._clock_pub is not None:
             self._clock_pub.publish(self._clock_msg)
 
@@ -248,9 +259,17 @@ class SimulatorNode(Node):
         sec, nanosec = ns_to_sec_nanosec(ns)
         stamp = Time(sec=sec, nanosec=nanosec)  # 0.8 µs, not 5 µs via rclpy.time
         msg.header.stamp = stamp
-        msg.position = list(sim.positions)
-        msg.velocity = list(sim.velocities)
         msg.effort = list(sim.last_applied_effort)
+        if self._sensors.active:  # a new sample: new noise; ~/true_joint_states beside it
+            positions, velocities = self._sensors.measure(sim.positions, sim.velocities)
+            msg.position, msg.velocity = list(positions), list(velocities)
+            true = self._true_msg = self._true_msg or JointState(name=list(self._cfg.joint_names))
+            true.header.stamp = stamp
+            true.position, true.velocity, true.effort = list(sim.positions), list(sim.velocities), msg.effort
+        else:
+            msg.position = list(sim.positions)
+            msg.velocity = list(sim.velocities)
+            self._true_msg = None
         self._clock_msg.clock = stamp
         self._republish()
         self._mode.published(time.monotonic_ns())

@@ -11,7 +11,7 @@ from ..sim.pacing import MIN_PUBLISH_RATE, Timing
 from ..sim.simulation import SimConfig
 from .params import ROBOT_SPECS, ParamSpec, arm_params_from, joint_names_from
 
-__all__ = ["SPECS", "NodeConfig", "build_config"]
+__all__ = ["SPECS", "NodeConfig", "build_config", "IMPERFECTIONS"]
 
 _SIM, _TIMING = SimConfig(), Timing(SimConfig().physics_rate)  # the defaults, written once: there
 SPECS = ROBOT_SPECS + [
@@ -41,7 +41,32 @@ SPECS = ROBOT_SPECS + [
     ParamSpec("lockstep_timeout", _TIMING.lockstep_timeout,
               "wall seconds to wait for an answer before going on without it; 0 = wait for ever",
               range=(0.0, 1e9)),
+    # Imperfections (all off by default: the ideal arm).
+    ParamSpec("coulomb_friction", list(_SIM.coulomb_friction),
+              "Coulomb friction Fc1, Fc2 (N*m), >= 0: torque -Fc*tanh(velocity/friction_velocity)"),
+    ParamSpec("friction_velocity", _SIM.friction_velocity,
+              "smoothing velocity v_s of the Coulomb friction (rad/s), > 0", range=(1e-9, 1e9)),
+    ParamSpec("position_limits", list(_SIM.position_limits),
+              "joint stops [lo1, hi1, lo2, hi2] (rad), lo < hi, +-.inf: none; initial_positions inside"),
+    ParamSpec("limit_stiffness", _SIM.limit_stiffness, "stiffness k of the stops (N*m/rad), > 0",
+              range=(1e-9, 1e12)),
+    ParamSpec("limit_damping", _SIM.limit_damping, "damping d of the stops (N*m*s/rad), >= 0",
+              range=(0.0, 1e12)),
+    ParamSpec("position_noise", list(_SIM.position_noise),
+              "standard deviation of the noise on the published positions (rad), >= 0"),
+    ParamSpec("velocity_noise", list(_SIM.velocity_noise),
+              "standard deviation of the noise on the published velocities (rad/s), >= 0"),
+    ParamSpec("encoder_resolution", list(_SIM.encoder_resolution),
+              "published positions are rounded to multiples of this (rad per count), >= 0; 0: none"),
+    ParamSpec("noise_seed", _SIM.noise_seed, "seed of the noise (numpy default_rng), >= 0"),
+    ParamSpec("command_delay", _SIM.command_delay,
+              "sample periods between a command and its effect, >= 0"),
 ]
+
+#: The parameters of the imperfections (SimConfig fields of the same names).
+IMPERFECTIONS = ("coulomb_friction", "friction_velocity", "position_limits", "limit_stiffness",
+                 "limit_damping", "position_noise", "velocity_noise", "encoder_resolution", "noise_seed",
+                 "command_delay")
 
 
 @dataclass(frozen=True)
@@ -68,7 +93,7 @@ def build_config(values: dict) -> NodeConfig:
         params=arm_params_from(values),
         **{name: values[name] for name in ("physics_rate", "integrator", "initial_positions",
                                            "initial_velocities", "damping", "effort_limits",
-                                           "command_timeout", "wait_for_command")})
+                                           "command_timeout", "wait_for_command", *IMPERFECTIONS)})
     timing = Timing(sim.physics_rate, **{name: values[name] for name in (
         "publish_rate", "real_time_factor", "lockstep", "lockstep_timeout")})
     return NodeConfig(sim, timing, joint_names_from(values), bool(values["publish_clock"]))

@@ -126,8 +126,34 @@ def simulator_status(sim: Simulator, counters: Counters) -> Status:
         ("dropped simulated time (s)", f"{c.dropped_s:.6g}"),
         ("total energy (J)", f"{kinetic + potential:.9g}"),
         ("fault", sim.fault or ""),
-    )
+    ) + _imperfection_values(sim)
     return Status(level, message, values)
+
+
+def _imperfection_values(sim: Simulator) -> tuple[tuple[str, str], ...]:
+    """The joints' friction and stop torques, which joint is at a stop, and the delayed
+    commands waiting: only for the imperfections that are on (none at defaults).
+
+    >>> from twor_sim.sim.simulation import SimConfig
+    >>> sim = Simulator(SimConfig(position_limits=(-1.0, 1.0, -1.0, 1.0), initial_positions=(-1.0, 0.0)))
+    >>> sim.step(100)  # from joint 1's lower stop, gravity presses it in
+    >>> dict(_imperfection_values(sim))["at a stop"]
+    'joint1 lower'
+    """
+    c = sim.config
+    joints, out = c.joints, []
+    friction, stops = sim.joint_torques() if (joints.has_friction or joints.has_limits) else (None, None)
+    if joints.has_friction:
+        out.append(("friction torque (N*m)", f"[{friction[0]:.6g}, {friction[1]:.6g}]"))
+    if joints.has_limits:
+        out.append(("limit torque (N*m)", f"[{stops[0]:.6g}, {stops[1]:.6g}]"))
+        lims, (q1, q2) = joints.position_limits, sim.positions
+        at = [f"joint{i + 1} {'lower' if q < lims[2 * i] else 'upper'}"
+              for i, q in enumerate((q1, q2)) if not lims[2 * i] <= q <= lims[2 * i + 1]]
+        out.append(("at a stop", ", ".join(at) or "none"))
+    if c.command_delay:
+        out.append(("delayed commands waiting", str(sim.pending_commands)))
+    return tuple(out)
 
 
 class RateMeter:
