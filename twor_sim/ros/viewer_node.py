@@ -35,7 +35,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from ..control.laws import Rejected, match_joints
+from ..control.joints import Rejected, match_joints
 from ..validation import InvalidValue
 from ..view import server as serving
 from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line
