@@ -16,7 +16,7 @@ import pytest
 
 from twor_sim.model.dynamics import ArmParams, make_gravity
 from twor_sim.model.integrators import make_stepper
-from twor_sim.model.joints import JointLoads
+from twor_sim.model.joint_loads import JointLoads
 from twor_sim.sim.pacing import PublishSchedule
 from twor_sim.sim.sensors import SensorConfig, Sensors
 from twor_sim.sim.simulation import CommandStatus, SimConfig, Simulator

@@ -82,7 +82,7 @@ class Backend(NamedTuple):
     cos: Callable
     sin: Callable
     amax: Callable  # largest absolute value, as a float
-    tanh: Callable = math.tanh  # (the joints' friction, model.joints)
+    tanh: Callable = math.tanh  # (the joints' friction, model.joint_loads)
 
 
 SCALAR = Backend(math.cos, math.sin, abs)

@@ -3,8 +3,8 @@
 A *stepper* advances the state (θ1, θ2, θ̇1, θ̇2) by one step of length ``dt`` under a
 torque (τ1, τ2) held constant over the step (zero-order hold), with the joints' own torque
 added to it at every stage: viscous damping −b θ̇ and, with a
-:class:`~twor_sim.model.joints.JointLoads`, Coulomb friction and joint stops
-(:mod:`twor_sim.model.joints`):
+:class:`~twor_sim.model.joint_loads.JointLoads`, Coulomb friction and joint stops
+(:mod:`twor_sim.model.joint_loads`):
 
     step(q1, q2, dq1, dq2, tau1, tau2) -> (q1, q2, dq1, dq2)
 
@@ -40,7 +40,7 @@ from collections.abc import Callable, Sequence
 
 from ..validation import InvalidValue, one_of, real_number, real_pair
 from .dynamics import SCALAR, ArmParams, Backend, make_accel, make_canonical
-from .joints import JointLoads, make_joint_torque
+from .joint_loads import JointLoads, make_joint_torque
 
 __all__ = ["INTEGRATORS", "make_stepper"]
 
@@ -79,7 +79,7 @@ def _rk4_loaded(params: ArmParams, dt: float, loads: JointLoads, backend: Backen
     """RK4 with friction and stops, the joint torque evaluated at every stage's state. On
     floats it is fused into each stage by hand (a stop's spring-damper is called only when
     a joint is past it); on arrays it goes through
-    :func:`~twor_sim.model.joints.make_joint_torque`."""
+    :func:`~twor_sim.model.joint_loads.make_joint_torque`."""
     if backend is not SCALAR:
         return _rk4_loaded_arrays(params, dt, loads, backend)
     accel = make_accel(params, backend)
@@ -215,7 +215,7 @@ def make_stepper(
 ) -> Stepper:
     """A one-step function of scheme ``name`` (see :data:`INTEGRATORS`) for step ``dt``
     (s, finite and > 0) with viscous ``damping`` b1, b2 (N·m·s/rad, finite and >= 0), or
-    with ``joints`` (a :class:`~twor_sim.model.joints.JointLoads`, which carries its own
+    with ``joints`` (a :class:`~twor_sim.model.joint_loads.JointLoads`, which carries its own
     damping, friction and stops; ``damping`` must then be left at 0).
     Bad arguments raise :class:`~twor_sim.validation.InvalidValue` naming them.
     The ideal arm (no friction, no finite stop) takes the plain hot path whichever way

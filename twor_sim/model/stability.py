@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from ..validation import InvalidValue, shown_number, shown_pair
 from .dynamics import ArmParams
-from .joints import JointLoads
+from .joint_loads import JointLoads
 
 __all__ = ["STIFFNESS_LIMIT", "MAX_CONDITION", "condition_bound", "fastest_rate", "check_conditioning",
            "check_step"]

@@ -27,7 +27,7 @@ Commands:
   (every step when none is set).
 
 Imperfections (docs/interface.md): Coulomb friction and joint stops are terms of the ODE
-(:mod:`twor_sim.model.joints`, :attr:`SimConfig.joints`); the encoders' noise and resolution
+(:mod:`twor_sim.model.joint_loads`, :attr:`SimConfig.joints`); the encoders' noise and resolution
 are :attr:`SimConfig.sensors`, applied by the publisher of the samples
 (:mod:`twor_sim.sim.sensors`).
 
@@ -53,7 +53,7 @@ from fractions import Fraction
 from ..defaults import DEFAULT_ARM
 from ..model.dynamics import ArmParams, energy
 from ..model.integrators import INTEGRATORS, make_stepper
-from ..model.joints import JointLoads, friction_torque, limit_torque
+from ..model.joint_loads import JointLoads, friction_torque, limit_torque
 from ..model.stability import check_conditioning, check_step
 from ..validation import InvalidValue, real_number, real_pair, shown_number, shown_pair, torque_pair
 from .delay import DelayLine, due_step

@@ -1,4 +1,4 @@
-"""Coulomb friction and joint stops as terms of the ODE (twor_sim.model.joints and the
+"""Coulomb friction and joint stops as terms of the ODE (twor_sim.model.joint_loads and the
 integrators' loaded paths), against references written here.
 
 The reference: a textbook RK4 written in this file over the hand-transcribed closed form of
@@ -18,7 +18,7 @@ import pytest
 from oracles import closed_form_accel, params_tuple, sympy_arm
 from twor_sim.model.dynamics import ARRAY, ArmParams, energy
 from twor_sim.model.integrators import make_stepper
-from twor_sim.model.joints import JointLoads, friction_torque, limit_energy, limit_torque
+from twor_sim.model.joint_loads import JointLoads, friction_torque, limit_energy, limit_torque
 from twor_sim.validation import InvalidValue
 
 INF = math.inf
