@@ -23,7 +23,7 @@ from typing import NamedTuple
 from ..defaults import DEFAULT_JOINT_NAMES
 from ..model.dynamics import ArmParams, make_manipulator
 from ..validation import InvalidValue, joint_name_pair, real_pair
-from .joint_loads import Rejected
+from .joints import Rejected
 from .trajectory import Desired, Trajectory, TrajectoryFollower
 
 __all__ = ["ComputedTorqueConfig", "ComputedTorque", "computed_torque", "ErrorIntegral",

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from ..defaults import DEFAULT_JOINT_NAMES
 from ..model.dynamics import ArmParams, make_gravity
 from ..validation import InvalidValue, is_sequence, joint_name_pair, real_number, real_pair, torque_pair
-from .joint_loads import Rejected
+from .joints import Rejected
 
 __all__ = ["GravityCompensationConfig", "gravity_compensation_effort", "validate_feedforward",
            "FeedforwardHold"]
