@@ -79,26 +79,32 @@ def test_a_lockstep_loop_with_command_delay_3_is_the_loop_fed_the_state_3_sample
     np.testing.assert_array_equal(tr.efforts[:4], 0.0)  # nothing delayed in force before boundary 3
 
 
+def published(tr):
+    """(t_ns, positions, velocities, efforts) as joint_states carried them: the kit's first row
+    is the simulator's state when it was built (the truth), before sample 0 was heard."""
+    keep = np.r_[np.diff(tr.t_ns) != 0, True]  # the last row of each t
+    return tr.t_ns[keep], tr.positions[keep], tr.velocities[keep], tr.efforts[keep]
+
+
 def noise_run(twor_arm, seconds=0.3, **params):
     arm = twor_arm(initial_positions=list(START), **params)
     truth = TruthRecorder(arm)
     arm.add_node(pd_controller(arm.context))
     arm.run(seconds)
-    tr = arm.trajectory
-    return arm, truth, tr
+    return arm, truth, published(arm.trajectory)
 
 
 def test_published_minus_true_is_sigma_times_the_seeded_normals_per_new_sample(twor_arm):
     sp, sv = [1e-3, 2e-3], [0.01, 0.02]
-    arm, truth, tr = noise_run(twor_arm, position_noise=sp, velocity_noise=sv, noise_seed=7)
+    arm, truth, (t_ns, q, dq, tau) = noise_run(twor_arm, position_noise=sp, velocity_noise=sv, noise_seed=7)
     rng = np.random.default_rng(7)
-    assert sorted(truth.rows) == tr.t_ns.tolist()  # the truth beside every sample, t = 0 included
-    for k, t_ns in enumerate(tr.t_ns):
+    assert sorted(truth.rows) == t_ns.tolist() and len(t_ns) == 31  # the truth beside every sample
+    for k, t in enumerate(t_ns):
         n = rng.standard_normal(4)
-        true = truth.rows[int(t_ns)]
-        np.testing.assert_allclose(tr.positions[k] - true[:2], np.multiply(sp, n[:2]), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(tr.velocities[k] - true[2:4], np.multiply(sv, n[2:]), rtol=0, atol=1e-12)
-        np.testing.assert_array_equal(tr.efforts[k], true[4:])  # effort is τ_applied in both
+        true = truth.rows[int(t)]
+        np.testing.assert_allclose(q[k] - true[:2], np.multiply(sp, n[:2]), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(dq[k] - true[2:4], np.multiply(sv, n[2:]), rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(tau[k], true[4:])  # effort is τ_applied in both
 
 
 def test_same_seed_same_run_bit_for_bit_and_a_reset_restarts_the_sequence(twor_arm):
@@ -106,20 +112,20 @@ def test_same_seed_same_run_bit_for_bit_and_a_reset_restarts_the_sequence(twor_a
                   noise_seed=11)
     _, _, first = noise_run(twor_arm, **params)
     arm, _, second = noise_run(twor_arm, **params)
-    np.testing.assert_array_equal(first.positions, second.positions)
-    np.testing.assert_array_equal(first.velocities, second.velocities)
-    np.testing.assert_array_equal(first.efforts, second.efforts)
-    counts = first.positions[:, 0] / 1e-3
+    for a, b in zip(first, second):
+        np.testing.assert_array_equal(a, b)
+    counts = first[1][:, 0] / 1e-3
     np.testing.assert_allclose(counts, np.rint(counts), rtol=0, atol=1e-9)  # multiples of r
+    before = len(arm.trajectory)
     arm.reset()
     arm.run(0.3)
-    after = arm.trajectory
-    k = len(second)  # the reset state is a sample of its own: the sequence from its start again
-    np.testing.assert_array_equal(after.positions[k:], first.positions)
+    after = arm.trajectory  # the reset state is a sample of its own: the sequence from its start again
+    np.testing.assert_array_equal(after.positions[before:], first[1])
+    np.testing.assert_array_equal(after.velocities[before:], first[2])
 
 
 def test_no_truth_topic_traffic_and_no_difference_at_defaults(twor_arm):
-    arm, truth, tr = noise_run(twor_arm, seconds=0.1)
+    arm, truth, _ = noise_run(twor_arm, seconds=0.1)
     assert truth.rows == {}
     assert arm.node.count_publishers("/simulator/true_joint_states") == 1  # declared, silent
 
