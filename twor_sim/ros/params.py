@@ -40,6 +40,7 @@ from rclpy.parameter import Parameter
 
 from ..defaults import DEFAULT_ARM, DEFAULT_JOINT_NAMES
 from ..validation import InvalidValue, joint_name_pair, parameter_message, real_number, real_pair
+from .overrides import warn_unknown_overrides
 
 __all__ = ["ConfigurationError", "ParamSpec", "ParameterBinding", "exit_on_configuration_error",
            "parameter_value", "ROBOT_SPECS", "robot_specs", "arm_params_from", "joint_names_from",
@@ -272,6 +273,7 @@ class ParameterBinding:
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
         guard_parameter_services(node)
+        warn_unknown_overrides(node)  # a misspelled -p is otherwise ignored without a word
 
     def values(self) -> dict[str, Any]:
         """The current value of every parameter of the binding, as plain Python."""
