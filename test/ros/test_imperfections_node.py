@@ -79,24 +79,19 @@ def test_a_lockstep_loop_with_command_delay_3_is_the_loop_fed_the_state_3_sample
     np.testing.assert_array_equal(tr.efforts[:4], 0.0)  # nothing delayed in force before boundary 3
 
 
-def published(tr):
-    """(t_ns, positions, velocities, efforts) as joint_states carried them: the kit's first row
-    is the simulator's state when it was built (the truth), before sample 0 was heard."""
-    keep = np.r_[np.diff(tr.t_ns) != 0, True]  # the last row of each t
-    return tr.t_ns[keep], tr.positions[keep], tr.velocities[keep], tr.efforts[keep]
-
-
 def noise_run(twor_arm, seconds=0.3, **params):
     arm = twor_arm(initial_positions=list(START), **params)
     truth = TruthRecorder(arm)
     arm.add_node(pd_controller(arm.context))
     arm.run(seconds)
-    return arm, truth, published(arm.trajectory)
+    tr = arm.trajectory
+    return arm, truth, (tr.t_ns, tr.measured_positions, tr.measured_velocities, tr.efforts, tr)
 
 
 def test_published_minus_true_is_sigma_times_the_seeded_normals_per_new_sample(twor_arm):
     sp, sv = [1e-3, 2e-3], [0.01, 0.02]
-    arm, truth, (t_ns, q, dq, tau) = noise_run(twor_arm, position_noise=sp, velocity_noise=sv, noise_seed=7)
+    arm, truth, (t_ns, q, dq, tau, tr) = noise_run(twor_arm, position_noise=sp, velocity_noise=sv,
+                                                   noise_seed=7)
     rng = np.random.default_rng(7)
     assert sorted(truth.rows) == t_ns.tolist() and len(t_ns) == 31  # the truth beside every sample
     for k, t in enumerate(t_ns):
@@ -105,6 +100,8 @@ def test_published_minus_true_is_sigma_times_the_seeded_normals_per_new_sample(t
         np.testing.assert_allclose(q[k] - true[:2], np.multiply(sp, n[:2]), rtol=0, atol=1e-12)
         np.testing.assert_allclose(dq[k] - true[2:4], np.multiply(sv, n[2:]), rtol=0, atol=1e-12)
         np.testing.assert_array_equal(tau[k], true[4:])  # effort is τ_applied in both
+        np.testing.assert_array_equal(tr.positions[k], true[:2])  # the kit's trajectory is the truth
+        np.testing.assert_array_equal(tr.velocities[k], true[2:4])
 
 
 def test_same_seed_same_run_bit_for_bit_and_a_reset_restarts_the_sequence(twor_arm):
@@ -112,7 +109,7 @@ def test_same_seed_same_run_bit_for_bit_and_a_reset_restarts_the_sequence(twor_a
                   noise_seed=11)
     _, _, first = noise_run(twor_arm, **params)
     arm, _, second = noise_run(twor_arm, **params)
-    for a, b in zip(first, second):
+    for a, b in zip(first[:4], second[:4]):
         np.testing.assert_array_equal(a, b)
     counts = first[1][:, 0] / 1e-3
     np.testing.assert_allclose(counts, np.rint(counts), rtol=0, atol=1e-9)  # multiples of r
@@ -120,8 +117,9 @@ def test_same_seed_same_run_bit_for_bit_and_a_reset_restarts_the_sequence(twor_a
     arm.reset()
     arm.run(0.3)
     after = arm.trajectory  # the reset state is a sample of its own: the sequence from its start again
-    np.testing.assert_array_equal(after.positions[before:], first[1])
-    np.testing.assert_array_equal(after.velocities[before:], first[2])
+    np.testing.assert_array_equal(after.measured_positions[before:], first[1])
+    np.testing.assert_array_equal(after.measured_velocities[before:], first[2])
+    np.testing.assert_array_equal(after.positions[before:], first[4].positions)  # the truth too
 
 
 def test_no_truth_topic_traffic_and_no_difference_at_defaults(twor_arm):

@@ -538,12 +538,17 @@ def test_specs_are_the_interface_table():
         "physics_rate": 1000.0, "publish_rate": 100.0, "integrator": "rk4", "initial_positions": [0.0, 0.0],
         "initial_velocities": [0.0, 0.0], "damping": [0.0, 0.0], "effort_limits": [100.0, 100.0],
         "command_timeout": 0.5, "wait_for_command": False, "real_time_factor": 1.0, "publish_clock": False,
-        "lockstep": False, "lockstep_timeout": 1.0}
+        "lockstep": False, "lockstep_timeout": 1.0,
+        "coulomb_friction": [0.0, 0.0], "friction_velocity": 0.01,
+        "position_limits": [-math.inf, math.inf, -math.inf, math.inf], "limit_stiffness": 10000.0,
+        "limit_damping": 50.0, "position_noise": [0.0, 0.0], "velocity_noise": [0.0, 0.0],
+        "encoder_resolution": [0.0, 0.0], "noise_seed": 0, "command_delay": 0}
     assert {n for n, spec in specs.items() if spec.read_only} == \
         {"physics_rate", "wait_for_command", "publish_clock", "lockstep"}
     assert {n: spec.range for n, spec in specs.items() if spec.range} == {
         "gravity": (-1000.0, 1000.0), "physics_rate": (1.0, 1e6), "publish_rate": (1.0, 1e6),
-        "command_timeout": (0.0, 1e9), "real_time_factor": (0.0, 1e6), "lockstep_timeout": (0.0, 1e9)}
+        "command_timeout": (0.0, 1e9), "real_time_factor": (0.0, 1e6), "lockstep_timeout": (0.0, 1e9),
+        "friction_velocity": (1e-9, 1e9), "limit_stiffness": (1e-9, 1e12), "limit_damping": (0.0, 1e12)}
     from twor_sim.model.integrators import INTEGRATORS
 
     assert specs["integrator"].description.endswith(" | ".join(INTEGRATORS))
@@ -557,7 +562,12 @@ def test_build_config_maps_every_parameter_to_the_configuration():
               "physics_rate": 2000.0, "publish_rate": 50.0, "integrator": "symplectic_euler",
               "initial_positions": [0.25, -0.5], "initial_velocities": [1.0, -2.0], "damping": [0.1, 0.2],
               "effort_limits": [5.0, float("inf")], "command_timeout": 2.0, "wait_for_command": True,
-              "real_time_factor": 4.0, "publish_clock": True, "lockstep": True, "lockstep_timeout": 0.5}
+              "real_time_factor": 4.0, "publish_clock": True, "lockstep": True, "lockstep_timeout": 0.5,
+              "coulomb_friction": [0.3, 0.4], "friction_velocity": 0.5,
+              "position_limits": [-3.0, 3.0, -2.0, 2.0],
+              "limit_stiffness": 100.0, "limit_damping": 1.0, "position_noise": [1e-3, 2e-3],
+              "velocity_noise": [3e-3, 4e-3], "encoder_resolution": [1e-4, 2e-4], "noise_seed": 9,
+              "command_delay": 2}
     cfg = build_config(values)
     s, t, p = cfg.sim, cfg.timing, cfg.sim.params
     assert (p.m1, p.m2, p.l1, p.l2, p.g) == (1.5, 2.5, 0.7, 0.3, 3.5)
@@ -567,6 +577,9 @@ def test_build_config_maps_every_parameter_to_the_configuration():
     assert (t.physics_rate, t.publish_rate, t.real_time_factor, t.lockstep, t.lockstep_timeout) == \
         (2000.0, 50.0, 4.0, True, 0.5)
     assert (cfg.joint_names, cfg.publish_clock) == (("a", "b"), True)
+    assert (s.coulomb_friction, s.friction_velocity, s.position_limits, s.limit_stiffness, s.limit_damping,
+            s.position_noise, s.velocity_noise, s.encoder_resolution, s.noise_seed, s.command_delay) == \
+        ((0.3, 0.4), 0.5, (-3.0, 3.0, -2.0, 2.0), 100.0, 1.0, (1e-3, 2e-3), (3e-3, 4e-3), (1e-4, 2e-4), 9, 2)
 
 
 def graph_has_node(h_node, name):

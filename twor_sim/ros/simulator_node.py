@@ -35,7 +35,7 @@ from ..sim.pacing import Hold, Plan
 from ..sim.physics_thread import PhysicsThread
 from ..sim.sensors import Sensors
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
-from ..stamps import ns_to_sec_nanosec
+from ..stamps import ns_to_sec_nanosec, stamp_to_ns
 from .diagnostics import diagnostic_array
 from .params import ConfigurationError, ParameterBinding
 from .runtime import DEFAULT_QOS, CountedLock, run_node
@@ -68,7 +68,8 @@ class SimulatorNode(Node):
         cfg: NodeConfig = self._binding.config
         self._cfg = cfg
         self._lock = CountedLock()  # executor callbacks take it counted: fast mode lets them in
-        self._sim = Simulator(cfg.sim, schedule=cfg.timing.schedule)
+        self._sim = Simulator(cfg.sim)
+        self._sim.schedule = cfg.timing.schedule  # the sample boundaries command_delay counts
         self._sensors = Sensors(cfg.sim.sensors)  # what joint_states carries (noise, resolution)
         self._paused = False
         self._limit_step: int | None = None  # run_until: hold at this step
@@ -105,6 +106,20 @@ class SimulatorNode(Node):
         with self._lock:
             s = self._sim
             return s.time_ns, s.positions, s.velocities, s.last_applied_effort
+
+    def published_sample(self) -> tuple[int, tuple, tuple, tuple]:
+        """(stamp ns, position, velocity, effort) of the last JointState published: what
+        ``joint_states`` carried (differs from :meth:`state` with sensor noise)."""
+        with self._lock:
+            m = self._msg
+            return stamp_to_ns(m.header.stamp), tuple(m.position), tuple(m.velocity), tuple(m.effort)
+
+    @property
+    def publishes_truth(self) -> bool:
+        """True while ``~/true_joint_states`` goes out beside every sample (sensor noise or
+        encoder resolution set)."""
+        with self._lock:
+            return self._sensors.active
 
     @property
     def arm_params(self) -> ArmParams:

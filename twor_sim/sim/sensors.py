@@ -41,11 +41,13 @@ class SensorConfig:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise InvalidValue("noise_seed", f"must be an integer >= 0 (got {seed!r})")
         object.__setattr__(self, "noise_seed", int(seed))
+        values = (*self.position_noise, *self.velocity_noise, *self.encoder_resolution)
+        object.__setattr__(self, "_active", any(x != 0.0 for x in values))
 
     @property
     def active(self) -> bool:
         """Any noise or quantisation: the published state differs from the truth."""
-        return any(x != 0.0 for x in (*self.position_noise, *self.velocity_noise, *self.encoder_resolution))
+        return self._active
 
 
 def quantise(x: float, r: float) -> float:

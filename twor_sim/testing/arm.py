@@ -70,9 +70,10 @@ class _Helper(Node):
     """``arm.node``: records the samples, counts the answers (lockstep), calls the
     simulator's services. The user may add publishers and subscriptions."""
 
-    def __init__(self, recorder: Recorder, context, lockstep: bool) -> None:
+    def __init__(self, recorder: Recorder, context, lockstep: bool, truth_topic: str) -> None:
         super().__init__("twor_sim_test", context=context, enable_rosout=False)
         self.samples = self.create_subscription(JointState, "joint_states", recorder.on_sample, RECORD_QOS)
+        self.truth = self.create_subscription(JointState, truth_topic, recorder.on_truth, RECORD_QOS)
         if lockstep:
             self.create_subscription(Float64MultiArray, "effort_commands", recorder.on_command, DEFAULT_QOS)
         self.reset_client = self.create_client(Trigger, "/simulator/reset")
@@ -118,10 +119,13 @@ class Arm:
                                "pass lockstep=False to simulated_arm() / twor_arm()")
         check_simulator_names(self._sim, self._names)
         # Sample 0 went out when the simulator was built, before anyone listened: it is the
-        # simulator's initial state. (In lockstep it goes out again, until answered.)
-        t_ns, q, dq, tau = self._sim.state()
-        self._recorder = Recorder(self._cond, (self._sim.start_time_ns + t_ns, *q, *dq, *tau))
-        self._helper = _Helper(self._recorder, self._context, self._lockstep)
+        # simulator's initial state, as published (with sensor noise, beside the truth).
+        # (In lockstep it goes out again, until answered.)
+        stamp, q, dq, tau = self._sim.published_sample()
+        _, true_q, true_dq, _ = self._sim.state()
+        self._recorder = Recorder(self._cond, (stamp, *q, *dq, *tau), (*true_q, *true_dq))
+        self._helper = _Helper(self._recorder, self._context, self._lockstep,
+                               self._sim.get_fully_qualified_name().rstrip("/") + "/true_joint_states")
         self._spinner.add_node(self._helper)
         self._spinner.start()
         h = self._helper
@@ -237,13 +241,19 @@ class Arm:
                 raise RuntimeError(f"the simulator published no sample for {STALL_TIMEOUT + timeout:g} s "
                                    f"(wall) in run({seconds:g}) though lockstep_timeout is {timeout:g} s")
 
+        truth = self._sim.publishes_truth  # with sensor noise: wait for the truth of the last sample too
+
+        def arrived() -> bool:
+            last = rec.last_stamp_ns
+            return last >= stamp and (not truth or rec.has_truth(last))
+
         if self._lockstep:
-            self._wait(lambda: rec.last_stamp_ns >= stamp, None, "", check=no_answer)
+            self._wait(arrived, None, "", check=no_answer)
             no_answer()  # (gone on without the controller, to the limit: still an error)
         else:
             rtf = float(self._sim.get_parameter("real_time_factor").value)
             wall = FREE_RUN_SLACK + (seconds / rtf if rtf else seconds)
-            self._wait(lambda: rec.last_stamp_ns >= stamp, wall, f"the sample at t = {limit * 1e-9:g} s")
+            self._wait(arrived, wall, f"the sample at t = {limit * 1e-9:g} s")
 
     def _no_answer_message(self, seconds: float, start_ns: int, answers: int, count: int) -> str:
         timeout = float(self._sim.get_parameter("lockstep_timeout").value)  # (as it was when it timed out)

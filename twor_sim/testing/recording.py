@@ -34,6 +34,11 @@ class Recording:
     ``t`` in integer nanoseconds, exact (to compare times with ``==``).
     After :meth:`Arm.reset <twor_sim.testing.arm.Arm.reset>` in lockstep the reset state is
     a sample of its own, at the same ``t`` as the one before it.
+
+    ``positions`` and ``velocities`` are the true state; ``measured_positions``,
+    ``measured_velocities`` what ``joint_states`` carried: the same unless the simulator's
+    ``position_noise``, ``velocity_noise`` or ``encoder_resolution`` is set (the truth then
+    comes from its ``~/true_joint_states``).
     """
 
     t: np.ndarray
@@ -42,6 +47,14 @@ class Recording:
     efforts: np.ndarray
     params: ArmParams
     t_ns: np.ndarray
+    measured_positions: np.ndarray | None = None
+    measured_velocities: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.measured_positions is None:
+            object.__setattr__(self, "measured_positions", self.positions)
+        if self.measured_velocities is None:
+            object.__setattr__(self, "measured_velocities", self.velocities)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -66,13 +79,41 @@ class Recorder:
     last one is a copy (lockstep republishes a sample until answered, a pause once a second)
     and is recorded once. ``answers`` counts the valid commands seen, ``rejected`` the
     commands the simulator rejects (by its own rule) with the last reason.
+
+    ``truth`` holds what ``~/true_joint_states`` said (θ, θ̇), keyed by (stamp, how many
+    samples before it had that stamp), so that it pairs with its sample also after a reset
+    (whose sample repeats the stamp); ``first_truth`` is the state of the first row.
     """
 
-    def __init__(self, cond: threading.Condition, first_row: tuple) -> None:
+    def __init__(self, cond: threading.Condition, first_row: tuple, first_truth: tuple | None = None) -> None:
         self.cond = cond
         self.rows: list[tuple] = [first_row]
         self.answers = 0
         self.rejected: tuple[int, str] = (0, "")
+        self.truth: dict[tuple[int, int], tuple] = {}
+        self._truth_last: tuple | None = None
+        self._truth_seen: dict[int, int] = {}
+        if first_truth is not None:
+            self._add_truth((first_row[0], *first_truth))
+
+    def _add_truth(self, row: tuple) -> None:
+        if row == self._truth_last:
+            return  # a copy
+        self._truth_last = row
+        k = self._truth_seen.get(row[0], 0)
+        self._truth_seen[row[0]] = k + 1
+        self.truth[(row[0], k)] = row[1:5]
+
+    def has_truth(self, stamp_ns: int) -> bool:
+        with self.cond:
+            return stamp_ns in self._truth_seen
+
+    def on_truth(self, msg) -> None:
+        """A sensor_msgs/JointState on the simulator's ``~/true_joint_states``."""
+        row = (stamp_to_ns(msg.header.stamp), *msg.position, *msg.velocity)
+        with self.cond:
+            self._add_truth(row)
+            self.cond.notify_all()
 
     @property
     def last_stamp_ns(self) -> int:
@@ -101,6 +142,15 @@ class Recorder:
         """The samples so far, times counted from ``start_time_ns`` (the simulator's start)."""
         with self.cond:
             rows = list(self.rows)
+            truth = dict(self.truth)
         stamps = np.array([r[0] for r in rows], dtype=np.int64) - start_time_ns
         a = np.array([r[1:7] for r in rows], dtype=float).reshape(-1, 6)
-        return Recording(stamps * 1e-9, a[:, 0:2], a[:, 2:4], a[:, 4:6], params, stamps)
+        true, seen = a[:, 0:4].copy(), {}
+        for i, r in enumerate(rows):  # each sample's truth, where it was published
+            k = seen[r[0]] = seen.get(r[0], -1) + 1
+            if (r[0], k) in truth:
+                true[i] = truth[(r[0], k)]
+        if np.array_equal(true, a[:, 0:4]):  # no sensor noise: joint_states is the truth
+            return Recording(stamps * 1e-9, a[:, 0:2], a[:, 2:4], a[:, 4:6], params, stamps)
+        return Recording(stamps * 1e-9, true[:, 0:2], true[:, 2:4], a[:, 4:6], params, stamps,
+                         a[:, 0:2], a[:, 2:4])
