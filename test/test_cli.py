@@ -36,3 +36,16 @@ def test_bad_arguments_exit_2_with_a_reason():
     out = run_cli("--masses", "0", "1")
     assert out.returncode == 2
     assert "m1 must be finite and > 0" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_friction_and_stops_in_the_release_table():
+    """With friction and (damped) stops the printed energy (T + V + the stops' spring) never
+    rises and ends lower; the arm stays near its stops; bad stops exit 2 naming them."""
+    out = run_cli("--coulomb-friction", "0.5", "0.5", "--position-limits", "-1", "1", "-1", "0.2",
+                  "--duration", "2", "--every", "0.05")
+    assert out.returncode == 0, out.stderr
+    rows = np.array([list(map(float, line.split())) for line in out.stdout.splitlines()[1:]])
+    assert np.diff(rows[:, 5]).max() <= 1e-9 and rows[-1, 5] < rows[0, 5] - 1.0
+    assert rows[:, 1].min() > -1.1 and rows[:, 2].max() < 0.3  # held by the stops (k = 1e4: < 0.1 rad in)
+    out = run_cli("--position-limits", "1", "-1", "-1", "1")
+    assert out.returncode == 2 and "position_limits must have lo < hi" in out.stderr

@@ -5,6 +5,11 @@ No ROS needed: the Simulator alone. For example::
     python -m twor_sim --pose 0.3 -0.5 --duration 3 --every 0.5
     python -m twor_sim --integrator symplectic_euler --duration 100 --every 10
     python -m twor_sim --plot release.png     # also save a figure (needs matplotlib)
+    python -m twor_sim --coulomb-friction 0.5 0.5 --position-limits -1 1 -1 0.2
+
+The joints' imperfections (Coulomb friction, stops) are the simulator's parameters of the
+same names; the energy then counts the stops' spring (½ k penetration²) and falls with
+friction.
 
 With τ = 0 and no damping the total energy E = T + V stays constant (to ~1e-10 J with
 rk4 at 1 kHz; bounded with symplectic_euler), which the last column shows.
@@ -19,6 +24,7 @@ import sys
 from .defaults import RELEASE_POSE
 from .model.dynamics import ArmParams
 from .model.integrators import INTEGRATORS
+from .model.joint_loads import limit_energy
 from .sim.simulation import SimConfig, Simulator
 
 PLOT_INTERVAL = 0.01  # s of simulated time between the samples of a --plot figure
@@ -38,6 +44,18 @@ def main(argv=None) -> int:
     ap.add_argument("--lengths", nargs=2, type=float, default=(1.0, 1.0), metavar=("L1", "L2"))
     ap.add_argument("--gravity", type=float, default=9.81)
     ap.add_argument("--damping", nargs=2, type=float, default=(0.0, 0.0), metavar=("B1", "B2"))
+    d = SimConfig()
+    ap.add_argument("--coulomb-friction", nargs=2, type=float, default=d.coulomb_friction,
+                    metavar=("FC1", "FC2"),
+                    help="Coulomb friction (N*m): torque -Fc*tanh(velocity/friction_velocity)")
+    ap.add_argument("--friction-velocity", type=float, default=d.friction_velocity,
+                    help=f"rad/s (default: {d.friction_velocity:g})")
+    ap.add_argument("--position-limits", nargs=4, type=float, default=d.position_limits,
+                    metavar=("LO1", "HI1", "LO2", "HI2"), help="joint stops (rad; default: none)")
+    ap.add_argument("--limit-stiffness", type=float, default=d.limit_stiffness,
+                    help=f"N*m/rad (default: {d.limit_stiffness:g})")
+    ap.add_argument("--limit-damping", type=float, default=d.limit_damping,
+                    help=f"N*m*s/rad (default: {d.limit_damping:g})")
     ap.add_argument("--plot", default=None, metavar="PNG",
                     help="also save a figure of the run (theta, dtheta, tau, energy vs t, and a strobe "
                          "picture of the arm) to this file, sampled every 10 ms; needs matplotlib")
@@ -48,7 +66,9 @@ def main(argv=None) -> int:
         sim = Simulator(SimConfig(
             params=ArmParams(*args.masses, *args.lengths, args.gravity), physics_rate=args.rate,
             integrator=args.integrator, initial_positions=tuple(args.pose), damping=tuple(args.damping),
-            command_timeout=0.0))
+            command_timeout=0.0, coulomb_friction=tuple(args.coulomb_friction),
+            friction_velocity=args.friction_velocity, position_limits=tuple(args.position_limits),
+            limit_stiffness=args.limit_stiffness, limit_damping=args.limit_damping))
     except ValueError as e:
         ap.error(str(e))
     every = max(1, round(args.every * args.rate))
@@ -62,7 +82,7 @@ def main(argv=None) -> int:
         if args.plot:
             samples.append((sim.time, (q1, q2), (v1, v2), sim.applied_effort))
         if sim.steps % every == 0 or sim.steps >= total:
-            e = sum(sim.energy())
+            e = sum(sim.energy()) + limit_energy(sim.positions, sim.config.joints)
             print(f"{sim.time:8.3f} {q1:10.6f} {q2:10.6f} {v1:10.6f} {v2:10.6f} {e:16.10f}")
         if sim.steps >= total:
             break
@@ -76,7 +96,7 @@ def main(argv=None) -> int:
             print("--plot needs matplotlib: pip install matplotlib", file=sys.stderr)
             return 1
         t, q, dq, tau = zip(*samples)
-        path = plot_trajectory(args.plot, t, q, dq, tau, sim.config.params,
+        path = plot_trajectory(args.plot, t, q, dq, tau, sim.config.params, joints=sim.config.joints,
                                title=f"release from θ = ({args.pose[0]:g}, {args.pose[1]:g}) rad, "
                                      f"{args.integrator} at {args.rate:g} Hz")
         print(f"figure saved to {path}", file=sys.stderr)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.dynamics import ArmParams, energy
+from ..model.joint_loads import JointLoads, limit_energy
 from ..model.kinematics import forward_kinematics
 
 __all__ = ["plot_trajectory", "STROBE_POSES"]
@@ -33,7 +34,7 @@ def _as_series(name: str, x, n: int) -> np.ndarray:
 
 
 def plot_trajectory(path, t, positions, velocities, efforts, params: ArmParams,
-                    title: str | None = None) -> Path:
+                    title: str | None = None, joints: JointLoads | None = None) -> Path:
     """Save a figure of a run to ``path`` (format from its suffix, e.g. ``.png``, ``.svg``).
 
     ``t`` has shape (N,) (seconds), ``positions``, ``velocities`` (rad, rad/s) and
@@ -41,7 +42,9 @@ def plot_trajectory(path, t, positions, velocities, efforts, params: ArmParams,
     :class:`~twor_sim.model.dynamics.ArmParams` (lengths for the drawing, the whole model for
     the energy E = T + V). Left: θ, θ̇, τ, E against t; right: the arm face-on (x right,
     y up, gravity down) at :data:`STROBE_POSES` moments, later ones darker, with the end
-    effector's path. Returns the path written.
+    effector's path. With ``joints`` (the run's :class:`~twor_sim.model.joint_loads.JointLoads`)
+    the finite stops are drawn as dashed lines on θ and their spring energy is counted in E.
+    Returns the path written.
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size == 0:
@@ -52,6 +55,8 @@ def plot_trajectory(path, t, positions, velocities, efforts, params: ArmParams,
     tau = _as_series("efforts", efforts, n)
     kinetic, potential = energy(q, dq, params)
     total = np.asarray(kinetic) + np.asarray(potential)
+    if joints is not None and joints.has_limits:
+        total = total + limit_energy(q, joints)
 
     from matplotlib.figure import Figure  # lazily: only pictures need matplotlib
 
@@ -64,6 +69,11 @@ def plot_trajectory(path, t, positions, velocities, efforts, params: ArmParams,
             ax.plot(t, series[:, j], color=_JOINT_COLOURS[j], label=f"joint {j + 1}")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
+    if joints is not None:
+        for j in range(2):
+            for x in joints.position_limits[2 * j: 2 * j + 2]:
+                if np.isfinite(x):
+                    axes[0].axhline(x, color=_JOINT_COLOURS[j], ls="--", lw=0.8, alpha=0.7)
     axes[0].legend(loc="upper right", fontsize="small")
     axes[3].plot(t, total, color="tab:green")
     axes[3].set_ylabel("E = T + V (J)")
