@@ -8,6 +8,8 @@ over the closed-form θ̈ (test/oracles.py), Pinocchio's G in the control law.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -104,11 +106,16 @@ def test_published_minus_true_is_sigma_times_the_seeded_normals_per_new_sample(t
         np.testing.assert_array_equal(tr.velocities[k], true[2:4])
 
 
-def test_same_seed_same_run_bit_for_bit_and_a_reset_restarts_the_sequence(twor_arm):
+def test_same_seed_same_run_bit_for_bit_under_a_hog_and_a_reset_restarts_the_sequence(twor_arm):
     params = dict(position_noise=[1e-3, 1e-3], velocity_noise=[0.01, 0.01], encoder_resolution=[1e-3, 0.0],
                   noise_seed=11)
     _, _, first = noise_run(twor_arm, **params)
-    arm, _, second = noise_run(twor_arm, **params)
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])  # a CPU hog during the second run
+    try:
+        arm, _, second = noise_run(twor_arm, **params)
+    finally:
+        hog.kill()
+        hog.wait(timeout=10)
     for a, b in zip(first[:4], second[:4]):
         np.testing.assert_array_equal(a, b)
     counts = first[1][:, 0] / 1e-3
