@@ -218,3 +218,19 @@ def test_the_default_config_is_the_ideal_arm():
     c = SimConfig()
     assert not c.joints.has_friction and not c.joints.has_limits and not c.sensors.active
     assert c.command_delay == 0
+
+
+def test_diagnostics_carry_the_friction_and_stop_torques_and_which_joint_is_at_a_stop():
+    from twor_sim.sim.health import Counters, simulator_status
+
+    sim = Simulator(SimConfig(coulomb_friction=(0.5, 0.5), position_limits=(-1.0, 1.0, -INF, INF),
+                              initial_positions=(-1.0, 0.0), command_delay=2))
+    sim.step(300)  # fallen onto joint 1's lower stop, joint 2 swinging
+    values = dict(simulator_status(sim, Counters(paused=False)).values)
+    (f1, f2), (l1, l2) = sim.joint_torques()
+    assert values["friction torque (N*m)"] == f"[{f1:.6g}, {f2:.6g}]"
+    assert values["limit torque (N*m)"] == f"[{l1:.6g}, {l2:.6g}]" and l1 > 0.0 and l2 == 0.0
+    assert values["at a stop"] == "joint1 lower"
+    assert values["delayed commands waiting"] == "0"
+    plain = dict(simulator_status(Simulator(SimConfig()), Counters(paused=False)).values)
+    assert not {"friction torque (N*m)", "limit torque (N*m)", "at a stop"} & set(plain)  # off: not said
