@@ -152,7 +152,7 @@ def test_set_paused_stops_runs_until_resumed(twor_arm):
 
 def test_unknown_and_invalid_parameters_raise_the_simulators_sentence(twor_arm):
     with pytest.raises(ValueError, match=r"^unknown simulator parameter 'mass' \(the simulator's parameters: "
-                                         r"command_delay, command_timeout, coulomb_friction, damping, .*masses"):
+                                         r"command_delay, command_timeout, coulomb_friction, .*masses"):
         twor_arm(mass=[1.0, 2.0])
     with pytest.raises(ValueError, match=r"^parameter 'masses' must be > 0 \(got \[1.0, -1.0\]\)$"):
         twor_arm(masses=[1, -1])

@@ -262,7 +262,7 @@ class SimulatorNode(Node):
     def _republish(self) -> None:
         """The last sample again, unchanged (lock held)."""
         self._js_pub.publish(self._msg)
-        if self._true_msg is not None:
+        if self._true_msg is not None and self._true_pub.get_subscription_count():  # (no one: no cost)
             self._true_pub.publish(self._true_msg)
         if self._clock_pub is not None:
             self._clock_pub.publish(self._clock_msg)

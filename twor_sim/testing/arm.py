@@ -124,13 +124,14 @@ class Arm:
         stamp, q, dq, tau = self._sim.published_sample()
         _, true_q, true_dq, _ = self._sim.state()
         self._recorder = Recorder(self._cond, (stamp, *q, *dq, *tau), (*true_q, *true_dq))
-        self._helper = _Helper(self._recorder, self._context, self._lockstep,
-                               self._sim.get_fully_qualified_name().rstrip("/") + "/true_joint_states")
+        truth = self._sim.get_fully_qualified_name().rstrip("/") + "/true_joint_states"
+        self._helper = _Helper(self._recorder, self._context, self._lockstep, truth)
         self._spinner.add_node(self._helper)
         self._spinner.start()
         h = self._helper
         self._wait(lambda: self._sim.count_subscribers("/joint_states") >= 1
                    and h.count_publishers("/joint_states") >= 1  # both ends of the recorder matched
+                   and self._sim.count_subscribers(truth) >= 1 and h.count_publishers(truth) >= 1
                    and h.reset_client.service_is_ready() and h.pause_client.service_is_ready(),
                    CONNECT_TIMEOUT, "the arm's nodes to connect")
         self._limit_ns = self._sim.run_until(0)  # held at t = 0 until the first run()
