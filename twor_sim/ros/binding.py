@@ -34,6 +34,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 from ..validation import InvalidValue, parameter_message
+from .overrides import warn_unknown_overrides
 from .parameter_services import guard_parameter_services
 from .params import ParamSpec, coerce, plain, refusal, same
 
@@ -104,6 +105,7 @@ class ParameterBinding:
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
         guard_parameter_services(node)
+        warn_unknown_overrides(node)  # a misspelled -p is otherwise ignored without a word
 
     def values(self) -> dict[str, Any]:
         """The current value of every parameter of the binding, as plain Python."""

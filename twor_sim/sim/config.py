@@ -5,18 +5,25 @@ the ``simulator`` node's parameter it comes from, so a refusal names that parame
 each field's own rule it refuses what cannot be integrated stably, whatever the commands
 (:mod:`twor_sim.model.stability`): masses and lengths so far apart that the mass matrix is
 numerically singular, and a step too long for the arm (``physics_rate`` too low for its
-masses, lengths, gravity and damping).
+masses, lengths, gravity, damping, friction and stops).
+
+The imperfections (docs/interface.md) are fields too: the joints' friction and stops
+(:attr:`SimConfig.joints`, terms of the ODE), the encoders' noise and resolution
+(:attr:`SimConfig.sensors`) and ``command_delay``; all off by default.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..defaults import DEFAULT_ARM, DEFAULT_EFFORT_LIMITS
 from ..model.dynamics import ArmParams
 from ..model.integrators import INTEGRATORS
+from ..model.joint_loads import JointLoads
 from ..model.stability import check_conditioning, check_step
-from ..validation import InvalidValue, real_number, real_pair
+from ..validation import InvalidValue, real_number, real_pair, shown_number
+from .sensors import SensorConfig
 
 __all__ = ["SimConfig", "MAX_SPEED"]
 
@@ -45,6 +52,16 @@ class SimConfig:
     effort_limits: tuple[float, float] = DEFAULT_EFFORT_LIMITS
     command_timeout: float = 0.5
     wait_for_command: bool = False
+    coulomb_friction: tuple[float, float] = (0.0, 0.0)
+    friction_velocity: float = 0.01
+    position_limits: tuple[float, float, float, float] = (-math.inf, math.inf, -math.inf, math.inf)
+    limit_stiffness: float = 10000.0
+    limit_damping: float = 50.0
+    position_noise: tuple[float, float] = (0.0, 0.0)
+    velocity_noise: tuple[float, float] = (0.0, 0.0)
+    encoder_resolution: tuple[float, float] = (0.0, 0.0)
+    noise_seed: int = 0
+    command_delay: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, ArmParams):
@@ -68,8 +85,36 @@ class SimConfig:
             if abs(v) > MAX_SPEED:
                 raise InvalidValue("initial_velocities", f"must be at most {MAX_SPEED:g} rad/s in magnitude "
                                                          f"(got {list(self.initial_velocities)})")
-        check_step(self.params, self.damping, self.physics_rate)
+        joints = JointLoads(self.damping, self.coulomb_friction, self.friction_velocity, self.position_limits,
+                            self.limit_stiffness, self.limit_damping)
+        for name in ("friction_velocity", "position_limits", "limit_stiffness", "limit_damping"):
+            object.__setattr__(self, name, getattr(joints, name))
+        object.__setattr__(self, "coulomb_friction", joints.coulomb_friction)
+        if not joints.inside(*self.initial_positions):
+            raise InvalidValue("initial_positions", (
+                f"must lie within position_limits {[shown_number(x) for x in self.position_limits]} "
+                f"(got {list(self.initial_positions)})"))
+        sensors = SensorConfig(self.position_noise, self.velocity_noise, self.encoder_resolution,
+                               self.noise_seed)
+        for name in ("position_noise", "velocity_noise", "encoder_resolution", "noise_seed"):
+            object.__setattr__(self, name, getattr(sensors, name))
+        d = self.command_delay
+        if isinstance(d, bool) or not isinstance(d, int) or d < 0:
+            raise InvalidValue("command_delay", f"must be a whole number of samples >= 0 (got {d!r})")
+        check_step(self.params, self.damping, self.physics_rate, joints)
+        object.__setattr__(self, "_joints", joints)
+        object.__setattr__(self, "_sensors", sensors)
 
     @property
     def dt(self) -> float:
         return 1.0 / self.physics_rate
+
+    @property
+    def joints(self) -> JointLoads:
+        """Damping, friction and stops: the joints' terms of the ODE."""
+        return self._joints
+
+    @property
+    def sensors(self) -> SensorConfig:
+        """Noise and resolution of the encoders (what the published samples carry)."""
+        return self._sensors

@@ -20,6 +20,16 @@ Commands:
   deterministic in tests.
 * ``wait_for_command``: until the first valid command (after start or :meth:`reset`)
   the arm is held still ("brakes on"): θ stays, θ̇ = 0, applied torque 0, time runs.
+* ``command_delay`` d (sample periods): a command taken at sample boundary k takes effect
+  at boundary k + d (:mod:`twor_sim.sim.delay`); until the first comes due after start or
+  :meth:`reset` the arm gets what it gets with no command. ``command_timeout`` counts from
+  when a command takes effect. Sample boundaries are those of :attr:`Simulator.schedule`
+  (every step when none is set).
+
+Imperfections (docs/interface.md): Coulomb friction and joint stops are terms of the ODE
+(:mod:`twor_sim.model.joint_loads`, :attr:`SimConfig.joints`); the encoders' noise and resolution
+are :attr:`SimConfig.sensors`, applied by the publisher of the samples
+(:mod:`twor_sim.sim.sensors`).
 
 Finite or nothing:
 
@@ -42,8 +52,10 @@ from fractions import Fraction
 
 from ..model.dynamics import energy
 from ..model.integrators import make_stepper
+from ..model.joint_loads import friction_torque, limit_torque
 from ..validation import shown_number, shown_pair, torque_pair
 from .config import MAX_SPEED, SimConfig
+from .delay import DelayLine, due_step
 
 __all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED"]
 
@@ -75,9 +87,11 @@ class Simulator:
     (1000000000, True)
     """
 
-    def __init__(self, config: SimConfig | None = None) -> None:
+    def __init__(self, config: SimConfig | None = None, schedule=None) -> None:
         config = SimConfig() if config is None else config
         self._config = config
+        self.schedule = schedule
+        self._delay = DelayLine()
         self._rate = Fraction(config.physics_rate)
         ns_per_step = Fraction(1_000_000_000) / self._rate  # exact
         self._ns_num, self._ns_den = ns_per_step.numerator, ns_per_step.denominator
@@ -116,7 +130,19 @@ class Simulator:
 
     @staticmethod
     def _make_stepper(c: SimConfig):
-        return make_stepper(c.integrator, c.params, c.dt, c.damping)
+        return make_stepper(c.integrator, c.params, c.dt, joints=c.joints)
+
+    @property
+    def schedule(self):
+        """The sample boundaries ``command_delay`` counts (an object with
+        ``next_publish_step(step)``, e.g. :class:`~twor_sim.sim.pacing.PublishSchedule`);
+        None: every step is one."""
+        return self._schedule
+
+    @schedule.setter
+    def schedule(self, schedule) -> None:
+        self._schedule = schedule
+        self._next_boundary = (lambda s: s + 1) if schedule is None else schedule.next_publish_step
 
     # ------------------------------------------------------------------------- state
     @property
@@ -171,6 +197,19 @@ class Simulator:
         """(T, V) of the current state."""
         return energy(self.positions, self.velocities, self._config.params)
 
+    def joint_torques(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """(the Coulomb friction torque, the stops' torque) on each joint in the current
+        state (N·m; not in ``JointState.effort``, which is the applied command)."""
+        joints = self._config.joints
+        friction = friction_torque(self.velocities, joints)
+        stops = limit_torque(self.positions, self.velocities, joints)
+        return (float(friction[0]), float(friction[1])), (float(stops[0]), float(stops[1]))
+
+    @property
+    def pending_commands(self) -> int:
+        """Commands taken but not yet in force (``command_delay``)."""
+        return len(self._delay)
+
     @property
     def command_status(self) -> str:
         return self._status
@@ -183,7 +222,8 @@ class Simulator:
 
     @property
     def last_command(self) -> tuple[float, float] | None:
-        """The last valid command as received (before clamping), None after reset."""
+        """The valid command in force (before clamping; with ``command_delay``, the last one
+        that came due), None after reset."""
         return self._command
 
     # ---------------------------------------------------------------------- commands
@@ -191,9 +231,15 @@ class Simulator:
         """Take a torque command [τ1, τ2] (N·m). Returns it as clamped for application.
 
         Raises :class:`CommandRejected` (and changes nothing) unless ``effort`` is exactly
-        two finite numbers.
+        two finite numbers. With ``command_delay`` d > 0 it joins the delay line and takes
+        effect d sample boundaries from now.
         """
         tau1, tau2 = torque_pair(effort, what="command", error=CommandRejected)
+        delay = self._config.command_delay
+        if delay:
+            self._delay.push(due_step(self._steps, delay, self._next_boundary), (tau1, tau2))
+            l1, l2 = self._config.effort_limits
+            return (min(max(tau1, -l1), l1), min(max(tau2, -l2), l2))
         self._command = (tau1, tau2)
         self._command_step = self._steps
         self._update_applied()
@@ -233,22 +279,31 @@ class Simulator:
         if self._fault is not None:
             raise StateDiverged(f"not stepping until reset: {self._fault}")
         before = (self._state, self._steps, self._last_applied, self._applied, self._status)
+        delayed = (self._command, self._command_step, self._delay.snapshot()) if len(self._delay) else None
         bad = self._run(n)
         if bad is not None:
             command, applied = self._command, self._applied
             self._state, self._steps, self._last_applied, self._applied, self._status = before
+            if delayed is not None:
+                self._command, self._command_step, queue = delayed
+                self._delay.restore(queue)
             self._fault = self._divergence(n, bad, command, applied)
             raise StateDiverged(self._fault)
 
     def _run(self, n: int) -> tuple | None:
         """Step ``n`` times; the state a chunk diverged to (not kept), or None."""
+        delay = self._delay
         while n > 0:
+            if delay:  # (empty at defaults: nothing more per chunk)
+                self._release_due()
             status = self._status
             if status == CommandStatus.ACTIVE and self._config.command_timeout > 0.0:
                 # Steps that can run before the command times out.
                 chunk = min(n, self._command_step + self._timeout_steps() - self._steps)
             else:
                 chunk = n
+            if delay:  # ... or before the next delayed command takes effect
+                chunk = min(chunk, delay.next_due - self._steps)
             if status == CommandStatus.HELD:
                 self._state = (self._state[0], self._state[1], 0.0, 0.0)
             else:
@@ -268,7 +323,17 @@ class Simulator:
             self._steps += chunk
             n -= chunk
             self._update_applied()
+        if delay:
+            self._release_due()
         return None
+
+    def _release_due(self) -> None:
+        """Put in force the delayed command due by now (if any); its timeout counts from
+        when it is due."""
+        due = self._delay.release(self._steps)
+        if due is not None:
+            self._command_step, self._command = due
+            self._update_applied()
 
     def _divergence(self, n: int, state: tuple, command, applied) -> str:
         """Why ``n`` steps from now diverged to ``state``: the command and parameters."""
@@ -295,4 +360,5 @@ class Simulator:
             self._state = (*c.initial_positions, 0.0, 0.0)
         self._command: tuple[float, float] | None = None
         self._command_step = self._steps
+        self._delay.clear()
         self._update_applied()
