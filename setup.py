@@ -28,6 +28,7 @@ setup(
             "gravity_compensation_node = twor_sim.ros.gravity_compensation_node:main",
             "computed_torque_node = twor_sim.ros.computed_torque_node:main",
             "viewer_node = twor_sim.ros.viewer_node:main",
+            "fleet_node = twor_sim.ros.fleet_node:main",
         ],
         # The testing kit's fixture twor_arm (twor_sim.testing), for users' own tests.
         "pytest11": ["twor_sim = twor_sim.testing"],

@@ -230,3 +230,44 @@ def test_no_drift_over_ten_hours(physics_rate, rtf, publish_rate):
     sim_s = Fraction(step) / Fraction(physics_rate)
     wall_s = Fraction(now - t0, SECOND)
     assert abs(sim_s - Fraction(rtf) * wall_s) < Fraction(1) / Fraction(physics_rate)
+
+
+
+# ---------------------------------------------------------------- the fleet's one grid
+
+
+@pytest.mark.parametrize("physics_rate, publish_rate, rtf", [(1000.0, 100.0, 1.0), (2000.0, 100.0, 2.0),
+                                                             (500.0, 50.0, 0.3)])
+def test_aligned_pacers_share_their_sample_boundaries_in_wall_time(physics_rate, publish_rate, rtf):
+    """Arms started at any moments, anchored on the sample grid (whole steps per sample):
+    each starts at the first grid point at or after its start, less than a period later,
+    runs nothing before it, and every sample boundary of every arm falls on that one grid,
+    so a thread hosting them all wakes once per period (the definition, with Fractions)."""
+    rng = random.Random(18)
+    schedule = PublishSchedule(physics_rate, publish_rate)
+    ratio = int(schedule.steps_per_sample)
+    speed = Fraction(physics_rate) * Fraction(rtf) / SECOND  # steps per wall ns
+    period = ratio / speed  # wall ns of a sample
+    boundaries = {}
+    for _ in range(30):
+        start = rng.randrange(10**12)
+        p = Pacer(physics_rate, rtf, grid_steps=ratio)
+        p.anchor(start, 0)
+        grid_point = math.ceil(start / period) * period  # the first at or after the start
+        anchor = p.wall_ns_of_step(0)
+        assert anchor == math.ceil(grid_point) and start <= anchor < start + period + 1
+        assert p.due(start, 0) == (0, 0) and p.due(anchor - 1, 0) == (0, 0)  # nothing before it
+        for j in range(1, 200):
+            due = p.wall_ns_of_step(j * ratio)
+            assert due == math.ceil(grid_point + j * period)
+            step = (j - 1) * ratio  # the arm ran up to the boundary before
+            assert p.due(due, step) == (ratio, 0) and p.due(due - 1, step)[0] < ratio
+            grid_index = math.ceil(due / period)
+            boundaries.setdefault(grid_index, set()).add(due)
+    assert all(len(times) == 1 for times in boundaries.values())  # one wall time per grid point
+
+
+def test_unaligned_pacer_anchors_where_asked():
+    p = Pacer(1000.0, 1.0)
+    p.anchor(1_234_567, 0)
+    assert p.wall_ns_of_step(10) == 1_234_567 + 10_000_000

@@ -82,3 +82,45 @@ def test_a_removed_member_is_not_ticked_again():
         assert c.ticks <= n + 1  # (one tick may have been under way)
     finally:
         pt.stop()
+
+
+
+def test_a_fleet_on_one_grid_is_looked_at_once_per_sample_period():
+    """Eight arms pacing real time on the sample grid (as simulators sharing a thread do),
+    added at staggered moments: every wake-up any of them asks for is a point of the one
+    10 ms grid, and the thread looks once per grid point for all of them (unaligned, it
+    would wake up to eight times per period). Holds however late the thread runs."""
+    from twor_sim.sim.pacing import Timing
+
+    timing = Timing(1000.0, publish_rate=100.0)
+    pt = PhysicsThread(name="twor_sim_test_physics")
+    asked: set[int] = set()
+
+    class Arm:
+        def __init__(self):
+            self.mode, self.steps = timing.mode(time.monotonic_ns(), aligned=True), 0
+
+        def tick(self):
+            plan = self.mode.plan(time.monotonic_ns(), self.steps)
+            self.steps += plan.steps
+            asked.add(plan.wake_ns)
+            return plan.wake_ns
+
+    arms = []
+    try:
+        pt.start()
+        for _ in range(8):
+            arms.append(Arm())
+            pt.add(arms[-1].tick, lambda e: None)
+            time.sleep(0.0013)  # (staggering the starts is the point here)
+        wait_until(lambda: all(a.steps >= 10 for a in arms), 30.0, "every arm running")
+        looks, steps = pt.looks, [a.steps for a in arms]
+        asked.clear()
+        wait_until(lambda: min(a.steps - s for a, s in zip(arms, steps)) >= 300, 60.0, "30 samples of each")
+        looks = pt.looks - looks
+        wakes = set(asked)
+    finally:
+        pt.stop()
+    print(f"{looks} looks for 8 arms, {len(wakes)} wake-up times asked")
+    assert all(w % 10_000_000 == 0 for w in wakes)  # one grid for the fleet
+    assert looks <= len(wakes) + 2  # one look per grid point, for all eight

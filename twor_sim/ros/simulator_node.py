@@ -89,7 +89,8 @@ class SimulatorNode(Node):
         self._clock_msg = Clock()
         self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
-        self._mode = cfg.timing.mode(time.monotonic_ns())
+        # A shared physics thread: every arm on one wall-time grid, so it wakes once per sample.
+        self._mode = cfg.timing.mode(time.monotonic_ns(), aligned=not self._own_physics)
         self._publish_sample()  # the initial state, at t = 0
         self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")
         if autostart:

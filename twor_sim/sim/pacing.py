@@ -74,20 +74,30 @@ class PublishSchedule:
 
 
 class Pacer:
-    """Maps steady wall time to the physics steps that are due (real-time mode)."""
+    """Maps steady wall time to the physics steps that are due (real-time mode).
 
-    def __init__(self, physics_rate: float, real_time_factor: float, max_lag: float = 0.25) -> None:
+    ``grid_steps``: anchor only on the wall-time grid of that many steps (a sample), the
+    multiples of its wall period since the steady clock's origin, the first at or after
+    the moment asked for. Arms of one period anchored so share their sample boundaries in
+    wall time: a thread running many of them wakes once per period for all (a start or
+    resume then waits less than one period)."""
+
+    def __init__(self, physics_rate: float, real_time_factor: float, max_lag: float = 0.25,
+                 grid_steps: Fraction | int | None = None) -> None:
         if not (math.isfinite(real_time_factor) and real_time_factor > 0.0):
             raise ValueError(f"real_time_factor must be > 0 for pacing (got {real_time_factor})")
         speed = Fraction(physics_rate) * Fraction(real_time_factor)  # steps per wall second
         self._num, self._den = speed.numerator, speed.denominator * NS_PER_SEC
         self._max_lag_steps = max(1, math.ceil(max_lag * physics_rate))
-        self._anchor_ns: int | None = None
+        self._grid_ns = None if grid_steps is None else Fraction(grid_steps) * self._den / self._num
+        self._anchor_ns: int | Fraction | None = None
         self._anchor_step = 0
 
     def anchor(self, now_ns: int, step: int) -> None:
         """Simulated step ``step`` corresponds to wall time ``now_ns`` (start, resume,
-        change of rate)."""
+        change of rate), or to the first grid time at or after it."""
+        if self._grid_ns is not None:  # the grid point itself (a Fraction: no rounding carried on)
+            now_ns = math.ceil(now_ns / self._grid_ns) * self._grid_ns
         self._anchor_ns, self._anchor_step = now_ns, step
 
     def target_step(self, now_ns: int) -> int:
@@ -108,7 +118,9 @@ class Pacer:
 
     def wall_ns_of_step(self, step: int) -> int:
         """The wall time at which ``step`` becomes due."""
-        return self._anchor_ns - (-(step - self._anchor_step) * self._den // self._num)
+        if self._grid_ns is None:
+            return self._anchor_ns - (-(step - self._anchor_step) * self._den // self._num)
+        return math.ceil(self._anchor_ns + Fraction((step - self._anchor_step) * self._den, self._num))
 
 
 # ------------------------------------------------------------------------ time modes
@@ -167,9 +179,10 @@ class Timing:
     def schedule(self) -> PublishSchedule:
         return PublishSchedule(self.physics_rate, self.publish_rate)
 
-    def mode(self, now_ns: int) -> FreeRunning | Lockstep:
-        """A new time mode for these settings, starting at wall time ``now_ns``."""
-        return Lockstep(self, now_ns) if self.lockstep else FreeRunning(self)
+    def mode(self, now_ns: int, aligned: bool = False) -> FreeRunning | Lockstep:
+        """A new time mode for these settings, starting at wall time ``now_ns``;
+        ``aligned``: real-time pacing anchored on the sample grid (:class:`Pacer`)."""
+        return Lockstep(self, now_ns, aligned) if self.lockstep else FreeRunning(self, aligned)
 
 
 class FreeRunning:
@@ -180,8 +193,9 @@ class FreeRunning:
     state = "running"
     timeouts = 0
 
-    def __init__(self, timing: Timing) -> None:
+    def __init__(self, timing: Timing, aligned: bool = False) -> None:
         self._republish_at: int | None = None
+        self._aligned = aligned
         self.retime(timing)
 
     def __repr__(self) -> str:
@@ -195,7 +209,8 @@ class FreeRunning:
         if self._rtf > 0.0:
             # The cap must leave room for whole samples, however slow the publishing.
             two_samples = float(2 * self._schedule.steps_per_sample) / timing.physics_rate
-            self._pacer = Pacer(timing.physics_rate, self._rtf, max(MAX_CATCH_UP, two_samples))
+            grid = self._schedule.steps_per_sample if self._aligned else None
+            self._pacer = Pacer(timing.physics_rate, self._rtf, max(MAX_CATCH_UP, two_samples), grid)
 
     def plan(self, now_ns: int, step: int, hold: str | None = None) -> Plan:
         if hold is not None:
@@ -255,8 +270,8 @@ class Lockstep:
     REPUBLISH_NS = 100_000_000
     GRACE_NS = 100_000_000
 
-    def __init__(self, timing: Timing, now_ns: int) -> None:
-        self._free = FreeRunning(timing)
+    def __init__(self, timing: Timing, now_ns: int, aligned: bool = False) -> None:
+        self._free = FreeRunning(timing, aligned)
         self.timeouts = 0
         self._due_ns = now_ns
         self.retime(timing)

@@ -16,7 +16,10 @@ in fast mode: under load the kernel gives the core away at each sleep.)
 One thread per simulator by default (:class:`~twor_sim.ros.simulator_node.SimulatorNode`
 makes its own); several simulators in one process can share one (``physics=`` in its
 constructor), which saves a thread wake-up per sample and arm: the rclpy counterpart of
-composing nodes in one container.
+composing nodes in one container. Shared, the simulators pace real time on one wall-time
+grid (:class:`~twor_sim.sim.pacing.Pacer`'s ``grid_steps``: every arm's sample boundaries
+at the same wall times), so the thread wakes once per sample period for the whole fleet and
+ticks every arm in that one look (:attr:`PhysicsThread.looks` counts the looks).
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ class PhysicsThread:
         self._event = threading.Event()
         self._stop = threading.Event()
         self._yield_ns = yield_ns
+        self.looks = 0  # passes that ticked at least one member (wake-ups, in real time)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     # ---------------------------------------------------------------------- members
@@ -103,9 +107,11 @@ class PhysicsThread:
                 return
             now = time.monotonic_ns()
             soonest = None
+            looked = False
             for m in self._members:
                 if m.woken or (m.next_ns is not None and m.next_ns <= now):
                     m.woken = False
+                    looked = True
                     try:
                         m.next_ns = m.tick()
                     except Exception as e:  # never die silently: the member's owner decides
@@ -116,6 +122,7 @@ class PhysicsThread:
                         return
                 if m.next_ns is not None:
                     soonest = m.next_ns if soonest is None else min(soonest, m.next_ns)
+            self.looks += looked
             if soonest is None:
                 self._event.wait()
                 continue

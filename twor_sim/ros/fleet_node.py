@@ -1,0 +1,234 @@
+"""ROS 2 node ``fleet``: many arms in one process (``ros2 run twor_sim fleet_node``).
+
+ROS 2 puts many nodes in few processes with component containers; rclpy has none, so this
+executable is the package's own container. It hosts ``arms`` arms, each a ``simulator``
+and (``controller``) its ``gravity_compensation`` or ``computed_torque`` node, in the
+namespaces ``arm{k}`` for k = ``first_arm`` ... ``first_arm + arms - 1``, relative to the
+process's namespace (``-r __ns:=/lab`` → ``/lab/arm0/simulator``, ...). All of them run on
+one executor and share one :class:`~twor_sim.sim.physics_thread.PhysicsThread`, which wakes
+once per sample period for the whole fleet.
+
+Each hosted node is the same node as when run alone, and reads its parameters as it would
+alone: from the process's ``--params-file`` (``/**``, ``/**/simulator``, per-arm sections
+such as ``/arm3/simulator``) and ``-p`` (which reaches every node of the process, as ROS
+does; ``-p simulator:lockstep:=true`` only the simulators). Its name and namespace are
+pinned by remapping rules of its own (``__node``, ``__ns``), which win over the process's
+(launch gives the process ``__node:=fleet``). ``/clock`` is remapped to the arm's own
+``clock``, so with ``publish_clock`` / ``use_sim_time`` each arm keeps its own time.
+
+Parameters of ``fleet`` (fixed after start-up): ``arms`` (int >= 1, default 2),
+``first_arm`` (int >= 0, default 0), ``controller`` (``gravity_compensation`` |
+``computed_torque`` | ``none``: simulators only, for the user's own controllers). An invalid
+value, or an invalid parameter of any hosted node, ends the process with the reason (naming
+the node) and exit status 2; nothing is left running. Ctrl-C / SIGTERM: the physics thread
+stops first, then the nodes are destroyed, then the context; exit status 0. See
+docs/interface.md, "Node fleet".
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+from rclpy.node import Node
+
+from ..sim.physics_thread import PhysicsThread
+from ..validation import InvalidValue
+from .params import ConfigurationError, ParameterBinding, ParamSpec
+
+__all__ = ["FleetNode", "FleetConfig", "CONTROLLERS", "SPECS", "arm_namespace", "main"]
+
+#: ``controller`` parameter -> the hosted controller node's name (``none``: no controller).
+CONTROLLERS = ("gravity_compensation", "computed_torque", "none")
+
+
+def arm_namespace(k: int) -> str:
+    """The namespace of arm ``k`` of a fleet, relative to the process's (``arm3``)."""
+    return f"arm{k}"
+
+
+@dataclass(frozen=True)
+class FleetConfig:
+    """The ``fleet`` node's parameters, validated (ValueError names the parameter).
+
+    >>> FleetConfig(arms=3, first_arm=4).indices
+    range(4, 7)
+    """
+
+    arms: int = 2
+    first_arm: int = 0
+    controller: str = "gravity_compensation"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.arms, int) or isinstance(self.arms, bool) or self.arms < 1:
+            raise InvalidValue("arms", f"must be an integer >= 1 (got {self.arms!r})")
+        if not isinstance(self.first_arm, int) or isinstance(self.first_arm, bool) or self.first_arm < 0:
+            raise InvalidValue("first_arm", f"must be an integer >= 0 (got {self.first_arm!r})")
+        if self.controller not in CONTROLLERS:
+            raise InvalidValue("controller", f"must be one of {', '.join(CONTROLLERS)} "
+                                             f"(got {self.controller!r})")
+
+    @property
+    def indices(self) -> range:
+        return range(self.first_arm, self.first_arm + self.arms)
+
+
+_DEFAULTS = FleetConfig()
+SPECS = [
+    ParamSpec("arms", _DEFAULTS.arms, "number of arms hosted (simulator + controller each), >= 1",
+              read_only=True),
+    ParamSpec("first_arm", _DEFAULTS.first_arm,
+              "index of the first arm (namespace arm{first_arm}), >= 0: several processes or hosts "
+              "split one fleet", read_only=True),
+    ParamSpec("controller", _DEFAULTS.controller,
+              "each arm's controller: " + " | ".join(CONTROLLERS) + " (none: simulators only)",
+              read_only=True),
+]
+
+
+def build_config(values: dict) -> FleetConfig:
+    return FleetConfig(arms=values["arms"], first_arm=values["first_arm"], controller=values["controller"])
+
+
+def _controller_class(controller: str):
+    if controller == "gravity_compensation":
+        from .gravity_compensation_node import GravityCompensationNode
+
+        return GravityCompensationNode
+    if controller == "computed_torque":
+        from .computed_torque_node import ComputedTorqueNode
+
+        return ComputedTorqueNode
+    return None
+
+
+class FleetNode(Node):
+    """The ``fleet`` node and the arms it hosts (:attr:`nodes`: every hosted node, to add
+    to the executor that spins this one). ``kwargs`` go to :class:`rclpy.node.Node`
+    (context, parameter_overrides, namespace, ...); the hosted nodes read the context's
+    arguments. Raises :class:`ConfigurationError` (naming the node) for invalid parameters
+    of the fleet or of any hosted node, having destroyed whatever it had built. The
+    physics thread starts with the last arm built (``autostart=False``: :meth:`start`)."""
+
+    def __init__(self, *, node_name: str = "fleet", autostart: bool = True, **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self._nodes: list[Node] = []
+        self._physics = PhysicsThread(name="twor_sim_fleet_physics")
+        try:
+            self._binding = ParameterBinding(self, SPECS, build_config)
+            self.config: FleetConfig = self._binding.config
+            self._build_arms()
+        except ConfigurationError:
+            self._destroy_all()
+            raise
+        first, last = self.config.indices[0], self.config.indices[-1]
+        where = self._arm_ns(first) if first == last else f"{self._arm_ns(first)} ... {self._arm_ns(last)}"
+        self.get_logger().info(f"hosting {self.config.arms} arm{'s' if self.config.arms > 1 else ''} "
+                               f"({self.config.controller} controller) in {where}, "
+                               "one executor, one physics thread")
+        if autostart:
+            self.start()
+
+    def _arm_ns(self, k: int) -> str:
+        return f"{self.get_namespace().rstrip('/')}/{arm_namespace(k)}"
+
+    def _hosted(self, cls, name: str, k: int, **kwargs):
+        """A hosted node ``name`` of arm ``k``: its own rules pin its name and namespace and
+        give it the arm's own clock; everything else comes from the process's arguments."""
+        ns = self._arm_ns(k)
+        rules = ["--ros-args", "-r", f"__node:={name}", "-r", f"__ns:={ns}", "-r", "/clock:=clock"]
+        try:
+            return cls(context=self.context, namespace=ns, cli_args=rules, **kwargs)
+        except ConfigurationError as e:
+            raise ConfigurationError(f"{ns}/{name}: {e}") from None
+
+    def _build_arms(self) -> None:
+        from .simulator_node import SimulatorNode
+
+        controller = _controller_class(self.config.controller)
+        for k in self.config.indices:
+            self._nodes.append(self._hosted(SimulatorNode, "simulator", k, physics=self._physics))
+            if controller is not None:
+                self._nodes.append(self._hosted(controller, self.config.controller, k))
+
+    @property
+    def nodes(self) -> list[Node]:
+        """Every hosted node, arm by arm (simulator, then its controller)."""
+        return list(self._nodes)
+
+    @property
+    def simulators(self) -> list[Node]:
+        return [n for n in self._nodes if n.get_name() == "simulator"]
+
+    @property
+    def physics(self) -> PhysicsThread:
+        return self._physics
+
+    @property
+    def failed(self) -> bool:
+        """True once an arm's physics failed (its simulator shut the context down)."""
+        return any(getattr(n, "failed", False) for n in self._nodes)
+
+    def start(self) -> None:
+        self._physics.start()
+
+    def stop(self) -> None:
+        """Stop the physics thread (no sample is published after this returns)."""
+        self._physics.stop()
+
+    def _destroy_all(self) -> None:
+        self.stop()  # first: nothing steps or publishes while the nodes go
+        for n in reversed(self._nodes):
+            n.destroy_node()
+        self._nodes.clear()
+
+    def destroy_node(self) -> None:
+        self._destroy_all()
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    """``fleet_node``: as :func:`twor_sim.ros.runtime.run_node`, with every hosted node on
+    the one executor, the physics thread stopped before any node is destroyed."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from .params import exit_on_configuration_error
+    from .runtime import _still_up, ignore_further_signals, init_or_exit, spin_until_shutdown
+
+    failed = False
+    try:
+        init_or_exit("fleet", args)
+        fleet = executor = None
+        try:
+            executor = SingleThreadedExecutor()
+            fleet = FleetNode()
+            for n in (fleet, *fleet.nodes):
+                executor.add_node(n)
+            spin_until_shutdown(executor)
+        except ConfigurationError as e:
+            exit_on_configuration_error("fleet", e)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except Exception:
+            if _still_up():
+                raise
+        finally:
+            ignore_further_signals()
+            if fleet is not None:
+                fleet.stop()  # before the executor and the nodes go
+            if executor is not None:
+                executor.shutdown()
+            if fleet is not None:
+                failed = fleet.failed
+                fleet.destroy_node()
+            rclpy.try_shutdown()
+    except KeyboardInterrupt:  # a signal's, landed before ours were ignored: shutting down anyway
+        ignore_further_signals()
+        rclpy.try_shutdown()
+    if failed:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()
