@@ -12,14 +12,20 @@ launch arguments ``use_sim_time``, ``lockstep`` and ``real_time_factor`` win ove
 copy of the file (``config:=my.yaml``) or at run time with
 ``ros2 param set /gravity_compensation kp "[20.0, 10.0]"``.
 
-``arms:=N`` (N > 1) starts N simulator + controller pairs (and viewers) in the namespaces
-``<namespace>/arm0`` ... ``<namespace>/arm{N-1}``; with ``use_sim_time:=true`` each arm's
-simulator then publishes its own ``<ns>/armK/clock`` (``/clock`` remapped), which that arm's
-nodes follow. Each arm's viewer listens on port 8080 + K.
+``arms:=N`` (N > 1) starts N simulator + controller pairs in the namespaces
+``<namespace>/arm0`` ... ``<namespace>/arm{N-1}``, hosted by ``fleet_node`` processes
+(``processes``, default: one per CPU core, at most N), the arms split evenly between them
+with ``first_arm``; every hosted node reads the same file. The launch arguments reach the
+hosted nodes through a small parameter file written for the launch (``/**/simulator``,
+``/**/<controller>`` sections after the config's). With ``use_sim_time:=true`` each arm's
+simulator publishes its own ``<ns>/armK/clock``, which that arm's nodes follow. The viewer
+shows ``/arm0`` (port 8080). ``processes:=per_node`` keeps one process per node instead
+(each arm's viewer then on port 8080 + K).
 """
 
 import math
 import os
+import tempfile
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
@@ -54,6 +60,8 @@ def _arguments(default_config):
          "(hold / PD) or computed_torque (trajectory tracking)", list(CONTROLLERS)),
         ("arms", "1", "number of simulator + controller pairs; more than 1: in namespaces "
          "<namespace>/arm0 ... /arm{N-1}", None),
+        ("processes", "auto", "with arms > 1: the number of fleet_node processes hosting the arms "
+         "(auto: one per CPU core, at most arms), or per_node: one process per node", None),
     ]
 
 
@@ -99,7 +107,10 @@ def node_actions(values):
         sim_overrides["publish_clock"] = True
     others = {"use_sim_time": True} if use_sim_time else {}
 
+    processes = _processes(values["processes"], arms)
     base = values["namespace"].strip("/")
+    if processes is not None:
+        return _fleet_actions(base, arms, processes, controller, config, sim_overrides, others, viewer)
     spaces = [base] if arms == 1 else [f"{base}/arm{k}".lstrip("/") for k in range(arms)]
     executable, controller_name = CONTROLLERS[controller]
     actions = []
@@ -117,6 +128,80 @@ def node_actions(values):
                 view["port"] = VIEWER_PORT + k
             actions.append(_node("viewer_node", "viewer", ns, config, view, remap))
     return actions
+
+
+def _processes(value, arms):
+    """The number of fleet processes for ``arms`` arms, or None: one process per node (one
+    arm, or ``per_node``)."""
+    value = value.strip().lower()
+    if value not in ("auto", "per_node"):
+        try:
+            wanted = int(value)
+        except ValueError:
+            wanted = 0
+        if wanted < 1:
+            _refuse("processes", value, "must be auto, per_node or a whole number >= 1")
+    if arms == 1 or value == "per_node":
+        return None
+    if value == "auto":
+        wanted = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return min(wanted, arms)
+
+
+def split_arms(arms, processes):
+    """(first_arm, arms) of each fleet process: the arms split evenly, in order.
+
+    >>> split_arms(7, 3)
+    [(0, 3), (3, 2), (5, 2)]
+    """
+    size, extra = divmod(arms, processes)
+    out, first = [], 0
+    for i in range(processes):
+        n = size + (i < extra)
+        out.append((first, n))
+        first += n
+    return out
+
+
+def _fleet_actions(base, arms, processes, controller, config, sim_overrides, others, viewer):
+    """fleet_node processes hosting the arms; the launch arguments' values for the hosted
+    nodes in a parameter file of their own, read after the config."""
+    executable, controller_name = CONTROLLERS[controller]
+    files = [config]
+    sections = {}
+    if sim_overrides:
+        sections["/**/simulator"] = sim_overrides
+    if others:
+        sections[f"/**/{controller_name}"] = others
+    if sections:
+        files.append(_write_parameter_file(sections))
+    actions = []
+    for i, (first, n) in enumerate(split_arms(arms, processes)):
+        name = "fleet" if processes == 1 else f"fleet{i}"
+        fleet = {"arms": n, "first_arm": first, "controller": controller}
+        actions.append(Node(package="twor_sim", executable="fleet_node", name=name, namespace=base,
+                            parameters=[*files, fleet], remappings=[], output="screen"))
+    if viewer:
+        ns = f"{base}/arm0".lstrip("/")
+        view = {**others, "simulator_node_name": f"/{ns}/simulator",
+                "controller_node_name": f"/{ns}/{controller_name}"}
+        remap = [("/clock", "clock")] if others else []
+        actions.append(_node("viewer_node", "viewer", ns, config, view, remap))
+    return actions
+
+
+def _write_parameter_file(sections):
+    """A YAML parameter file holding ``sections`` ({node pattern: {name: value}}), written
+    for this launch (as launch_ros writes its own for a Node's dict); returns its path."""
+    lines = []
+    for pattern, params in sections.items():
+        lines += [f"{pattern}:", "  ros__parameters:"]
+        lines += [f"    {k}: {'true' if v is True else 'false' if v is False else repr(v)}"
+                  for k, v in params.items()]
+    fd, path = tempfile.mkstemp(prefix="twor_sim_launch_", suffix=".yaml")
+    with os.fdopen(fd, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return path
 
 
 def _node(executable, name, namespace, config, overrides, remappings):

@@ -93,7 +93,7 @@ def _overrides(node) -> dict:
 def test_every_argument_is_declared_with_a_description(described):
     declared, _ = described
     assert set(declared) == {"config", "namespace", "use_sim_time", "lockstep", "viewer",
-                             "real_time_factor", "controller", "arms"}
+                             "real_time_factor", "controller", "arms", "processes"}
     for name, kw in declared.items():
         assert len(kw["description"]) > 20, name
         if "choices" in kw:
@@ -101,6 +101,7 @@ def test_every_argument_is_declared_with_a_description(described):
     assert declared["config"]["default_value"] == CONFIG  # the installed file (share/twor_sim/config)
     assert declared["viewer"]["default_value"] == "true"
     assert declared["arms"]["default_value"] == "1"
+    assert declared["processes"]["default_value"] == "auto"
     assert set(declared["controller"]["choices"]) == {"gravity_compensation", "computed_torque"}
     assert set(declared["viewer"]["choices"]) == set(declared["use_sim_time"]["choices"]) == {"true", "false"}
 
@@ -195,9 +196,10 @@ def test_controller_argument_picks_computed_torque(described):
         nodes(controller="pid")
 
 
-def test_arms_argument_starts_pairs_in_arm_namespaces(described):
+def test_arms_argument_per_node_starts_pairs_in_arm_namespaces(described):
     _, nodes = described
-    got = _by_name(nodes(arms="3", namespace="fleet", use_sim_time="true", real_time_factor="2"))
+    got = _by_name(nodes(arms="3", namespace="fleet", use_sim_time="true", real_time_factor="2",
+                         processes="per_node"))
     for name in ("simulator", "gravity_compensation", "viewer"):
         assert [n["namespace"] for n in got[name]] == ["fleet/arm0", "fleet/arm1", "fleet/arm2"], name
         # Each arm its own simulated clock: /clock remapped into the arm's namespace.
@@ -206,7 +208,7 @@ def test_arms_argument_starts_pairs_in_arm_namespaces(described):
     assert [_overrides(n)["port"] for n in got["viewer"]] == [8080, 8081, 8082]
     assert [_overrides(n)["simulator_node_name"] for n in got["viewer"]] == [
         "/fleet/arm0/simulator", "/fleet/arm1/simulator", "/fleet/arm2/simulator"]
-    plain = _by_name(nodes(arms="2", viewer="false"))
+    plain = _by_name(nodes(arms="2", viewer="false", processes="per_node"))
     assert [n["namespace"] for n in plain["simulator"]] == ["arm0", "arm1"]
     assert all(n["remappings"] == [] for n in plain["simulator"])
 
@@ -216,6 +218,77 @@ def test_arms_argument_refuses_bad_values(described, value):
     _, nodes = described
     with pytest.raises(ValueError, match="launch argument 'arms' must be a whole number >= 1"):
         nodes(arms=value)
+
+
+def _fleets(nodes):
+    return [n for n in nodes if n["executable"] == "fleet_node"]
+
+
+def _fleet_split(node) -> tuple:
+    own = node["parameters"][-1]
+    return own["first_arm"], own["arms"]
+
+
+@pytest.mark.parametrize("arms, processes, split", [
+    ("8", "2", [(0, 4), (4, 4)]), ("5", "2", [(0, 3), (3, 2)]), ("3", "4", [(0, 1), (1, 1), (2, 1)]),
+    ("7", "1", [(0, 7)]), ("64", "2", [(0, 32), (32, 32)])])
+def test_arms_run_in_fleet_processes_splitting_the_arms_evenly(described, arms, processes, split):
+    """arms:=N processes:=P: P fleet_node processes (never more than N), each hosting a
+    consecutive range of arms (first_arm, arms), together every arm once, no other
+    simulator or controller process."""
+    _, nodes = described
+    got = nodes(arms=arms, processes=processes, viewer="false", namespace="lab")
+    fleets = _fleets(got)
+    assert len(fleets) == len(got) == len(split)
+    assert [_fleet_split(f) for f in fleets] == split
+    assert sum(n for _, n in split) == int(arms)
+    names = [f["name"] for f in fleets]
+    assert names == (["fleet"] if len(split) == 1 else [f"fleet{i}" for i in range(len(split))])
+    for f in fleets:
+        assert f["package"] == "twor_sim" and f["namespace"] == "lab"
+        assert f["parameters"][0] == CONFIG and f["parameters"][-1]["controller"] == "gravity_compensation"
+
+
+def test_processes_default_is_one_per_cpu_core_at_most_the_arms(described, monkeypatch):
+    _, nodes = described
+    import os
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert [_fleet_split(f) for f in _fleets(nodes(arms="16", viewer="false"))] == [(0, 8), (8, 8)]
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(8)), raising=False)
+    assert len(_fleets(nodes(arms="3", viewer="false"))) == 3
+    assert not _fleets(nodes(arms="1", viewer="false"))  # one arm: the nodes as always
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "many", "1.5"])
+def test_processes_argument_refuses_bad_values(described, value):
+    _, nodes = described
+    with pytest.raises(ValueError, match="launch argument 'processes' must be auto, per_node or a whole"):
+        nodes(arms="4", processes=value)
+
+
+def test_fleet_processes_get_the_launch_arguments_in_a_file_of_their_own(described):
+    """lockstep / real_time_factor / use_sim_time reach the hosted nodes through a parameter
+    file read after the config, its sections keyed /**/<node name>; a viewer for /arm0."""
+    import yaml
+
+    _, nodes = described
+    got = nodes(arms="4", processes="2", lockstep="true", real_time_factor="0", use_sim_time="true",
+                controller="computed_torque")
+    fleets = _fleets(got)
+    files = {f["parameters"][1] for f in fleets}
+    assert len(files) == 1 and all(len(f["parameters"]) == 3 for f in fleets)
+    written = yaml.safe_load(open(files.pop()).read())
+    assert written == {"/**/simulator": {"ros__parameters": {"lockstep": True, "real_time_factor": 0.0,
+                                                             "publish_clock": True}},
+                       "/**/computed_torque": {"ros__parameters": {"use_sim_time": True}}}
+    assert all(f["parameters"][-1]["controller"] == "computed_torque" for f in fleets)
+    (view,) = [n for n in got if n["executable"] == "viewer_node"]
+    assert view["namespace"] == "arm0" and view["remappings"] == [("/clock", "clock")]
+    assert _overrides(view)["simulator_node_name"] == "/arm0/simulator"
+    assert _overrides(view)["controller_node_name"] == "/arm0/computed_torque"
+    plain = _fleets(nodes(arms="4", processes="2", viewer="false"))
+    assert all(len(f["parameters"]) == 2 for f in plain)  # no arguments given: the config alone
 
 
 # ------------------------------------------------------------------------ real rclpy
@@ -268,7 +341,7 @@ def test_launch_arguments_win_over_the_file_and_the_file_applies_in_any_namespac
 
     _, nodes = described
     got = _by_name(nodes(namespace=namespace, arms=arms, real_time_factor="0", use_sim_time="true",
-                         viewer="false"))
+                         viewer="false", processes="per_node"))
     sim_kw, ctl_kw = got["simulator"][-1], got["gravity_compensation"][-1]
     ctx, sim = _built(sim_kw, tmp_path, lambda c: SimulatorNode(context=c, autostart=False))
     try:
@@ -308,4 +381,34 @@ def test_with_real_launch_where_installed():
     spec.loader.exec_module(module)
     names = [a.name for a in module.generate_launch_description().get_launch_arguments()]
     assert names == ["config", "namespace", "use_sim_time", "lockstep", "viewer", "real_time_factor",
-                     "controller", "arms"]
+                     "controller", "arms", "processes"]
+
+
+def test_a_fleet_process_as_launched_hosts_its_arms_with_the_launch_arguments(described, tmp_path):
+    """The command line launch_ros builds for the second of two fleet processes, handed to
+    the real FleetNode: /lab/arm2, /lab/arm3, the launch arguments beating the config's
+    real_time_factor, the config's pose, use_sim_time on the controllers; the process's
+    __node remap (fleet1) renames only the fleet."""
+    pytest.importorskip("rclpy")
+    import rclpy
+
+    from twor_sim.ros.fleet_node import FleetNode
+
+    _, nodes = described
+    fleet_kw = _fleets(nodes(arms="4", processes="2", namespace="lab", real_time_factor="0",
+                             use_sim_time="true", viewer="false"))[1]
+    ctx, fleet = _built(fleet_kw, tmp_path, lambda c: FleetNode(context=c, autostart=False))
+    try:
+        assert fleet.get_fully_qualified_name() == "/lab/fleet1"
+        assert [n.get_fully_qualified_name() for n in fleet.nodes] == [
+            "/lab/arm2/simulator", "/lab/arm2/gravity_compensation",
+            "/lab/arm3/simulator", "/lab/arm3/gravity_compensation"]
+        for sim in fleet.simulators:
+            assert sim.get_parameter("real_time_factor").value == 0.0
+            assert sim.get_parameter("publish_clock").value is True
+            assert list(sim.get_parameter("initial_positions").value) == [0.3, -0.5]
+        for ctl in fleet.nodes[1::2]:
+            assert ctl.get_parameter("use_sim_time").value is True
+    finally:
+        fleet.destroy_node()
+        rclpy.shutdown(context=ctx)

@@ -120,6 +120,7 @@ class FleetNode(Node):
             self._build_arms()
         except ConfigurationError:
             self._destroy_all()
+            super().destroy_node()  # never half-start: leave nothing in the ROS graph
             raise
         first, last = self.config.indices[0], self.config.indices[-1]
         where = self._arm_ns(first) if first == last else f"{self._arm_ns(first)} ... {self._arm_ns(last)}"
