@@ -2,7 +2,8 @@
 the gravity-compensation controller, its state shown live in the terminal and in a browser.
 
 One process, one executor, four nodes on one context (``--arms N``: N simulator +
-controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, the views showing ``/arm0``):
+controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, hosted by the ``fleet`` node of
+``fleet_node`` on one shared physics thread, the views showing ``/arm0``):
 
 * ``simulator`` (:class:`~twor_sim.ros.simulator_node.SimulatorNode`) with
   ``wait_for_command: true`` — brakes on until the controller's first command,
@@ -120,6 +121,7 @@ def main(argv=None) -> int:
     from rclpy.parameter import Parameter
 
     from ..defaults import RELEASE_POSE
+    from .fleet_node import FleetNode, arm_namespace
     from .gravity_compensation_node import GravityCompensationNode
     from .monitor_node import PUSH_LENGTH, PUSH_START, MonitorNode
     from .params import ConfigurationError
@@ -151,26 +153,33 @@ def main(argv=None) -> int:
         print("The controller holds the arm where it is released (tau = G(theta)). Push it with --push 2 0, "
               "or publish torques on feedforward_efforts.", file=out, flush=True)
 
-    spaces = [""] if args.arms == 1 else [f"arm{k}" for k in range(args.arms)]
+    spaces = [""] if args.arms == 1 else [arm_namespace(k) for k in range(args.arms)]
     if args.arms > 1:
         print(f"{args.arms} arms, each with its controller, in /arm0 ... /arm{args.arms - 1} "
-              "(one executor, one physics thread per arm); showing /arm0.", file=out, flush=True)
+              "(the fleet node: one executor, one physics thread); showing /arm0.", file=out, flush=True)
 
     init_or_exit("twor_sim demo", ros_args)
     nodes = []
-    monitor = None
+    monitor = fleet = None
     status = 0
     executor = None
     try:
-        for ns in spaces:
-            nodes.append(SimulatorNode(parameter_overrides=sim_overrides, namespace=ns))
-            if args.controller == "computed_torque":
-                from .computed_torque_node import ComputedTorqueNode
-                from .demo_trajectory import DemoTrajectoryNode
+        if args.arms > 1:  # the fleet_node code, hosting every arm
+            fleet = FleetNode(parameter_overrides=[Parameter("arms", value=args.arms),
+                                                   Parameter("controller", value=args.controller)],
+                              simulator_overrides=sim_overrides)
+            nodes += [*fleet.nodes, fleet]
+        else:
+            nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
+            if args.controller == "gravity_compensation":
+                nodes.append(GravityCompensationNode())
+        if args.controller == "computed_torque":
+            from .computed_torque_node import ComputedTorqueNode
+            from .demo_trajectory import DemoTrajectoryNode
 
-                nodes += [ComputedTorqueNode(namespace=ns), DemoTrajectoryNode(namespace=ns)]
-            else:
-                nodes.append(GravityCompensationNode(namespace=ns))
+            if fleet is None:
+                nodes.append(ComputedTorqueNode())
+            nodes += [DemoTrajectoryNode(namespace=ns) for ns in spaces]
         monitor = MonitorNode(args.rate, out, args.push, namespace=spaces[0])
         nodes.append(monitor)
         if args.viewer:
@@ -191,10 +200,14 @@ def main(argv=None) -> int:
     finally:
         if monitor is not None:
             monitor.finish()
+        if fleet is not None:
+            fleet.stop()  # its physics thread, before the executor and the nodes go
         if executor is not None:  # before the context goes: else its __del__ prints a traceback at exit
             executor.shutdown()
+        hosted = set(fleet.nodes) if fleet is not None else set()  # (the fleet destroys its own)
         for n in reversed(nodes):
-            n.destroy_node()
+            if n not in hosted:
+                n.destroy_node()
         rclpy.try_shutdown()
     return status
 

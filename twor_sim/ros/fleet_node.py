@@ -108,11 +108,16 @@ class FleetNode(Node):
     (context, parameter_overrides, namespace, ...); the hosted nodes read the context's
     arguments. Raises :class:`ConfigurationError` (naming the node) for invalid parameters
     of the fleet or of any hosted node, having destroyed whatever it had built. The
-    physics thread starts with the last arm built (``autostart=False``: :meth:`start`)."""
+    physics thread starts with the last arm built (``autostart=False``: :meth:`start`).
+    ``simulator_overrides`` / ``controller_overrides``: parameter overrides for every hosted
+    simulator / controller (rclpy Parameters; they win over the arguments, as a node's own
+    ``parameter_overrides`` do), for in-process drivers such as the demo."""
 
-    def __init__(self, *, node_name: str = "fleet", autostart: bool = True, **kwargs) -> None:
+    def __init__(self, *, node_name: str = "fleet", autostart: bool = True,
+                 simulator_overrides=(), controller_overrides=(), **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._nodes: list[Node] = []
+        self._overrides = {"simulator": list(simulator_overrides), "controller": list(controller_overrides)}
         self._physics = PhysicsThread(name="twor_sim_fleet_physics")
         try:
             self._binding = ParameterBinding(self, SPECS, build_config)
@@ -148,9 +153,11 @@ class FleetNode(Node):
 
         controller = _controller_class(self.config.controller)
         for k in self.config.indices:
-            self._nodes.append(self._hosted(SimulatorNode, "simulator", k, physics=self._physics))
+            self._nodes.append(self._hosted(SimulatorNode, "simulator", k, physics=self._physics,
+                                            parameter_overrides=self._overrides["simulator"]))
             if controller is not None:
-                self._nodes.append(self._hosted(controller, self.config.controller, k))
+                self._nodes.append(self._hosted(controller, self.config.controller, k,
+                                                parameter_overrides=self._overrides["controller"]))
 
     @property
     def nodes(self) -> list[Node]:
