@@ -19,8 +19,8 @@ with ``first_arm``; every hosted node reads the same file. The launch arguments 
 hosted nodes through a small parameter file written for the launch (``/**/simulator``,
 ``/**/<controller>`` sections after the config's). With ``use_sim_time:=true`` each arm's
 simulator publishes its own ``<ns>/armK/clock``, which that arm's nodes follow. The viewer
-shows ``/arm0`` (port 8080). ``processes:=per_node`` keeps one process per node instead
-(each arm's viewer then on port 8080 + K).
+shows ``/arm0`` (port VIEWER_PORT). ``processes:=per_node`` keeps one process per node instead
+(each arm's viewer then on port VIEWER_PORT + K, twor_sim.defaults).
 """
 
 import math
@@ -33,12 +33,13 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from twor_sim.defaults import VIEWER_PORT
+
 #: controller argument -> (executable, node name)
 CONTROLLERS = {
     "gravity_compensation": ("gravity_compensation_node", "gravity_compensation"),
     "computed_torque": ("computed_torque_node", "computed_torque"),
 }
-VIEWER_PORT = 8080  # the viewer's default port; arm K of several gets VIEWER_PORT + K
 BOOLS = ("true", "false")
 
 

@@ -9,7 +9,8 @@ controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, hosted by the ``flee
   ``wait_for_command: true`` — brakes on until the controller's first command,
 * ``gravity_compensation`` (:class:`~twor_sim.ros.gravity_compensation_node.GravityCompensationNode`),
 * ``viewer`` (:class:`~twor_sim.ros.viewer_node.ViewerNode`): the arm in a browser at the URL
-  it prints (http://127.0.0.1:8080/ unless ``--port``; ``--no-viewer`` leaves it out),
+  it prints (port :data:`~twor_sim.defaults.VIEWER_PORT` unless ``--port``; ``--no-viewer``
+  leaves it out),
 * ``twor_sim_monitor`` (:class:`~twor_sim.ros.monitor_node.MonitorNode`), which prints t, θ1,
   θ2, θ̇1, θ̇2, the applied τ and the total energy a few times per second: one line
   rewritten in place on a terminal, plain lines otherwise (a pipe, a log file).
@@ -32,6 +33,8 @@ import os
 import sys
 import time
 from pathlib import Path
+
+from ..defaults import VIEWER_PORT
 
 __all__ = ["main", "find_config"]
 
@@ -73,8 +76,8 @@ def _parse_args(argv):
                          "(default 1: one arm in the root namespace); the views show /arm0")
     ap.add_argument("--no-viewer", dest="viewer", action="store_false",
                     help="no browser view (by default the viewer node serves it on http://127.0.0.1:PORT/)")
-    ap.add_argument("--port", type=int, default=8080,
-                    help="the browser view's port (default: 8080; if taken, the next free one)")
+    ap.add_argument("--port", type=int, default=VIEWER_PORT,
+                    help=f"the browser view's port (default: {VIEWER_PORT}; if taken, the next free one)")
     ap.add_argument("--lockstep", action="store_true",
                     help="run the simulator in lockstep: it waits for the controller's answer to every "
                          "sample")
@@ -123,7 +126,7 @@ def main(argv=None) -> int:
     from ..defaults import RELEASE_POSE
     from .fleet_node import FleetNode, arm_namespace
     from .gravity_compensation_node import GravityCompensationNode
-    from .monitor_node import PUSH_LENGTH, PUSH_START, MonitorNode
+    from .monitor_node import PUSH_DURATION_SIM_S, PUSH_START_SIM_S, MonitorNode
     from .params import ConfigurationError
     from .runtime import init_or_exit, spin_until_shutdown
     from .simulator_node import SimulatorNode
@@ -146,8 +149,9 @@ def main(argv=None) -> int:
               "(joint_trajectory from twor_sim_demo_trajectory; ~/desired has theta_d).",
               file=out, flush=True)
     elif args.push:
-        print(f"At t = {PUSH_START:g} s a feed-forward push of {list(args.push)} N*m for "
-              f"{PUSH_LENGTH:g} s sets the weightless arm moving; it then coasts (no gravity, no damping).",
+        print(f"At t = {PUSH_START_SIM_S:g} s a feed-forward push of {list(args.push)} N*m for "
+              f"{PUSH_DURATION_SIM_S:g} s sets the weightless arm moving; it then coasts (no gravity, "
+              "no damping).",
               file=out, flush=True)
     else:
         print("The controller holds the arm where it is released (tau = G(theta)). Push it with --push 2 0, "
@@ -167,7 +171,7 @@ def main(argv=None) -> int:
         if args.arms > 1:  # the fleet_node code, hosting every arm
             fleet = FleetNode(parameter_overrides=[Parameter("arms", value=args.arms),
                                                    Parameter("controller", value=args.controller)],
-                              simulator_overrides=sim_overrides)
+                              simulator_overrides=sim_overrides, autostart=False)
             nodes += [*fleet.nodes, fleet]
         else:
             nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
@@ -189,6 +193,8 @@ def main(argv=None) -> int:
         executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)
+        if fleet is not None:
+            fleet.start()  # (once everything is built: the controllers answer from the first sample)
         deadline = None if not args.duration else time.monotonic() + args.duration
         spin_until_shutdown(executor, 0.05,
                             until=lambda: deadline is not None and time.monotonic() >= deadline)

@@ -210,9 +210,10 @@ def main(args=None) -> None:
         fleet = executor = None
         try:
             executor = SingleThreadedExecutor()
-            fleet = FleetNode()
+            fleet = FleetNode(autostart=False)
             for n in (fleet, *fleet.nodes):
                 executor.add_node(n)
+            fleet.start()
             spin_until_shutdown(executor)
         except ConfigurationError as e:
             exit_on_configuration_error("fleet", e)
