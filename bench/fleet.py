@@ -1,7 +1,9 @@
 """Many arms: the processes of the ``fleet`` benchmark part (:func:`bench.nodes.bench_fleet`).
 
     python -m bench.fleet host --arms N [--shared-physics] [--lockstep]
-    python -m bench.fleet probe --arms N --window S --out FILE.json [--started FILE]
+    python -m bench.fleet probe --arms N --window S --out FILE.json [--started FILE] [--namespaced]
+    python -m bench.fleet lockstep --arms 16 --seconds 5 --out FILE.json
+    python -m bench.fleet startup --arms 32 --out FILE.json
 
 ``host`` runs N simulator + gravity_compensation pairs in the namespaces /arm0 ...
 /arm{N-1} (one arm: the root namespace) in one process on one SingleThreadedExecutor,
@@ -16,6 +18,12 @@ subscribes (best effort) to every arm's joint_states only long enough to see one
 of each arm, at the start of the window and again at its end, sleeping in between, and
 writes per arm the simulated time over the wall time between the two (header stamps over
 the publisher's source timestamps), the position, velocity and applied torque at the end.
+
+``lockstep`` runs N arms of one ``fleet_node`` in lockstep as fast as possible and one arm
+alone (simulator_node + gravity_compensation_node) on the same moving PD + G loop, records
+every sample, and compares them by simulated time, bit for bit; with the simulated seconds
+per wall second of both. ``startup`` times a ``fleet_node`` of N arms from its start to
+every arm's first sample, and to every arm running with its controller's torque.
 """
 
 from __future__ import annotations
@@ -37,9 +45,27 @@ from twor_sim.ros.demo import find_config
 from twor_sim.ros.runtime import spin_until_shutdown
 
 
-def arm_namespace(k: int, arms: int) -> str:
-    """One arm: the root namespace; several: arm0 ... (as the launch file and the demo)."""
-    return "" if arms == 1 else f"arm{k}"
+def arm_namespace(k: int, arms: int, namespaced: bool = False) -> str:
+    """One arm: the root namespace; several: arm0 ... (as the launch file and the demo);
+    ``namespaced`` (fleet_node): always arm0 ..."""
+    return "" if arms == 1 and not namespaced else f"arm{k}"
+
+
+def split(arms: int, processes: int) -> list:
+    """(first_arm, arms) of each of ``processes`` fleet processes, as the launch file splits."""
+    size, extra = divmod(arms, processes)
+    out, first = [], 0
+    for i in range(min(processes, arms)):
+        n = size + (i < extra)
+        out.append((first, n))
+        first += n
+    return out
+
+
+def fleet_node_argv(config: str, arms: int, first_arm: int = 0, name: str = "fleet", extra=()) -> list:
+    """The interpreter arguments running ``fleet_node`` (its module) as ``ros2 run`` would."""
+    return ["-m", "twor_sim.ros.fleet_node", "--ros-args", "-r", f"__node:={name}", "--params-file", config,
+            "-p", f"arms:={arms}", "-p", f"first_arm:={first_arm}", *extra]
 
 
 def host(args) -> int:
@@ -74,7 +100,8 @@ def host(args) -> int:
     return 0
 
 
-def _one_message_per_arm(node: Node, executor, arms: int, timeout: float, answered: bool = False) -> list:
+def _one_message_per_arm(node: Node, executor, arms: int, timeout: float, answered: bool = False,
+                         namespaced: bool = False) -> list:
     """One joint_states message of each arm (None for an arm not heard within ``timeout``);
     with ``answered``, only messages showing a torque applied (the controller has answered)."""
     got: list = [None] * arms
@@ -90,7 +117,7 @@ def _one_message_per_arm(node: Node, executor, arms: int, timeout: float, answer
                           "effort": list(msg.effort)}
         return cb
 
-    topics = [f"/{arm_namespace(k, arms)}/joint_states".replace("//", "/") for k in range(arms)]
+    topics = [f"/{arm_namespace(k, arms, namespaced)}/joint_states".replace("//", "/") for k in range(arms)]
     subs = [node.create_subscription(JointState, t, keep(k), qos) for k, t in enumerate(topics)]
     deadline = time.monotonic() + timeout
     try:
@@ -109,18 +136,19 @@ def probe(args) -> int:
     executor.add_node(node)
     out = {"arms": args.arms}
     try:
-        first = _one_message_per_arm(node, executor, args.arms, args.wait, answered=True)
+        first = _one_message_per_arm(node, executor, args.arms, args.wait, answered=True,
+                                     namespaced=args.namespaced)
         missing = [k for k, g in enumerate(first) if g is None]
         if missing:
             out["error"] = f"arms {missing} not running with their controller within {args.wait:g} s"
             return 0
         time.sleep(args.warmup)  # the start-up of the others (discovery, first commands)
-        start = _one_message_per_arm(node, executor, args.arms, 30.0)
+        start = _one_message_per_arm(node, executor, args.arms, 30.0, namespaced=args.namespaced)
         out["wall_start"] = time.monotonic()
         if args.started is not None:
             args.started.touch()
         time.sleep(args.window)
-        end = _one_message_per_arm(node, executor, args.arms, 30.0)
+        end = _one_message_per_arm(node, executor, args.arms, 30.0, namespaced=args.namespaced)
         out["wall_end"] = time.monotonic()
         per_arm = []
         for k, (a, b) in enumerate(zip(start, end)):
@@ -141,6 +169,183 @@ def probe(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- fleet_node processes
+#: The moving closed loop of the lockstep comparison (test/ros/test_lockstep.py's): PD + G
+#: towards TARGET, so that samples differ from each other (a held arm would be constant).
+LOCKSTEP_LOOP = {"kp": [150.0, 100.0], "kd": [40.0, 10.0], "target_positions": [0.8, 0.2]}
+
+
+def _params_file(path: Path, sections: dict) -> Path:
+    import yaml
+
+    path.write_text(yaml.safe_dump({k: {"ros__parameters": v} for k, v in sections.items()}))
+    return path
+
+
+def _popen(argv: list, log: Path):
+    """A Python child with the benchmark's environment (bench.procs.ros_env), output in ``log``."""
+    import subprocess
+
+    from bench.procs import REPO, ros_env
+
+    with open(log, "w") as out:
+        return subprocess.Popen([sys.executable, *argv], env=ros_env(), cwd=REPO, stdin=subprocess.DEVNULL,
+                                stdout=out, stderr=subprocess.STDOUT)
+
+
+def _stop(proc, grace: float = 20.0) -> int:
+    import signal
+    import subprocess
+
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5.0)
+    return proc.returncode
+
+
+def _record(node, executor, topics: list, until, timeout: float) -> list:
+    """Every sample of each topic, {stamp_ns: (position, velocity, effort)}, spun until
+    ``until(records)`` or ``timeout``; also the wall time of each topic's first sample."""
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    records = [{} for _ in topics]
+
+    def keep(k):
+        def cb(m):
+            s = m.header.stamp
+            records[k][s.sec * 1_000_000_000 + s.nanosec] = (tuple(m.position), tuple(m.velocity),
+                                                              tuple(m.effort), time.monotonic())
+        return cb
+
+    subs = [node.create_subscription(JointState, t, keep(k), qos) for k, t in enumerate(topics)]
+    deadline = time.monotonic() + timeout
+    try:
+        while not until(records) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        for sub in subs:
+            node.destroy_subscription(sub)
+    return records
+
+
+def lockstep(args) -> int:
+    """N arms of one fleet_node in lockstep as fast as possible, against one arm alone
+    (simulator_node + gravity_compensation_node, as separate processes) on the same moving
+    loop: every sample of every arm must equal the lone arm's of the same simulated time,
+    bit for bit; aggregate simulated seconds per wall second beside the lone arm's."""
+    import tempfile
+
+    config = str(find_config())
+    span_ns = round(args.seconds * 1e9)
+    rclpy.init()
+    node = Node("fleet_lockstep_recorder")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    out = {"arms": args.arms, "simulated_seconds": args.seconds}
+
+    def reached(records):
+        return all(r and max(r) - min(r) >= span_ns for r in records)
+
+    def rate(records):
+        """(simulated s per wall s of the slowest arm, aggregate of all arms, samples)."""
+        walls = [max(v[3] for v in r.values()) - min(v[3] for v in r.values()) for r in records]
+        sims = [(max(r) - min(r)) * 1e-9 for r in records]
+        total_wall = (max(max(v[3] for v in r.values()) for r in records)
+                      - min(min(v[3] for v in r.values()) for r in records))
+        return min(s / w for s, w in zip(sims, walls)), sum(sims) / total_wall
+
+    try:
+        with tempfile.TemporaryDirectory(prefix="twor_fleet_lockstep_") as tmp:
+            tmp = Path(tmp)
+            params = str(_params_file(tmp / "lockstep.yaml", {
+                "/**/simulator": {"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout": 10.0},
+                "/**/gravity_compensation": LOCKSTEP_LOOP}))
+            # One arm alone: the two usual executables, in /alone.
+            alone = [_popen(["-m", mod, "--ros-args", "-r", "__ns:=/alone", "--params-file", config,
+                             "--params-file", params], tmp / f"alone_{i}.log")
+                     for i, mod in enumerate(("twor_sim.ros.simulator_node",
+                                              "twor_sim.ros.gravity_compensation_node"))]
+            try:
+                (one,) = _record(node, executor, ["/alone/joint_states"], reached, args.timeout)
+            finally:
+                for p in alone:
+                    _stop(p)
+            fleet = _popen(fleet_node_argv(config, args.arms, extra=("--params-file", params)),
+                           tmp / "fleet.log")
+            try:
+                many = _record(node, executor, [f"/arm{k}/joint_states" for k in range(args.arms)], reached,
+                               args.timeout)
+            finally:
+                out["fleet_exit_status"] = _stop(fleet)
+        if not reached([one]) or not reached(many):
+            out["error"] = f"not every arm simulated {args.seconds:g} s within {args.timeout:g} s"
+            return 0
+        t0 = min(one)
+        reference = {ns - t0: v[:3] for ns, v in one.items() if ns - t0 <= span_ns}
+        compared = mismatched = 0
+        for r in many:
+            s0 = min(r)
+            for ns, v in r.items():
+                key = ns - s0
+                if key in reference:
+                    compared += 1
+                    mismatched += reference[key] != v[:3]
+        one_rate, _ = rate([one])
+        slowest, aggregate = rate(many)
+        out.update({"samples_compared": compared, "samples_differing": mismatched,
+                    "lone_arm_samples": len(reference), "bit_identical": compared > 0 and mismatched == 0,
+                    "lone_arm_sim_s_per_wall_s": one_rate, "fleet_slowest_arm_sim_s_per_wall_s": slowest,
+                    "fleet_aggregate_sim_s_per_wall_s": aggregate})
+    except (KeyboardInterrupt, ExternalShutdownException):
+        out["error"] = "interrupted"
+    finally:
+        args.out.write_text(json.dumps(out, indent=1))
+        print(json.dumps(out, indent=1))
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def startup(args) -> int:
+    """Wall time from starting a fleet_node process of N arms to every arm's first sample,
+    and to every arm's first sample carrying its controller's torque (running)."""
+    import tempfile
+
+    config = str(find_config())
+    rclpy.init()
+    node = Node("fleet_startup_probe")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    out = {"arms": args.arms}
+    try:
+        with tempfile.TemporaryDirectory(prefix="twor_fleet_startup_") as tmp:
+            t0 = time.monotonic()
+            fleet = _popen(fleet_node_argv(config, args.arms), Path(tmp) / "fleet.log")
+            try:
+                records = _record(node, executor, [f"/arm{k}/joint_states" for k in range(args.arms)],
+                                  lambda rs: all(any(any(v[2]) for v in r.values()) for r in rs),
+                                  args.timeout)
+            finally:
+                out["fleet_exit_status"] = _stop(fleet)
+        firsts = [min((v[3] for v in r.values()), default=None) for r in records]
+        running = [min((v[3] for v in r.values() if any(v[2])), default=None) for r in records]
+        if any(x is None for x in running):
+            out["error"] = f"not every arm running within {args.timeout:g} s"
+        else:
+            out.update({"to_every_first_sample_s": max(firsts) - t0,
+                        "to_first_arm_first_sample_s": min(firsts) - t0,
+                        "to_every_arm_running_s": max(running) - t0})
+    finally:
+        args.out.write_text(json.dumps(out, indent=1))
+        print(json.dumps(out, indent=1))
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.fleet", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -156,8 +361,18 @@ def main(argv=None) -> int:
     p.add_argument("--wait", type=float, default=120.0, help="give up if an arm is not seen within this")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--started", type=Path, default=None, help="touch this file when the window starts")
+    p.add_argument("--namespaced", action="store_true", help="arms in /arm0 ... even when one (fleet_node)")
+    lk = sub.add_parser("lockstep", help="N fleet_node arms in lockstep against one arm alone, bit for bit")
+    lk.add_argument("--arms", type=int, default=16)
+    lk.add_argument("--seconds", type=float, default=5.0, help="simulated seconds recorded per arm")
+    lk.add_argument("--timeout", type=float, default=300.0)
+    lk.add_argument("--out", type=Path, required=True)
+    st = sub.add_parser("startup", help="fleet_node start to every arm's first sample")
+    st.add_argument("--arms", type=int, default=32)
+    st.add_argument("--timeout", type=float, default=120.0)
+    st.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
-    return host(args) if args.what == "host" else probe(args)
+    return {"host": host, "probe": probe, "lockstep": lockstep, "startup": startup}[args.what](args)
 
 
 if __name__ == "__main__":

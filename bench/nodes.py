@@ -456,6 +456,9 @@ FLEET_MODES = {
                    "(make run ARGS=\"--arms N\")",
     "shared_physics": "all arms in one process on one executor and ONE physics thread "
                       "(SimulatorNode(physics=PhysicsThread()) shared)",
+    "fleet_node": "all arms in one fleet_node process (ros2 run twor_sim fleet_node -p arms:=N)",
+    "fleet_node_2": "two fleet_node processes, the arms split evenly with first_arm "
+                    "(ros2 launch ... arms:=N on 2 cores)",
 }
 FLEET_RTF = 0.99  # every arm: simulated / wall time over the window at least this
 FLEET_DRIFT = 1e-6  # rad (and rad/s): every arm still held at its configured pose
@@ -514,13 +517,20 @@ def _fleet_run(logdir: Path, mode: str, arms: int, seconds: float) -> dict:
                 for exe, mod in (("sim", SIM), ("ctrl", CTRL)):
                     names.append(f"{tag}_{exe}{k}")
                     ps.start(names[-1], ["-m", mod, "--ros-args", *ns, "--params-file", config])
+        elif mode.startswith("fleet_node"):
+            from bench.fleet import fleet_node_argv, split
+
+            for i, (first, n) in enumerate(split(arms, 2 if mode == "fleet_node_2" else 1)):
+                names.append(f"{tag}_fleet{i}")
+                ps.start(names[-1], fleet_node_argv(config, n, first, name=f"fleet{i}"))
         else:
             names.append(f"{tag}_host")
             ps.start(names[-1], ["-m", FLEET, "host", "--arms", str(arms)]
                      + (["--shared-physics"] if mode == "shared_physics" else []))
         probe = f"{tag}_probe"
         ps.start(probe, ["-m", FLEET, "probe", "--arms", str(arms), "--window", str(seconds),
-                         "--out", str(out), "--started", str(out) + ".started"])
+                         "--out", str(out), "--started", str(out) + ".started"]
+                 + (["--namespaced"] if mode.startswith("fleet_node") else []))
         ps.wait_for_file(Path(str(out) + ".started"), 180.0, watch=tuple(names) + (probe,))
         procs = [psutil.Process(ps.procs[n].pid) for n in names]
         c0, t0 = sum(_cpu_seconds(p) for p in procs), time.monotonic()
@@ -533,7 +543,7 @@ def _fleet_run(logdir: Path, mode: str, arms: int, seconds: float) -> dict:
         raise BenchError(f"fleet {mode} with {arms} arms: {result['error']}")
     pose, g = _fleet_expectation()
     verdict = fleet_verdict(result["per_arm"], pose, g)
-    return {"arms": arms, **verdict, "cpu_percent_of_one_core": cpu,
+    return {"arms": arms, **verdict, "cpu_percent_of_one_core": cpu, "cpu_percent_per_arm": cpu / arms,
             "fell_behind_warnings": logs.count("fell behind"),
             "rtf_per_arm": [round(a.get("sim_per_wall", float("nan")), 5) for a in result["per_arm"]]}
 
