@@ -1,4 +1,4 @@
-"""Across machines: the simulator on one host, the controller on another.
+"""Across machines: the simulator on one host, the controller on another; a fleet split over two.
 
 Two network namespaces made by this test (``twor_a_<pid>``, ``twor_b_<pid>``) stand for the
 two hosts, joined by a veth pair with the addresses of a private /30 that exist only inside
@@ -163,3 +163,78 @@ def test_closed_loop_across_two_hosts(two_hosts, colcon_install, tmp_path, locks
         assert len({s[0] for s in samples[:first]}) <= 1
         stamps = sorted({round(s[0] * 1e3) for s in samples})
         assert all(b - a == 10 for a, b in zip(stamps, stamps[1:])), stamps
+
+
+FLEET_RECORDER = r"""
+import json, sys, time
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+out, arms, seconds, wait = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
+rclpy.init()
+node = Node("multihost_fleet_recorder")
+got = {k: [] for k in range(arms)}
+for k in range(arms):
+    node.create_subscription(JointState, f"/arm{k}/joint_states", lambda m, k=k: got[k].append(
+        (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, list(m.position), list(m.velocity),
+         list(m.effort))), 10)
+def released_for(v):
+    first = next((s for s in v if s[3] != [0.0, 0.0]), None)
+    return -1.0 if first is None else v[-1][0] - first[0]
+ex = SingleThreadedExecutor()
+ex.add_node(node)
+start = time.monotonic()
+while time.monotonic() - start < wait and not all(released_for(v) >= seconds for v in got.values()):
+    ex.spin_once(timeout_sec=0.05)
+json.dump(got, open(out, "w"))
+node.destroy_node()
+rclpy.try_shutdown()
+"""
+
+
+def test_a_fleet_split_across_two_hosts_holds_every_arm(two_hosts, colcon_install, tmp_path):
+    """One fleet of 8 arms over DDS: fleet_node on host a with arms 0-3 (first_arm 0), on
+    host b with arms 4-7 (first_arm 4); a recorder on b sees every arm (0-3 across the
+    link) held at the configured pose with its controller's G(θ) applied (Pinocchio), for
+    RECORD_S seconds after its release."""
+    ns_a, ns_b, _, _ = two_hosts
+    env = installed_env(colcon_install)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    env.pop("ROS_STATIC_PEERS", None)
+    config = str(colcon_install / "share/twor_sim/config/twor_sim.yaml")
+    fleet = str(colcon_install / "lib/twor_sim/fleet_node")
+
+    def in_ns(ns, *argv):
+        return subprocess.Popen(["ip", "netns", "exec", ns, "env", f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}",
+                                 "ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET", *argv], env=env, cwd="/",
+                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+
+    out = tmp_path / "fleet.json"
+    procs = {}
+    try:
+        for name, ns, first in (("fleet_a", ns_a, 0), ("fleet_b", ns_b, 4)):
+            procs[name] = in_ns(ns, fleet, "--ros-args", "-r", f"__node:={name}", "--params-file", config,
+                                "-p", "arms:=4", "-p", f"first_arm:={first}")
+        recorder = in_ns(ns_b, sys.executable, "-c", FLEET_RECORDER, str(out), "8", str(RECORD_S), "120")
+        wait_until(lambda: recorder.poll() is not None, 180.0, "the fleet recorder on host b")
+        for name, p in procs.items():
+            assert p.poll() is None, f"{name} died: {p.communicate()[1][-2000:]}"
+        assert recorder.returncode == 0, recorder.communicate()[1][-2000:]
+    finally:
+        for name, p in reversed(procs.items()):
+            if p.poll() is None:
+                stop_cleanly(p, signal.SIGINT, 30, name)
+    got = json.loads(out.read_text())
+    g = PinocchioArm(MODEL).gravity(POSE)
+    for k, samples in sorted(got.items(), key=lambda kv: int(kv[0])):
+        answered = [s for s in samples if s[3] != [0.0, 0.0]]
+        assert answered, f"arm{k}: no command applied (not seen across the link?)"
+        assert answered[-1][0] - answered[0][0] >= RECORD_S, f"arm{k}: only part of the window seen"
+        first = samples.index(answered[0])
+        assert len(answered) == len(samples) - first, f"arm{k}: a sample without its controller's torque"
+        for _, q, dq, _ in samples:
+            assert q == pytest.approx(POSE, abs=1e-9) and dq == pytest.approx([0.0, 0.0], abs=1e-9), f"arm{k}"
+        for _, _, _, effort in answered:
+            assert effort == pytest.approx(list(g), abs=1e-12), f"arm{k}"
