@@ -261,7 +261,9 @@ def lockstep(args) -> int:
         with tempfile.TemporaryDirectory(prefix="twor_fleet_lockstep_") as tmp:
             tmp = Path(tmp)
             params = str(_params_file(tmp / "lockstep.yaml", {
-                "/**/simulator": {"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout": 10.0},
+                # publish_clock: stamps are simulated time itself (0 at the start), the same for all
+                "/**/simulator": {"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout": 10.0,
+                                  "publish_clock": True},
                 "/**/gravity_compensation": LOCKSTEP_LOOP}))
             # One arm alone: the two usual executables, in /alone.
             alone = [_popen(["-m", mod, "--ros-args", "-r", "__ns:=/alone", "--params-file", config,
@@ -283,16 +285,13 @@ def lockstep(args) -> int:
         if not reached([one]) or not reached(many):
             out["error"] = f"not every arm simulated {args.seconds:g} s within {args.timeout:g} s"
             return 0
-        t0 = min(one)
-        reference = {ns - t0: v[:3] for ns, v in one.items() if ns - t0 <= span_ns}
+        reference = {ns: v[:3] for ns, v in one.items() if ns <= span_ns}
         compared = mismatched = 0
         for r in many:
-            s0 = min(r)
             for ns, v in r.items():
-                key = ns - s0
-                if key in reference:
+                if ns in reference:
                     compared += 1
-                    mismatched += reference[key] != v[:3]
+                    mismatched += reference[ns] != v[:3]
         one_rate, _ = rate([one])
         slowest, aggregate = rate(many)
         out.update({"samples_compared": compared, "samples_differing": mismatched,

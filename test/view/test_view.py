@@ -61,3 +61,16 @@ def test_status_line_lists_what_is_known():
     assert status_line(2.0, None) == "t = 2.00 s"
     assert status_line(2.0, 0.5, ("simulator", "", [("dropped", "0 s")])) == \
         "t = 2.00 s · real-time factor 0.50 · dropped: 0 s"
+
+
+def test_status_table_has_one_row_per_fact():
+    from twor_sim.view.history import status_table
+
+    diag = ("simulator", "paused", [("command status", "held"), ("fault", "non-finite state"),
+                                    ("total energy (J)", "3.8")])
+    rows = status_table(2.0, 0.5, diag).splitlines()[2:]
+    assert rows == ["| state | paused |", "| simulated time | 2.00 s |", "| real-time factor | 0.50 |",
+                    "| command | held |", "| fault | non-finite state |"]
+    waiting = status_table(None, None, note="no /diagnostics").splitlines()[2:]
+    assert waiting[0] == "| state | waiting for joint_states · no /diagnostics |"
+    assert all(r.endswith("| — |") for r in waiting[1:])

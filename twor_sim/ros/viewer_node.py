@@ -5,7 +5,8 @@ Made with `viser <https://viser.studio>`_ (PyPI; its web client ships inside the
 nothing is fetched at run time). The page (:class:`twor_sim.view.page.Page`) shows the arm
 face-on in its plane (x right, y up, gravity down), links and masses to scale, the end
 effector's trace over ``history`` seconds, live plots of θ, θ̇, the applied τ and the total
-energy, and a status line. Its controls act through the ROS interfaces only
+energy, and a status table (state, simulated time, real-time factor, command, fault). Its
+controls act through the ROS interfaces only
 (:class:`twor_sim.ros.remote.Remote`):
 
 * target θ* sliders and kp / kd fields: the controller's parameters (SetParameters on
@@ -38,7 +39,7 @@ from sensor_msgs.msg import JointState
 from ..control.laws import Rejected, match_joints
 from ..validation import InvalidValue
 from ..view import server as serving
-from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line
+from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line, status_table
 from ..view.page import Page
 from .params import (
     ROBOT_SPECS,
@@ -157,10 +158,18 @@ class ViewerNode(Node):
 
     @property
     def status(self) -> str:
-        """The page's status line, as of now (the page shows it a few times per second)."""
+        """The status in one line, as of now (the page shows it as :attr:`status_table`)."""
         h = self._history
         t_now = float(h.times()[-1]) if len(h) else None
         return status_line(t_now, h.real_time_factor(), self._diagnostics, self._diagnostics_note)
+
+    @property
+    def status_table(self) -> str:
+        """The page's status as a small table (state, simulated time, real-time factor,
+        command, fault), as of now."""
+        h = self._history
+        t_now = float(h.times()[-1]) if len(h) else None
+        return status_table(t_now, h.real_time_factor(), self._diagnostics, self._diagnostics_note)
 
     @property
     def history(self) -> RunHistory:
@@ -242,7 +251,7 @@ class ViewerNode(Node):
             self._page.arm.draw(self._pose)
             self._pose_drawn = True
         if first_look or self._ticks % PLOT_EVERY == 0:
-            self._page.draw_plots(self._history, self.status)
+            self._page.draw_plots(self._history, self.status_table)
 
     # ------------------------------------------------------------------------ the end
     def _stop_server(self) -> None:

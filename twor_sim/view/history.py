@@ -189,3 +189,27 @@ def status_line(t: float | None, rtf: float | None, diagnostics=None, note: str 
     if note:
         parts.append(note)
     return " · ".join(parts)
+
+
+def status_table(t: float | None, rtf: float | None, diagnostics=None, note: str = "") -> str:
+    """The page's status as a small Markdown table: state (the simulator's /diagnostics
+    message), simulated time, achieved real-time factor, command status and fault; "—"
+    for what is not known (``note`` says why, e.g. no /diagnostics).
+
+    >>> print(status_table(1.5, 0.998, ("simulator", "running", [("command status", "ok"), ("fault", "")])))
+    | | |
+    |---|---|
+    | state | running |
+    | simulated time | 1.50 s |
+    | real-time factor | 1.00 |
+    | command | ok |
+    | fault | — |
+    """
+    values = dict(diagnostics[2]) if diagnostics is not None else {}
+    state = (diagnostics[1] if diagnostics is not None else "") or note or "—"
+    rows = (("state", state if t is not None else f"waiting for joint_states{' · ' + note if note else ''}"),
+            ("simulated time", "—" if t is None else f"{t:.2f} s"),
+            ("real-time factor", "—" if rtf is None else f"{rtf:.2f}"),
+            ("command", values.get("command status") or "—"),
+            ("fault", values.get("fault") or "—"))
+    return "\n".join(["| | |", "|---|---|", *(f"| {k} | {v} |" for k, v in rows)])

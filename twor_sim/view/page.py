@@ -1,5 +1,5 @@
 """The viewer's web page on a viser server: the arm (:mod:`twor_sim.view.scene`), live plots
-of θ, θ̇, the applied τ and the total energy, a status line, an answer line and the
+of θ, θ̇, the applied τ and the total energy, a status table, an answer line and the
 controls. Drawing only, no ROS: what the controls ask for goes to a :class:`Controls`
 object (in the node, :class:`twor_sim.ros.remote.Remote`), through ``enqueue``.
 
@@ -184,7 +184,7 @@ class Page:
         self._answer.content = text
 
     def draw_plots(self, history: RunHistory, status: str) -> None:
-        """The status line, the plots and the end effector's trace from ``history``."""
+        """The status (Markdown), the plots and the end effector's trace from ``history``."""
         self._status.content = status
         n = len(history)
         if n < 2:
