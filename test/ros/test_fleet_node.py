@@ -75,6 +75,22 @@ def fleet_on():
             rclpy.shutdown(context=r.context)
 
 
+class _Samples(dict):
+    """Every joint_states sample on ``topic``, {stamp ns: (θ, θ̇, τ)} (copies collapse)."""
+
+    def __init__(self, node, topic: str) -> None:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        super().__init__()
+        node.create_subscription(JointState, topic, self._on,
+                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+
+    def _on(self, m) -> None:
+        self[m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec] = (
+            tuple(m.position), tuple(m.velocity), tuple(m.effort))
+
+
 def _graph_nodes(node) -> set[str]:
     return {f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()}
 
@@ -194,7 +210,7 @@ def test_an_invalid_arm_is_refused_naming_it_and_nothing_is_left_running(fleet_o
 def test_three_arms_in_lockstep_are_each_the_zero_delay_loop(fleet_on, tmp_path):
     """Lockstep as fast as possible through the parameter file, as a user would set it:
     every sample of every arm on the zero-delay PD + G loop (1e-9 rad over 2 s simulated)."""
-    import test_lockstep as ls  # (its oracle and recorder)
+    import test_lockstep as ls  # (its oracle: closed form, textbook RK4, Pinocchio's G)
     from test_lockstep import KD, KP, LONG_TIMEOUT, START, TARGET
 
     params = tmp_path / "lockstep.yaml"
@@ -207,12 +223,18 @@ def test_three_arms_in_lockstep_are_each_the_zero_delay_loop(fleet_on, tmp_path)
             "kp": list(KP), "kd": list(KD), "target_positions": list(TARGET)}},
     }))
     r = fleet_on("--params-file", CONFIG, "--params-file", str(params), "-p", "arms:=3")
-    recorders = [ls.Recorder(r.node(f"fleet_recorder_{k}"), f"/arm{k}/joint_states") for k in range(3)]
+    recorders = [_Samples(r.node(f"fleet_recorder_{k}"), f"/arm{k}/joint_states") for k in range(3)]
     sims = r.fleet.simulators
-    r.spin_until(lambda: all(rec.last_ns() - s.start_time_ns >= 2 * 10**9 for s, rec in zip(sims, recorders)),
-                 180.0, "2 s simulated on every arm")
+    r.spin_until(lambda: all(max(rec, default=-1) - s.start_time_ns >= 2 * 10**9
+                             for s, rec in zip(sims, recorders)), 180.0, "2 s simulated on every arm")
+    period = round(1e9 / ls.PUBLISH_RATE)
     for k, (sim, rec) in enumerate(zip(sims, recorders)):
-        ls.assert_on_oracle(rec.indexed(sim.start_time_ns), 200, f"fleet arm {k} of 3")
+        indexed = {}
+        for ns, row in rec.items():
+            i, rest = divmod(ns - sim.start_time_ns, period)
+            assert rest == 0, f"arm {k}: stamp {ns} is not on a sample boundary"
+            indexed[i] = row
+        ls.assert_on_oracle(indexed, 200, f"fleet arm {k} of 3")
         assert sim.lockstep_timeouts == 0
 
 
