@@ -207,9 +207,11 @@ def _stop(proc, grace: float = 20.0) -> int:
     return proc.returncode
 
 
-def _record(node, executor, topics: list, until, timeout: float) -> list:
-    """Every sample of each topic, {stamp_ns: (position, velocity, effort)}, spun until
-    ``until(records)`` or ``timeout``; also the wall time of each topic's first sample."""
+def _record(node, executor, topics: list, until, timeout: float, on_first=None) -> list:
+    """Every sample of each topic, {stamp_ns: (position, velocity, effort, wall time)}, spun
+    until ``until(records)`` or ``timeout``; ``on_first()`` is called once every topic has
+    given a sample (e.g. to start the controller of a lockstep simulator, whose first
+    sample waits, republished, until answered)."""
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     records = [{} for _ in topics]
 
@@ -225,6 +227,9 @@ def _record(node, executor, topics: list, until, timeout: float) -> list:
     try:
         while not until(records) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+            if on_first is not None and all(records):
+                on_first()
+                on_first = None
     finally:
         for sub in subs:
             node.destroy_subscription(sub)
@@ -265,13 +270,17 @@ def lockstep(args) -> int:
                 "/**/simulator": {"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout": 10.0,
                                   "publish_clock": True},
                 "/**/gravity_compensation": LOCKSTEP_LOOP}))
-            # One arm alone: the two usual executables, in /alone.
-            alone = [_popen(["-m", mod, "--ros-args", "-r", "__ns:=/alone", "--params-file", config,
-                             "--params-file", params], tmp / f"alone_{i}.log")
-                     for i, mod in enumerate(("twor_sim.ros.simulator_node",
-                                              "twor_sim.ros.gravity_compensation_node"))]
+            # One arm alone: the two usual executables, in /alone; the controller started once
+            # the recorder has the simulator's first sample (so it misses none).
+            def alone_node(mod, i):
+                return _popen(["-m", mod, "--ros-args", "-r", "__ns:=/alone", "--params-file", config,
+                               "--params-file", params], tmp / f"alone_{i}.log")
+
+            alone = [alone_node("twor_sim.ros.simulator_node", 0)]
             try:
-                (one,) = _record(node, executor, ["/alone/joint_states"], reached, args.timeout)
+                (one,) = _record(node, executor, ["/alone/joint_states"], reached, args.timeout,
+                                 on_first=lambda: alone.append(alone_node(
+                                     "twor_sim.ros.gravity_compensation_node", 1)))
             finally:
                 for p in alone:
                     _stop(p)
@@ -285,9 +294,9 @@ def lockstep(args) -> int:
         if not reached([one]) or not reached(many):
             out["error"] = f"not every arm simulated {args.seconds:g} s within {args.timeout:g} s"
             return 0
-        reference = {ns: v[:3] for ns, v in one.items() if ns <= span_ns}
+        reference = {ns: v[:3] for ns, v in one.items()}
         compared = mismatched = 0
-        for r in many:
+        for r in many:  # (a fleet arm's first samples may be missed while the recorder matches)
             for ns, v in r.items():
                 if ns in reference:
                     compared += 1
@@ -295,7 +304,9 @@ def lockstep(args) -> int:
         one_rate, _ = rate([one])
         slowest, aggregate = rate(many)
         out.update({"samples_compared": compared, "samples_differing": mismatched,
-                    "lone_arm_samples": len(reference), "bit_identical": compared > 0 and mismatched == 0,
+                    "lone_arm_samples": len(reference), "lone_arm_first_stamp_s": min(one) * 1e-9,
+                    "fleet_first_stamps_s": sorted({min(r) * 1e-9 for r in many}),
+                    "bit_identical": compared > 0 and mismatched == 0,
                     "lone_arm_sim_s_per_wall_s": one_rate, "fleet_slowest_arm_sim_s_per_wall_s": slowest,
                     "fleet_aggregate_sim_s_per_wall_s": aggregate})
     except (KeyboardInterrupt, ExternalShutdownException):

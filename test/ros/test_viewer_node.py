@@ -109,6 +109,33 @@ def test_bad_joint_states_are_rejected_and_diagnostics_reach_the_status_line(ros
     assert "fine" not in viewer.status
 
 
+def test_computed_torques_desired_pose_is_taken_and_the_status_is_a_table(ros_context, executor):
+    """With controller_node_name a computed_torque node, its ~/desired θ_d (joints by name)
+    is what the page draws beside θ; a bad one is rejected; the status table shows the
+    simulator's state and command status on rows of their own."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from conftest import spin_until
+    from twor_sim.ros.viewer_node import ViewerNode
+
+    viewer = ViewerNode(context=ros_context, namespace="/ct", parameter_overrides=[
+        Parameter("port", value=0), Parameter("controller_node_name", value="/ct/computed_torque")])
+    probe = Node("probe", context=ros_context)
+    executor.add_node(viewer)
+    executor.add_node(probe)
+    desired = probe.create_publisher(JointState, "/ct/computed_torque/desired", 10)
+    spin_until(executor, lambda: desired.get_subscription_count() > 0,
+               what="the viewer's ~/desired subscription")
+    assert viewer.desired is None
+    desired.publish(JointState(name=["joint1"], position=[0.4], velocity=[0.0]))  # a joint missing
+    desired.publish(JointState(name=["joint2", "joint1"], position=[-0.3, 0.9], velocity=[0.0, 0.0]))
+    spin_until(executor, lambda: viewer.desired is not None, what="θ_d taken")
+    assert tuple(viewer.desired) == (0.9, -0.3)
+    assert viewer.status_table.splitlines()[2] == "| state | waiting for joint_states |"
+
+
 def _non_loopback_ipv4() -> str | None:
     """An IPv4 address of one of this machine's own interfaces other than loopback."""
     psutil = pytest.importorskip("psutil")

@@ -9,6 +9,8 @@ energy, and a status table (state, simulated time, real-time factor, command, fa
 controls act through the ROS interfaces only
 (:class:`twor_sim.ros.remote.Remote`):
 
+With a ``computed_torque`` controller its ``~/desired`` θ_d is drawn as a faint arm beside θ.
+
 * target θ* sliders and kp / kd fields: the controller's parameters (SetParameters on
   ``controller_node_name``; a refusal is shown on the page with its reason),
 * push buttons: a feed-forward pulse on ``feedforward_efforts``,
@@ -113,6 +115,8 @@ class ViewerNode(Node):
         self._cfg = cfg
         self._history = RunHistory(cfg.history, cfg.params)
         self._pose = None  # θ of the newest sample
+        self._desired = None  # θ_d of the newest ~/desired of a computed_torque controller
+        self._desired_drawn = True
         self._pose_drawn = True  # ... already drawn for the pages open now
         self._had_pages = False
         self._t0: float | None = None
@@ -137,6 +141,9 @@ class ViewerNode(Node):
         self.get_logger().info(f"the arm in the browser: {self.url}")
         # Subscribed last, once the page exists (a test can wait for this subscription).
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        # computed_torque's ~/desired (θ_d), drawn beside θ; no other controller publishes it.
+        self.create_subscription(JointState, f"{cfg.controller_node_name.rstrip('/')}/desired",
+                                 self._on_desired, qos)
         diagnostic_array = _diagnostics_type()
         self._diagnostics_note = "" if diagnostic_array else "(no diagnostic_msgs: paused / held not shown)"
         if diagnostic_array is not None:
@@ -211,6 +218,19 @@ class ViewerNode(Node):
         self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic())
         self._pose, self._pose_drawn = q, False
 
+    def _on_desired(self, msg: JointState) -> None:
+        try:
+            q, _ = match_joints(self._cfg.joint_names, msg.name, msg.position, msg.velocity)
+        except Rejected as e:
+            self.get_logger().warning(f"rejected ~/desired message: {e}", throttle_duration_sec=1.0)
+            return
+        self._desired, self._desired_drawn = q, False
+
+    @property
+    def desired(self) -> tuple[float, float] | None:
+        """θ_d of the controller's latest ``~/desired`` (computed_torque), None before any."""
+        return self._desired
+
     def _on_diagnostics(self, msg) -> None:
         statuses = [(s.name, s.message, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
         found = find_simulator_status(statuses, self._cfg.simulator_node_name)
@@ -250,6 +270,9 @@ class ViewerNode(Node):
         if self._pose is not None and (first_look or not self._pose_drawn):
             self._page.arm.draw(self._pose)
             self._pose_drawn = True
+        if self._desired is not None and (first_look or not self._desired_drawn):
+            self._page.draw_desired(self._desired)
+            self._desired_drawn = True
         if first_look or self._ticks % PLOT_EVERY == 0:
             self._page.draw_plots(self._history, self.status_table)
 

@@ -23,6 +23,7 @@ from .scene import MASS_COLOURS, ArmDrawing, draw_world, place_camera
 __all__ = ["Page", "Controls", "PLOT_POINTS", "SETTINGS", "push_torque"]
 
 PLOT_POINTS = 400  # samples per plot at most
+DESIRED_OPACITY = 0.3  # the desired pose θ_d: a faint arm behind the measured one
 #: The page's fields that show a remote node's parameter of the same name.
 SETTINGS = ("kp", "kd", "target_positions", "real_time_factor")
 
@@ -84,6 +85,7 @@ class Page:
         self._build_plots()
         draw_world(scene, self._reach)
         self.arm = ArmDrawing(server, params)
+        self.desired: ArmDrawing | None = None  # θ_d (computed torque), drawn once it is known
 
     # ------------------------------------------------------------------------ building
     def _build_controls(self) -> None:
@@ -198,6 +200,13 @@ class Page:
         params = self.arm.params
         self.arm.draw_trace(history.tip_trace((params.l1, params.l2))[k])
 
+    def draw_desired(self, q) -> None:
+        """The desired pose θ_d (a computed-torque controller's), a faint arm beside θ."""
+        if self.desired is None:
+            self.desired = ArmDrawing(self._server, self.arm.params, prefix="/desired",
+                                      opacity=DESIRED_OPACITY, trace_prefix="/desired_trace")
+        self.desired.draw(q)
+
     def redraw_model(self, params: ArmParams) -> None:
         """Everything that depends on the model drawn again for ``params`` (every open
         page's camera back to the face-on view of the new reach)."""
@@ -205,3 +214,5 @@ class Page:
         place_camera(self._server, self._reach, self._server.get_clients().values())
         draw_world(self._server.scene, self._reach)  # the same names: replaced
         self.arm.rebuild(params)
+        if self.desired is not None:
+            self.desired.rebuild(params)
