@@ -34,12 +34,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from twor_sim.defaults import VIEWER_PORT
+from twor_sim.names import CONTROLLERS, FLEET, SIMULATOR, VIEWER, arm_namespace, arm_namespaces
 
-#: controller argument -> (executable, node name)
-CONTROLLERS = {
-    "gravity_compensation": ("gravity_compensation_node", "gravity_compensation"),
-    "computed_torque": ("computed_torque_node", "computed_torque"),
-}
 BOOLS = ("true", "false")
 
 
@@ -54,11 +50,11 @@ def _arguments(default_config):
          "(publish_clock) and every other node follows it", list(BOOLS)),
         ("lockstep", "", "true: the simulator waits for the controller's answer to every sample; "
          "empty: as in the config file (default false)", ["", *BOOLS]),
-        ("viewer", "true", "start the browser view (viewer_node, node viewer)", list(BOOLS)),
+        ("viewer", "true", f"start the browser view ({VIEWER}_node, node {VIEWER})", list(BOOLS)),
         ("real_time_factor", "", "simulated seconds per wall second, 0 = as fast as possible; "
          "empty: as in the config file (1.0)", None),
-        ("controller", "gravity_compensation", "the arm's controller: gravity_compensation "
-         "(hold / PD) or computed_torque (trajectory tracking)", list(CONTROLLERS)),
+        ("controller", CONTROLLERS[0], f"the arm's controller: {CONTROLLERS[0]} "
+         f"(hold / PD) or {CONTROLLERS[1]} (trajectory tracking)", list(CONTROLLERS)),
         ("arms", "1", "number of simulator + controller pairs; more than 1: in namespaces "
          "<namespace>/arm0 ... /arm{N-1}", None),
         ("processes", "auto", "with arms > 1: the number of fleet_node processes hosting the arms "
@@ -112,22 +108,21 @@ def node_actions(values):
     base = values["namespace"].strip("/")
     if processes is not None:
         return _fleet_actions(base, arms, processes, controller, config, sim_overrides, others, viewer)
-    spaces = [base] if arms == 1 else [f"{base}/arm{k}".lstrip("/") for k in range(arms)]
-    executable, controller_name = CONTROLLERS[controller]
+    spaces = arm_namespaces(arms, base)
     actions = []
     for k, ns in enumerate(spaces):
         # Several arms: each arm's /clock is its own (remapped into the arm's namespace).
         remap = [("/clock", "clock")] if arms > 1 and use_sim_time else []
         prefix = f"/{ns}" if ns else ""
 
-        actions.append(_node("simulator_node", "simulator", ns, config, sim_overrides, remap))
-        actions.append(_node(executable, controller_name, ns, config, others, remap))
+        actions.append(_node(SIMULATOR, ns, config, sim_overrides, remap))
+        actions.append(_node(controller, ns, config, others, remap))
         if viewer:
-            view = {**others, "simulator_node_name": f"{prefix}/simulator",
-                    "controller_node_name": f"{prefix}/{controller_name}"}
+            view = {**others, "simulator_node_name": f"{prefix}/{SIMULATOR}",
+                    "controller_node_name": f"{prefix}/{controller}"}
             if arms > 1:
                 view["port"] = VIEWER_PORT + k
-            actions.append(_node("viewer_node", "viewer", ns, config, view, remap))
+            actions.append(_node(VIEWER, ns, config, view, remap))
     return actions
 
 
@@ -167,27 +162,26 @@ def split_arms(arms, processes):
 def _fleet_actions(base, arms, processes, controller, config, sim_overrides, others, viewer):
     """fleet_node processes hosting the arms; the launch arguments' values for the hosted
     nodes in a parameter file of their own, read after the config."""
-    executable, controller_name = CONTROLLERS[controller]
     files = [config]
     sections = {}
     if sim_overrides:
-        sections["/**/simulator"] = sim_overrides
+        sections[f"/**/{SIMULATOR}"] = sim_overrides
     if others:
-        sections[f"/**/{controller_name}"] = others
+        sections[f"/**/{controller}"] = others
     if sections:
         files.append(_write_parameter_file(sections))
     actions = []
     for i, (first, n) in enumerate(split_arms(arms, processes)):
-        name = "fleet" if processes == 1 else f"fleet{i}"
+        name = FLEET if processes == 1 else f"{FLEET}{i}"
         fleet = {"arms": n, "first_arm": first, "controller": controller}
-        actions.append(Node(package="twor_sim", executable="fleet_node", name=name, namespace=base,
+        actions.append(Node(package="twor_sim", executable=f"{FLEET}_node", name=name, namespace=base,
                             parameters=[*files, fleet], remappings=[], output="screen"))
     if viewer:
-        ns = f"{base}/arm0".lstrip("/")
-        view = {**others, "simulator_node_name": f"/{ns}/simulator",
-                "controller_node_name": f"/{ns}/{controller_name}"}
+        ns = arm_namespace(0, base)
+        view = {**others, "simulator_node_name": f"/{ns}/{SIMULATOR}",
+                "controller_node_name": f"/{ns}/{controller}"}
         remap = [("/clock", "clock")] if others else []
-        actions.append(_node("viewer_node", "viewer", ns, config, view, remap))
+        actions.append(_node(VIEWER, ns, config, view, remap))
     return actions
 
 
@@ -205,10 +199,11 @@ def _write_parameter_file(sections):
     return path
 
 
-def _node(executable, name, namespace, config, overrides, remappings):
+def _node(name, namespace, config, overrides, remappings):
     # Name and namespace both given: launch_ros writes the overrides under the node's full
-    # name, after the file, so they win over the file's /**/<name> section.
-    return Node(package="twor_sim", executable=executable, name=name, namespace=namespace,
+    # name, after the file, so they win over the file's /**/<name> section. Each node's
+    # executable is <name>_node.
+    return Node(package="twor_sim", executable=f"{name}_node", name=name, namespace=namespace,
                 parameters=[config, overrides] if overrides else [config], remappings=remappings,
                 output="screen")
 

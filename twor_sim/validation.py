@@ -5,9 +5,9 @@ raises :class:`InvalidValue` (a ``ValueError``) that keeps the field and the pro
 so that every layer can phrase it without parsing a sentence:
 
 * ``str(error)`` is ``"<field> <problem>"`` (the core's words, e.g. :class:`SimConfig
-  <twor_sim.sim.simulation.SimConfig>`),
+  <twor_sim.sim.config.SimConfig>`),
 * :meth:`InvalidValue.as_parameter` is ``"parameter '<field>' <problem>"`` (the ROS
-  layer's words: :mod:`twor_sim.ros.params` phrases every such error of a node's
+  layer's words: :mod:`twor_sim.ros.binding` phrases every such error of a node's
   configuration this way, the fields being named after the parameters).
 
 >>> real_pair("damping", [0.5, -1.0], nonnegative=True)
@@ -19,8 +19,6 @@ twor_sim.validation.InvalidValue: damping must be >= 0 (got [0.5, -1.0])
 ... except InvalidValue as e:
 ...     print(e.field, "|", e.problem, "|", e.as_parameter())
 kp | must have exactly 2 values (got 1: [1.0]) | parameter 'kp' must have exactly 2 values (got 1: [1.0])
-
-No ROS import here, by design.
 """
 
 from __future__ import annotations
@@ -40,9 +38,29 @@ __all__ = [
     "real_pair",
     "torque_pair",
     "joint_name_pair",
+    "shown_number",
+    "shown_pair",
 ]
 
 Pair = tuple[float, float]
+
+
+def shown_number(x: float) -> str:
+    """A number in a refusal or fault sentence: six significant digits.
+
+    >>> shown_number(1000.0), shown_number(1e-7)
+    ('1000', '1e-07')
+    """
+    return format(x, ".6g")
+
+
+def shown_pair(a: float, b: float) -> str:
+    """Two numbers as ``[a, b]``, each as :func:`shown_number` shows it.
+
+    >>> shown_pair(1.0, 0.25)
+    '[1, 0.25]'
+    """
+    return f"[{shown_number(a)}, {shown_number(b)}]"
 
 
 def parameter_message(name: str, problem: str) -> str:

@@ -90,7 +90,7 @@ def test_a_fleet_on_one_grid_is_looked_at_once_per_sample_period():
     added at staggered moments: every wake-up any of them asks for is a point of the one
     10 ms grid, and the thread looks once per grid point for all of them (unaligned, it
     would wake up to eight times per period). Holds however late the thread runs."""
-    from twor_sim.sim.pacing import Timing
+    from twor_sim.sim.time_modes import Timing
 
     timing = Timing(1000.0, publish_rate=100.0)
     pt = PhysicsThread(name="twor_sim_test_physics")

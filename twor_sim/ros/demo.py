@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 
 from ..defaults import VIEWER_PORT
+from ..names import COMPUTED_TORQUE, CONTROLLERS, GRAVITY_COMPENSATION, arm_namespaces
 
 __all__ = ["main", "find_config"]
 
@@ -65,8 +66,7 @@ def _parse_args(argv):
                     help="display refreshes per second (default: 4)")
     ap.add_argument("--config", type=Path, default=None, metavar="YAML",
                     help="parameter file (default: config/twor_sim.yaml)")
-    ap.add_argument("--controller", choices=["gravity_compensation", "computed_torque"],
-                    default="gravity_compensation",
+    ap.add_argument("--controller", choices=CONTROLLERS, default=GRAVITY_COMPENSATION,
                     help="gravity_compensation (default: holds the arm) or computed_torque (plays a built-in "
                          "trajectory: a quintic move out and back, repeated)")
     ap.add_argument("--push", type=float, nargs=2, default=None, metavar=("TAU1", "TAU2"),
@@ -124,10 +124,10 @@ def main(argv=None) -> int:
     from rclpy.parameter import Parameter
 
     from ..defaults import RELEASE_POSE
-    from .fleet_node import FleetNode, arm_namespace
+    from .binding import ConfigurationError
+    from .fleet_node import FleetNode
     from .gravity_compensation_node import GravityCompensationNode
     from .monitor_node import PUSH_DURATION_SIM_S, PUSH_START_SIM_S, MonitorNode
-    from .params import ConfigurationError
     from .runtime import init_or_exit, spin_until_shutdown
     from .simulator_node import SimulatorNode
 
@@ -144,7 +144,7 @@ def main(argv=None) -> int:
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
           f"discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')}). "
           "Ctrl-C stops.", file=out, flush=True)
-    if args.controller == "computed_torque":
+    if args.controller == COMPUTED_TORQUE:
         print("The computed-torque controller follows a quintic move out and back, repeated "
               "(joint_trajectory from twor_sim_demo_trajectory; ~/desired has theta_d).",
               file=out, flush=True)
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
         print("The controller holds the arm where it is released (tau = G(theta)). Push it with --push 2 0, "
               "or publish torques on feedforward_efforts.", file=out, flush=True)
 
-    spaces = [""] if args.arms == 1 else [arm_namespace(k) for k in range(args.arms)]
+    spaces = arm_namespaces(args.arms)
     if args.arms > 1:
         print(f"{args.arms} arms, each with its controller, in /arm0 ... /arm{args.arms - 1} "
               "(the fleet node: one executor, one physics thread); showing /arm0.", file=out, flush=True)
@@ -175,9 +175,9 @@ def main(argv=None) -> int:
             nodes += [*fleet.nodes, fleet]
         else:
             nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
-            if args.controller == "gravity_compensation":
+            if args.controller == GRAVITY_COMPENSATION:
                 nodes.append(GravityCompensationNode())
-        if args.controller == "computed_torque":
+        if args.controller == COMPUTED_TORQUE:
             from .computed_torque_node import ComputedTorqueNode
             from .demo_trajectory import DemoTrajectoryNode
 

@@ -32,19 +32,16 @@ from dataclasses import dataclass
 
 from rclpy.node import Node
 
+from ..names import COMPUTED_TORQUE, CONTROLLERS, FLEET, GRAVITY_COMPENSATION, SIMULATOR, arm_namespace
 from ..sim.physics_thread import PhysicsThread
 from ..validation import InvalidValue
-from .params import ConfigurationError, ParameterBinding, ParamSpec
+from .binding import ConfigurationError, ParameterBinding
+from .params import ParamSpec
 
-__all__ = ["FleetNode", "FleetConfig", "CONTROLLERS", "SPECS", "arm_namespace", "main"]
+__all__ = ["FleetNode", "FleetConfig", "FLEET_CONTROLLERS", "SPECS", "main"]
 
-#: ``controller`` parameter -> the hosted controller node's name (``none``: no controller).
-CONTROLLERS = ("gravity_compensation", "computed_torque", "none")
-
-
-def arm_namespace(k: int) -> str:
-    """The namespace of arm ``k`` of a fleet, relative to the process's (``arm3``)."""
-    return f"arm{k}"
+#: The ``controller`` parameter: the hosted controller node's name, or ``none`` (no controller).
+FLEET_CONTROLLERS = (*CONTROLLERS, "none")
 
 
 @dataclass(frozen=True)
@@ -64,8 +61,8 @@ class FleetConfig:
             raise InvalidValue("arms", f"must be an integer >= 1 (got {self.arms!r})")
         if not isinstance(self.first_arm, int) or isinstance(self.first_arm, bool) or self.first_arm < 0:
             raise InvalidValue("first_arm", f"must be an integer >= 0 (got {self.first_arm!r})")
-        if self.controller not in CONTROLLERS:
-            raise InvalidValue("controller", f"must be one of {', '.join(CONTROLLERS)} "
+        if self.controller not in FLEET_CONTROLLERS:
+            raise InvalidValue("controller", f"must be one of {', '.join(FLEET_CONTROLLERS)} "
                                              f"(got {self.controller!r})")
 
     @property
@@ -81,7 +78,7 @@ SPECS = [
               "index of the first arm (namespace arm{first_arm}), >= 0: several processes or hosts "
               "split one fleet", read_only=True),
     ParamSpec("controller", _DEFAULTS.controller,
-              "each arm's controller: " + " | ".join(CONTROLLERS) + " (none: simulators only)",
+              "each arm's controller: " + " | ".join(FLEET_CONTROLLERS) + " (none: simulators only)",
               read_only=True),
 ]
 
@@ -91,11 +88,11 @@ def build_config(values: dict) -> FleetConfig:
 
 
 def _controller_class(controller: str):
-    if controller == "gravity_compensation":
+    if controller == GRAVITY_COMPENSATION:
         from .gravity_compensation_node import GravityCompensationNode
 
         return GravityCompensationNode
-    if controller == "computed_torque":
+    if controller == COMPUTED_TORQUE:
         from .computed_torque_node import ComputedTorqueNode
 
         return ComputedTorqueNode
@@ -113,7 +110,7 @@ class FleetNode(Node):
     simulator / controller (rclpy Parameters; they win over the arguments, as a node's own
     ``parameter_overrides`` do), for in-process drivers such as the demo."""
 
-    def __init__(self, *, node_name: str = "fleet", autostart: bool = True,
+    def __init__(self, *, node_name: str = FLEET, autostart: bool = True,
                  simulator_overrides=(), controller_overrides=(), **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._nodes: list[Node] = []
@@ -153,7 +150,7 @@ class FleetNode(Node):
 
         controller = _controller_class(self.config.controller)
         for k in self.config.indices:
-            self._nodes.append(self._hosted(SimulatorNode, "simulator", k, physics=self._physics,
+            self._nodes.append(self._hosted(SimulatorNode, SIMULATOR, k, physics=self._physics,
                                             parameter_overrides=self._overrides["simulator"]))
             if controller is not None:
                 self._nodes.append(self._hosted(controller, self.config.controller, k,
@@ -166,7 +163,7 @@ class FleetNode(Node):
 
     @property
     def simulators(self) -> list[Node]:
-        return [n for n in self._nodes if n.get_name() == "simulator"]
+        return [n for n in self._nodes if n.get_name() == SIMULATOR]
 
     @property
     def physics(self) -> PhysicsThread:
@@ -201,8 +198,13 @@ def main(args=None) -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from .params import exit_on_configuration_error
-    from .runtime import _still_up, ignore_further_signals, init_or_exit, spin_until_shutdown
+    from .runtime import (
+        _still_up,
+        exit_on_configuration_error,
+        ignore_further_signals,
+        init_or_exit,
+        spin_until_shutdown,
+    )
 
     failed = False
     try:

@@ -38,30 +38,27 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from ..control.laws import Rejected, match_joints
+from ..control.joints import Rejected, match_joints
+from ..names import VIEWER
+from ..stamps import stamp_to_sec
 from ..validation import InvalidValue
 from ..view import server as serving
 from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line, status_table
 from ..view.page import Page
-from .params import (
-    ROBOT_SPECS,
-    ConfigurationError,
-    ParameterBinding,
-    ParamSpec,
-    arm_params_from,
-    joint_names_from,
-)
+from .binding import ConfigurationError, ParameterBinding
+from .params import ParamSpec
 from .remote import Remote
+from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
 from .runtime import DEFAULT_QOS, run_node
 
 __all__ = ["ViewerNode", "main", "SPECS", "build_config"]
 
-#: The node's parameters; the defaults of its own are :class:`ViewerConfig`'s.
+#: The node's parameters; the defaults of its own are :class:`~twor_sim.view.history.ViewerConfig`'s.
 SPECS = ROBOT_SPECS + [
     ParamSpec.from_field(ViewerConfig, "host", "address the page is served on (127.0.0.1: this machine "
                          "only; 0.0.0.0: every interface)", read_only=True),
-    ParamSpec.from_field(ViewerConfig, "port", "TCP port of the page (0: any free port; if taken, the "
-                         "next free one)", read_only=True),
+    ParamSpec.from_field(ViewerConfig, "port", "TCP port of the page (0: any free port; if taken, the next "
+                         "free one)", read_only=True),
     ParamSpec.from_field(ViewerConfig, "history", "seconds of plots and end-effector trace",
                          range=(0.1, 3600.0)),
     ParamSpec.from_field(ViewerConfig, "simulator_node_name", "the simulator the page's reset / pause / "
@@ -98,7 +95,7 @@ class ViewerNode(Node):
     :class:`ConfigurationError` for invalid parameters (or viser missing), before
     serving anything."""
 
-    def __init__(self, *, node_name: str = "viewer", qos: QoSProfile | None = None, **kwargs) -> None:
+    def __init__(self, *, node_name: str = VIEWER, qos: QoSProfile | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         qos = qos or DEFAULT_QOS
         self._server = None
@@ -212,7 +209,7 @@ class ViewerNode(Node):
             tau = tuple(float(msg.effort[list(msg.name).index(n)]) for n in names)
         else:
             tau = (math.nan, math.nan)
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        t = stamp_to_sec(msg.header.stamp)
         if self._t0 is None or t < self._t0:
             self._t0 = t
         self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic())
@@ -288,7 +285,7 @@ class ViewerNode(Node):
 
 
 def main(args=None) -> None:
-    run_node(ViewerNode, "viewer", args)
+    run_node(ViewerNode, VIEWER, args)
 
 
 if __name__ == "__main__":
