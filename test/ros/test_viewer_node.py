@@ -11,6 +11,7 @@ background thread while the test drives the page. Screenshots go to pytest's tmp
 import cmath
 import math
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -446,7 +447,9 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
                    "the arm back at its initial pose")
 
         page.get_by_label("Paused").check()
-        page.get_by_text("paused", exact=True).wait_for(timeout=PAGE_TIMEOUT)
+        # the answer line, and the status table's state row (the simulator's /diagnostics)
+        page.get_by_role("paragraph").filter(has_text=re.compile(r"^paused$")).wait_for(timeout=PAGE_TIMEOUT)
+        page.get_by_role("cell", name="paused", exact=True).wait_for(timeout=PAGE_TIMEOUT)
         before = arm.sim_time_ns()
         _holds_for(lambda: arm.sim_time_ns() == before, 0.5, "simulated time frozen while paused")
         page.get_by_label("Paused").uncheck()
