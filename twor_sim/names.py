@@ -13,13 +13,14 @@ root namespace, or the one given (:func:`arm_namespaces`).
 
 from __future__ import annotations
 
-__all__ = ["SIMULATOR", "GRAVITY_COMPENSATION", "COMPUTED_TORQUE", "VIEWER", "MONITOR", "DEMO_TRAJECTORY",
-           "CONTROLLERS", "arm_namespace", "arm_namespaces"]
+__all__ = ["SIMULATOR", "GRAVITY_COMPENSATION", "COMPUTED_TORQUE", "VIEWER", "FLEET", "MONITOR",
+           "DEMO_TRAJECTORY", "CONTROLLERS", "arm_namespace", "arm_namespaces"]
 
 SIMULATOR = "simulator"
 GRAVITY_COMPENSATION = "gravity_compensation"
 COMPUTED_TORQUE = "computed_torque"
 VIEWER = "viewer"
+FLEET = "fleet"  # fleet_node: many arms in one process
 MONITOR = "twor_sim_monitor"  # the demo's console printer
 DEMO_TRAJECTORY = "twor_sim_demo_trajectory"  # the demo's trajectory source for computed_torque
 

@@ -48,8 +48,9 @@ def test_demo_arms_runs_every_arm_held_in_its_own_namespace(ros_context, executo
             # (wait_for_command) while the process is still building its nodes (the viewer's
             # server takes a while on a loaded machine).
             assert proc.poll() is None, proc.communicate()[1][-2000:]
-            driven = [[m for m in v if any(m.effort)] for v in got.values()]
-            return all(len(v) >= 2 and _t(v[-1]) - _t(v[0]) >= 1.0 for v in driven)
+            # (1 s after the first sample with the controller's torque: start-up under load
+            # may keep the brakes on for a while)
+            return all(_released_for(v) >= 1.0 for v in got.values())
 
         spin_until(executor, every_arm_ran_a_second_under_its_controller, 60.0,
                    "1 s of joint_states from every arm, driven by its controller")
@@ -64,6 +65,11 @@ def test_demo_arms_runs_every_arm_held_in_its_own_namespace(ros_context, executo
     finally:
         out, _ = stop_cleanly(proc, signal.SIGINT, 30, "the demo")
     assert f"{n_arms} arms" in out and "/arm0" in out
+
+
+def _released_for(msgs) -> float:
+    first = next((m for m in msgs if any(m.effort)), None)
+    return -1.0 if first is None else _t(msgs[-1]) - _t(first)
 
 
 def _t(msg) -> float:

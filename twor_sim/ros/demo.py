@@ -2,7 +2,8 @@
 the gravity-compensation controller, its state shown live in the terminal and in a browser.
 
 One process, one executor, four nodes on one context (``--arms N``: N simulator +
-controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, the views showing ``/arm0``):
+controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, hosted by the ``fleet`` node of
+``fleet_node`` on one shared physics thread, the views showing ``/arm0``):
 
 * ``simulator`` (:class:`~twor_sim.ros.simulator_node.SimulatorNode`) with
   ``wait_for_command: true`` — brakes on until the controller's first command,
@@ -124,6 +125,7 @@ def main(argv=None) -> int:
 
     from ..defaults import RELEASE_POSE
     from .binding import ConfigurationError
+    from .fleet_node import FleetNode
     from .gravity_compensation_node import GravityCompensationNode
     from .monitor_node import PUSH_DURATION_SIM_S, PUSH_START_SIM_S, MonitorNode
     from .runtime import init_or_exit, spin_until_shutdown
@@ -158,23 +160,30 @@ def main(argv=None) -> int:
     spaces = arm_namespaces(args.arms)
     if args.arms > 1:
         print(f"{args.arms} arms, each with its controller, in /arm0 ... /arm{args.arms - 1} "
-              "(one executor, one physics thread per arm); showing /arm0.", file=out, flush=True)
+              "(the fleet node: one executor, one physics thread); showing /arm0.", file=out, flush=True)
 
     init_or_exit("twor_sim demo", ros_args)
     nodes = []
-    monitor = None
+    monitor = fleet = None
     status = 0
     executor = None
     try:
-        for ns in spaces:
-            nodes.append(SimulatorNode(parameter_overrides=sim_overrides, namespace=ns))
-            if args.controller == COMPUTED_TORQUE:
-                from .computed_torque_node import ComputedTorqueNode
-                from .demo_trajectory import DemoTrajectoryNode
+        if args.arms > 1:  # the fleet_node code, hosting every arm
+            fleet = FleetNode(parameter_overrides=[Parameter("arms", value=args.arms),
+                                                   Parameter("controller", value=args.controller)],
+                              simulator_overrides=sim_overrides, autostart=False)
+            nodes += [*fleet.nodes, fleet]
+        else:
+            nodes.append(SimulatorNode(parameter_overrides=sim_overrides))
+            if args.controller == GRAVITY_COMPENSATION:
+                nodes.append(GravityCompensationNode())
+        if args.controller == COMPUTED_TORQUE:
+            from .computed_torque_node import ComputedTorqueNode
+            from .demo_trajectory import DemoTrajectoryNode
 
-                nodes += [ComputedTorqueNode(namespace=ns), DemoTrajectoryNode(namespace=ns)]
-            else:
-                nodes.append(GravityCompensationNode(namespace=ns))
+            if fleet is None:
+                nodes.append(ComputedTorqueNode())
+            nodes += [DemoTrajectoryNode(namespace=ns) for ns in spaces]
         monitor = MonitorNode(args.rate, out, args.push, namespace=spaces[0])
         nodes.append(monitor)
         if args.viewer:
@@ -184,6 +193,8 @@ def main(argv=None) -> int:
         executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)
+        if fleet is not None:
+            fleet.start()  # (once everything is built: the controllers answer from the first sample)
         deadline = None if not args.duration else time.monotonic() + args.duration
         spin_until_shutdown(executor, 0.05,
                             until=lambda: deadline is not None and time.monotonic() >= deadline)
@@ -195,10 +206,14 @@ def main(argv=None) -> int:
     finally:
         if monitor is not None:
             monitor.finish()
+        if fleet is not None:
+            fleet.stop()  # its physics thread, before the executor and the nodes go
         if executor is not None:  # before the context goes: else its __del__ prints a traceback at exit
             executor.shutdown()
+        hosted = set(fleet.nodes) if fleet is not None else set()  # (the fleet destroys its own)
         for n in reversed(nodes):
-            n.destroy_node()
+            if n not in hosted:
+                n.destroy_node()
         rclpy.try_shutdown()
     return status
 

@@ -5,8 +5,11 @@ Made with `viser <https://viser.studio>`_ (PyPI; its web client ships inside the
 nothing is fetched at run time). The page (:class:`twor_sim.view.page.Page`) shows the arm
 face-on in its plane (x right, y up, gravity down), links and masses to scale, the end
 effector's trace over ``history`` seconds, live plots of θ, θ̇, the applied τ and the total
-energy, and a status line. Its controls act through the ROS interfaces only
+energy, and a status table (state, simulated time, real-time factor, command, fault). Its
+controls act through the ROS interfaces only
 (:class:`twor_sim.ros.remote.Remote`):
+
+With a ``computed_torque`` controller its ``~/desired`` θ_d is drawn as a faint arm beside θ.
 
 * target θ* sliders and kp / kd fields: the controller's parameters (SetParameters on
   ``controller_node_name``; a refusal is shown on the page with its reason),
@@ -40,7 +43,7 @@ from ..names import VIEWER
 from ..stamps import stamp_to_sec
 from ..validation import InvalidValue
 from ..view import server as serving
-from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line
+from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line, status_table
 from ..view.page import Page
 from .binding import ConfigurationError, ParameterBinding
 from .params import ParamSpec
@@ -109,6 +112,8 @@ class ViewerNode(Node):
         self._cfg = cfg
         self._history = RunHistory(cfg.history, cfg.params)
         self._pose = None  # θ of the newest sample
+        self._desired = None  # θ_d of the newest ~/desired of a computed_torque controller
+        self._desired_drawn = True
         self._pose_drawn = True  # ... already drawn for the pages open now
         self._had_pages = False
         self._t0: float | None = None
@@ -133,6 +138,9 @@ class ViewerNode(Node):
         self.get_logger().info(f"the arm in the browser: {self.url}")
         # Subscribed last, once the page exists (a test can wait for this subscription).
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        # computed_torque's ~/desired (θ_d), drawn beside θ; no other controller publishes it.
+        self.create_subscription(JointState, f"{cfg.controller_node_name.rstrip('/')}/desired",
+                                 self._on_desired, qos)
         diagnostic_array = _diagnostics_type()
         self._diagnostics_note = "" if diagnostic_array else "(no diagnostic_msgs: paused / held not shown)"
         if diagnostic_array is not None:
@@ -154,10 +162,18 @@ class ViewerNode(Node):
 
     @property
     def status(self) -> str:
-        """The page's status line, as of now (the page shows it a few times per second)."""
+        """The status in one line, as of now (the page shows it as :attr:`status_table`)."""
         h = self._history
         t_now = float(h.times()[-1]) if len(h) else None
         return status_line(t_now, h.real_time_factor(), self._diagnostics, self._diagnostics_note)
+
+    @property
+    def status_table(self) -> str:
+        """The page's status as a small table (state, simulated time, real-time factor,
+        command, fault), as of now."""
+        h = self._history
+        t_now = float(h.times()[-1]) if len(h) else None
+        return status_table(t_now, h.real_time_factor(), self._diagnostics, self._diagnostics_note)
 
     @property
     def history(self) -> RunHistory:
@@ -199,6 +215,19 @@ class ViewerNode(Node):
         self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic())
         self._pose, self._pose_drawn = q, False
 
+    def _on_desired(self, msg: JointState) -> None:
+        try:
+            q, _ = match_joints(self._cfg.joint_names, msg.name, msg.position, msg.velocity)
+        except Rejected as e:
+            self.get_logger().warning(f"rejected ~/desired message: {e}", throttle_duration_sec=1.0)
+            return
+        self._desired, self._desired_drawn = q, False
+
+    @property
+    def desired(self) -> tuple[float, float] | None:
+        """θ_d of the controller's latest ``~/desired`` (computed_torque), None before any."""
+        return self._desired
+
     def _on_diagnostics(self, msg) -> None:
         statuses = [(s.name, s.message, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
         found = find_simulator_status(statuses, self._cfg.simulator_node_name)
@@ -238,8 +267,11 @@ class ViewerNode(Node):
         if self._pose is not None and (first_look or not self._pose_drawn):
             self._page.arm.draw(self._pose)
             self._pose_drawn = True
+        if self._desired is not None and (first_look or not self._desired_drawn):
+            self._page.draw_desired(self._desired)
+            self._desired_drawn = True
         if first_look or self._ticks % PLOT_EVERY == 0:
-            self._page.draw_plots(self._history, self.status)
+            self._page.draw_plots(self._history, self.status_table)
 
     # ------------------------------------------------------------------------ the end
     def _stop_server(self) -> None:

@@ -88,9 +88,10 @@ class Timing:
     def schedule(self) -> PublishSchedule:
         return PublishSchedule(self.physics_rate, self.publish_rate)
 
-    def mode(self, now_ns: int) -> FreeRunning | Lockstep:
-        """A new time mode for these settings, starting at wall time ``now_ns``."""
-        return Lockstep(self, now_ns) if self.lockstep else FreeRunning(self)
+    def mode(self, now_ns: int, aligned: bool = False) -> FreeRunning | Lockstep:
+        """A new time mode for these settings, starting at wall time ``now_ns``;
+        ``aligned``: real-time pacing anchored on the sample grid (:class:`Pacer`)."""
+        return Lockstep(self, now_ns, aligned) if self.lockstep else FreeRunning(self, aligned)
 
 
 class FreeRunning:
@@ -101,8 +102,9 @@ class FreeRunning:
     state = "running"
     timeouts = 0
 
-    def __init__(self, timing: Timing) -> None:
+    def __init__(self, timing: Timing, aligned: bool = False) -> None:
         self._republish_at: int | None = None
+        self._aligned = aligned
         self.retime(timing)
 
     def __repr__(self) -> str:
@@ -116,7 +118,8 @@ class FreeRunning:
         if self._rtf > 0.0:
             # The cap must leave room for whole samples, however slow the publishing.
             two_samples = float(2 * self._schedule.steps_per_sample) / timing.physics_rate
-            self._pacer = Pacer(timing.physics_rate, self._rtf, max(MAX_CATCH_UP, two_samples))
+            grid = self._schedule.steps_per_sample if self._aligned else None
+            self._pacer = Pacer(timing.physics_rate, self._rtf, max(MAX_CATCH_UP, two_samples), grid)
 
     def plan(self, now_ns: int, step: int, halt: str | None = None) -> Plan:
         if halt is not None:
@@ -176,8 +179,8 @@ class Lockstep:
     REPUBLISH_NS = 100_000_000
     GRACE_NS = 100_000_000
 
-    def __init__(self, timing: Timing, now_ns: int) -> None:
-        self._free = FreeRunning(timing)
+    def __init__(self, timing: Timing, now_ns: int, aligned: bool = False) -> None:
+        self._free = FreeRunning(timing, aligned)
         self.timeouts = 0
         self._due_ns = now_ns
         self.retime(timing)
