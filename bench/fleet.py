@@ -1,4 +1,4 @@
-"""Many arms: the processes of the ``fleet`` benchmark part (:func:`bench.nodes.bench_fleet`).
+"""Many arms: the processes of the ``fleet`` benchmark part (:func:`bench.fleet_part.bench_fleet`).
 
     python -m bench.fleet host --arms N [--shared-physics] [--lockstep]
     python -m bench.fleet probe --arms N --window S --out FILE.json [--started FILE]

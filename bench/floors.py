@@ -2,14 +2,19 @@
 same run so that every figure can be shown as a ratio to its floor.
 
     python -m bench.floors cpu                 # CPU floor: a bare rclpy JointState publisher at 100 Hz
+    python -m bench.floors cpu_strict          # strict CPU floor: a sleeping thread publishing, no executor
     python -m bench.floors fast                # fast-mode floor: step the Simulator and publish, back to back
     python -m bench.floors ping --out F.json --seconds S [--warmup W]   # ping-pong floor, one side
     python -m bench.floors pong                # ... the other side (its own process)
+    python -m bench.floors echo                # answers each JointState with a fixed Float64MultiArray
     python -m bench.floors pingpong --out F.json --seconds S            # both sides in one process
 
 * ``cpu``: an rclpy timer at the simulator's default publish rate (100 Hz) publishing a
   JointState filled as the simulator fills it, spun by a SingleThreadedExecutor, nothing
   else: what any rclpy node publishing at that rate costs here.
+* ``cpu_strict``: the least a process publishing joint_states at 100 Hz can cost: one
+  thread sleeping to each deadline and publishing one reused JointState (stamp and arrays
+  refilled in place), no executor, no timer, nothing else woken.
 * ``fast``: one thread running :class:`~twor_sim.sim.simulation.Simulator` one sample (10 steps
   at the defaults) at a time and publishing joint_states and /clock after each, back to
   back, with no executor, no lock and no yields: what fast mode would reach if the node
@@ -19,7 +24,12 @@ same run so that every figure can be shown as a ratio to its floor.
   next one when the answer arrives (the topics and QoS of the closed loop; ping sends
   again every 0.1 s until the first answer, as the lockstep simulator does). ``ping``
   writes the round trips per wall second to ``--out`` (JSON). ``pingpong``: both nodes in
-  one process on one executor.
+  one process on one executor. ``--started FILE``: ``ping`` touches it when its measured
+  window starts (after the warm-up), so that the bench can sample the answerer's CPU over
+  the same window.
+* ``echo``: the least a controller can do per answer: ``pong`` answering every JointState
+  with one fixed Float64MultiArray (the same message object each time), the bar beside
+  which the controllers' cost per answer is reported.
 
 Every process exits cleanly on SIGINT / SIGTERM.
 """
@@ -70,6 +80,28 @@ class CpuFloor(Node):
     def tick(self) -> None:
         _fill(self.msg, self.sim, self.get_clock().now().nanoseconds)
         self.pub.publish(self.msg)
+
+
+def cpu_strict_floor(node: Node) -> None:
+    """Publish a reused JointState at 100 Hz from this thread, sleeping to each deadline,
+    until the context shuts down (Ctrl-C)."""
+    sim = Simulator(SimConfig())
+    msg = JointState(name=NAMES, position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+    pub = node.create_publisher(JointState, "joint_states", DEFAULT_QOS)
+    period = int(1e9 / PUBLISH_RATE)
+    ok, now_ns, stamp = node.context.ok, time.monotonic_ns, msg.header.stamp
+    deadline = now_ns()
+    while ok():
+        deadline += period
+        delay = deadline - now_ns()
+        if delay > 0:
+            time.sleep(delay * 1e-9)
+        ns = time.time_ns()
+        stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.position[0], msg.position[1] = sim.positions
+        msg.velocity[0], msg.velocity[1] = sim.velocities
+        msg.effort[0], msg.effort[1] = sim.last_applied_effort
+        pub.publish(msg)
 
 
 def fast_floor(node: Node) -> None:
@@ -127,7 +159,19 @@ class Pong(Node):
         self.pub.publish(self.out)
 
 
-def _measure_ping(executor, ping: Ping, seconds: float, warmup: float, wait: float) -> dict:
+class Echo(Node):
+    """Answers every JointState with the same fixed Float64MultiArray."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("echo_floor", **kwargs)
+        self.out = Float64MultiArray(data=[0.0, 0.0])
+        self.pub = self.create_publisher(Float64MultiArray, "effort_commands", DEFAULT_QOS)
+        self.create_subscription(JointState, "joint_states", lambda _msg: self.pub.publish(self.out),
+                                 DEFAULT_QOS)
+
+
+def _measure_ping(executor, ping: Ping, seconds: float, warmup: float, wait: float,
+                  started: Path | None = None) -> dict:
     start = time.monotonic()
     while ping.first_answer is None:
         if time.monotonic() - start > wait:
@@ -137,6 +181,8 @@ def _measure_ping(executor, ping: Ping, seconds: float, warmup: float, wait: flo
     while time.monotonic() < t_end:
         executor.spin_once(timeout_sec=0.05)
     a0, t0 = ping.answers, time.monotonic()
+    if started is not None:
+        started.touch()
     while time.monotonic() - t0 < seconds:
         executor.spin_once(timeout_sec=0.05)
     wall = time.monotonic() - t0
@@ -146,31 +192,35 @@ def _measure_ping(executor, ping: Ping, seconds: float, warmup: float, wait: flo
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.floors", description=__doc__.splitlines()[0])
-    ap.add_argument("what", choices=("cpu", "fast", "ping", "pong", "pingpong"))
+    ap.add_argument("what", choices=("cpu", "cpu_strict", "fast", "ping", "pong", "echo", "pingpong"))
     ap.add_argument("--out", type=Path, help="ping / pingpong: JSON file for the result")
     ap.add_argument("--seconds", type=float, default=10.0, help="ping / pingpong: seconds measured")
     ap.add_argument("--warmup", type=float, default=2.0,
                     help="ping / pingpong: seconds after the first answer")
     ap.add_argument("--wait", type=float, default=30.0, help="ping / pingpong: give up without an answer")
+    ap.add_argument("--started", type=Path, default=None,
+                    help="ping / pingpong: touch this file when the measured window starts")
     args = ap.parse_args(argv)
     rclpy.init()
     executor = SingleThreadedExecutor()
     nodes = []
     try:
-        if args.what == "fast":
-            nodes.append(Node("fast_floor"))
-            fast_floor(nodes[0])
+        if args.what in ("fast", "cpu_strict"):
+            nodes.append(Node(f"{args.what}_floor"))
+            (fast_floor if args.what == "fast" else cpu_strict_floor)(nodes[0])
             return 0
         if args.what == "cpu":
             nodes.append(CpuFloor())
         if args.what in ("pong", "pingpong"):
             nodes.append(Pong())
+        if args.what == "echo":
+            nodes.append(Echo())
         if args.what in ("ping", "pingpong"):
             nodes.append(Ping())
         for n in nodes:
             executor.add_node(n)
         if args.what in ("ping", "pingpong"):
-            result = _measure_ping(executor, nodes[-1], args.seconds, args.warmup, args.wait)
+            result = _measure_ping(executor, nodes[-1], args.seconds, args.warmup, args.wait, args.started)
             args.out.write_text(json.dumps(result))
             return 0
         spin_until_shutdown(executor)  # (twor_sim's own: a context going down mid-wait is an exit)

@@ -1,29 +1,26 @@
-"""Node benchmarks: the simulator and controller as separate processes, measured from outside.
+"""Node benchmarks: the simulator as a process of its own, measured from outside, and the
+helpers every node part shares (starting a probe, loading its recording, CPU time).
 
 Each benchmark starts its processes (:mod:`bench.procs`), records with
 :mod:`bench.probe` (a subscriber in a process of its own) and samples CPU time and RSS
 of the node processes with psutil. Nothing here runs inside the measured processes.
 
 * ``node_cpu``: CPU % of one core, simulator_node at its defaults vs the naive baseline
-  (:mod:`bench.naive_node`), each with one subscriber, measured one after the other.
+  (:mod:`bench.naive_node`) and the two CPU floors (:mod:`bench.floors` ``cpu``: an rclpy
+  timer node; ``cpu_strict``: a sleeping thread publishing, no executor), each with one
+  subscriber, measured one after the other.
 * ``realtime``: physics_rate 10 kHz, publish_rate 1 kHz: simulated / wall time (header
   stamps vs DDS receive times) and the intervals between messages.
-* ``fast``: real_time_factor 0 with /clock: simulated seconds per wall second.
-* ``latency``: simulator + gravity_compensation + probe; see :func:`latency_stats`.
+* ``fast``: real_time_factor 0 with /clock: simulated seconds per wall second, beside a
+  back-to-back stepping-and-publishing loop (:mod:`bench.floors` ``fast``).
 * ``memory``: simulator + controller in fast mode, closed loop; RSS over time.
-* floors (:mod:`bench.floors`), measured in the same part as the figure they are under:
-  ``node_cpu`` beside a bare rclpy JointState publisher at 100 Hz, ``fast`` beside a
-  back-to-back stepping-and-publishing loop, ``lockstep`` beside the ping-pong round trip.
-* ``lockstep``: the lockstep loop (real_time_factor 0) in simulated s per wall s,
-  controller out of process and in process, against the ping-pong floor (skipped while
-  the simulator has no ``lockstep`` parameter).
-* ``fleet``: the largest number of arms (simulator + controller each) that keep real time
-  with every arm held, separate processes vs one process (:mod:`bench.fleet`).
+
+The closed loops (latency, lockstep, the controllers' cost per answer) are in
+:mod:`bench.loops`, the many arms in :mod:`bench.fleet_part`.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -31,23 +28,17 @@ import numpy as np
 
 from .procs import BenchError, Processes
 
-__all__ = ["nodes_available", "bench_node_cpu", "bench_realtime", "bench_fast", "bench_latency",
-           "bench_memory", "bench_lockstep", "bench_fleet", "lockstep_available", "realtime_stats",
-           "latency_stats", "fleet_verdict"]
+__all__ = ["nodes_available", "bench_node_cpu", "bench_realtime", "bench_fast", "bench_memory",
+           "realtime_stats"]
 
 SIM = "twor_sim.ros.simulator_node"
 CTRL = "twor_sim.ros.gravity_compensation_node"
 NAIVE = "bench.naive_node"
 PROBE = "bench.probe"
 FLOORS = "bench.floors"
-FLEET = "bench.fleet"
 START_TIMEOUT = 30.0  # s for a node to come up and publish its first message
 WARMUP = 2.0  # s discarded after the first message (discovery, caches, first allocations); run.py
 #               shortens it for --quick
-
-
-#: The parts that run ROS nodes (they need psutil to measure them).
-NODE_PARTS = ("node_cpu", "realtime", "fast", "latency", "memory", "lockstep", "fleet")
 
 
 def nodes_available() -> str | None:
@@ -97,6 +88,21 @@ def _pct(x: np.ndarray, q: float) -> float:
 # --------------------------------------------------------------------------- CPU
 
 
+def _wakeups(pid: int) -> dict:
+    """Voluntary context switches so far (a thread going to sleep: one per wake-up) of each
+    thread of ``pid``, summed by thread name (Linux /proc; {} elsewhere)."""
+    out: dict = {}
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            name = (task / "comm").read_text().strip()
+            for line in (task / "status").read_text().splitlines():
+                if line.startswith("voluntary_ctxt_switches:"):
+                    out[name] = out.get(name, 0) + int(line.split()[1])
+        except (OSError, ValueError):
+            continue  # a thread that ended meanwhile
+    return out
+
+
 def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: float,
                  extra: list | None = None) -> dict:
     psutil = _psutil()
@@ -107,7 +113,7 @@ def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: f
         time.sleep(WARMUP)
         proc = psutil.Process(node.pid)
         probe_proc = psutil.Process(ps.procs[f"{label}_probe"].pid)
-        t0, c0, p0 = time.monotonic(), _cpu_seconds(proc), _cpu_seconds(probe_proc)
+        t0, c0, p0, w0 = time.monotonic(), _cpu_seconds(proc), _cpu_seconds(probe_proc), _wakeups(node.pid)
         per_second = []
         last_t, last_c = t0, c0
         while time.monotonic() - t0 < seconds:
@@ -116,9 +122,13 @@ def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: f
             if now > last_t:
                 per_second.append(100.0 * (c - last_c) / (now - last_t))
             last_t, last_c = now, c
+        w1 = _wakeups(node.pid)
         ps.check_alive(label)
         wall = last_t - t0
+        wakeups = {k: round((w1[k] - w0.get(k, 0)) / wall, 1) for k in w1}
         return {
+            "wakeups_per_s": sum(wakeups.values()),
+            "wakeups_per_s_by_thread": {k: v for k, v in wakeups.items() if v > 0},
             "cpu_percent": 100.0 * (last_c - c0) / wall,
             "cpu_percent_median_1s": float(np.median(per_second)),
             "probe_cpu_percent": 100.0 * (_cpu_seconds(probe_proc) - p0) / wall,
@@ -129,21 +139,30 @@ def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: f
 
 
 def bench_node_cpu(logdir: Path, seconds: float) -> dict:
-    """CPU % of one core of simulator_node at defaults vs the naive node and vs the CPU
-    floor (a bare rclpy JointState publisher at 100 Hz), one subscriber each."""
+    """CPU % of one core of simulator_node at defaults vs the naive node and vs the two CPU
+    floors (an rclpy timer node publishing a JointState at 100 Hz; a sleeping thread doing
+    the same with no executor, measured before and after the simulator and averaged), one
+    subscriber each; and the wake-ups per second of each one's threads."""
     naive = _measure_cpu(logdir, "naive_node", NAIVE, {}, seconds)
     floor = _measure_cpu(logdir, "cpu_floor", FLOORS, {}, seconds, extra=["cpu"])
+    strict = [_measure_cpu(logdir, "cpu_strict_floor", FLOORS, {}, seconds, extra=["cpu_strict"])]
     sim = _measure_cpu(logdir, "simulator_node", SIM, {}, seconds)
+    strict.append(_measure_cpu(logdir, "cpu_strict_floor", FLOORS, {}, seconds, extra=["cpu_strict"]))
+    strict_pct = sum(s["cpu_percent"] for s in strict) / len(strict)
     return {
         "method": (f"psutil user+system CPU time of the node process over {seconds:g} s, after "
                    f"{WARMUP:g} s warm-up; one reliable joint_states subscriber (bench.probe) in its "
                    "own process; naive node, CPU floor (bench.floors cpu: an rclpy timer publishing a "
-                   "JointState at 100 Hz), then simulator_node, one at a time"),
+                   "JointState at 100 Hz), strict CPU floor (bench.floors cpu_strict: a sleeping thread "
+                   "publishing a reused JointState at 100 Hz, no executor), simulator_node, the strict "
+                   "floor again, one at a time; wake-ups: voluntary context switches per s"),
         "simulator_node": sim,
         "naive_node": naive,
         "cpu_floor": floor,
+        "cpu_strict_floor": {"cpu_percent": strict_pct, "runs": strict},
         "ratio_vs_naive": sim["cpu_percent"] / naive["cpu_percent"],
         "ratio_vs_floor": sim["cpu_percent"] / floor["cpu_percent"],
+        "ratio_vs_strict_floor": sim["cpu_percent"] / strict_pct,
     }
 
 
@@ -255,86 +274,6 @@ def bench_fast(logdir: Path, seconds: float) -> dict:
             "ratio_vs_floor": st["sim_per_wall"] / fl["sim_per_wall"]}
 
 
-# ----------------------------------------------------------------------- latency
-
-
-def latency_stats(d: dict) -> dict:
-    """Closed-loop latency from a probe recording of joint_states and effort_commands.
-
-    For each command, the state it answers is the last joint_states message published
-    before the command was (DDS source timestamps: one wall clock, one machine; the
-    controller publishes one command per state). A command has been applied once a
-    joint_states message carries it in ``effort`` (the torque actually applied in the
-    last step before that message); the simulator computes a step just before it
-    publishes, so that message's publication time is when the command was applied.
-
-    * ``reaction_ms`` (per command): state published → command published (DDS and the
-      controller's turn-around), exact.
-    * ``applied_ms`` (per state): state published → first publication showing a command
-      computed from that state or a later one, i.e. "joint_states published → the
-      controller's answer applied by the simulator", in wall time. A command superseded
-      by a newer one before the simulator applied it (``superseded``) is never applied;
-      the state it answered counts with the newer command's application.
-    * ``sim_lag_ms`` (per state): simulated time from the state's stamp to the start of
-      the sample period over which that answer was first applied (0: from the very next
-      step, as if the controller were instantaneous).
-    """
-    rcv = d["received_ns"]
-    t_min = rcv[0] + int(WARMUP * 1e9)
-    order = np.argsort(d["source_ns"], kind="stable")
-    src, stamp, effort = d["source_ns"][order], d["stamp_ns"][order], d["effort"][order]
-    period = float(np.median(np.diff(stamp)))
-    n = len(src)
-    echo_of_state = np.full(n, n, dtype=np.int64)  # earliest echo of an answer to state k
-    reaction = []
-    applied_commands = superseded = 0
-    for t_cmd, c in zip(d["cmd_source_ns"], d["cmd_data"]):
-        k = int(np.searchsorted(src, t_cmd, side="left")) - 1  # last state published before it
-        if k < 0:
-            continue
-        if src[k] >= t_min:
-            reaction.append((t_cmd - src[k]) / 1e6)
-        later = np.nonzero((src > t_cmd) & np.all(effort == c, axis=1))[0]
-        if len(later) == 0:
-            superseded += src[k] >= t_min and t_cmd < src[-1]
-            continue
-        applied_commands += src[k] >= t_min
-        echo_of_state[k] = min(echo_of_state[k], int(later[0]))
-    first_answer = np.minimum.accumulate(echo_of_state[::-1])[::-1]  # answers to this or a later state
-    states = np.nonzero((src >= t_min) & (first_answer < n))[0]
-    applied = (src[first_answer[states]] - src[states]) / 1e6
-    lag = ((stamp[first_answer[states]] - stamp[states]).astype(float) - period) / 1e6
-
-    def q(xs):
-        a = np.asarray(xs, dtype=float)
-        if not len(a):
-            return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
-        return {"p50": _pct(a, 50), "p99": _pct(a, 99), "max": float(a.max())}
-
-    return {"states": int(len(states)), "commands": len(reaction), "applied_commands": int(applied_commands),
-            "superseded_commands": int(superseded), "publish_period_ms": period / 1e6,
-            "reaction_ms": q(reaction), "applied_ms": q(applied), "sim_lag_ms": q(lag)}
-
-
-def bench_latency(logdir: Path, seconds: float) -> dict:
-    """Closed loop at the simulator's defaults (the arm set moving so every state differs)."""
-    sim_params = {"initial_velocities": [1.0, -0.5]}
-    runs = {}
-    for label, extra in (("defaults", {}), ("publish_1kHz", {"publish_rate": 1000.0})):
-        params = {**sim_params, **extra}
-        with Processes(logdir) as ps:
-            ps.start_module(f"sim_latency_{label}", SIM, params)
-            ps.start_module(f"ctrl_latency_{label}", CTRL, {})
-            out = _probe(ps, logdir, f"latency_probe_{label}", WARMUP + seconds, "--commands")
-            ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT,
-                             watch=(f"sim_latency_{label}", f"ctrl_latency_{label}"))
-            data = _load(ps, f"latency_probe_{label}", out, WARMUP + seconds + 30.0)
-            ps.check_alive(f"sim_latency_{label}", f"ctrl_latency_{label}")
-        runs[label] = {"params": params, **latency_stats(data)}
-    doc = latency_stats.__doc__.split("\n\n", 1)[1]
-    return {"method": " ".join(doc.split()), "seconds": seconds, **runs}
-
-
 # ------------------------------------------------------------------------ memory
 
 
@@ -381,193 +320,3 @@ def bench_memory(logdir: Path, minutes: float) -> dict:
     return out
 
 
-# ---------------------------------------------------------------------- lockstep
-
-
-def lockstep_available() -> bool:
-    """True once the simulator declares the ``lockstep`` parameter (interface.md "Lockstep")."""
-    from twor_sim.ros.simulator_params import SPECS
-
-    return any(spec.name == "lockstep" for spec in SPECS)
-
-
-def _ping_pong(logdir: Path, seconds: float, in_process: bool) -> dict:
-    label = "pingpong_one_process" if in_process else "pingpong_two_processes"
-    out = logdir / f"{label}.json"
-    args = ["--out", str(out), "--seconds", str(seconds), "--warmup", str(WARMUP),
-            "--wait", str(START_TIMEOUT)]
-    with Processes(logdir) as ps:
-        if in_process:
-            ps.start(label, ["-m", FLOORS, "pingpong", *args])
-        else:
-            ps.start(f"{label}_pong", ["-m", FLOORS, "pong"])
-            ps.start(label, ["-m", FLOORS, "ping", *args])
-        ps.wait(label, START_TIMEOUT + WARMUP + seconds + 30.0)
-        if not out.exists():
-            raise BenchError(f"{label} wrote no result:\n{ps.log_tail(label)}")
-    return json.loads(out.read_text())
-
-
-def bench_lockstep(logdir: Path, seconds: float) -> dict:
-    """The ping-pong floor (two bare rclpy nodes answering each other's JointState /
-    Float64MultiArray as fast as they can), in two processes and in one, and the lockstep
-    loop (real_time_factor 0, the other parameters at their defaults) with the controller
-    out of process and in process, in simulated s per wall s against it."""
-    out = {"method": (f"round trips counted by the pinging side over {seconds:g} s after {WARMUP:g} s; "
-                      "lockstep: a best-effort joint_states subscriber records the simulator's stamps over "
-                      "DDS receive time; floor in simulated s per wall s = round trips per s / publish_rate "
-                      "(one answered sample per round trip)"),
-           "floor_two_processes": _ping_pong(logdir, seconds, in_process=False),
-           "floor_one_process": _ping_pong(logdir, seconds, in_process=True)}
-    publish_rate = 100.0  # the simulator's default
-    for key in ("floor_two_processes", "floor_one_process"):
-        out[key]["sim_seconds_per_wall_second"] = out[key]["round_trips_per_s"] / publish_rate
-    if not lockstep_available():
-        out["lockstep"] = {"skipped": "the simulator has no lockstep parameter yet"}
-        return out
-    params = {"lockstep": True, "real_time_factor": 0.0}
-    data, cpu = _record_simulator(logdir, "lockstep_two_processes", params, seconds, "--best-effort",
-                                  others=(("ctrl_lockstep", ["-m", CTRL]),))
-    two = realtime_stats(data)["sim_per_wall"]
-    data, cpu_one = _record_simulator(logdir, "lockstep_one_process", {}, seconds, "--best-effort",
-                                      argv=["-m", FLEET, "host", "--arms", "1", "--lockstep"])
-    one = realtime_stats(data)["sim_per_wall"]
-    floor2 = out["floor_two_processes"]["sim_seconds_per_wall_second"]
-    floor1 = out["floor_one_process"]["sim_seconds_per_wall_second"]
-    out["lockstep"] = {
-        "params": params,
-        "two_processes": {"sim_seconds_per_wall_second": two, "simulator_cpu_percent": cpu,
-                          "ratio_vs_floor": two / floor2},
-        # The floor is the two-process ping-pong (the issue's); the one-process ping-pong runs
-        # both sides on one executor thread, where the in-process lockstep has two threads
-        # (physics and executor), so it is reported beside, not used as a floor.
-        "one_process": {"sim_seconds_per_wall_second": one, "process_cpu_percent": cpu_one,
-                        "ratio_vs_floor": one / floor2, "ratio_vs_one_process_ping_pong": one / floor1},
-    }
-    return out
-
-
-# ------------------------------------------------------------------------- fleet
-
-#: The fleet part's ways of running N arms: how each arm's two nodes are hosted.
-FLEET_MODES = {
-    "processes": "every node its own process (2N processes, as ros2 launch ... arms:=N)",
-    "one_process": "all arms in one process on one executor, one physics thread per arm "
-                   "(make run ARGS=\"--arms N\")",
-    "shared_physics": "all arms in one process on one executor and ONE physics thread "
-                      "(SimulatorNode(physics=PhysicsThread()) shared)",
-}
-FLEET_RTF = 0.99  # every arm: simulated / wall time over the window at least this
-FLEET_DRIFT = 1e-6  # rad (and rad/s): every arm still held at its configured pose
-
-
-def _fleet_expectation():
-    """(pose, G at the pose) from config/twor_sim.yaml: where every held arm must be and
-    the torque its controller applies there."""
-    import yaml
-
-    from twor_sim.model.dynamics import ArmParams, gravity
-    from twor_sim.ros.demo import find_config
-
-    cfg = yaml.safe_load(find_config().read_text())
-    model = cfg["/**"]["ros__parameters"]
-    pose = cfg["/**/simulator"]["ros__parameters"]["initial_positions"]
-    p = ArmParams(*model["masses"], *model["lengths"], g=model["gravity"])
-    return [float(x) for x in pose], [float(x) for x in gravity(pose, p)]
-
-
-def fleet_verdict(per_arm: list, pose, g) -> dict:
-    """Real time kept with every arm held: each arm's simulated / wall time >= FLEET_RTF,
-    its position within FLEET_DRIFT of the pose, at rest, and the controller's G applied."""
-    worst_rtf, worst_drift, bad = float("inf"), 0.0, []
-    for a in per_arm:
-        if "error" in a:
-            bad.append(f"arm{a['arm']}: {a['error']}")
-            continue
-        end = a["end"]
-        drift = max(max(abs(q - p) for q, p in zip(end["position"], pose)),
-                    max(abs(v) for v in end["velocity"]))
-        torque_off = max(abs(t - x) for t, x in zip(end["effort"], g))
-        worst_rtf, worst_drift = min(worst_rtf, a["sim_per_wall"]), max(worst_drift, drift)
-        if a["sim_per_wall"] < FLEET_RTF:
-            bad.append(f"arm{a['arm']}: real-time factor {a['sim_per_wall']:.4f}")
-        if drift >= FLEET_DRIFT:
-            bad.append(f"arm{a['arm']}: drifted {drift:.2e} from the pose")
-        if torque_off >= FLEET_DRIFT:
-            bad.append(f"arm{a['arm']}: applied torque {end['effort']} is not the controller's G")
-    return {"ok": not bad and bool(per_arm), "worst_rtf": worst_rtf, "worst_drift": worst_drift,
-            "problems": bad[:8]}
-
-
-def _fleet_run(logdir: Path, mode: str, arms: int, seconds: float) -> dict:
-    psutil = _psutil()
-    from twor_sim.ros.demo import find_config
-
-    config = str(find_config())
-    tag = f"fleet_{mode}_{arms}"
-    out = logdir / f"{tag}.json"
-    with Processes(logdir) as ps:
-        names = []
-        if mode == "processes":
-            for k in range(arms):
-                ns = ["-r", f"__ns:=/arm{k}"] if arms > 1 else []
-                for exe, mod in (("sim", SIM), ("ctrl", CTRL)):
-                    names.append(f"{tag}_{exe}{k}")
-                    ps.start(names[-1], ["-m", mod, "--ros-args", *ns, "--params-file", config])
-        else:
-            names.append(f"{tag}_host")
-            ps.start(names[-1], ["-m", FLEET, "host", "--arms", str(arms)]
-                     + (["--shared-physics"] if mode == "shared_physics" else []))
-        probe = f"{tag}_probe"
-        ps.start(probe, ["-m", FLEET, "probe", "--arms", str(arms), "--window", str(seconds),
-                         "--out", str(out), "--started", str(out) + ".started"])
-        ps.wait_for_file(Path(str(out) + ".started"), 180.0, watch=tuple(names) + (probe,))
-        procs = [psutil.Process(ps.procs[n].pid) for n in names]
-        c0, t0 = sum(_cpu_seconds(p) for p in procs), time.monotonic()
-        ps.wait(probe, seconds + 120.0)
-        cpu = 100.0 * (sum(_cpu_seconds(p) for p in procs) - c0) / (time.monotonic() - t0)
-        ps.check_alive(*names)
-        logs = "\n".join((logdir / f"{n}.log").read_text(errors="replace") for n in names)
-    result = json.loads(out.read_text())
-    if "error" in result:
-        raise BenchError(f"fleet {mode} with {arms} arms: {result['error']}")
-    pose, g = _fleet_expectation()
-    verdict = fleet_verdict(result["per_arm"], pose, g)
-    return {"arms": arms, **verdict, "cpu_percent_of_one_core": cpu,
-            "fell_behind_warnings": logs.count("fell behind"),
-            "rtf_per_arm": [round(a.get("sim_per_wall", float("nan")), 5) for a in result["per_arm"]]}
-
-
-def bench_fleet(logdir: Path, seconds: float, arms_list: list, modes: list, start_at: int = 8) -> dict:
-    """For each mode, the largest N of ``arms_list`` that keeps real time with every arm
-    held: from ``start_at`` up while it holds, or down until it does."""
-    arms_list = sorted(set(arms_list))
-    out = {"method": (f"N simulator + gravity_compensation pairs with config/twor_sim.yaml (arm held at its "
-                      f"pose) in /arm0 ... /arm{{N-1}}; bench.fleet probe looks at every arm's joint_states "
-                      f"(best effort) at the start and the end of a {seconds:g}-s window and sleeps in "
-                      f"between; kept: every arm's simulated/wall >= {FLEET_RTF}, |θ - pose|, |θ̇| < "
-                      f"{FLEET_DRIFT:g} and the controller's G applied; CPU = all the fleet's processes"),
-           "seconds": seconds, "modes": {m: FLEET_MODES[m] for m in modes}}
-    for mode in modes:
-        runs = {}
-        i = min(range(len(arms_list)), key=lambda j: abs(arms_list[j] - start_at))
-        step = None
-        while 0 <= i < len(arms_list):
-            n = arms_list[i]
-            print(f"[bench]   fleet {mode}: {n} arms ...", flush=True)
-            try:
-                runs[n] = _fleet_run(logdir, mode, n, seconds)
-            except BenchError as e:
-                runs[n] = {"arms": n, "ok": False, "problems": [str(e).splitlines()[0]]}
-            ok = runs[n]["ok"]
-            print(f"[bench]   fleet {mode}: {n} arms {'kept real time' if ok else 'did NOT'} "
-                  f"(worst RTF {runs[n].get('worst_rtf', float('nan')):.4f})", flush=True)
-            if step is None:
-                step = 1 if ok else -1
-            elif (step == 1) != ok:
-                break  # going up it failed, or going down it held: the answer is known
-            i += step
-        kept = [n for n, r in runs.items() if r["ok"]]
-        out[mode] = {"largest_n_kept": max(kept) if kept else 0,
-                     "runs": {str(n): r for n, r in sorted(runs.items())}}
-    return out

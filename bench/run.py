@@ -23,7 +23,6 @@ os.environ["ROS_DOMAIN_ID"] = os.environ.get("ROS_DOMAIN_ID") or "43"
 import argparse  # noqa: E402
 import datetime  # noqa: E402
 import json  # noqa: E402
-import math  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -32,11 +31,12 @@ import traceback  # noqa: E402
 from importlib import metadata  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from . import core, nodes  # noqa: E402
+from . import fleet_part, nodes  # noqa: E402
 from .procs import BenchError  # noqa: E402
+from .sections import SECTIONS, Run, table_rows  # noqa: E402
+from .table import markdown_table, print_table  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-SECTIONS = ("step", "batch", "node_cpu", "realtime", "fast", "latency", "memory", "lockstep", "fleet")
 BUSY_WARNING = 25.0  # % of all cores used by other people's processes during a part: say so
 
 
@@ -121,188 +121,7 @@ def _cpu_model() -> str | None:
     return None
 
 
-# ------------------------------------------------------------------------- table
-
-
-def _f(x, fmt="{:.3g}") -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "—"
-    return fmt.format(x)
-
-
-def _met(ok) -> str:
-    return "—" if ok is None else ("yes" if ok else "NO")
-
-
-def table(r: dict) -> list:
-    """Rows of the summary table: what, figure, baseline, ratio, target, met."""
-    rows = []
-
-    def row(what, figure, baseline="—", ratio="—", target="—", met=None):
-        rows.append({"what": what, "figure": figure, "baseline": baseline, "ratio": ratio,
-                     "target": target, "met": _met(met)})
-
-    def skipped(what, sec):
-        row(what, "skipped: " + sec.get("skipped", "failed: " + sec.get("error", "?").splitlines()[0]))
-
-    s = r.get("step", {})
-    if "us_per_step" in s:
-        us = s["us_per_step"]
-        twor = us["twor_sim"]["median"]
-        base = []
-        if "mujoco" in us:
-            base.append(f"MuJoCo mj_step {us['mujoco']['median']:.2f} µs")
-        if "pinocchio" in us:
-            base.append(f"Pinocchio aba-RK4 {us['pinocchio']['median']:.2f} µs")
-        ratio = s.get("ratio_vs_mujoco")
-        row("RK4 step, one arm (µs)", f"{twor:.2f}", "; ".join(base) or "—",
-            _f(ratio, "{:.2f}× MuJoCo"), "≤ 0.75× MuJoCo", None if ratio is None else ratio <= 0.75)
-        if "pinocchio" in us:
-            row("  vs Pinocchio aba-RK4", f"{twor:.2f}", f"{us['pinocchio']['median']:.2f} µs",
-                _f(s.get("ratio_vs_pinocchio"), "{:.2f}×"))
-        if "mujoco_nstep" in us:
-            row("  vs MuJoCo mj_step(nstep) C loop", f"{twor:.2f}", f"{us['mujoco_nstep']['median']:.2f} µs",
-                _f(s.get("ratio_vs_mujoco_nstep"), "{:.2f}×"))
-        tc = s["trajectory_check"]
-        devs = [f"{k} {v['position_rad']:.1e} rad" for k, v in tc.items() if isinstance(v, dict)]
-        row("  same arm? max |Δθ| over 1 s", ", ".join(devs) or "—", "twor_sim RK4", "—",
-            f"≤ {tc['tolerance']:.0e} rad", tc["same_arm"])
-        for name, label in (("simulator_step_1000", "Simulator.step(1000), per step (µs)"),
-                            ("simulator_step_1", "Simulator.step(1), per call (µs)")):
-            v = us[name]["median"]
-            row(label, f"{v:.2f}", f"raw RK4 step {twor:.2f} µs", f"{v / twor:.2f}×")
-    else:
-        skipped("RK4 step, one arm (µs)", s)
-
-    b = r.get("batch", {})
-    if "by_n_arms" in b:
-        single = b["single_arm_loop_arm_steps_per_s"]
-        for n, v in b["by_n_arms"].items():
-            target = "≥ 2e6 arm-steps/s" if n == "100000" else "—"
-            met = v["arm_steps_per_s"] >= 2e6 if n == "100000" else None
-            row(f"batch RK4, N = {int(n):,} (arm-steps/s)", f"{v['arm_steps_per_s']:.3g}",
-                f"single-arm loop {single:.3g}", f"{v['ratio_vs_single_arm_loop']:.3g}×", target, met)
-    else:
-        skipped("batch RK4 (arm-steps/s)", b)
-
-    c = r.get("node_cpu", {})
-    if "simulator_node" in c:
-        sim, naive = c["simulator_node"]["cpu_percent"], c["naive_node"]["cpu_percent"]
-        ratio = c["ratio_vs_naive"]
-        row("simulator_node CPU at defaults (% of a core)", f"{sim:.1f}", f"naive node {naive:.1f}",
-            f"{ratio:.3f} (1/{1 / ratio:.1f})" if ratio > 0 else "0", "≤ 5 and ≤ 1/8 of naive",
-            sim <= 5.0 and ratio <= 1 / 8)
-        if "cpu_floor" in c:
-            fr = c["ratio_vs_floor"]
-            row("  vs CPU floor: bare rclpy JointState publisher, 100 Hz", f"{sim:.1f}",
-                f"floor {c['cpu_floor']['cpu_percent']:.1f}", f"{fr:.2f}× floor", "≤ 1.25× floor", fr <= 1.25)
-    else:
-        skipped("simulator_node CPU (% of a core)", c)
-
-    rt = r.get("realtime", {})
-    if "sim_per_wall" in rt:
-        row("real time, 10 kHz physics / 1 kHz pub: sim/wall", f"{rt['sim_per_wall']:.5f}", "wall clock",
-            "—", "1.000 ± 0.001", abs(rt["sim_per_wall"] - 1.0) <= 0.001)
-        p99 = rt["interval_ms"]["p99"]
-        floor = rt["timer_floor"]["interval_ms"]["p99"]
-        row("  p99 interval between messages, received (ms)", f"{p99:.3f}",
-            f"bare 1 kHz sleep loop p99 {floor:.3f}", f"{p99 / floor:.2f}×", "≤ 1.1", p99 <= 1.1)
-        row("  p99 interval, at the publisher (ms)", f"{rt['interval_ms_source']['p99']:.3f}",
-            f"p50 {rt['interval_ms_source']['p50']:.3f}, max {rt['interval_ms_source']['max']:.2f}")
-    else:
-        skipped("real-time ceiling", rt)
-
-    f = r.get("fast", {})
-    if "sim_seconds_per_wall_second" in f:
-        v = f["sim_seconds_per_wall_second"]
-        row("fast mode (rtf 0, /clock): sim s per wall s", f"{v:.1f}", "real time 1.0", f"{v:.1f}×", "≥ 100",
-            v >= 100)
-        if "floor" in f:
-            fr = f["ratio_vs_floor"]
-            row("  vs fast-mode floor: step + publish back to back, one thread", f"{v:.1f}",
-                f"floor {f['floor']['sim_seconds_per_wall_second']:.1f}", f"{fr:.2f}× floor", "≥ 0.8× floor",
-                fr >= 0.8)
-    else:
-        skipped("fast mode", f)
-
-    ls = r.get("lockstep", {})
-    if "floor_two_processes" in ls:
-        for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process")):
-            fl = ls[key]
-            row(f"ping-pong, {label}: round trips per wall s", f"{fl['round_trips_per_s']:.0f}",
-                f"= {fl['sim_seconds_per_wall_second']:.2f} sim s/wall s at 100 Hz", "—", "reported")
-        lk = ls.get("lockstep", {})
-        if "skipped" in lk:
-            row("lockstep loop (rtf 0): sim s per wall s", "skipped: " + lk["skipped"])
-        elif "two_processes" in lk:
-            floor = ls["floor_two_processes"]["sim_seconds_per_wall_second"]
-            for key, label in (("two_processes", "controller out of process"),
-                               ("one_process", "controller in process")):
-                v = lk[key]
-                row(f"lockstep loop (rtf 0), {label}: sim s per wall s",
-                    f"{v['sim_seconds_per_wall_second']:.2f}", f"ping-pong floor {floor:.2f}",
-                    f"{v['ratio_vs_floor']:.2f}× floor", "≥ 0.8× floor", v["ratio_vs_floor"] >= 0.8)
-    else:
-        skipped("lockstep / ping-pong floor", ls)
-
-    fl = r.get("fleet", {})
-    if "modes" in fl:
-        for mode in fl["modes"]:
-            m = fl.get(mode, {})
-            if "largest_n_kept" not in m:
-                continue
-            n = m["largest_n_kept"]
-            tried = ", ".join(f"{k}{'✔' if v['ok'] else '✘'}" for k, v in m["runs"].items())
-            best = m["runs"].get(str(n), {})
-            cpu = best.get("cpu_percent_of_one_core")
-            row(f"fleet, {mode.replace('_', ' ')}: most arms in real time, all held", str(n),
-                f"tried {tried}" + (f"; CPU {cpu:.0f}% of a core at {n}" if cpu is not None else ""),
-                "—", "≥ 16 arms", n >= 16)
-    else:
-        skipped("fleet (many arms)", fl)
-
-    la = r.get("latency", {})
-    if "defaults" in la:
-        for label in ("defaults", "publish_1kHz"):
-            v = la[label]
-            a, re_ = v["applied_ms"], v["reaction_ms"]
-            pub = 1000.0 / v["params"].get("publish_rate", 100.0)
-            row(f"closed loop, {label}: state published → applied (ms)",
-                f"p50 {a['p50']:.2f}, p99 {a['p99']:.2f}",
-                f"publish period {pub:g}", f"{a['p50'] / pub:.2f}×", "reported")
-            row("  state published → command published (ms)", f"p50 {re_['p50']:.2f}, p99 {re_['p99']:.2f}",
-                f"{v['commands']} commands, {v['superseded_commands']} superseded", "—", "reported")
-    else:
-        skipped("closed-loop latency", la)
-
-    m = r.get("memory", {})
-    if "simulator_node" in m:
-        for name in ("simulator_node", "gravity_compensation_node"):
-            v = m[name]
-            row(f"RSS {name}, {m['end_at_s'] / 60:.3g} min vs {m['reference_at_s'] / 60:.2g} min fast (MiB)",
-                f"{v['rss_end_mib']:.1f}", f"{v['rss_ref_mib']:.1f}", f"{v['growth_percent']:+.2f}%",
-                "within 5%", abs(v["growth_percent"]) <= 5.0)
-    else:
-        skipped("memory (RSS growth)", m)
-    return rows
-
-
-def print_table(rows: list, file=sys.stdout) -> None:
-    cols = ("what", "figure", "baseline", "ratio", "target", "met")
-    widths = {c: max(len(c), *(len(str(r[c])) for r in rows)) for c in cols}
-    line = "  ".join(c.ljust(widths[c]) for c in cols)
-    print(line, file=file)
-    print("  ".join("-" * widths[c] for c in cols), file=file)
-    for r in rows:
-        print("  ".join(str(r[c]).ljust(widths[c]) for c in cols), file=file)
-
-
-def markdown_table(rows: list) -> str:
-    cols = ("what", "figure", "baseline", "ratio", "target", "met")
-    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for r in rows:
-        out.append("| " + " | ".join(str(r[c]).replace("|", "\\|") for c in cols) + " |")
-    return "\n".join(out)
+# ------------------------------------------------------------------- the results
 
 
 def _regenerate_args(argv: list) -> str:
@@ -355,8 +174,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fleet-arms", default=None,
                     help="fleet: comma-separated arm counts to try "
                          "(default 1,2,4,8,12,16,24,32,48; quick 2)")
-    ap.add_argument("--fleet-modes", default=",".join(nodes.FLEET_MODES),
-                    help=f"fleet: ways of hosting the arms (default all: {','.join(nodes.FLEET_MODES)})")
+    ap.add_argument("--fleet-modes", default=",".join(fleet_part.FLEET_MODES),
+                    help=f"fleet: ways of hosting the arms (default all: {','.join(fleet_part.FLEET_MODES)})")
     ap.add_argument("--output", type=Path, default=HERE / "results.json", help="JSON file to write")
     ap.add_argument("--wait-quiet", type=float, default=0.0, metavar="S",
                     help="before each part, wait up to S seconds for the machine to be idle "
@@ -372,44 +191,28 @@ def main(argv=None) -> int:
     if unknown:
         ap.error(f"unknown parts: {', '.join(sorted(unknown))}")
     minutes = args.memory_minutes if args.memory_minutes is not None else (0.05 if args.quick else 2.0)
-    q = args.quick
-    durations = {"node_cpu": 1.0 if q else 20.0, "realtime": 1.0 if q else 30.0,
-                 "fast": 1.0 if q else 10.0, "latency": 1.0 if q else 10.0, "lockstep": 1.0 if q else 10.0,
-                 "fleet": args.fleet_seconds if args.fleet_seconds is not None else (2.0 if q else 20.0)}
     try:
-        default_arms = "2" if q else "1,2,4,8,12,16,24,32,48"
+        default_arms = "2" if args.quick else "1,2,4,8,12,16,24,32,48"
         fleet_arms = [int(x) for x in (args.fleet_arms or default_arms).split(",")]
     except ValueError:
         ap.error("--fleet-arms must be whole numbers separated by commas")
     if not fleet_arms or min(fleet_arms) < 1:
         ap.error("--fleet-arms must be whole numbers >= 1")
     fleet_modes = [m.strip() for m in args.fleet_modes.split(",") if m.strip()]
-    if not fleet_modes or set(fleet_modes) - set(nodes.FLEET_MODES):
-        ap.error(f"--fleet-modes: choose from {', '.join(nodes.FLEET_MODES)}")
+    if not fleet_modes or set(fleet_modes) - set(fleet_part.FLEET_MODES):
+        ap.error(f"--fleet-modes: choose from {', '.join(fleet_part.FLEET_MODES)}")
 
-    if q:
+    if args.quick:
         nodes.WARMUP = 0.5
     results: dict = {"meta": _meta(args, argv)}
     started = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="twor_bench_") as tmp:
-        logdir = Path(tmp)
-        jobs = {
-            "step": lambda: core.bench_step(q),
-            "batch": lambda: core.bench_batch(q),
-            "node_cpu": lambda: nodes.bench_node_cpu(logdir, durations["node_cpu"]),
-            "realtime": lambda: nodes.bench_realtime(logdir, durations["realtime"]),
-            "fast": lambda: nodes.bench_fast(logdir, durations["fast"]),
-            "latency": lambda: nodes.bench_latency(logdir, durations["latency"]),
-            "memory": lambda: nodes.bench_memory(logdir, minutes),
-            "lockstep": lambda: nodes.bench_lockstep(logdir, durations["lockstep"]),
-            "fleet": lambda: nodes.bench_fleet(logdir, durations["fleet"], fleet_arms, fleet_modes,
-                                               start_at=1 if q else 8),
-        }
-        for name in SECTIONS:
+        run = Run(Path(tmp), args.quick, minutes, args.fleet_seconds, fleet_arms, fleet_modes)
+        for name, section in SECTIONS.items():
             if name not in only:
                 results[name] = {"skipped": "not selected (--only)"}
                 continue
-            node_reason = nodes.nodes_available() if name in nodes.NODE_PARTS else None
+            node_reason = nodes.nodes_available() if section.ros else None
             if node_reason:
                 results[name] = {"skipped": node_reason}
                 print(f"[bench] {name}: skipped ({node_reason})", flush=True)
@@ -419,7 +222,7 @@ def main(argv=None) -> int:
             t0 = time.monotonic()
             busy0 = _busy()
             try:
-                results[name] = jobs[name]()
+                results[name] = section.run(run)
             except BenchError as e:
                 results[name] = {"error": str(e)}
                 print(f"[bench] {name} failed: {e}", flush=True)
@@ -431,7 +234,7 @@ def main(argv=None) -> int:
             if quiet is not None:
                 results[name]["machine"]["others_busy_percent_before"] = quiet
     results["meta"]["elapsed_s"] = round(time.monotonic() - started, 1)
-    rows = table(results)
+    rows = table_rows(results)
     results["table"] = rows
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(results, indent=2, default=float) + "\n")

@@ -9,8 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from bench.sections import SECTIONS
+
 REPO = Path(__file__).resolve().parent.parent
-PARTS = ("step", "batch", "node_cpu", "realtime", "fast", "latency", "memory", "lockstep", "fleet")
+PARTS = tuple(SECTIONS)  # the one list of the parts
 
 
 @pytest.mark.slow
@@ -36,11 +38,14 @@ def test_quick_benchmark_writes_every_part(tmp_path):
     assert step["us_per_step"]["twor_sim"]["median"] > 0
     assert step["trajectory_check"]["same_arm"]
     assert results["batch"]["by_n_arms"]["100000"]["arm_steps_per_s"] > 0
-    for part in ("node_cpu", "realtime", "fast", "latency", "memory", "lockstep", "fleet"):
+    for part in (name for name, section in SECTIONS.items() if section.ros):
         assert "skipped" in results[part] or len(results[part]) > 2, part
     if "cpu_floor" in results["node_cpu"]:  # the floors are measured in the same run
         assert results["node_cpu"]["cpu_floor"]["cpu_percent"] > 0
         assert results["fast"]["floor"]["sim_seconds_per_wall_second"] > 0
         assert results["lockstep"]["floor_two_processes"]["round_trips_per_s"] > 0
+        assert results["node_cpu"]["cpu_strict_floor"]["cpu_percent"] > 0
+        assert results["lockstep"]["floor_one_process"]["round_trips_per_s"] > 0
+        assert results["controllers"]["echo"]["answerer_us_per_answer"] > 0
     for mode in results["fleet"].get("modes", {}):
         assert results["fleet"][mode]["runs"], mode

@@ -1,0 +1,196 @@
+"""Closed loops: the latency at the defaults (``latency``), the lockstep loop against the
+ping-pong floors (``lockstep``) and the controllers' cost per answer beside a bare echo
+node (``controllers``)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import nodes
+from .nodes import CTRL, FLOORS, SIM, START_TIMEOUT, _cpu_seconds, _load, _pct, _probe, _psutil
+from .procs import BenchError, Processes, ros_args
+
+__all__ = ["bench_latency", "bench_lockstep", "bench_controllers", "latency_stats"]
+
+FLEET = "bench.fleet"
+
+
+def latency_stats(d: dict) -> dict:
+    """Closed-loop latency from a probe recording of joint_states and effort_commands.
+
+    For each command, the state it answers is the last joint_states message published
+    before the command was (DDS source timestamps: one wall clock, one machine; the
+    controller publishes one command per state). A command has been applied once a
+    joint_states message carries it in ``effort`` (the torque actually applied in the
+    last step before that message); the simulator computes a step just before it
+    publishes, so that message's publication time is when the command was applied.
+
+    * ``reaction_ms`` (per command): state published → command published (DDS and the
+      controller's turn-around), exact.
+    * ``applied_ms`` (per state): state published → first publication showing a command
+      computed from that state or a later one, i.e. "joint_states published → the
+      controller's answer applied by the simulator", in wall time. A command superseded
+      by a newer one before the simulator applied it (``superseded``) is never applied;
+      the state it answered counts with the newer command's application.
+    * ``sim_lag_ms`` (per state): simulated time from the state's stamp to the start of
+      the sample period over which that answer was first applied (0: from the very next
+      step, as if the controller were instantaneous).
+    """
+    rcv = d["received_ns"]
+    t_min = rcv[0] + int(nodes.WARMUP * 1e9)
+    order = np.argsort(d["source_ns"], kind="stable")
+    src, stamp, effort = d["source_ns"][order], d["stamp_ns"][order], d["effort"][order]
+    period = float(np.median(np.diff(stamp)))
+    n = len(src)
+    echo_of_state = np.full(n, n, dtype=np.int64)  # earliest echo of an answer to state k
+    reaction = []
+    applied_commands = superseded = 0
+    for t_cmd, c in zip(d["cmd_source_ns"], d["cmd_data"]):
+        k = int(np.searchsorted(src, t_cmd, side="left")) - 1  # last state published before it
+        if k < 0:
+            continue
+        if src[k] >= t_min:
+            reaction.append((t_cmd - src[k]) / 1e6)
+        later = np.nonzero((src > t_cmd) & np.all(effort == c, axis=1))[0]
+        if len(later) == 0:
+            superseded += src[k] >= t_min and t_cmd < src[-1]
+            continue
+        applied_commands += src[k] >= t_min
+        echo_of_state[k] = min(echo_of_state[k], int(later[0]))
+    first_answer = np.minimum.accumulate(echo_of_state[::-1])[::-1]  # answers to this or a later state
+    states = np.nonzero((src >= t_min) & (first_answer < n))[0]
+    applied = (src[first_answer[states]] - src[states]) / 1e6
+    lag = ((stamp[first_answer[states]] - stamp[states]).astype(float) - period) / 1e6
+
+    def q(xs):
+        a = np.asarray(xs, dtype=float)
+        if not len(a):
+            return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+        return {"p50": _pct(a, 50), "p99": _pct(a, 99), "max": float(a.max())}
+
+    return {"states": int(len(states)), "commands": len(reaction), "applied_commands": int(applied_commands),
+            "superseded_commands": int(superseded), "publish_period_ms": period / 1e6,
+            "reaction_ms": q(reaction), "applied_ms": q(applied), "sim_lag_ms": q(lag)}
+
+
+def bench_latency(logdir: Path, seconds: float) -> dict:
+    """Closed loop at the simulator's defaults (the arm set moving so every state differs)."""
+    sim_params = {"initial_velocities": [1.0, -0.5]}
+    runs = {}
+    for label, extra in (("defaults", {}), ("publish_1kHz", {"publish_rate": 1000.0})):
+        params = {**sim_params, **extra}
+        with Processes(logdir) as ps:
+            ps.start_module(f"sim_latency_{label}", SIM, params)
+            ps.start_module(f"ctrl_latency_{label}", CTRL, {})
+            out = _probe(ps, logdir, f"latency_probe_{label}", nodes.WARMUP + seconds, "--commands")
+            ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT,
+                             watch=(f"sim_latency_{label}", f"ctrl_latency_{label}"))
+            data = _load(ps, f"latency_probe_{label}", out, nodes.WARMUP + seconds + 30.0)
+            ps.check_alive(f"sim_latency_{label}", f"ctrl_latency_{label}")
+        runs[label] = {"params": params, **latency_stats(data)}
+    doc = latency_stats.__doc__.split("\n\n", 1)[1]
+    return {"method": " ".join(doc.split()), "seconds": seconds, **runs}
+
+
+
+
+# ---------------------------------------------------------------------- lockstep
+
+
+def _ping(logdir: Path, label: str, seconds: float, answerer: tuple | None) -> dict:
+    """``bench.floors ping`` against ``answerer`` = (name, argv) in a process of its own
+    (None: ping and pong in one process); with an answerer, also its CPU time per answer
+    over the measured window."""
+    out, started = logdir / f"{label}.json", logdir / f"{label}.started"
+    args = ["--out", str(out), "--seconds", str(seconds), "--warmup", str(nodes.WARMUP),
+            "--wait", str(START_TIMEOUT), "--started", str(started)]
+    with Processes(logdir) as ps:
+        if answerer is None:
+            ps.start(label, ["-m", FLOORS, "pingpong", *args])
+        else:
+            ps.start(*answerer)
+            ps.start(label, ["-m", FLOORS, "ping", *args])
+            ps.wait_for_file(started, START_TIMEOUT + nodes.WARMUP + 10.0, watch=(answerer[0], label))
+            proc = _psutil().Process(ps.procs[answerer[0]].pid)
+            c0 = _cpu_seconds(proc)
+        ps.wait(label, START_TIMEOUT + nodes.WARMUP + seconds + 30.0)
+        if not out.exists():
+            raise BenchError(f"{label} wrote no result:\n{ps.log_tail(label)}")
+        result = json.loads(out.read_text())
+        if answerer is not None:
+            cpu = _cpu_seconds(proc) - c0
+            result["answerer_cpu_percent"] = 100.0 * cpu / result["seconds"]
+            result["answerer_us_per_answer"] = 1e6 * cpu / max(1, result["round_trips"])
+    result["sim_seconds_per_wall_second"] = result["round_trips_per_s"] / 100.0  # the default publish rate
+    return result
+
+
+def _record_lockstep(logdir: Path, name: str, seconds: float, argv: list, others: tuple = ()) -> dict:
+    psutil = _psutil()
+    with Processes(logdir) as ps:
+        for other, other_argv in others:
+            ps.start(other, other_argv)
+        node = ps.start(f"sim_{name}", argv)
+        out = _probe(ps, logdir, f"{name}_probe", nodes.WARMUP + seconds, "--best-effort")
+        ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=(f"sim_{name}", f"{name}_probe"))
+        procs = [psutil.Process(node.pid)] + [psutil.Process(ps.procs[o].pid) for o, _ in others]
+        c0, t0 = [_cpu_seconds(p) for p in procs], time.monotonic()
+        data = _load(ps, f"{name}_probe", out, nodes.WARMUP + seconds + 30.0)
+        wall = time.monotonic() - t0
+        cpu = [100.0 * (_cpu_seconds(p) - c) / wall for p, c in zip(procs, c0)]
+        ps.check_alive(f"sim_{name}")
+    return {"sim_seconds_per_wall_second": nodes.realtime_stats(data)["sim_per_wall"],
+            "cpu_percent": [round(c, 1) for c in cpu]}
+
+
+def bench_lockstep(logdir: Path, seconds: float) -> dict:
+    """The lockstep loop (real_time_factor 0, the other parameters at their defaults) in
+    simulated s per wall s, the controller out of process against the two-process
+    ping-pong floor (two bare rclpy nodes answering each other's JointState /
+    Float64MultiArray as fast as they can) and in process against the one-process one."""
+    out = {"method": (f"round trips counted by the pinging side over {seconds:g} s after {nodes.WARMUP:g} s; "
+                      "lockstep: a best-effort joint_states subscriber records the simulator's stamps over "
+                      "DDS receive time; floor in simulated s per wall s = round trips per s / publish_rate "
+                      "(one answered sample per round trip); cpu_percent: simulator (and controller) "
+                      "processes, % of a core"),
+           "floor_two_processes": _ping(logdir, "pingpong_two_processes", seconds,
+                                        ("pingpong_pong", ["-m", FLOORS, "pong"])),
+           "floor_one_process": _ping(logdir, "pingpong_one_process", seconds, None)}
+    params = {"lockstep": True, "real_time_factor": 0.0}
+    two = _record_lockstep(logdir, "lockstep_two_processes", seconds, ["-m", SIM, *ros_args(params)],
+                           others=(("ctrl_lockstep", ["-m", CTRL]),))
+    one = _record_lockstep(logdir, "lockstep_one_process", seconds,
+                           ["-m", FLEET, "host", "--arms", "1", "--lockstep"])
+    floor2 = out["floor_two_processes"]["sim_seconds_per_wall_second"]
+    floor1 = out["floor_one_process"]["sim_seconds_per_wall_second"]
+    two["ratio_vs_floor"] = two["sim_seconds_per_wall_second"] / floor2
+    one["ratio_vs_floor"] = one["sim_seconds_per_wall_second"] / floor1
+    one["ratio_vs_two_process_floor"] = one["sim_seconds_per_wall_second"] / floor2
+    out["lockstep"] = {"params": params, "two_processes": two, "one_process": one}
+    return out
+
+
+# ------------------------------------------------------------------- controllers
+
+#: The answerers of the ``controllers`` part, each its own process driven by ``bench.floors ping``.
+ANSWERERS = {"echo": ["-m", FLOORS, "echo"],
+             "gravity_compensation": ["-m", CTRL],
+             "computed_torque": ["-m", "twor_sim.ros.computed_torque_node"]}
+
+
+def bench_controllers(logdir: Path, seconds: float) -> dict:
+    """Each controller's CPU time per answer, and the round trips per second it allows,
+    driven by a bare pinging process, beside a bare echo node driven the same way."""
+    out = {"method": (f"bench.floors ping publishes a JointState (joint1, joint2) and the next one as "
+                      f"soon as an effort_commands answer arrives, for {seconds:g} s after "
+                      f"{nodes.WARMUP:g} s; the answerer's psutil CPU time over that window / answers"),
+           **{name: _ping(logdir, f"answers_{name}", seconds, (f"answerer_{name}", argv))
+              for name, argv in ANSWERERS.items()}}
+    echo = out["echo"]["answerer_us_per_answer"]
+    for name in ANSWERERS:
+        out[name]["ratio_vs_echo"] = out[name]["answerer_us_per_answer"] / echo
+    return out

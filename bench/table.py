@@ -1,0 +1,183 @@
+"""The summary table of a run: one row function per part (each takes the part's results and
+a :class:`Rows` to add to), and the table as text and as Markdown. Which function belongs
+to which part is said once, in :data:`bench.sections.SECTIONS`."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+COLUMNS = ("what", "figure", "baseline", "ratio", "target", "met")
+
+
+def _f(x, fmt="{:.3g}") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    return fmt.format(x)
+
+
+class Rows(list):
+    """The table's rows, each a dict of :data:`COLUMNS`."""
+
+    def row(self, what, figure, baseline="—", ratio="—", target="—", met=None) -> None:
+        self.append({"what": what, "figure": figure, "baseline": baseline, "ratio": ratio,
+                     "target": target, "met": "—" if met is None else ("yes" if met else "NO")})
+
+    def skipped(self, what: str, sec: dict) -> None:
+        self.row(what, "skipped: " + sec.get("skipped", "failed: " + sec.get("error", "?").splitlines()[0]))
+
+
+def step_rows(s: dict, t: Rows) -> None:
+    us = s["us_per_step"]
+    twor = us["twor_sim"]["median"]
+    base = []
+    if "mujoco" in us:
+        base.append(f"MuJoCo mj_step {us['mujoco']['median']:.2f} µs")
+    if "pinocchio" in us:
+        base.append(f"Pinocchio aba-RK4 {us['pinocchio']['median']:.2f} µs")
+    ratio = s.get("ratio_vs_mujoco")
+    t.row("RK4 step, one arm (µs)", f"{twor:.2f}", "; ".join(base) or "—",
+          _f(ratio, "{:.2f}× MuJoCo"), "≤ 0.75× MuJoCo", None if ratio is None else ratio <= 0.75)
+    if "pinocchio" in us:
+        t.row("  vs Pinocchio aba-RK4", f"{twor:.2f}", f"{us['pinocchio']['median']:.2f} µs",
+              _f(s.get("ratio_vs_pinocchio"), "{:.2f}×"))
+    if "mujoco_nstep" in us:
+        t.row("  vs MuJoCo mj_step(nstep) C loop", f"{twor:.2f}", f"{us['mujoco_nstep']['median']:.2f} µs",
+              _f(s.get("ratio_vs_mujoco_nstep"), "{:.2f}×"))
+    tc = s["trajectory_check"]
+    devs = [f"{k} {v['position_rad']:.1e} rad" for k, v in tc.items() if isinstance(v, dict)]
+    t.row("  same arm? max |Δθ| over 1 s", ", ".join(devs) or "—", "twor_sim RK4", "—",
+          f"≤ {tc['tolerance']:.0e} rad", tc["same_arm"])
+    for name, label in (("simulator_step_1000", "Simulator.step(1000), per step (µs)"),
+                        ("simulator_step_1", "Simulator.step(1), per call (µs)")):
+        v = us[name]["median"]
+        t.row(label, f"{v:.2f}", f"raw RK4 step {twor:.2f} µs", f"{v / twor:.2f}×")
+
+
+def batch_rows(b: dict, t: Rows) -> None:
+    single = b["single_arm_loop_arm_steps_per_s"]
+    for n, v in b["by_n_arms"].items():
+        target = "≥ 2e6 arm-steps/s" if n == "100000" else "—"
+        met = v["arm_steps_per_s"] >= 2e6 if n == "100000" else None
+        t.row(f"batch RK4, N = {int(n):,} (arm-steps/s)", f"{v['arm_steps_per_s']:.3g}",
+              f"single-arm loop {single:.3g}", f"{v['ratio_vs_single_arm_loop']:.3g}×", target, met)
+
+
+def node_cpu_rows(c: dict, t: Rows) -> None:
+    sim, naive = c["simulator_node"]["cpu_percent"], c["naive_node"]["cpu_percent"]
+    ratio = c["ratio_vs_naive"]
+    wakes = c["simulator_node"].get("wakeups_per_s")
+    t.row("simulator_node CPU at defaults (% of a core)", f"{sim:.1f}", f"naive node {naive:.1f}",
+          f"{ratio:.3f} (1/{1 / ratio:.1f})" if ratio > 0 else "0", "≤ 5 and ≤ 1/8 of naive",
+          sim <= 5.0 and ratio <= 1 / 8)
+    fr = c["ratio_vs_floor"]
+    t.row("  vs CPU floor: rclpy timer node publishing a JointState, 100 Hz", f"{sim:.1f}",
+          f"floor {c['cpu_floor']['cpu_percent']:.1f}", f"{fr:.2f}× floor", "—")
+    if "cpu_strict_floor" in c:
+        sr = c["ratio_vs_strict_floor"]
+        t.row("  vs strict CPU floor: sleeping thread publishing, no executor", f"{sim:.1f}",
+              f"floor {c['cpu_strict_floor']['cpu_percent']:.1f}", f"{sr:.2f}× floor", "≤ 1.25× floor",
+              sr <= 1.25)
+    if wakes is not None:
+        floor_w = [r["wakeups_per_s"] for r in c.get("cpu_strict_floor", {}).get("runs", [])]
+        by = ", ".join(f"{k} {v:g}" for k, v in sorted(c["simulator_node"]["wakeups_per_s_by_thread"].items(),
+                                                       key=lambda kv: -kv[1]))
+        t.row("  thread wake-ups per s (simulator_node)", f"{wakes:.0f} ({by})",
+              f"strict floor {sum(floor_w) / len(floor_w):.0f}" if floor_w else "—")
+
+
+def realtime_rows(rt: dict, t: Rows) -> None:
+    t.row("real time, 10 kHz physics / 1 kHz pub: sim/wall", f"{rt['sim_per_wall']:.5f}", "wall clock",
+          "—", "1.000 ± 0.001", abs(rt["sim_per_wall"] - 1.0) <= 0.001)
+    p99 = rt["interval_ms"]["p99"]
+    floor = rt["timer_floor"]["interval_ms"]["p99"]
+    t.row("  p99 interval between messages, received (ms)", f"{p99:.3f}",
+          f"bare 1 kHz sleep loop p99 {floor:.3f}", f"{p99 / floor:.2f}×", "≤ 1.1", p99 <= 1.1)
+    t.row("  p99 interval, at the publisher (ms)", f"{rt['interval_ms_source']['p99']:.3f}",
+          f"p50 {rt['interval_ms_source']['p50']:.3f}, max {rt['interval_ms_source']['max']:.2f}")
+
+
+def fast_rows(f: dict, t: Rows) -> None:
+    v = f["sim_seconds_per_wall_second"]
+    t.row("fast mode (rtf 0, /clock): sim s per wall s", f"{v:.1f}", "real time 1.0", f"{v:.1f}×", "≥ 100",
+          v >= 100)
+    fr = f["ratio_vs_floor"]
+    t.row("  vs fast-mode floor: step + publish back to back, one thread", f"{v:.1f}",
+          f"floor {f['floor']['sim_seconds_per_wall_second']:.1f}", f"{fr:.2f}× floor", "≥ 0.9× floor",
+          fr >= 0.9)
+
+
+def latency_rows(la: dict, t: Rows) -> None:
+    for label in ("defaults", "publish_1kHz"):
+        v = la[label]
+        a, re_ = v["applied_ms"], v["reaction_ms"]
+        pub = 1000.0 / v["params"].get("publish_rate", 100.0)
+        t.row(f"closed loop, {label}: state published → applied (ms)",
+              f"p50 {a['p50']:.2f}, p99 {a['p99']:.2f}", f"publish period {pub:g}", f"{a['p50'] / pub:.2f}×",
+              "reported")
+        t.row("  state published → command published (ms)", f"p50 {re_['p50']:.2f}, p99 {re_['p99']:.2f}",
+              f"{v['commands']} commands, {v['superseded_commands']} superseded", "—", "reported")
+
+
+def memory_rows(m: dict, t: Rows) -> None:
+    for name in ("simulator_node", "gravity_compensation_node"):
+        v = m[name]
+        t.row(f"RSS {name}, {m['end_at_s'] / 60:.3g} min vs {m['reference_at_s'] / 60:.2g} min fast (MiB)",
+              f"{v['rss_end_mib']:.1f}", f"{v['rss_ref_mib']:.1f}", f"{v['growth_percent']:+.2f}%",
+              "within 5%", abs(v["growth_percent"]) <= 5.0)
+
+
+def lockstep_rows(ls: dict, t: Rows) -> None:
+    for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process")):
+        fl = ls[key]
+        t.row(f"ping-pong, {label}: round trips per wall s", f"{fl['round_trips_per_s']:.0f}",
+              f"= {fl['sim_seconds_per_wall_second']:.2f} sim s/wall s at 100 Hz", "—", "reported")
+    lk = ls["lockstep"]
+    for key, floor_key, label, target in (
+            ("two_processes", "floor_two_processes", "controller out of process", 0.8),
+            ("one_process", "floor_one_process", "controller in process", 0.9)):
+        v, floor = lk[key], ls[floor_key]["sim_seconds_per_wall_second"]
+        where = "two-process" if key == "two_processes" else "one-process"
+        t.row(f"lockstep loop (rtf 0), {label}: sim s per wall s", f"{v['sim_seconds_per_wall_second']:.2f}",
+              f"{where} ping-pong floor {floor:.2f}", f"{v['ratio_vs_floor']:.2f}× floor",
+              f"≥ {target}× floor", v["ratio_vs_floor"] >= target)
+
+
+def controllers_rows(c: dict, t: Rows) -> None:
+    echo = c["echo"]
+    t.row("echo node (fixed answer): CPU per answer (µs)", f"{echo['answerer_us_per_answer']:.0f}",
+          f"{echo['round_trips_per_s']:.0f} round trips/s", "—", "reported")
+    for name in ("gravity_compensation", "computed_torque"):
+        v = c[name]
+        t.row(f"  {name}: CPU per answer (µs)", f"{v['answerer_us_per_answer']:.0f}",
+              f"echo {echo['answerer_us_per_answer']:.0f} µs; {v['round_trips_per_s']:.0f} round trips/s",
+              f"{v['ratio_vs_echo']:.2f}× echo", "reported")
+
+
+def fleet_rows(fl: dict, t: Rows) -> None:
+    for mode in fl["modes"]:
+        m = fl.get(mode, {})
+        if "largest_n_kept" not in m:
+            continue
+        n = m["largest_n_kept"]
+        tried = ", ".join(f"{k}{'✔' if v['ok'] else '✘'}" for k, v in m["runs"].items())
+        best = m["runs"].get(str(n), {})
+        cpu = best.get("cpu_percent_of_one_core")
+        t.row(f"fleet, {mode.replace('_', ' ')}: most arms in real time, all held", str(n),
+              f"tried {tried}" + (f"; CPU {cpu:.0f}% of a core at {n}" if cpu is not None else ""),
+              "—", "≥ 16 arms", n >= 16)
+
+
+def print_table(rows: list, file=sys.stdout) -> None:
+    widths = {c: max(len(c), *(len(str(r[c])) for r in rows)) for c in COLUMNS}
+    print("  ".join(c.ljust(widths[c]) for c in COLUMNS), file=file)
+    print("  ".join("-" * widths[c] for c in COLUMNS), file=file)
+    for r in rows:
+        print("  ".join(str(r[c]).ljust(widths[c]) for c in COLUMNS), file=file)
+
+
+def markdown_table(rows: list) -> str:
+    out = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for r in rows:
+        out.append("| " + " | ".join(str(r[c]).replace("|", "\\|") for c in COLUMNS) + " |")
+    return "\n".join(out)
