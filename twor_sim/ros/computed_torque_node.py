@@ -38,6 +38,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..control.laws import ComputedTorqueConfig, ComputedTorqueController, Rejected, match_joints
 from ..control.trajectory import InvalidTrajectory, Trajectory
 from ..stamps import stamp_to_ns
+from .answer_path import NO_PUBLISHER_EVENTS
 from .controller_node import ControllerNode
 from .params import ROBOT_SPECS, ParamSpec, arm_params_from
 from .runtime import run_node
@@ -84,10 +85,13 @@ class ComputedTorqueNode(ControllerNode):
         self._ctl = ComputedTorqueController(self._binding.config)
         self._trajectories = 0
         qos = self._qos
-        self._desired_pub = self.create_publisher(JointState, "~/desired", qos)
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self._desired_pub = self.create_publisher(JointState, "~/desired", qos,
+                                                  event_callbacks=NO_PUBLISHER_EVENTS)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos)
-        self._desired = JointState()
+        # refilled in place per answer
+        self._desired = JointState(name=list(self._ctl.config.joint_names), position=[0.0, 0.0],
+                                   velocity=[0.0, 0.0], effort=[0.0, 0.0])
+        self._answer_joint_states(self._on_joint_state)
 
     # ----------------------------------------------------------------- read-only view
     @property
@@ -101,30 +105,32 @@ class ComputedTorqueNode(ControllerNode):
     # ---------------------------------------------------------------------- callbacks
 
     def _on_joint_state(self, msg: JointState) -> None:
-        ctl = self._ctl
-        try:
-            q, dq = match_joints(ctl.config.joint_names, msg.name, msg.position, msg.velocity)
-            out, desired = ctl.step(stamp_to_ns(msg.header.stamp), q, dq)
-        except Rejected as e:
-            self._reject("joint_states message (no command sent)", str(e))
-            return
-        self._send(out.effort)
-        d = self._desired
-        d.header.stamp = msg.header.stamp
-        d.name = list(ctl.config.joint_names)
-        d.position = [desired.positions[0], desired.positions[1]]
-        d.velocity = [desired.velocities[0], desired.velocities[1]]
-        d.effort = [out.feedforward[0], out.feedforward[1]]
-        self._desired_pub.publish(d)
+        with self._lock:
+            ctl = self._ctl
+            try:
+                q, dq = match_joints(ctl.config.joint_names, msg.name, msg.position, msg.velocity)
+                out, desired = ctl.step(stamp_to_ns(msg.header.stamp), q, dq)
+            except Rejected as e:
+                self._reject("joint_states message (no command sent)", str(e))
+                return
+            self._send(out.effort)
+            d = self._desired
+            d.header.stamp = msg.header.stamp
+            position, velocity, effort = d.position, d.velocity, d.effort  # in place: no setters
+            position[0], position[1] = desired.positions[0], desired.positions[1]
+            velocity[0], velocity[1] = desired.velocities[0], desired.velocities[1]
+            effort[0], effort[1] = out.feedforward[0], out.feedforward[1]
+            self._desired_pub.publish(d)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
-        try:
-            trajectory = trajectory_from_msg(msg, self._ctl.config.joint_names)
-            self._ctl.submit(trajectory)
-        except InvalidTrajectory as e:
-            self._reject("joint_trajectory (the current trajectory goes on)", str(e))
-            return
-        self._trajectories += 1
+        with self._lock:
+            try:
+                trajectory = trajectory_from_msg(msg, self._ctl.config.joint_names)
+                self._ctl.submit(trajectory)
+            except InvalidTrajectory as e:
+                self._reject("joint_trajectory (the current trajectory goes on)", str(e))
+                return
+            self._trajectories += 1
         start = ("the next joint_states" if trajectory.start_ns == 0
                  else f"t={trajectory.start_ns * 1e-9:.3f} s")
         self.get_logger().info(f"following a trajectory of {len(trajectory.points)} points from {start}, "
@@ -132,7 +138,9 @@ class ComputedTorqueNode(ControllerNode):
 
     def _apply(self, cfg: ComputedTorqueConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
-        self._ctl.reconfigure(cfg)
+        with self._lock:
+            self._ctl.reconfigure(cfg)
+            self._desired.name = list(cfg.joint_names)
         c = cfg
         self.get_logger().info(
             f"model m={[c.params.m1, c.params.m2]} L={[c.params.l1, c.params.l2]} g={c.params.g:g}, "

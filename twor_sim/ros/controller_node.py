@@ -1,16 +1,27 @@
 """What the controller nodes (``gravity_compensation``, ``computed_torque``) share: their
 parameters bound and validated at start-up, the ``effort_commands`` publisher (one command
 per accepted JointState), and the count of what they sent and rejected, each rejection
-logged as a throttled warning with its reason."""
+logged as a throttled warning with its reason.
+
+The ``joint_states`` subscription is on an :class:`~twor_sim.ros.answer_path.AnswerPath`
+(a thread waiting on it alone: JointState in, command out, nothing else of the node in
+between); parameters and the other topics stay on the executor. The node's ``_lock``
+keeps the two apart: every callback that reads or changes the controller's state holds
+it. If the answer thread fails, the node logs it (FATAL) and shuts its context down
+(``failed``; exit status 1)."""
 
 from __future__ import annotations
 
+import threading
+import traceback
 from collections.abc import Callable, Sequence
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
 from .params import ConfigurationError, ParameterBinding, ParamSpec
 from .runtime import DEFAULT_QOS
 
@@ -25,17 +36,27 @@ class ControllerNode(Node):
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], build: Callable[[dict], object],
                  qos: QoSProfile | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
+        self._answers = None
+        self._lock = threading.Lock()  # the answer thread's callbacks vs the executor's
+        self._failed = False
         try:
             self._binding = ParameterBinding(self, specs, build, apply=self._apply)
         except ConfigurationError:
             super().destroy_node()  # never half-start: leave nothing in the ROS graph
             raise
         self._qos = qos or DEFAULT_QOS
-        self._pub = self.create_publisher(Float64MultiArray, "effort_commands", self._qos)
-        self._out = Float64MultiArray()
+        self._pub = self.create_publisher(Float64MultiArray, "effort_commands", self._qos,
+                                          event_callbacks=NO_PUBLISHER_EVENTS)
+        self._out = Float64MultiArray(data=[0.0, 0.0])  # refilled in place per command
+        self._answers = AnswerPath(self, "twor_sim_answers", on_error=self._fail)
         self._commands_sent = 0
         self._rejected = 0
         self._last_rejection = ""
+
+    @property
+    def failed(self) -> bool:
+        """True once the answer thread has died of an unexpected error (context shut down)."""
+        return self._failed
 
     @property
     def commands_sent(self) -> int:
@@ -58,9 +79,27 @@ class ControllerNode(Node):
 
     def _send(self, effort: Sequence[float]) -> None:
         """Publish one command ``[τ1, τ2]``."""
-        self._out.data = [float(effort[0]), float(effort[1])]
+        data = self._out.data
+        data[0], data[1] = effort[0], effort[1]
         self._pub.publish(self._out)
         self._commands_sent += 1
+
+    def _answer_joint_states(self, callback: Callable[[object], None]) -> None:
+        """Take ``joint_states`` on the answer path and start it (the subclass's last step)."""
+        self._answers.subscribe(JointState, "joint_states", callback, self._qos)
+        self._answers.start()
+
+    def _fail(self, error: BaseException) -> None:
+        if not self.context.ok():
+            return  # shutting down: a consequence of that
+        self._failed = True
+        self.get_logger().fatal(f"answer thread failed: {error!r}; shutting down\n{traceback.format_exc()}")
+        self.context.try_shutdown()
+
+    def destroy_node(self) -> None:
+        if self._answers is not None:
+            self._answers.stop()
+        super().destroy_node()
 
     def _apply(self, config) -> None:
         """A run-time parameter change, already validated as a whole."""

@@ -87,9 +87,8 @@ class GravityCompensationNode(ControllerNode):
         self._cfg: ControlConfig = self._binding.config
         self._ff = FeedforwardHold()
         self._last_stamp_ns: int | None = None
-        qos = self._qos
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
-        self.create_subscription(Float64MultiArray, "feedforward_efforts", self._on_feedforward, qos)
+        self.create_subscription(Float64MultiArray, "feedforward_efforts", self._on_feedforward, self._qos)
+        self._answer_joint_states(self._on_joint_state)
 
     # ----------------------------------------------------------------- read-only view
     @property
@@ -99,33 +98,37 @@ class GravityCompensationNode(ControllerNode):
     # ---------------------------------------------------------------------- callbacks
 
     def _on_joint_state(self, msg: JointState) -> None:
-        cfg = self._cfg
-        stamp_ns = stamp_to_ns(msg.header.stamp)
-        self._last_stamp_ns = stamp_ns
-        try:
-            q, dq = match_joints(cfg.joint_names, msg.name, msg.position, msg.velocity)
-            was_active = self._ff.active
-            ff = self._ff.value_at(stamp_ns, cfg.feedforward_timeout_ns)
-            if was_active and not self._ff.active:
-                self.get_logger().info(
-                    f"feed-forward older than {cfg.feedforward_timeout:g} s: dropped to zero")
-            tau = control_effort(cfg, q, dq, ff)
-        except Rejected as e:
-            self._reject("joint_states message (no command sent)", str(e))
-            return
-        self._send(tau)
+        with self._lock:
+            cfg = self._cfg
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+            self._last_stamp_ns = stamp_ns
+            try:
+                q, dq = match_joints(cfg.joint_names, msg.name, msg.position, msg.velocity)
+                was_active = self._ff.active
+                ff = self._ff.value_at(stamp_ns, cfg.feedforward_timeout_ns)
+                if was_active and not self._ff.active:
+                    self.get_logger().info(
+                        f"feed-forward older than {cfg.feedforward_timeout:g} s: dropped to zero")
+                tau = control_effort(cfg, q, dq, ff)
+            except Rejected as e:
+                self._reject("joint_states message (no command sent)", str(e))
+                return
+            self._send(tau)
 
     def _on_feedforward(self, msg: Float64MultiArray) -> None:
         try:
             value = validate_feedforward(msg.data)
         except Rejected as e:
-            self._reject("feed-forward (keeping the previous one)", str(e))
+            with self._lock:
+                self._reject("feed-forward (keeping the previous one)", str(e))
             return
-        self._ff.set(value, self._last_stamp_ns)
+        with self._lock:
+            self._ff.set(value, self._last_stamp_ns)
 
     def _apply(self, cfg: ControlConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
-        self._cfg = cfg
+        with self._lock:
+            self._cfg = cfg
         arm = cfg.params
         self.get_logger().info(
             f"model m={[arm.m1, arm.m2]} L={[arm.l1, arm.l2]} g={arm.g:g}, "

@@ -7,11 +7,14 @@ in :mod:`twor_sim.ros.simulator_params`. Topics and services: interface.md.
 
 Threads: physics runs on a :class:`~twor_sim.sim.physics_thread.PhysicsThread` (steady clock):
 at each look (:meth:`SimulatorNode._tick`) the node carries out the time mode's
-:class:`~twor_sim.sim.pacing.Plan`; a change (parameters, pause, reset) wakes it. The executor
-handles commands, services, parameters and the 1 Hz diagnostics. One lock guards the
-Simulator and the mode, held for one plan at a time, so commands act at sample boundaries.
-A diverged state (StateDiverged) pauses the node until ``~/reset``; if the physics thread
-dies otherwise, the node logs it (FATAL) and shuts its context down (exit status 1).
+:class:`~twor_sim.sim.pacing.Plan`; a change (parameters, pause, reset) wakes it. Commands
+come in on the node's :class:`~twor_sim.ros.answer_path.AnswerPath` (a thread waiting on the
+command subscriptions alone; in lockstep it steps and publishes the next sample at once, so
+the round trip touches nothing else of the node); the executor handles services,
+parameters and the 1 Hz diagnostics. One lock guards the Simulator and the mode, held for
+one plan (or one command) at a time, so commands act at sample boundaries. A diverged
+state (StateDiverged) pauses the node until ``~/reset``; if the physics or the command
+thread dies otherwise, the node logs it (FATAL) and shuts its context down (exit status 1).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from ..sim.pacing import Hold, Plan
 from ..sim.physics_thread import PhysicsThread
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
 from ..stamps import ns_to_sec_nanosec
+from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
 from .diagnostics import diagnostic_array
 from .params import ConfigurationError, ParameterBinding
 from .runtime import DEFAULT_QOS, CountedLock, run_node
@@ -58,7 +62,7 @@ class SimulatorNode(Node):
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._failed = False
-        self._physics = self._member = None
+        self._physics = self._member = self._answers = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
         except ConfigurationError:
@@ -76,22 +80,30 @@ class SimulatorNode(Node):
         self._health = HealthMonitor()
 
         qos = qos or DEFAULT_QOS
-        self._js_pub = self.create_publisher(JointState, "joint_states", qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
-        self._clock_pub = self.create_publisher(Clock, "/clock", qos) if cfg.publish_clock else None
-        self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, qos)
+        events = NO_PUBLISHER_EVENTS
+        self._js_pub = self.create_publisher(JointState, "joint_states", qos, event_callbacks=events)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos, event_callbacks=events)
+        self._clock_pub = (self.create_publisher(Clock, "/clock", qos, event_callbacks=events)
+                           if cfg.publish_clock else None)
+        # Every command input goes on the answer path (same lockstep answer rules for each).
+        self._answers = AnswerPath(self, "twor_sim_commands",
+                                   on_error=lambda e: self._fail(e, "command thread"))
+        self._answers.subscribe(Float64MultiArray, "effort_commands", self._on_command, qos)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
         self.create_timer(1.0, self._on_diagnostics_timer)
 
-        self._msg = JointState()
+        # One message of each kind, refilled in place per sample (no allocation per sample).
+        self._msg = JointState(position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
         self._msg.name = list(cfg.joint_names)
         self._clock_msg = Clock()
+        self._clock_msg.clock = self._msg.header.stamp = Time()
         self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
         self._mode = cfg.timing.mode(time.monotonic_ns())
         self._publish_sample()  # the initial state, at t = 0
         self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")
+        self._answers.start()  # commands are taken from now on, started or not (as on an executor)
         if autostart:
             self.start()
 
@@ -244,14 +256,12 @@ class SimulatorNode(Node):
     def _publish_sample(self) -> None:
         """Publish the state and the torque of the step that led to it (lock held, or before start)."""
         sim, msg = self._sim, self._msg
-        ns = self._start_ns + sim.time_ns
-        sec, nanosec = ns_to_sec_nanosec(ns)
-        stamp = Time(sec=sec, nanosec=nanosec)  # 0.8 µs, not 5 µs via rclpy.time
-        msg.header.stamp = stamp
-        msg.position = list(sim.positions)
-        msg.velocity = list(sim.velocities)
-        msg.effort = list(sim.last_applied_effort)
-        self._clock_msg.clock = stamp
+        stamp = msg.header.stamp  # (the same Time object as /clock's)
+        stamp.sec, stamp.nanosec = ns_to_sec_nanosec(self._start_ns + sim.time_ns)
+        position, velocity, effort = msg.position, msg.velocity, msg.effort  # in place: no setters
+        position[0], position[1] = sim.positions
+        velocity[0], velocity[1] = sim.velocities
+        effort[0], effort[1] = sim.last_applied_effort
         self._republish()
         self._mode.published(time.monotonic_ns())
 
@@ -277,11 +287,11 @@ class SimulatorNode(Node):
             if schedule.is_publish_step(sim.steps):
                 self._publish_sample()
 
-    def _fail(self, error: BaseException) -> None:
+    def _fail(self, error: BaseException, what: str = "physics thread") -> None:
         if self._stop.is_set() or not self.context.ok():
             return  # shutting down: a consequence of that (e.g. publishing on a closed context)
         self._failed = True
-        self.get_logger().fatal(f"physics thread failed: {error!r}; shutting down\n{traceback.format_exc()}")
+        self.get_logger().fatal(f"{what} failed: {error!r}; shutting down\n{traceback.format_exc()}")
         self.context.try_shutdown()
 
     def _tick(self) -> int | None:
@@ -316,6 +326,8 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self._stop.set()
+        if self._answers is not None:
+            self._answers.stop()
         if self._member is not None:
             self._physics.remove(self._member)
         if self._own_physics and self._physics is not None:
