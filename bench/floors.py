@@ -24,9 +24,11 @@ same run so that every figure can be shown as a ratio to its floor.
   next one when the answer arrives (the topics and QoS of the closed loop; ping sends
   again every 0.1 s until the first answer, as the lockstep simulator does). ``ping``
   writes the round trips per wall second to ``--out`` (JSON). ``pingpong``: both nodes in
-  one process on one executor. ``--started FILE``: ``ping`` touches it when its measured
-  window starts (after the warm-up), so that the bench can sample the answerer's CPU over
-  the same window.
+  one process on one executor. ``--answer-path``: each side takes its messages on a
+  :class:`~twor_sim.ros.answer_path.AnswerPath` (a wait set of that one subscription),
+  as twor_sim's nodes do: the least this design can do. ``--started FILE``: ``ping``
+  touches it when its measured window starts (after the warm-up), so that the bench can
+  sample the answerer's CPU over the same window.
 * ``echo``: the least a controller can do per answer: ``pong`` answering every JointState
   with one fixed Float64MultiArray (the same message object each time), the bar beside
   which the controllers' cost per answer is reported.
@@ -50,6 +52,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from twor_sim.ros.answer_path import AnswerPath
 from twor_sim.ros.runtime import DEFAULT_QOS, spin_until_shutdown
 from twor_sim.sim.simulation import SimConfig, Simulator
 
@@ -119,7 +122,28 @@ def fast_floor(node: Node) -> None:
         ck.publish(clock)
 
 
-class Ping(Node):
+class _Floor(Node):
+    """A floor node whose one subscription is on the executor, or (``answer_path``) on a
+    :class:`~twor_sim.ros.answer_path.AnswerPath` of its own, as twor_sim's nodes take theirs."""
+
+    def __init__(self, name: str, answer_path: bool = False, **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        self.path = AnswerPath(self, "floor_answers") if answer_path else None
+
+    def subscribe(self, msg_type, topic: str, callback) -> None:
+        if self.path is None:
+            self.create_subscription(msg_type, topic, callback, DEFAULT_QOS)
+        else:
+            self.path.subscribe(msg_type, topic, callback, DEFAULT_QOS)
+            self.path.start()
+
+    def destroy_node(self) -> None:
+        if self.path is not None:
+            self.path.stop()
+        super().destroy_node()
+
+
+class Ping(_Floor):
     """Publishes the next JointState as soon as the answer to the last one arrives."""
 
     def __init__(self, **kwargs) -> None:
@@ -129,8 +153,8 @@ class Ping(Node):
         self.first_answer: float | None = None
         self.msg = JointState(name=NAMES, position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
         self.pub = self.create_publisher(JointState, "joint_states", DEFAULT_QOS)
-        self.create_subscription(Float64MultiArray, "effort_commands", self.on_answer, DEFAULT_QOS)
         self.kick = self.create_timer(0.1, self.send)  # until the first answer (matching takes a moment)
+        self.subscribe(Float64MultiArray, "effort_commands", self.on_answer)
 
     def send(self) -> None:
         self.msg.header.stamp = _stamp(self.k * 10_000_000)
@@ -145,14 +169,14 @@ class Ping(Node):
         self.send()
 
 
-class Pong(Node):
+class Pong(_Floor):
     """Answers every JointState with one Float64MultiArray at once."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("pong_floor", **kwargs)
         self.out = Float64MultiArray(data=[0.0, 0.0])
         self.pub = self.create_publisher(Float64MultiArray, "effort_commands", DEFAULT_QOS)
-        self.create_subscription(JointState, "joint_states", self.on_state, DEFAULT_QOS)
+        self.subscribe(JointState, "joint_states", self.on_state)
 
     def on_state(self, msg: JointState) -> None:
         self.out.data = [msg.position[0], msg.position[1]]
@@ -198,6 +222,8 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=float, default=2.0,
                     help="ping / pingpong: seconds after the first answer")
     ap.add_argument("--wait", type=float, default=30.0, help="ping / pingpong: give up without an answer")
+    ap.add_argument("--answer-path", action="store_true",
+                    help="ping / pong / pingpong: take the messages on an AnswerPath, not the executor")
     ap.add_argument("--started", type=Path, default=None,
                     help="ping / pingpong: touch this file when the measured window starts")
     args = ap.parse_args(argv)
@@ -212,11 +238,11 @@ def main(argv=None) -> int:
         if args.what == "cpu":
             nodes.append(CpuFloor())
         if args.what in ("pong", "pingpong"):
-            nodes.append(Pong())
+            nodes.append(Pong(answer_path=args.answer_path))
         if args.what == "echo":
             nodes.append(Echo())
         if args.what in ("ping", "pingpong"):
-            nodes.append(Ping())
+            nodes.append(Ping(answer_path=args.answer_path))
         for n in nodes:
             executor.add_node(n)
         if args.what in ("ping", "pingpong"):

@@ -1,6 +1,6 @@
-"""Closed loops: the latency at the defaults (``latency``), the lockstep loop against the
-ping-pong floors (``lockstep``) and the controllers' cost per answer beside a bare echo
-node (``controllers``)."""
+"""Closed loops: the latency at the defaults (``latency``), memory over a fast-mode run
+(``memory``), the lockstep loop against the ping-pong floors (``lockstep``) and the
+controllers' cost per answer beside a bare echo node (``controllers``)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from . import nodes
 from .nodes import CTRL, FLOORS, SIM, START_TIMEOUT, _cpu_seconds, _load, _pct, _probe, _psutil
 from .procs import BenchError, Processes, ros_args
 
-__all__ = ["bench_latency", "bench_lockstep", "bench_controllers", "latency_stats"]
+__all__ = ["bench_latency", "bench_memory", "bench_lockstep", "bench_controllers", "latency_stats"]
 
 FLEET = "bench.fleet"
 
@@ -98,16 +98,62 @@ def bench_latency(logdir: Path, seconds: float) -> dict:
 
 
 
+# ------------------------------------------------------------------------ memory
+
+
+def bench_memory(logdir: Path, minutes: float) -> dict:
+    """RSS of simulator_node and the controller in fast mode (closed loop) over ``minutes``;
+    compares the RSS at the end with the RSS at a tenth of the run (1 min of 10)."""
+    psutil = _psutil()
+    total = minutes * 60.0
+    ref_at = total / 10.0
+    interval = max(0.5, min(10.0, total / 60.0))
+    params = {"real_time_factor": 0.0, "publish_clock": True}
+    series = {"t_s": [], "simulator_node": [], "gravity_compensation_node": []}
+    with Processes(logdir) as ps:
+        sim = ps.start_module("sim_memory", SIM, params)
+        ctrl = ps.start_module("ctrl_memory", CTRL, {})
+        procs = {"simulator_node": psutil.Process(sim.pid),
+                 "gravity_compensation_node": psutil.Process(ctrl.pid)}
+        time.sleep(nodes.WARMUP)
+        t0 = time.monotonic()
+        sim_cpu0 = _cpu_seconds(procs["simulator_node"])
+        while True:
+            ps.check_alive("sim_memory", "ctrl_memory")
+            t = time.monotonic() - t0
+            series["t_s"].append(round(t, 2))
+            for name, p in procs.items():
+                series[name].append(p.memory_info().rss)
+            if t >= total:
+                break
+            time.sleep(min(interval, max(0.0, total - t)))
+        sim_cpu = 100.0 * (_cpu_seconds(procs["simulator_node"]) - sim_cpu0) / (time.monotonic() - t0)
+    t = np.array(series["t_s"])
+    i_ref = int(np.argmin(np.abs(t - ref_at)))
+    out = {"params": params, "minutes": minutes, "reference_at_s": float(t[i_ref]), "end_at_s": float(t[-1]),
+           "method": (f"simulator_node (fast mode, /clock) and gravity_compensation_node in closed loop; "
+                      f"psutil RSS every {interval:g} s after {nodes.WARMUP:g} s; "
+                      "growth = RSS(end) / RSS(ref) - 1"),
+           "simulator_cpu_percent": sim_cpu}
+    for name in procs:
+        rss = np.array(series[name], dtype=float)
+        out[name] = {"rss_ref_mib": rss[i_ref] / 2**20, "rss_end_mib": rss[-1] / 2**20,
+                     "rss_max_mib": rss.max() / 2**20, "growth_percent": 100.0 * (rss[-1] / rss[i_ref] - 1.0)}
+    out["series_mib"] = {"t_s": series["t_s"],
+                         **{n: [round(x / 2**20, 2) for x in series[n]] for n in procs}}
+    return out
+
+
 # ---------------------------------------------------------------------- lockstep
 
 
-def _ping(logdir: Path, label: str, seconds: float, answerer: tuple | None) -> dict:
+def _ping(logdir: Path, label: str, seconds: float, answerer: tuple | None, *flags: str) -> dict:
     """``bench.floors ping`` against ``answerer`` = (name, argv) in a process of its own
     (None: ping and pong in one process); with an answerer, also its CPU time per answer
     over the measured window."""
     out, started = logdir / f"{label}.json", logdir / f"{label}.started"
     args = ["--out", str(out), "--seconds", str(seconds), "--warmup", str(nodes.WARMUP),
-            "--wait", str(START_TIMEOUT), "--started", str(started)]
+            "--wait", str(START_TIMEOUT), "--started", str(started), *flags]
     with Processes(logdir) as ps:
         if answerer is None:
             ps.start(label, ["-m", FLOORS, "pingpong", *args])
@@ -147,30 +193,53 @@ def _record_lockstep(logdir: Path, name: str, seconds: float, argv: list, others
             "cpu_percent": [round(c, 1) for c in cpu]}
 
 
-def bench_lockstep(logdir: Path, seconds: float) -> dict:
+def _median(runs: list, key: str) -> float:
+    return float(np.median([r[key] for r in runs]))
+
+
+def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     """The lockstep loop (real_time_factor 0, the other parameters at their defaults) in
     simulated s per wall s, the controller out of process against the two-process
     ping-pong floor (two bare rclpy nodes answering each other's JointState /
-    Float64MultiArray as fast as they can) and in process against the one-process one."""
-    out = {"method": (f"round trips counted by the pinging side over {seconds:g} s after {nodes.WARMUP:g} s; "
-                      "lockstep: a best-effort joint_states subscriber records the simulator's stamps over "
-                      "DDS receive time; floor in simulated s per wall s = round trips per s / publish_rate "
-                      "(one answered sample per round trip); cpu_percent: simulator (and controller) "
-                      "processes, % of a core"),
-           "floor_two_processes": _ping(logdir, "pingpong_two_processes", seconds,
-                                        ("pingpong_pong", ["-m", FLOORS, "pong"])),
-           "floor_one_process": _ping(logdir, "pingpong_one_process", seconds, None)}
+    Float64MultiArray as fast as they can) and in process against the one-process one.
+    ``rounds`` interleaved rounds (each: floor, loop, floor, loop); figures are medians, and
+    each ratio the median of the rounds' ratios to the floor measured beside."""
+    out = {"method": (f"{rounds} interleaved rounds; round trips counted by the pinging side over "
+                      f"{seconds:g} s after {nodes.WARMUP:g} s; lockstep: a best-effort joint_states "
+                      "subscriber records the simulator's stamps over DDS receive time; floor in simulated s "
+                      "per wall s = round trips per s / publish_rate (one answered sample per round trip); "
+                      "cpu_percent: simulator (and controller) processes, % of a core; medians over rounds"),
+           "rounds": []}
     params = {"lockstep": True, "real_time_factor": 0.0}
-    two = _record_lockstep(logdir, "lockstep_two_processes", seconds, ["-m", SIM, *ros_args(params)],
-                           others=(("ctrl_lockstep", ["-m", CTRL]),))
-    one = _record_lockstep(logdir, "lockstep_one_process", seconds,
-                           ["-m", FLEET, "host", "--arms", "1", "--lockstep"])
-    floor2 = out["floor_two_processes"]["sim_seconds_per_wall_second"]
-    floor1 = out["floor_one_process"]["sim_seconds_per_wall_second"]
-    two["ratio_vs_floor"] = two["sim_seconds_per_wall_second"] / floor2
-    one["ratio_vs_floor"] = one["sim_seconds_per_wall_second"] / floor1
-    one["ratio_vs_two_process_floor"] = one["sim_seconds_per_wall_second"] / floor2
-    out["lockstep"] = {"params": params, "two_processes": two, "one_process": one}
+    for k in range(rounds):
+        floor2 = _ping(logdir, f"pingpong_two_processes_{k}", seconds,
+                       ("pingpong_pong", ["-m", FLOORS, "pong"]))
+        two = _record_lockstep(logdir, f"lockstep_two_processes_{k}", seconds,
+                               ["-m", SIM, *ros_args(params)], others=(("ctrl_lockstep", ["-m", CTRL]),))
+        strict = _ping(logdir, f"pingpong_answer_path_{k}", seconds,
+                       ("pingpong_pong", ["-m", FLOORS, "pong", "--answer-path"]), "--answer-path")
+        floor1 = _ping(logdir, f"pingpong_one_process_{k}", seconds, None)
+        one = _record_lockstep(logdir, f"lockstep_one_process_{k}", seconds,
+                               ["-m", FLEET, "host", "--arms", "1", "--lockstep"])
+        f2, f1 = floor2["sim_seconds_per_wall_second"], floor1["sim_seconds_per_wall_second"]
+        two["ratio_vs_floor"] = two["sim_seconds_per_wall_second"] / f2
+        two["ratio_vs_answer_path_floor"] = (two["sim_seconds_per_wall_second"]
+                                             / strict["sim_seconds_per_wall_second"])
+        one["ratio_vs_floor"] = one["sim_seconds_per_wall_second"] / f1
+        one["ratio_vs_two_process_floor"] = one["sim_seconds_per_wall_second"] / f2
+        out["rounds"].append({"floor_two_processes": floor2, "two_processes": two,
+                              "floor_answer_path": strict, "floor_one_process": floor1, "one_process": one})
+    for key in ("floor_two_processes", "floor_answer_path", "floor_one_process"):
+        runs = [r[key] for r in out["rounds"]]
+        out[key] = {"round_trips_per_s": _median(runs, "round_trips_per_s"),
+                    "sim_seconds_per_wall_second": _median(runs, "sim_seconds_per_wall_second")}
+    out["lockstep"] = {"params": params}
+    for key in ("two_processes", "one_process"):
+        runs = [r[key] for r in out["rounds"]]
+        out["lockstep"][key] = {"sim_seconds_per_wall_second": _median(runs, "sim_seconds_per_wall_second"),
+                                "ratio_vs_floor": _median(runs, "ratio_vs_floor")}
+    out["lockstep"]["two_processes"]["ratio_vs_answer_path_floor"] = _median(
+        [r["two_processes"] for r in out["rounds"]], "ratio_vs_answer_path_floor")
     return out
 
 
@@ -182,15 +251,20 @@ ANSWERERS = {"echo": ["-m", FLOORS, "echo"],
              "computed_torque": ["-m", "twor_sim.ros.computed_torque_node"]}
 
 
-def bench_controllers(logdir: Path, seconds: float) -> dict:
+def bench_controllers(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     """Each controller's CPU time per answer, and the round trips per second it allows,
-    driven by a bare pinging process, beside a bare echo node driven the same way."""
+    driven by a bare pinging process, beside a bare echo node driven the same way
+    (``rounds`` interleaved rounds; medians)."""
     out = {"method": (f"bench.floors ping publishes a JointState (joint1, joint2) and the next one as "
                       f"soon as an effort_commands answer arrives, for {seconds:g} s after "
-                      f"{nodes.WARMUP:g} s; the answerer's psutil CPU time over that window / answers"),
-           **{name: _ping(logdir, f"answers_{name}", seconds, (f"answerer_{name}", argv))
-              for name, argv in ANSWERERS.items()}}
-    echo = out["echo"]["answerer_us_per_answer"]
+                      f"{nodes.WARMUP:g} s; the answerer's psutil CPU time over that window / answers; "
+                      f"{rounds} interleaved rounds (echo, then each controller), medians"),
+           "rounds": [{name: _ping(logdir, f"answers_{name}_{k}", seconds, (f"answerer_{name}", argv))
+                       for name, argv in ANSWERERS.items()} for k in range(rounds)]}
     for name in ANSWERERS:
-        out[name]["ratio_vs_echo"] = out[name]["answerer_us_per_answer"] / echo
+        runs = [r[name] for r in out["rounds"]]
+        out[name] = {key: _median(runs, key) for key in
+                     ("answerer_us_per_answer", "answerer_cpu_percent", "round_trips_per_s")}
+        out[name]["ratio_vs_echo"] = float(np.median(
+            [r[name]["answerer_us_per_answer"] / r["echo"]["answerer_us_per_answer"] for r in out["rounds"]]))
     return out

@@ -13,9 +13,7 @@ of the node processes with psutil. Nothing here runs inside the measured process
   stamps vs DDS receive times) and the intervals between messages.
 * ``fast``: real_time_factor 0 with /clock: simulated seconds per wall second, beside a
   back-to-back stepping-and-publishing loop (:mod:`bench.floors` ``fast``).
-* ``memory``: simulator + controller in fast mode, closed loop; RSS over time.
-
-The closed loops (latency, lockstep, the controllers' cost per answer) are in
+The closed loops (latency, memory, lockstep, the controllers' cost per answer) are in
 :mod:`bench.loops`, the many arms in :mod:`bench.fleet_part`.
 """
 
@@ -28,8 +26,7 @@ import numpy as np
 
 from .procs import BenchError, Processes
 
-__all__ = ["nodes_available", "bench_node_cpu", "bench_realtime", "bench_fast", "bench_memory",
-           "realtime_stats"]
+__all__ = ["nodes_available", "bench_node_cpu", "bench_realtime", "bench_fast", "realtime_stats"]
 
 SIM = "twor_sim.ros.simulator_node"
 CTRL = "twor_sim.ros.gravity_compensation_node"
@@ -272,51 +269,3 @@ def bench_fast(logdir: Path, seconds: float) -> dict:
             "floor": {"sim_seconds_per_wall_second": fl["sim_per_wall"], "received_messages": fl["messages"],
                       "cpu_percent": floor_cpu},
             "ratio_vs_floor": st["sim_per_wall"] / fl["sim_per_wall"]}
-
-
-# ------------------------------------------------------------------------ memory
-
-
-def bench_memory(logdir: Path, minutes: float) -> dict:
-    """RSS of simulator_node and the controller in fast mode (closed loop) over ``minutes``;
-    compares the RSS at the end with the RSS at a tenth of the run (1 min of 10)."""
-    psutil = _psutil()
-    total = minutes * 60.0
-    ref_at = total / 10.0
-    interval = max(0.5, min(10.0, total / 60.0))
-    params = {"real_time_factor": 0.0, "publish_clock": True}
-    series = {"t_s": [], "simulator_node": [], "gravity_compensation_node": []}
-    with Processes(logdir) as ps:
-        sim = ps.start_module("sim_memory", SIM, params)
-        ctrl = ps.start_module("ctrl_memory", CTRL, {})
-        procs = {"simulator_node": psutil.Process(sim.pid),
-                 "gravity_compensation_node": psutil.Process(ctrl.pid)}
-        time.sleep(WARMUP)
-        t0 = time.monotonic()
-        sim_cpu0 = _cpu_seconds(procs["simulator_node"])
-        while True:
-            ps.check_alive("sim_memory", "ctrl_memory")
-            t = time.monotonic() - t0
-            series["t_s"].append(round(t, 2))
-            for name, p in procs.items():
-                series[name].append(p.memory_info().rss)
-            if t >= total:
-                break
-            time.sleep(min(interval, max(0.0, total - t)))
-        sim_cpu = 100.0 * (_cpu_seconds(procs["simulator_node"]) - sim_cpu0) / (time.monotonic() - t0)
-    t = np.array(series["t_s"])
-    i_ref = int(np.argmin(np.abs(t - ref_at)))
-    out = {"params": params, "minutes": minutes, "reference_at_s": float(t[i_ref]), "end_at_s": float(t[-1]),
-           "method": (f"simulator_node (fast mode, /clock) and gravity_compensation_node in closed loop; "
-                      f"psutil RSS every {interval:g} s after {WARMUP:g} s; "
-                      "growth = RSS(end) / RSS(ref) - 1"),
-           "simulator_cpu_percent": sim_cpu}
-    for name in procs:
-        rss = np.array(series[name], dtype=float)
-        out[name] = {"rss_ref_mib": rss[i_ref] / 2**20, "rss_end_mib": rss[-1] / 2**20,
-                     "rss_max_mib": rss.max() / 2**20, "growth_percent": 100.0 * (rss[-1] / rss[i_ref] - 1.0)}
-    out["series_mib"] = {"t_s": series["t_s"],
-                         **{n: [round(x / 2**20, 2) for x in series[n]] for n in procs}}
-    return out
-
-

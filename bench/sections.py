@@ -26,6 +26,11 @@ class Run:
     fleet_arms: list = field(default_factory=lambda: [1, 2, 4, 8, 12, 16, 24, 32, 48])
     fleet_modes: list = field(default_factory=lambda: list(fleet_part.FLEET_MODES))
 
+    @property
+    def rounds(self) -> int:
+        """Interleaved rounds of the loop parts (2; 1 for ``--quick``)."""
+        return 1 if self.quick else 2
+
     def seconds(self, full: float = 10.0) -> float:
         """A part's measuring window: ``full`` s, 1 s for ``--quick``."""
         return 1.0 if self.quick else full
@@ -54,11 +59,12 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
             "sim_seconds_per_wall_second"),
     Section("latency", lambda r: loops.bench_latency(r.logdir, r.seconds()), table.latency_rows,
             "closed-loop latency", "defaults"),
-    Section("memory", lambda r: nodes.bench_memory(r.logdir, r.memory_minutes), table.memory_rows,
+    Section("memory", lambda r: loops.bench_memory(r.logdir, r.memory_minutes), table.memory_rows,
             "memory (RSS growth)", "simulator_node"),
-    Section("lockstep", lambda r: loops.bench_lockstep(r.logdir, r.seconds()), table.lockstep_rows,
+    Section("lockstep", lambda r: loops.bench_lockstep(r.logdir, r.seconds(), r.rounds), table.lockstep_rows,
             "lockstep / ping-pong floor", "lockstep"),
-    Section("controllers", lambda r: loops.bench_controllers(r.logdir, r.seconds()), table.controllers_rows,
+    Section("controllers", lambda r: loops.bench_controllers(r.logdir, r.seconds(), r.rounds),
+            table.controllers_rows,
             "controllers' cost per answer", "echo"),
     Section("fleet", lambda r: fleet_part.bench_fleet(
         r.logdir, r.fleet_seconds if r.fleet_seconds is not None else (2.0 if r.quick else 20.0),

@@ -128,7 +128,10 @@ def memory_rows(m: dict, t: Rows) -> None:
 
 
 def lockstep_rows(ls: dict, t: Rows) -> None:
-    for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process")):
+    for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process"),
+                       ("floor_answer_path", "two processes, each on an answer path")):
+        if key not in ls:
+            continue
         fl = ls[key]
         t.row(f"ping-pong, {label}: round trips per wall s", f"{fl['round_trips_per_s']:.0f}",
               f"= {fl['sim_seconds_per_wall_second']:.2f} sim s/wall s at 100 Hz", "—", "reported")
@@ -141,6 +144,11 @@ def lockstep_rows(ls: dict, t: Rows) -> None:
         t.row(f"lockstep loop (rtf 0), {label}: sim s per wall s", f"{v['sim_seconds_per_wall_second']:.2f}",
               f"{where} ping-pong floor {floor:.2f}", f"{v['ratio_vs_floor']:.2f}× floor",
               f"≥ {target}× floor", v["ratio_vs_floor"] >= target)
+        if "ratio_vs_answer_path_floor" in v:
+            t.row("  vs ping-pong on answer paths (the least this design can do)",
+                  f"{v['sim_seconds_per_wall_second']:.2f}",
+                  f"floor {ls['floor_answer_path']['sim_seconds_per_wall_second']:.2f}",
+                  f"{v['ratio_vs_answer_path_floor']:.2f}× floor", "reported")
 
 
 def controllers_rows(c: dict, t: Rows) -> None:
