@@ -4,7 +4,7 @@
 
 Starts simulator_node (``lockstep: true``, ``real_time_factor: 0``) and
 gravity_compensation_node as two processes (:mod:`bench.procs`: DDS on loopback, the
-benchmark's domain), lets the loop run 3 s, then records both with ``py-spy record
+benchmark's domain), lets the loop run ``--settle`` s (8), then records both with ``py-spy record
 --threads`` (on-CPU samples only; needs ptrace rights: root, or ``ptrace_scope`` 0) for
 ``--seconds`` and prints, per process, the share of samples in each thread and in the
 functions that hold the most samples (inclusive: anywhere on the stack; self: on top).
@@ -66,6 +66,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rate", type=int, default=200, help="samples per second")
     ap.add_argument("--out", type=Path, default=None, help="directory for the collapsed stacks")
     ap.add_argument("--top", type=int, default=12)
+    ap.add_argument("--settle", type=float, default=8.0, help="seconds of the loop before recording")
     args = ap.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = os.environ.get("ROS_DOMAIN_ID") or "43"
@@ -76,7 +77,7 @@ def main(argv=None) -> int:
         procs = {"simulator": ps.start("simulator", ["-m", SIM, *ros_args(
                      {"lockstep": True, "real_time_factor": 0.0, "publish_clock": True})]),
                  "controller": ps.start("controller", ["-m", CTRL])}
-        time.sleep(3.0)
+        time.sleep(args.settle)  # start-up (imports, discovery) out of the profile
         ps.check_alive()
         spies = {name: subprocess.Popen(
             [spy, "record", "--pid", str(p.pid), "--rate", str(args.rate), "--duration", str(args.seconds),
