@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import nodes
-from .nodes import CTRL, FLOORS, SIM, START_TIMEOUT, _cpu_seconds, _load, _pct, _probe, _psutil
+from .nodes import CTRL, FLOORS, SIM, START_TIMEOUT, _cpu_seconds, _load, _pct, _probe, _psutil, _ratio
 from .procs import BenchError, Processes, ros_args
 
 __all__ = ["bench_latency", "bench_memory", "bench_lockstep", "bench_controllers", "latency_stats"]
@@ -222,11 +222,11 @@ def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2) -> dict:
         one = _record_lockstep(logdir, f"lockstep_one_process_{k}", seconds,
                                ["-m", FLEET, "host", "--arms", "1", "--lockstep"])
         f2, f1 = floor2["sim_seconds_per_wall_second"], floor1["sim_seconds_per_wall_second"]
-        two["ratio_vs_floor"] = two["sim_seconds_per_wall_second"] / f2
-        two["ratio_vs_answer_path_floor"] = (two["sim_seconds_per_wall_second"]
-                                             / strict["sim_seconds_per_wall_second"])
-        one["ratio_vs_floor"] = one["sim_seconds_per_wall_second"] / f1
-        one["ratio_vs_two_process_floor"] = one["sim_seconds_per_wall_second"] / f2
+        two["ratio_vs_floor"] = _ratio(two["sim_seconds_per_wall_second"], f2)
+        two["ratio_vs_answer_path_floor"] = _ratio(two["sim_seconds_per_wall_second"],
+                                                   strict["sim_seconds_per_wall_second"])
+        one["ratio_vs_floor"] = _ratio(one["sim_seconds_per_wall_second"], f1)
+        one["ratio_vs_two_process_floor"] = _ratio(one["sim_seconds_per_wall_second"], f2)
         out["rounds"].append({"floor_two_processes": floor2, "two_processes": two,
                               "floor_answer_path": strict, "floor_one_process": floor1, "one_process": one})
     for key in ("floor_two_processes", "floor_answer_path", "floor_one_process"):
@@ -266,5 +266,6 @@ def bench_controllers(logdir: Path, seconds: float, rounds: int = 2) -> dict:
         out[name] = {key: _median(runs, key) for key in
                      ("answerer_us_per_answer", "answerer_cpu_percent", "round_trips_per_s")}
         out[name]["ratio_vs_echo"] = float(np.median(
-            [r[name]["answerer_us_per_answer"] / r["echo"]["answerer_us_per_answer"] for r in out["rounds"]]))
+            [_ratio(r[name]["answerer_us_per_answer"], r["echo"]["answerer_us_per_answer"])
+             for r in out["rounds"]]))
     return out

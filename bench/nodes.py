@@ -78,6 +78,11 @@ def _load(ps: Processes, name: str, out: Path, timeout: float) -> dict:
     return data
 
 
+def _ratio(a: float, b: float) -> float:
+    """a / b, NaN when b is 0 (a 1-s --quick window can read no CPU time at all: 10 ms ticks)."""
+    return a / b if b > 0 else float("nan")
+
+
 def _pct(x: np.ndarray, q: float) -> float:
     return float(np.percentile(x, q)) if len(x) else float("nan")
 
@@ -157,9 +162,9 @@ def bench_node_cpu(logdir: Path, seconds: float) -> dict:
         "naive_node": naive,
         "cpu_floor": floor,
         "cpu_strict_floor": {"cpu_percent": strict_pct, "runs": strict},
-        "ratio_vs_naive": sim["cpu_percent"] / naive["cpu_percent"],
-        "ratio_vs_floor": sim["cpu_percent"] / floor["cpu_percent"],
-        "ratio_vs_strict_floor": sim["cpu_percent"] / strict_pct,
+        "ratio_vs_naive": _ratio(sim["cpu_percent"], naive["cpu_percent"]),
+        "ratio_vs_floor": _ratio(sim["cpu_percent"], floor["cpu_percent"]),
+        "ratio_vs_strict_floor": _ratio(sim["cpu_percent"], strict_pct),
     }
 
 
