@@ -7,11 +7,14 @@ in :mod:`twor_sim.ros.simulator_params`. Topics and services: docs/interface.md.
 
 Threads: physics runs on a :class:`~twor_sim.sim.physics_thread.PhysicsThread` (steady clock):
 at each look (:meth:`SimulatorNode._tick`) the node carries out the time mode's
-:class:`~twor_sim.sim.time_modes.Plan`; a change (parameters, pause, reset) wakes it. The executor
-handles commands, services, parameters and the 1 Hz diagnostics. One lock guards the
-Simulator and the mode, held for one plan at a time, so commands act at sample boundaries.
-A diverged state (StateDiverged) pauses the node until ``~/reset``; if the physics thread
-dies otherwise, the node logs it (FATAL) and shuts its context down (exit status 1).
+:class:`~twor_sim.sim.pacing.Plan`; a change (parameters, pause, reset) wakes it. Commands
+come in on the node's :class:`~twor_sim.ros.answer_path.AnswerPath` (a thread waiting on the
+command subscriptions alone; in lockstep it steps and publishes the next sample at once, so
+the round trip touches nothing else of the node); the executor handles services,
+parameters and the 1 Hz diagnostics. One lock guards the Simulator and the mode, held for
+one plan (or one command) at a time, so commands act at sample boundaries. A diverged
+state (StateDiverged) pauses the node until ``~/reset``; if the physics or the command
+thread dies otherwise, the node logs it (FATAL) and shuts its context down (exit status 1).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from ..sim.sensors import Sensors
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
 from ..sim.time_modes import Halt, Plan
 from ..stamps import ns_to_sec_nanosec, stamp_to_ns
+from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
 from .binding import ConfigurationError, ParameterBinding
 from .diagnostics import diagnostic_array
 from .runtime import DEFAULT_QOS, CountedLock, run_node
@@ -66,7 +70,7 @@ class SimulatorNode(Node):
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._failed = False
-        self._physics = self._member = None
+        self._physics = self._member = self._answers = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
         except ConfigurationError:
@@ -86,29 +90,39 @@ class SimulatorNode(Node):
         self._health = HealthMonitor()
 
         qos = qos or DEFAULT_QOS
-        self._js_pub = self.create_publisher(JointState, "joint_states", qos)
-        self._true_pub = self.create_publisher(JointState, "~/true_joint_states", qos)  # with sensor noise
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
-        self._clock_pub = self.create_publisher(Clock, "/clock", qos) if cfg.publish_clock else None
-        self.create_subscription(Float64MultiArray, "effort_commands", self._on_command, qos)
-        self.create_subscription(JointState, "joint_commands", self._on_joint_command, qos)
-        self._description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        events = NO_PUBLISHER_EVENTS
+        self._js_pub = self.create_publisher(JointState, "joint_states", qos, event_callbacks=events)
+        self._true_pub = self.create_publisher(JointState, "~/true_joint_states", qos,  # with sensor noise
+                                               event_callbacks=events)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos, event_callbacks=events)
+        self._clock_pub = (self.create_publisher(Clock, "/clock", qos, event_callbacks=events)
+                           if cfg.publish_clock else None)
+        self._description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS,
+                                                      event_callbacks=events)
         self._description: str | None = None
         self._publish_description(cfg)
+        # Every command input goes on the answer path (same lockstep answer rules for each).
+        self._answers = AnswerPath(self, "twor_sim_commands",
+                                   on_error=lambda e: self._fail(e, "command thread"))
+        self._answers.subscribe(Float64MultiArray, "effort_commands", self._on_command, qos)
+        self._answers.subscribe(JointState, "joint_commands", self._on_joint_command, qos)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
         self.create_timer(1.0, self._on_diagnostics_timer)
 
-        self._msg = JointState()
+        # One message of each kind, refilled in place per sample (no allocation per sample).
+        self._msg = JointState(position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
         self._msg.name = list(cfg.joint_names)
         self._true_msg: JointState | None = None  # the truth, while the sensors are imperfect
         self._clock_msg = Clock()
+        self._clock_msg.clock = self._msg.header.stamp = Time()
         self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
         # A shared physics thread: every arm on one wall-time grid, so it wakes once per sample.
         self._mode = cfg.timing.mode(time.monotonic_ns(), aligned=not self._own_physics)
         self._publish_sample()  # the initial state, at t = 0
         self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")
+        self._answers.start()  # commands are taken from now on, started or not (as on an executor)
         if autostart:
             self.start()
 
@@ -186,12 +200,16 @@ class SimulatorNode(Node):
 
     # ---------------------------------------------------------------------- callbacks
     def _on_command(self, msg: Float64MultiArray) -> None:
+        self._take_command(msg.data)
+
+    def _take_command(self, data) -> None:
+        """A command from either input (``effort_commands``, ``joint_commands``), on the answer path."""
         with self._lock.counted():
             now = time.monotonic_ns()
             if not self._mode.takes_command(now):
                 return  # lockstep: not an answer (e.g. to a copy of the waiting sample)
             try:
-                self._sim.set_command(msg.data)
+                self._sim.set_command(data)
             except CommandRejected as e:
                 self.get_logger().warning(f"rejected effort command: {e}; keeping the previous command",
                                           throttle_duration_sec=1.0)
@@ -213,7 +231,7 @@ class SimulatorNode(Node):
             self.get_logger().warning(f"rejected joint command: {e}; keeping the previous command",
                                       throttle_duration_sec=1.0)
             return
-        self._on_command(Float64MultiArray(data=effort))
+        self._take_command(effort)
 
     def _publish_description(self, cfg: NodeConfig) -> None:
         """``robot_description``: the URDF of the arm of ``cfg``, published if it changed."""
@@ -304,22 +322,21 @@ class SimulatorNode(Node):
     def _publish_sample(self) -> None:
         """Publish the state and the torque of the step that led to it (lock held, or before start)."""
         sim, msg = self._sim, self._msg
-        ns = self._start_ns + sim.time_ns
-        sec, nanosec = ns_to_sec_nanosec(ns)
-        stamp = Time(sec=sec, nanosec=nanosec)  # 0.8 µs, not 5 µs via rclpy.time
-        msg.header.stamp = stamp
-        msg.effort = list(sim.last_applied_effort)
+        stamp = msg.header.stamp  # (the same Time object as /clock's)
+        stamp.sec, stamp.nanosec = ns_to_sec_nanosec(self._start_ns + sim.time_ns)
+        position, velocity, effort = msg.position, msg.velocity, msg.effort  # in place: no setters
+        effort[0], effort[1] = sim.last_applied_effort
         if self._sensors.active:  # a new sample: new noise; ~/true_joint_states beside it
-            positions, velocities = self._sensors.measure(sim.positions, sim.velocities)
-            msg.position, msg.velocity = list(positions), list(velocities)
+            measured = self._sensors.measure(sim.positions, sim.velocities)
+            (position[0], position[1]), (velocity[0], velocity[1]) = measured
             true = self._true_msg = self._true_msg or JointState(name=list(self._cfg.joint_names))
             true.header.stamp = stamp
-            true.position, true.velocity, true.effort = list(sim.positions), list(sim.velocities), msg.effort
+            true.position, true.velocity = list(sim.positions), list(sim.velocities)
+            true.effort = list(effort)
         else:
-            msg.position = list(sim.positions)
-            msg.velocity = list(sim.velocities)
+            position[0], position[1] = sim.positions
+            velocity[0], velocity[1] = sim.velocities
             self._true_msg = None
-        self._clock_msg.clock = stamp
         self._republish()
         self._mode.published(time.monotonic_ns())
 
@@ -345,11 +362,11 @@ class SimulatorNode(Node):
             if schedule.is_publish_step(sim.steps):
                 self._publish_sample()
 
-    def _fail(self, error: BaseException) -> None:
+    def _fail(self, error: BaseException, what: str = "physics thread") -> None:
         if self._stop.is_set() or not self.context.ok():
             return  # shutting down: a consequence of that (e.g. publishing on a closed context)
         self._failed = True
-        self.get_logger().fatal(f"physics thread failed: {error!r}; shutting down\n{traceback.format_exc()}")
+        self.get_logger().fatal(f"{what} failed: {error!r}; shutting down\n{traceback.format_exc()}")
         self.context.try_shutdown()
 
     def _tick(self) -> int | None:
@@ -384,6 +401,8 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self._stop.set()
+        if self._answers is not None:
+            self._answers.stop()
         if self._member is not None:
             self._physics.remove(self._member)
         if self._own_physics and self._physics is not None:
