@@ -1,0 +1,410 @@
+"""Stops by the hundred: the installed executables started and stopped at seeded random
+moments under a CPU hog on both cores, every exit checked (``python -m bench.stops``).
+
+A stop is *clean* when the process is gone within ``exit_limit`` s (5 s: under the hog) of
+the first signal, with status 0 and nothing on stdout or stderr a user would read as a crash
+(:data:`CRASH_WORDS`). Each stop draws, from one seeded ``random.Random``: a scenario
+(:data:`SCENARIOS`: the simulator at its defaults, as fast as possible with ``/clock``, in
+lockstep with no controller, in lockstep with a controller answering; the two controllers
+fed by a simulator; the viewer with a page open), the moment (half of them 0.1–3 s after
+exec: under load mostly during the start-up imports, before the first sample; half 0–1.5 s
+after the node is up, i.e. has logged its first line), and the signals (SIGINT,
+SIGTERM, or two of them 0–50 ms apart). A few workers run side by side, each in namespaces
+of its own; the partners a scenario needs (the simulator feeding a controller, the
+controller answering a lockstep simulator) run for the whole run and are stopped, and
+checked, at the end.
+
+The driver (:func:`run_stops`) is also the stop-stress test's (test/ros/test_stop_stress.py).
+Here: ``python -m bench.stops --stops 1000`` builds the package with colcon into a temporary
+workspace (or takes ``--install PREFIX``), runs the stops under the hog, prints the count of
+bad exits and the slowest stop, and with ``--results-md`` replaces its section of that file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+__all__ = ["CRASH_WORDS", "SCENARIOS", "Stop", "StopReport", "cpu_hog", "run_stops", "colcon_build",
+           "installed_env"]
+
+#: What a user reads as a crash, on stdout or stderr.
+CRASH_WORDS = ("Traceback", "Segmentation", "Fatal Python error", "Exception ignored", "core dumped")
+#: Wall seconds from the first signal to the process gone (the issue's limit under a two-core hog).
+EXIT_LIMIT = 5.0
+#: Wall seconds a node may take to come up (its first log line) under the hog.
+UP_TIMEOUT = 30.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    executable: str
+    params: tuple[str, ...] = ()
+    partner: tuple[str, tuple[str, ...]] | None = None  # (executable, params) run beside it
+    page: bool = False  # open the viewer's page (a viser client) as soon as it serves
+
+
+SCENARIOS = (
+    Scenario("simulator_defaults", "simulator_node"),
+    Scenario("simulator_fast_clock", "simulator_node", ("real_time_factor:=0.0", "publish_clock:=true")),
+    Scenario("simulator_lockstep_waiting", "simulator_node", ("lockstep:=true",)),
+    Scenario("simulator_lockstep_answered", "simulator_node", ("lockstep:=true", "real_time_factor:=0.0"),
+             partner=("gravity_compensation_node", ())),
+    Scenario("gravity_compensation_fed", "gravity_compensation_node", (),
+             partner=("simulator_node", ("publish_rate:=200.0",))),
+    Scenario("computed_torque_fed", "computed_torque_node", (),
+             partner=("simulator_node", ("publish_rate:=200.0",))),
+    Scenario("viewer_page_open", "viewer_node", (), partner=("simulator_node", ()), page=True),
+)
+
+
+@dataclass
+class Stop:
+    """One start and stop, and how it ended."""
+
+    scenario: str
+    signals: tuple[str, ...]
+    delay: float  # s after exec (or after it is up) of the first signal
+    gap: float = 0.0  # s between two signals
+    running: bool = False  # delay counted from the node's first log line, not from exec
+    returncode: int | None = None
+    seconds: float | None = None  # first signal to exit; None: still there after the limit
+    crash: str = ""  # the first crash word in its output
+    tail: str = ""
+
+    @property
+    def bad(self) -> bool:
+        return self.returncode != 0 or self.seconds is None or bool(self.crash)
+
+    def line(self) -> str:
+        took = "did not exit" if self.seconds is None else f"exit {self.returncode} after {self.seconds:.2f} s"
+        gap = f" {self.gap * 1e3:.0f} ms apart" if len(self.signals) > 1 else ""
+        crash = f", printed {self.crash!r}" if self.crash else ""
+        since = "up" if self.running else "exec"
+        return f"{self.scenario}: {'+'.join(self.signals)}{gap} {self.delay:.2f} s after {since}: {took}{crash}"
+
+
+@dataclass
+class StopReport:
+    seed: int
+    stops: list[Stop] = field(default_factory=list)
+    wall: float = 0.0
+
+    @property
+    def bad(self) -> list[Stop]:
+        return [s for s in self.stops if s.bad]
+
+    @property
+    def slowest(self) -> Stop | None:
+        done = [s for s in self.stops if s.seconds is not None]
+        return max(done, key=lambda s: s.seconds) if done else None
+
+    def summary(self) -> str:
+        slow = self.slowest
+        slowest = "none" if slow is None else f"{slow.seconds:.2f} s ({slow.line()})"
+        by = {}
+        for s in self.stops:
+            key = "partners" if s.scenario.startswith("partner ") else s.scenario
+            by.setdefault(key, [0, 0])[0] += 1
+            by[key][1] += s.bad
+        per = ", ".join(f"{k} {n - b}/{n}" for k, (n, b) in sorted(by.items()))
+        return (f"seed {self.seed}: {len(self.bad)} bad of {len(self.stops)} stops in {self.wall:.0f} s; "
+                f"slowest stop {slowest}; clean per scenario: {per}")
+
+
+class cpu_hog:
+    """``n`` busy-loop processes (one per core by default) for the ``with`` block, killed
+    by their pids on exit."""
+
+    def __init__(self, n: int | None = None) -> None:
+        self.n = n or os.cpu_count() or 2
+        self.procs: list[subprocess.Popen] = []
+
+    def __enter__(self) -> cpu_hog:
+        self.procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(self.n)]
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for p in self.procs:
+            p.kill()
+        for p in self.procs:
+            p.wait()
+
+
+def _read(proc: subprocess.Popen) -> str:
+    with open(proc.log.name) as f:
+        return f.read()
+
+
+def _crash_word(text: str) -> str:
+    return next((w for w in CRASH_WORDS if w in text), "")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _open_page(port: int, stop: threading.Event) -> None:
+    """A viser client on the viewer's port, reading what it sends, until ``stop`` or the
+    server goes (the browser page, without a browser)."""
+    try:
+        import viser
+        from websockets.sync.client import connect
+    except ImportError:
+        return
+    deadline = time.monotonic() + 30.0
+    while not stop.is_set() and time.monotonic() < deadline:
+        try:
+            with connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+                         open_timeout=2.0, max_size=None) as ws:
+                while not stop.is_set():
+                    try:
+                        ws.recv(timeout=0.2)
+                    except TimeoutError:
+                        continue
+        except Exception:  # not serving yet, or gone: try again until stopped
+            stop.wait(0.1)
+        else:
+            return
+
+
+class _Runner:
+    def __init__(self, bindir: Path, env: dict, logdir: Path, exit_limit: float) -> None:
+        self.bindir, self.env, self.logdir, self.exit_limit = bindir, env, logdir, exit_limit
+        self.partners: dict[str, subprocess.Popen] = {}
+        self.lock = threading.Lock()
+        self.count = 0
+
+    def popen(self, executable: str, params, namespace: str) -> subprocess.Popen:
+        cmd = [str(self.bindir / executable), "--ros-args", "-r", f"__ns:={namespace}"]
+        for p in params:
+            cmd += ["-p", p]
+        with self.lock:
+            self.count += 1
+            log = self.logdir / f"{self.count:05d}_{executable}.log"
+        out = open(log, "w+")  # noqa: SIM115 (closed in finish())
+        proc = subprocess.Popen(cmd, env=self.env, cwd=self.logdir, stdin=subprocess.DEVNULL, stdout=out,
+                                stderr=subprocess.STDOUT, text=True)
+        proc.log = out
+        return proc
+
+    def finish(self, proc: subprocess.Popen, stop: Stop, first_signal_at: float) -> Stop:
+        try:
+            proc.wait(timeout=max(0.0, first_signal_at + self.exit_limit - time.monotonic()))
+            stop.seconds = time.monotonic() - first_signal_at
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        stop.returncode = proc.returncode if stop.seconds is not None else None
+        proc.log.seek(0)
+        text = proc.log.read()
+        proc.log.close()
+        stop.crash = _crash_word(text)
+        stop.tail = text[-3000:]
+        return stop
+
+    def partner(self, scenario: Scenario, namespace: str) -> None:
+        if scenario.partner is not None and namespace not in self.partners:
+            executable, params = scenario.partner
+            self.partners[namespace] = self.popen(executable, params, namespace)
+
+    def one(self, scenario: Scenario, namespace: str, rng: random.Random) -> Stop:
+        self.partner(scenario, namespace)
+        kind = rng.choice(("SIGINT", "SIGTERM", "double"))
+        if kind == "double":
+            signals = (rng.choice(("SIGINT", "SIGTERM")), rng.choice(("SIGINT", "SIGTERM")))
+            gap = rng.uniform(0.0, 0.05)
+        else:
+            signals, gap = (kind,), 0.0
+        running = rng.random() < 0.5  # else counted from exec: mostly the start-up imports under load
+        delay = rng.uniform(0.0, 1.5) if running else rng.uniform(0.1, 3.0)
+        stop = Stop(scenario.name, signals, delay, gap, running)
+        params = list(scenario.params)
+        port = None
+        if scenario.executable == "viewer_node":
+            port = _free_port()
+            params.append(f"port:={port}")
+        t0 = time.monotonic()
+        proc = self.popen(scenario.executable, params, namespace)
+        page_stop = threading.Event()
+        page = None
+        if scenario.page:
+            page = threading.Thread(target=_open_page, args=(port, page_stop), daemon=True)
+            page.start()
+        try:
+            if running:  # from its first log line (every node logs one when it is up)
+                deadline = time.monotonic() + UP_TIMEOUT
+                while proc.poll() is None and "[INFO]" not in _read(proc) and time.monotonic() < deadline:
+                    time.sleep(0.02)  # polling a log file, with a deadline
+                t0 = time.monotonic()
+            time.sleep(max(0.0, t0 + delay - time.monotonic()))  # the moment under test, not a wait
+            first = time.monotonic()
+            if proc.poll() is None:
+                proc.send_signal(getattr(signal, signals[0]))
+                if len(signals) > 1:
+                    time.sleep(gap)  # the spacing under test
+                    if proc.poll() is None:
+                        proc.send_signal(getattr(signal, signals[1]))
+            return self.finish(proc, stop, first)
+        finally:
+            page_stop.set()
+            if page is not None:
+                page.join(5.0)
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+    def stop_partners(self) -> list[Stop]:
+        stops = []
+        for ns, proc in self.partners.items():
+            stop = Stop(f"partner {Path(proc.args[0]).name} {ns}", ("SIGINT",), 0.0)
+            first = time.monotonic()
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+            stops.append(self.finish(proc, stop, first))
+        self.partners.clear()
+        return stops
+
+
+def run_stops(bindir: Path, env: dict, count: int, seed: int, logdir: Path, workers: int = 3,
+              exit_limit: float = EXIT_LIMIT, progress=None) -> StopReport:
+    """``count`` stops of the executables in ``bindir`` (run with ``env``), ``workers`` at a
+    time, drawn from ``seed``; the partners' final stops are added to the report. Bounded:
+    every process is gone (killed if need be) within ``exit_limit`` s of its signal."""
+    logdir.mkdir(parents=True, exist_ok=True)
+    report = StopReport(seed)
+    runner = _Runner(bindir, env, logdir, exit_limit)
+    t0 = time.monotonic()
+
+    def work(i: int, n: int) -> None:
+        rng = random.Random(seed * 1000 + i)
+        order: list[Scenario] = []
+        for _ in range(n):
+            if not order:
+                order = list(SCENARIOS)
+                rng.shuffle(order)
+            scenario = order.pop()
+            stop = runner.one(scenario, f"/stop{i}_{scenario.name}", rng)
+            with runner.lock:
+                report.stops.append(stop)
+            if progress is not None:
+                progress(stop, len(report.stops))
+
+    shares = [count // workers + (i < count % workers) for i in range(workers)]
+    threads = [threading.Thread(target=work, args=(i, n), daemon=True) for i, n in enumerate(shares)]
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        report.stops += runner.stop_partners()
+        report.wall = time.monotonic() - t0
+    return report
+
+
+# ---------------------------------------------------------------------- the bench
+_NOT_SOURCE = {".venv", ".git", "build", "install", "log", "__pycache__", ".pytest_cache", ".hypothesis"}
+
+
+def colcon_build(ws: Path) -> Path:
+    """This checkout built and installed by ``colcon build`` into workspace ``ws``; the
+    package's install prefix."""
+    shutil.copytree(REPO, ws / "src" / "twor_sim",
+                    ignore=lambda d, names: [n for n in names if n in _NOT_SOURCE or n.endswith(".egg-info")])
+    colcon = shutil.which("colcon", path=str(Path(sys.executable).parent)) or "colcon"
+    subprocess.run([colcon, "--log-base", str(ws / "log"), "build", "--base-paths", str(ws / "src"),
+                    "--build-base", str(ws / "build"), "--install-base", str(ws / "install")],
+                   cwd=ws, check=True, capture_output=True, timeout=600)
+    return ws / "install" / "twor_sim"
+
+
+def installed_env(prefix: Path) -> dict:
+    """As ``ros2 run`` would run them (the install's site-packages, its ament prefix), DDS
+    on loopback."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(next((prefix / "lib").glob("python3*/site-packages")))
+    before = env.get("AMENT_PREFIX_PATH")
+    env["AMENT_PREFIX_PATH"] = f"{prefix}:{before}" if before else str(prefix)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("ROS_DOMAIN_ID", "45")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+SECTION = "## Stops under a CPU hog (issue 17), its own run"
+
+
+def results_section(report: StopReport, hog: int, workers: int) -> str:
+    slow = report.slowest
+    lines = [SECTION, "",
+             f"`python -m bench.stops --stops {len(report.stops) - sum(s.scenario.startswith('partner') for s in report.stops)}"
+             f" --seed {report.seed}` on {os.cpu_count()} cores, {hog} busy-loop processes, {workers} "
+             f"stops at a time; {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}.", "",
+             "| what | figure | limit |", "|---|---|---|",
+             f"| stops (incl. the partners' final ones) | {len(report.stops)} | — |",
+             f"| bad exits | {len(report.bad)} | 0 |",
+             f"| slowest stop, first signal to exit (s) | {slow.seconds:.2f} | {EXIT_LIMIT:g} |"
+             if slow else "| slowest stop | — | — |",
+             f"| run took (s) | {report.wall:.0f} | — |", "",
+             report.summary(), ""]
+    lines += [f"- bad: {s.line()}" for s in report.bad[:20]]
+    return "\n".join(lines) + "\n"
+
+
+def replace_section(path: Path, section: str) -> None:
+    text = path.read_text() if path.exists() else ""
+    pattern = re.compile(re.escape(SECTION) + r".*?(?=\n## |\Z)", re.S)
+    text = pattern.sub(lambda m: section.rstrip("\n"), text) if SECTION in text else text.rstrip("\n") + "\n\n" + section
+    path.write_text(text if text.endswith("\n") else text + "\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.stops", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--stops", type=int, default=1000)
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--workers", type=int, default=3)
+    ap.add_argument("--hog", type=int, default=os.cpu_count() or 2, help="busy-loop processes (default: one per core)")
+    ap.add_argument("--install", type=Path, default=None, help="an installed twor_sim prefix (default: colcon build)")
+    ap.add_argument("--results-md", type=Path, default=None)
+    args = ap.parse_args(argv)
+    seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1 << 30)
+    with tempfile.TemporaryDirectory(prefix="twor_stops_") as tmp:
+        tmp = Path(tmp)
+        prefix = args.install or colcon_build(tmp / "ws")
+        print(f"stops: seed {seed}, {args.stops} stops, {args.workers} at a time, hog {args.hog}", flush=True)
+
+        def progress(stop: Stop, n: int) -> None:
+            if stop.bad:
+                print(f"  BAD {stop.line()}\n{stop.tail[-1500:]}", flush=True)
+            elif n % 50 == 0:
+                print(f"  {n} stops", flush=True)
+
+        with cpu_hog(args.hog):
+            report = run_stops(prefix / "lib" / "twor_sim", installed_env(prefix), args.stops, seed,
+                               tmp / "logs", args.workers, progress=progress)
+    print(report.summary(), flush=True)
+    if args.results_md is not None:
+        replace_section(args.results_md, results_section(report, args.hog, args.workers))
+    return 1 if report.bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
