@@ -92,11 +92,13 @@ class Stop:
         return self.returncode != 0 or self.seconds is None or bool(self.crash)
 
     def line(self) -> str:
-        took = "did not exit" if self.seconds is None else f"exit {self.returncode} after {self.seconds:.2f} s"
+        took = ("did not exit" if self.seconds is None
+                else f"exit {self.returncode} after {self.seconds:.2f} s")
         gap = f" {self.gap * 1e3:.0f} ms apart" if len(self.signals) > 1 else ""
         crash = f", printed {self.crash!r}" if self.crash else ""
         since = "up" if self.running else "exec"
-        return f"{self.scenario}: {'+'.join(self.signals)}{gap} {self.delay:.2f} s after {since}: {took}{crash}"
+        what = f"{'+'.join(self.signals)}{gap} {self.delay:.2f} s after {since}"
+        return f"{self.scenario}: {what}: {took}{crash}"
 
 
 @dataclass
@@ -354,8 +356,9 @@ SECTION = "## Stops under a CPU hog (issue 17), its own run"
 
 def results_section(report: StopReport, hog: int, workers: int) -> str:
     slow = report.slowest
+    own = sum(not s.scenario.startswith("partner") for s in report.stops)
     lines = [SECTION, "",
-             f"`python -m bench.stops --stops {len(report.stops) - sum(s.scenario.startswith('partner') for s in report.stops)}"
+             f"`python -m bench.stops --stops {own}"
              f" --seed {report.seed}` on {os.cpu_count()} cores, {hog} busy-loop processes, {workers} "
              f"stops at a time; {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}.", "",
              "| what | figure | limit |", "|---|---|---|",
@@ -372,7 +375,10 @@ def results_section(report: StopReport, hog: int, workers: int) -> str:
 def replace_section(path: Path, section: str) -> None:
     text = path.read_text() if path.exists() else ""
     pattern = re.compile(re.escape(SECTION) + r".*?(?=\n## |\Z)", re.S)
-    text = pattern.sub(lambda m: section.rstrip("\n"), text) if SECTION in text else text.rstrip("\n") + "\n\n" + section
+    if SECTION in text:
+        text = pattern.sub(lambda m: section.rstrip("\n"), text)
+    else:
+        text = text.rstrip("\n") + "\n\n" + section
     path.write_text(text if text.endswith("\n") else text + "\n")
 
 
@@ -381,8 +387,10 @@ def main(argv=None) -> int:
     ap.add_argument("--stops", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--workers", type=int, default=3)
-    ap.add_argument("--hog", type=int, default=os.cpu_count() or 2, help="busy-loop processes (default: one per core)")
-    ap.add_argument("--install", type=Path, default=None, help="an installed twor_sim prefix (default: colcon build)")
+    ap.add_argument("--hog", type=int, default=os.cpu_count() or 2,
+                    help="busy-loop processes (default: one per core)")
+    ap.add_argument("--install", type=Path, default=None,
+                    help="an installed twor_sim prefix (default: colcon build)")
     ap.add_argument("--results-md", type=Path, default=None)
     args = ap.parse_args(argv)
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1 << 30)
