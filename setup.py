@@ -22,13 +22,10 @@ setup(
     description="Exact-dynamics simulator of the 2R planar arm (Modern Robotics ch. 8) for ROS 2.",
     license="Apache-2.0",
     tests_require=["pytest"],
+    # The executables (to lib/twor_sim, setup.cfg): small scripts that set the signal handling
+    # (twor_sim.ros.entry) before importing rclpy and the node; not console_scripts (see scripts/).
+    scripts=sorted(glob("scripts/*_node")),
     entry_points={
-        "console_scripts": [
-            "simulator_node = twor_sim.ros.simulator_node:main",
-            "gravity_compensation_node = twor_sim.ros.gravity_compensation_node:main",
-            "computed_torque_node = twor_sim.ros.computed_torque_node:main",
-            "viewer_node = twor_sim.ros.viewer_node:main",
-        ],
         # The testing kit's fixture twor_arm (twor_sim.testing), for users' own tests.
         "pytest11": ["twor_sim = twor_sim.testing"],
     },

@@ -114,16 +114,27 @@ def _viewer(port: int, controller: str, namespace: str = ""):
 
 def main(argv=None) -> int:
     args = _parse_args(sys.argv[1:] if argv is None else argv)
+    from . import signals
 
-    import rclpy
+    kept = signals.installed()
+    signals.install("twor_sim demo")  # before the heavy imports: a Ctrl-C during them is a quiet stop
+    try:
+        return 0 if signals.requested() else _main(args)
+    finally:
+        if not kept:
+            signals.uninstall()
+
+
+def _main(args) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
     from ..defaults import RELEASE_POSE
+    from . import signals
     from .gravity_compensation_node import GravityCompensationNode
     from .monitor_node import PUSH_LENGTH, PUSH_START, MonitorNode
     from .params import ConfigurationError
-    from .runtime import init_or_exit, spin_until_shutdown
+    from .runtime import close, init_or_exit, spin_until_shutdown
     from .simulator_node import SimulatorNode
 
     config = args.config or find_config()
@@ -156,7 +167,7 @@ def main(argv=None) -> int:
         print(f"{args.arms} arms, each with its controller, in /arm0 ... /arm{args.arms - 1} "
               "(one executor, one physics thread per arm); showing /arm0.", file=out, flush=True)
 
-    init_or_exit("twor_sim demo", ros_args)
+    init_or_exit("twor_sim demo", ros_args, own_signals=signals.installed())
     nodes = []
     monitor = None
     status = 0
@@ -191,11 +202,10 @@ def main(argv=None) -> int:
     finally:
         if monitor is not None:
             monitor.finish()
-        if executor is not None:  # before the context goes: else its __del__ prints a traceback at exit
-            executor.shutdown()
-        for n in reversed(nodes):
-            n.destroy_node()
-        rclpy.try_shutdown()
+        # The runtime's stop order: every physics thread stopped, the executor shut down (before
+        # the context goes: else its __del__ prints a traceback at exit), the nodes, the context.
+        for error in close(nodes, [executor] if executor is not None else []):
+            print(f"[twor_sim demo] while stopping: {error!r}", file=sys.stderr)
     return status
 
 

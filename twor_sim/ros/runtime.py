@@ -1,34 +1,48 @@
-"""What both executables share: the interface's QoS, and ``main()``: start one node, spin it,
-exit cleanly.
+"""What the executables share: the interface's QoS, and ``main()``: start the nodes, spin,
+stop in order, exit.
 
 * invalid parameters: the reason on one line, exit status 2, no traceback;
-* Ctrl-C (SIGINT) and SIGTERM: status 0, no traceback; once shutting down, further SIGINTs
-  and SIGTERMs are ignored (a double Ctrl-C, or ``ros2 launch`` forwarding one more), so the
-  shutdown finishes and the status stays 0;
+* SIGINT and SIGTERM (:mod:`twor_sim.ros.signals`, installed before rclpy is imported by the
+  console scripts, else here): the process's own handling, not rclpy's (``rclpy.init`` with
+  ``SignalHandlerOptions.NO``). A signal only *asks* for a stop and wakes the spin (a guard
+  condition); the main thread then stops in :func:`close`'s order, so no publish, timer or
+  service call runs on a context that is going down. Status 0, nothing on stderr; a second
+  signal is ignored, a third during a stop that hangs ends the process at once. A signal
+  during start-up (the imports, ``rclpy.init``, building the nodes) is the same quiet stop;
 * a node that reports ``failed`` (e.g. the simulator's physics thread died; it shuts the
   context down itself): status 1.
 
-Spins with a bounded ``spin_once`` instead of ``executor.spin()``, whose wait has no
-timeout: on SIGTERM rclpy wakes the executor and shuts the context down from another
-thread, and when the wake-up is consumed before the shutdown lands ``spin()`` waits
-forever (seen about 1 run in 20). A bounded wait re-checks ``rclpy.ok()``.
+**The stop order** (:func:`close`), for every process and in-process user (the demo, the
+testing kit, a fleet): (1) everything registered with :func:`register_stop` (a node's
+physics thread, stopped and joined; an extra executor or wait set), so that nothing of
+ours touches ROS after it; (2) the executors shut down; (3) the nodes destroyed, last made
+first; (4) the context shut down.
+
+Spins with a bounded ``spin_once`` (``poll``) instead of ``executor.spin()``: the loop
+re-checks the stop request and the context even if a wake-up is lost.
 """
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from contextlib import contextmanager
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
+from . import signals
 from .params import ConfigurationError, exit_on_configuration_error
+
+#: Wall seconds of each bounded wait of the spin (a stop is seen within this long even
+#: without the guard condition's wake-up).
+POLL = 0.1
+
 
 #: interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
 #: ``qos=`` to use another profile, e.g. in tests or for a lossy link).
@@ -71,82 +85,150 @@ class CountedLock:
             self._lock.release()
 
 
-def spin_until_shutdown(executor, poll: float = 0.2, *, until: Callable[[], bool] = lambda: False) -> None:
-    """Spin ``executor`` until the default context shuts down (or ``until()`` is true)."""
-    while rclpy.ok() and not until():
+def register_stop(node, stop: Callable[[], None]) -> None:
+    """Have :func:`close` call ``stop()`` before it destroys any node (step 1 of the stop
+    order): for a thread or an executor of ``node``'s that could touch ROS. ``stop`` must
+    return once that thread has stopped, be idempotent (``destroy_node`` may call it too)
+    and not raise."""
+    node.__dict__.setdefault("_twor_sim_stop_first", []).append(stop)
+
+
+def stop_threads(nodes: Iterable) -> None:
+    """Step 1 of the stop order: every ``stop`` registered on ``nodes``, in order."""
+    for node in nodes:
+        for stop in list(node.__dict__.get("_twor_sim_stop_first", ())):
+            stop()
+
+
+def close(nodes: Sequence, executors: Iterable = (), context=None) -> list[BaseException]:
+    """Stop in order (module docstring): ``nodes``' registered stops, ``executors`` shut
+    down, ``nodes`` destroyed (last first), ``context`` (None: the default) shut down.
+    Goes on past an error; returns the errors, first first."""
+    errors: list[BaseException] = []
+
+    def attempt(fn: Callable, *args) -> None:
+        try:
+            fn(*args)
+        except Exception as e:
+            errors.append(e)
+
+    for node in nodes:
+        attempt(stop_threads, [node])
+    for executor in executors:
+        attempt(executor.shutdown)
+    for node in reversed(nodes):
+        attempt(node.destroy_node)
+    attempt(lambda: rclpy.try_shutdown(context=context))
+    return errors
+
+
+def spin_until_shutdown(executor, poll: float = POLL, *, until: Callable[[], bool] = lambda: False,
+                        context=None) -> None:
+    """Spin ``executor`` until a stop is asked for (:mod:`~twor_sim.ros.signals`), the
+    context (None: the default) shuts down, or ``until()`` is true."""
+    ok = (lambda: rclpy.ok()) if context is None else context.ok
+    while ok() and not signals.requested() and not until():
         try:
             executor.spin_once(timeout_sec=poll)
+        except ExternalShutdownException:
+            break
         except Exception:
-            if _still_up():
-                raise
-            break  # the context went down mid-wait (signal): a normal exit
+            if signals.requested() or not _still_up(ok):
+                break  # a stop, or the context went down mid-wait (the simulator's failure): an exit
+            raise
 
 
-def _still_up(grace: float = 0.5) -> bool:
-    """Whether the default context is still up after ``grace`` s: a signal shuts it down
-    from rclpy's handler thread, and a callback may fail on the dying context (e.g. a take
-    from a subscription) a moment before ``rclpy.ok()`` says so."""
+def _still_up(ok: Callable[[], bool], grace: float = 0.5) -> bool:
+    """Whether the context is still up after ``grace`` s: a callback may fail on a context
+    another thread shuts down (the simulator's failure) a moment before ``ok()`` says so."""
     deadline = time.monotonic() + grace
-    while rclpy.ok() and time.monotonic() < deadline:
+    while ok() and time.monotonic() < deadline:
         time.sleep(0.01)
-    return rclpy.ok()
+    return ok()
 
 
-def init_or_exit(name: str, args=None) -> None:
-    """``rclpy.init``; malformed ROS arguments (a bad ``-p`` rule, an unreadable params
-    file) end the process with the reason on one line and status 2, not a traceback."""
+def init_or_exit(name: str, args=None, *, own_signals: bool = True) -> None:
+    """``rclpy.init`` (with our signal handling instead of rclpy's: ``own_signals``);
+    malformed ROS arguments (a bad ``-p`` rule, an unreadable params file) end the process
+    with the reason on one line and status 2, not a traceback."""
     try:
-        rclpy.init(args=args)
+        if own_signals:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        else:
+            rclpy.init(args=args)
     except RuntimeError as e:  # rclpy's RCLError: "failed to initialize rcl: Couldn't parse ..."
         reason = str(e).split(", at /")[0].removeprefix("failed to initialize rcl: ")
         print(f"[{name}] invalid ROS arguments: {reason}", file=sys.stderr)
         raise SystemExit(2) from None
 
 
-def ignore_further_signals() -> None:
-    """From now on SIGINT and SIGTERM do nothing (we are already shutting down).
-
-    Set at the Python level: rclpy's ``try_shutdown`` later puts Python's own C handler
-    back, and that one consults this table, so the signals stay ignored (one pending from
-    before is dropped too)."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, signal.SIG_IGN)
-
-
 def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
+    """An executable's ``main()``: one node (see :func:`run_nodes`)."""
+    run_nodes(lambda: [make_node()], name, args)
+
+
+def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None) -> None:
+    """Init, build the nodes (``make_nodes()``: if it raises, it destroys what it made
+    first), spin them until a stop, stop in order (:func:`close`), exit: status 0, 2 for
+    invalid parameters, 1 when a node reports ``failed``."""
+    kept = signals.installed()  # (by the console script: for the whole process)
+    own = signals.install(name)
     try:
-        _run_node(make_node, name, args)
-    except KeyboardInterrupt:  # a signal's, landed before ours were ignored: shutting down anyway
-        ignore_further_signals()
-        rclpy.try_shutdown()
+        _run_nodes(make_nodes, name, args, own)
+    finally:
+        if not kept:
+            signals.uninstall()
 
 
-def _run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
-    init_or_exit(name, args)
-    node = executor = None
+def _run_nodes(make_nodes, name: str, args, own: bool) -> None:
+    if signals.requested():
+        return  # a signal during the imports: nothing started yet, a quiet exit
+    init_or_exit(name, args, own_signals=own)
+    nodes: list[Node] = []
+    executor = SingleThreadedExecutor()
+    wake = _Wake(executor)
+    unregister = signals.on_stop(wake.trigger)
+    invalid: ConfigurationError | None = None
     failed = False
     try:
-        executor = SingleThreadedExecutor()
-        node = make_node()
-        executor.add_node(node)
-        spin_until_shutdown(executor)
+        if not signals.requested():  # (a signal while building the nodes is seen by the spin)
+            nodes = list(make_nodes())
+            for node in nodes:
+                executor.add_node(node)
+            spin_until_shutdown(executor)
     except ConfigurationError as e:
-        exit_on_configuration_error(name, e)
+        invalid = e
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        pass  # (KeyboardInterrupt: only with rclpy's signal handling, outside the main thread)
     except Exception:
-        if _still_up():
+        if not signals.requested() and _still_up(rclpy.ok):
             raise
-        # A signal during start-up shut the context down under us (e.g. between creating
-        # the node and the executor, rclpy raises RCLError "context is not valid"): a
-        # normal exit.
+        # A stop during start-up, or the context shut down by a node's failure: an exit.
     finally:
-        ignore_further_signals()  # first thing on the way out, however we got here
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            failed = bool(getattr(node, "failed", False))
-            node.destroy_node()
-        rclpy.try_shutdown()
+        unregister()
+        wake.destroy()
+        failed = any(getattr(n, "failed", False) for n in nodes)
+        for error in close(nodes, [executor]):  # (not expected: said on one line, the stop goes on)
+            print(f"[{name}] while stopping: {error!r}", file=sys.stderr)
+    if invalid is not None:
+        exit_on_configuration_error(name, invalid)
     if failed:
         sys.exit(1)
+
+
+class _Wake:
+    """Wakes the executor's wait (its own guard condition, :meth:`Executor.wake`); safe
+    from any thread until :meth:`destroy`, after which it does nothing."""
+
+    def __init__(self, executor) -> None:
+        self._lock = threading.Lock()
+        self._executor = executor
+
+    def trigger(self) -> None:
+        with self._lock:
+            if self._executor is not None:
+                self._executor.wake()
+
+    def destroy(self) -> None:
+        with self._lock:
+            self._executor = None

@@ -37,7 +37,7 @@ from ..sim.simulation import CommandRejected, Simulator, StateDiverged
 from ..stamps import ns_to_sec_nanosec
 from .diagnostics import diagnostic_array
 from .params import ConfigurationError, ParameterBinding
-from .runtime import DEFAULT_QOS, CountedLock, run_node
+from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
 from .simulator_params import SPECS, NodeConfig, build_config
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
@@ -89,6 +89,7 @@ class SimulatorNode(Node):
         self._clock_msg = Clock()
         self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
+        register_stop(self, self.stop_physics)  # the runtime's stop order: before any node is destroyed
         self._mode = cfg.timing.mode(time.monotonic_ns())
         self._publish_sample()  # the initial state, at t = 0
         self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")
@@ -314,12 +315,17 @@ class SimulatorNode(Node):
         if self._member is not None:
             self._physics.wake(self._member)
 
-    def destroy_node(self) -> None:
+    def stop_physics(self) -> None:
+        """Stop simulating; returns once no tick of this node runs (its own physics thread
+        joined), so nothing of it publishes after this. Idempotent."""
         self._stop.set()
         if self._member is not None:
-            self._physics.remove(self._member)
+            self._physics.remove(self._member)  # waits out a tick in flight
         if self._own_physics and self._physics is not None:
             self._physics.stop()
+
+    def destroy_node(self) -> None:
+        self.stop_physics()
         super().destroy_node()
 
 

@@ -51,6 +51,7 @@ class PhysicsThread:
         self._members_lock = threading.Lock()
         self._event = threading.Event()
         self._stop = threading.Event()
+        self._ticking = threading.Lock()  # held for each tick: remove() waits one out
         self._yield_ns = yield_ns
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
@@ -65,10 +66,15 @@ class PhysicsThread:
         return member
 
     def remove(self, member) -> None:
+        """Unregister ``member``; from another thread, returns once a tick of it in flight
+        has ended (it is never ticked again: its owner may then destroy what it publishes on)."""
         member.alive = False
         with self._members_lock:
             self._members = [m for m in self._members if m is not member]
         self._event.set()
+        if threading.current_thread() is not self._thread:
+            with self._ticking:  # (the caller must not hold a lock the tick takes)
+                pass
 
     def wake(self, member) -> None:
         """Something changed for ``member``: tick it at once."""
@@ -91,6 +97,8 @@ class PhysicsThread:
         return self._thread.is_alive()
 
     def stop(self, timeout: float = 5.0) -> None:
+        """Stop the thread and join it (up to ``timeout`` s: a tick checks for the stop
+        every few thousand steps); idempotent."""
         self._stop.set()
         self._event.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
@@ -106,12 +114,15 @@ class PhysicsThread:
             for m in self._members:
                 if m.woken or (m.next_ns is not None and m.next_ns <= now):
                     m.woken = False
-                    try:
-                        m.next_ns = m.tick()
-                    except Exception as e:  # never die silently: the member's owner decides
-                        self.remove(m)
-                        m.fail(e)
-                        continue
+                    with self._ticking:
+                        if not m.alive:  # removed since this round began: never ticked again
+                            continue
+                        try:
+                            m.next_ns = m.tick()
+                        except Exception as e:  # never die silently: the member's owner decides
+                            self.remove(m)
+                            m.fail(e)
+                            continue
                     if self._stop.is_set():
                         return
                 if m.next_ns is not None:

@@ -43,7 +43,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from ..model.dynamics import ArmParams
-from ..ros.runtime import DEFAULT_QOS
+from ..ros.runtime import DEFAULT_QOS, stop_threads
 from ..ros.simulator_node import SimulatorNode
 from ..stamps import stamp_to_ns
 from ..validation import parameter_message, torque_pair
@@ -258,9 +258,9 @@ class Arm:
             self._thread.join(timeout=10.0)
             if self._thread.is_alive():
                 errors.append(RuntimeError("the arm's executor thread did not stop within 10 s"))
-        for node in [*self._nodes, self._helper, self._sim]:
-            if node is None:
-                continue
+        nodes = [n for n in (*self._nodes, self._helper, self._sim) if n is not None]
+        attempt(stop_threads, nodes)  # the runtime's stop order: the physics thread first
+        for node in nodes:
             if self._executor is not None:
                 attempt(self._executor.remove_node, node)
             attempt(node.destroy_node)

@@ -1,0 +1,174 @@
+"""The executables' own SIGINT and SIGTERM handling, set before rclpy is imported.
+
+ROS-free and light (the standard library only), so that the console scripts
+(:mod:`twor_sim.ros.entry`) install it first thing, and a signal during the heavy imports
+that follow is a stop like any other. Nothing is ever raised into the main thread (no
+``KeyboardInterrupt`` out of an import, a callback or a ``destroy_node``):
+
+* the first signal *asks* for a stop: :func:`requested` turns true and every wake-up
+  registered with :func:`on_stop` runs (the runtime's triggers a guard condition, which
+  ends the executor's wait at once); the runtime then stops in its order (docs/interface.md);
+* the second is ignored (a double Ctrl-C, ``ros2 launch``'s SIGTERM after its SIGINT): the
+  stop goes on and the status stays 0;
+* a third, while the stop still runs (it hangs), ends the process at once: one line on
+  stderr, status 128 + the signal's number.
+
+The signals are counted by the Python-level handler and, independently, by a small
+watcher thread woken through :func:`signal.set_wakeup_fd` (the handler runs only when the
+main thread gets back to Python code, and a stop that hangs may hang in C; the watcher
+also wakes the executor's wait at once). :func:`install` also enables :mod:`faulthandler`,
+so a C-level crash prints where it happened.
+"""
+
+from __future__ import annotations
+
+import faulthandler
+import os
+import signal
+import socket
+import sys
+import threading
+from collections.abc import Callable
+
+__all__ = ["install", "uninstall", "installed", "requested", "on_stop", "request_stop", "wait", "SIGNALS"]
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+_lock = threading.Lock()
+_requested = threading.Event()
+_wakers: list[Callable[[], None]] = []
+#: Each signal is counted twice, independently: by the Python-level handler, which the
+#: main thread runs only between bytecodes (a signal pending from before :func:`install`
+#: included), and by the watcher thread, woken through the wakeup fd even while the main
+#: thread is stuck in C. Either reaching 1 asks for the stop; either reaching 3 exits.
+_counts = {"handler": 0, "watcher": 0}
+_name = "twor_sim"
+_installed = False
+_before: dict = {}  # what install() replaced: the handlers, the wakeup fd
+
+
+def installed() -> bool:
+    return _installed
+
+
+def requested() -> bool:
+    """Whether a stop was asked for (a signal, or :func:`request_stop`)."""
+    return _requested.is_set()
+
+
+def wait(timeout: float | None = None) -> bool:
+    """Wait up to ``timeout`` s for a stop request; whether one came."""
+    return _requested.wait(timeout)
+
+
+def on_stop(wake: Callable[[], None]) -> Callable[[], None]:
+    """Call ``wake()`` (from the watcher thread) when a stop is asked for, at once if it
+    was already; returns a function that unregisters it. ``wake`` must be quick and
+    thread-safe (e.g. a guard condition's ``trigger``)."""
+    with _lock:
+        _wakers.append(wake)
+        already = _requested.is_set()
+    if already:
+        _call(wake)
+
+    def unregister() -> None:
+        with _lock:
+            if wake in _wakers:
+                _wakers.remove(wake)
+
+    return unregister
+
+
+def request_stop() -> None:
+    """Ask for a stop as a first signal would."""
+    with _lock:
+        first = not _requested.is_set()
+        _requested.set()
+        wakers = list(_wakers)
+    if first:
+        for wake in wakers:
+            _call(wake)
+
+
+def _call(wake: Callable[[], None]) -> None:
+    try:
+        wake()
+    except Exception:  # a waker on something already gone: the stop goes on regardless
+        pass
+
+
+def _count_signal(counter: str, signum: int) -> None:
+    with _lock:
+        _counts[counter] += 1
+        count = _counts[counter]
+    if count == 1:
+        request_stop()
+    elif count >= 3:
+        name = signal.Signals(signum).name
+        os.write(2, f"[{_name}] {name} again while stopping: exiting now, without cleaning up\n".encode())
+        os._exit(128 + signum)
+
+
+def _watch(sock: socket.socket) -> None:
+    with sock:
+        while True:
+            try:
+                data = sock.recv(64)
+            except InterruptedError:
+                continue
+            except OSError:
+                return
+            if not data:  # uninstall(): the other end closed
+                return
+            for signum in data:
+                if signum in SIGNALS:
+                    _count_signal("watcher", signum)
+
+
+def _handler(signum, frame) -> None:
+    """The Python-level handler (main thread, between bytecodes): counts, raises nothing."""
+    _count_signal("handler", signum)
+
+
+def install(name: str = "twor_sim") -> bool:
+    """Own SIGINT and SIGTERM (``name`` heads the third signal's line) until
+    :func:`uninstall` or the end of the process, and enable :mod:`faulthandler`. Only from
+    the main thread (elsewhere: nothing done, False); installed already: True, nothing
+    changed."""
+    global _installed, _name
+    if _installed:
+        return True
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    _name = name
+    if sys.stderr is not None and not faulthandler.is_enabled():
+        try:
+            faulthandler.enable()
+        except (AttributeError, ValueError, OSError):  # stderr without a file descriptor
+            pass
+    reader, writer = socket.socketpair()
+    writer.setblocking(False)
+    threading.Thread(target=_watch, args=(reader,), name="twor_sim_signals", daemon=True).start()
+    _before["fd"] = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+    for sig in SIGNALS:
+        _before[sig] = signal.signal(sig, _handler)
+    _before["writer"] = writer
+    _installed = True
+    return True
+
+
+def uninstall() -> None:
+    """Put back what :func:`install` replaced and forget any stop request (for an
+    in-process ``main()``, e.g. in a test; the executables keep theirs to the end)."""
+    global _installed
+    if not _installed or threading.current_thread() is not threading.main_thread():
+        return
+    for sig in SIGNALS:
+        signal.signal(sig, _before.pop(sig))
+    signal.set_wakeup_fd(_before.pop("fd"))
+    _before.pop("writer").close()  # the watcher's recv sees the end: it closes its end and returns
+    with _lock:
+        _installed = False
+        _counts.update(handler=0, watcher=0)
+        _requested.clear()
+        _wakers.clear()
