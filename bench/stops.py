@@ -14,6 +14,13 @@ of its own; the partners a scenario needs (the simulator feeding a controller, t
 controller answering a lockstep simulator) run for the whole run and are stopped, and
 checked, at the end.
 
+"After exec" counts from the moment the process has set its own signal handling (read
+from /proc: it catches SIGTERM), recorded per stop and reported as a maximum: before it the
+Python interpreter itself is starting (a SIGINT then is a KeyboardInterrupt out of its own
+start-up, a SIGTERM the default death), which no program it runs can change. The
+executables set it first thing (``python -S``, then :mod:`twor_sim.ros.signals`, standard
+library only): on a quiet machine within about 30 ms of exec.
+
 The driver (:func:`run_stops`) is also the stop-stress test's (test/ros/test_stop_stress.py).
 Here: ``python -m bench.stops --stops 1000`` builds the package with colcon into a temporary
 workspace (or takes ``--install PREFIX``), runs the stops under the hog, prints the count of
@@ -82,6 +89,7 @@ class Stop:
     delay: float  # s after exec (or after it is up) of the first signal
     gap: float = 0.0  # s between two signals
     running: bool = False  # delay counted from the node's first log line, not from exec
+    ready: float | None = None  # s from exec until the process caught SIGTERM (its handler set)
     returncode: int | None = None
     seconds: float | None = None  # first signal to exit; None: still there after the limit
     crash: str = ""  # the first crash word in its output
@@ -125,8 +133,10 @@ class StopReport:
             by.setdefault(key, [0, 0])[0] += 1
             by[key][1] += s.bad
         per = ", ".join(f"{k} {n - b}/{n}" for k, (n, b) in sorted(by.items()))
+        ready = [s.ready for s in self.stops if s.ready is not None]
+        owns = f"; exec to own signal handling: max {max(ready):.3f} s" if ready else ""
         return (f"seed {self.seed}: {len(self.bad)} bad of {len(self.stops)} stops in {self.wall:.0f} s; "
-                f"slowest stop {slowest}; clean per scenario: {per}")
+                f"slowest stop {slowest}{owns}; clean per scenario: {per}")
 
 
 class cpu_hog:
@@ -146,6 +156,23 @@ class cpu_hog:
             p.kill()
         for p in self.procs:
             p.wait()
+
+
+def _owns_signals(proc: subprocess.Popen, timeout: float = UP_TIMEOUT) -> float | None:
+    """Wall seconds from exec until ``proc`` catches SIGTERM (``SigCgt`` in /proc: the
+    executable's own handler is set), polled every 2 ms; None if it never does."""
+    t0 = time.monotonic()
+    bit = 1 << (signal.SIGTERM - 1)
+    while proc.poll() is None and time.monotonic() - t0 < timeout:
+        try:
+            with open(f"/proc/{proc.pid}/status") as f:
+                caught = next((int(line.split()[1], 16) for line in f if line.startswith("SigCgt:")), 0)
+        except OSError:
+            return None
+        if caught & bit:
+            return time.monotonic() - t0
+        time.sleep(0.002)
+    return None
 
 
 def _read(proc: subprocess.Popen) -> str:
@@ -245,6 +272,8 @@ class _Runner:
             params.append(f"port:={port}")
         t0 = time.monotonic()
         proc = self.popen(scenario.executable, params, namespace)
+        stop.ready = _owns_signals(proc)  # before this no program can take a signal (see module doc)
+        t0 = t0 + stop.ready if stop.ready is not None else t0
         page_stop = threading.Event()
         page = None
         if scenario.page:

@@ -2,20 +2,50 @@
 first (:mod:`twor_sim.ros.signals`, standard library only), then the heavy imports (rclpy,
 the messages, numpy, the node) and the node's ``main()``. A SIGINT or SIGTERM from the
 first moment this module runs is a quiet stop with status 0, even during those imports.
+Once the node has stopped in order (the runtime's stop order) the process ends at once.
 """
 
 from __future__ import annotations
+
+import os
+import sys
 
 from . import signals
 
 
 def _run(module: str, name: str):
     signals.install(name)
+    signals.exit_at_once(True)  # until the runtime starts ROS (runtime.run_nodes turns it off)
+    if sys.flags.no_site and "site" not in sys.modules:  # the scripts run python -S: site now
+        import site
+
+        site.main()
     if signals.requested():  # (the imports below take a while on a loaded machine)
-        return 0
+        _exit(0)
     from importlib import import_module
 
-    return import_module(f"twor_sim.ros.{module}").main()
+    try:
+        status = import_module(f"twor_sim.ros.{module}").main()
+    except SystemExit as e:
+        status = e.code
+    _exit(status)
+
+
+def _exit(status) -> None:
+    """End the process now that the node has stopped in order (its context shut down):
+    output flushed, without the interpreter's finalization, which on a loaded machine takes
+    seconds and runs the leftovers' ``__del__`` (where rclpy can print "Exception ignored")."""
+    if status is not None and not isinstance(status, int):
+        print(status, file=sys.stderr)
+        status = 1
+    if "logging" in sys.modules:
+        sys.modules["logging"].shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # a closed pipe: nothing more to say
+            pass
+    os._exit(status or 0)
 
 
 def simulator_node():

@@ -181,7 +181,7 @@ def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None) ->
 
 
 def _run_nodes(make_nodes, name: str, args, own: bool) -> None:
-    if signals.requested():
+    if not signals.exit_at_once(False) or signals.requested():
         return  # a signal during the imports: nothing started yet, a quiet exit
     init_or_exit(name, args, own_signals=own)
     nodes: list[Node] = []

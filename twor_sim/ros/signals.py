@@ -30,7 +30,8 @@ import sys
 import threading
 from collections.abc import Callable
 
-__all__ = ["install", "uninstall", "installed", "requested", "on_stop", "request_stop", "wait", "SIGNALS"]
+__all__ = ["install", "uninstall", "installed", "requested", "on_stop", "request_stop", "wait",
+           "exit_at_once", "SIGNALS"]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -45,6 +46,7 @@ _counts = {"handler": 0, "watcher": 0}
 _name = "twor_sim"
 _installed = False
 _before: dict = {}  # what install() replaced: the handlers, the wakeup fd
+_exit_at_once = False  # exit_at_once(): during the start-up imports
 
 
 def installed() -> bool:
@@ -79,6 +81,19 @@ def on_stop(wake: Callable[[], None]) -> Callable[[], None]:
     return unregister
 
 
+def exit_at_once(flag: bool) -> bool:
+    """While ``flag``, a first signal ends the process at once with status 0 (the console
+    scripts, during their imports: nothing has started, so nothing needs stopping, and an
+    import cannot be interrupted). Returns False, and changes nothing, when turning it off
+    finds a stop already asked for."""
+    global _exit_at_once
+    with _lock:
+        if not flag and _requested.is_set():
+            return False
+        _exit_at_once = flag
+    return True
+
+
 def request_stop() -> None:
     """Ask for a stop as a first signal would."""
     with _lock:
@@ -102,6 +117,8 @@ def _count_signal(counter: str, signum: int) -> None:
         _counts[counter] += 1
         count = _counts[counter]
     if count == 1:
+        if _exit_at_once:  # nothing started yet: nothing to clean up
+            os._exit(0)
         request_stop()
     elif count >= 3:
         name = signal.Signals(signum).name
