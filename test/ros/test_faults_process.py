@@ -1,7 +1,8 @@
 """Faults and signals on the installed executables, out of process (issue 11).
 
-* Two signals 20 ms apart (a double Ctrl-C, or ``ros2 launch`` forwarding one more): the
-  second arrives during shutdown and is ignored; status 0, no traceback.
+* Two signals 0 or 20 ms apart (a double Ctrl-C, or ``ros2 launch`` forwarding one more):
+  the second arrives during shutdown and is ignored; status 0, no traceback (a 20 ms case
+  whose process has already gone skips, saying so). A third ends a hung stop at once.
 * The controller SIGKILLed and restarted under a running simulator: the torque drops to 0
   after ``command_timeout``, and the restarted controller brings the arm back to its target.
 * The simulator SIGKILLed and restarted under a running controller: the controller answers
@@ -85,13 +86,18 @@ class Observer:
 
 def double_signal(proc: subprocess.Popen, first, second, gap: float, name: str) -> None:
     """``first``, then ``second`` ``gap`` s later (during shutdown); clean exit asserted.
-    With no gap the second certainly lands during the shutdown; 20 ms later it mostly does
-    (a fast shutdown may be over by then: nothing to test, nothing to fail)."""
+    With no gap the second certainly lands during the shutdown; 20 ms later it mostly does.
+    When the process is already gone by then the case has nothing to test: it checks the
+    first stop was clean and skips, saying so (it never passes without testing)."""
     proc.send_signal(first)
     time.sleep(gap)  # the spacing under test, not a wait for anything
-    alive = proc.poll() is None
+    if proc.poll() is not None:
+        out, err = proc.communicate()
+        assert proc.returncode == 0 and "Traceback" not in err, f"{name} on {first.name}:\n{err[-2000:]}"
+        assert gap > 0, f"{name} had already exited after {first.name}: the second signal tested nothing"
+        pytest.skip(f"{name} had stopped (cleanly) within {gap * 1e3:.0f} ms of {first.name}: "
+                    "the second signal had no shutdown to land in")
     stop_cleanly(proc, second, EXIT_TIMEOUT, name)
-    assert alive or gap > 0, f"{name} had already exited after {first.name}: the second signal tested nothing"
 
 
 PAIRS = [(signal.SIGINT, signal.SIGINT), (signal.SIGTERM, signal.SIGTERM), (signal.SIGINT, signal.SIGTERM)]

@@ -238,3 +238,29 @@ def test_the_bounds_hold_against_the_exact_linearisation():
         assert omega <= fastest_rate(p) * (1 + 1e-6)
         assert cond <= condition_bound(p) * (1 + 1e-9)
     assert MAX_CONDITION >= 1e10
+
+
+def test_a_fault_after_a_mark_goes_back_to_the_mark_so_time_stays_on_a_sample_boundary():
+    """A caller stepping one long sample in several calls (the node: chunks of 10,000 steps,
+    to see a stop request) marks the sample's start; a fault in a later chunk restores the
+    marked state and time, not the start of the failing chunk."""
+    sim = Simulator(SimConfig(initial_positions=X0, effort_limits=UNLIMITED, command_timeout=0.0))
+    sim.set_command((1.0, 0.0))
+    sim.step(40)
+    boundary = state(sim)
+    sim.mark()
+    sim.step(30)  # the sample's first chunk: fine
+    assert sim.steps == boundary[4] + 30
+    sim.set_command((1e300, 0.0))
+    with pytest.raises(StateDiverged):
+        sim.step(30)  # a later chunk diverges
+    assert state(sim) == boundary and sim.time_ns == boundary[5]
+    sim.reset()
+    sim.mark()
+    sim.unmark()  # (an unmarked call is all or nothing on its own, as before)
+    sim.step(5)
+    here = state(sim)
+    sim.set_command((1e300, 0.0))
+    with pytest.raises(StateDiverged):
+        sim.step(5)
+    assert state(sim) == here

@@ -264,17 +264,19 @@ class SimulatorNode(Node):
         while n > 0:
             k = min(n, schedule.next_publish_step(sim.steps) - sim.steps)
             n -= k
+            sim.mark()  # a fault in a later chunk goes back to this sample boundary
             while k > 0:  # in chunks, so that a stop request is seen within a long sample
                 if self._stop.is_set():
                     return
                 chunk = min(k, STOP_CHECK_STEPS)
                 try:
                     sim.step(chunk)
-                except StateDiverged as e:  # nothing of it kept; held (paused) until ~/reset
+                except StateDiverged as e:  # nothing of the sample kept; held (paused) until ~/reset
                     self.get_logger().error(f"{e}; paused until ~/reset")
                     self._diagnose()
                     return
                 k -= chunk
+            sim.unmark()
             if schedule.is_publish_step(sim.steps):
                 self._publish_sample()
 

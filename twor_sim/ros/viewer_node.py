@@ -30,6 +30,7 @@ import logging
 import math
 import queue
 import socket
+import threading
 import time
 from collections.abc import Callable
 
@@ -81,6 +82,7 @@ SPECS = ROBOT_SPECS + [
 MASS_COLOURS = ((220, 30, 30), (30, 70, 230))  # m1 (elbow) red, m2 (end effector) blue
 LINK_COLOUR, TRACE_COLOUR, BASE_COLOUR = (20, 20, 20), (255, 150, 0), (110, 110, 110)
 TICK = 0.05  # s (wall) between drawing updates
+SERVER_STOP_TIMEOUT = 2.0  # s (wall) a stop waits for viser's server to stop
 PLOT_EVERY = 4  # ticks between plot and status updates
 PLOT_POINTS = 400  # samples per plot at most
 PUSH_LENGTH = 0.2  # s (wall) a push button's feed-forward lasts
@@ -534,10 +536,15 @@ class ViewerNode(Node):
 
     # ------------------------------------------------------------------------ the end
     def _stop_server(self) -> None:
+        """Stop viser, waiting at most SERVER_STOP_TIMEOUT: with a page in the middle of
+        connecting its stop can wait for the websocket handshake (seen under a CPU hog), and
+        a stop must stay bounded (its threads touch no ROS; the process ends after us)."""
         server, self._server = getattr(self, "_server", None), None
         if server is not None:
             with contextlib.redirect_stdout(io.StringIO()):  # "(viser) Server stopped"
-                server.stop()
+                stopper = threading.Thread(target=server.stop, name="viser_stop", daemon=True)
+                stopper.start()
+                stopper.join(SERVER_STOP_TIMEOUT)
 
     def destroy_node(self) -> None:
         self._stop_server()

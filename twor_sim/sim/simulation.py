@@ -359,13 +359,23 @@ class Simulator:
             raise ValueError(f"n must be >= 0 (got {n})")
         if self._fault is not None:
             raise StateDiverged(f"not stepping until reset: {self._fault}")
-        before = (self._state, self._steps, self._last_applied, self._applied, self._status)
+        before = self._mark or (self._state, self._steps, self._last_applied, self._applied, self._status)
         bad = self._run(n)
         if bad is not None:
             command, applied = self._command, self._applied
             self._state, self._steps, self._last_applied, self._applied, self._status = before
+            self._mark = None
             self._fault = self._divergence(n, bad, command, applied)
             raise StateDiverged(self._fault)
+
+    def mark(self) -> None:
+        """Until :meth:`unmark`, a step that diverges goes back to here, not to the start of
+        its own call: a caller that steps one long sample in several calls (to look for a
+        stop request between them) keeps time on the sample boundary after a fault."""
+        self._mark = (self._state, self._steps, self._last_applied, self._applied, self._status)
+
+    def unmark(self) -> None:
+        self._mark = None
 
     def _run(self, n: int) -> tuple | None:
         """Step ``n`` times; the state a chunk diverged to (not kept), or None."""
@@ -416,6 +426,7 @@ class Simulator:
         stamps stay monotonic."""
         c = self._config
         self._fault: str | None = None
+        self._mark: tuple | None = None
         self._state = (*c.initial_positions, *c.initial_velocities)
         if c.wait_for_command:
             self._state = (*c.initial_positions, 0.0, 0.0)

@@ -1,0 +1,86 @@
+"""twor_sim.ros.signals, the executables' own SIGINT / SIGTERM handling, in a small child
+process (no ROS): a first signal asks for a stop and raises nothing, a second is ignored,
+a third during a stop that hangs ends the process at once with one line; during the
+start-up imports (``exit_at_once``) a first signal is a quiet exit 0. Waits have deadlines;
+the child tells the test when it is ready on stdout."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import REPO
+
+TIMEOUT = 30.0  # s: a child's start on a loaded machine
+
+STOP_THEN_HANG = """
+import sys, time
+from twor_sim.ros import signals
+signals.install("child")
+print("ready", flush=True)
+assert signals.wait(30.0)
+print("stop asked", flush=True)
+t0 = time.monotonic()
+while time.monotonic() - t0 < {hang}:  # the stop: hangs for {hang} s (a stuck callback)
+    time.sleep(0.01)
+print("stopped", flush=True)
+"""
+
+IMPORTING = """
+import time
+from twor_sim.ros import signals
+signals.install("child")
+signals.exit_at_once(True)
+print("ready", flush=True)
+time.sleep(30.0)  # the start-up imports
+print("not stopped", flush=True)
+"""
+
+
+def _child(code: str) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()  # (bounded: the child prints it within TIMEOUT or dies)
+    assert line.strip() == "ready", proc.communicate(timeout=TIMEOUT)
+    return proc
+
+
+def _read_line(proc: subprocess.Popen) -> str:
+    return proc.stdout.readline().strip()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_first_and_a_second_signal_only_ask_for_a_stop(sig):
+    proc = _child(STOP_THEN_HANG.format(hang=0.5))
+    proc.send_signal(sig)
+    assert _read_line(proc) == "stop asked"
+    proc.send_signal(sig)  # during the stop: ignored
+    out, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == 0 and "stopped" in out, err
+    assert err == ""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_third_signal_during_a_hung_stop_ends_the_process_at_once_with_one_line(sig):
+    proc = _child(STOP_THEN_HANG.format(hang=600))
+    proc.send_signal(sig)
+    assert _read_line(proc) == "stop asked"
+    proc.send_signal(sig)
+    time.sleep(0.05)  # two distinct signals (a pending one is delivered once), not a wait for anything
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == 128 + sig
+    assert err.count("\n") == 1 and f"[child] {sig.name} again while stopping: exiting now" in err, err
+    assert "stopped" not in out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_the_start_up_imports_is_a_quiet_exit_0(sig):
+    proc = _child(IMPORTING)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=TIMEOUT)
+    assert (proc.returncode, out, err) == (0, "", "")
