@@ -9,7 +9,8 @@ simulator feeds them; the viewer with a page open. Signals from 0.1 s after exec
 is up; SIGINT, SIGTERM, or two of them 0–50 ms apart. Every stop must be clean: gone
 within 5 s of the first signal, status 0, nothing on its output a user would read as a
 crash (:data:`bench.stops.CRASH_WORDS`).
-The driver is :func:`bench.stops.run_stops` (also the 1,000-stop benchmark).
+The driver is :func:`bench.stops.run_stops` (also the 1,000-stop benchmark). The same in
+one process: testing-kit arms opened and closed by the hundred while a controller publishes.
 
 Run alone: ``pytest -m stop_stress``. ``TWOR_SIM_STOPS`` (default 150) sets the number of
 stops, ``TWOR_SIM_STOP_SEED`` replays a run (the seed is printed, and named on failure).
@@ -55,3 +56,32 @@ def test_installed_executables_stop_cleanly_at_any_moment_under_a_cpu_hog(colcon
     detail = "\n".join(f"{s.line()}\n{s.tail[-1200:]}" for s in bad[:3])
     assert not bad, (f"{len(bad)} of {len(report.stops)} stops were not clean (TWOR_SIM_STOP_SEED={seed}):\n"
                      f"{report.summary()}\n{detail}")
+
+
+KIT_ARMS = int(os.environ.get("TWOR_SIM_KIT_ARMS", "100"))
+
+
+def test_testing_kit_arms_open_and_close_by_the_hundred_while_a_controller_publishes(hog, seed):
+    """In one process, under the hog: arms opened and closed, each while a controller
+    publishes (in lockstep the gravity-compensation node answering; without, a 500 Hz
+    timer publishing commands), closed after a seeded random run (0 to 50 ms of simulated
+    time, 0: at once). Every close returns, and no thread of an arm is left behind."""
+    import threading
+
+    from std_msgs.msg import Float64MultiArray
+
+    from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
+    from twor_sim.testing import simulated_arm
+
+    rng = random.Random(seed)
+    for k in range(KIT_ARMS):
+        lockstep = k % 2 == 0
+        with simulated_arm(lockstep=lockstep, initial_positions=[0.3, -0.5]) as arm:
+            if lockstep:
+                arm.add_node(GravityCompensationNode(context=arm.context))
+            else:
+                pub = arm.node.create_publisher(Float64MultiArray, "effort_commands", 10)
+                arm.node.create_timer(0.002, lambda pub=pub: pub.publish(Float64MultiArray(data=[0.1, 0.0])))
+            arm.run(rng.choice([0.0, 0.01, 0.05]))
+    left = [t.name for t in threading.enumerate() if t.name in ("twor_sim_physics", "twor_sim_arm_executor")]
+    assert not left, f"threads left behind after {KIT_ARMS} arms (TWOR_SIM_STOP_SEED={seed}): {left}"

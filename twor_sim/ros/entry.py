@@ -1,4 +1,4 @@
-"""The console scripts' entry points (setup.py): the signal handling and faulthandler
+"""The executables' entry points (scripts/, installed by setup.py): the signal handling and faulthandler
 first (:mod:`twor_sim.ros.signals`, standard library only), then the heavy imports (rclpy,
 the messages, numpy, the node) and the node's ``main()``. A SIGINT or SIGTERM from the
 first moment this module runs is a quiet stop with status 0, even during those imports.

@@ -3,7 +3,7 @@ stop in order, exit.
 
 * invalid parameters: the reason on one line, exit status 2, no traceback;
 * SIGINT and SIGTERM (:mod:`twor_sim.ros.signals`, installed before rclpy is imported by the
-  console scripts, else here): the process's own handling, not rclpy's (``rclpy.init`` with
+  executables' scripts, else here): the process's own handling, not rclpy's (``rclpy.init`` with
   ``SignalHandlerOptions.NO``). A signal only *asks* for a stop and wakes the spin (a guard
   condition); the main thread then stops in :func:`close`'s order, so no publish, timer or
   service call runs on a context that is going down. Status 0, nothing on stderr; a second
