@@ -26,7 +26,9 @@ import pytest
 from bench.stops import cpu_hog, run_stops
 from conftest import installed_env
 
-pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.stop_stress]
+#: Bounded, beyond the suite's 300 s per test: a couple of minutes each on a 2-core machine
+#: with only the hog, over ten on one that other jobs load as much again.
+pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.stop_stress, pytest.mark.timeout(1200)]
 
 STOPS = int(os.environ.get("TWOR_SIM_STOPS", "150"))
 WORKERS = 3  # stops at a time (each in namespaces of its own)
