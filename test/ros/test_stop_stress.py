@@ -55,7 +55,7 @@ def test_installed_executables_stop_cleanly_at_any_moment_under_a_cpu_hog(colcon
     print(report.summary())
     assert len(report.stops) >= STOPS
     bad = report.bad
-    detail = "\n".join(f"{s.line()}\n{s.tail[-1200:]}" for s in bad[:3])
+    detail = "\n".join([*(s.line() for s in bad), *(f"{s.line()}:\n{s.tail[-1200:]}" for s in bad[:3])])
     assert not bad, (f"{len(bad)} of {len(report.stops)} stops were not clean (TWOR_SIM_STOP_SEED={seed}):\n"
                      f"{report.summary()}\n{detail}")
 
