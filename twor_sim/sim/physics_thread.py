@@ -65,16 +65,21 @@ class PhysicsThread:
         self._event.set()
         return member
 
-    def remove(self, member) -> None:
-        """Unregister ``member``; from another thread, returns once a tick of it in flight
-        has ended (it is never ticked again: its owner may then destroy what it publishes on)."""
+    def remove(self, member, timeout: float = 5.0) -> bool:
+        """Unregister ``member``; from another thread, returns once a tick in flight has
+        ended (it is never ticked again: its owner may then destroy what it publishes on),
+        or after ``timeout`` s (False: a tick still runs). The caller must not hold a lock
+        the tick takes."""
         member.alive = False
         with self._members_lock:
             self._members = [m for m in self._members if m is not member]
         self._event.set()
-        if threading.current_thread() is not self._thread:
-            with self._ticking:  # (the caller must not hold a lock the tick takes)
-                pass
+        if threading.current_thread() is self._thread:
+            return True
+        if self._ticking.acquire(timeout=timeout):
+            self._ticking.release()
+            return True
+        return False
 
     def wake(self, member) -> None:
         """Something changed for ``member``: tick it at once."""
