@@ -118,17 +118,28 @@ def _viewer(port: int, controller: str, namespace: str = ""):
 
 def main(argv=None) -> int:
     args = _parse_args(sys.argv[1:] if argv is None else argv)
+    from . import signals
 
-    import rclpy
+    kept = signals.installed()
+    signals.install("twor_sim demo")  # before the heavy imports: a Ctrl-C during them is a quiet stop
+    try:
+        return 0 if signals.requested() else _main(args)
+    finally:
+        if not kept:
+            signals.uninstall()
+
+
+def _main(args) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
     from ..defaults import RELEASE_POSE
+    from . import signals
     from .binding import ConfigurationError
     from .fleet_node import FleetNode
     from .gravity_compensation_node import GravityCompensationNode
     from .monitor_node import PUSH_DURATION_SIM_S, PUSH_START_SIM_S, MonitorNode
-    from .runtime import init_or_exit, spin_until_shutdown
+    from .runtime import close, init_or_exit, spin_until_shutdown
     from .simulator_node import SimulatorNode
 
     config = args.config or find_config()
@@ -162,7 +173,7 @@ def main(argv=None) -> int:
         print(f"{args.arms} arms, each with its controller, in /arm0 ... /arm{args.arms - 1} "
               "(the fleet node: one executor, one physics thread); showing /arm0.", file=out, flush=True)
 
-    init_or_exit("twor_sim demo", ros_args)
+    init_or_exit("twor_sim demo", ros_args, own_signals=signals.installed())
     nodes = []
     monitor = fleet = None
     status = 0
@@ -206,15 +217,10 @@ def main(argv=None) -> int:
     finally:
         if monitor is not None:
             monitor.finish()
-        if fleet is not None:
-            fleet.stop()  # its physics thread, before the executor and the nodes go
-        if executor is not None:  # before the context goes: else its __del__ prints a traceback at exit
-            executor.shutdown()
-        hosted = set(fleet.nodes) if fleet is not None else set()  # (the fleet destroys its own)
-        for n in reversed(nodes):
-            if n not in hosted:
-                n.destroy_node()
-        rclpy.try_shutdown()
+        # The runtime's stop order: every physics thread stopped, the executor shut down (before
+        # the context goes: else its __del__ prints a traceback at exit), the nodes, the context.
+        for error in close(nodes, [executor] if executor is not None else []):
+            print(f"[twor_sim demo] while stopping: {error!r}", file=sys.stderr)
     return status
 
 

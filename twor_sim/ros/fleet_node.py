@@ -27,7 +27,6 @@ docs/interface.md, "Node fleet".
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 from rclpy.node import Node
@@ -37,6 +36,7 @@ from ..sim.physics_thread import PhysicsThread
 from ..validation import InvalidValue
 from .binding import ConfigurationError, ParameterBinding
 from .params import ParamSpec
+from .runtime import register_stop
 
 __all__ = ["FleetNode", "FleetConfig", "FLEET_CONTROLLERS", "SPECS", "main"]
 
@@ -129,6 +129,7 @@ class FleetNode(Node):
         self.get_logger().info(f"hosting {self.config.arms} arm{'s' if self.config.arms > 1 else ''} "
                                f"({self.config.controller} controller) in {where}, "
                                "one executor, one physics thread")
+        register_stop(self, self.stop)  # the runtime's stop order: before any node is destroyed
         if autostart:
             self.start()
 
@@ -193,52 +194,15 @@ class FleetNode(Node):
 
 
 def main(args=None) -> None:
-    """``fleet_node``: as :func:`twor_sim.ros.runtime.run_node`, with every hosted node on
-    the one executor, the physics thread stopped before any node is destroyed."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    """``fleet_node``: :func:`twor_sim.ros.runtime.run_nodes` with every hosted node on the
+    one executor; the stop order stops the physics thread before any node is destroyed."""
+    from .runtime import run_nodes
 
-    from .runtime import (
-        _still_up,
-        exit_on_configuration_error,
-        ignore_further_signals,
-        init_or_exit,
-        spin_until_shutdown,
-    )
+    def make_nodes():
+        fleet = FleetNode()
+        return [*fleet.nodes, fleet]
 
-    failed = False
-    try:
-        init_or_exit("fleet", args)
-        fleet = executor = None
-        try:
-            executor = SingleThreadedExecutor()
-            fleet = FleetNode(autostart=False)
-            for n in (fleet, *fleet.nodes):
-                executor.add_node(n)
-            fleet.start()
-            spin_until_shutdown(executor)
-        except ConfigurationError as e:
-            exit_on_configuration_error("fleet", e)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        except Exception:
-            if _still_up():
-                raise
-        finally:
-            ignore_further_signals()
-            if fleet is not None:
-                fleet.stop()  # before the executor and the nodes go
-            if executor is not None:
-                executor.shutdown()
-            if fleet is not None:
-                failed = fleet.failed
-                fleet.destroy_node()
-            rclpy.try_shutdown()
-    except KeyboardInterrupt:  # a signal's, landed before ours were ignored: shutting down anyway
-        ignore_further_signals()
-        rclpy.try_shutdown()
-    if failed:
-        sys.exit(1)
+    run_nodes(make_nodes, FLEET, args)
 
 
 if __name__ == "__main__":

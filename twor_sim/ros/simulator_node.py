@@ -45,7 +45,7 @@ from ..stamps import ns_to_sec_nanosec, stamp_to_ns
 from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
 from .binding import ConfigurationError, ParameterBinding
 from .diagnostics import diagnostic_array
-from .runtime import DEFAULT_QOS, CountedLock, run_node
+from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
 from .simulator_params import SPECS, NodeConfig, build_config
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
@@ -118,6 +118,7 @@ class SimulatorNode(Node):
         self._clock_msg.clock = self._msg.header.stamp = Time()
         self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
+        register_stop(self, self.stop_physics)  # the runtime's stop order: before any node is destroyed
         # A shared physics thread: every arm on one wall-time grid, so it wakes once per sample.
         self._mode = cfg.timing.mode(time.monotonic_ns(), aligned=not self._own_physics)
         self._publish_sample()  # the initial state, at t = 0
@@ -348,17 +349,19 @@ class SimulatorNode(Node):
         while n > 0:
             k = min(n, schedule.next_publish_step(sim.steps) - sim.steps)
             n -= k
+            sim.mark()  # a fault in a later chunk goes back to this sample boundary
             while k > 0:  # in chunks, so that a stop request is seen within a long sample
                 if self._stop.is_set():
                     return
                 chunk = min(k, STOP_CHECK_STEPS)
                 try:
                     sim.step(chunk)
-                except StateDiverged as e:  # nothing of it kept; held (paused) until ~/reset
+                except StateDiverged as e:  # nothing of the sample kept; held (paused) until ~/reset
                     self.get_logger().error(f"{e}; paused until ~/reset")
                     self._diagnose()
                     return
                 k -= chunk
+            sim.unmark()
             if schedule.is_publish_step(sim.steps):
                 self._publish_sample()
 
@@ -399,14 +402,19 @@ class SimulatorNode(Node):
         if self._member is not None:
             self._physics.wake(self._member)
 
-    def destroy_node(self) -> None:
+    def stop_physics(self) -> None:
+        """Stop simulating; returns once no tick of this node runs (its own physics thread
+        joined), so nothing of it publishes after this. Idempotent."""
         self._stop.set()
         if self._answers is not None:
             self._answers.stop()
         if self._member is not None:
-            self._physics.remove(self._member)
+            self._physics.remove(self._member)  # waits out a tick in flight
         if self._own_physics and self._physics is not None:
             self._physics.stop()
+
+    def destroy_node(self) -> None:
+        self.stop_physics()
         super().destroy_node()
 
 

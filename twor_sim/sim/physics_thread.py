@@ -43,6 +43,7 @@ class _Member:
     waiting: Callable[[], bool]  # a callback is waiting for this member's lock
     next_ns: int | None = 0  # 0: look at once
     woken: bool = True
+    alive: bool = True  # False once removed: never ticked again
 
 
 class PhysicsThread:
@@ -53,6 +54,7 @@ class PhysicsThread:
         self._members_lock = threading.Lock()
         self._event = threading.Event()
         self._stop = threading.Event()
+        self._ticking = threading.Lock()  # held for each tick: remove() waits one out
         self._yield_ns = yield_ns
         self.looks = 0  # passes that ticked at least one member (wake-ups, in real time)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
@@ -67,10 +69,21 @@ class PhysicsThread:
         self._event.set()
         return member
 
-    def remove(self, member) -> None:
+    def remove(self, member, timeout: float = 5.0) -> bool:
+        """Unregister ``member``; from another thread, returns once a tick in flight has
+        ended (it is never ticked again: its owner may then destroy what it publishes on),
+        or after ``timeout`` s (False: a tick still runs). The caller must not hold a lock
+        the tick takes."""
+        member.alive = False
         with self._members_lock:
             self._members = [m for m in self._members if m is not member]
         self._event.set()
+        if threading.current_thread() is self._thread:
+            return True
+        if self._ticking.acquire(timeout=timeout):
+            self._ticking.release()
+            return True
+        return False
 
     def wake(self, member) -> None:
         """Something changed for ``member``: tick it at once."""
@@ -93,6 +106,8 @@ class PhysicsThread:
         return self._thread.is_alive()
 
     def stop(self, timeout: float = 5.0) -> None:
+        """Stop the thread and join it (up to ``timeout`` s: a tick checks for the stop
+        every few thousand steps); idempotent."""
         self._stop.set()
         self._event.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
@@ -109,13 +124,16 @@ class PhysicsThread:
             for m in self._members:
                 if m.woken or (m.next_ns is not None and m.next_ns <= now):
                     m.woken = False
-                    looked = True
-                    try:
-                        m.next_ns = m.tick()
-                    except Exception as e:  # never die silently: the member's owner decides
-                        self.remove(m)
-                        m.fail(e)
-                        continue
+                    with self._ticking:
+                        if not m.alive:  # removed since this round began: never ticked again
+                            continue
+                        looked = True
+                        try:
+                            m.next_ns = m.tick()
+                        except Exception as e:  # never die silently: the member's owner decides
+                            self.remove(m)
+                            m.fail(e)
+                            continue
                     if self._stop.is_set():
                         return
                 if m.next_ns is not None:

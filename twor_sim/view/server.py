@@ -13,6 +13,7 @@ import contextlib
 import io
 import logging
 import socket
+import threading
 
 from ..validation import InvalidValue
 
@@ -70,10 +71,19 @@ def serve(host: str, port: int):
         raise ServeError(f"cannot serve the page on host '{host}', port {port}: {e}") from None
 
 
-def stop(server) -> None:
-    """Stop ``server`` quietly (viser prints "Server stopped")."""
+#: Wall seconds a stop waits for viser's server to stop.
+STOP_TIMEOUT = 2.0
+
+
+def stop(server, timeout: float = STOP_TIMEOUT) -> None:
+    """Stop ``server`` quietly (viser prints "Server stopped"), waiting at most ``timeout``:
+    with a page in the middle of connecting, viser's stop can wait for the websocket
+    handshake (seen under a CPU hog), and a process's stop must stay bounded (viser's
+    threads touch no ROS; the process ends after its nodes)."""
     with contextlib.redirect_stdout(io.StringIO()):
-        server.stop()
+        stopper = threading.Thread(target=server.stop, name="viser_stop", daemon=True)
+        stopper.start()
+        stopper.join(timeout)
 
 
 def page_url(host: str, port: int) -> str:
