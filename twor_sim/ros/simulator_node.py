@@ -23,17 +23,14 @@ import threading
 import time
 import traceback
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from ..model.dynamics import ArmParams
-from ..model.urdf import arm_urdf
 from ..names import SIMULATOR
 from ..sim.health import HealthMonitor, command_status_log, plan_warnings
 from ..sim.joint_commands import efforts_by_name
@@ -41,18 +38,14 @@ from ..sim.physics_thread import PhysicsThread
 from ..sim.sensors import Sensors
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
 from ..sim.time_modes import Halt, Plan
-from ..stamps import ns_to_sec_nanosec, stamp_to_ns
 from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
 from .binding import ConfigurationError, ParameterBinding
 from .diagnostics import diagnostic_array
 from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
+from .sample_output import SampleOutput
 from .simulator_params import SPECS, NodeConfig, build_config
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
-
-#: robot_description as robot_state_publisher offers it: late joiners get the latest.
-DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: Most steps run between checks for a stop request (long samples must not delay shutdown).
 STOP_CHECK_STEPS = 10_000
@@ -90,17 +83,10 @@ class SimulatorNode(Node):
         self._health = HealthMonitor()
 
         qos = qos or DEFAULT_QOS
-        events = NO_PUBLISHER_EVENTS
-        self._js_pub = self.create_publisher(JointState, "joint_states", qos, event_callbacks=events)
-        self._true_pub = self.create_publisher(JointState, "~/true_joint_states", qos,  # with sensor noise
-                                               event_callbacks=events)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos, event_callbacks=events)
-        self._clock_pub = (self.create_publisher(Clock, "/clock", qos, event_callbacks=events)
-                           if cfg.publish_clock else None)
-        self._description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS,
-                                                      event_callbacks=events)
-        self._description: str | None = None
-        self._publish_description(cfg)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos,
+                                               event_callbacks=NO_PUBLISHER_EVENTS)
+        self._out = SampleOutput(self, qos, cfg.joint_names, cfg.publish_clock)
+        self._describe(cfg)
         # Every command input goes on the answer path (same lockstep answer rules for each).
         self._answers = AnswerPath(self, "twor_sim_commands",
                                    on_error=lambda e: self._fail(e, "command thread"))
@@ -110,12 +96,6 @@ class SimulatorNode(Node):
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
         self.create_timer(1.0, self._on_diagnostics_timer)
 
-        # One message of each kind, refilled in place per sample (no allocation per sample).
-        self._msg = JointState(position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
-        self._msg.name = list(cfg.joint_names)
-        self._true_msg: JointState | None = None  # the truth, while the sensors are imperfect
-        self._clock_msg = Clock()
-        self._clock_msg.clock = self._msg.header.stamp = Time()
         self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
         register_stop(self, self.stop_physics)  # the runtime's stop order: before any node is destroyed
@@ -138,8 +118,7 @@ class SimulatorNode(Node):
         """(stamp ns, position, velocity, effort) of the last JointState published: what
         ``joint_states`` carried (differs from :meth:`state` with sensor noise)."""
         with self._lock:
-            m = self._msg
-            return stamp_to_ns(m.header.stamp), tuple(m.position), tuple(m.velocity), tuple(m.effort)
+            return self._out.last()
 
     @property
     def publishes_truth(self) -> bool:
@@ -234,14 +213,9 @@ class SimulatorNode(Node):
             return
         self._take_command(effort)
 
-    def _publish_description(self, cfg: NodeConfig) -> None:
-        """``robot_description``: the URDF of the arm of ``cfg``, published if it changed."""
+    def _describe(self, cfg: NodeConfig) -> None:
         sim = cfg.sim
-        xml = arm_urdf(sim.params, cfg.joint_names, effort_limits=sim.effort_limits,
-                       position_limits=getattr(sim, "position_limits", None))
-        if xml != self._description:
-            self._description = xml
-            self._description_pub.publish(String(data=xml))
+        self._out.describe(sim.params, cfg.joint_names, sim.effort_limits, sim.position_limits)
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock.counted():
@@ -280,11 +254,9 @@ class SimulatorNode(Node):
                 self._schedule = cfg.timing.schedule
                 self._sim.schedule = self._schedule
                 self._mode.retime(cfg.timing)
-            self._msg.name = list(cfg.joint_names)
-            if self._true_msg is not None:
-                self._true_msg.name = list(cfg.joint_names)
+            self._out.rename(cfg.joint_names)
             self._cfg = cfg
-        self._publish_description(cfg)
+        self._describe(cfg)
         self._wake()
 
     def _report_status(self) -> None:
@@ -314,31 +286,11 @@ class SimulatorNode(Node):
     # ------------------------------------------------------------------ physics thread
     def _republish(self) -> None:
         """The last sample again, unchanged (lock held)."""
-        self._js_pub.publish(self._msg)
-        if self._true_msg is not None and self._true_pub.get_subscription_count():  # (no one: no cost)
-            self._true_pub.publish(self._true_msg)
-        if self._clock_pub is not None:
-            self._clock_pub.publish(self._clock_msg)
+        self._out.republish()
 
     def _publish_sample(self) -> None:
         """Publish the state and the torque of the step that led to it (lock held, or before start)."""
-        sim, msg = self._sim, self._msg
-        stamp = msg.header.stamp  # (the same Time object as /clock's)
-        stamp.sec, stamp.nanosec = ns_to_sec_nanosec(self._start_ns + sim.time_ns)
-        position, velocity, effort = msg.position, msg.velocity, msg.effort  # in place: no setters
-        effort[0], effort[1] = sim.last_applied_effort
-        if self._sensors.active:  # a new sample: new noise; ~/true_joint_states beside it
-            measured = self._sensors.measure(sim.positions, sim.velocities)
-            (position[0], position[1]), (velocity[0], velocity[1]) = measured
-            true = self._true_msg = self._true_msg or JointState(name=list(self._cfg.joint_names))
-            true.header.stamp = stamp
-            true.position, true.velocity = list(sim.positions), list(sim.velocities)
-            true.effort = list(effort)
-        else:
-            position[0], position[1] = sim.positions
-            velocity[0], velocity[1] = sim.velocities
-            self._true_msg = None
-        self._republish()
+        self._out.publish(self._sim, self._sensors, self._start_ns + self._sim.time_ns)
         self._mode.published(time.monotonic_ns())
 
     def _advance(self, n: int) -> None:
