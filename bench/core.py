@@ -24,7 +24,7 @@ __all__ = ["ARM", "DT", "bench_step", "bench_batch"]
 
 ARM = ArmParams(1.0, 1.0, 1.0, 1.0)  # the simulator's defaults
 DT = 1e-3  # the simulator's default physics_rate, 1 kHz
-START = (0.3, -0.5, 0.0, 0.0)  # θ1, θ2, θ̇1, θ̇2: the reference case of dynamics.md
+START = (0.3, -0.5, 0.0, 0.0)  # θ1, θ2, θ̇1, θ̇2: the release pose, twor_sim.defaults.RELEASE_POSE
 TORQUE = (0.5, -0.2)  # for the trajectory check: non-zero, so torque signs are checked too
 CHECK_STEPS = 1000  # 1 s of simulated time
 TRAJECTORY_TOLERANCE = 1e-9  # rad, rad/s: "the same arm" (observed ~3e-12 and ~1e-15)

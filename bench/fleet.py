@@ -11,7 +11,7 @@ every node reading config/twor_sim.yaml (as ``ros2 launch ... arms:=N`` and
 ``make run ARGS="--arms N"`` configure them). Each SimulatorNode runs its own physics
 thread (as simulator_node does by default), or with ``--shared-physics`` all share one
 :class:`~twor_sim.sim.physics_thread.PhysicsThread` (``SimulatorNode(physics=...)``): the
-lever the issue names, one thread for all arms instead of one per arm.
+lever that matters, one thread for all arms instead of one per arm.
 
 ``probe`` measures the fleet from outside while perturbing it as little as it can: it
 subscribes (best effort) to every arm's joint_states only long enough to see one message

@@ -1,6 +1,6 @@
 """The 2R arm as the competitors see it: a MuJoCo model and a Pinocchio model, built in code.
 
-Both describe exactly the arm of shared/design/dynamics.md: two hinge joints about +z,
+Both describe exactly the arm of docs/interface.md: two hinge joints about +z,
 massless links of lengths L1, L2, a point mass at the end of each link, gravity along −y.
 
 MuJoCo refuses a moving body with zero rotational inertia, so each point mass gets a

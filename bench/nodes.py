@@ -385,7 +385,7 @@ def bench_memory(logdir: Path, minutes: float) -> dict:
 
 
 def lockstep_available() -> bool:
-    """True once the simulator declares the ``lockstep`` parameter (interface.md "Lockstep")."""
+    """True once the simulator declares the ``lockstep`` parameter (docs/interface.md, "Lockstep")."""
     from twor_sim.ros.simulator_params import SPECS
 
     return any(spec.name == "lockstep" for spec in SPECS)
@@ -438,7 +438,7 @@ def bench_lockstep(logdir: Path, seconds: float) -> dict:
         "params": params,
         "two_processes": {"sim_seconds_per_wall_second": two, "simulator_cpu_percent": cpu,
                           "ratio_vs_floor": two / floor2},
-        # The floor is the two-process ping-pong (the issue's); the one-process ping-pong runs
+        # The floor is the two-process ping-pong (the target's); the one-process ping-pong runs
         # both sides on one executor thread, where the in-process lockstep has two threads
         # (physics and executor), so it is reported beside, not used as a floor.
         "one_process": {"sim_seconds_per_wall_second": one, "process_cpu_percent": cpu_one,

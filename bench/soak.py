@@ -1,5 +1,5 @@
 """Soak (a benchmark, not a test): the closed loop in lockstep, as fast as possible, for a
-long time (issue 11). ``python -m bench.soak --minutes 30``.
+long time. ``python -m bench.soak --minutes 30``.
 
 ``simulator_node`` (lockstep, real_time_factor 0, publish_clock) and
 ``gravity_compensation_node`` (PD to a target that this script switches every 30 s through
@@ -9,7 +9,7 @@ the simulator's /diagnostics (simulated time, lockstep timeouts, level); it coun
 joint_states it receives (best effort, so it never slows the loop) and the non-finite
 numbers in them.
 
-Verdicts (issue 11): RSS and CPU of both processes, first window vs last window (after a
+Verdicts: RSS and CPU of both processes, first window vs last window (after a
 warm-up minute), within 5 %; zero non-finite samples; zero lockstep timeouts. CPU is
 given as a share of a core and, steadier on a shared machine, per simulated second.
 Writes the figures as JSON (``--out``) and prints them.

@@ -11,7 +11,7 @@ once per sample period for the whole fleet.
 Each hosted node is the same node as when run alone, and reads its parameters as it would
 alone: from the process's ``--params-file`` (``/**``, ``/**/simulator``, per-arm sections
 such as ``/arm3/simulator``) and ``-p`` (which reaches every node of the process, as ROS
-does; ``-p simulator:lockstep:=true`` only the simulators). Its name and namespace are
+does; ``-p simulator:x:=...`` matches /simulator only, not /arm0/simulator). Its name and namespace are
 pinned by remapping rules of its own (``__node``, ``__ns``), which win over the process's
 (launch gives the process ``__node:=fleet``). ``/clock`` is remapped to the arm's own
 ``clock``, so with ``publish_clock`` / ``use_sim_time`` each arm keeps its own time.
