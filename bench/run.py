@@ -165,12 +165,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.run", description="twor_sim benchmark suite")
     ap.add_argument("--quick", action="store_true", help="smoke run: every part, very short (seconds)")
     ap.add_argument("--memory-minutes", type=float, default=None,
-                    help="length of the memory soak (default 2, quick 0.05; the issue's figure: 10)")
+                    help="length of the memory soak (default 2, quick 0.05; the full figure: 10)")
     ap.add_argument("--only", default=",".join(SECTIONS),
                     help=f"comma-separated parts to run (default all: {','.join(SECTIONS)})")
     ap.add_argument("--fleet-seconds", type=float, default=None,
                     help="fleet: wall seconds each arm count must keep real time (default 20, quick 2; "
-                         "the issue's figure: 60)")
+                         "the full figure: 60)")
     ap.add_argument("--fleet-arms", default=None,
                     help="fleet: comma-separated arm counts to try "
                          "(default 1,2,4,8,12,16,24,32,48; quick 2)")

@@ -51,7 +51,7 @@ __all__ = ["CRASH_WORDS", "SCENARIOS", "Stop", "StopReport", "cpu_hog", "run_sto
 
 #: What a user reads as a crash, on stdout or stderr.
 CRASH_WORDS = ("Traceback", "Segmentation", "Fatal Python error", "Exception ignored", "core dumped")
-#: Wall seconds from the first signal to the process gone (the issue's limit under a two-core hog).
+#: Wall seconds from the first signal to the process gone (the limit under a two-core hog).
 EXIT_LIMIT = 5.0
 #: Wall seconds a node may take to come up (its first log line) under the hog.
 UP_TIMEOUT = 30.0
@@ -380,7 +380,7 @@ def installed_env(prefix: Path) -> dict:
     return env
 
 
-SECTION = "## Stops under a CPU hog (issue 17), its own run"
+SECTION = "## Stops under a CPU hog, its own run"
 
 
 def results_section(report: StopReport, hog: int, workers: int) -> str:
