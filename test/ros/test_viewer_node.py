@@ -136,6 +136,30 @@ def test_computed_torques_desired_pose_is_taken_and_the_status_is_a_table(ros_co
     assert viewer.status_table.splitlines()[2] == "| state | waiting for joint_states |"
 
 
+STOPS = [-1.0, 1.2, -0.5, 1.5]  # position_limits around POSE (rad)
+
+
+def test_the_simulators_stops_are_read_and_noise_draws_the_truth_beside_the_measurement(ros_context):
+    """The viewer reads the simulator's position_limits (drawn as stops) and, while noise
+    is on, takes ~/true_joint_states: the truth (the simulator's own state) for the arm,
+    joint_states (differing by the noise) for the ghost. Without noise: neither."""
+    a = ViewedArm(ros_context, sim_params={"position_limits": STOPS, "position_noise": [1e-2, 1e-2]})
+    try:
+        wait_until(lambda: a.viewer._page.arm.limits == tuple(STOPS), 30.0, "the stops read")
+        wait_until(lambda: a.viewer.noisy, 30.0, "~/true_joint_states taken")
+        truth, measured = a.viewer._truth[0], a.viewer._pose
+        assert truth != measured and max(abs(x - y) for x, y in zip(truth, measured)) < 0.1
+    finally:
+        a.close()
+    b = ViewedArm(ros_context)
+    try:
+        wait_until(lambda: b.viewer._page.arm.limits is not None and len(b.viewer.history) > 5, 30.0,
+                   "the (infinite) stops read, and samples")
+        assert not b.viewer.noisy and b.viewer._page.arm._stops == []  # ±inf: nothing drawn
+    finally:
+        b.close()
+
+
 def _non_loopback_ipv4() -> str | None:
     """An IPv4 address of one of this machine's own interfaces other than loopback."""
     psutil = pytest.importorskip("psutil")
@@ -251,7 +275,7 @@ class ViewedArm:
     kit's ``Arm``: that one holds simulated time still between runs, and the page's
     controls need a simulator that runs on by itself.)"""
 
-    def __init__(self, ros_context, **viewer_params):
+    def __init__(self, ros_context, sim_params=(), controller="gravity_compensation", **viewer_params):
         from rclpy.node import Node
         from rclpy.parameter import Parameter
         from sensor_msgs.msg import JointState
@@ -269,9 +293,15 @@ class ViewedArm:
             # Lockstep, waiting for ever: the closed loop is the exact sampled-data loop however
             # loaded the machine is (a browser rendering in software shares its two cores).
             self.sim = SimulatorNode(context=ros_context, parameter_overrides=params(
-                initial_positions=list(POSE), lockstep=True, lockstep_timeout=0.0))
+                initial_positions=list(POSE), lockstep=True, lockstep_timeout=0.0, **dict(sim_params)))
             self.spinner.add_node(self.sim)
-            self.controller = GravityCompensationNode(context=ros_context)
+            if controller == "computed_torque":
+                from twor_sim.ros.computed_torque_node import ComputedTorqueNode
+
+                self.controller = ComputedTorqueNode(context=ros_context)
+                viewer_params.setdefault("controller_node_name", "computed_torque")
+            else:
+                self.controller = GravityCompensationNode(context=ros_context)
             self.spinner.add_node(self.controller)
             self.viewer = ViewerNode(context=ros_context, parameter_overrides=params(port=0, **viewer_params))
             self.spinner.add_node(self.viewer)
@@ -483,3 +513,98 @@ def test_process_exits_0_on_sigterm_with_a_page_open(browser, ros_context):
     finally:
         for page in pages:
             page.close()
+
+
+def _magenta(p):
+    return p[0] > 140 and p[1] < 90 and p[2] > 110
+
+
+@pytest.mark.slow
+def test_a_joint_stop_is_drawn_on_its_arc_and_noise_shows_its_legend(browser, ros_context, tmp_path):
+    """Joint 1's stops (lo1, hi1) are marks at their angles about the base, where the
+    closed form puts them (a mark's middle at STOP_RADIUS · reach); with noise on, the
+    page's legend says which arm is the truth."""
+    from PIL import Image
+
+    from twor_sim.view.scene import STOP_RADIUS
+
+    a = ViewedArm(ros_context, sim_params={"position_limits": STOPS, "position_noise": [1e-3, 1e-3]})
+    try:
+        with opened(browser, a, tmp_path) as page:
+            page.get_by_text("sensor noise on").wait_for(timeout=PAGE_TIMEOUT)
+            box = page.locator("canvas").first.bounding_box()
+            rho = STOP_RADIUS * 2.0
+            # a point at radius rho and angle x: the elbow of an arm of the same reach (2 m) with
+            # l1 = rho, at θ1 = x
+            marks = [_expected_pixels(box, (x, 0.0), (rho, 2.0 - rho))[0] for x in STOPS[:2]]
+            nowhere = _expected_pixels(box, (STOPS[0] + math.pi, 0.0), (rho, 2.0 - rho))[0]
+            shot = tmp_path / "stops.png"
+
+            def drawn():
+                page.screenshot(path=str(shot))
+                image = Image.open(shot).convert("RGB")
+                return all(sum(map(_magenta, _patch(image, xy, r=1))) >= 3 for xy in marks)
+            wait_until(drawn, 30.0, "joint 1's stops drawn where the closed form puts them",
+                       poll=lambda: None)
+            assert not any(map(_magenta, _patch(Image.open(shot).convert("RGB"), nowhere, r=1)))
+    finally:
+        a.close()
+
+
+def _faint_red(p):  # the desired arm's m1: red in hue (faint over the page, dark over its link)
+    return p[0] > p[1] + 40 and p[0] > p[2] + 40
+
+
+def _faint_blue(p):  # the desired arm's m2
+    return p[2] > p[0] + 40 and p[2] > p[1] + 30
+
+
+@pytest.mark.slow
+def test_computed_torque_has_its_own_controls_its_move_moves_the_arm_and_its_desired_pose_is_drawn(
+        browser, ros_context, tmp_path):
+    """With computed_torque as the controller the page shows its gains (1/s², 1/s) and a
+    move, not the θ* sliders; the move (a JointTrajectory) brings the arm to the goal
+    (joint_states); a goal past joint 1's stop leaves the arm at the stop while θ_d, drawn
+    as a faint arm, is where forward kinematics puts the goal; θ is plotted with θ_d."""
+    from PIL import Image
+
+    a = ViewedArm(ros_context, sim_params={"position_limits": STOPS}, controller="computed_torque")
+    try:
+        with opened(browser, a, tmp_path) as page:
+            wait_until(lambda: a.viewer.controller_kind == "computed_torque", 30.0, "computed torque found")
+            page.get_by_text("Move to the goal").wait_for(timeout=PAGE_TIMEOUT)
+            assert page.get_by_text("kp (1/s²)").is_visible() and page.get_by_text("kd (1/s)").is_visible()
+            assert not page.get_by_text("θ1* (rad)").is_visible()
+            page.get_by_text("θ and θ_d (rad)").wait_for(timeout=PAGE_TIMEOUT)
+
+            def move(goal):
+                for j, value in enumerate(goal):
+                    _type(page, _row_inputs(page, f"goal θ{j + 1} (rad)").first, str(value))
+                page.get_by_role("button", name="Move to the goal").click()
+            goal = (0.2, 0.4)
+            move(goal)
+
+            def at(q_goal, tol):
+                q, dq = a.latest
+                return max(abs(x - y) for x, y in zip(q, q_goal)) < tol and max(map(abs, dq)) < 1e-2
+            wait_until(lambda: at(goal, 2e-3), 60.0, f"the arm moved to {goal} (joint_states)")
+            beyond = (-1.6, 0.9)  # θ1 past the stop lo1 = -1.0: the arm stays at the stop
+            move(beyond)
+            wait_until(lambda: a.viewer.desired is not None and abs(a.viewer.desired[0] - beyond[0]) < 1e-9,
+                       60.0, "θ_d at the goal")
+            # pressed against the stop (its spring's give: the clamped command over k), far from θ_d
+            wait_until(lambda: abs(a.latest[0][0] - STOPS[0]) < 0.05, 60.0, "the arm at joint 1's stop")
+            box = page.locator("canvas").first.bounding_box()
+            elbow, tip = _expected_pixels(box, beyond, (1.0, 1.0))
+            shot = tmp_path / "desired.png"
+
+            def drawn():
+                page.screenshot(path=str(shot))
+                image = Image.open(shot).convert("RGB")
+                return (sum(map(_faint_red, _patch(image, elbow))) >= 35
+                        and sum(map(_faint_blue, _patch(image, tip))) >= 35)
+            wait_until(drawn, 30.0, "θ_d drawn where forward kinematics puts it", poll=lambda: None)
+            mirror = _expected_pixels(box, (beyond[0] + math.pi, beyond[1]), (1.0, 1.0))[0]
+            assert not any(map(_faint_red, _patch(Image.open(shot).convert("RGB"), mirror)))
+    finally:
+        a.close()

@@ -89,3 +89,55 @@ def test_an_address_of_another_machine_is_refused_naming_host():
     with pytest.raises(InvalidValue) as e:
         serving.check_bindable("192.0.2.1")
     assert e.value.field == "host" and "must be an address of this machine" in e.value.problem
+
+
+def _world(handle_points, frame_wxyz=None):
+    """Segment end points (complex) in the world: ``frame_wxyz`` the rotation about +z of the
+    parent frame at the base (link 1's), None for none."""
+    pts = [complex(p[0], p[1]) for seg in handle_points for p in seg]
+    if frame_wxyz is None:
+        return pts
+    w, _, _, z = (float(v) for v in frame_wxyz)
+    return [p * cmath.exp(2j * math.atan2(z, w)) for p in pts]
+
+
+def test_joint_stops_are_marks_on_each_joints_arc(server):
+    """Each finite stop is a radial tick at its angle: joint 1's about the base at θ = lo1,
+    hi1; joint 2's about the elbow at θ1 + lo2 (θ2 is measured from link 1), so it turns
+    with link 1. An infinite limit draws no tick; none finite, nothing."""
+    from twor_sim.view.scene import STOP_RADIUS
+
+    arm = ArmDrawing(server, P)
+    arm.draw_stops([-1.0, 2.0, -math.inf, 0.5])
+    rho = STOP_RADIUS * (P.l1 + P.l2)
+    ticks = {h.name: h for h in arm._stops if h.name.endswith("ticks")}
+    assert set(ticks) == {"/arm/stops1/ticks", "/arm/link1/stops2/ticks"}
+    got1 = _world(ticks["/arm/stops1/ticks"].points)
+    want1 = [k * rho * cmath.exp(1j * a) for a in (-1.0, 2.0) for k in (0.6, 1.4)]
+    assert max(abs(a - b) for a, b in zip(got1, want1)) < 1e-6
+    for q in ((0.0, 0.0), (0.7, -0.2), (-2.0, 1.0)):
+        arm.draw(q)
+        got2 = _world(ticks["/arm/link1/stops2/ticks"].points, arm.links[0].wxyz)
+        elbow = P.l1 * cmath.exp(1j * q[0])
+        want2 = [elbow + k * rho * cmath.exp(1j * (q[0] + 0.5)) for k in (0.6, 1.4)]
+        assert max(abs(a - b) for a, b in zip(got2, want2)) < 1e-6
+    arm.draw_stops([-math.inf, math.inf] * 2)
+    assert arm._stops == []
+
+
+def test_stops_and_the_measured_ghost_on_the_page(server):
+    """position_limits from the simulator draws the stops (a wrong shape or None: not);
+    with noise the measured pose is a ghost under its legend, hidden again without."""
+    page = Page(server, P, _Controls(), enqueue=lambda action: action())
+    page.show_setting("position_limits", None)
+    page.show_setting("position_limits", [0.0, 1.0])
+    assert page.arm.limits is None
+    page.show_setting("position_limits", [-1.0, 1.0, -2.0, 2.0])
+    assert page.arm.limits == (-1.0, 1.0, -2.0, 2.0)
+    assert not page.noise_legend_shown and page.measured is None
+    page.draw_measured((0.3, 0.4))
+    tip = P.l1 * cmath.exp(0.3j) + P.l2 * cmath.exp(0.7j)
+    assert page.measured.masses[1].position.tolist() == pytest.approx([tip.real, tip.imag, 0.0], abs=1e-12)
+    assert page.noise_legend_shown and page.measured.masses[0].visible
+    page.hide_measured()
+    assert not page.noise_legend_shown and not page.measured.masses[0].visible

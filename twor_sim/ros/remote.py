@@ -1,6 +1,7 @@
 """Driving the simulator and the controller from another node, through their ROS interfaces
 only: their parameters (SetParameters / GetParameters), the simulator's ``~/reset`` and
-``~/set_paused`` services, and feed-forward pushes on ``feedforward_efforts``.
+``~/set_paused`` services, feed-forward pushes on ``feedforward_efforts``, and moves for a
+computed-torque controller on ``joint_trajectory``.
 
 :class:`Remote` is what the viewer's page controls (:class:`twor_sim.view.page.Controls`).
 Nothing here blocks: a request is sent, and :meth:`Remote.tick` (called from the node's
@@ -14,12 +15,14 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from builtin_interfaces.msg import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 __all__ = ["Remote", "ANSWER_TIMEOUT", "PUSH_DURATION_WALL_S"]
 
@@ -33,9 +36,13 @@ class Remote:
     outcome; ``on_reset()`` runs after an accepted reset."""
 
     def __init__(self, node: Node, simulator: str, controller: str, qos: QoSProfile,
-                 say: Callable[[str], None], on_reset: Callable[[], None] = lambda: None) -> None:
+                 say: Callable[[str], None], on_reset: Callable[[], None] = lambda: None,
+                 joint_names=("joint1", "joint2"), topics: str = "") -> None:
         self._say, self._on_reset = say, on_reset
-        self._ff_pub = node.create_publisher(Float64MultiArray, "feedforward_efforts", qos)
+        self._node, self._controller, self._joint_names = node, controller.rstrip("/"), list(joint_names)
+        prefix = f"{topics.rstrip('/')}/" if topics else ""  # the arm's namespace (a fleet's), or the node's
+        self._ff_pub = node.create_publisher(Float64MultiArray, f"{prefix}feedforward_efforts", qos)
+        self._traj_pub = node.create_publisher(JointTrajectory, f"{prefix}joint_trajectory", qos)
         self._reset_client = node.create_client(Trigger, f"{simulator}/reset")
         self._pause_client = node.create_client(SetBool, f"{simulator}/set_paused")
         self._sim_params = AsyncParameterClient(node, simulator)
@@ -76,13 +83,30 @@ class Remote:
         self._push = (time.monotonic() + PUSH_DURATION_WALL_S, tau)
         self._say(f"push: feed-forward {list(tau)} N·m for {PUSH_DURATION_WALL_S:g} s")
 
+    def move(self, positions: list[float], seconds: float) -> None:
+        """A JointTrajectory of one point, at rest at ``positions`` ``seconds`` from the next
+        sample (a computed-torque controller moves there from its desired state)."""
+        ns = round(seconds * 1e9)
+        point = JointTrajectoryPoint(positions=[float(x) for x in positions], velocities=[0.0, 0.0],
+                                     time_from_start=Duration(sec=ns // 1_000_000_000,
+                                                              nanosec=ns % 1_000_000_000))
+        self._traj_pub.publish(JointTrajectory(joint_names=self._joint_names, points=[point]))
+        self._say(f"move: to {[round(x, 3) for x in positions]} rad over {seconds:g} s (joint_trajectory)")
+
+    def controller_kind(self) -> str:
+        """``computed_torque`` when the controller publishes ``~/desired`` (only that one
+        does), else ``gravity_compensation``."""
+        desired = self._node.count_publishers(f"{self._controller}/desired")
+        return "computed_torque" if desired else "gravity_compensation"
+
     def say(self, text: str) -> None:
         self._say(text)
 
     def read_settings(self, show: Callable[[str, object], None]) -> None:
         """Once the controller and the simulator answer: ask for their ``kp``, ``kd``,
-        ``target_positions`` and ``real_time_factor``, each handed to ``show(name, value)``
-        (None where the node has no such parameter) when it comes; sets :attr:`synced`."""
+        ``target_positions``, ``real_time_factor`` and ``position_limits``, each handed to
+        ``show(name, value)`` (None where the node has no such parameter) when it comes; sets
+        :attr:`synced`."""
         if not (self._ctrl_params.services_are_ready() and self._sim_params.services_are_ready()):
             return
         self.synced = True
@@ -90,10 +114,20 @@ class Remote:
         # One request per parameter: a controller without one (computed_torque has no
         # target_positions) answers with no value for the whole request.
         for params, name in ((self._ctrl_params, "kp"), (self._ctrl_params, "kd"),
-                             (self._ctrl_params, "target_positions"), (self._sim_params, "real_time_factor")):
+                             (self._ctrl_params, "target_positions"), (self._sim_params, "real_time_factor"),
+                             (self._sim_params, "position_limits")):
             what = f"{params.remote_node_name}'s {name}"
             self._pending.append((params.get_parameters([name]), deadline, what,
                                   lambda response, name=name: show(name, _value(response.values))))
+
+    def read_simulator(self, name: str, show: Callable[[str, object], None]) -> None:
+        """Ask the simulator for its parameter ``name`` (if it answers; at most one request
+        of it at a time), handed to ``show(name, value)`` when it comes."""
+        what = f"{self._sim_params.remote_node_name}'s {name}"
+        if not self._sim_params.services_are_ready() or any(p[2] == what for p in self._pending):
+            return
+        self._pending.append((self._sim_params.get_parameters([name]), time.monotonic() + ANSWER_TIMEOUT,
+                              what, lambda response: show(name, _value(response.values))))
 
     # -------------------------------------------------------------------- each tick
     def tick(self) -> None:

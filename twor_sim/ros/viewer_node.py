@@ -10,9 +10,15 @@ controls act through the ROS interfaces only
 (:class:`twor_sim.ros.remote.Remote`):
 
 With a ``computed_torque`` controller its ``~/desired`` θ_d is drawn as a faint arm beside θ.
+With the simulator's joint stops finite (``position_limits``), each stop is a mark on its
+joint's arc. With sensor noise on (the simulator publishes ``~/true_joint_states``), the arm
+is drawn at the truth and ``joint_states`` (the measurement) as a faint ghost beside it.
 
 * target θ* sliders and kp / kd fields: the controller's parameters (SetParameters on
-  ``controller_node_name``; a refusal is shown on the page with its reason),
+  ``controller_node_name``; a refusal is shown on the page with its reason); with a
+  ``computed_torque`` controller (found by its ``~/desired`` publisher) its own gains
+  (1/s², 1/s) and a move button (a JointTrajectory on ``joint_trajectory``) instead, and
+  θ plotted with θ_d,
 * push buttons: a feed-forward pulse on ``feedforward_efforts``,
 * reset, pause / resume: the simulator's ``~/reset`` and ``~/set_paused`` services,
 * real-time factor: the simulator's ``real_time_factor`` parameter.
@@ -43,9 +49,11 @@ from ..names import VIEWER
 from ..stamps import stamp_to_sec
 from ..validation import InvalidValue
 from ..view import server as serving
+from ..view.fleet import FleetGrid
 from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line, status_table
 from ..view.page import Page
 from .binding import ConfigurationError, ParameterBinding
+from .fleet_view import FleetPage, FleetWatch
 from .params import ParamSpec
 from .remote import Remote
 from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
@@ -69,6 +77,9 @@ SPECS = ROBOT_SPECS + [
 
 TICK = 0.05  # s (wall) between drawing updates
 PLOT_EVERY = 4  # ticks between plot and status updates
+LIMITS_EVERY = 40  # ticks between readings of the simulator's position_limits
+SCAN_EVERY = 20  # ticks between looks at the ROS graph for arms (a fleet)
+TRUTH_STALE = 1.0  # s (wall): no ~/true_joint_states for this long after joint_states: noise is off
 
 
 def build_config(v: dict) -> ViewerConfig:
@@ -90,7 +101,7 @@ def _startup_error(e: ValueError) -> ConfigurationError:
     return ConfigurationError(e.as_parameter() if isinstance(e, InvalidValue) else str(e))
 
 
-class ViewerNode(Node):
+class ViewerNode(FleetPage, Node):
     """The ``viewer`` node; ``kwargs`` go to :class:`rclpy.node.Node`. Raises
     :class:`ConfigurationError` for invalid parameters (or viser missing), before
     serving anything."""
@@ -114,6 +125,8 @@ class ViewerNode(Node):
         self._pose = None  # θ of the newest sample
         self._desired = None  # θ_d of the newest ~/desired of a computed_torque controller
         self._desired_drawn = True
+        self._truth = None  # (θ, wall time) of the newest ~/true_joint_states (sensor noise on)
+        self._pose_wall = 0.0  # wall time of the newest joint_states
         self._pose_drawn = True  # ... already drawn for the pages open now
         self._had_pages = False
         self._t0: float | None = None
@@ -121,15 +134,26 @@ class ViewerNode(Node):
         self._actions: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._ticks = 0
         self._message = ""
+        self._qos = qos
         self._remote = Remote(self, cfg.simulator_node_name, cfg.controller_node_name, qos,
-                              say=self._say, on_reset=self._history.clear)
+                              say=self._say, on_reset=self._history.clear, joint_names=cfg.joint_names)
+        self._remotes = {None: self._remote}  # by arm namespace (None: the node's own arm)
+        self._sim_name = cfg.simulator_node_name
+        # The fleet: arms found in the graph; with arms in other namespaces than the node's
+        # own, the page shows them all (a grid) and the selected one large.
+        self._fleet = FleetWatch(self, qos, self._on_fleet_sample)
+        self._grid: FleetGrid | None = None
+        self._selected: str | None = None  # the arm drawn large, None: the node's own (no fleet)
+        self._fleet_poses: dict = {}  # newest pose of each arm not yet drawn in the grid
+        self._levels: dict = {}  # /diagnostics level of each arm's simulator
+        self._arm_subs: dict = {}
         try:
             self._server = serving.serve(cfg.host, cfg.port)
         except ValueError as e:  # InvalidValue (host) or ServeError
             super().destroy_node()
             raise _startup_error(e) from None
         try:
-            self._page = Page(self._server, cfg.params, self._remote, self._actions.put)
+            self._page = Page(self._server, cfg.params, _CurrentRemote(self), self._actions.put)
         except BaseException:
             self._stop_server()
             super().destroy_node()
@@ -137,10 +161,13 @@ class ViewerNode(Node):
         self._timer = self.create_timer(TICK, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"the arm in the browser: {self.url}")
         # Subscribed last, once the page exists (a test can wait for this subscription).
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self.create_subscription(JointState, "joint_states", self._own(self._on_joint_state), qos)
+        # The truth beside a noisy joint_states (the simulator publishes it only then).
+        self.create_subscription(JointState, f"{cfg.simulator_node_name.rstrip('/')}/true_joint_states",
+                                 self._own(self._on_true_state), qos)
         # computed_torque's ~/desired (θ_d), drawn beside θ; no other controller publishes it.
         self.create_subscription(JointState, f"{cfg.controller_node_name.rstrip('/')}/desired",
-                                 self._on_desired, qos)
+                                 self._own(self._on_desired), qos)
         diagnostic_array = _diagnostics_type()
         self._diagnostics_note = "" if diagnostic_array else "(no diagnostic_msgs: paused / held not shown)"
         if diagnostic_array is not None:
@@ -192,6 +219,12 @@ class ViewerNode(Node):
         return self._remote.synced
 
     @property
+    def controller_kind(self) -> str:
+        """The controller whose controls the page shows (``gravity_compensation`` or
+        ``computed_torque``: the one that publishes ``~/desired``)."""
+        return self._page.controller
+
+    @property
     def message(self) -> str:
         """The page's last answer line (a service's reply or a refusal's reason)."""
         return self._message
@@ -212,8 +245,22 @@ class ViewerNode(Node):
         t = stamp_to_sec(msg.header.stamp)
         if self._t0 is None or t < self._t0:
             self._t0 = t
-        self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic())
-        self._pose, self._pose_drawn = q, False
+        self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic(), desired=self._desired)
+        self._pose, self._pose_drawn, self._pose_wall = q, False, time.monotonic()
+
+    def _on_true_state(self, msg: JointState) -> None:
+        try:
+            q, _ = match_joints(self._cfg.joint_names, msg.name, msg.position, msg.velocity)
+        except Rejected as e:
+            self.get_logger().warning(f"rejected ~/true_joint_states message: {e}", throttle_duration_sec=1.0)
+            return
+        self._truth, self._pose_drawn = (q, time.monotonic()), False
+
+    @property
+    def noisy(self) -> bool:
+        """The simulator's sensors are noisy: its ``~/true_joint_states`` came with the newest
+        ``joint_states`` (the page draws the truth as the arm, the measurement as a ghost)."""
+        return self._truth is not None and self._pose_wall - self._truth[1] < TRUTH_STALE
 
     def _on_desired(self, msg: JointState) -> None:
         try:
@@ -228,9 +275,18 @@ class ViewerNode(Node):
         """θ_d of the controller's latest ``~/desired`` (computed_torque), None before any."""
         return self._desired
 
+    def _own(self, callback):
+        """``callback`` for the node's own arm's topics, while no fleet arm is selected."""
+        return lambda msg: callback(msg) if self._selected is None else None
+
     def _on_diagnostics(self, msg) -> None:
         statuses = [(s.name, s.message, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
-        found = find_simulator_status(statuses, self._cfg.simulator_node_name)
+        for s in msg.status:
+            self._levels[s.name] = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
+        if self._selected is None:
+            found = find_simulator_status(statuses, self._cfg.simulator_node_name)
+        else:  # a fleet: that arm's simulator exactly (every arm's ends in /simulator)
+            found = next((x for x in statuses if x[0] == self._sim_name), None)
         if found is not None:
             self._diagnostics = found
 
@@ -256,22 +312,40 @@ class ViewerNode(Node):
             except queue.Empty:
                 break
             action()
-        self._remote.tick()
+        for remote in self._remotes.values():  # a push on an arm no longer selected still ends
+            remote.tick()
         self._ticks += 1
+        if self._ticks % SCAN_EVERY == 1:
+            self._scan()
         if self._ticks % PLOT_EVERY == 0 and not self._remote.synced:
             self._remote.read_settings(self._page.show_setting)
+        elif self._ticks % LIMITS_EVERY == 0:  # the stops can change at run time
+            self._remote.read_simulator("position_limits", self._page.show_setting)
+        if self._ticks % PLOT_EVERY == 0:
+            kind = self._remote.controller_kind()
+            if kind != self._page.controller:
+                self._page.show_controller(kind)
+                self._remote.synced = False  # show that controller's gains
         pages = self._page.watched
         first_look, self._had_pages = pages and not self._had_pages, pages
         if not pages:
             return  # nobody is looking: draw nothing (the next tick with a page draws it all)
         if self._pose is not None and (first_look or not self._pose_drawn):
-            self._page.arm.draw(self._pose)
+            if self.noisy:
+                self._page.arm.draw(self._truth[0])
+                self._page.draw_measured(self._pose)
+            else:
+                self._page.arm.draw(self._pose)
+                self._page.hide_measured()
             self._pose_drawn = True
         if self._desired is not None and (first_look or not self._desired_drawn):
             self._page.draw_desired(self._desired)
             self._desired_drawn = True
+        self._truth = None  # (θ, wall time) of the newest ~/true_joint_states (sensor noise on)
+        self._pose_wall = 0.0  # wall time of the newest joint_states
         if first_look or self._ticks % PLOT_EVERY == 0:
             self._page.draw_plots(self._history, self.status_table)
+            self._draw_grid(first_look)
 
     # ------------------------------------------------------------------------ the end
     def _stop_server(self) -> None:
@@ -282,6 +356,16 @@ class ViewerNode(Node):
     def destroy_node(self) -> None:
         self._stop_server()
         super().destroy_node()
+
+
+class _CurrentRemote:
+    """The page's controls: the :class:`Remote` of the arm shown now (a fleet's selected one)."""
+
+    def __init__(self, node: ViewerNode) -> None:
+        self._node = node
+
+    def __getattr__(self, name):
+        return getattr(self._node._remote, name)
 
 
 def main(args=None) -> None:

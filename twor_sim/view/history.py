@@ -115,9 +115,11 @@ class RunHistory:
         for t, row in zip(old.times(), old.values()):
             self._buffer.append(t, row)
 
-    def append(self, t: float, q, dq, tau, wall: float) -> None:
+    def append(self, t: float, q, dq, tau, wall: float, desired=None) -> None:
+        """One sample; ``desired``: the controller's θ_d with it (computed torque), None: none."""
         kinetic, potential = energy(q, dq, self.params)
-        self._buffer.append(t, (*q, *dq, *tau, kinetic + potential, wall))
+        qd = (math.nan, math.nan) if desired is None else desired
+        self._buffer.append(t, (*q, *dq, *tau, kinetic + potential, wall, *qd))
 
     def clear(self) -> None:
         self._buffer.clear()
@@ -137,6 +139,10 @@ class RunHistory:
 
     def efforts(self) -> np.ndarray:
         return self._column(4, 5)
+
+    def desired(self) -> np.ndarray:
+        """θ_d (N, 2) with each sample (NaN where none was known)."""
+        return self._column(8, 9)
 
     def energy(self) -> np.ndarray:
         return self._column(6)[:, 0]

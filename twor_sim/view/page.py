@@ -17,15 +17,26 @@ from typing import Protocol
 import numpy as np
 
 from ..model.dynamics import ArmParams
+from .computed_torque_panel import ComputedTorquePanel
 from .history import RunHistory, decimate
 from .scene import MASS_COLOURS, ArmDrawing, draw_world, place_camera
 
-__all__ = ["Page", "Controls", "PLOT_POINTS", "SETTINGS", "push_torque"]
+__all__ = ["Page", "Controls", "PLOT_POINTS", "SETTINGS", "push_torque", "GRAVITY_COMPENSATION",
+           "COMPUTED_TORQUE"]
+
+GRAVITY_COMPENSATION, COMPUTED_TORQUE = "gravity_compensation", "computed_torque"  # controller kinds
 
 PLOT_POINTS = 400  # samples per plot at most
 DESIRED_OPACITY = 0.3  # the desired pose θ_d: a faint arm behind the measured one
+MEASURED_OPACITY = 0.45  # with sensor noise: what joint_states measured, a ghost beside the truth
 #: The page's fields that show a remote node's parameter of the same name.
 SETTINGS = ("kp", "kd", "target_positions", "real_time_factor")
+#: Remote settings the page draws (not fields): the simulator's joint stops.
+DRAWN_SETTINGS = ("position_limits",)
+#: The legend while sensor noise is on (the simulator publishes ~/true_joint_states).
+NOISE_LEGEND = ("**sensor noise on** — solid arm: the true state (`~/true_joint_states`, what the "
+                "physics does); faint arm: what `joint_states` measured (what the controller sees). "
+                "The plots show the measurement.")
 
 
 class Controls(Protocol):
@@ -43,6 +54,9 @@ class Controls(Protocol):
 
     def push(self, tau: tuple[float, float]) -> None:
         """A feed-forward pulse of ``tau`` (N·m)."""
+
+    def move(self, positions: list[float], seconds: float) -> None:
+        """A computed-torque controller to move to ``positions`` (rad) over ``seconds``."""
 
     def say(self, text: str) -> None:
         """Show ``text`` on the answer line (and log it)."""
@@ -79,6 +93,7 @@ class Page:
         gui.main_panel.dock_right()
         scene.set_up_direction("+y")
         self._reach = params.l1 + params.l2
+        self._view = (0.0, 1.0)  # the camera's centre x and seen reach, in units of the reach
         place_camera(server, self._reach)
         server.on_client_connect(self._on_client)
         self._build_controls()
@@ -86,13 +101,16 @@ class Page:
         draw_world(scene, self._reach)
         self.arm = ArmDrawing(server, params)
         self.desired: ArmDrawing | None = None  # θ_d (computed torque), drawn once it is known
+        self.measured: ArmDrawing | None = None  # joint_states beside the truth, while noise is on
 
     # ------------------------------------------------------------------------ building
     def _build_controls(self) -> None:
         gui, controls = self._server.gui, self._controls
         self._status = gui.add_markdown("waiting for joint_states")
         self._answer = gui.add_markdown(" ")
-        with gui.add_folder("Target and gains"):
+        self._legend = gui.add_markdown(NOISE_LEGEND, visible=False)
+        self._gc_folder = gui.add_folder("Target and gains")
+        with self._gc_folder:
             marks = ((-math.pi, "−π"), (0.0, "0"), (math.pi, "π"))
             self._targets = [gui.add_slider(f"θ{j + 1}* (rad)", -math.pi, math.pi, 0.01, 0.0, marks=marks)
                              for j in (0, 1)]
@@ -106,8 +124,10 @@ class Page:
             reset = gui.add_button("Reset")
             self._paused = gui.add_checkbox("Paused", False)
             self._rtf = gui.add_number("real-time factor (0: as fast as possible)", 1.0, min=0.0, step=0.5)
+        self.computed_torque = ComputedTorquePanel(gui, controls, self._from_page)
         self._fields = {"kp": self._kp, "kd": self._kd, "target_positions": self._targets,
                         "real_time_factor": self._rtf}
+        self.controller = GRAVITY_COMPENSATION
 
         for target in self._targets:
             target.on_update(self._from_page(self._send_target))
@@ -129,6 +149,10 @@ class Page:
         with gui.add_folder("Plots"):
             self._plots = {
                 "q": gui.add_uplot(_empty(3), pair, title="θ (rad)", scales=axes, aspect=2.0),
+                # computed torque: θ beside its θ_d (dashed), in place of the θ plot
+                "q_d": gui.add_uplot(_empty(5), (*pair, *({"label": f"θ_d {j + 1}", "stroke": _rgb(c),
+                                                           "dash": [6, 4]} for j, c in enumerate((j1, j2)))),
+                                     title="θ and θ_d (rad)", scales=axes, aspect=2.0, visible=False),
                 "dq": gui.add_uplot(_empty(3), pair, title="θ̇ (rad/s)", scales=axes, aspect=2.0),
                 "tau": gui.add_uplot(_empty(3), pair, title="applied τ (N·m)", scales=axes, aspect=2.0),
                 "E": gui.add_uplot(_empty(2), ({"label": "t (s)"},
@@ -137,7 +161,17 @@ class Page:
             }
 
     def _on_client(self, client) -> None:  # viser's thread: it only touches this client's camera
-        place_camera(self._server, self._reach, (client,))
+        self._place((client,))
+
+    def _place(self, clients) -> None:
+        centre, seen = self._view
+        place_camera(self._server, seen * self._reach, clients, centre_x=centre * self._reach)
+
+    def set_view(self, centre_x: float, seen_reach: float) -> None:
+        """The camera on (centre_x, 0) seeing a reach of ``seen_reach`` (both in units of
+        the arm's reach; a fleet's grid beside the arm), every open page moved there."""
+        self._view = (centre_x, seen_reach)
+        self._place(self._server.get_clients().values())
 
     def _from_page(self, action: Callable[[], None]):
         """A viser callback that enqueues ``action``, for changes made on the page (not
@@ -163,6 +197,20 @@ class Page:
             return
         self._controls.push(push_torque(label, size))
 
+    def show_controller(self, kind: str) -> None:
+        """The controls (and the θ plot) of the controller in use: :data:`GRAVITY_COMPENSATION`
+        (θ* sliders, kp, kd in N·m/rad, N·m·s/rad) or :data:`COMPUTED_TORQUE` (its gains in
+        1/s², 1/s and a move; θ plotted with θ_d)."""
+        if kind == self.controller:
+            return
+        self.controller = kind
+        ct = kind == COMPUTED_TORQUE
+        self._gc_folder.visible = not ct
+        self.computed_torque.visible = ct
+        self._plots["q"].visible, self._plots["q_d"].visible = not ct, ct
+        gains = self.computed_torque.fields if ct else {"kp": self._kp, "kd": self._kd}
+        self._fields.update(gains)
+
     @property
     def fields(self) -> dict:
         """The page's fields that show a remote setting, by parameter name (:data:`SETTINGS`;
@@ -172,6 +220,11 @@ class Page:
     def show_setting(self, name: str, value) -> None:
         """Show a remote node's parameter ``name`` (one of :data:`SETTINGS`; ``value`` as
         Python, None: not known) in its field, if it fits (sent nowhere)."""
+        if name == "position_limits":
+            if value is not None and not isinstance(value, (str, bool, int, float)) and len(value) == 4 \
+                    and tuple(float(x) for x in value) != self.arm.limits:
+                self.arm.draw_stops(value)
+            return
         field = self._fields[name]
         if isinstance(field, list):  # the θ* sliders
             if value is not None and len(value) == len(field):
@@ -202,6 +255,11 @@ class Page:
         for key, series in (("q", history.positions()), ("dq", history.velocities()),
                             ("tau", history.efforts())):
             self._plots[key].data = (t, series[k, 0], series[k, 1])
+        if self.controller == COMPUTED_TORQUE:
+            q, qd = history.positions()[k], history.desired()[k]
+            known = np.isfinite(qd).all(axis=1)  # θ_d from the controller's first ~/desired on
+            if known.sum() >= 2:
+                self._plots["q_d"].data = (t[known], q[known, 0], q[known, 1], qd[known, 0], qd[known, 1])
         self._plots["E"].data = (t, history.energy()[k])
         params = self.arm.params
         self.arm.draw_trace(history.tip_trace((params.l1, params.l2))[k])
@@ -213,12 +271,37 @@ class Page:
                                       opacity=DESIRED_OPACITY, trace_prefix="/desired_trace")
         self.desired.draw(q)
 
+    def draw_measured(self, q) -> None:
+        """With sensor noise: ``q`` (joint_states, measured) as a faint ghost beside the arm
+        (drawn at the truth), and the legend that says which is which."""
+        if self.measured is None:
+            self.measured = ArmDrawing(self._server, self.arm.params, prefix="/measured",
+                                       opacity=MEASURED_OPACITY, trace_prefix="/measured_trace")
+        self.measured.draw(q)
+        self._show_measured(True)
+
+    def hide_measured(self) -> None:
+        """No sensor noise (joint_states is the truth): no ghost, no legend."""
+        if self.measured is not None:
+            self._show_measured(False)
+
+    def _show_measured(self, shown: bool) -> None:
+        if self._legend.visible != shown:
+            self._legend.visible = shown
+            for handle in (*self.measured.masses, *self.measured.links):
+                handle.visible = shown
+
+    @property
+    def noise_legend_shown(self) -> bool:
+        return bool(self._legend.visible)
+
     def redraw_model(self, params: ArmParams) -> None:
         """Everything that depends on the model drawn again for ``params`` (every open
         page's camera back to the face-on view of the new reach)."""
         self._reach = params.l1 + params.l2
-        place_camera(self._server, self._reach, self._server.get_clients().values())
+        self._place(self._server.get_clients().values())
         draw_world(self._server.scene, self._reach)  # the same names: replaced
         self.arm.rebuild(params)
-        if self.desired is not None:
-            self.desired.rebuild(params)
+        for other in (self.desired, self.measured):
+            if other is not None:
+                other.rebuild(params)

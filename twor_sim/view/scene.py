@@ -17,11 +17,37 @@ from ..model.dynamics import ArmParams
 from ..model.kinematics import forward_kinematics
 from .history import CAMERA_FOV, camera_distance
 
-__all__ = ["ArmDrawing", "draw_world", "place_camera", "about_z", "MASS_COLOURS", "LINK_COLOUR",
-           "TRACE_COLOUR", "BASE_COLOUR"]
+__all__ = ["ArmDrawing", "draw_world", "place_camera", "about_z", "stop_arc", "MASS_COLOURS", "LINK_COLOUR",
+           "TRACE_COLOUR", "BASE_COLOUR", "STOP_COLOUR", "STOP_RADIUS"]
 
 MASS_COLOURS = ((220, 30, 30), (30, 70, 230))  # m1 (elbow) red, m2 (end effector) blue
 LINK_COLOUR, TRACE_COLOUR, BASE_COLOUR = (20, 20, 20), (255, 150, 0), (110, 110, 110)
+STOP_COLOUR = (200, 0, 160)  # joint stops: magenta, unlike the masses, links and trace
+STOP_RADIUS = 0.12  # of the reach: the radius of a joint's arc (about its joint)
+
+
+def stop_arc(lo: float, hi: float, radius: float, points: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    """A joint's arc and its stop marks about the joint, as line segments in its plane.
+
+    The arc (``(n, 2, 3)``) spans the allowed angles [lo, hi] (a full turn from the finite
+    end where the other is infinite, at most one turn); each finite stop is a radial tick
+    (``(m, 2, 3)``) from 0.6 to 1.4 ``radius`` at its angle. Both infinite: nothing (empty).
+
+    >>> arc, ticks = stop_arc(0.0, math.pi / 2, 1.0, points=2)
+    >>> np.round(ticks[:, :, :2], 6).tolist()
+    [[[0.6, 0.0], [1.4, 0.0]], [[0.0, 0.6], [0.0, 1.4]]]
+    """
+    finite = [a for a in (lo, hi) if math.isfinite(a)]
+    if not finite:
+        return np.zeros((0, 2, 3)), np.zeros((0, 2, 3))
+    a = lo if math.isfinite(lo) else hi - 2 * math.pi
+    b = min(hi if math.isfinite(hi) else a + 2 * math.pi, a + 2 * math.pi)
+    angles = np.linspace(a, b, points + 1)
+    xy = radius * np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
+    arc = np.stack([xy[:-1], xy[1:]], axis=1)
+    ticks = np.array([[(0.6 * radius * math.cos(x), 0.6 * radius * math.sin(x), 0.0),
+                       (1.4 * radius * math.cos(x), 1.4 * radius * math.sin(x), 0.0)] for x in finite])
+    return arc, ticks
 
 
 def about_z(angle: float) -> tuple[float, float, float, float]:
@@ -45,12 +71,13 @@ def draw_world(scene, reach: float) -> None:
     scene.add_label("/gravity/g", "g", position=tuple(top + [0.05 * reach, -0.17 * reach, 0.0]))
 
 
-def place_camera(server, reach: float, clients=()) -> None:
+def place_camera(server, reach: float, clients=(), centre_x: float = 0.0) -> None:
     """The fixed face-on camera: on +z looking at the base, y up; it sees the whole
     workspace (:func:`~twor_sim.view.history.camera_distance`). New clients start there
-    (``server.initial_camera``), and Reset View returns there; ``clients`` are moved there now."""
+    (``server.initial_camera``), and Reset View returns there; ``clients`` are moved there now.
+    ``centre_x``: the camera looks at (centre_x, 0) instead of the base (a fleet's page)."""
     d = camera_distance(reach)
-    up, centre, eye = (0.0, 1.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, d)
+    up, centre, eye = (0.0, 1.0, 0.0), (centre_x, 0.0, 0.0), (centre_x, 0.0, d)
     initial = server.initial_camera
     initial.fov, initial.up, initial.look_at, initial.position = CAMERA_FOV, up, centre, eye
     for client in clients:  # in this order: viser keeps the orientation when the position moves
@@ -72,6 +99,8 @@ class ArmDrawing:
         self._prefix, self._trace_prefix, self._opacity = prefix, trace_prefix, opacity
         self._handles: list = []
         self._trace = None
+        self._stops: list = []  # the joint stops' handles
+        self.limits: tuple | None = None  # [lo1, hi1, lo2, hi2] drawn, None: none
         self._build(params)
 
     def _build(self, params: ArmParams) -> None:
@@ -92,11 +121,45 @@ class ArmDrawing:
                                     thickness=5.0, thickness_units="screen")
         self._handles = [*self.masses, *self.links]
         self.draw((0.0, 0.0))
+        if self.limits is not None:
+            self.draw_stops(self.limits)
+
+    def draw_stops(self, limits) -> None:
+        """The joint stops ``limits`` = [lo1, hi1, lo2, hi2] (rad; ±inf: none) as marks on
+        each joint's arc: joint 1's about the base, fixed; joint 2's about the elbow, in
+        link 1's frame (so it turns with link 1: θ2 is measured from link 1)."""
+        for handle in self._stops:
+            handle.remove()
+        self._stops = []
+        self.limits = tuple(float(x) for x in limits)
+        radius = STOP_RADIUS * (self.params.l1 + self.params.l2)
+        scene = self._server.scene
+        for j, (lo, hi) in enumerate((self.limits[0:2], self.limits[2:4])):
+            arc, ticks = stop_arc(lo, hi, radius)
+            if not len(ticks):
+                continue
+            # joint 1: about the base (world); joint 2: about the elbow, in link 1's frame
+            path = f"{self._prefix}/stops1" if j == 0 else f"{self._prefix}/link1/stops2"
+            offset = np.array([0.0, 0.0, 0.0]) if j == 0 else np.array([self.params.l1, 0.0, 0.0])
+            self._stops.append(scene.add_line_segments(f"{path}/arc", arc + offset, STOP_COLOUR,
+                                                       thickness=1.5, thickness_units="screen"))
+            self._stops.append(scene.add_line_segments(f"{path}/ticks", ticks + offset, STOP_COLOUR,
+                                                       thickness=5.0, thickness_units="screen"))
+
+    def remove(self) -> None:
+        """Gone from the scene (links, masses, stops, trace)."""
+        for handle in self._handles + self._stops:
+            handle.remove()
+        self._handles, self._stops = [], []
+        if self._trace is not None:
+            self._trace.remove()
+            self._trace = None
 
     def rebuild(self, params: ArmParams) -> None:
         """Drawn again for a changed model (lengths, masses); the trace starts afresh."""
-        for handle in self._handles:
+        for handle in self._handles + self._stops:
             handle.remove()
+        self._stops = []
         if self._trace is not None:
             self._trace.remove()
             self._trace = None

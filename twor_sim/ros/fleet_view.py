@@ -1,0 +1,149 @@
+"""The viewer's fleet: every arm found in the ROS graph (a ``joint_states`` topic in a
+namespace that also has a ``simulator`` node, below the viewer's namespace; see
+:func:`twor_sim.view.fleet.find_arms`), each arm's latest pose (one ``joint_states``
+subscription per arm) and its /diagnostics level, for the page's grid of small arms.
+
+The viewer re-targets its page (plots, controls: :class:`twor_sim.ros.remote.Remote`) to
+the selected arm; this module only finds and follows the arms.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+
+from ..control.joints import Rejected, match_joints
+from ..names import COMPUTED_TORQUE, GRAVITY_COMPENSATION, SIMULATOR
+from ..view.fleet import FLEET_CENTRE, FLEET_REACH, FleetGrid, find_arms, natural_order
+from .remote import Remote
+
+__all__ = ["FleetWatch", "FleetPage", "controller_of", "NO_STOPS"]
+
+NO_STOPS = [-math.inf, math.inf, -math.inf, math.inf]
+
+
+def controller_of(nodes, ns: str, default: str) -> str:
+    """The controller node's name in namespace ``ns`` (computed_torque, else
+    gravity_compensation, else ``default``), from ``nodes`` (name, namespace)."""
+    here = {name for name, space in nodes if (space.rstrip("/") or "/") == ns}
+    for name in (COMPUTED_TORQUE, GRAVITY_COMPENSATION):
+        if name in here:
+            return name
+    return default
+
+
+class FleetWatch:
+    """The arms below ``node``'s namespace. :meth:`scan` (call it every second or so) adds
+    arms that appeared; ``on_sample(ns, msg)`` gets every arm's joint_states."""
+
+    def __init__(self, node: Node, qos: QoSProfile, on_sample: Callable[[str, JointState], None]) -> None:
+        self._node, self._qos, self._on_sample = node, qos, on_sample
+        self.arms: list[str] = []
+        self.nodes: list = []  # (name, namespace) as of the last scan
+        self._subs: dict = {}
+
+    def scan(self) -> bool:
+        """Look at the graph again; True if the arms changed."""
+        node = self._node
+        topics = [name for name, _ in node.get_topic_names_and_types()]
+        self.nodes = node.get_node_names_and_namespaces()
+        arms = find_arms(topics, self.nodes, SIMULATOR, under=node.get_namespace())
+        new = [ns for ns in arms if ns not in self._subs]  # arms are added, never dropped
+        for ns in new:
+            self._subs[ns] = node.create_subscription(
+                JointState, f"{ns.rstrip('/')}/joint_states", lambda msg, ns=ns: self._on_sample(ns, msg),
+                self._qos)
+        if new:
+            self.arms = sorted(self.arms + new, key=natural_order)
+        return bool(new)
+
+    def controller(self, ns: str, default: str) -> str:
+        return controller_of(self.nodes, ns, default)
+
+
+class FleetPage:
+    """The viewer node's fleet (a mixin of :class:`twor_sim.ros.viewer_node.ViewerNode`, whose
+    state it uses): the grid of arms found by its :class:`FleetWatch`, the selected one drawn
+    large, the page's plots and controls re-targeted to it."""
+
+    @property
+    def arms(self) -> list[str]:
+        """The fleet's arms (namespaces) on the page; [] without a fleet."""
+        return list(self._grid.arms) if self._grid is not None else []
+
+    @property
+    def selected(self) -> str | None:
+        """The fleet's arm drawn large (its plots and controls), None without a fleet."""
+        return self._selected
+
+    def _on_fleet_sample(self, ns: str, msg: JointState) -> None:
+        if self._grid is None:
+            return
+        if ns == self._selected:
+            self._on_joint_state(msg)
+        names = self._cfg.joint_names
+        try:
+            self._fleet_poses[ns] = match_joints(names, msg.name, msg.position, msg.velocity)[0]
+        except Rejected:
+            pass  # said by the selected arm's handler; the grid keeps its last pose
+
+    def _scan(self) -> None:
+        if not self._fleet.scan():
+            return
+        own = self.get_namespace()
+        arms = self._fleet.arms
+        if not any(ns != own for ns in arms):
+            return  # the node's own arm only: today's page
+        if self._grid is None:
+            self._grid = FleetGrid(self._server, self._cfg.params, self.select, self._actions.put)
+            self._page.set_view(FLEET_CENTRE, FLEET_REACH)
+        self._grid.set_arms(arms)
+        if self._selected is None:
+            self.select(arms[0])
+
+    def select(self, ns: str) -> None:
+        """Draw the fleet's arm ``ns`` large, with its plots; the controls act on it (call
+        from the executor's thread)."""
+        if self._grid is None or ns not in self._grid.arms or ns == self._selected:
+            return
+        self._selected = ns
+        prefix = ns.rstrip("/")
+        controller = self._fleet.controller(ns, self._cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1])
+        self._sim_name = f"{prefix}/{SIMULATOR}"
+        if ns not in self._remotes:
+            self._remotes[ns] = Remote(self, self._sim_name, f"{prefix}/{controller}", self._qos,
+                                       say=self._say, on_reset=self._history.clear,
+                                       joint_names=self._cfg.joint_names, topics=prefix or "/")
+
+            def chosen(callback, ns=ns):
+                return lambda msg: callback(msg) if self._selected == ns else None
+            self._arm_subs[ns] = (
+                self.create_subscription(JointState, f"{self._sim_name}/true_joint_states",
+                                         chosen(self._on_true_state), self._qos),
+                self.create_subscription(JointState, f"{prefix}/{controller}/desired",
+                                         chosen(self._on_desired), self._qos))
+        self._remote = self._remotes[ns]
+        self._remote.synced = False  # show this arm's settings
+        self._history.clear()
+        self._t0 = self._pose = self._desired = self._truth = self._diagnostics = None
+        self._page.arm.draw_stops(NO_STOPS)
+        self._page.hide_measured()
+        self._grid.dropdown.value = ns
+        self._say(f"arm {ns}")
+
+    def _draw_grid(self, everything: bool) -> None:
+        grid = self._grid
+        if grid is None:
+            return
+        if everything:
+            self._fleet_poses.update({ns: arm.pose for ns, arm in grid.arms.items() if hasattr(arm, "pose")})
+        poses, self._fleet_poses = self._fleet_poses, {}
+        for ns, q in poses.items():
+            grid.draw(ns, q)
+        for ns in grid.arms:
+            grid.set_status(ns, self._levels.get(f"{ns.rstrip('/')}/{SIMULATOR}"))
+

@@ -1,0 +1,142 @@
+"""The fleet on the viewer's page: which arms there are (from the names in the ROS graph,
+given as plain lists: no ROS here) and a grid of small arms, each with its status colour,
+beside the selected arm drawn large.
+
+Layout (world coordinates, metres, the selected arm's base at the origin and its reach R):
+the grid fills the square x ∈ [1.2 R, 3.2 R], y ∈ [−R, R] with ``ceil(sqrt(n))`` columns of
+square cells; each small arm is the model scaled to 0.4 of a cell's side, its base at its
+cell's centre (:func:`grid_cells`). The camera looks at the middle of the whole
+(:data:`FLEET_CENTRE` · R) from far enough to see [−1.1 R, 3.3 R] across.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from ..model.dynamics import ArmParams
+from .scene import ArmDrawing
+
+__all__ = ["find_arms", "natural_order", "grid_cells", "FleetGrid", "STATUS_COLOURS", "FLEET_CENTRE",
+           "FLEET_REACH", "SMALL_SCALE"]
+
+JOINT_STATES = "joint_states"
+FLEET_CENTRE = 1.1  # · R: x of the point the camera looks at in fleet mode
+FLEET_REACH = 2.2  # · R: the camera sees a workspace of this reach about FLEET_CENTRE
+SMALL_SCALE = 0.4  # a small arm's reach, as a fraction of its cell's side
+#: The status colours by /diagnostics level (0 OK, 1 WARN, 2 ERROR, 3 STALE; None: not heard).
+STATUS_COLOURS = {0: (40, 170, 60), 1: (240, 160, 0), 2: (220, 0, 0), 3: (120, 120, 120),
+                  None: (190, 190, 190)}
+
+
+def find_arms(topics, nodes, simulator: str = "simulator", under: str = "/") -> list[str]:
+    """The namespaces (``/arm0``, …; ``/`` for the root) that hold an arm: a ``joint_states``
+    topic in a namespace that also has a node named ``simulator``, below ``under``; sorted
+    with arm numbers in numeric order. ``topics``: topic names; ``nodes``: (name, namespace).
+
+    >>> find_arms(["/arm10/joint_states", "/arm2/joint_states", "/x/joint_states", "/rosout"],
+    ...           [("simulator", "/arm2"), ("simulator", "/arm10"), ("fleet", "/")])
+    ['/arm2', '/arm10']
+    """
+    with_simulator = {ns.rstrip("/") or "/" for name, ns in nodes if name == simulator}
+    under = under.rstrip("/")
+    found = set()
+    for topic in topics:
+        if topic.rsplit("/", 1)[-1] != JOINT_STATES:
+            continue
+        ns = topic[: -len(JOINT_STATES) - 1] or "/"
+        if ns in with_simulator and (ns == "/" and not under or ns == under or ns.startswith(under + "/")):
+            found.add(ns)
+    return sorted(found, key=natural_order)
+
+
+def natural_order(ns: str):
+    """Sort key: ``/arm2`` before ``/arm10``."""
+    digits = "".join(c for c in ns if c.isdigit())
+    return (ns.rstrip("0123456789"), int(digits) if ns[-1:].isdigit() else -1, ns)
+
+
+def grid_cells(n: int, reach: float) -> tuple[list[tuple[float, float]], float]:
+    """The centres of ``n`` cells and their side, for a selected arm of ``reach`` (module
+    docstring): row by row from the top left.
+
+    >>> grid_cells(4, 1.0)
+    ([(1.7, 0.5), (2.7, 0.5), (1.7, -0.5), (2.7, -0.5)], 1.0)
+    """
+    cols = max(1, math.ceil(math.sqrt(n)))
+    side = 2.0 * reach / cols
+    centres = [(round(1.2 * reach + side * (k % cols + 0.5), 12), round(reach - side * (k // cols + 0.5), 12))
+               for k in range(n)]
+    return centres, side
+
+
+class FleetGrid:
+    """Small arms on ``server``'s scene, one per namespace (:meth:`set_arms`), under
+    ``/fleet``; :meth:`draw` moves one, :meth:`set_status` colours its base. A dropdown
+    "arm" on the page selects the arm drawn large: ``enqueue(lambda: select(ns))``."""
+
+    def __init__(self, server, params: ArmParams, select, enqueue) -> None:
+        self._server, self._params = server, params
+        self._select, self._enqueue = select, enqueue
+        self.dropdown = None
+        self.arms: dict[str, ArmDrawing] = {}
+        self.status: dict = {}  # base markers by namespace
+        self.levels: dict = {}  # the /diagnostics level shown, by namespace
+        self.cells: dict[str, tuple[float, float]] = {}
+        self.scale = 1.0
+        self._frames: list = []
+
+    def set_arms(self, namespaces: list[str]) -> None:
+        """Lay out the grid again for ``namespaces`` (poses and colours kept)."""
+        if list(namespaces) == list(self.arms):
+            return
+        if self.dropdown is None:
+            gui = self._server.gui
+            self.dropdown = gui.add_dropdown("arm", tuple(namespaces), initial_value=namespaces[0],
+                                             order=-1.0)
+            self.dropdown.on_update(self._on_pick)
+        else:
+            self.dropdown.options = tuple(namespaces)
+        poses = {ns: getattr(a, "pose", (0.0, 0.0)) for ns, a in self.arms.items()}
+        levels = dict(self.levels)
+        self.clear()
+        reach = self._params.l1 + self._params.l2
+        centres, side = grid_cells(len(namespaces), reach)
+        self.scale = SMALL_SCALE * side / reach
+        small = replace(self._params, l1=self._params.l1 * self.scale, l2=self._params.l2 * self.scale)
+        scene = self._server.scene
+        for k, (ns, (x, y)) in enumerate(zip(namespaces, centres)):
+            cell = f"/fleet/cell{k}"
+            self._frames.append(scene.add_frame(cell, show_axes=False, position=(x, y, 0.0)))
+            self._frames.append(scene.add_label(f"{cell}/name", ns, position=(-0.45 * side, 0.4 * side, 0.0)))
+            self.cells[ns] = (x, y)
+            self.arms[ns] = ArmDrawing(self._server, small, prefix=f"{cell}/arm",
+                                       trace_prefix=f"{cell}/trace")
+            self.status[ns] = scene.add_icosphere(f"{cell}/status", radius=0.08 * side * SMALL_SCALE * 2,
+                                                  color=STATUS_COLOURS[None], cast_shadow=False)
+            self.draw(ns, poses.get(ns, (0.0, 0.0)))
+            self.set_status(ns, levels.get(ns))
+
+    def _on_pick(self, event) -> None:  # viser's thread
+        if event.client is not None:
+            self._enqueue(lambda ns=self.dropdown.value: self._select(ns))
+
+    def draw(self, ns: str, q) -> None:
+        arm = self.arms.get(ns)
+        if arm is not None:
+            arm.draw(q)
+            arm.pose = tuple(q)
+
+    def set_status(self, ns: str, level) -> None:
+        """Colour ``ns``'s base by its /diagnostics ``level`` (:data:`STATUS_COLOURS`)."""
+        handle = self.status.get(ns)
+        if handle is not None and self.levels.get(ns, "unset") != level:
+            handle.color = STATUS_COLOURS.get(level, STATUS_COLOURS[None])
+            self.levels[ns] = level
+
+    def clear(self) -> None:
+        for arm in self.arms.values():
+            arm.remove()
+        for handle in (*self.status.values(), *self._frames):
+            handle.remove()
+        self.arms, self.status, self.cells, self.levels, self._frames = {}, {}, {}, {}, []
