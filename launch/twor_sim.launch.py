@@ -34,7 +34,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from twor_sim.defaults import VIEWER_PORT
-from twor_sim.names import CONTROLLERS, FLEET, SIMULATOR, VIEWER, arm_namespace, arm_namespaces
+from twor_sim.names import CONTROLLERS, FLEET, SIMULATOR, VIEWER, arm_namespaces
 
 BOOLS = ("true", "false")
 
@@ -177,11 +177,9 @@ def _fleet_actions(base, arms, processes, controller, config, sim_overrides, oth
         actions.append(Node(package="twor_sim", executable=f"{FLEET}_node", name=name, namespace=base,
                             parameters=[*files, fleet], remappings=[], output="screen"))
     if viewer:
-        ns = arm_namespace(0, base)
-        view = {**others, "simulator_node_name": f"/{ns}/{SIMULATOR}",
-                "controller_node_name": f"/{ns}/{controller}"}
-        remap = [("/clock", "clock")] if others else []
-        actions.append(_node(VIEWER, ns, config, view, remap))
+        # One page for the whole fleet: the viewer in the fleet's namespace finds every arm
+        # below it from the ROS graph (it keeps the steady clock: each arm has a clock of its own).
+        actions.append(_node(VIEWER, base, config, {}, []))
     return actions
 
 

@@ -270,7 +270,7 @@ def test_processes_argument_refuses_bad_values(described, value):
 
 def test_fleet_processes_get_the_launch_arguments_in_a_file_of_their_own(described):
     """lockstep / real_time_factor / use_sim_time reach the hosted nodes through a parameter
-    file read after the config, its sections keyed /**/<node name>; a viewer for /arm0."""
+    file read after the config, its sections keyed /**/<node name>; one viewer for the fleet."""
     import yaml
 
     _, nodes = described
@@ -284,10 +284,11 @@ def test_fleet_processes_get_the_launch_arguments_in_a_file_of_their_own(describ
                                                              "publish_clock": True}},
                        "/**/computed_torque": {"ros__parameters": {"use_sim_time": True}}}
     assert all(f["parameters"][-1]["controller"] == "computed_torque" for f in fleets)
+    # one viewer for the whole fleet, in the fleet's namespace: it finds the arms from the graph
     (view,) = [n for n in got if n["executable"] == "viewer_node"]
-    assert view["namespace"] == "arm0" and view["remappings"] == [("/clock", "clock")]
-    assert _overrides(view)["simulator_node_name"] == "/arm0/simulator"
-    assert _overrides(view)["controller_node_name"] == "/arm0/computed_torque"
+    assert view["namespace"] == "" and view["remappings"] == [] and view["parameters"] == [CONFIG]
+    lab = [n for n in nodes(arms="4", processes="2", namespace="lab") if n["executable"] == "viewer_node"]
+    assert [v["namespace"] for v in lab] == ["lab"]
     plain = _fleets(nodes(arms="4", processes="2", viewer="false"))
     assert all(len(f["parameters"]) == 2 for f in plain)  # no arguments given: the config alone
 

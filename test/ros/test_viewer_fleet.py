@@ -136,7 +136,7 @@ def test_every_arm_of_the_fleet_is_drawn_where_forward_kinematics_says(fleet, tm
                 return all(ok)
             wait_until(lambda: drawn("/arm0"), 60.0,
                        "every arm, and /arm0 large, where forward kinematics says", poll=lambda: None)
-            page.get_by_label("arm").click()
+            page.get_by_role("combobox", name="arm", exact=True).click()
             page.get_by_role("option", name="/arm1").click()
             wait_until(lambda: v.selected == "/arm1" and _history_at(v, POSES["/arm1"]), 30.0,
                        "/arm1 selected from the page: its plots")

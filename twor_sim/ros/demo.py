@@ -187,7 +187,8 @@ def main(argv=None) -> int:
         monitor = MonitorNode(args.rate, out, args.push, namespace=spaces[0])
         nodes.append(monitor)
         if args.viewer:
-            viewer = _viewer(args.port, args.controller, spaces[0])
+            # a fleet: one viewer above the arms' namespaces shows them all (one page)
+            viewer = _viewer(args.port, args.controller, "" if args.arms > 1 else spaces[0])
             if viewer is not None:
                 nodes.append(viewer)
         executor = SingleThreadedExecutor()
