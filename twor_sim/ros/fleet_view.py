@@ -38,7 +38,8 @@ def controller_of(nodes, ns: str, default: str) -> str:
 
 class FleetWatch:
     """The arms below ``node``'s namespace. :meth:`scan` (call it every second or so) adds
-    arms that appeared; ``on_sample(ns, msg)`` gets every arm's joint_states."""
+    arms that appeared; after :meth:`follow`, ``on_sample(ns, msg)`` gets every arm's
+    joint_states."""
 
     def __init__(self, node: Node, qos: QoSProfile, on_sample: Callable[[str, JointState], None]) -> None:
         self._node, self._qos, self._on_sample = node, qos, on_sample
@@ -47,19 +48,23 @@ class FleetWatch:
         self._subs: dict = {}
 
     def scan(self) -> bool:
-        """Look at the graph again; True if the arms changed."""
+        """Look at the graph again; True if arms appeared (arms are added, never dropped)."""
         node = self._node
         topics = [name for name, _ in node.get_topic_names_and_types()]
         self.nodes = node.get_node_names_and_namespaces()
         arms = find_arms(topics, self.nodes, SIMULATOR, under=node.get_namespace())
-        new = [ns for ns in arms if ns not in self._subs]  # arms are added, never dropped
-        for ns in new:
-            self._subs[ns] = node.create_subscription(
-                JointState, f"{ns.rstrip('/')}/joint_states", lambda msg, ns=ns: self._on_sample(ns, msg),
-                self._qos)
+        new = [ns for ns in arms if ns not in self.arms]
         if new:
             self.arms = sorted(self.arms + new, key=natural_order)
         return bool(new)
+
+    def follow(self) -> None:
+        """Subscribe to every arm's joint_states (once each): for a fleet's page only."""
+        for ns in self.arms:
+            if ns not in self._subs:
+                self._subs[ns] = self._node.create_subscription(
+                    JointState, f"{ns.rstrip('/')}/joint_states",
+                    lambda msg, ns=ns: self._on_sample(ns, msg), self._qos)
 
     def controller(self, ns: str, default: str) -> str:
         return controller_of(self.nodes, ns, default)
@@ -102,6 +107,7 @@ class FleetPage:
             self._grid = FleetGrid(self._server, self._cfg.params, self.select, self._actions.put)
             self._page.set_view(FLEET_CENTRE, FLEET_REACH)
         self._grid.set_arms(arms)
+        self._fleet.follow()
         if self._selected is None:
             self.select(arms[0])
 

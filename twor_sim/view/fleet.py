@@ -137,6 +137,6 @@ class FleetGrid:
     def clear(self) -> None:
         for arm in self.arms.values():
             arm.remove()
-        for handle in (*self.status.values(), *self._frames):
+        for handle in (*self.status.values(), *reversed(self._frames)):  # children before their cell
             handle.remove()
         self.arms, self.status, self.cells, self.levels, self._frames = {}, {}, {}, {}, []
