@@ -408,7 +408,8 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
     from PIL import Image
 
     with opened(browser, arm, tmp_path) as page:
-        page.get_by_text("t = ").first.wait_for(timeout=PAGE_TIMEOUT)  # the status line: samples arrive
+        # the status table's simulated time: samples arrive
+        page.get_by_role("cell", name=re.compile(r"^\d+\.\d\d s$")).first.wait_for(timeout=PAGE_TIMEOUT)
         box = page.locator("canvas").first.bounding_box()
         elbow, tip = _expected_pixels(box, POSE, (1.0, 1.0))
         mirror_elbow, mirror_tip = _expected_pixels(box, (-POSE[0], -POSE[1]), (1.0, 1.0))

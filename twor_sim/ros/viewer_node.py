@@ -13,6 +13,11 @@ With a ``computed_torque`` controller its ``~/desired`` θ_d is drawn as a faint
 With the simulator's joint stops finite (``position_limits``), each stop is a mark on its
 joint's arc. With sensor noise on (the simulator publishes ``~/true_joint_states``), the arm
 is drawn at the truth and ``joint_states`` (the measurement) as a faint ghost beside it.
+With arms in namespaces below the node's own other than its own (a fleet: ``joint_states``
+beside a ``simulator`` node, found from the ROS graph every second, arms appearing later
+added), the page is the fleet's: a grid of small arms coloured by their simulator's
+/diagnostics level, and the one selected in its "arm" list drawn large, with its plots,
+status and controls (:mod:`twor_sim.ros.fleet_view`).
 
 * target θ* sliders and kp / kd fields: the controller's parameters (SetParameters on
   ``controller_node_name``; a refusal is shown on the page with its reason); with a
