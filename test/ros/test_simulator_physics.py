@@ -119,7 +119,7 @@ def test_changes_wake_the_physics_thread_at_once(ros_context, executor):
     physics.start()
     try:
         h = Harness(ros_context, executor, real_time_factor=0.01, publish_rate=1.0, physics=physics)
-        ticks = physics.looks
+        ticks = physics.tick_times
         t0 = time.monotonic()
         (result,) = h.set_params(Parameter("real_time_factor", value=QUICK))
         assert result.successful, result.reason
@@ -144,11 +144,11 @@ class CountingPhysics(PhysicsThread):
 
     def __init__(self) -> None:
         super().__init__()
-        self.looks: list[float] = []
+        self.tick_times: list[float] = []
 
     def add(self, tick, fail, waiting=lambda: False):
         def counted():
-            self.looks.append(time.monotonic())
+            self.tick_times.append(time.monotonic())
             return tick()
 
         return super().add(counted, fail, waiting)
