@@ -403,6 +403,15 @@ def _bluish(p):
     return p[2] > 120 and p[0] < 90 and p[1] < 130
 
 
+def _red_hue(p):
+    """A pixel of a thin antialiased red line (paler than a mass: a 1-px plot line)."""
+    return p[0] - max(p[1], p[2]) >= 40
+
+
+def _blue_hue(p):
+    return p[2] - max(p[0], p[1]) >= 40
+
+
 @pytest.mark.slow
 def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, arm, tmp_path):
     from PIL import Image
@@ -432,7 +441,7 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
         def lines_drawn():
             plot.screenshot(path=str(tmp_path / "tau_plot.png"))
             pixels = list(Image.open(tmp_path / "tau_plot.png").convert("RGB").getdata())
-            return sum(map(_reddish, pixels)) >= 50 and sum(map(_bluish, pixels)) >= 50
+            return sum(map(_red_hue, pixels)) >= 50 and sum(map(_blue_hue, pixels)) >= 50
         wait_until(lambda: lines_drawn(), 30.0, "the applied-torque plot's two lines", poll=lambda: None)
 
 
