@@ -41,3 +41,10 @@ def test_the_core_imports_no_ros():
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60,
                          check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_test_modules_have_unique_names():
+    """test/ mirrors the package in folders without __init__.py, so pytest imports each test
+    module by its file name: two files of one name in different folders break collection."""
+    names = [f.name for f in (REPO / "test").rglob("*.py")]
+    assert sorted({n for n in names if names.count(n) > 1}) == []
