@@ -35,7 +35,10 @@ __all__ = ["install", "uninstall", "installed", "requested", "on_stop", "request
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-_lock = threading.Lock()
+#: Reentrant: the Python-level handler runs in the main thread between any two bytecodes,
+#: also while the main thread holds this lock (e.g. in :func:`request_stop` for the first of
+#: two signals sent together); a plain Lock deadlocked the process there.
+_lock = threading.RLock()
 _requested = threading.Event()
 _wakers: list[Callable[[], None]] = []
 #: Each signal is counted twice, independently: by the Python-level handler, which the
@@ -47,6 +50,7 @@ _name = "twor_sim"
 _installed = False
 _before: dict = {}  # what install() replaced: the handlers, the wakeup fd
 _exit_at_once = False  # exit_at_once(): during the start-up imports
+_exiting = False  # a third signal is ending the process (the other counter says nothing)
 
 
 def installed() -> bool:
@@ -113,14 +117,17 @@ def _call(wake: Callable[[], None]) -> None:
 
 
 def _count_signal(counter: str, signum: int) -> None:
+    global _exiting
     with _lock:
         _counts[counter] += 1
         count = _counts[counter]
+        last = count >= 3 and not _exiting
+        _exiting = _exiting or last
     if count == 1:
         if _exit_at_once:  # nothing started yet: nothing to clean up
             os._exit(0)
         request_stop()
-    elif count >= 3:
+    elif last:  # (both counters reach 3 for the same signal: one line, once)
         name = signal.Signals(signum).name
         os.write(2, f"[{_name}] {name} again while stopping: exiting now, without cleaning up\n".encode())
         os._exit(128 + signum)
@@ -177,7 +184,7 @@ def install(name: str = "twor_sim") -> bool:
 def uninstall() -> None:
     """Put back what :func:`install` replaced and forget any stop request (for an
     in-process ``main()``, e.g. in a test; the executables keep theirs to the end)."""
-    global _installed
+    global _installed, _exiting
     if not _installed or threading.current_thread() is not threading.main_thread():
         return
     for sig in SIGNALS:
@@ -187,5 +194,6 @@ def uninstall() -> None:
     with _lock:
         _installed = False
         _counts.update(handler=0, watcher=0)
+        _exiting = False
         _requested.clear()
         _wakers.clear()
