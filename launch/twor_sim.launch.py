@@ -34,9 +34,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from twor_sim.defaults import VIEWER_PORT
+from twor_sim.launch_args import BOOLS, as_bool, refuse
 from twor_sim.names import CONTROLLERS, FLEET, SIMULATOR, VIEWER, arm_namespaces
-
-BOOLS = ("true", "false")
 
 
 def _arguments(default_config):
@@ -62,43 +61,33 @@ def _arguments(default_config):
     ]
 
 
-def _refuse(name, value, rule):
-    raise ValueError(f"launch argument '{name}' {rule} (got '{value}')")
-
-
-def _bool(name, value):
-    if value.lower() not in BOOLS:
-        _refuse(name, value, "must be true or false")
-    return value.lower() == "true"
-
-
 def node_actions(values):
     """The Node actions for the launch arguments' ``values`` (a dict of strings); a bad
     value raises ValueError with a sentence naming the argument."""
     config = values["config"]
     if not os.path.isfile(config):
-        _refuse("config", config, "must name an existing parameter file")
-    use_sim_time = _bool("use_sim_time", values["use_sim_time"])
-    viewer = _bool("viewer", values["viewer"])
+        refuse("config", config, "must name an existing parameter file")
+    use_sim_time = as_bool("use_sim_time", values["use_sim_time"])
+    viewer = as_bool("viewer", values["viewer"])
     controller = values["controller"]
     if controller not in CONTROLLERS:
-        _refuse("controller", controller, "must be one of " + ", ".join(CONTROLLERS))
+        refuse("controller", controller, "must be one of " + ", ".join(CONTROLLERS))
     try:
         arms = int(values["arms"])
     except ValueError:
         arms = 0
     if arms < 1:
-        _refuse("arms", values["arms"], "must be a whole number >= 1")
+        refuse("arms", values["arms"], "must be a whole number >= 1")
     sim_overrides = {}
     if values["lockstep"] != "":
-        sim_overrides["lockstep"] = _bool("lockstep", values["lockstep"])
+        sim_overrides["lockstep"] = as_bool("lockstep", values["lockstep"])
     if values["real_time_factor"] != "":
         try:
             rtf = float(values["real_time_factor"])
         except ValueError:
             rtf = math.nan
         if not (math.isfinite(rtf) and rtf >= 0.0):
-            _refuse("real_time_factor", values["real_time_factor"], "must be a number >= 0")
+            refuse("real_time_factor", values["real_time_factor"], "must be a number >= 0")
         sim_overrides["real_time_factor"] = rtf
     if use_sim_time:
         sim_overrides["publish_clock"] = True
@@ -136,7 +125,7 @@ def _processes(value, arms):
         except ValueError:
             wanted = 0
         if wanted < 1:
-            _refuse("processes", value, "must be auto, per_node or a whole number >= 1")
+            refuse("processes", value, "must be auto, per_node or a whole number >= 1")
     if arms == 1 or value == "per_node":
         return None
     if value == "auto":

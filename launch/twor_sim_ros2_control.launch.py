@@ -32,6 +32,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from twor_sim.launch_args import BOOLS, as_bool, refuse
+
 #: The simulator's topics remapped (its name -> the name ros2_control and RViz setups use).
 SIMULATOR_REMAPS = {
     "joint_commands": "/twor_sim/joint_commands",  # = the block's joint_commands_topic
@@ -41,7 +43,6 @@ SIMULATOR_REMAPS = {
 #: controller argument -> the other controller (spawned inactive: both claim the effort interfaces).
 CONTROLLERS = {"joint_trajectory_controller": "effort_controller",
                "effort_controller": "joint_trajectory_controller"}
-BOOLS = ("true", "false")
 CONTROLLER_MANAGER = "/controller_manager"
 
 
@@ -59,16 +60,6 @@ def _arguments(share):
          "(false: only the simulator, remapped, for a ros2_control setup of your own)", list(BOOLS)),
         ("rviz", "false", "start rviz2 (needs an apt install of RViz)", list(BOOLS)),
     ]
-
-
-def _refuse(name, value, rule):
-    raise ValueError(f"launch argument '{name}' {rule} (got '{value}')")
-
-
-def _bool(name, value):
-    if value.lower() not in BOOLS:
-        _refuse(name, value, "must be true or false")
-    return value.lower() == "true"
 
 
 def _simulator_values(config):
@@ -95,7 +86,7 @@ def description(config):
     try:
         cfg = build_config(_simulator_values(config))
     except ValueError as e:
-        _refuse("config", config, f"must configure a valid simulator: {e}")
+        refuse("config", config, f"must configure a valid simulator: {e}")
     sim = cfg.sim
     return arm_urdf(sim.params, cfg.joint_names, effort_limits=sim.effort_limits,
                     position_limits=getattr(sim, "position_limits", None), ros2_control=True,
@@ -107,12 +98,12 @@ def node_actions(values):
     value raises ValueError with a sentence naming the argument."""
     for name in ("config", "controllers"):
         if not os.path.isfile(values[name]):
-            _refuse(name, values[name], "must name an existing parameter file")
+            refuse(name, values[name], "must name an existing parameter file")
     controller = values["controller"]
     if controller not in CONTROLLERS:
-        _refuse("controller", controller, "must be one of " + ", ".join(CONTROLLERS))
-    ros2_control = _bool("ros2_control", values["ros2_control"])
-    rviz = _bool("rviz", values["rviz"])
+        refuse("controller", controller, "must be one of " + ", ".join(CONTROLLERS))
+    ros2_control = as_bool("ros2_control", values["ros2_control"])
+    rviz = as_bool("rviz", values["rviz"])
 
     actions = [Node(package="twor_sim", executable="simulator_node", name="simulator",
                     parameters=[values["config"]], remappings=list(SIMULATOR_REMAPS.items()),

@@ -18,7 +18,7 @@ def test_ruff_finds_nothing():
 # The ROS-free core is a rule about folders: every module below these (and the shared basics
 # at the package's top level) imports without rclpy.
 CORE_FOLDERS = ("model", "sim", "control", "view")
-TOP_LEVEL_CORE = ("validation", "stamps", "defaults", "names", "cli", "urdf")
+TOP_LEVEL_CORE = ("validation", "stamps", "defaults", "names", "cli", "urdf", "launch_args")
 
 
 def core_modules() -> list[str]:
