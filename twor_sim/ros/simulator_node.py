@@ -3,7 +3,8 @@
 A thin shell over :class:`twor_sim.sim.simulation.Simulator` (physics, commands, limits), the
 time modes of :mod:`twor_sim.sim.pacing` (when to step, publish and take commands) and
 :class:`twor_sim.sim.health.HealthMonitor` (what ``/diagnostics`` says, and when); parameters
-in :mod:`twor_sim.ros.simulator_params`. Topics and services: docs/interface.md.
+in :mod:`twor_sim.ros.simulator_params`; what an in-process driver reads, and its run limit, in
+:mod:`twor_sim.ros.simulator_extras`. Topics and services: docs/interface.md.
 
 Threads: physics runs on a :class:`~twor_sim.sim.physics_thread.PhysicsThread` (steady clock):
 at each look (:meth:`SimulatorNode._tick`) the node carries out the time mode's
@@ -30,19 +31,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ..model.dynamics import ArmParams
 from ..names import SIMULATOR
 from ..sim.health import HealthMonitor, command_status_log, plan_warnings
 from ..sim.joint_commands import efforts_by_name
 from ..sim.physics_thread import PhysicsThread
 from ..sim.sensors import Sensors
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
-from ..sim.time_modes import Halt, Plan
+from ..sim.time_modes import Plan
 from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
 from .binding import ConfigurationError, ParameterBinding
 from .diagnostics import diagnostic_array
 from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
 from .sample_output import SampleOutput
+from .simulator_extras import SimulatorExtras
 from .simulator_params import SPECS, NodeConfig, build_config
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
@@ -51,7 +52,7 @@ __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 STOP_CHECK_STEPS = 10_000
 
 
-class SimulatorNode(Node):
+class SimulatorNode(SimulatorExtras, Node):
     """The ``simulator`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic. ``physics``: a
@@ -106,77 +107,6 @@ class SimulatorNode(Node):
         self._answers.start()  # commands are taken from now on, started or not (as on an executor)
         if autostart:
             self.start()
-
-    # ----------------------------------------------------------------- read-only view
-    def state(self) -> tuple[int, tuple[float, float], tuple[float, float], tuple[float, float]]:
-        """(simulated time ns, θ, θ̇, torque of the last step) now, read consistently."""
-        with self._lock:
-            s = self._sim
-            return s.time_ns, s.positions, s.velocities, s.last_applied_effort
-
-    def published_sample(self) -> tuple[int, tuple, tuple, tuple]:
-        """(stamp ns, position, velocity, effort) of the last JointState published: what
-        ``joint_states`` carried (differs from :meth:`state` with sensor noise)."""
-        with self._lock:
-            return self._out.last()
-
-    @property
-    def publishes_truth(self) -> bool:
-        """True while ``~/true_joint_states`` goes out beside every sample (sensor noise or
-        encoder resolution set)."""
-        with self._lock:
-            return self._sensors.active
-
-    @property
-    def arm_params(self) -> ArmParams:
-        """The arm simulated now (``masses``, ``lengths``, ``gravity``)."""
-        return self._cfg.sim.params
-
-    @property
-    def failed(self) -> bool:
-        """True once the physics thread has died of an unexpected error (context shut down)."""
-        return self._failed
-
-    @property
-    def start_time_ns(self) -> int:
-        """Stamp of simulated time 0 (0 with ``publish_clock``, else the start wall time)."""
-        return self._start_ns
-
-    @property
-    def time_ns(self) -> int:
-        """Simulated time now (integer ns since the start)."""
-        with self._lock:
-            return self._sim.time_ns
-
-    @property
-    def lockstep_timeouts(self) -> int:
-        """How often lockstep went on without an answer (lockstep_timeout)."""
-        return self._mode.timeouts
-
-    # --------------------------------------------------------------------- run limit
-    def run_until(self, time_ns: int | None) -> int | None:
-        """Simulate up to simulated time ``time_ns`` (rounded up to a sample boundary) and
-        hold there, as if paused but republishing nothing; None lifts the limit. Returns the
-        simulated time (ns) of the boundary. For in-process drivers (``twor_sim.testing``)."""
-        with self._lock.counted():
-            was_halted = self._halted()
-            if time_ns is None:
-                self._limit_step = None
-            else:
-                step = self._sim.first_step_at(time_ns)
-                self._limit_step = self._schedule.first_publish_step_at_or_after(step)
-            if was_halted and self._halted() is None:
-                self._mode.resume(time.monotonic_ns(), self._sim.steps)
-            limit = None if self._limit_step is None else self._sim.steps_to_ns(self._limit_step)
-        self._wake()
-        return limit
-
-    def _halted(self) -> str | None:
-        if self._paused or self._sim.fault is not None:  # a fault pauses until ~/reset
-            return Halt.PAUSED
-        if self._limit_step is not None and self._sim.steps >= self._limit_step:
-            return Halt.LIMIT
-        return None
 
     # ---------------------------------------------------------------------- callbacks
     def _on_command(self, msg: Float64MultiArray) -> None:

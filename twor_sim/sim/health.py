@@ -34,7 +34,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..stamps import NS_PER_SEC
-from .simulation import CommandStatus, Simulator
+from .command_input import CommandStatus
+from .simulation import Simulator
 
 __all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "FELL_BEHIND_NS", "Counters", "Status", "simulator_status",
            "RateMeter", "HealthMonitor", "command_status_log", "plan_warnings"]

@@ -15,7 +15,7 @@ go the way of an ``effort_commands`` message (the same rule: two finite numbers,
 >>> efforts_by_name(("joint1", "joint2"), ["joint1", "joint2"], [0.1, 0.2], [], [1.0, 1.0])
 Traceback (most recent call last):
 ...
-twor_sim.sim.simulation.CommandRejected: joint command carries positions [0.1, 0.2]: this arm is \
+twor_sim.sim.command_input.CommandRejected: joint command carries positions [0.1, 0.2]: this arm is \
 driven by torque (effort only; position and velocity must be empty)
 
 No ROS import here, by design.
@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..validation import is_sequence, torque_pair
-from .simulation import CommandRejected
+from .command_input import CommandRejected
 
 __all__ = ["efforts_by_name"]
 
@@ -44,7 +44,7 @@ def efforts_by_name(joint_names: Sequence[str], names: Any, positions: Any, velo
     """The torques [τ1, τ2] (N·m) of a JointState command, in ``joint_names`` order.
 
     ``names``, ``positions``, ``velocities``, ``efforts`` are the message's lists. Raises
-    :class:`~twor_sim.sim.simulation.CommandRejected` with the reason, and nothing is taken,
+    :class:`~twor_sim.sim.command_input.CommandRejected` with the reason, and nothing is taken,
     when positions or velocities are given (this arm is driven by torque), when a joint is
     unknown, repeated or missing (naming it), when there is not one effort per name, or when
     a torque is not a finite number.
