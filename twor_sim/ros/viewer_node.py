@@ -39,74 +39,39 @@ Security: the page is served on ``host`` (default 127.0.0.1: this machine only);
 
 from __future__ import annotations
 
-import math
 import queue
-import time
 from collections.abc import Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from sensor_msgs.msg import JointState
 
-from ..control.joints import Rejected, match_joints
 from ..names import VIEWER
-from ..stamps import stamp_to_sec
 from ..validation import InvalidValue
 from ..view import server as serving
 from ..view.fleet import FleetGrid
-from ..view.history import RunHistory, ViewerConfig, find_simulator_status, status_line, status_table
+from ..view.history import RunHistory, ViewerConfig, status_line, status_table
 from ..view.page import Page
 from .binding import ConfigurationError, ParameterBinding
 from .fleet_view import FleetPage, FleetWatch
-from .params import ParamSpec
 from .remote import Remote
-from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
 from .runtime import DEFAULT_QOS, run_node
+from .viewer_inputs import ViewerInputs
+from .viewer_params import SPECS, build_config
 
 __all__ = ["ViewerNode", "main", "SPECS", "build_config"]
-
-#: The node's parameters; the defaults of its own are :class:`ViewerConfig`'s.
-SPECS = ROBOT_SPECS + [
-    ParamSpec.from_field(ViewerConfig, "host", "address the page is served on (127.0.0.1: this machine "
-                         "only; 0.0.0.0: every interface)", read_only=True),
-    ParamSpec.from_field(ViewerConfig, "port", "TCP port of the page (0: any free port; if taken, the "
-                         "next free one)", read_only=True),
-    ParamSpec.from_field(ViewerConfig, "history", "seconds of plots and end-effector trace",
-                         range=(0.1, 3600.0)),
-    ParamSpec.from_field(ViewerConfig, "simulator_node_name", "the simulator the page's reset / pause / "
-                         "real-time-factor controls talk to", read_only=True),
-    ParamSpec.from_field(ViewerConfig, "controller_node_name", "the controller whose target_positions, "
-                         "kp and kd the page sets", read_only=True),
-]
 
 TICK = 0.05  # s (wall) between drawing updates
 PLOT_EVERY = 4  # ticks between plot and status updates
 LIMITS_EVERY = 40  # ticks between readings of the simulator's position_limits
 SCAN_EVERY = 20  # ticks between looks at the ROS graph for arms (a fleet)
-TRUTH_STALE = 1.0  # s (wall): no ~/true_joint_states for this long after joint_states: noise is off
-
-
-def build_config(v: dict) -> ViewerConfig:
-    return ViewerConfig(params=arm_params_from(v), joint_names=joint_names_from(v), host=v["host"],
-                        port=v["port"], history=v["history"], simulator_node_name=v["simulator_node_name"],
-                        controller_node_name=v["controller_node_name"])
-
-
-def _diagnostics_type():
-    """diagnostic_msgs' DiagnosticArray, or None where that package is not installed."""
-    try:
-        from diagnostic_msgs.msg import DiagnosticArray
-    except ImportError:
-        return None
-    return DiagnosticArray
 
 
 def _startup_error(e: ValueError) -> ConfigurationError:
     return ConfigurationError(e.as_parameter() if isinstance(e, InvalidValue) else str(e))
 
 
-class ViewerNode(FleetPage, Node):
+class ViewerNode(ViewerInputs, FleetPage, Node):
     """The ``viewer`` node; ``kwargs`` go to :class:`rclpy.node.Node`. Raises
     :class:`ConfigurationError` for invalid parameters (or viser missing), before
     serving anything."""
@@ -165,18 +130,7 @@ class ViewerNode(FleetPage, Node):
             raise
         self._timer = self.create_timer(TICK, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"the arm in the browser: {self.url}")
-        # Subscribed last, once the page exists (a test can wait for this subscription).
-        self.create_subscription(JointState, "joint_states", self._own(self._on_joint_state), qos)
-        # The truth beside a noisy joint_states (the simulator publishes it only then).
-        self.create_subscription(JointState, f"{cfg.simulator_node_name.rstrip('/')}/true_joint_states",
-                                 self._own(self._on_true_state), qos)
-        # computed_torque's ~/desired (θ_d), drawn beside θ; no other controller publishes it.
-        self.create_subscription(JointState, f"{cfg.controller_node_name.rstrip('/')}/desired",
-                                 self._own(self._on_desired), qos)
-        diagnostic_array = _diagnostics_type()
-        self._diagnostics_note = "" if diagnostic_array else "(no diagnostic_msgs: paused / held not shown)"
-        if diagnostic_array is not None:
-            self.create_subscription(diagnostic_array, "/diagnostics", self._on_diagnostics, 10)
+        self._listen(cfg, qos)  # subscribed last, once the page exists (a test can wait for this)
 
     # ----------------------------------------------------------------- read-only view
     @property
@@ -233,67 +187,6 @@ class ViewerNode(FleetPage, Node):
     def message(self) -> str:
         """The page's last answer line (a service's reply or a refusal's reason)."""
         return self._message
-
-    # ------------------------------------------------------------------ ROS callbacks
-    def _on_joint_state(self, msg: JointState) -> None:
-        names = self._cfg.joint_names
-        try:
-            q, dq = match_joints(names, msg.name, msg.position, msg.velocity)
-        except Rejected as e:
-            self.get_logger().warning(f"rejected joint_states message: {e}", throttle_duration_sec=1.0)
-            return
-        dq = dq or (0.0, 0.0)
-        if len(msg.effort) == len(msg.name):
-            tau = tuple(float(msg.effort[list(msg.name).index(n)]) for n in names)
-        else:
-            tau = (math.nan, math.nan)
-        t = stamp_to_sec(msg.header.stamp)
-        if self._t0 is None or t < self._t0:
-            self._t0 = t
-        self._history.append(t - self._t0, q, dq, tau, wall=time.monotonic(), desired=self._desired)
-        self._pose, self._pose_drawn, self._pose_wall = q, False, time.monotonic()
-
-    def _on_true_state(self, msg: JointState) -> None:
-        try:
-            q, _ = match_joints(self._cfg.joint_names, msg.name, msg.position, msg.velocity)
-        except Rejected as e:
-            self.get_logger().warning(f"rejected ~/true_joint_states message: {e}", throttle_duration_sec=1.0)
-            return
-        self._truth, self._pose_drawn = (q, time.monotonic()), False
-
-    @property
-    def noisy(self) -> bool:
-        """The simulator's sensors are noisy: its ``~/true_joint_states`` came with the newest
-        ``joint_states`` (the page draws the truth as the arm, the measurement as a ghost)."""
-        return self._truth is not None and self._pose_wall - self._truth[1] < TRUTH_STALE
-
-    def _on_desired(self, msg: JointState) -> None:
-        try:
-            q, _ = match_joints(self._cfg.joint_names, msg.name, msg.position, msg.velocity)
-        except Rejected as e:
-            self.get_logger().warning(f"rejected ~/desired message: {e}", throttle_duration_sec=1.0)
-            return
-        self._desired, self._desired_drawn = q, False
-
-    @property
-    def desired(self) -> tuple[float, float] | None:
-        """θ_d of the controller's latest ``~/desired`` (computed_torque), None before any."""
-        return self._desired
-
-    def _own(self, callback):
-        """``callback`` for the node's own arm's topics, while no fleet arm is selected."""
-        return lambda msg: callback(msg) if self._selected is None else None
-
-    def _on_diagnostics(self, msg) -> None:
-        statuses = [(s.name, s.message, [(kv.key, kv.value) for kv in s.values]) for s in msg.status]
-        for s in msg.status:
-            self._levels[s.name] = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
-        if self._selected is None:
-            found = find_simulator_status(statuses, self._cfg.simulator_node_name)
-        else:  # a fleet: that arm's simulator exactly (every arm's ends in /simulator)
-            found = next((x for x in statuses if x[0] == self._sim_name), None)
-        if found is not None:
-            self._diagnostics = found
 
     def _apply(self, cfg: ViewerConfig) -> None:
         old = self._cfg
