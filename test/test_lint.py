@@ -2,6 +2,7 @@
 pyflakes, isort, bugbear, pyupgrade; 110 columns) hold over the whole tree (ruff is pinned
 in requirements-test.txt), and the core imports no ROS."""
 
+import ast
 import subprocess
 import sys
 from pathlib import Path
@@ -19,6 +20,9 @@ def test_ruff_finds_nothing():
 # at the package's top level) imports without rclpy.
 CORE_FOLDERS = ("model", "sim", "control", "view")
 TOP_LEVEL_CORE = ("validation", "stamps", "defaults", "names", "cli", "urdf", "launch_args")
+#: The shared basics: the folders import them, so they import nothing of the folders (data
+#: flows down; ``cli`` and ``urdf`` are entry points over the folders, not basics).
+BASICS = ("validation", "stamps", "defaults", "names", "launch_args")
 
 
 def core_modules() -> list[str]:
@@ -41,6 +45,36 @@ def test_the_core_imports_no_ros():
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60,
                          check=True)
     assert out.stdout.strip() == "[]"
+
+
+def _folder_imported(node, folders) -> str | None:
+    """The package folder an import statement of a top-level module reaches into, or None."""
+    if isinstance(node, ast.ImportFrom) and node.level == 1:  # from .x import y, from . import x
+        names = [node.module.split(".")[0]] if node.module else [a.name for a in node.names]
+    elif isinstance(node, ast.ImportFrom) and node.level == 0:  # from twor_sim.x import y
+        parts = (node.module or "").split(".")
+        names = parts[1:2] if parts[0] == "twor_sim" else []
+    elif isinstance(node, ast.Import):  # import twor_sim.x
+        names = [a.name.split(".")[1] for a in node.names if a.name.startswith("twor_sim.")]
+    else:
+        return None
+    return next((n for n in names if n in folders), None)
+
+
+def test_the_basics_import_nothing_from_the_folders():
+    """The top-level basics sit below every folder: importing one of the folders from them
+    would run up the layers."""
+    pkg = REPO / "twor_sim"
+    folders = {p.name for p in pkg.iterdir() if (p / "__init__.py").exists()}
+    assert folders >= {"model", "sim", "control", "view", "ros", "testing"}
+    upward = []
+    for name in BASICS:
+        path = pkg / f"{name}.py"
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            folder = _folder_imported(node, folders)
+            if folder is not None:
+                upward.append(f"twor_sim/{name}.py:{node.lineno} imports from {folder}/")
+    assert upward == []
 
 
 def test_test_modules_have_unique_names():

@@ -1,9 +1,9 @@
 """Defaults that several entry points share, each written once.
 
-:data:`DEFAULT_ARM` is the arm every node and the URDF describe unless configured (the
-``masses``, ``lengths`` and ``gravity`` parameters), and :data:`DEFAULT_JOINT_NAMES` the names
-of its two joints (``joint_names``): in JointState, in the controllers' configurations and in
-the URDF.
+:data:`DEFAULT_JOINT_NAMES` are the names of the arm's two joints (``joint_names``): in
+JointState, in the controllers' configurations and in the URDF. (The default arm itself,
+``DEFAULT_ARM``, is model data: :mod:`twor_sim.model.arm_params`. This module, like every
+top-level basic, imports nothing from the package's folders.)
 
 :data:`RELEASE_POSE` is the pose the arm is released from by ``make run`` (the
 ``simulator``'s ``initial_positions`` in config/twor_sim.yaml, and :mod:`twor_sim.ros.demo`
@@ -22,12 +22,7 @@ and the launch file (arm K of several: ``VIEWER_PORT + K``) take it from here.
 
 from __future__ import annotations
 
-from .model.dynamics import ArmParams
-
-__all__ = ["RELEASE_POSE", "DEFAULT_ARM", "DEFAULT_JOINT_NAMES", "DEFAULT_EFFORT_LIMITS", "VIEWER_PORT"]
-
-#: The arm unless configured: m1 = m2 = 1 kg, L1 = L2 = 1 m, ArmParams' gravity (9.81 m/s²).
-DEFAULT_ARM: ArmParams = ArmParams(1.0, 1.0, 1.0, 1.0)
+__all__ = ["RELEASE_POSE", "DEFAULT_JOINT_NAMES", "DEFAULT_EFFORT_LIMITS", "VIEWER_PORT"]
 
 #: The joints' names: ``joint_names`` of every node, and the URDF's, unless configured.
 DEFAULT_JOINT_NAMES: tuple[str, str] = ("joint1", "joint2")

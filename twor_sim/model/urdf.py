@@ -47,9 +47,9 @@ import sys
 from collections.abc import Sequence
 from xml.sax.saxutils import escape
 
-from ..defaults import DEFAULT_ARM, DEFAULT_EFFORT_LIMITS, DEFAULT_JOINT_NAMES
+from ..defaults import DEFAULT_EFFORT_LIMITS, DEFAULT_JOINT_NAMES
 from ..validation import InvalidValue, real_pair
-from .dynamics import ArmParams
+from .arm_params import DEFAULT_ARM, ArmParams
 
 __all__ = ["arm_urdf", "main", "HARDWARE_PLUGIN", "JOINT_COMMANDS_TOPIC", "JOINT_STATES_TOPIC",
            "ROS2_CONTROL_NAME", "VELOCITY_LIMIT"]

@@ -7,8 +7,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ..defaults import DEFAULT_ARM, DEFAULT_JOINT_NAMES
-from ..model.dynamics import ArmParams
+from ..defaults import DEFAULT_JOINT_NAMES
+from ..model.arm_params import DEFAULT_ARM, ArmParams
 from ..validation import joint_name_pair, real_number, real_pair
 from .params import ParamSpec
 
@@ -28,8 +28,8 @@ def robot_specs(params: ArmParams, joint_names: Sequence[str]) -> list[ParamSpec
 
 
 #: The robot model: the same parameters, in the same words and with the same defaults
-#: (:data:`~twor_sim.defaults.DEFAULT_ARM`, :data:`~twor_sim.defaults.DEFAULT_JOINT_NAMES`) on every node;
-#: config/twor_sim.yaml sets them once under ``/**``.
+#: (:data:`~twor_sim.model.arm_params.DEFAULT_ARM`, :data:`~twor_sim.defaults.DEFAULT_JOINT_NAMES`)
+#: on every node; config/twor_sim.yaml sets them once under ``/**``.
 ROBOT_SPECS = robot_specs(DEFAULT_ARM, DEFAULT_JOINT_NAMES)
 
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..defaults import DEFAULT_ARM, DEFAULT_EFFORT_LIMITS
-from ..model.dynamics import ArmParams
+from ..defaults import DEFAULT_EFFORT_LIMITS
+from ..model.arm_params import DEFAULT_ARM, ArmParams
 from ..model.integrators import INTEGRATORS
 from ..model.joint_loads import JointLoads
 from ..model.stability import check_conditioning, check_step
