@@ -113,7 +113,7 @@ def test_computed_torque_answers_finite_or_refuses_with_a_reason(q, dq, desired)
     but 1e308 + 1e308 overflows inside cos): finite and clamped, or Rejected."""
     from twor_sim.control.computed_torque import ComputedTorqueConfig, computed_torque
     from twor_sim.control.joints import Rejected
-    from twor_sim.control.trajectory import Desired
+    from twor_sim.control.trajectory_follower import Desired
 
     if not all(math.isfinite(x) for x in (*q, *dq)):
         return  # (refused before: match_joints)

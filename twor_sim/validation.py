@@ -28,6 +28,8 @@ import numbers
 from collections.abc import Callable, Collection
 from typing import Any
 
+from .stamps import NS_PER_SEC
+
 __all__ = [
     "InvalidValue",
     "parameter_message",
@@ -40,6 +42,7 @@ __all__ = [
     "joint_name_pair",
     "shown_number",
     "shown_pair",
+    "shown_seconds",
 ]
 
 Pair = tuple[float, float]
@@ -61,6 +64,16 @@ def shown_pair(a: float, b: float) -> str:
     '[1, 0.25]'
     """
     return f"[{shown_number(a)}, {shown_number(b)}]"
+
+
+def shown_seconds(ns: int) -> str:
+    """A time of integer nanoseconds in a refusal sentence: seconds, as :func:`shown_number`
+    shows them.
+
+    >>> shown_seconds(1_500_000_000)
+    '1.5 s'
+    """
+    return f"{shown_number(ns / NS_PER_SEC)} s"
 
 
 def parameter_message(name: str, problem: str) -> str:

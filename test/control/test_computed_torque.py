@@ -18,7 +18,8 @@ from twor_sim.control.computed_torque import (
     computed_torque,
 )
 from twor_sim.control.joints import Rejected
-from twor_sim.control.trajectory import Desired, InvalidTrajectory, Trajectory
+from twor_sim.control.trajectory import InvalidTrajectory, Trajectory
+from twor_sim.control.trajectory_follower import Desired
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.validation import InvalidValue
 

@@ -1,5 +1,5 @@
-"""twor_sim.control.trajectory (no ROS): validation, joint matching by name, and the desired state
-against closed-form polynomials.
+"""twor_sim.control.trajectory and trajectory_follower (no ROS): validation, joint matching by name,
+and the desired state against closed-form polynomials.
 
 The oracle for each segment is the polynomial of the lowest degree that meets the boundary
 conditions the two points give (positions; + velocities: cubic; + accelerations:
@@ -14,14 +14,8 @@ import numpy as np
 import pytest
 
 from oracles import boundary_polynomial
-from twor_sim.control.trajectory import (
-    Desired,
-    InvalidTrajectory,
-    Trajectory,
-    TrajectoryFollower,
-    Waypoint,
-    interpolate,
-)
+from twor_sim.control.trajectory import InvalidTrajectory, Trajectory, Waypoint
+from twor_sim.control.trajectory_follower import Desired, TrajectoryFollower, interpolate
 
 NAMES = ("joint1", "joint2")
 S = 1_000_000_000  # ns per s

@@ -24,7 +24,8 @@ from ..defaults import DEFAULT_EFFORT_LIMITS, DEFAULT_JOINT_NAMES
 from ..model.dynamics import ArmParams, make_manipulator
 from ..validation import InvalidValue, joint_name_pair, real_pair
 from .joints import Rejected
-from .trajectory import Desired, Trajectory, TrajectoryFollower
+from .trajectory import Trajectory
+from .trajectory_follower import Desired, TrajectoryFollower
 
 __all__ = ["ComputedTorqueConfig", "ComputedTorque", "computed_torque", "ErrorIntegral",
            "ComputedTorqueController"]
