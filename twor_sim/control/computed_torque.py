@@ -8,7 +8,7 @@ whole model:
 clamped to ±effort_limits (:func:`computed_torque`, configured by
 :class:`ComputedTorqueConfig`, where its defaults are written); :class:`ComputedTorqueController`
 adds what it remembers between samples: the trajectory being followed
-(:mod:`twor_sim.control.trajectory`) and the integral of the error (:class:`ErrorIntegral`).
+(:mod:`twor_sim.control.trajectory_follower`) and the integral of the error (:class:`ErrorIntegral`).
 Input that cannot be used raises :class:`~twor_sim.control.joints.Rejected` with the reason.
 The node (:mod:`twor_sim.ros.computed_torque_node`) is a thin shell over this.
 """

@@ -16,14 +16,11 @@ default: 10 s of wall time, :data:`~twor_sim.testing.parameters.LOCKSTEP_TIMEOUT
 without an answer, instead of hanging (the simulator itself goes on without the controller
 then; the test has failed).
 
-The helper node records every sample the simulator publishes (a reliable subscription
-deep enough never to drop one; the simulator publishes with the same depth), the copies
-lockstep republishes while waiting for a first answer counted once
-(:class:`~twor_sim.testing.recording.Recorder`). Everything runs in one
-``SingleThreadedExecutor`` spun by a background thread
-(:class:`~twor_sim.testing.spinner.Spinner`; the simulator steps physics in its own thread,
-as always); an exception raised in a callback stops it and is raised again by the arm's
-next call.
+The helper node (:class:`~twor_sim.testing.helper.HelperNode`) records every sample the
+simulator publishes. Everything runs in one ``SingleThreadedExecutor`` spun by a background
+thread (:class:`~twor_sim.testing.spinner.Spinner`; the simulator steps physics in its own
+thread, as always); an exception raised in a callback stops it and is raised again by the
+arm's next call.
 """
 
 from __future__ import annotations
@@ -35,23 +32,17 @@ from collections.abc import Callable
 import numpy as np
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ..ros.runtime import DEFAULT_QOS
 from ..ros.simulator_node import SimulatorNode
 from .domain import DomainClaim, claim_domain_id, isolated_context
+from .helper import RECORD_QOS, HelperNode
 from .parameters import check_simulator_names, ros_parameter, simulator_overrides
 from .recording import Recorder, Recording, Trajectory
 from .spinner import Spinner
 
 __all__ = ["Arm", "Recording", "Trajectory", "NoAnswer"]
 
-#: The simulator's topics, and the recorder's subscription: reliable and deep enough never
-#: to drop a sample, also as fast as possible (the simulator stops at each run's limit).
-RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 #: Wall seconds to wait for the ROS graph to connect, or a service to answer.
 CONNECT_TIMEOUT = 30.0
 SERVICE_TIMEOUT = 10.0
@@ -64,20 +55,6 @@ FREE_RUN_SLACK = 30.0
 
 class NoAnswer(RuntimeError):
     """``run()`` in lockstep: the controller did not answer a sample within ``lockstep_timeout``."""
-
-
-class _Helper(Node):
-    """``arm.node``: records the samples, counts the answers (lockstep), calls the
-    simulator's services. The user may add publishers and subscriptions."""
-
-    def __init__(self, recorder: Recorder, context, lockstep: bool, truth_topic: str) -> None:
-        super().__init__("twor_sim_test", context=context, enable_rosout=False)
-        self.samples = self.create_subscription(JointState, "joint_states", recorder.on_sample, RECORD_QOS)
-        self.truth = self.create_subscription(JointState, truth_topic, recorder.on_truth, RECORD_QOS)
-        if lockstep:
-            self.create_subscription(Float64MultiArray, "effort_commands", recorder.on_command, DEFAULT_QOS)
-        self.reset_client = self.create_client(Trigger, "/simulator/reset")
-        self.pause_client = self.create_client(SetBool, "/simulator/set_paused")
 
 
 class Arm:
@@ -101,7 +78,7 @@ class Arm:
         self._context = None
         self._spinner: Spinner | None = None
         self._sim: SimulatorNode | None = None
-        self._helper: _Helper | None = None
+        self._helper: HelperNode | None = None
         self._nodes: list[Node] = []  # the user's
 
     # ------------------------------------------------------------------ life cycle
@@ -125,7 +102,7 @@ class Arm:
         _, true_q, true_dq, _ = self._sim.state()
         self._recorder = Recorder(self._cond, (stamp, *q, *dq, *tau), (*true_q, *true_dq))
         truth = self._sim.get_fully_qualified_name().rstrip("/") + "/true_joint_states"
-        self._helper = _Helper(self._recorder, self._context, self._lockstep, truth)
+        self._helper = HelperNode(self._recorder, self._context, self._lockstep, truth)
         self._spinner.add_node(self._helper)
         self._spinner.start()
         h = self._helper

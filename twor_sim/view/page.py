@@ -1,7 +1,8 @@
 """The viewer's web page on a viser server: the arm (:mod:`twor_sim.view.scene`), live plots
-of θ, θ̇, the applied τ and the total energy, a status table, an answer line and the
-controls. Drawing only, no ROS: what the controls ask for goes to a :class:`Controls`
-object (in the node, :class:`twor_sim.ros.remote.Remote`), through ``enqueue``.
+of θ, θ̇, the applied τ and the total energy (:mod:`twor_sim.view.live_plots`), a status
+table, an answer line and the controls. Drawing only, no ROS: what the controls ask for goes
+to a :class:`Controls` object (in the node, :class:`twor_sim.ros.remote.Remote`), through
+``enqueue``.
 
 Threads: viser calls the page's callbacks from its own threads; they only hand an action
 to ``enqueue`` (the node's queue, drained in its executor's thread). Every other method is
@@ -14,19 +15,17 @@ import math
 from collections.abc import Callable
 from typing import Protocol
 
-import numpy as np
-
 from ..model.dynamics import ArmParams
 from .computed_torque_panel import ComputedTorquePanel
 from .history import RunHistory, decimate
-from .scene import MASS_COLOURS, ArmDrawing, draw_world, place_camera
+from .live_plots import PLOT_POINTS, LivePlots
+from .scene import ArmDrawing, draw_world, place_camera
 
 __all__ = ["Page", "Controls", "PLOT_POINTS", "SETTINGS", "push_torque", "GRAVITY_COMPENSATION",
            "COMPUTED_TORQUE"]
 
 GRAVITY_COMPENSATION, COMPUTED_TORQUE = "gravity_compensation", "computed_torque"  # controller kinds
 
-PLOT_POINTS = 400  # samples per plot at most
 DESIRED_OPACITY = 0.3  # the desired pose θ_d: a faint arm behind the measured one
 MEASURED_OPACITY = 0.45  # with sensor noise: what joint_states measured, a ghost beside the truth
 #: The page's fields that show a remote node's parameter of the same name.
@@ -72,16 +71,6 @@ def push_torque(label: str, size: float) -> tuple[float, float]:
     return (sign * size, 0.0) if label.startswith("τ1") else (0.0, sign * size)
 
 
-def _rgb(c) -> str:
-    return f"rgb({c[0]}, {c[1]}, {c[2]})"
-
-
-def _empty(n: int):
-    """Placeholder data for a plot of n - 1 series before the first samples: two points
-    (uPlot mounted with no data at all never shows the x axis or lines afterwards)."""
-    return (np.array([0.0, 1.0]), *(np.zeros(2) for _ in range(n - 1)))
-
-
 class Page:
     """The page on ``server`` for an arm of model ``params``: built at once, drawn on request."""
 
@@ -97,7 +86,7 @@ class Page:
         place_camera(server, self._reach)
         server.on_client_connect(self._on_client)
         self._build_controls()
-        self._build_plots()
+        self.plots = LivePlots(gui)
         draw_world(scene, self._reach)
         self.arm = ArmDrawing(server, params)
         self.desired: ArmDrawing | None = None  # θ_d (computed torque), drawn once it is known
@@ -139,26 +128,6 @@ class Page:
         self._paused.on_update(self._from_page(lambda: controls.set_paused(self._paused.value)))
         self._rtf.on_update(self._from_page(
             lambda: controls.set_simulator("real_time_factor", float(self._rtf.value))))
-
-    def _build_plots(self) -> None:
-        gui = self._server.gui
-        axes = {"x": {"time": False}}
-        j1, j2 = MASS_COLOURS
-        pair = ({"label": "t (s)"}, {"label": "joint 1", "stroke": _rgb(j1)},
-                {"label": "joint 2", "stroke": _rgb(j2)})
-        with gui.add_folder("Plots"):
-            self._plots = {
-                "q": gui.add_uplot(_empty(3), pair, title="θ (rad)", scales=axes, aspect=2.0),
-                # computed torque: θ beside its θ_d (dashed), in place of the θ plot
-                "q_d": gui.add_uplot(_empty(5), (*pair, *({"label": f"θ_d {j + 1}", "stroke": _rgb(c),
-                                                           "dash": [6, 4]} for j, c in enumerate((j1, j2)))),
-                                     title="θ and θ_d (rad)", scales=axes, aspect=2.0, visible=False),
-                "dq": gui.add_uplot(_empty(3), pair, title="θ̇ (rad/s)", scales=axes, aspect=2.0),
-                "tau": gui.add_uplot(_empty(3), pair, title="applied τ (N·m)", scales=axes, aspect=2.0),
-                "E": gui.add_uplot(_empty(2), ({"label": "t (s)"},
-                                               {"label": "E", "stroke": "rgb(0, 140, 60)"}),
-                                   title="total energy E = T + V (J)", scales=axes, aspect=2.0),
-            }
 
     def _on_client(self, client) -> None:  # viser's thread: it only touches this client's camera
         self._place((client,))
@@ -207,7 +176,7 @@ class Page:
         ct = kind == COMPUTED_TORQUE
         self._gc_folder.visible = not ct
         self.computed_torque.visible = ct
-        self._plots["q"].visible, self._plots["q_d"].visible = not ct, ct
+        self.plots.show_desired(ct)
         gains = self.computed_torque.fields if ct else {"kp": self._kp, "kd": self._kd}
         self._fields.update(gains)
 
@@ -251,16 +220,7 @@ class Page:
         if n < 2:
             return
         k = decimate(n, PLOT_POINTS)
-        t = history.times()[k]
-        for key, series in (("q", history.positions()), ("dq", history.velocities()),
-                            ("tau", history.efforts())):
-            self._plots[key].data = (t, series[k, 0], series[k, 1])
-        if self.controller == COMPUTED_TORQUE:
-            q, qd = history.positions()[k], history.desired()[k]
-            known = np.isfinite(qd).all(axis=1)  # θ_d from the controller's first ~/desired on
-            if known.sum() >= 2:
-                self._plots["q_d"].data = (t[known], q[known, 0], q[known, 1], qd[known, 0], qd[known, 1])
-        self._plots["E"].data = (t, history.energy()[k])
+        self.plots.draw(history, k, desired=self.controller == COMPUTED_TORQUE)
         params = self.arm.params
         self.arm.draw_trace(history.tip_trace((params.l1, params.l2))[k])
 

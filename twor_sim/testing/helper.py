@@ -1,0 +1,39 @@
+"""``arm.node``, the helper node of a simulated arm (:mod:`twor_sim.testing.arm`): it records
+every sample the simulator publishes (a reliable subscription deep enough never to drop one,
+:data:`RECORD_QOS`; the simulator publishes with the same depth) and its truth beside a noisy
+measurement, the copies lockstep republishes while waiting for a first answer counted once
+(:class:`~twor_sim.testing.recording.Recorder`); in lockstep it counts the controller's
+answers; it calls the simulator's ``~/reset`` and ``~/set_paused``. The user may add
+publishers and subscriptions.
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from ..ros.runtime import DEFAULT_QOS
+from .recording import Recorder
+
+__all__ = ["HelperNode", "RECORD_QOS"]
+
+#: The simulator's topics, and the recorder's subscription: reliable and deep enough never
+#: to drop a sample, also as fast as possible (the simulator stops at each run's limit).
+RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class HelperNode(Node):
+    """``arm.node``: records the samples, counts the answers (lockstep), calls the
+    simulator's services. The user may add publishers and subscriptions."""
+
+    def __init__(self, recorder: Recorder, context, lockstep: bool, truth_topic: str) -> None:
+        super().__init__("twor_sim_test", context=context, enable_rosout=False)
+        self.samples = self.create_subscription(JointState, "joint_states", recorder.on_sample, RECORD_QOS)
+        self.truth = self.create_subscription(JointState, truth_topic, recorder.on_truth, RECORD_QOS)
+        if lockstep:
+            self.create_subscription(Float64MultiArray, "effort_commands", recorder.on_command, DEFAULT_QOS)
+        self.reset_client = self.create_client(Trigger, "/simulator/reset")
+        self.pause_client = self.create_client(SetBool, "/simulator/set_paused")
