@@ -162,3 +162,24 @@ def stop_cleanly(proc, sig=None, timeout: float = 20.0, name: str = "process") -
     assert proc.returncode == 0, f"{name} exited {proc.returncode} on {sig.name}:\n{err[-2000:]}"
     assert "Traceback" not in err and "Traceback" not in out, f"{name}:\n{err[-2000:]}"
     return out, err
+
+
+def refusal(proc, node: str, timeout: float = 60.0) -> str:
+    """Wait for ``proc`` (a ``subprocess.Popen`` with text pipes: an executable given invalid
+    parameters) to exit, and assert that it refused to start as every node does: exit status
+    2, no traceback, and on stderr the one line ``[<node>] invalid configuration: <reason>``.
+    Returns the reason."""
+    import subprocess
+
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        pytest.fail(f"{node} given invalid parameters did not exit within {timeout} s:\n{err[-2000:]}")
+    assert proc.returncode == 2, err
+    assert "Traceback" not in err and "Traceback" not in out, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    prefix = f"[{node}] invalid configuration: "
+    assert len(lines) == 1 and lines[0].startswith(prefix), err
+    return lines[0][len(prefix):]

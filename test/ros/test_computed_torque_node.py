@@ -293,15 +293,7 @@ def test_demo_with_computed_torque_follows_the_built_in_trajectory():
     ("kp:=[1.0]", "parameter 'kp' must have exactly 2 values (got 1: [1.0])"),
     ("effort_limits:=[0.0, 1.0]", "parameter 'effort_limits' must be > 0 (got [0.0, 1.0])"),
 ])
-def test_installed_executable_exits_2_with_a_reason_on_bad_parameters(colcon_install, arg, reason):
-    import subprocess
+def test_installed_executable_exits_2_with_a_reason_on_bad_parameters(start_installed, arg, reason):
+    from conftest import refusal
 
-    from conftest import installed_env
-
-    exe = colcon_install / "lib/twor_sim/computed_torque_node"
-    proc = subprocess.run([str(exe), "--ros-args", "-p", arg], env=installed_env(colcon_install),
-                          capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert lines == [f"[computed_torque] invalid configuration: {reason}"]
+    assert refusal(start_installed("computed_torque_node", arg), "computed_torque") == reason

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from conftest import REPO, installed_env, spin_until, stop_cleanly
+from conftest import REPO, refusal, spin_until, stop_cleanly
 from oracles import expected_effort
 from recorders import Commands
 from twor_sim.model.dynamics import ArmParams
@@ -297,14 +297,8 @@ def test_empty_target_from_yaml_and_command_line(args):
     ("kp:=[]", "parameter 'kp' must have exactly 2 values (got 0: [])"),
     ("gravity:=abc", "parameter 'gravity' must be a double (got the string 'abc')"),
 ])
-def test_installed_executable_exits_2_with_a_reason_on_bad_parameters(colcon_install, arg, reason):
-    exe = colcon_install / "lib/twor_sim/gravity_compensation_node"
-    proc = subprocess.run([str(exe), "--ros-args", "-p", arg], env=installed_env(colcon_install),
-                          capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert lines == [f"[gravity_compensation] invalid configuration: {reason}"]
+def test_installed_executable_exits_2_with_a_reason_on_bad_parameters(start_installed, arg, reason):
+    assert refusal(start_installed("gravity_compensation_node", arg), "gravity_compensation") == reason
 
 
 @pytest.mark.slow

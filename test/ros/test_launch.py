@@ -1,10 +1,10 @@
 """launch/twor_sim.launch.py: its arguments and what each does to the nodes it starts.
 
 ROS ``launch`` / ``launch_ros`` are not on PyPI, so the file is loaded with stand-ins for
-them that record what it builds (the argument declarations, the OpaqueFunction, each
-Node's keyword arguments), and the OpaqueFunction is run on a context holding the
-arguments' values, as ``ros2 launch`` does after applying the declared defaults. Where
-the real packages are installed (a ROS install), the file is also loaded with them.
+them that record what it builds (test/ros/launch_stand_ins.py), and the OpaqueFunction is
+run on a context holding the arguments' values, as ``ros2 launch`` does after applying the
+declared defaults. Where the real packages are installed (a ROS install), the file is also
+loaded with them.
 
 How the Node keywords become parameters is then checked with real rclpy: the command line
 launch_ros builds (``__node``, ``__ns``, the config file, then the dict in a file under the
@@ -12,43 +12,15 @@ node's full name, since name and namespace are both given) is handed to the real
 """
 
 import importlib.util
-import sys
-import types
 
 import pytest
 
 from conftest import REPO
+from launch_stand_ins import describe
 from twor_sim.defaults import VIEWER_PORT
 
 LAUNCH_FILE = REPO / "launch/twor_sim.launch.py"
 CONFIG = str(REPO / "config/twor_sim.yaml")
-
-
-class _Recorded:
-    def __init__(self, *args, **kwargs):
-        self.args, self.kwargs = args, kwargs
-
-
-class _LaunchConfiguration:
-    def __init__(self, name):
-        self.name = name
-
-    def perform(self, context):
-        return context[self.name]
-
-
-def _stand_ins(share: str) -> dict:
-    mods = {name: types.ModuleType(name) for name in
-            ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions",
-             "ament_index_python", "ament_index_python.packages")}
-    mods["launch"].LaunchDescription = type("LaunchDescription", (_Recorded,), {})
-    mods["launch.actions"].DeclareLaunchArgument = type("DeclareLaunchArgument", (_Recorded,), {})
-    mods["launch.actions"].OpaqueFunction = type("OpaqueFunction", (_Recorded,), {})
-    mods["launch.substitutions"].LaunchConfiguration = _LaunchConfiguration
-    mods["launch_ros.actions"].Node = type("Node", (_Recorded,), {})
-    mods["ament_index_python.packages"].get_package_share_directory = \
-        lambda pkg: share if pkg == "twor_sim" else pytest.fail(f"asked for package {pkg}")
-    return mods
 
 
 @pytest.fixture
@@ -56,24 +28,7 @@ def described(monkeypatch):
     """(declared arguments by name, ``nodes(**values)``): the launch file's description
     built with stand-ins, and its node list for launch arguments ``values`` (the rest at
     their declared defaults)."""
-    for name, mod in _stand_ins(str(REPO)).items():
-        monkeypatch.setitem(sys.modules, name, mod)
-    spec = importlib.util.spec_from_file_location("twor_sim_launch_under_test", LAUNCH_FILE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    ld = module.generate_launch_description()
-    (entities,) = ld.args
-    declared = {e.args[0]: e.kwargs for e in entities if type(e).__name__ == "DeclareLaunchArgument"}
-    (opaque,) = [e for e in entities if type(e).__name__ == "OpaqueFunction"]
-    assert entities[-1] is opaque  # after every declaration: the values are known when it runs
-
-    def nodes(**values):
-        unknown = set(values) - set(declared)
-        assert not unknown, f"not declared: {unknown}"
-        context = {name: kw["default_value"] for name, kw in declared.items()} | values
-        return [n.kwargs for n in opaque.kwargs["function"](context)]
-
-    return declared, nodes
+    return describe(monkeypatch, LAUNCH_FILE, str(REPO))
 
 
 def _by_name(nodes):

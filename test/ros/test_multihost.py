@@ -99,15 +99,18 @@ def two_hosts(request):
     return ns_a, ns_b, a, b
 
 
-@pytest.mark.parametrize("lockstep", [False, True], ids=["real_time", "lockstep"])
-def test_closed_loop_across_two_hosts(two_hosts, colcon_install, tmp_path, lockstep):
-    ns_a, ns_b, _, _ = two_hosts
+def _run_on_two_hosts(colcon_install, nodes: dict, recorder: tuple, wait_s: float, what: str,
+                      stop_timeout: float) -> None:
+    """Start ``nodes`` ({name: (namespace, executable, *arguments)}: installed twor_sim
+    executables, each in its host's network namespace, DDS on the subnet over UDP), then
+    ``recorder`` ((namespace, script, *arguments): a Python script run the same way), and wait
+    until the recorder exits, within ``wait_s``: every node must have lived through it and the
+    recorder exited 0. Every node is then stopped cleanly (SIGINT, ``stop_timeout``), whatever
+    happened."""
     env = installed_env(colcon_install)
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
     env.pop("ROS_STATIC_PEERS", None)
-    config = str(colcon_install / "share/twor_sim/config/twor_sim.yaml")
     lib = colcon_install / "lib/twor_sim"
-    sim_args = ["-p", "simulator:lockstep:=true"] if lockstep else []
 
     def in_ns(ns, *argv):
         # `ip netns exec` execs the command in the namespace: the pid is the node's own.
@@ -116,22 +119,33 @@ def test_closed_loop_across_two_hosts(two_hosts, colcon_install, tmp_path, locks
                                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
 
-    out = tmp_path / "joint_states.json"
     procs = {}
     try:
-        procs["simulator_node"] = in_ns(ns_a, str(lib / "simulator_node"), "--ros-args",
-                                        "--params-file", config, *sim_args)
-        procs["gravity_compensation_node"] = in_ns(ns_b, str(lib / "gravity_compensation_node"),
-                                                   "--ros-args", "--params-file", config)
-        recorder = in_ns(ns_b, sys.executable, "-c", RECORDER, str(out), str(RECORD_S), "60")
-        wait_until(lambda: recorder.poll() is not None, 90.0, "the recorder in the controller's namespace")
+        for name, (ns, executable, *args) in nodes.items():
+            procs[name] = in_ns(ns, str(lib / executable), *args)
+        ns, script, *args = recorder
+        rec = in_ns(ns, sys.executable, "-c", script, *args)
+        wait_until(lambda: rec.poll() is not None, wait_s, what)
         for name, p in procs.items():
             assert p.poll() is None, f"{name} died: {p.communicate()[1][-2000:]}"
-        assert recorder.returncode == 0, recorder.communicate()[1][-2000:]
+        assert rec.returncode == 0, rec.communicate()[1][-2000:]
     finally:
         for name, p in reversed(procs.items()):
             if p.poll() is None:
-                stop_cleanly(p, signal.SIGINT, 20, name)
+                stop_cleanly(p, signal.SIGINT, stop_timeout, name)
+
+
+@pytest.mark.parametrize("lockstep", [False, True], ids=["real_time", "lockstep"])
+def test_closed_loop_across_two_hosts(two_hosts, colcon_install, tmp_path, lockstep):
+    ns_a, ns_b, _, _ = two_hosts
+    config = str(colcon_install / "share/twor_sim/config/twor_sim.yaml")
+    sim_args = ["-p", "simulator:lockstep:=true"] if lockstep else []
+    out = tmp_path / "joint_states.json"
+    nodes = {"simulator_node": (ns_a, "simulator_node", "--ros-args", "--params-file", config, *sim_args),
+             "gravity_compensation_node": (ns_b, "gravity_compensation_node", "--ros-args",
+                                           "--params-file", config)}
+    _run_on_two_hosts(colcon_install, nodes, (ns_b, RECORDER, str(out), str(RECORD_S), "60"), 90.0,
+                      "the recorder in the controller's namespace", 20)
     samples = json.loads(out.read_text())
     assert samples, "no joint_states crossed the link (discovery on the subnet failed)"
     t = [s[0] for s in samples]
@@ -191,33 +205,13 @@ def test_a_fleet_split_across_two_hosts_holds_every_arm(two_hosts, colcon_instal
     link) held at the configured pose with its controller's G(θ) applied (Pinocchio), for
     RECORD_S seconds after its release."""
     ns_a, ns_b, _, _ = two_hosts
-    env = installed_env(colcon_install)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
-    env.pop("ROS_STATIC_PEERS", None)
     config = str(colcon_install / "share/twor_sim/config/twor_sim.yaml")
-    fleet = str(colcon_install / "lib/twor_sim/fleet_node")
-
-    def in_ns(ns, *argv):
-        return subprocess.Popen(["ip", "netns", "exec", ns, "env", f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}",
-                                 "ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET", *argv], env=env, cwd="/",
-                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
-
     out = tmp_path / "fleet.json"
-    procs = {}
-    try:
-        for name, ns, first in (("fleet_a", ns_a, 0), ("fleet_b", ns_b, 4)):
-            procs[name] = in_ns(ns, fleet, "--ros-args", "-r", f"__node:={name}", "--params-file", config,
-                                "-p", "arms:=4", "-p", f"first_arm:={first}")
-        recorder = in_ns(ns_b, sys.executable, "-c", FLEET_RECORDER, str(out), "8", str(RECORD_S), "120")
-        wait_until(lambda: recorder.poll() is not None, 180.0, "the fleet recorder on host b")
-        for name, p in procs.items():
-            assert p.poll() is None, f"{name} died: {p.communicate()[1][-2000:]}"
-        assert recorder.returncode == 0, recorder.communicate()[1][-2000:]
-    finally:
-        for name, p in reversed(procs.items()):
-            if p.poll() is None:
-                stop_cleanly(p, signal.SIGINT, 30, name)
+    nodes = {name: (ns, "fleet_node", "--ros-args", "-r", f"__node:={name}", "--params-file", config,
+                    "-p", "arms:=4", "-p", f"first_arm:={first}")
+             for name, ns, first in (("fleet_a", ns_a, 0), ("fleet_b", ns_b, 4))}
+    recorder = (ns_b, FLEET_RECORDER, str(out), "8", str(RECORD_S), "120")
+    _run_on_two_hosts(colcon_install, nodes, recorder, 180.0, "the fleet recorder on host b", 30)
     got = json.loads(out.read_text())
     g = PinocchioArm(MODEL).gravity(POSE)
     for k, samples in sorted(got.items(), key=lambda kv: int(kv[0])):

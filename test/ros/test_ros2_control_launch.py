@@ -2,67 +2,28 @@
 <ros2_control> block, and the ros2_control pieces around it.
 
 As in test_launch.py, ROS ``launch`` / ``launch_ros`` are not on PyPI, so the file is loaded
-with stand-ins that record what it builds, and its OpaqueFunction is run on the arguments'
-values. The simulator's remappings are then applied to a real SimulatorNode (the command
-line launch_ros would build), whose topics must be the block's.
+with stand-ins that record what it builds (test/ros/launch_stand_ins.py), and its
+OpaqueFunction is run on the arguments' values. The simulator's remappings are then applied
+to a real SimulatorNode (the command line launch_ros would build), whose topics must be the
+block's.
 """
 
-import importlib.util
-import sys
-import types
 import xml.etree.ElementTree as ET
 
 import pytest
 
 from conftest import REPO
+from launch_stand_ins import describe
 
 LAUNCH_FILE = REPO / "launch/twor_sim_ros2_control.launch.py"
 CONFIG = str(REPO / "config/twor_sim.yaml")
 CONTROLLERS = str(REPO / "config/ros2_controllers.yaml")
 
 
-class _Recorded:
-    def __init__(self, *args, **kwargs):
-        self.args, self.kwargs = args, kwargs
-
-
-class _LaunchConfiguration:
-    def __init__(self, name):
-        self.name = name
-
-    def perform(self, context):
-        return context[self.name]
-
-
 @pytest.fixture
 def described(monkeypatch):
     """(declared arguments by name, ``nodes(**values)``), as in test_launch.py."""
-    mods = {name: types.ModuleType(name) for name in
-            ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions",
-             "ament_index_python", "ament_index_python.packages")}
-    mods["launch"].LaunchDescription = type("LaunchDescription", (_Recorded,), {})
-    mods["launch.actions"].DeclareLaunchArgument = type("DeclareLaunchArgument", (_Recorded,), {})
-    mods["launch.actions"].OpaqueFunction = type("OpaqueFunction", (_Recorded,), {})
-    mods["launch.substitutions"].LaunchConfiguration = _LaunchConfiguration
-    mods["launch_ros.actions"].Node = type("Node", (_Recorded,), {})
-    mods["ament_index_python.packages"].get_package_share_directory = \
-        lambda pkg: str(REPO) if pkg == "twor_sim" else pytest.fail(f"asked for package {pkg}")
-    for name, mod in mods.items():
-        monkeypatch.setitem(sys.modules, name, mod)
-    spec = importlib.util.spec_from_file_location("twor_sim_ros2_control_launch_under_test", LAUNCH_FILE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    (entities,) = module.generate_launch_description().args
-    declared = {e.args[0]: e.kwargs for e in entities if type(e).__name__ == "DeclareLaunchArgument"}
-    (opaque,) = [e for e in entities if type(e).__name__ == "OpaqueFunction"]
-    assert entities[-1] is opaque
-
-    def nodes(**values):
-        assert not set(values) - set(declared)
-        context = {name: kw["default_value"] for name, kw in declared.items()} | values
-        return [n.kwargs for n in opaque.kwargs["function"](context)]
-
-    return declared, nodes
+    return describe(monkeypatch, LAUNCH_FILE, str(REPO))
 
 
 def _block(urdf: str) -> dict:

@@ -10,7 +10,6 @@ conftest and inherited by the child), then stops it with SIGINT or SIGTERM.
 from __future__ import annotations
 
 import signal
-import subprocess
 
 import pytest
 
@@ -19,7 +18,7 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from conftest import stop_cleanly  # noqa: E402
+from conftest import refusal, stop_cleanly  # noqa: E402
 from recorders import JointStates, stamp_ns, wait_for  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
@@ -91,18 +90,10 @@ def test_installed_node_publishes_and_exits_cleanly(launch, ros_context, executo
      "parameter 'wait_for_command' must be a bool (true or false) (got the string 'maybe')"),
 ])
 def test_invalid_parameter_exits_nonzero_with_a_one_line_reason(launch, param, name, sentence):
-    proc = launch(param)
-    try:
-        out, err = proc.communicate(timeout=START_TIMEOUT)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"simulator_node with {param} did not exit")
-    assert proc.returncode == 2, err
-    assert "Traceback" not in err and "Traceback" not in out, err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    assert f"'{name}'" in lines[0] and "simulator" in lines[0], lines[0]
+    reason = refusal(launch(param), "simulator", START_TIMEOUT)
+    assert f"'{name}'" in reason, reason
     if sentence is not None:
-        assert lines[0] == f"[simulator] invalid configuration: {sentence}"
+        assert reason == sentence
 
 
 def test_integer_literals_start_fine(launch, ros_context, executor):
