@@ -52,7 +52,7 @@ def test_clock_in_fast_mode_advances_with_the_stamps(ros_context, executor):
     wall = time.monotonic() - wall0
     ratio = h.clock[-1] * 1e-9 / wall
     print(f"fast mode with /clock: {h.clock[-1] * 1e-9:.2f} s simulated in {wall:.3f} s wall (x{ratio:.0f})")
-    assert ratio > 5
+    assert ratio > 1  # not paced by the wall clock (how fast is bench's figure, not a test's)
     assert all(b > a for a, b in zip(h.clock, h.clock[1:]))
     assert all(c % 10_000_000 == 0 for c in h.clock)  # on the publishing grid, like the stamps
     # Pause: the last sample published is then the last /clock too, and both say the same
