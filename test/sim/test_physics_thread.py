@@ -84,6 +84,63 @@ def test_a_removed_member_is_not_ticked_again():
         pt.stop()
 
 
+def test_remove_waits_out_a_tick_in_flight_and_only_that():
+    """remove() returns False while the member's tick still runs (it is blocked here on an
+    event), True once it has ended, and the member is never ticked again."""
+    pt = PhysicsThread()
+    entered, release = threading.Event(), threading.Event()
+    ticks = []
+
+    def blocking():
+        ticks.append(1)
+        entered.set()
+        release.wait(10.0)
+        return time.monotonic_ns()
+
+    handle = pt.add(blocking, lambda e: None)
+    pt.start()
+    try:
+        assert entered.wait(5.0)
+        assert pt.remove(handle, timeout=0.05) is False  # its tick is still under way
+        release.set()
+        assert pt.remove(handle, timeout=5.0) is True
+        n = len(ticks)
+        other = Counter(1_000_000)
+        pt.add(other.tick, lambda e: None)
+        wait_until(lambda: other.ticks > 20, 5.0, "the thread to go round")
+        assert len(ticks) == n
+    finally:
+        release.set()
+        pt.stop()
+
+
+def busy_for(ns):
+    """A tick that keeps the thread (and the GIL) for ``ns`` and asks to go on at once, as
+    fast mode's do."""
+    def tick():
+        end = time.monotonic_ns() + ns
+        while time.monotonic_ns() < end:
+            pass
+        return time.monotonic_ns()
+    return tick
+
+
+def test_remove_is_not_starved_by_members_ticking_back_to_back():
+    """Members that go on at once (as fast as possible) tick back to back; removing one
+    still returns as soon as its tick in flight ends (True), not after its timeout: the
+    thread lets go between two ticks for only a few bytecodes, which a waiter for a plain
+    lock held per tick almost never won (the stop of a fast-mode simulator under load)."""
+    pt = PhysicsThread()
+    handles = [pt.add(busy_for(300_000), lambda e: None) for _ in range(3)]
+    pt.start()
+    try:
+        wait_until(lambda: pt.looks > 20, 10.0, "ticks going")
+        for h in handles:
+            assert pt.remove(h, timeout=10.0) is True
+        assert pt.members == 0
+    finally:
+        assert pt.stop(timeout=10.0) is True
+
 
 def test_a_fleet_on_one_grid_is_looked_at_once_per_sample_period():
     """Eight arms pacing real time on the sample grid (as simulators sharing a thread do),

@@ -13,9 +13,11 @@ runs, so the executor never waits on them.
 
 Callbacks run in the answer path's thread, concurrently with the executor's: they share
 state with the node's other callbacks under the node's own lock. The path starts with
-:meth:`start` and stops with :meth:`stop` (from the node's ``destroy_node``, before the
-node's entities go); it also ends when the context shuts down. An exception from a
-callback that is not a shutdown is handed to ``on_error`` and ends the path.
+:meth:`start` and stops with :meth:`stop` (one of the node's registered first stops,
+:func:`~twor_sim.ros.runtime.register_stop`, and in its ``destroy_node``: before the node's
+entities go; :meth:`ask_stop` only asks, so that many paths wind down together); it also
+ends when the context shuts down. An exception from a callback that is not a shutdown is
+handed to ``on_error`` and ends the path.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+
+from ..sim.physics_thread import STOP_WAIT
 
 __all__ = ["AnswerPath", "NO_PUBLISHER_EVENTS"]
 
@@ -97,10 +101,15 @@ class AnswerPath:
             except Exception:  # already destroyed (stopped): nothing to wake
                 pass
 
-    def stop(self, timeout: float = 5.0) -> None:
-        """End the thread (waits up to ``timeout`` s for it) and free the guard condition."""
+    def ask_stop(self) -> None:
+        """Ask the thread to end, without waiting (see :meth:`stop`): it ends once the
+        callback in flight, if any, returns."""
         self._stop.set()
         self._wake()
+
+    def stop(self, timeout: float = STOP_WAIT) -> None:
+        """End the thread (waits up to ``timeout`` s for it) and free the guard condition."""
+        self.ask_stop()
         thread = self._thread
         if thread is not None and thread.is_alive() and threading.current_thread() is not thread:
             thread.join(timeout)

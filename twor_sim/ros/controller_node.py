@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray
 from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
 from .binding import ConfigurationError, ParameterBinding
 from .params import ParamSpec
-from .runtime import DEFAULT_QOS
+from .runtime import DEFAULT_QOS, register_stop
 
 __all__ = ["ControllerNode"]
 
@@ -50,6 +50,7 @@ class ControllerNode(Node):
                                           event_callbacks=NO_PUBLISHER_EVENTS)
         self._out = Float64MultiArray(data=[0.0, 0.0])  # refilled in place per command
         self._answers = AnswerPath(self, "twor_sim_answers", on_error=self._fail)
+        register_stop(self, self._answers.stop, ask=self._answers.ask_stop)  # the runtime's stop order
         self._commands_sent = 0
         self._rejected = 0
         self._last_rejection = ""

@@ -45,6 +45,7 @@ def _exit(status) -> None:
             stream.flush()
         except Exception:  # a closed pipe: nothing more to say
             pass
+    signals.trace(f"exit {status or 0}")
     os._exit(status or 0)
 
 

@@ -34,6 +34,7 @@ from rclpy.node import Node
 from ..names import COMPUTED_TORQUE, CONTROLLERS, FLEET, GRAVITY_COMPENSATION, SIMULATOR, arm_namespace
 from ..sim.physics_thread import PhysicsThread
 from ..validation import InvalidValue
+from . import signals
 from .binding import ConfigurationError, ParameterBinding
 from .params import ParamSpec
 from .runtime import register_stop
@@ -129,7 +130,7 @@ class FleetNode(Node):
         self.get_logger().info(f"hosting {self.config.arms} arm{'s' if self.config.arms > 1 else ''} "
                                f"({self.config.controller} controller) in {where}, "
                                "one executor, one physics thread")
-        register_stop(self, self.stop)  # the runtime's stop order: before any node is destroyed
+        register_stop(self, self.stop, ask=self._physics.ask_stop)  # the runtime's stop order: first
         if autostart:
             self.start()
 
@@ -151,6 +152,8 @@ class FleetNode(Node):
 
         controller = _controller_class(self.config.controller)
         for k in self.config.indices:
+            if signals.requested():
+                return  # a stop while the fleet is still being built (ros2 run): no more arms
             self._nodes.append(self._hosted(SimulatorNode, SIMULATOR, k, physics=self._physics,
                                             parameter_overrides=self._overrides["simulator"]))
             if controller is not None:

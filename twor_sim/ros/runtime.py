@@ -14,9 +14,10 @@ stop in order, exit.
 
 **The stop order** (:func:`close`), for every process and in-process user (the demo, the
 testing kit, a fleet): (1) everything registered with :func:`register_stop` (a node's
-physics thread, stopped and joined; an extra executor or wait set), so that nothing of
-ours touches ROS after it; (2) the executors shut down; (3) the nodes destroyed, last made
-first; (4) the context shut down.
+physics thread and answer path, stopped and joined; an extra executor or wait set), so
+that nothing of ours touches ROS after it: all of them asked first, then each waited for;
+(2) the executors shut down; (3) the nodes destroyed, last made first; (4) the context
+shut down.
 
 Spins with a bounded ``spin_once`` (``poll``) instead of ``executor.spin()``: the loop
 re-checks the stop request and the context even if a wake-up is lost.
@@ -88,19 +89,34 @@ def exit_on_configuration_error(node_name: str, error: ConfigurationError) -> No
     raise SystemExit(2)
 
 
-def register_stop(node, stop: Callable[[], None]) -> None:
+def register_stop(node, stop: Callable[[], None], ask: Callable[[], None] | None = None) -> None:
     """Have :func:`close` call ``stop()`` before it destroys any node (step 1 of the stop
     order): for a thread or an executor of ``node``'s that could touch ROS. ``stop`` must
-    return once that thread has stopped, be idempotent (``destroy_node`` may call it too)
-    and not raise."""
+    return once that thread has stopped (waiting a bounded time), be idempotent
+    (``destroy_node`` may call it too) and not raise. ``ask``: the same stop only asked
+    for, without waiting (a flag set, a thread woken); every node's ``ask`` is called
+    before the first ``stop``, so that all the threads wind down together and the stops'
+    waits overlap instead of adding up (32 nodes of a fleet)."""
     node.__dict__.setdefault("_twor_sim_stop_first", []).append(stop)
+    if ask is not None:
+        node.__dict__.setdefault("_twor_sim_ask_first", []).append(ask)
+
+
+def ask_threads(nodes: Iterable) -> None:
+    """Every ``ask`` registered on ``nodes`` (:func:`register_stop`): nothing waited for."""
+    for node in nodes:
+        for ask in list(node.__dict__.get("_twor_sim_ask_first", ())):
+            ask()
 
 
 def stop_threads(nodes: Iterable) -> None:
-    """Step 1 of the stop order: every ``stop`` registered on ``nodes``, in order."""
+    """Step 1 of the stop order: every ``ask`` registered on ``nodes``, then every ``stop``, in order."""
+    nodes = list(nodes)
+    ask_threads(nodes)
     for node in nodes:
         for stop in list(node.__dict__.get("_twor_sim_stop_first", ())):
             stop()
+            signals.trace(f"{getattr(stop, '__qualname__', stop)} of {_name(node)} done")
 
 
 def close(nodes: Sequence, executors: Iterable = (), context=None) -> list[BaseException]:
@@ -115,14 +131,27 @@ def close(nodes: Sequence, executors: Iterable = (), context=None) -> list[BaseE
         except Exception as e:
             errors.append(e)
 
+    signals.trace("stopping")
+    for node in nodes:
+        attempt(ask_threads, [node])
     for node in nodes:
         attempt(stop_threads, [node])
     for executor in executors:
         attempt(executor.shutdown)
+    signals.trace("executors shut down")
     for node in reversed(nodes):
         attempt(node.destroy_node)
+    signals.trace(f"{len(nodes)} nodes destroyed")
     attempt(lambda: rclpy.try_shutdown(context=context))
+    signals.trace("context shut down")
     return errors
+
+
+def _name(node) -> str:
+    try:
+        return node.get_fully_qualified_name()
+    except Exception:  # destroyed already
+        return repr(node)
 
 
 def spin_until_shutdown(executor, poll: float = POLL, *, until: Callable[[], bool] = lambda: False,
@@ -183,10 +212,37 @@ def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None) ->
             signals.uninstall()
 
 
+def warm_up() -> None:
+    """Do now the lazy work of building the first nodes: load the type support of every
+    message and service type imported so far (rclpy loads each one at the first
+    publisher, subscription or service of its type) and fill :mod:`inspect`'s module
+    cache (rclpy's logger finds its caller with ``inspect.getframeinfo``, whose first call
+    looks at the file of every module: a quarter of a second). The executables do it
+    while a signal still ends the process at once (:func:`signals.exit_at_once`: no node,
+    so no DDS participant, exists yet): a stop asked for while the nodes are being built
+    waits for them to be built, which took seconds under a CPU hog (0.43 s on a quiet
+    machine; 0.13 s after this)."""
+    import inspect
+
+    for module_name, module in list(sys.modules.items()):
+        if ".msg._" not in module_name and ".srv._" not in module_name and ".action._" not in module_name:
+            continue
+        for value in list(vars(module).values()):
+            meta = type(value)
+            if isinstance(value, type) and getattr(meta, "_TYPE_SUPPORT", False) is None:
+                meta.__import_type_support__()  # (what rclpy's check_for_type_support does)
+    inspect.getframeinfo(inspect.currentframe())
+
+
 def _run_nodes(make_nodes, name: str, args, own: bool) -> None:
-    if not signals.exit_at_once(False) or signals.requested():
+    if signals.requested():
         return  # a signal during the imports: nothing started yet, a quiet exit
     init_or_exit(name, args, own_signals=own)
+    warm_up()  # (the console scripts: while a signal is still a quiet exit at once)
+    if not signals.exit_at_once(False) or signals.requested():
+        rclpy.try_shutdown()
+        return  # a signal before any node: nothing started, a quiet exit
+    signals.trace("starting ROS")
     nodes: list[Node] = []
     executor = SingleThreadedExecutor()
     wake = _Wake(executor)
@@ -198,7 +254,9 @@ def _run_nodes(make_nodes, name: str, args, own: bool) -> None:
             nodes = list(make_nodes())
             for node in nodes:
                 executor.add_node(node)
+            signals.trace("nodes built, spinning")
             spin_until_shutdown(executor)
+            signals.trace("spin left")
     except ConfigurationError as e:
         invalid = e
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -18,6 +18,10 @@ watcher thread woken through :func:`signal.set_wakeup_fd` (the handler runs only
 main thread gets back to Python code, and a stop that hangs may hang in C; the watcher
 also wakes the executor's wait at once). :func:`install` also enables :mod:`faulthandler`,
 so a C-level crash prints where it happened.
+
+``TWOR_SIM_TRACE_STOP=1`` in the environment: :func:`trace` writes each phase of a stop
+to stderr, in seconds since the first signal (or stop request), for finding where a slow
+stop's time goes (bench/stops.py); unset, it does nothing.
 """
 
 from __future__ import annotations
@@ -28,10 +32,11 @@ import signal
 import socket
 import sys
 import threading
+import time
 from collections.abc import Callable
 
 __all__ = ["install", "uninstall", "installed", "requested", "on_stop", "request_stop", "wait",
-           "exit_at_once", "SIGNALS"]
+           "exit_at_once", "trace", "SIGNALS"]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -51,6 +56,19 @@ _installed = False
 _before: dict = {}  # what install() replaced: the handlers, the wakeup fd
 _exit_at_once = False  # exit_at_once(): during the start-up imports
 _exiting = False  # a third signal is ending the process (the other counter says nothing)
+_TRACE = bool(os.environ.get("TWOR_SIM_TRACE_STOP"))
+_trace_t0: list[float] = []  # monotonic time of the first signal or stop request
+
+
+def trace(what: str) -> None:
+    """With ``TWOR_SIM_TRACE_STOP`` set: ``what`` on stderr, stamped in s since the first
+    signal (or stop request; before it, negative: since the first trace)."""
+    if not _TRACE:
+        return
+    now = time.monotonic()
+    t0 = _trace_t0[0] if _trace_t0 else now
+    thread = threading.current_thread().name
+    os.write(2, f"[{_name}] stop {now - t0:+.3f} s [{thread}]: {what}\n".encode())
 
 
 def installed() -> bool:
@@ -105,6 +123,9 @@ def request_stop() -> None:
         _requested.set()
         wakers = list(_wakers)
     if first:
+        if _TRACE and not _trace_t0:
+            _trace_t0.append(time.monotonic())
+        trace("stop requested")
         for wake in wakers:
             _call(wake)
 
@@ -118,6 +139,10 @@ def _call(wake: Callable[[], None]) -> None:
 
 def _count_signal(counter: str, signum: int) -> None:
     global _exiting
+    if _TRACE:
+        if not _trace_t0:
+            _trace_t0.append(time.monotonic())
+        trace(f"{signal.Signals(signum).name} seen by the {counter}")
     with _lock:
         _counts[counter] += 1
         count = _counts[counter]
@@ -125,6 +150,7 @@ def _count_signal(counter: str, signum: int) -> None:
         _exiting = _exiting or last
     if count == 1:
         if _exit_at_once:  # nothing started yet: nothing to clean up
+            trace("exit 0 (during the start-up imports)")
             os._exit(0)
         request_stop()
     elif last:  # (both counters reach 3 for the same signal: one line, once)

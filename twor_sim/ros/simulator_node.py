@@ -34,10 +34,11 @@ from ..model.dynamics import ArmParams
 from ..names import SIMULATOR
 from ..sim.health import HealthMonitor, command_status_log, plan_warnings
 from ..sim.joint_commands import efforts_by_name
-from ..sim.physics_thread import PhysicsThread
+from ..sim.physics_thread import STOP_WAIT, PhysicsThread
 from ..sim.sensors import Sensors
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
 from ..sim.time_modes import Halt, Plan
+from . import signals
 from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
 from .binding import ConfigurationError, ParameterBinding
 from .diagnostics import diagnostic_array
@@ -98,7 +99,7 @@ class SimulatorNode(Node):
 
         self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
-        register_stop(self, self.stop_physics)  # the runtime's stop order: before any node is destroyed
+        register_stop(self, self.stop_physics, ask=self._ask_stop)  # the runtime's stop order: first
         # A shared physics thread: every arm on one wall-time grid, so it wakes once per sample.
         self._mode = cfg.timing.mode(time.monotonic_ns(), aligned=not self._own_physics)
         self._publish_sample()  # the initial state, at t = 0
@@ -326,6 +327,8 @@ class SimulatorNode(Node):
 
     def _tick(self) -> int | None:
         """One look: carry out the mode's plan; the wall time (monotonic ns) of the next, None: when woken."""
+        if self._stop.is_set():
+            return None  # stopping: no more looks (not one at once after another, in fast mode)
         with self._lock:
             plan: Plan = self._mode.plan(time.monotonic_ns(), self._sim.steps, self._halted())
             if plan.republish:
@@ -354,16 +357,27 @@ class SimulatorNode(Node):
         if self._member is not None:
             self._physics.wake(self._member)
 
+    def _ask_stop(self) -> None:
+        """Ask this node's threads to stop, without waiting (:meth:`stop_physics` waits)."""
+        self._stop.set()  # a tick in flight ends at its next chunk of steps
+        if self._answers is not None:
+            self._answers.ask_stop()
+        if self._own_physics and self._physics is not None:
+            self._physics.ask_stop()
+
     def stop_physics(self) -> None:
         """Stop simulating; returns once no tick of this node runs (its own physics thread
-        joined), so nothing of it publishes after this. Idempotent."""
-        self._stop.set()
+        joined), so nothing of it publishes after this: every thread asked at once, then
+        waited for, all within one :data:`~twor_sim.sim.physics_thread.STOP_WAIT`. Idempotent."""
+        self._ask_stop()
+        deadline = time.monotonic() + STOP_WAIT
         if self._answers is not None:
-            self._answers.stop()
+            self._answers.stop(max(0.0, deadline - time.monotonic()))
         if self._member is not None:
-            self._physics.remove(self._member)  # waits out a tick in flight
+            self._physics.remove(self._member, max(0.0, deadline - time.monotonic()))  # a tick in flight
         if self._own_physics and self._physics is not None:
-            self._physics.stop()
+            self._physics.stop(max(0.0, deadline - time.monotonic()))
+        signals.trace("physics and answer path stopped")
 
     def destroy_node(self) -> None:
         self.stop_physics()

@@ -30,10 +30,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-__all__ = ["PhysicsThread"]
+__all__ = ["PhysicsThread", "STOP_WAIT"]
 
 #: As fast as possible: longest wall time another thread waits for the GIL (the switch interval).
 YIELD_NS = 500_000  # 5 ms (CPython's default) starved in-process subscribers: fast-mode stalls in CI
+#: Longest wall time (s) :meth:`PhysicsThread.stop` and :meth:`~PhysicsThread.remove` wait by
+#: default: a tick in flight ends soon after its owner asks for a stop (the simulator's
+#: checks between chunks of steps), so this bounds only a stuck one.
+STOP_WAIT = 2.0
 
 
 @dataclass(eq=False)
@@ -54,7 +58,13 @@ class PhysicsThread:
         self._members_lock = threading.Lock()
         self._event = threading.Event()
         self._stop = threading.Event()
-        self._ticking = threading.Lock()  # held for each tick: remove() waits one out
+        # The member whose tick runs (None: none), under _turn; remove() waits on _turn for
+        # it to be another. (Not a lock held for each tick: the thread takes such a lock
+        # again within microseconds of letting it go, and a plain lock is not fair, so a
+        # remove() under load waited out its whole timeout while fast mode went on ticking.)
+        self._turn = threading.Condition(threading.Lock())
+        self._in_tick: _Member | None = None
+        self._removing = 0  # remove() calls waiting on _turn
         self._yield_ns = yield_ns
         self.looks = 0  # passes that ticked at least one member (wake-ups, in real time)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
@@ -69,21 +79,24 @@ class PhysicsThread:
         self._event.set()
         return member
 
-    def remove(self, member, timeout: float = 5.0) -> bool:
-        """Unregister ``member``; from another thread, returns once a tick in flight has
-        ended (it is never ticked again: its owner may then destroy what it publishes on),
-        or after ``timeout`` s (False: a tick still runs). The caller must not hold a lock
-        the tick takes."""
-        member.alive = False
+    def remove(self, member, timeout: float = STOP_WAIT) -> bool:
+        """Unregister ``member``; from another thread, returns once a tick of it in flight
+        has ended (it is never ticked again: its owner may then destroy what it publishes
+        on), or after ``timeout`` s (False: its tick still runs). The caller must not hold a
+        lock the tick takes; a member's tick should end soon once its owner is stopping."""
+        with self._turn:
+            member.alive = False
         with self._members_lock:
             self._members = [m for m in self._members if m is not member]
         self._event.set()
         if threading.current_thread() is self._thread:
             return True
-        if self._ticking.acquire(timeout=timeout):
-            self._ticking.release()
-            return True
-        return False
+        with self._turn:
+            self._removing += 1
+            try:
+                return self._turn.wait_for(lambda: self._in_tick is not member, timeout)
+            finally:
+                self._removing -= 1
 
     def wake(self, member) -> None:
         """Something changed for ``member``: tick it at once."""
@@ -105,13 +118,18 @@ class PhysicsThread:
     def is_alive(self) -> bool:
         return self._thread.is_alive()
 
-    def stop(self, timeout: float = 5.0) -> None:
-        """Stop the thread and join it (up to ``timeout`` s: a tick checks for the stop
-        every few thousand steps); idempotent."""
+    def ask_stop(self) -> None:
+        """Ask the thread to stop after the tick in flight, without waiting (see :meth:`stop`)."""
         self._stop.set()
         self._event.set()
+
+    def stop(self, timeout: float = STOP_WAIT) -> bool:
+        """Stop the thread and join it (up to ``timeout`` s: it stops after the tick in
+        flight); idempotent. Whether it has ended."""
+        self.ask_stop()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout)
+        return not self._thread.is_alive()
 
     def _run(self) -> None:
         while True:
@@ -124,16 +142,25 @@ class PhysicsThread:
             for m in self._members:
                 if m.woken or (m.next_ns is not None and m.next_ns <= now):
                     m.woken = False
-                    with self._ticking:
+                    with self._turn:
                         if not m.alive:  # removed since this round began: never ticked again
                             continue
-                        looked = True
-                        try:
-                            m.next_ns = m.tick()
-                        except Exception as e:  # never die silently: the member's owner decides
-                            self.remove(m)
-                            m.fail(e)
-                            continue
+                        self._in_tick = m
+                    looked = True
+                    failed: Exception | None = None
+                    try:
+                        m.next_ns = m.tick()
+                    except Exception as e:  # never die silently: the member's owner decides
+                        failed = e
+                    finally:
+                        with self._turn:
+                            self._in_tick = None
+                            if self._removing:
+                                self._turn.notify_all()
+                    if failed is not None:
+                        self.remove(m)
+                        m.fail(failed)
+                        continue
                     if self._stop.is_set():
                         return
                 if m.next_ns is not None:
