@@ -23,8 +23,9 @@ library only): on a quiet machine within about 30 ms of exec.
 
 The driver (:func:`run_stops`) is also the stop-stress test's (test/ros/test_stop_stress.py).
 Here: ``python -m bench.stops --stops 1000`` builds the package with colcon into a temporary
-workspace (or takes ``--install PREFIX``), runs the stops under the hog, prints the count of
-bad exits and the slowest stop, and with ``--results-md`` replaces its section of that file.
+workspace (or takes ``--install PREFIX``), runs the stops under the hog (then
+``--fleet-stops`` of a 16-arm ``fleet_node``, :data:`FLEET_16`), prints the count of bad
+exits and the slowest stop, and with ``--results-md`` replaces its section of that file.
 """
 
 from __future__ import annotations
@@ -46,8 +47,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 
-__all__ = ["CRASH_WORDS", "SCENARIOS", "Stop", "StopReport", "cpu_hog", "run_stops", "colcon_build",
-           "installed_env"]
+__all__ = ["CRASH_WORDS", "SCENARIOS", "FLEET_16", "Stop", "StopReport", "cpu_hog", "run_stops",
+           "colcon_build", "installed_env"]
 
 #: What a user reads as a crash, on stdout or stderr.
 CRASH_WORDS = ("Traceback", "Segmentation", "Fatal Python error", "Exception ignored", "core dumped")
@@ -64,6 +65,7 @@ class Scenario:
     params: tuple[str, ...] = ()
     partner: tuple[str, tuple[str, ...]] | None = None  # (executable, params) run beside it
     page: bool = False  # open the viewer's page (a viser client) as soon as it serves
+    after_exec: float = 3.0  # the latest moment (s after exec) of a signal counted from exec
 
 
 SCENARIOS = (
@@ -78,6 +80,10 @@ SCENARIOS = (
              partner=("simulator_node", ("publish_rate:=200.0",))),
     Scenario("viewer_page_open", "viewer_node", (), partner=("simulator_node", ()), page=True),
 )
+#: 16 arms in one process (32 nodes and the fleet node; the issue's ``ros2 launch ... arms:=16``
+#: in one process), stopped while it is being built (its first log line is its first arm's,
+#: and under the hog the rest take seconds) or running: run on its own, a few times.
+FLEET_16 = Scenario("fleet_16_arms", "fleet_node", ("arms:=16",), after_exec=15.0)
 
 
 @dataclass
@@ -263,7 +269,7 @@ class _Runner:
         else:
             signals, gap = (kind,), 0.0
         running = rng.random() < 0.5  # else counted from exec: mostly the start-up imports under load
-        delay = rng.uniform(0.0, 1.5) if running else rng.uniform(0.1, 3.0)
+        delay = rng.uniform(0.0, 1.5) if running else rng.uniform(0.1, scenario.after_exec)
         stop = Stop(scenario.name, signals, delay, gap, running)
         params = list(scenario.params)
         port = None
@@ -315,10 +321,11 @@ class _Runner:
 
 
 def run_stops(bindir: Path, env: dict, count: int, seed: int, logdir: Path, workers: int = 3,
-              exit_limit: float = EXIT_LIMIT, progress=None) -> StopReport:
+              exit_limit: float = EXIT_LIMIT, progress=None, scenarios=SCENARIOS) -> StopReport:
     """``count`` stops of the executables in ``bindir`` (run with ``env``), ``workers`` at a
-    time, drawn from ``seed``; the partners' final stops are added to the report. Bounded:
-    every process is gone (killed if need be) within ``exit_limit`` s of its signal."""
+    time, each a scenario of ``scenarios`` drawn from ``seed``; the partners' final stops
+    are added to the report. Bounded: every process is gone (killed if need be) within
+    ``exit_limit`` s of its signal."""
     logdir.mkdir(parents=True, exist_ok=True)
     report = StopReport(seed)
     runner = _Runner(bindir, env, logdir, exit_limit)
@@ -329,7 +336,7 @@ def run_stops(bindir: Path, env: dict, count: int, seed: int, logdir: Path, work
         order: list[Scenario] = []
         for _ in range(n):
             if not order:
-                order = list(SCENARIOS)
+                order = list(scenarios)
                 rng.shuffle(order)
             scenario = order.pop()
             stop = runner.one(scenario, f"/stop{i}_{scenario.name}", rng)
@@ -385,9 +392,10 @@ SECTION = "## Stops under a CPU hog, its own run"
 
 def results_section(report: StopReport, hog: int, workers: int) -> str:
     slow = report.slowest
-    own = sum(not s.scenario.startswith("partner") for s in report.stops)
+    fleet = sum(s.scenario == FLEET_16.name for s in report.stops)
+    own = sum(not s.scenario.startswith("partner") for s in report.stops) - fleet
     lines = [SECTION, "",
-             f"`python -m bench.stops --stops {own}"
+             f"`python -m bench.stops --stops {own} --fleet-stops {fleet}"
              f" --seed {report.seed}` on {os.cpu_count()} cores, {hog} busy-loop processes, {workers} "
              f"stops at a time; {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}.", "",
              "| what | figure | limit |", "|---|---|---|",
@@ -416,6 +424,8 @@ def main(argv=None) -> int:
     ap.add_argument("--stops", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--workers", type=int, default=3)
+    ap.add_argument("--fleet-stops", type=int, default=10,
+                    help="stops of a 16-arm fleet_node, one at a time, after the others")
     ap.add_argument("--hog", type=int, default=os.cpu_count() or 2,
                     help="busy-loop processes (default: one per core)")
     ap.add_argument("--install", type=Path, default=None,
@@ -437,6 +447,11 @@ def main(argv=None) -> int:
         with cpu_hog(args.hog):
             report = run_stops(prefix / "lib" / "twor_sim", installed_env(prefix), args.stops, seed,
                                tmp / "logs", args.workers, progress=progress)
+            if args.fleet_stops:
+                fleet = run_stops(prefix / "lib" / "twor_sim", installed_env(prefix), args.fleet_stops, seed,
+                                  tmp / "fleet_logs", 1, progress=progress, scenarios=(FLEET_16,))
+                report.stops += fleet.stops
+                report.wall += fleet.wall
     print(report.summary(), flush=True)
     if args.results_md is not None:
         replace_section(args.results_md, results_section(report, args.hog, args.workers))

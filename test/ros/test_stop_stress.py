@@ -23,7 +23,7 @@ import random
 
 import pytest
 
-from bench.stops import cpu_hog, run_stops
+from bench.stops import FLEET_16, cpu_hog, run_stops
 from conftest import installed_env
 
 #: Bounded, beyond the suite's 300 s per test: a couple of minutes each on a 2-core machine
@@ -31,7 +31,7 @@ from conftest import installed_env
 pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.stop_stress, pytest.mark.timeout(1200)]
 
 STOPS = int(os.environ.get("TWOR_SIM_STOPS", "150"))
-WORKERS = 3  # stops at a time (each in namespaces of its own)
+WORKERS = 5  # stops at a time (each in namespaces of its own): 150 stops in about 5 min with the hog
 
 
 @pytest.fixture
@@ -58,6 +58,23 @@ def test_installed_executables_stop_cleanly_at_any_moment_under_a_cpu_hog(colcon
     detail = "\n".join([*(s.line() for s in bad), *(f"{s.line()}:\n{s.tail[-1200:]}" for s in bad[:3])])
     assert not bad, (f"{len(bad)} of {len(report.stops)} stops were not clean (TWOR_SIM_STOP_SEED={seed}):\n"
                      f"{report.summary()}\n{detail}")
+
+
+FLEET_STOPS = int(os.environ.get("TWOR_SIM_FLEET_STOPS", "4"))
+
+
+def test_a_fleet_of_16_arms_stops_within_the_limit_on_one_signal_under_a_cpu_hog(colcon_install, tmp_path,
+                                                                                hog, seed):
+    """``fleet_node`` with 16 arms (32 nodes and the fleet in one process: ``ros2 launch``'s
+    grace for all of them is 5 s), one at a time, stopped at seeded random moments while
+    it is being built or running: every stop clean within the same limit."""
+    report = run_stops(colcon_install / "lib" / "twor_sim", installed_env(colcon_install), FLEET_STOPS, seed,
+                       tmp_path / "logs", workers=1, scenarios=(FLEET_16,))
+    print(report.summary())
+    bad = report.bad
+    assert len(report.stops) == FLEET_STOPS
+    assert not bad, (f"{len(bad)} of {len(report.stops)} fleet stops not clean (TWOR_SIM_STOP_SEED={seed}):\n"
+                     + "\n".join(f"{s.line()}:\n{s.tail[-1500:]}" for s in bad))
 
 
 KIT_ARMS = int(os.environ.get("TWOR_SIM_KIT_ARMS", "100"))

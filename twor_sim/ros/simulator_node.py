@@ -373,11 +373,13 @@ class SimulatorNode(Node):
         deadline = time.monotonic() + STOP_WAIT
         if self._answers is not None:
             self._answers.stop(max(0.0, deadline - time.monotonic()))
+            signals.trace("answer path joined")
         if self._member is not None:
             self._physics.remove(self._member, max(0.0, deadline - time.monotonic()))  # a tick in flight
+            signals.trace("removed from the physics thread")
         if self._own_physics and self._physics is not None:
             self._physics.stop(max(0.0, deadline - time.monotonic()))
-        signals.trace("physics and answer path stopped")
+            signals.trace("physics thread joined")
 
     def destroy_node(self) -> None:
         self.stop_physics()

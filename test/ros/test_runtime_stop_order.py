@@ -1,0 +1,62 @@
+"""twor_sim.ros.runtime's stop order with stand-in nodes (no ROS graph): every registered
+``ask`` runs before the first registered ``stop`` (so a fleet's threads wind down
+together), then the stops node by node, then the executors, the nodes last first, the
+context; and :func:`warm_up` leaves the imported message types' type support loaded."""
+
+from __future__ import annotations
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+
+class StandIn:
+    def __init__(self, name: str, log: list) -> None:
+        self.name, self.log = name, log
+
+    def get_fully_qualified_name(self) -> str:
+        return f"/{self.name}"
+
+    def destroy_node(self) -> None:
+        self.log.append(("destroy", self.name))
+
+
+class Context:
+    def __init__(self, log: list) -> None:
+        self.log = log
+
+    def try_shutdown(self) -> None:
+        self.log.append(("shutdown",))
+
+
+class Executor:
+    def __init__(self, log: list) -> None:
+        self.log = log
+
+    def shutdown(self) -> None:
+        self.log.append(("executor",))
+
+
+def test_every_ask_runs_before_the_first_stop_then_the_order_of_close():
+    from twor_sim.ros.runtime import close, register_stop
+
+    log: list = []
+    nodes = [StandIn(n, log) for n in ("a", "b", "c")]
+    for node in nodes:
+        register_stop(node, lambda n=node.name: log.append(("stop", n)),
+                      ask=lambda n=node.name: log.append(("ask", n)))
+    register_stop(nodes[1], lambda: log.append(("stop", "b2")))  # (no ask: only its stop)
+    assert close(nodes, [Executor(log)], Context(log)) == []
+    assert log[:3] == [("ask", "a"), ("ask", "b"), ("ask", "c")]
+    rest = [e for e in log[3:] if e[0] != "ask"]  # (stop_threads asks again: idempotent asks)
+    assert rest == [("stop", "a"), ("stop", "b"), ("stop", "b2"), ("stop", "c"), ("executor",),
+                    ("destroy", "c"), ("destroy", "b"), ("destroy", "a"), ("shutdown",)]
+
+
+def test_warm_up_loads_the_type_support_of_the_imported_message_types():
+    from sensor_msgs.msg import Illuminance  # (a type nothing of twor_sim uses)
+
+    from twor_sim.ros.runtime import warm_up
+
+    warm_up()
+    assert type(Illuminance)._TYPE_SUPPORT is not None
