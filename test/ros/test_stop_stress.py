@@ -31,7 +31,7 @@ from conftest import installed_env
 pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.stop_stress, pytest.mark.timeout(1200)]
 
 STOPS = int(os.environ.get("TWOR_SIM_STOPS", "150"))
-WORKERS = 5  # stops at a time (each in namespaces of its own): 150 stops in about 5 min with the hog
+WORKERS = 3  # stops at a time (each in namespaces of its own; 5 made the load itself the failure)
 
 
 @pytest.fixture
