@@ -68,7 +68,7 @@ def trace(what: str) -> None:
     now = time.monotonic()
     t0 = _trace_t0[0] if _trace_t0 else now
     thread = threading.current_thread().name
-    os.write(2, f"[{_name}] stop {now - t0:+.3f} s [{thread}]: {what}\n".encode())
+    os.write(2, f"[{_name}] stop {now - t0:+.3f} s (monotonic {now:.3f}) [{thread}]: {what}\n".encode())
 
 
 def installed() -> bool:
