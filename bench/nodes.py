@@ -7,8 +7,8 @@ of the node processes with psutil. Nothing here runs inside the measured process
 
 * ``node_cpu``: CPU % of one core, simulator_node at its defaults vs the naive baseline
   (:mod:`bench.naive_node`) and the two CPU floors (:mod:`bench.floors` ``cpu``: an rclpy
-  timer node; ``cpu_strict``: a sleeping thread publishing, no executor), each with one
-  subscriber, measured one after the other.
+  timer node; ``cpu_strict``: a sleeping thread publishing, no executor, interleaved
+  with the simulator's runs), each with one subscriber, measured one after the other.
 * ``realtime``: physics_rate 10 kHz, publish_rate 1 kHz: simulated / wall time (header
   stamps vs DDS receive times) and the intervals between messages.
 * ``fast``: real_time_factor 0 with /clock: simulated seconds per wall second, beside a
@@ -140,31 +140,44 @@ def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: f
         }
 
 
-def bench_node_cpu(logdir: Path, seconds: float) -> dict:
+def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     """CPU % of one core of simulator_node at defaults vs the naive node and vs the two CPU
     floors (an rclpy timer node publishing a JointState at 100 Hz; a sleeping thread doing
-    the same with no executor, measured before and after the simulator and averaged), one
-    subscriber each; and the wake-ups per second of each one's threads."""
+    the same with no executor), one subscriber each; and the wake-ups per second of each
+    one's threads. The simulator runs ``rounds`` times interleaved with the strict floor
+    (floor, simulator, floor, ..., floor): each simulator run is held to the mean of the
+    floor runs either side of it (the machine's load drifts), and the ratio given is the
+    median of those; the simulator's figures are those of its median run."""
     naive = _measure_cpu(logdir, "naive_node", NAIVE, {}, seconds)
     floor = _measure_cpu(logdir, "cpu_floor", FLOORS, {}, seconds, extra=["cpu"])
     strict = [_measure_cpu(logdir, "cpu_strict_floor", FLOORS, {}, seconds, extra=["cpu_strict"])]
-    sim = _measure_cpu(logdir, "simulator_node", SIM, {}, seconds)
-    strict.append(_measure_cpu(logdir, "cpu_strict_floor", FLOORS, {}, seconds, extra=["cpu_strict"]))
+    sims = []
+    for _ in range(rounds):
+        sims.append(_measure_cpu(logdir, "simulator_node", SIM, {}, seconds))
+        strict.append(_measure_cpu(logdir, "cpu_strict_floor", FLOORS, {}, seconds, extra=["cpu_strict"]))
     strict_pct = sum(s["cpu_percent"] for s in strict) / len(strict)
+    pairs = [_ratio(sim["cpu_percent"], 0.5 * (strict[i]["cpu_percent"] + strict[i + 1]["cpu_percent"]))
+             for i, sim in enumerate(sims)]
+    sim = sorted(sims, key=lambda r: r["cpu_percent"])[(len(sims) - 1) // 2]
     return {
         "method": (f"psutil user+system CPU time of the node process over {seconds:g} s, after "
                    f"{WARMUP:g} s warm-up; one reliable joint_states subscriber (bench.probe) in its "
                    "own process; naive node, CPU floor (bench.floors cpu: an rclpy timer publishing a "
-                   "JointState at 100 Hz), strict CPU floor (bench.floors cpu_strict: a sleeping thread "
-                   "publishing a reused JointState at 100 Hz, no executor), simulator_node, the strict "
-                   "floor again, one at a time; wake-ups: voluntary context switches per s"),
+                   "JointState at 100 Hz), then the strict CPU floor (bench.floors cpu_strict: a sleeping "
+                   "thread publishing a reused JointState at 100 Hz, no executor) and simulator_node "
+                   f"interleaved, {rounds} simulator runs between {rounds + 1} floor runs, one at a time; "
+                   "ratio to the strict floor: median over the simulator's runs of its CPU over the mean "
+                   "of the two floor runs beside it; simulator figures: its median run; wake-ups: "
+                   "voluntary context switches per s"),
         "simulator_node": sim,
+        "simulator_node_runs": sims,
         "naive_node": naive,
         "cpu_floor": floor,
         "cpu_strict_floor": {"cpu_percent": strict_pct, "runs": strict},
         "ratio_vs_naive": _ratio(sim["cpu_percent"], naive["cpu_percent"]),
         "ratio_vs_floor": _ratio(sim["cpu_percent"], floor["cpu_percent"]),
-        "ratio_vs_strict_floor": _ratio(sim["cpu_percent"], strict_pct),
+        "ratio_vs_strict_floor": float(np.median(pairs)),
+        "ratios_vs_strict_floor": pairs,
     }
 
 

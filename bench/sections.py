@@ -51,7 +51,7 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
             "us_per_step", ros=False),
     Section("batch", lambda r: core.bench_batch(r.quick), table.batch_rows, "batch RK4 (arm-steps/s)",
             "by_n_arms", ros=False),
-    Section("node_cpu", lambda r: nodes.bench_node_cpu(r.logdir, r.seconds(20.0)), table.node_cpu_rows,
+    Section("node_cpu", lambda r: nodes.bench_node_cpu(r.logdir, r.seconds(20.0), r.rounds), table.node_cpu_rows,
             "simulator_node CPU (% of a core)", "simulator_node"),
     Section("realtime", lambda r: nodes.bench_realtime(r.logdir, r.seconds(30.0)), table.realtime_rows,
             "real-time ceiling", "sim_per_wall"),

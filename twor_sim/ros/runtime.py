@@ -40,8 +40,11 @@ from . import signals
 from .binding import ConfigurationError
 
 #: Wall seconds of each bounded wait of the spin (a stop is seen within this long even
-#: without the guard condition's wake-up).
-POLL = 0.1
+#: without the guard condition's wake-up). Long: a stop wakes the wait at once (the guard
+#: condition, from the signal watcher; rclpy's own wake at context shutdown), and each wake
+#: of an executor costs a few hundred µs (it rebuilds its wait set from every entity of the
+#: node), so an idle node's executor wakes for its 1 Hz timer and hardly anything else.
+POLL = 1.0
 
 
 #: docs/interface.md: every topic of both nodes is reliable, depth 10 (their constructors take

@@ -265,11 +265,13 @@ class SimulatorNode(SimulatorExtras, Node):
             if plan.steps:
                 self._advance(plan.steps)
             self._report_status()
-            if plan.dropped or plan.timed_out:
+            trouble = plan.dropped or plan.timed_out  # (healthy: this one test per look)
+            if trouble:
                 self._health.dropped(time.monotonic_ns(), plan.dropped)  # (0: none)
                 self._diagnose()
-        for warning in plan_warnings(plan, self._cfg.sim.physics_rate, self._cfg.timing.lockstep_timeout):
-            self.get_logger().warning(warning, throttle_duration_sec=5.0)
+        if trouble:
+            for warning in plan_warnings(plan, self._cfg.sim.physics_rate, self._cfg.timing.lockstep_timeout):
+                self.get_logger().warning(warning, throttle_duration_sec=5.0)
         return plan.wake_ns
 
     def start(self) -> None:

@@ -20,6 +20,11 @@ composing nodes in one container. Shared, the simulators pace real time on one w
 grid (:class:`~twor_sim.sim.pacing.Pacer`'s ``grid_steps``: every arm's sample boundaries
 at the same wall times), so the thread wakes once per sample period for the whole fleet and
 ticks every arm in that one look (:attr:`PhysicsThread.looks` counts the looks).
+
+The thread's wait between looks is one lock acquire with a timeout (:class:`_Wakeup`), as
+cheap as a ``time.sleep``: a :class:`threading.Event`'s wait with a timeout goes through a
+Condition (a new lock and a list of waiters per wait), several µs of Python per sample of
+an idle arm.
 """
 
 from __future__ import annotations
@@ -34,6 +39,32 @@ __all__ = ["PhysicsThread"]
 
 #: As fast as possible: longest wall time another thread waits for the GIL (the switch interval).
 YIELD_NS = 500_000  # 5 ms (CPython's default) starved in-process subscribers: fast-mode stalls in CI
+
+
+class _Wakeup:
+    """A :class:`threading.Event` for one waiting thread (``set``, ``clear``, ``wait``, the
+    same meaning), made of one lock that is held while not set: ``wait`` is one
+    ``acquire`` with a timeout, ``set`` one ``release`` (from any thread)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._lock.acquire()  # not set
+
+    def set(self) -> None:
+        try:
+            self._lock.release()
+        except RuntimeError:  # set already
+            pass
+
+    def clear(self) -> None:
+        self._lock.acquire(False)
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Until set, or ``timeout`` s (None: for ever); whether it is set. It stays set."""
+        if self._lock.acquire(timeout=-1 if timeout is None else max(timeout, 0.0)):
+            self.set()  # (a set() since the acquire released it already: then nothing)
+            return True
+        return False
 
 
 @dataclass(eq=False)
@@ -52,7 +83,7 @@ class PhysicsThread:
     def __init__(self, name: str = "twor_sim_physics", yield_ns: int = YIELD_NS) -> None:
         self._members: list[_Member] = []
         self._members_lock = threading.Lock()
-        self._event = threading.Event()
+        self._event = _Wakeup()
         self._stop = threading.Event()
         self._ticking = threading.Lock()  # held for each tick: remove() waits one out
         self._yield_ns = yield_ns

@@ -40,12 +40,14 @@ class Halt:
     LIMIT = "limit"  # a run limit was reached (SimulatorNode.run_until): nothing is republished
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Plan:
     """What the simulator does at one look: republish the last sample (same stamp) and/or
     publish a new sample of the current state, then run ``steps`` steps (ending on a sample
     boundary; every boundary reached is published), then look again at wall time
-    ``wake_ns`` (None: only when woken; at or before now: at once)."""
+    ``wake_ns`` (None: only when woken; at or before now: at once). A value: made anew for
+    each look and never changed (not frozen only because one is made per sample, and a
+    frozen dataclass's ``__init__`` costs about four times as much)."""
 
     steps: int = 0
     wake_ns: int | None = None
