@@ -62,6 +62,8 @@ def _cpu_seconds(proc) -> float:
 
 def _probe(ps: Processes, logdir: Path, name: str, duration: float, *flags: str) -> Path:
     out = logdir / f"{name}.npz"
+    for old in (out, Path(str(out) + ".ready")):  # a run of the same name before: its ready file
+        old.unlink(missing_ok=True)  # would let the next measure a process still starting
     ps.start(name, ["-m", PROBE, "--out", str(out), "--duration", str(duration),
                     "--wait", str(START_TIMEOUT), *flags])
     return out
@@ -150,11 +152,12 @@ def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     median of those; the simulator's figures are those of its median run."""
     naive = _measure_cpu(logdir, "naive_node", NAIVE, {}, seconds)
     floor = _measure_cpu(logdir, "cpu_floor", FLOORS, {}, seconds, extra=["cpu"])
-    strict = [_measure_cpu(logdir, "cpu_strict_floor", FLOORS, {}, seconds, extra=["cpu_strict"])]
+    strict = [_measure_cpu(logdir, "cpu_strict_floor_0", FLOORS, {}, seconds, extra=["cpu_strict"])]
     sims = []
-    for _ in range(rounds):
-        sims.append(_measure_cpu(logdir, "simulator_node", SIM, {}, seconds))
-        strict.append(_measure_cpu(logdir, "cpu_strict_floor", FLOORS, {}, seconds, extra=["cpu_strict"]))
+    for i in range(rounds):
+        sims.append(_measure_cpu(logdir, f"simulator_node_{i}", SIM, {}, seconds))
+        strict.append(_measure_cpu(logdir, f"cpu_strict_floor_{i + 1}", FLOORS, {}, seconds,
+                                   extra=["cpu_strict"]))
     strict_pct = sum(s["cpu_percent"] for s in strict) / len(strict)
     pairs = [_ratio(sim["cpu_percent"], 0.5 * (strict[i]["cpu_percent"] + strict[i + 1]["cpu_percent"]))
              for i, sim in enumerate(sims)]
