@@ -1,21 +1,31 @@
-"""The answer path: a node's few hot subscriptions served by a thread of their own.
+"""The answer path: a node's few hot subscriptions served by a thread, not by the executor.
 
 rclpy's executor rebuilds its wait set on every wake-up from every entity of a node (the
 parameter services, the node's services and timers, each publisher's and subscription's
 QoS event handlers) and takes messages through its task machinery; for a node whose job
 is to answer one message with another (the simulator in lockstep: command in, next
 sample out; a controller: JointState in, command out) that is most of the round trip.
-An :class:`AnswerPath` waits on exactly its subscriptions (and one guard condition to stop
-it) in an rclpy wait set built once, takes each message and calls its callback in its own
-thread; everything else of the node (parameters, services, timers, other topics) stays on
-the executor the node is spun by. Its subscriptions belong to a callback group no executor
-runs, so the executor never waits on them.
+An :class:`AnswerPath` is such a node's hot subscriptions; an :class:`AnswerThread` waits
+on exactly the subscriptions of its paths (and one guard condition to stop it or to
+change its paths) in an rclpy wait set built once per change of paths, takes each message
+and calls its callback in its own thread. Everything else of the node (parameters,
+services, timers, other topics) stays on the executor the node is spun by. The paths'
+subscriptions belong to a callback group no executor runs, so the executor never waits
+on them.
 
-Callbacks run in the answer path's thread, concurrently with the executor's: they share
-state with the node's other callbacks under the node's own lock. The path starts with
-:meth:`start` and stops with :meth:`stop` (from the node's ``destroy_node``, before the
-node's entities go); it also ends when the context shuts down. An exception from a
-callback that is not a shutdown is handed to ``on_error`` and ends the path.
+A node alone runs its path on a thread of the path's own (``AnswerPath(node, name)``).
+Nodes hosted together (``fleet_node``) share one thread (``AnswerPath(node, name,
+thread=shared)``): one wake-up serves every message ready at that moment, whichever node
+it is for, instead of one thread (one wake-up, one GIL hand-off) per node and message.
+
+Callbacks run in the answer thread, concurrently with the executor's: they share state
+with the node's other callbacks under the node's own lock. A path starts with
+:meth:`AnswerPath.start` (its messages are taken from then on) and stops with
+:meth:`AnswerPath.stop` (from the node's ``destroy_node``, before the node's entities go:
+it returns once the thread holds none of the path's subscriptions); an own thread stops
+with its path, a shared one with :meth:`AnswerThread.stop` (its owner's); every thread also
+ends when the context shuts down. An exception from a callback that is not a shutdown is
+handed to that path's ``on_error`` and ends that path (the thread serves the others on).
 """
 
 from __future__ import annotations
@@ -25,13 +35,14 @@ from collections.abc import Callable
 from contextlib import ExitStack
 
 from rclpy.callback_groups import CallbackGroup
+from rclpy.context import Context
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-__all__ = ["AnswerPath", "NO_PUBLISHER_EVENTS"]
+__all__ = ["AnswerPath", "AnswerThread", "NO_PUBLISHER_EVENTS"]
 
 #: For ``create_publisher(event_callbacks=...)``: no QoS event handlers (rclpy makes an
 #: incompatible-QoS and an incompatible-type handler per publisher by default, each one more
@@ -40,7 +51,7 @@ NO_PUBLISHER_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 
 
 class _TakenElsewhere(CallbackGroup):
-    """A callback group no executor runs (nor waits on): the answer path takes its entities."""
+    """A callback group no executor runs (nor waits on): the answer thread takes its entities."""
 
     def can_execute(self, entity) -> bool:
         return False
@@ -52,29 +63,20 @@ class _TakenElsewhere(CallbackGroup):
         pass
 
 
-class AnswerPath:
-    """Subscriptions of ``node`` served by one thread of their own (named ``name``)."""
+class AnswerThread:
+    """One thread (named ``name``) serving the subscriptions of every :class:`AnswerPath`
+    attached to it, all nodes of ``context``. Started by :meth:`start`, stopped by :meth:`stop`."""
 
-    def __init__(self, node: Node, name: str,
-                 on_error: Callable[[BaseException], None] | None = None) -> None:
-        self._node = node
+    def __init__(self, context: Context, name: str) -> None:
+        self._context = context
         self._name = name
-        self._on_error = on_error
-        self._group = _TakenElsewhere()
-        self._subs: list = []
+        self._paths: list[AnswerPath] = []
+        self._changed = threading.Condition()  # guards _paths, _version, _built
+        self._version = 0  # bumped by every change of the paths
+        self._built = -1  # the version whose subscriptions the thread holds now (released the older)
         self._stop = threading.Event()
         self._guard: GuardCondition | None = None
         self._thread: threading.Thread | None = None
-
-    def subscribe(self, msg_type, topic: str, callback: Callable[[object], None], qos: QoSProfile):
-        """A subscription of the node whose messages this path takes (before :meth:`start`)."""
-        if self._thread is not None:
-            raise RuntimeError("subscribe before start()")
-        sub = self._node.create_subscription(
-            msg_type, topic, callback, qos, callback_group=self._group,
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-        self._subs.append(sub)
-        return sub
 
     @property
     def is_alive(self) -> bool:
@@ -83,9 +85,8 @@ class AnswerPath:
     def start(self) -> None:
         if self._thread is not None:
             return
-        context = self._node.context
-        self._guard = GuardCondition(None, None, context=context)
-        context.on_shutdown(self._wake)
+        self._guard = GuardCondition(None, None, context=self._context)
+        self._context.on_shutdown(self._wake)
         self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
         self._thread.start()
 
@@ -97,6 +98,29 @@ class AnswerPath:
             except Exception:  # already destroyed (stopped): nothing to wake
                 pass
 
+    def attach(self, path: AnswerPath) -> None:
+        """Take ``path``'s messages from now on (the thread rebuilds its wait set)."""
+        with self._changed:
+            if path not in self._paths:
+                self._paths = [*self._paths, path]
+                self._version += 1
+        self._wake()
+
+    def detach(self, path: AnswerPath, timeout: float = 5.0) -> None:
+        """Take no more of ``path``'s messages; returns once the thread holds none of its
+        subscriptions (or it has ended, or after ``timeout`` s)."""
+        with self._changed:
+            if path not in self._paths:
+                return
+            self._paths = [p for p in self._paths if p is not path]
+            self._version += 1
+            version = self._version
+        self._wake()
+        if threading.current_thread() is self._thread:
+            return  # (from a callback: released when it returns)
+        with self._changed:
+            self._changed.wait_for(lambda: self._built >= version or not self.is_alive, timeout)
+
     def stop(self, timeout: float = 5.0) -> None:
         """End the thread (waits up to ``timeout`` s for it) and free the guard condition."""
         self._stop.set()
@@ -107,34 +131,119 @@ class AnswerPath:
         if self._guard is not None and (thread is None or not thread.is_alive()):
             self._guard.destroy()
             self._guard = None
+        with self._changed:
+            self._changed.notify_all()
 
     def _run(self) -> None:
-        context, stop, guard = self._node.context, self._stop, self._guard
+        context, stop, guard = self._context, self._stop, self._guard
         try:
-            with ExitStack() as held:  # the handles stay valid while the thread waits on them
-                held.enter_context(context.handle)
-                held.enter_context(guard.handle)
-                entries = []
-                for sub in self._subs:
-                    held.enter_context(sub.handle)
-                    entries.append((sub.handle.pointer, sub.handle, sub.msg_type, sub.raw, sub.callback))
-                wait_set = _rclpy.WaitSet(len(entries), 1, 0, 0, 0, 0, context.handle)
+            with context.handle, guard.handle:  # valid while the thread waits on them
                 while not stop.is_set():
-                    wait_set.clear_entities()
-                    for _, handle, _, _, _ in entries:
-                        wait_set.add_subscription(handle)
-                    wait_set.add_guard_condition(guard.handle)
-                    wait_set.wait(-1)
-                    if stop.is_set() or not context.ok():
-                        return
-                    ready = wait_set.get_ready_entities("subscription")
-                    for pointer, handle, msg_type, raw, callback in entries:
-                        if pointer in ready:
-                            while (taken := handle.take_message(msg_type, raw)) is not None:
-                                callback(taken[0])
+                    self._serve(context, stop, guard)
         except Exception as e:
             if stop.is_set() or not context.ok():
-                return  # shutting down: a consequence of that (e.g. a take on a closed context)
-            if self._on_error is None:
+                return  # shutting down: a consequence of that (e.g. a wait on a closed context)
+            paths = [p for p in self._paths if not p.failed]
+            if not paths or any(p.on_error is None for p in paths):
                 raise
-            self._on_error(e)
+            for path in paths:  # the thread is gone: every path it served has ended
+                path.failed = True
+                path.fail(e)
+        finally:
+            with self._changed:
+                self._changed.notify_all()
+
+    def _serve(self, context: Context, stop: threading.Event, guard: GuardCondition) -> None:
+        """Wait on the paths of one version until they change (or a stop)."""
+        with self._changed:
+            paths, version = self._paths, self._version
+        with ExitStack() as held:  # the handles stay valid while the thread waits on them
+            entries, handles = {}, []
+            for path in paths:
+                for sub in path.subscriptions:
+                    held.enter_context(sub.handle)
+                    handles.append(sub.handle)
+                    entries[sub.handle.pointer] = (sub.handle, sub.msg_type, sub.raw, sub.callback, path)
+            wait_set = _rclpy.WaitSet(len(handles), 1, 0, 0, 0, 0, context.handle)
+            with self._changed:
+                self._built = version
+                self._changed.notify_all()
+            while not stop.is_set() and self._version == version:
+                wait_set.clear_entities()
+                for handle in handles:
+                    wait_set.add_subscription(handle)
+                wait_set.add_guard_condition(guard.handle)
+                wait_set.wait(-1)
+                if stop.is_set() or not context.ok():
+                    return
+                for pointer in wait_set.get_ready_entities("subscription"):
+                    handle, msg_type, raw, callback, path = entries[pointer]
+                    if path.failed:
+                        continue
+                    try:
+                        while (taken := handle.take_message(msg_type, raw)) is not None:
+                            callback(taken[0])
+                    except Exception as e:
+                        if stop.is_set() or not context.ok():
+                            return  # shutting down: a consequence of that (e.g. a take on a closed context)
+                        path.failed = True
+                        self.detach(path)  # (this thread: the wait set is rebuilt without it)
+                        path.fail(e)
+
+
+class AnswerPath:
+    """Subscriptions of ``node`` served by an :class:`AnswerThread`: its own (named
+    ``name``), or ``thread``, shared with other nodes of the same context."""
+
+    def __init__(self, node: Node, name: str,
+                 on_error: Callable[[BaseException], None] | None = None,
+                 thread: AnswerThread | None = None) -> None:
+        self._node = node
+        self.on_error = on_error
+        self._group = _TakenElsewhere()
+        self._subs: list = []
+        self._own = thread is None
+        self._thread = AnswerThread(node.context, name) if thread is None else thread
+        self._started = False
+        self.failed = False  # a callback raised: the path ended
+
+    def subscribe(self, msg_type, topic: str, callback: Callable[[object], None], qos: QoSProfile):
+        """A subscription of the node whose messages this path takes (before :meth:`start`)."""
+        if self._started:
+            raise RuntimeError("subscribe before start()")
+        sub = self._node.create_subscription(
+            msg_type, topic, callback, qos, callback_group=self._group,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        self._subs.append(sub)
+        return sub
+
+    @property
+    def subscriptions(self) -> list:
+        return list(self._subs)
+
+    @property
+    def is_alive(self) -> bool:
+        """True while the path's messages are taken (started, not stopped, not failed)."""
+        return self._started and not self.failed and self._thread.is_alive
+
+    def start(self) -> None:
+        if self._started:
+            return
+        self._started = True
+        self._thread.attach(self)
+        if self._own:
+            self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Take no more messages; returns once the thread holds none of this path's
+        subscriptions (an own thread: once it has ended), or after ``timeout`` s."""
+        if self._own:
+            self._thread.stop(timeout)
+        else:
+            self._thread.detach(self, timeout)
+
+    def fail(self, error: BaseException) -> None:
+        """A callback raised ``error`` (called in its except block): hand it to ``on_error``."""
+        if self.on_error is None:
+            raise error
+        self.on_error(error)

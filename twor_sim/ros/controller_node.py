@@ -4,11 +4,12 @@ per accepted JointState), and the count of what they sent and rejected, each rej
 logged as a throttled warning with its reason.
 
 The ``joint_states`` subscription is on an :class:`~twor_sim.ros.answer_path.AnswerPath`
-(a thread waiting on it alone: JointState in, command out, nothing else of the node in
-between); parameters and the other topics stay on the executor. The node's ``_lock``
-keeps the two apart: every callback that reads or changes the controller's state holds
-it. If the answer thread fails, the node logs it (FATAL) and shuts its context down
-(``failed``; exit status 1)."""
+(a thread waiting on it alone, or on the hot subscriptions of every node of a fleet
+process: JointState in, command out, nothing else of the node in between); parameters
+and the other topics stay on the executor. The node's ``_lock`` keeps the two apart:
+every callback that reads or changes the controller's state holds it. If the answer
+thread fails, the node logs it (FATAL) and shuts its context down (``failed``; exit
+status 1)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
+from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath, AnswerThread
 from .binding import ConfigurationError, ParameterBinding
 from .params import ParamSpec
 from .runtime import DEFAULT_QOS
@@ -32,10 +33,12 @@ __all__ = ["ControllerNode"]
 class ControllerNode(Node):
     """Base of the controller nodes. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
-    parameters, before creating any topic."""
+    parameters, before creating any topic. ``answers``: an
+    :class:`~twor_sim.ros.answer_path.AnswerThread` shared with other nodes that takes
+    ``joint_states`` (its owner starts and stops it); by default a thread of the node's own."""
 
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], build: Callable[[dict], object],
-                 qos: QoSProfile | None = None, **kwargs) -> None:
+                 qos: QoSProfile | None = None, answers: AnswerThread | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._answers = None
         self._lock = threading.Lock()  # the answer thread's callbacks vs the executor's
@@ -49,7 +52,7 @@ class ControllerNode(Node):
         self._pub = self.create_publisher(Float64MultiArray, "effort_commands", self._qos,
                                           event_callbacks=NO_PUBLISHER_EVENTS)
         self._out = Float64MultiArray(data=[0.0, 0.0])  # refilled in place per command
-        self._answers = AnswerPath(self, "twor_sim_answers", on_error=self._fail)
+        self._answers = AnswerPath(self, "twor_sim_answers", on_error=self._fail, thread=answers)
         self._commands_sent = 0
         self._rejected = 0
         self._last_rejection = ""

@@ -6,7 +6,10 @@ and (``controller``) its ``gravity_compensation`` or ``computed_torque`` node, i
 namespaces ``arm{k}`` for k = ``first_arm`` ... ``first_arm + arms - 1``, relative to the
 process's namespace (``-r __ns:=/lab`` → ``/lab/arm0/simulator``, ...). All of them run on
 one executor and share one :class:`~twor_sim.sim.physics_thread.PhysicsThread`, which wakes
-once per sample period for the whole fleet.
+once per sample period for the whole fleet, and one
+:class:`~twor_sim.ros.answer_path.AnswerThread`, which takes every hosted node's hot
+subscriptions (commands, joint_states) in one wait set: one wake-up serves every message
+ready at that moment, instead of a thread per node waking per message.
 
 Each hosted node is the same node as when run alone, and reads its parameters as it would
 alone: from the process's ``--params-file`` (``/**``, ``/**/simulator``, per-arm sections
@@ -21,7 +24,8 @@ Parameters of ``fleet`` (fixed after start-up): ``arms`` (int >= 1, default 2),
 ``computed_torque`` | ``none``: simulators only, for the user's own controllers). An invalid
 value, or an invalid parameter of any hosted node, ends the process with the reason (naming
 the node) and exit status 2; nothing is left running. Ctrl-C / SIGTERM: the physics thread
-stops first, then the nodes are destroyed, then the context; exit status 0. See
+stops first, then the answer thread, then the nodes are destroyed, then the context; exit
+status 0. See
 docs/interface.md, "Node fleet".
 """
 
@@ -34,6 +38,7 @@ from rclpy.node import Node
 from ..names import COMPUTED_TORQUE, CONTROLLERS, FLEET, GRAVITY_COMPENSATION, SIMULATOR, arm_namespace
 from ..sim.physics_thread import PhysicsThread
 from ..validation import InvalidValue
+from .answer_path import AnswerThread
 from .binding import ConfigurationError, ParameterBinding
 from .params import ParamSpec
 from .runtime import register_stop
@@ -116,10 +121,13 @@ class FleetNode(Node):
         self._nodes: list[Node] = []
         self._overrides = {"simulator": list(simulator_overrides), "controller": list(controller_overrides)}
         self._physics = PhysicsThread(name="twor_sim_fleet_physics")
+        self._answers = AnswerThread(self.context, "twor_sim_fleet_answers")
+        self._answers.start()  # commands and joint_states are taken from each node's start on
         try:
             self._binding = ParameterBinding(self, SPECS, build_config)
             self.config: FleetConfig = self._binding.config
             self._build_arms()
+            self._align_timers()
         except ConfigurationError:
             self._destroy_all()
             super().destroy_node()  # never half-start: leave nothing in the ROS graph
@@ -128,7 +136,7 @@ class FleetNode(Node):
         where = self._arm_ns(first) if first == last else f"{self._arm_ns(first)} ... {self._arm_ns(last)}"
         self.get_logger().info(f"hosting {self.config.arms} arm{'s' if self.config.arms > 1 else ''} "
                                f"({self.config.controller} controller) in {where}, "
-                               "one executor, one physics thread")
+                               "one executor, one physics thread, one answer thread")
         register_stop(self, self.stop)  # the runtime's stop order: before any node is destroyed
         if autostart:
             self.start()
@@ -152,10 +160,20 @@ class FleetNode(Node):
         controller = _controller_class(self.config.controller)
         for k in self.config.indices:
             self._nodes.append(self._hosted(SimulatorNode, SIMULATOR, k, physics=self._physics,
+                                            answers=self._answers,
                                             parameter_overrides=self._overrides["simulator"]))
             if controller is not None:
-                self._nodes.append(self._hosted(controller, self.config.controller, k,
+                self._nodes.append(self._hosted(controller, self.config.controller, k, answers=self._answers,
                                                 parameter_overrides=self._overrides["controller"]))
+
+    def _align_timers(self) -> None:
+        """Restart every hosted node's timers (the simulators' 1 Hz diagnostics) together: on
+        one phase they fall due at one wake-up of the executor, which rebuilds its wait set
+        of every entity of every node at each wake-up (one wake-up per node and period
+        otherwise: the executor's cost grew as the square of the arms)."""
+        for n in self._nodes:
+            for timer in n.timers:
+                timer.reset()
 
     @property
     def nodes(self) -> list[Node]:
@@ -178,9 +196,15 @@ class FleetNode(Node):
     def start(self) -> None:
         self._physics.start()
 
+    @property
+    def answers(self) -> AnswerThread:
+        return self._answers
+
     def stop(self) -> None:
-        """Stop the physics thread (no sample is published after this returns)."""
+        """Stop the physics thread, then the answer thread (no sample is published, no
+        command or joint_states taken, after this returns)."""
         self._physics.stop()
+        self._answers.stop()
 
     def _destroy_all(self) -> None:
         self.stop()  # first: nothing steps or publishes while the nodes go
@@ -193,6 +217,11 @@ class FleetNode(Node):
         super().destroy_node()
 
 
+#: Wall seconds of the fleet executor's bounded waits (a stop or a shutdown wakes it at once;
+#: each wake-up rebuilds a wait set of every entity of every hosted node: few of them).
+SPIN_POLL = 1.0
+
+
 def main(args=None) -> None:
     """``fleet_node``: :func:`twor_sim.ros.runtime.run_nodes` with every hosted node on the
     one executor; the stop order stops the physics thread before any node is destroyed."""
@@ -202,7 +231,7 @@ def main(args=None) -> None:
         fleet = FleetNode()
         return [*fleet.nodes, fleet]
 
-    run_nodes(make_nodes, FLEET, args)
+    run_nodes(make_nodes, FLEET, args, poll=SPIN_POLL)
 
 
 if __name__ == "__main__":

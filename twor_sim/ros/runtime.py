@@ -170,20 +170,21 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     run_nodes(lambda: [make_node()], name, args)
 
 
-def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None) -> None:
+def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None, poll: float = POLL) -> None:
     """Init, build the nodes (``make_nodes()``: if it raises, it destroys what it made
-    first), spin them until a stop, stop in order (:func:`close`), exit: status 0, 2 for
-    invalid parameters, 1 when a node reports ``failed``."""
+    first), spin them until a stop (:func:`spin_until_shutdown` with ``poll``), stop in
+    order (:func:`close`), exit: status 0, 2 for invalid parameters, 1 when a node reports
+    ``failed``."""
     kept = signals.installed()  # (by the console script: for the whole process)
     own = signals.install(name)
     try:
-        _run_nodes(make_nodes, name, args, own)
+        _run_nodes(make_nodes, name, args, own, poll)
     finally:
         if not kept:
             signals.uninstall()
 
 
-def _run_nodes(make_nodes, name: str, args, own: bool) -> None:
+def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
     if not signals.exit_at_once(False) or signals.requested():
         return  # a signal during the imports: nothing started yet, a quiet exit
     init_or_exit(name, args, own_signals=own)
@@ -198,7 +199,7 @@ def _run_nodes(make_nodes, name: str, args, own: bool) -> None:
             nodes = list(make_nodes())
             for node in nodes:
                 executor.add_node(node)
-            spin_until_shutdown(executor)
+            spin_until_shutdown(executor, poll)
     except ConfigurationError as e:
         invalid = e
     except (KeyboardInterrupt, ExternalShutdownException):

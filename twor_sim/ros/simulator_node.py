@@ -10,9 +10,9 @@ Threads: physics runs on a :class:`~twor_sim.sim.physics_thread.PhysicsThread` (
 at each look (:meth:`SimulatorNode._tick`) the node carries out the time mode's
 :class:`~twor_sim.sim.pacing.Plan`; a change (parameters, pause, reset) wakes it. Commands
 come in on the node's :class:`~twor_sim.ros.answer_path.AnswerPath` (a thread waiting on the
-command subscriptions alone; in lockstep it steps and publishes the next sample at once, so
-the round trip touches nothing else of the node); the executor handles services,
-parameters and the 1 Hz diagnostics. One lock guards the Simulator and the mode, held for
+command subscriptions alone, or shared by a fleet's nodes; in lockstep it steps and publishes
+the next sample at once, so the round trip touches nothing else of the node); the executor
+handles services, parameters and the 1 Hz diagnostics. One lock guards the Simulator and the mode, held for
 one plan (or one command) at a time, so commands act at sample boundaries. A diverged
 state (StateDiverged) pauses the node until ``~/reset``; if the physics or the command
 thread dies otherwise, the node logs it (FATAL) and shuts its context down (exit status 1).
@@ -38,7 +38,7 @@ from ..sim.physics_thread import PhysicsThread
 from ..sim.sensors import Sensors
 from ..sim.simulation import CommandRejected, Simulator, StateDiverged
 from ..sim.time_modes import Plan
-from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath
+from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath, AnswerThread
 from .binding import ConfigurationError, ParameterBinding
 from .diagnostics import diagnostic_array
 from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
@@ -57,10 +57,13 @@ class SimulatorNode(SimulatorExtras, Node):
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic. ``physics``: a
     :class:`~twor_sim.sim.physics_thread.PhysicsThread` shared with other simulators (its owner
-    starts and stops it); by default the node runs its own."""
+    starts and stops it); by default the node runs its own. ``answers``: an
+    :class:`~twor_sim.ros.answer_path.AnswerThread` taking the command topics, shared with
+    other nodes (its owner starts and stops it); by default a thread of the node's own."""
 
     def __init__(self, *, node_name: str = SIMULATOR, autostart: bool = True,
-                 qos: QoSProfile | None = None, physics: PhysicsThread | None = None, **kwargs) -> None:
+                 qos: QoSProfile | None = None, physics: PhysicsThread | None = None,
+                 answers: AnswerThread | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._failed = False
@@ -89,7 +92,7 @@ class SimulatorNode(SimulatorExtras, Node):
         self._out = SampleOutput(self, qos, cfg.joint_names, cfg.publish_clock)
         self._describe(cfg)
         # Every command input goes on the answer path (same lockstep answer rules for each).
-        self._answers = AnswerPath(self, "twor_sim_commands",
+        self._answers = AnswerPath(self, "twor_sim_commands", thread=answers,
                                    on_error=lambda e: self._fail(e, "command thread"))
         self._answers.subscribe(Float64MultiArray, "effort_commands", self._on_command, qos)
         self._answers.subscribe(JointState, "joint_commands", self._on_joint_command, qos)
