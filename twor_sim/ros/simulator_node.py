@@ -50,6 +50,8 @@ __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
 #: Most steps run between checks for a stop request (long samples must not delay shutdown).
 STOP_CHECK_STEPS = 10_000
+#: At most one warning of the physics thread's plans (fell behind, no answer) this often.
+WARN_EVERY_NS = 5_000_000_000
 
 
 class SimulatorNode(SimulatorExtras, Node):
@@ -85,6 +87,7 @@ class SimulatorNode(SimulatorExtras, Node):
         self._start_ns = 0 if cfg.publish_clock else self.get_clock().now().nanoseconds
         self._last_status = self._sim.command_status
         self._health = HealthMonitor()
+        self._quiet_until_ns = 0  # the plan's warnings (fell behind, no answer): not before this
 
         qos = qos or DEFAULT_QOS
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos,
@@ -271,8 +274,12 @@ class SimulatorNode(SimulatorExtras, Node):
             if plan.dropped or plan.timed_out:
                 self._health.dropped(time.monotonic_ns(), plan.dropped)  # (0: none)
                 self._diagnose()
-        for warning in plan_warnings(plan, self._cfg.sim.physics_rate, self._cfg.timing.lockstep_timeout):
-            self.get_logger().warning(warning, throttle_duration_sec=5.0)
+        if (plan.dropped or plan.timed_out) and time.monotonic_ns() >= self._quiet_until_ns:
+            # Throttled here, not by rclpy's throttle, which inspects the caller's frame and
+            # source on every call: ~0.1 ms a look, on a physics thread already behind.
+            self._quiet_until_ns = time.monotonic_ns() + WARN_EVERY_NS
+            for warning in plan_warnings(plan, self._cfg.sim.physics_rate, self._cfg.timing.lockstep_timeout):
+                self.get_logger().warning(warning)
         return plan.wake_ns
 
     def start(self) -> None:
