@@ -16,6 +16,8 @@ unless given), as rcl parsed them.
 from __future__ import annotations
 
 import difflib
+import functools
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -57,6 +59,21 @@ def _flatten(params: dict, prefix: str = "") -> list[str]:
     return names
 
 
+def _params_file(path: str):
+    """The parameter file at ``path``, parsed once per version of it (a fleet's nodes all
+    read the same files: one YAML parse, not one per node)."""
+    st = os.stat(path)
+    return _parsed(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _parsed(path: str, mtime_ns: int, size: int):
+    import yaml
+
+    with open(path, encoding="utf-8") as f:
+        return yaml.safe_load(f) or {}
+
+
 def override_sources(args: Sequence[str], fqn: str) -> tuple[set[str], set[str]]:
     """(names given for this node on the command line or in a section keyed to it, names
     given in ``/**`` sections) for the node ``fqn``. Unreadable files are skipped (rcl has
@@ -72,10 +89,7 @@ def override_sources(args: Sequence[str], fqn: str) -> tuple[set[str], set[str]]
                 loud.add(name)
         elif flag == "--params-file":
             try:
-                import yaml
-
-                with open(value, encoding="utf-8") as f:
-                    doc = yaml.safe_load(f) or {}
+                doc = _params_file(value)
             except (OSError, ValueError, ImportError):
                 continue
             if not isinstance(doc, dict):
