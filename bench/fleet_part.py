@@ -109,7 +109,11 @@ def _fleet_run(logdir: Path, mode: str, arms: int, seconds: float) -> dict:
         raise BenchError(f"fleet {mode} with {arms} arms: {result['error']}")
     pose, g = _fleet_expectation()
     verdict = fleet_verdict(result["per_arm"], pose, g)
+    simulated = sum(a.get("sim_per_wall", 0.0) for a in result["per_arm"])  # arm-seconds per wall s
     return {"arms": arms, **verdict, "cpu_percent_of_one_core": cpu, "cpu_percent_per_arm": cpu / arms,
+            # CPU per simulated second of one arm: what an arm costs, whether or not the fleet
+            # kept up (a fleet that falls behind simulates less, so its CPU per wall second drops)
+            "cpu_ms_per_simulated_arm_second": 10.0 * cpu / simulated if simulated > 0 else None,
             "fell_behind_warnings": logs.count("fell behind"),
             "rtf_per_arm": [round(a.get("sim_per_wall", float("nan")), 5) for a in result["per_arm"]]}
 
@@ -122,7 +126,8 @@ def bench_fleet(logdir: Path, seconds: float, arms_list: list, modes: list, star
                       f"pose) in /arm0 ... /arm{{N-1}}; bench.fleet probe looks at every arm's joint_states "
                       f"(best effort) at the start and the end of a {seconds:g}-s window and sleeps in "
                       f"between; kept: every arm's simulated/wall >= {FLEET_RTF}, |θ - pose|, |θ̇| < "
-                      f"{FLEET_DRIFT:g} and the controller's G applied; CPU = all the fleet's processes"),
+                      f"{FLEET_DRIFT:g} and the controller's G applied; CPU = all the fleet's processes "
+                      f"(per simulated arm-second: CPU over the sum of the arms' simulated/wall)"),
            "seconds": seconds, "modes": {m: FLEET_MODES[m] for m in modes}}
     for mode in modes:
         runs = {}

@@ -168,15 +168,20 @@ class AnswerThread:
             with self._changed:
                 self._built = version
                 self._changed.notify_all()
-            while not stop.is_set() and self._version == version:
-                wait_set.clear_entities()
+            # (bound once: this loop runs per wake-up, re-adding every subscription, as rcl_wait
+            # empties the wait set of what was not ready)
+            clear, add, add_guard, wait = (wait_set.clear_entities, wait_set.add_subscription,
+                                           wait_set.add_guard_condition, wait_set.wait)
+            ready, guard_handle, stopping = wait_set.get_ready_entities, guard.handle, stop.is_set
+            while not stopping() and self._version == version:
+                clear()
                 for handle in handles:
-                    wait_set.add_subscription(handle)
-                wait_set.add_guard_condition(guard.handle)
-                wait_set.wait(-1)
-                if stop.is_set() or not context.ok():
+                    add(handle)
+                add_guard(guard_handle)
+                wait(-1)
+                if stopping() or not context.ok():
                     return
-                for pointer in wait_set.get_ready_entities("subscription"):
+                for pointer in ready("subscription"):
                     handle, msg_type, raw, callback, path = entries[pointer]
                     if path.failed:
                         continue
