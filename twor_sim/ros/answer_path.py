@@ -185,8 +185,9 @@ class AnswerThread:
                     handle, msg_type, raw, callback, path = entries[pointer]
                     if path.failed:
                         continue
-                    try:
-                        while (taken := handle.take_message(msg_type, raw)) is not None:
+                    try:  # one message: a subscription with more is ready again at the next wait
+                        taken = handle.take_message(msg_type, raw)
+                        if taken is not None:
                             callback(taken[0])
                     except Exception as e:
                         if stop.is_set() or not context.ok():
