@@ -4,7 +4,9 @@ A thin shell over :class:`twor_sim.sim.simulation.Simulator` (physics, commands,
 time modes of :mod:`twor_sim.sim.pacing` (when to step, publish and take commands) and
 :class:`twor_sim.sim.health.HealthMonitor` (what ``/diagnostics`` says, and when); parameters
 in :mod:`twor_sim.ros.simulator_params`; what an in-process driver reads, and its run limit, in
-:mod:`twor_sim.ros.simulator_extras`. Topics and services: docs/interface.md.
+:mod:`twor_sim.ros.simulator_extras`; its services and its status (``/diagnostics``, the
+command status log) in :mod:`twor_sim.ros.simulator_services`. Topics and services:
+docs/interface.md.
 
 Threads: physics runs on a :class:`~twor_sim.sim.physics_thread.PhysicsThread` (steady clock):
 at each look (:meth:`SimulatorNode._tick`) the node carries out the time mode's
@@ -32,7 +34,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from ..names import SIMULATOR
-from ..sim.health import HealthMonitor, command_status_log, plan_warnings
+from ..sim.health import HealthMonitor, plan_warnings
 from ..sim.joint_commands import efforts_by_name
 from ..sim.physics_thread import STOP_WAIT, PhysicsThread
 from ..sim.sensors import Sensors
@@ -41,11 +43,11 @@ from ..sim.time_modes import Plan
 from . import signals
 from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath, AnswerThread
 from .binding import ConfigurationError, ParameterBinding
-from .diagnostics import diagnostic_array
 from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
 from .sample_output import SampleOutput
 from .simulator_extras import SimulatorExtras
 from .simulator_params import SPECS, NodeConfig, build_config
+from .simulator_services import SimulatorServices
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
@@ -55,7 +57,7 @@ STOP_CHECK_STEPS = 10_000
 WARN_EVERY_NS = 5_000_000_000
 
 
-class SimulatorNode(SimulatorExtras, Node):
+class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
     """The ``simulator`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic. ``physics``: a
@@ -154,34 +156,6 @@ class SimulatorNode(SimulatorExtras, Node):
         sim = cfg.sim
         self._out.describe(sim.params, cfg.joint_names, sim.effort_limits, sim.position_limits)
 
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        with self._lock.counted():
-            was, now = self._halted(), time.monotonic_ns()
-            self._sim.reset()
-            self._sensors.reset()
-            self._mode.reset(now)
-            if was is not None and self._halted() is None:  # it was the fault: running again
-                self._mode.resume(now, self._sim.steps)
-            self._last_status = self._sim.command_status
-            self._diagnose()
-        self._wake()
-        response.success = True
-        response.message = "state reset to initial_positions / initial_velocities; commands cleared"
-        self.get_logger().info(response.message)
-        return response
-
-    def _on_set_paused(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        with self._lock.counted():
-            was = self._halted()
-            self._paused = bool(request.data)
-            if was is not None and self._halted() is None:
-                self._mode.resume(time.monotonic_ns(), self._sim.steps)
-            self._diagnose()
-        self._wake()
-        response.success = True
-        response.message = "paused" if self._paused else "running"
-        return response
-
     def _apply(self, cfg: NodeConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
         with self._lock.counted():
@@ -195,30 +169,6 @@ class SimulatorNode(SimulatorExtras, Node):
             self._cfg = cfg
         self._describe(cfg)
         self._wake()
-
-    def _report_status(self) -> None:
-        status = self._sim.command_status
-        if status == self._last_status:
-            return
-        line = command_status_log(self._last_status, status, self._cfg.sim.command_timeout)
-        self._last_status = status
-        if line is not None and line[0] == "warning":  # throttled: a wall-clock controller in fast mode
-            self.get_logger().warning(line[1], throttle_duration_sec=5.0)
-        elif line is not None:
-            self.get_logger().info(line[1], throttle_duration_sec=5.0)
-        self._diagnose()
-
-    def _diagnose(self, periodic: bool = False) -> None:
-        """Publish the status on /diagnostics if it changed, or ``periodic`` (lock held)."""
-        status = self._health.check(time.monotonic_ns(), self._sim, self._mode, self._cfg.timing,
-                                    self._paused, periodic)
-        if status is not None:
-            self._diag_pub.publish(diagnostic_array(status, self.get_fully_qualified_name(),
-                                                    self.get_clock().now().to_msg()))
-
-    def _on_diagnostics_timer(self) -> None:
-        with self._lock.counted():
-            self._diagnose(periodic=True)
 
     # ------------------------------------------------------------------ physics thread
     def _republish(self) -> None:
