@@ -186,6 +186,17 @@ def _read(proc: subprocess.Popen) -> str:
         return f.read()
 
 
+def _stacks(pid: int) -> str:
+    """Every thread's stack of a process that outlived the limit (``py-spy dump``, from
+    bench/requirements.txt; nothing when py-spy is missing or cannot attach)."""
+    spy = shutil.which("py-spy") or str(Path(sys.executable).with_name("py-spy"))
+    try:
+        out = subprocess.run([spy, "dump", "--pid", str(pid)], capture_output=True, text=True, timeout=15)
+    except (OSError, subprocess.TimeoutExpired):
+        return ""
+    return f"\n--- py-spy dump of the process that did not exit (pid {pid}) ---\n{out.stdout}{out.stderr}"
+
+
 def _crash_word(text: str) -> str:
     return next((w for w in CRASH_WORDS if w in text), "")
 
@@ -245,14 +256,17 @@ class _Runner:
             proc.wait(timeout=max(0.0, first_signal_at + self.exit_limit - time.monotonic()))
             stop.seconds = time.monotonic() - first_signal_at
         except subprocess.TimeoutExpired:
+            stack = _stacks(proc.pid)  # where it is stuck, before it is killed
             proc.kill()
             proc.wait()
+        else:
+            stack = ""
         stop.returncode = proc.returncode if stop.seconds is not None else None
         proc.log.seek(0)
         text = proc.log.read()
         proc.log.close()
         stop.crash = _crash_word(text)
-        stop.tail = text[-3000:]
+        stop.tail = text[-3000:] + stack
         return stop
 
     def partner(self, scenario: Scenario, namespace: str) -> None:
