@@ -60,3 +60,30 @@ def test_warm_up_loads_the_type_support_of_the_imported_message_types():
 
     warm_up()
     assert type(Illuminance)._TYPE_SUPPORT is not None
+
+
+def test_the_viewer_imports_viser_before_it_starts_ros(monkeypatch):
+    """viser's import is most of the viewer's start-up (seconds under a CPU hog): done in
+    the node's constructor, a signal during it waited for it (the 1,000-stop bench's one
+    bad stop); done before ROS starts, a signal then ends the console script at once."""
+    from twor_sim.ros import viewer_node
+
+    calls = []
+    monkeypatch.setattr(viewer_node.serving, "import_viser", lambda: calls.append("import viser"))
+    monkeypatch.setattr(viewer_node, "run_node", lambda *a: calls.append("run_node"))
+    viewer_node.main([])
+    assert calls == ["import viser", "run_node"]
+
+
+def test_a_viewer_without_viser_still_starts_and_says_why(monkeypatch):
+    from twor_sim.ros import viewer_node
+    from twor_sim.view.server import ServeError
+
+    def missing():
+        raise ServeError("the viewer needs the viser package")
+
+    calls = []
+    monkeypatch.setattr(viewer_node.serving, "import_viser", missing)
+    monkeypatch.setattr(viewer_node, "run_node", lambda *a: calls.append("run_node"))
+    viewer_node.main([])
+    assert calls == ["run_node"]  # (the node's constructor refuses with the reason, status 2)

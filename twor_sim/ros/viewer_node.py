@@ -39,6 +39,7 @@ Security: the page is served on ``host`` (default 127.0.0.1: this machine only);
 
 from __future__ import annotations
 
+import contextlib
 import queue
 from collections.abc import Callable
 
@@ -267,6 +268,11 @@ class _CurrentRemote:
 
 
 def main(args=None) -> None:
+    # viser first (its import is most of the viewer's start-up: ~0.5 s, seconds under a CPU
+    # hog), while a signal still ends the console script at once (runtime.warm_up's window);
+    # imported in the node's constructor instead, a stop asked for during it waited for it.
+    with contextlib.suppress(serving.ServeError):  # (missing: the node says so, status 2)
+        serving.import_viser()
     run_node(ViewerNode, VIEWER, args)
 
 
