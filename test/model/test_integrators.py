@@ -294,6 +294,33 @@ def test_batch_path_equals_scalar_path_arm_by_arm(name):
     assert np.abs(got - x0).min() > 1e-6
 
 
+def test_the_fused_scalar_rk4_gives_the_staged_rk4s_floats_bit_for_bit():
+    """The simulator's hot path (RK4 on floats with make_accel written out in each stage,
+    n steps in one call) against the staged RK4 over make_accel (the batch path's code, here
+    on floats): the same floats exactly, from random states, torques and damping, for one
+    step and for runs of n; and run_steps() of a stepper without a fused loop repeats it."""
+    from twor_sim.model.dynamics import SCALAR
+    from twor_sim.model.integrators import _rk4_staged, run_steps
+
+    rng = np.random.default_rng(21)
+    for params in (UNIT, OTHER, ArmParams(0.3, 2.0, 0.5, 1.7, g=3.7)):
+        for _ in range(200):
+            dt = float(rng.choice([1e-3, 2e-3, 1e-4]))
+            b = tuple(float(x) for x in rng.uniform(0.0, 1.0, 2)) if rng.random() < 0.5 else (0.0, 0.0)
+            staged, fused = _rk4_staged(params, dt, b, SCALAR), make_stepper("rk4", params, dt, b)
+            x = tuple(float(v) for v in rng.uniform(-4.0, 4.0, 4))
+            tau = tuple(float(v) for v in rng.uniform(-20.0, 20.0, 2))
+            n = int(rng.integers(1, 25))
+            want = x
+            for _ in range(n):
+                want = staged(*want, *tau)
+            assert fused.run(n, *x, *tau) == want
+            assert run_steps(fused)(n, *x, *tau) == want
+            assert fused(*x, *tau) == staged(*x, *tau)
+            assert run_steps(staged)(n, *x, *tau) == want  # (the generic repeat)
+    assert fused.run(0, *x, *tau) == x
+
+
 @pytest.mark.parametrize("name", sorted(INTEGRATORS))
 def test_batch_path_broadcasts_scalar_torque(name):
     rng = np.random.default_rng(9)

@@ -16,7 +16,7 @@ import pytest
 
 from oracles import closed_form_accel, rk4_reference
 from twor_sim.model.dynamics import ArmParams
-from twor_sim.model.integrators import make_stepper
+from twor_sim.model.integrators import make_stepper, run_steps
 from twor_sim.sim.simulation import (
     MAX_SPEED,
     CommandStatus,
@@ -115,20 +115,23 @@ def test_a_step_call_is_all_or_nothing():
     sim = Simulator(SimConfig(initial_positions=X0, command_timeout=0.01))
     sim.set_command((1.0, 0.5))
     before = (*state(sim), sim.command_status, sim.applied_effort, sim.last_command)
-    inner, calls = sim._stepper, []
+    run, calls = sim._run_steps, []
+
+    def inner(*args):  # one step
+        return run(1, *args)
 
     def failing(*args):
         calls.append(args)
         return (math.nan,) * 4 if len(calls) == 15 else inner(*args)
 
-    sim._stepper = failing
+    sim._run_steps = run_steps(failing)
     with pytest.raises(StateDiverged, match=r"in the 20 step\(s\) after t = 0.000000 s"):
         sim.step(20)
     assert len(calls) == 20 and calls[9][4:] == (1.0, 0.5) and calls[10][4:] == (0.0, 0.0)
     assert (*state(sim), sim.command_status, sim.applied_effort, sim.last_command) == before
     assert sim.command_status == CommandStatus.ACTIVE
     sim.reset()
-    sim._stepper = inner
+    sim._run_steps = run
     sim.step(20)  # and after the reset it runs
     assert sim.steps == 20 and finite_and_plausible(sim)
 

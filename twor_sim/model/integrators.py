@@ -39,10 +39,10 @@ import math
 from collections.abc import Callable, Sequence
 
 from ..validation import InvalidValue, one_of, real_number, real_pair
-from .dynamics import SCALAR, ArmParams, Backend, make_accel, make_canonical
+from .dynamics import SCALAR, ArmParams, Backend, coefficients, make_accel, make_canonical
 from .joint_loads import JointLoads, make_joint_torque
 
-__all__ = ["INTEGRATORS", "make_stepper"]
+__all__ = ["INTEGRATORS", "make_stepper", "run_steps"]
 
 Stepper = Callable[..., tuple]
 
@@ -52,6 +52,14 @@ _FIXED_POINT_MAX_ITER = 60
 
 
 def _rk4(params: ArmParams, dt: float, damping: tuple[float, float], backend: Backend) -> Stepper:
+    """RK4 over :func:`~twor_sim.model.dynamics.make_accel`; on floats the fused form
+    (:func:`_rk4_fused`), which gives the same floats."""
+    if backend is SCALAR:
+        return _rk4_fused(params, dt, damping)
+    return _rk4_staged(params, dt, damping, backend)
+
+
+def _rk4_staged(params: ArmParams, dt: float, damping: tuple[float, float], backend: Backend) -> Stepper:
     accel = make_accel(params, backend)
     b1, b2 = damping
     h, h2, h6 = dt, 0.5 * dt, dt / 6.0
@@ -73,6 +81,90 @@ def _rk4(params: ArmParams, dt: float, damping: tuple[float, float], backend: Ba
         )
 
     return step
+
+
+def _rk4_fused(params: ArmParams, dt: float, damping: tuple[float, float]) -> Stepper:
+    """:func:`_rk4_staged` on floats with ``accel`` written out in each stage and the steps
+    looped inside one call: ``step.run(n, q1, q2, dq1, dq2, tau1, tau2)`` runs ``n`` steps
+    (what the simulator calls: a sample of 10 steps at the defaults costs ~20 % less than
+    10 calls of the staged step, 40 of ``accel``). The same operations in the same order,
+    so the same floats, bit for bit (test_integrators holds the two to each other); the
+    stages' names as in :func:`_rk4_staged`, and in each stage, as in ``make_accel``: the
+    stage's torque ``t``, ``M`` (``m11``, ``m12``, d), ``r`` = τ − Cθ̇ − G, θ̈ = M⁻¹ r."""
+    a, b, d, g1, g2 = coefficients(params)
+    b1, b2 = damping
+    h, h2, h6 = dt, 0.5 * dt, dt / 6.0
+    cos, sin = math.cos, math.sin
+
+    def run(n, q1, q2, dq1, dq2, tau1, tau2):
+        for _ in range(n):
+            t1, t2 = tau1 - b1 * dq1, tau2 - b2 * dq2  # k1 at (q, dq)
+            c2, bs2, g2c12 = cos(q2), b * sin(q2), g2 * cos(q1 + q2)
+            m12, m11 = d + b * c2, a + 2.0 * b * c2
+            r1 = t1 + bs2 * (2.0 * dq1 * dq2 + dq2 * dq2) - g1 * cos(q1) - g2c12
+            r2 = t2 - bs2 * dq1 * dq1 - g2c12
+            det = m11 * d - m12 * m12
+            a1, a2 = (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+            w1, w2 = dq1 + h2 * a1, dq2 + h2 * a2
+
+            p1, p2 = q1 + h2 * dq1, q2 + h2 * dq2  # k2 at (q + h/2 dq, w)
+            t1, t2 = tau1 - b1 * w1, tau2 - b2 * w2
+            c2, bs2, g2c12 = cos(p2), b * sin(p2), g2 * cos(p1 + p2)
+            m12, m11 = d + b * c2, a + 2.0 * b * c2
+            r1 = t1 + bs2 * (2.0 * w1 * w2 + w2 * w2) - g1 * cos(p1) - g2c12
+            r2 = t2 - bs2 * w1 * w1 - g2c12
+            det = m11 * d - m12 * m12
+            k1, k2 = (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det  # (c1, c2 in _rk4_staged)
+            x1, x2 = dq1 + h2 * k1, dq2 + h2 * k2
+
+            p1, p2 = q1 + h2 * w1, q2 + h2 * w2  # k3 at (q + h/2 w, x)
+            t1, t2 = tau1 - b1 * x1, tau2 - b2 * x2
+            c2, bs2, g2c12 = cos(p2), b * sin(p2), g2 * cos(p1 + p2)
+            m12, m11 = d + b * c2, a + 2.0 * b * c2
+            r1 = t1 + bs2 * (2.0 * x1 * x2 + x2 * x2) - g1 * cos(p1) - g2c12
+            r2 = t2 - bs2 * x1 * x1 - g2c12
+            det = m11 * d - m12 * m12
+            e1, e2 = (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+            y1, y2 = dq1 + h * e1, dq2 + h * e2
+
+            p1, p2 = q1 + h * x1, q2 + h * x2  # k4 at (q + h x, y)
+            t1, t2 = tau1 - b1 * y1, tau2 - b2 * y2
+            c2, bs2, g2c12 = cos(p2), b * sin(p2), g2 * cos(p1 + p2)
+            m12, m11 = d + b * c2, a + 2.0 * b * c2
+            r1 = t1 + bs2 * (2.0 * y1 * y2 + y2 * y2) - g1 * cos(p1) - g2c12
+            r2 = t2 - bs2 * y1 * y1 - g2c12
+            det = m11 * d - m12 * m12
+            f1, f2 = (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+            q1, q2, dq1, dq2 = (
+                q1 + h6 * (dq1 + 2.0 * (w1 + x1) + y1),
+                q2 + h6 * (dq2 + 2.0 * (w2 + x2) + y2),
+                dq1 + h6 * (a1 + 2.0 * (k1 + e1) + f1),
+                dq2 + h6 * (a2 + 2.0 * (k2 + e2) + f2),
+            )
+        return q1, q2, dq1, dq2
+
+    def step(q1, q2, dq1, dq2, tau1, tau2):
+        return run(1, q1, q2, dq1, dq2, tau1, tau2)
+
+    step.run = run
+    return step
+
+
+def run_steps(step: Stepper) -> Callable[..., tuple]:
+    """``run(n, q1, q2, dq1, dq2, tau1, tau2)``: ``n`` steps of ``step`` (its own fused
+    loop where it has one, :func:`_rk4_fused`)."""
+    run = getattr(step, "run", None)
+    if run is not None:
+        return run
+
+    def repeat(n, q1, q2, dq1, dq2, tau1, tau2):
+        s = (q1, q2, dq1, dq2)
+        for _ in range(n):
+            s = step(*s, tau1, tau2)
+        return s
+
+    return repeat
 
 
 def _rk4_loaded(params: ArmParams, dt: float, loads: JointLoads, backend: Backend) -> Stepper:

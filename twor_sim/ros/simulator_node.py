@@ -188,7 +188,9 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
         while n > 0:
             k = min(n, schedule.next_publish_step(sim.steps) - sim.steps)
             n -= k
-            sim.mark()  # a fault in a later chunk goes back to this sample boundary
+            chunked = k > STOP_CHECK_STEPS  # (else one step() call: all or nothing by itself)
+            if chunked:
+                sim.mark()  # a fault in a later chunk goes back to this sample boundary
             while k > 0:  # in chunks, so that a stop request is seen within a long sample
                 if self._stop.is_set():
                     return
@@ -200,7 +202,8 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
                     self._diagnose()
                     return
                 k -= chunk
-            sim.unmark()
+            if chunked:
+                sim.unmark()
             if schedule.is_publish_step(sim.steps):
                 self._publish_sample()
 

@@ -35,7 +35,7 @@ from dataclasses import replace
 from fractions import Fraction
 
 from ..model.dynamics import energy
-from ..model.integrators import make_stepper
+from ..model.integrators import make_stepper, run_steps
 from ..model.joint_loads import friction_torque, limit_torque
 from ..validation import shown_number, shown_pair
 from .command_input import CommandInput, CommandRejected, CommandStatus
@@ -68,7 +68,7 @@ class Simulator(CommandInput):
         self._rate = Fraction(config.physics_rate)
         ns_per_step = Fraction(1_000_000_000) / self._rate  # exact
         self._ns_num, self._ns_den = ns_per_step.numerator, ns_per_step.denominator
-        self._stepper = self._make_stepper(config)
+        self._run_steps = self._make_stepper(config)
         self._steps = 0
         self._last_applied = (0.0, 0.0)
         self.reset()
@@ -98,12 +98,13 @@ class Simulator(CommandInput):
         if new.physics_rate != self._config.physics_rate:
             raise ValueError("physics_rate cannot change at run time (restart the simulator)")
         stepper = self._make_stepper(new)
-        self._config, self._stepper = new, stepper
+        self._config, self._run_steps = new, stepper
         self._update_applied()
 
     @staticmethod
     def _make_stepper(c: SimConfig):
-        return make_stepper(c.integrator, c.params, c.dt, joints=c.joints)
+        """``run(n, q1, q2, dq1, dq2, tau1, tau2)``: ``n`` steps of the configured scheme."""
+        return run_steps(make_stepper(c.integrator, c.params, c.dt, joints=c.joints))
 
     @property
     def schedule(self):
@@ -225,12 +226,8 @@ class Simulator(CommandInput):
             if status == CommandStatus.HELD:
                 self._state = (self._state[0], self._state[1], 0.0, 0.0)
             else:
-                s = self._state
-                tau1, tau2 = self._applied
-                step = self._stepper
                 try:
-                    for _ in range(chunk):
-                        s = step(*s, tau1, tau2)
+                    s = self._run_steps(chunk, *self._state, *self._applied)
                 except (ArithmeticError, ValueError):  # 1/0, math.cos(inf): diverged on the way
                     s = (math.nan,) * 4
                 # Once per chunk (cheap): NaN fails every comparison, inf the speed test.
