@@ -3,6 +3,7 @@ same run so that every figure can be shown as a ratio to its floor.
 
     python -m bench.floors cpu                 # CPU floor: a bare rclpy JointState publisher at 100 Hz
     python -m bench.floors cpu_strict          # strict CPU floor: a sleeping thread publishing, no executor
+    python -m bench.floors cpu_physics         # ... and stepping the Simulator one sample before each publish
     python -m bench.floors fast                # fast-mode floor: step the Simulator and publish, back to back
     python -m bench.floors ping --out F.json --seconds S [--warmup W]   # ping-pong floor, one side
     python -m bench.floors pong                # ... the other side (its own process)
@@ -15,6 +16,10 @@ same run so that every figure can be shown as a ratio to its floor.
 * ``cpu_strict``: the least a process publishing joint_states at 100 Hz can cost: one
   thread sleeping to each deadline and publishing one reused JointState (stamp and arrays
   refilled in place), no executor, no timer, nothing else woken.
+* ``cpu_physics``: ``cpu_strict`` with the physics a sample needs (the
+  :class:`~twor_sim.sim.simulation.Simulator`'s 10 steps at the defaults) before each
+  publish: the least a node publishing a *simulated* arm's joint_states at 100 Hz can cost
+  in this Python (the node beside it shows what everything else costs).
 * ``fast``: one thread running :class:`~twor_sim.sim.simulation.Simulator` one sample (10 steps
   at the defaults) at a time and publishing joint_states and /clock after each, back to
   back, with no executor, no lock and no yields: what fast mode would reach if the node
@@ -85,10 +90,12 @@ class CpuFloor(Node):
         self.pub.publish(self.msg)
 
 
-def cpu_strict_floor(node: Node) -> None:
+def cpu_strict_floor(node: Node, physics: bool = False) -> None:
     """Publish a reused JointState at 100 Hz from this thread, sleeping to each deadline,
-    until the context shuts down (Ctrl-C)."""
+    until the context shuts down (Ctrl-C); with ``physics``, a sample's steps of the
+    Simulator (10 at the defaults) before each publish."""
     sim = Simulator(SimConfig())
+    steps = SAMPLE_STEPS if physics else 0
     msg = JointState(name=NAMES, position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
     pub = node.create_publisher(JointState, "joint_states", DEFAULT_QOS)
     period = int(1e9 / PUBLISH_RATE)
@@ -99,6 +106,8 @@ def cpu_strict_floor(node: Node) -> None:
         delay = deadline - now_ns()
         if delay > 0:
             time.sleep(delay * 1e-9)
+        if steps:
+            sim.step(steps)
         ns = time.time_ns()
         stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
         msg.position[0], msg.position[1] = sim.positions
@@ -216,7 +225,8 @@ def _measure_ping(executor, ping: Ping, seconds: float, warmup: float, wait: flo
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.floors", description=__doc__.splitlines()[0])
-    ap.add_argument("what", choices=("cpu", "cpu_strict", "fast", "ping", "pong", "echo", "pingpong"))
+    ap.add_argument("what", choices=("cpu", "cpu_strict", "cpu_physics", "fast", "ping", "pong", "echo",
+                                     "pingpong"))
     ap.add_argument("--out", type=Path, help="ping / pingpong: JSON file for the result")
     ap.add_argument("--seconds", type=float, default=10.0, help="ping / pingpong: seconds measured")
     ap.add_argument("--warmup", type=float, default=2.0,
@@ -231,9 +241,12 @@ def main(argv=None) -> int:
     executor = SingleThreadedExecutor()
     nodes = []
     try:
-        if args.what in ("fast", "cpu_strict"):
+        if args.what in ("fast", "cpu_strict", "cpu_physics"):
             nodes.append(Node(f"{args.what}_floor"))
-            (fast_floor if args.what == "fast" else cpu_strict_floor)(nodes[0])
+            if args.what == "fast":
+                fast_floor(nodes[0])
+            else:
+                cpu_strict_floor(nodes[0], physics=args.what == "cpu_physics")
             return 0
         if args.what == "cpu":
             nodes.append(CpuFloor())

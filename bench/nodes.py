@@ -145,7 +145,8 @@ def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: f
 def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     """CPU % of one core of simulator_node at defaults vs the naive node and vs the two CPU
     floors (an rclpy timer node publishing a JointState at 100 Hz; a sleeping thread doing
-    the same with no executor), one subscriber each; and the wake-ups per second of each
+    the same with no executor; that thread also stepping the physics of each sample), one
+    subscriber each; and the wake-ups per second of each
     one's threads. The simulator runs ``rounds`` times interleaved with the strict floor
     (floor, simulator, floor, ..., floor): each simulator run is held to the mean of the
     floor runs either side of it (the machine's load drifts), and the ratio given is the
@@ -153,22 +154,27 @@ def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     naive = _measure_cpu(logdir, "naive_node", NAIVE, {}, seconds)
     floor = _measure_cpu(logdir, "cpu_floor", FLOORS, {}, seconds, extra=["cpu"])
     strict = [_measure_cpu(logdir, "cpu_strict_floor_0", FLOORS, {}, seconds, extra=["cpu_strict"])]
-    sims = []
+    sims, physics = [], []
     for i in range(rounds):
+        physics.append(_measure_cpu(logdir, f"cpu_physics_floor_{i}", FLOORS, {}, seconds, extra=["cpu_physics"]))
         sims.append(_measure_cpu(logdir, f"simulator_node_{i}", SIM, {}, seconds))
         strict.append(_measure_cpu(logdir, f"cpu_strict_floor_{i + 1}", FLOORS, {}, seconds,
                                    extra=["cpu_strict"]))
     strict_pct = sum(s["cpu_percent"] for s in strict) / len(strict)
-    pairs = [_ratio(sim["cpu_percent"], 0.5 * (strict[i]["cpu_percent"] + strict[i + 1]["cpu_percent"]))
-             for i, sim in enumerate(sims)]
+    beside = [0.5 * (strict[i]["cpu_percent"] + strict[i + 1]["cpu_percent"]) for i in range(rounds)]
+    pairs = [_ratio(sim["cpu_percent"], beside[i]) for i, sim in enumerate(sims)]
+    physics_pairs = [_ratio(p["cpu_percent"], beside[i]) for i, p in enumerate(physics)]
+    over_physics = [_ratio(sim["cpu_percent"], physics[i]["cpu_percent"]) for i, sim in enumerate(sims)]
     sim = sorted(sims, key=lambda r: r["cpu_percent"])[(len(sims) - 1) // 2]
     return {
         "method": (f"psutil user+system CPU time of the node process over {seconds:g} s, after "
                    f"{WARMUP:g} s warm-up; one reliable joint_states subscriber (bench.probe) in its "
                    "own process; naive node, CPU floor (bench.floors cpu: an rclpy timer publishing a "
                    "JointState at 100 Hz), then the strict CPU floor (bench.floors cpu_strict: a sleeping "
-                   "thread publishing a reused JointState at 100 Hz, no executor) and simulator_node "
-                   f"interleaved, {rounds} simulator runs between {rounds + 1} floor runs, one at a time; "
+                   "thread publishing a reused JointState at 100 Hz, no executor), the physics floor "
+                   "(bench.floors cpu_physics: the same thread stepping the Simulator one sample, 10 steps, "
+                   "before each publish) and simulator_node interleaved, each simulator run after a physics "
+                   f"floor run, {rounds} of them between {rounds + 1} strict floor runs, one at a time; "
                    "ratio to the strict floor: median over the simulator's runs of its CPU over the mean "
                    "of the two floor runs beside it; simulator figures: its median run; wake-ups: "
                    "voluntary context switches per s"),
@@ -181,6 +187,10 @@ def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
         "ratio_vs_floor": _ratio(sim["cpu_percent"], floor["cpu_percent"]),
         "ratio_vs_strict_floor": float(np.median(pairs)),
         "ratios_vs_strict_floor": pairs,
+        "cpu_physics_floor": {"cpu_percent": sum(p["cpu_percent"] for p in physics) / len(physics),
+                              "runs": physics},
+        "physics_floor_vs_strict_floor": float(np.median(physics_pairs)),
+        "ratio_vs_physics_floor": float(np.median(over_physics)),
     }
 
 

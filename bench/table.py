@@ -78,6 +78,13 @@ def node_cpu_rows(c: dict, t: Rows) -> None:
         t.row("  vs strict CPU floor: sleeping thread publishing, no executor", f"{sim:.1f}",
               f"floor {c['cpu_strict_floor']['cpu_percent']:.1f}", f"{sr:.2f}× floor", "≤ 1.25× floor",
               sr <= 1.25)
+    if "cpu_physics_floor" in c:
+        pf = c["cpu_physics_floor"]["cpu_percent"]
+        t.row("  physics floor: that thread also stepping each sample (10 RK4 steps)", f"{pf:.1f}",
+              f"strict floor {c['cpu_strict_floor']['cpu_percent']:.1f}",
+              f"{c['physics_floor_vs_strict_floor']:.2f}× floor", "—")
+        t.row("  vs physics floor (what the node costs beyond publishing and physics)", f"{sim:.1f}",
+              f"floor {pf:.1f}", f"{c['ratio_vs_physics_floor']:.2f}× floor", "—")
     if wakes is not None:
         floor_w = [r["wakeups_per_s"] for r in c.get("cpu_strict_floor", {}).get("runs", [])]
         by = ", ".join(f"{k} {v:g}" for k, v in sorted(c["simulator_node"]["wakeups_per_s_by_thread"].items(),

@@ -45,6 +45,7 @@ def test_quick_benchmark_writes_every_part(tmp_path):
         assert results["fast"]["floor"]["sim_seconds_per_wall_second"] > 0
         assert results["lockstep"]["floor_two_processes"]["round_trips_per_s"] > 0
         assert results["node_cpu"]["cpu_strict_floor"]["cpu_percent"] > 0
+        assert results["node_cpu"]["cpu_physics_floor"]["cpu_percent"] > 0
         assert results["lockstep"]["floor_one_process"]["round_trips_per_s"] > 0
         assert results["controllers"]["echo"]["answerer_us_per_answer"] > 0
     for mode in results["fleet"].get("modes", {}):
