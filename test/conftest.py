@@ -144,6 +144,19 @@ def start_installed(colcon_install, tmp_path):
         proc.communicate(timeout=20.0)
 
 
+def _communicate(proc, timeout: float, failure: str) -> tuple[str, str]:
+    """``proc.communicate()`` within ``timeout`` s; past it, ``proc`` is killed and the test
+    fails with ``failure`` and the end of its stderr."""
+    import subprocess
+
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+        pytest.fail(f"{failure}:\n{err[-2000:]}")
+
+
 def stop_cleanly(proc, sig=None, timeout: float = 20.0, name: str = "process") -> tuple[str, str]:
     """Send ``sig`` (default SIGINT) to a ``subprocess.Popen`` started with text pipes and
     assert it exits cleanly: within ``timeout`` s, status 0, no traceback. Returns
@@ -153,12 +166,7 @@ def stop_cleanly(proc, sig=None, timeout: float = 20.0, name: str = "process") -
 
     sig = signal.SIGINT if sig is None else sig
     proc.send_signal(sig)
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-        pytest.fail(f"{name} did not exit within {timeout} s of {sig.name}:\n{err[-2000:]}")
+    out, err = _communicate(proc, timeout, f"{name} did not exit within {timeout} s of {sig.name}")
     assert proc.returncode == 0, f"{name} exited {proc.returncode} on {sig.name}:\n{err[-2000:]}"
     assert "Traceback" not in err and "Traceback" not in out, f"{name}:\n{err[-2000:]}"
     return out, err
@@ -169,14 +177,7 @@ def refusal(proc, node: str, timeout: float = 60.0) -> str:
     parameters) to exit, and assert that it refused to start as every node does: exit status
     2, no traceback, and on stderr the one line ``[<node>] invalid configuration: <reason>``.
     Returns the reason."""
-    import subprocess
-
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-        pytest.fail(f"{node} given invalid parameters did not exit within {timeout} s:\n{err[-2000:]}")
+    out, err = _communicate(proc, timeout, f"{node} given invalid parameters did not exit within {timeout} s")
     assert proc.returncode == 2, err
     assert "Traceback" not in err and "Traceback" not in out, err
     lines = [line for line in err.splitlines() if line.strip()]

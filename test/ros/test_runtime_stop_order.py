@@ -87,3 +87,20 @@ def test_a_viewer_without_viser_still_starts_and_says_why(monkeypatch):
     monkeypatch.setattr(viewer_node, "run_node", lambda *a: calls.append("run_node"))
     viewer_node.main([])
     assert calls == ["run_node"]  # (the node's constructor refuses with the reason, status 2)
+
+
+def test_the_fleet_imports_its_nodes_modules_before_it_starts_ros():
+    """As the viewer's viser: the hosted nodes' modules are imported before ROS starts (a
+    fresh interpreter: in this one they are imported already)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from twor_sim.ros import fleet_node, runtime\n"
+            "runtime.run_nodes = lambda *a, **k: print(sorted(m for m in sys.modules if m.endswith('_node')"
+            " and m.startswith('twor_sim.ros.')))\n"
+            "fleet_node.main([])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    for module in ("simulator_node", "gravity_compensation_node", "computed_torque_node"):
+        assert f"twor_sim.ros.{module}" in out.stdout, out.stdout

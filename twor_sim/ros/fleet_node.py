@@ -233,6 +233,9 @@ SPIN_POLL = 1.0
 def main(args=None) -> None:
     """``fleet_node``: :func:`twor_sim.ros.runtime.run_nodes` with every hosted node on the
     one executor; the stop order stops the physics thread before any node is destroyed."""
+    # The hosted nodes' modules now, while a signal still ends the console script at once
+    # (imported while building the arms, a stop asked for during the imports waited for them).
+    from . import computed_torque_node, gravity_compensation_node, simulator_node  # noqa: F401
     from .runtime import run_nodes
 
     def make_nodes():
