@@ -156,7 +156,8 @@ def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     strict = [_measure_cpu(logdir, "cpu_strict_floor_0", FLOORS, {}, seconds, extra=["cpu_strict"])]
     sims, physics = [], []
     for i in range(rounds):
-        physics.append(_measure_cpu(logdir, f"cpu_physics_floor_{i}", FLOORS, {}, seconds, extra=["cpu_physics"]))
+        physics.append(_measure_cpu(logdir, f"cpu_physics_floor_{i}", FLOORS, {}, seconds,
+                                    extra=["cpu_physics"]))
         sims.append(_measure_cpu(logdir, f"simulator_node_{i}", SIM, {}, seconds))
         strict.append(_measure_cpu(logdir, f"cpu_strict_floor_{i + 1}", FLOORS, {}, seconds,
                                    extra=["cpu_strict"]))

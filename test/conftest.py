@@ -162,7 +162,6 @@ def stop_cleanly(proc, sig=None, timeout: float = 20.0, name: str = "process") -
     assert it exits cleanly: within ``timeout`` s, status 0, no traceback. Returns
     (stdout, stderr)."""
     import signal
-    import subprocess
 
     sig = signal.SIGINT if sig is None else sig
     proc.send_signal(sig)
