@@ -68,7 +68,7 @@ class Simulator(CommandInput):
         self._rate = Fraction(config.physics_rate)
         ns_per_step = Fraction(1_000_000_000) / self._rate  # exact
         self._ns_num, self._ns_den = ns_per_step.numerator, ns_per_step.denominator
-        self._run_steps = self._make_stepper(config)
+        self._run_steps = self._make_run_steps(config)
         self._steps = 0
         self._last_applied = (0.0, 0.0)
         self.reset()
@@ -97,12 +97,11 @@ class Simulator(CommandInput):
             new = config
         if new.physics_rate != self._config.physics_rate:
             raise ValueError("physics_rate cannot change at run time (restart the simulator)")
-        stepper = self._make_stepper(new)
-        self._config, self._run_steps = new, stepper
+        self._config, self._run_steps = new, self._make_run_steps(new)
         self._update_applied()
 
     @staticmethod
-    def _make_stepper(c: SimConfig):
+    def _make_run_steps(c: SimConfig):
         """``run(n, q1, q2, dq1, dq2, tau1, tau2)``: ``n`` steps of the configured scheme."""
         return run_steps(make_stepper(c.integrator, c.params, c.dt, joints=c.joints))
 
