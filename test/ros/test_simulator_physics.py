@@ -37,8 +37,8 @@ class InstrumentedSimulator(Simulator):
     step), put in place of the class the node module builds (fixture ``instrumented``), so
     that the node need not expose its Simulator to be tested under faults."""
 
-    def __init__(self, config) -> None:
-        super().__init__(config)
+    def __init__(self, config, schedule=None) -> None:
+        super().__init__(config, schedule)
         self.failure: Exception | None = None
         self.stall_s = 0.0
         self.stalled_at: int | None = None
@@ -60,12 +60,12 @@ class InstrumentedSimulator(Simulator):
 def instrumented(monkeypatch):
     """Nodes built during the test simulate with InstrumentedSimulator; returns the list of
     the simulators built, in order."""
-    import twor_sim.ros.simulator_node as module
+    import twor_sim.sim.sample_loop as module
 
     built: list[InstrumentedSimulator] = []
 
-    def make(config):
-        sim = InstrumentedSimulator(config)
+    def make(config, schedule=None):
+        sim = InstrumentedSimulator(config, schedule)
         built.append(sim)
         return sim
 

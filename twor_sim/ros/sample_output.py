@@ -17,8 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ..model.urdf import arm_urdf
-from ..sim.sensors import Sensors
-from ..sim.simulation import Simulator
+from ..sim.sample_loop import Sample
 from ..stamps import ns_to_sec_nanosec, stamp_to_ns
 from .answer_path import NO_PUBLISHER_EVENTS
 
@@ -53,24 +52,22 @@ class SampleOutput:
         if self._true_msg is not None:
             self._true_msg.name = list(joint_names)
 
-    def publish(self, sim: Simulator, sensors: Sensors, stamp_ns: int) -> None:
-        """A new sample of ``sim``'s state, stamped ``stamp_ns``: the torque of the step that
-        led to it, the state as ``sensors`` measure it (new noise), the truth beside it."""
+    def publish(self, sample: Sample, stamp_ns: int, with_truth: bool) -> None:
+        """A new sample, stamped ``stamp_ns``: the state as measured, the torque of the steps
+        that led to it, and (``with_truth``: the sensors are imperfect) the truth beside it."""
         msg = self._msg
         stamp = msg.header.stamp  # (the same Time object as /clock's)
         stamp.sec, stamp.nanosec = ns_to_sec_nanosec(stamp_ns)
         position, velocity, effort = msg.position, msg.velocity, msg.effort  # in place: no setters
-        effort[0], effort[1] = sim.last_applied_effort
-        if sensors.active:  # a new sample: new noise; ~/true_joint_states beside it
-            (position[0], position[1]), (velocity[0], velocity[1]) = sensors.measure(sim.positions,
-                                                                                    sim.velocities)
+        effort[0], effort[1] = sample.effort
+        position[0], position[1] = sample.measured_positions
+        velocity[0], velocity[1] = sample.measured_velocities
+        if with_truth:
             true = self._true_msg = self._true_msg or JointState(name=list(msg.name))
             true.header.stamp = stamp
-            true.position, true.velocity = list(sim.positions), list(sim.velocities)
+            true.position, true.velocity = list(sample.positions), list(sample.velocities)
             true.effort = list(effort)
         else:
-            position[0], position[1] = sim.positions
-            velocity[0], velocity[1] = sim.velocities
             self._true_msg = None
         self.republish()
 

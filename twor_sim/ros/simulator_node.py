@@ -1,23 +1,13 @@
 """ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
 
-A thin shell over :class:`twor_sim.sim.simulation.Simulator` (physics, commands, limits), the
-time modes of :mod:`twor_sim.sim.pacing` (when to step, publish and take commands) and
-:class:`twor_sim.sim.health.HealthMonitor` (what ``/diagnostics`` says, and when); parameters
-in :mod:`twor_sim.ros.simulator_params`; what an in-process driver reads, and its run limit, in
-:mod:`twor_sim.ros.simulator_extras`; its services and its status (``/diagnostics``, the
-command status log) in :mod:`twor_sim.ros.simulator_services`. Topics and services:
-docs/interface.md.
-
-Threads: physics runs on a :class:`~twor_sim.sim.physics_thread.PhysicsThread` (steady clock):
-at each look (:meth:`SimulatorNode._tick`) the node carries out the time mode's
-:class:`~twor_sim.sim.pacing.Plan`; a change (parameters, pause, reset) wakes it. Commands
-come in on the node's :class:`~twor_sim.ros.answer_path.AnswerPath` (a thread waiting on the
-command subscriptions alone, or shared by a fleet's nodes; in lockstep it steps and publishes
-the next sample at once, so the round trip touches nothing else of the node); the executor
-handles services, parameters and the 1 Hz diagnostics. One lock guards the Simulator and the mode, held for
-one plan (or one command) at a time, so commands act at sample boundaries. A diverged
-state (StateDiverged) pauses the node until ``~/reset``; if the physics or the command
-thread dies otherwise, the node logs it (FATAL) and shuts its context down (exit status 1).
+Parameters, topics and services: docs/interface.md. The node wires them to one
+:class:`~twor_sim.sim.sample_loop.SampleLoop`, which does everything the arm does; the node
+keeps the threads, the lock and the messages. Physics runs on a
+:class:`~twor_sim.sim.physics_thread.PhysicsThread`, commands arrive on the node's
+:class:`~twor_sim.ros.answer_path.AnswerPath`, services, parameters and the 1 Hz diagnostics
+on the executor; one lock serialises them, so commands and changes act at sample boundaries.
+If the physics or the command thread dies of an unexpected error, the node logs it (FATAL)
+and shuts its context down (exit status 1).
 """
 
 from __future__ import annotations
@@ -26,38 +16,30 @@ import threading
 import time
 import traceback
 
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from ..model.dynamics import ArmParams
 from ..names import SIMULATOR
-from ..sim.health import HealthMonitor, plan_warnings
 from ..sim.joint_commands import efforts_by_name
 from ..sim.physics_thread import STOP_WAIT, PhysicsThread
-from ..sim.sensors import Sensors
-from ..sim.simulation import CommandRejected, Simulator, StateDiverged
-from ..sim.time_modes import Plan
+from ..sim.sample_loop import Sample, SampleLoop
+from ..sim.simulation import CommandRejected
 from . import signals
-from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath, AnswerThread
+from .answer_path import AnswerPath, AnswerThread
 from .binding import ConfigurationError, ParameterBinding
 from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
 from .sample_output import SampleOutput
-from .simulator_extras import SimulatorExtras
 from .simulator_params import SPECS, NodeConfig, build_config
-from .simulator_services import SimulatorServices
+from .simulator_status import SimulatorStatus
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
-#: Most steps run between checks for a stop request (long samples must not delay shutdown).
-STOP_CHECK_STEPS = 10_000
-#: At most one warning of the physics thread's plans (fell behind, no answer) this often.
-WARN_EVERY_NS = 5_000_000_000
 
-
-class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
+class SimulatorNode(Node):
     """The ``simulator`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic. ``physics``: a
@@ -72,7 +54,7 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._failed = False
-        self._physics = self._member = self._answers = None
+        self._physics = self._member = self._answers = self._loop = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
         except ConfigurationError:
@@ -81,21 +63,15 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
         cfg: NodeConfig = self._binding.config
         self._cfg = cfg
         self._lock = CountedLock()  # executor callbacks take it counted: fast mode lets them in
-        self._sim = Simulator(cfg.sim)
-        self._sim.schedule = cfg.timing.schedule  # the sample boundaries command_delay counts
-        self._sensors = Sensors(cfg.sim.sensors)  # what joint_states carries (noise, resolution)
-        self._paused = False
-        self._limit_step: int | None = None  # run_until: halt at this step
-        self._schedule = cfg.timing.schedule
         self._start_ns = 0 if cfg.publish_clock else self.get_clock().now().nanoseconds
-        self._last_status = self._sim.command_status
-        self._health = HealthMonitor()
-        self._quiet_until_ns = 0  # the plan's warnings (fell behind, no answer): not before this
 
         qos = qos or DEFAULT_QOS
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos,
-                                               event_callbacks=NO_PUBLISHER_EVENTS)
         self._out = SampleOutput(self, qos, cfg.joint_names, cfg.publish_clock)
+        self._own_physics = physics is None
+        # A shared physics thread: every arm on one wall-time grid, so it wakes once per sample.
+        self._loop = SampleLoop(cfg.sim, cfg.timing, on_sample=self._publish, on_republish=self._out.republish,
+                                on_fault=self._on_fault, aligned=not self._own_physics)
+        self._status = SimulatorStatus(self, self._loop, qos)
         self._describe(cfg)
         # Every command input goes on the answer path (same lockstep answer rules for each).
         self._answers = AnswerPath(self, "twor_sim_commands", thread=answers,
@@ -106,16 +82,24 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
         self.create_timer(1.0, self._on_diagnostics_timer)
 
-        self._own_physics = physics is None
         self._physics = PhysicsThread() if physics is None else physics
         register_stop(self, self.stop_physics, ask=self._ask_stop)  # the runtime's stop order: first
-        # A shared physics thread: every arm on one wall-time grid, so it wakes once per sample.
-        self._mode = cfg.timing.mode(time.monotonic_ns(), aligned=not self._own_physics)
-        self._publish_sample()  # the initial state, at t = 0
+        self._loop.publish()  # the initial state, at t = 0
         self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")
         self._answers.start()  # commands are taken from now on, started or not (as on an executor)
         if autostart:
             self.start()
+
+    # ------------------------------------------------------------------ the loop's output
+    def _publish(self, sample: Sample) -> None:
+        self._out.publish(sample, self._start_ns + sample.time_ns, self._loop.sensors.active)
+
+    def _on_fault(self, message: str) -> None:
+        self._status.fault(message)
+
+    def _describe(self, cfg: NodeConfig) -> None:
+        sim = cfg.sim
+        self._out.describe(sim.params, cfg.joint_names, sim.effort_limits, sim.position_limits)
 
     # ---------------------------------------------------------------------- callbacks
     def _on_command(self, msg: Float64MultiArray) -> None:
@@ -124,20 +108,14 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
     def _take_command(self, data) -> None:
         """A command from either input (``effort_commands``, ``joint_commands``), on the answer path."""
         with self._lock.counted():
-            now = time.monotonic_ns()
-            if not self._mode.takes_command(now):
-                return  # lockstep: not an answer (e.g. to a copy of the waiting sample)
             try:
-                self._sim.set_command(data)
+                wake = self._loop.command(data)
             except CommandRejected as e:
                 self.get_logger().warning(f"rejected effort command: {e}; keeping the previous command",
                                           throttle_duration_sec=1.0)
                 return
-            n = self._mode.answered(now, self._sim.steps, self._halted())
-            if n:
-                self._advance(n)
-            self._report_status()
-        if n == 0:
+            self._status.command_changed()
+        if wake:
             self._wake()
 
     def _on_joint_command(self, msg: JointState) -> None:
@@ -152,61 +130,94 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
             return
         self._take_command(effort)
 
-    def _describe(self, cfg: NodeConfig) -> None:
-        sim = cfg.sim
-        self._out.describe(sim.params, cfg.joint_names, sim.effort_limits, sim.position_limits)
-
     def _apply(self, cfg: NodeConfig) -> None:
         """A run-time parameter change, already validated as a whole."""
         with self._lock.counted():
-            self._sim.reconfigure(cfg.sim)
-            self._sensors.reconfigure(cfg.sim.sensors)
-            if cfg.timing != self._cfg.timing:
-                self._schedule = cfg.timing.schedule
-                self._sim.schedule = self._schedule
-                self._mode.retime(cfg.timing)
+            self._loop.reconfigure(cfg.sim, cfg.timing)
             self._out.rename(cfg.joint_names)
             self._cfg = cfg
         self._describe(cfg)
         self._wake()
 
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._lock.counted():
+            self._loop.reset()
+            self._status.after_reset()
+        self._wake()
+        response.success = True
+        response.message = "state reset to initial_positions / initial_velocities; commands cleared"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_set_paused(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        with self._lock.counted():
+            self._loop.set_paused(request.data)
+            self._status.diagnose()
+        self._wake()
+        response.success = True
+        response.message = "paused" if request.data else "running"
+        return response
+
+    def _on_diagnostics_timer(self) -> None:
+        with self._lock.counted():
+            self._status.diagnose(periodic=True)
+
+    # ------------------------------------------------------------------ in-process reads
+    def state(self) -> tuple[int, tuple[float, float], tuple[float, float], tuple[float, float]]:
+        """(simulated time ns, θ, θ̇, torque of the last step) now, read consistently."""
+        with self._lock:
+            s = self._loop.sim
+            return s.time_ns, s.positions, s.velocities, s.last_applied_effort
+
+    def published_sample(self) -> tuple[int, tuple, tuple, tuple]:
+        """(stamp ns, position, velocity, effort) of the last JointState published: what
+        ``joint_states`` carried (differs from :meth:`state` with sensor noise)."""
+        with self._lock:
+            return self._out.last()
+
+    @property
+    def publishes_truth(self) -> bool:
+        """True while ``~/true_joint_states`` goes out beside every sample (sensor noise or
+        encoder resolution set)."""
+        with self._lock:
+            return self._loop.sensors.active
+
+    @property
+    def arm_params(self) -> ArmParams:
+        """The arm simulated now (``masses``, ``lengths``, ``gravity``)."""
+        return self._cfg.sim.params
+
+    @property
+    def failed(self) -> bool:
+        """True once the physics thread has died of an unexpected error (context shut down)."""
+        return self._failed
+
+    @property
+    def start_time_ns(self) -> int:
+        """Stamp of simulated time 0 (0 with ``publish_clock``, else the start wall time)."""
+        return self._start_ns
+
+    @property
+    def time_ns(self) -> int:
+        """Simulated time now (integer ns since the start)."""
+        with self._lock:
+            return self._loop.sim.time_ns
+
+    @property
+    def lockstep_timeouts(self) -> int:
+        """How often lockstep went on without an answer (lockstep_timeout)."""
+        return self._loop.mode.timeouts
+
+    def run_until(self, time_ns: int | None) -> int | None:
+        """Simulate up to simulated time ``time_ns`` (rounded up to a sample boundary) and
+        hold there, as if paused but republishing nothing; None lifts the limit. Returns the
+        simulated time (ns) of the boundary. For in-process drivers (``twor_sim.testing``)."""
+        with self._lock.counted():
+            limit = self._loop.run_until(time_ns)
+        self._wake()
+        return limit
+
     # ------------------------------------------------------------------ physics thread
-    def _republish(self) -> None:
-        """The last sample again, unchanged (lock held)."""
-        self._out.republish()
-
-    def _publish_sample(self) -> None:
-        """Publish the state and the torque of the step that led to it (lock held, or before start)."""
-        self._out.publish(self._sim, self._sensors, self._start_ns + self._sim.time_ns)
-        self._mode.published(time.monotonic_ns())
-
-    def _advance(self, n: int) -> None:
-        """Run ``n`` steps (not past the run limit), publishing each sample boundary (lock held)."""
-        sim, schedule = self._sim, self._schedule
-        if self._limit_step is not None:
-            n = min(n, self._limit_step - sim.steps)
-        while n > 0:
-            k = min(n, schedule.next_publish_step(sim.steps) - sim.steps)
-            n -= k
-            chunked = k > STOP_CHECK_STEPS  # (else one step() call: all or nothing by itself)
-            if chunked:
-                sim.mark()  # a fault in a later chunk goes back to this sample boundary
-            while k > 0:  # in chunks, so that a stop request is seen within a long sample
-                if self._stop.is_set():
-                    return
-                chunk = min(k, STOP_CHECK_STEPS)
-                try:
-                    sim.step(chunk)
-                except StateDiverged as e:  # nothing of the sample kept; held (paused) until ~/reset
-                    self.get_logger().error(f"{e}; paused until ~/reset")
-                    self._diagnose()
-                    return
-                k -= chunk
-            if chunked:
-                sim.unmark()
-            if schedule.is_publish_step(sim.steps):
-                self._publish_sample()
-
     def _fail(self, error: BaseException, what: str = "physics thread") -> None:
         if self._stop.is_set() or not self.context.ok():
             return  # shutting down: a consequence of that (e.g. publishing on a closed context)
@@ -215,28 +226,14 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
         self.context.try_shutdown()
 
     def _tick(self) -> int | None:
-        """One look: carry out the mode's plan; the wall time (monotonic ns) of the next, None: when woken."""
+        """One wake-up of the loop; the wall time (monotonic ns) of the next, None: when woken."""
         if self._stop.is_set():
-            return None  # stopping: no more looks (not one at once after another, in fast mode)
+            return None  # stopping: no more wake-ups (not one at once after another, in fast mode)
         with self._lock:
-            plan: Plan = self._mode.plan(time.monotonic_ns(), self._sim.steps, self._halted())
-            if plan.republish:
-                self._republish()
-            if plan.publish:
-                self._publish_sample()
-            if plan.steps:
-                self._advance(plan.steps)
-            self._report_status()
-            trouble = plan.dropped or plan.timed_out  # (healthy: this one test per look)
-            if trouble:
-                self._health.dropped(time.monotonic_ns(), plan.dropped)  # (0: none)
-                self._diagnose()
-        if trouble and time.monotonic_ns() >= self._quiet_until_ns:
-            # Throttled here, not by rclpy's throttle, which inspects the caller's frame and
-            # source on every call: ~0.1 ms a look, on a physics thread already behind.
-            self._quiet_until_ns = time.monotonic_ns() + WARN_EVERY_NS
-            for warning in plan_warnings(plan, self._cfg.sim.physics_rate, self._cfg.timing.lockstep_timeout):
-                self.get_logger().warning(warning)
+            plan = self._loop.tick()
+            trouble = self._status.after_plan(plan)
+        if trouble:
+            self._status.warn(plan)
         return plan.wake_ns
 
     def start(self) -> None:
@@ -253,7 +250,9 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
 
     def _ask_stop(self) -> None:
         """Ask this node's threads to stop, without waiting (:meth:`stop_physics` waits)."""
-        self._stop.set()  # a tick in flight ends at its next chunk of steps
+        self._stop.set()
+        if self._loop is not None:
+            self._loop.ask_stop()  # a sample in flight ends at its next chunk of steps
         if self._answers is not None:
             self._answers.ask_stop()
         if self._own_physics and self._physics is not None:
