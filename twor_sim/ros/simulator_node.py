@@ -69,8 +69,9 @@ class SimulatorNode(Node):
         self._out = SampleOutput(self, qos, cfg.joint_names, cfg.publish_clock)
         self._own_physics = physics is None
         # A shared physics thread: every arm on one wall-time grid, so it wakes once per sample.
-        self._loop = SampleLoop(cfg.sim, cfg.timing, on_sample=self._publish, on_republish=self._out.republish,
-                                on_fault=self._on_fault, aligned=not self._own_physics)
+        self._loop = SampleLoop(cfg.sim, cfg.timing, on_sample=self._publish,
+                                on_republish=self._out.republish, on_fault=self._on_fault,
+                                aligned=not self._own_physics)
         self._status = SimulatorStatus(self, self._loop, qos)
         self._describe(cfg)
         # Every command input goes on the answer path (same lockstep answer rules for each).
