@@ -78,7 +78,7 @@ def test_the_viewer_finds_every_arm_and_selecting_one_switches_the_plots(fleet):
     v._actions.put(lambda: v.select("/arm2"))
     wait_until(lambda: v.selected == "/arm2" and _history_at(v, POSES["/arm2"]), 30.0,
                "/arm2 selected: only its samples plotted")
-    grid = v._grid
+    grid = v.fleet.grid
     assert list(grid.arms) == list(POSES) and grid.dropdown.value == "/arm2"
 
 

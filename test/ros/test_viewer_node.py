@@ -147,7 +147,7 @@ def test_the_simulators_stops_are_read_and_noise_draws_the_truth_beside_the_meas
     try:
         wait_until(lambda: a.viewer._page.arm.limits == tuple(STOPS), 30.0, "the stops read")
         wait_until(lambda: a.viewer.noisy, 30.0, "~/true_joint_states taken")
-        truth, measured = a.viewer._truth[0], a.viewer._pose
+        truth, measured = a.viewer.inputs.truth[0], a.viewer.inputs.pose
         assert truth != measured and max(abs(x - y) for x, y in zip(truth, measured)) < 0.1
     finally:
         a.close()

@@ -20,6 +20,7 @@ from ..control.joints import Rejected, match_joints
 from ..names import COMPUTED_TORQUE, GRAVITY_COMPENSATION, SIMULATOR
 from ..view.fleet import FLEET_CENTRE, FLEET_REACH, FleetGrid, find_arms, natural_order
 from .remote import Remote
+from .viewer_inputs import ViewerInputs
 
 __all__ = ["FleetWatch", "FleetPage", "controller_of", "NO_STOPS"]
 
@@ -71,9 +72,28 @@ class FleetWatch:
 
 
 class FleetPage:
-    """The viewer node's fleet (a mixin of :class:`twor_sim.ros.viewer_node.ViewerNode`, whose
-    state it uses): the grid of arms found by its :class:`FleetWatch`, the selected one drawn
-    large, the page's plots and controls re-targeted to it."""
+    """The viewer's fleet on its page: the grid of the arms its :class:`FleetWatch` finds, the
+    selected one drawn large, the page's plots and controls (:attr:`remote`) re-targeted to it.
+    Without arms in other namespaces than the node's own it does nothing (the page is one arm's).
+    Every method runs in the executor's thread."""
+
+    def __init__(self, node: Node, qos: QoSProfile, config, inputs: ViewerInputs, page, server,
+                 queue_action: Callable, say: Callable[[str], None], own: Remote,
+                 on_reset: Callable[[], None]) -> None:
+        self._node, self._qos, self._config, self._inputs = node, qos, config, inputs
+        self._page, self._server, self._queue_action, self._say = page, server, queue_action, say
+        self._on_reset = on_reset
+        self._watch = FleetWatch(node, qos, self._on_sample)
+        self._grid: FleetGrid | None = None
+        self._poses: dict = {}  # newest pose of each arm not yet drawn in the grid
+        self._subs: dict = {}
+        self._remotes: dict = {None: own}  # by arm namespace (None: the node's own arm)
+        self.remote = own  # the Remote of the arm shown
+
+    @property
+    def remotes(self) -> list[Remote]:
+        """Every arm's Remote made so far (a push on an arm no longer selected still ends)."""
+        return list(self._remotes.values())
 
     @property
     def arms(self) -> list[str]:
@@ -81,75 +101,83 @@ class FleetPage:
         return list(self._grid.arms) if self._grid is not None else []
 
     @property
+    def grid(self) -> FleetGrid | None:
+        """The page's grid of small arms, None without a fleet."""
+        return self._grid
+
+    @property
     def selected(self) -> str | None:
         """The fleet's arm drawn large (its plots and controls), None without a fleet."""
-        return self._selected
+        return self._inputs.arm
 
-    def _on_fleet_sample(self, ns: str, msg: JointState) -> None:
+    def _on_sample(self, ns: str, msg: JointState) -> None:
         if self._grid is None:
             return
-        if ns == self._selected:
-            self._on_joint_state(msg)
-        names = self._cfg.joint_names
+        if ns == self._inputs.arm:
+            self._inputs.on_joint_state(msg)
+        names = self._config().joint_names
         try:
-            self._fleet_poses[ns] = match_joints(names, msg.name, msg.position, msg.velocity)[0]
+            self._poses[ns] = match_joints(names, msg.name, msg.position, msg.velocity)[0]
         except Rejected:
             pass  # said by the selected arm's handler; the grid keeps its last pose
 
-    def _scan(self) -> None:
-        if not self._fleet.scan():
+    def scan(self) -> None:
+        """Look at the ROS graph for arms (about once a second); the first fleet arm found is
+        selected."""
+        if not self._watch.scan():
             return
-        own = self.get_namespace()
-        arms = self._fleet.arms
+        own = self._node.get_namespace()
+        arms = self._watch.arms
         if not any(ns != own for ns in arms):
-            return  # the node's own arm only: today's page
+            return  # the node's own arm only: a one-arm page
         if self._grid is None:
-            self._grid = FleetGrid(self._server, self._cfg.params, self.select, self._actions.put)
+            self._grid = FleetGrid(self._server, self._config().params, self.select, self._queue_action)
             self._page.set_view(FLEET_CENTRE, FLEET_REACH)
         self._grid.set_arms(arms)
-        self._fleet.follow()
-        if self._selected is None:
+        self._watch.follow()
+        if self._inputs.arm is None:
             self.select(arms[0])
 
     def select(self, ns: str) -> None:
-        """Draw the fleet's arm ``ns`` large, with its plots; the controls act on it (call
-        from the executor's thread)."""
-        if self._grid is None or ns not in self._grid.arms or ns == self._selected:
+        """Draw the fleet's arm ``ns`` large, with its plots; the controls act on it."""
+        inputs = self._inputs
+        if self._grid is None or ns not in self._grid.arms or ns == inputs.arm:
             return
-        self._selected = ns
+        cfg = self._config()
         prefix = ns.rstrip("/")
-        controller = self._fleet.controller(ns, self._cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1])
-        self._sim_name = f"{prefix}/{SIMULATOR}"
+        controller = self._watch.controller(ns, cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1])
+        simulator = f"{prefix}/{SIMULATOR}"
         if ns not in self._remotes:
-            self._remotes[ns] = Remote(self, self._sim_name, f"{prefix}/{controller}", self._qos,
-                                       say=self._say, on_reset=self._history.clear,
-                                       joint_names=self._cfg.joint_names, topics=prefix or "/")
+            self._remotes[ns] = Remote(self._node, simulator, f"{prefix}/{controller}", self._qos,
+                                       say=self._say, on_reset=self._on_reset,
+                                       joint_names=cfg.joint_names, topics=prefix or "/")
 
             def chosen(callback, ns=ns):
-                return lambda msg: callback(msg) if self._selected == ns else None
-            self._arm_subs[ns] = (
-                self.create_subscription(JointState, f"{self._sim_name}/true_joint_states",
-                                         chosen(self._on_true_state), self._qos),
-                self.create_subscription(JointState, f"{prefix}/{controller}/desired",
-                                         chosen(self._on_desired), self._qos))
-        self._remote = self._remotes[ns]
-        self._remote.synced = False  # show this arm's settings
-        self._history.clear()
-        self._t0 = self._pose = self._desired = self._truth = self._diagnostics = None
+                return lambda msg: callback(msg) if inputs.arm == ns else None
+            self._subs[ns] = (
+                self._node.create_subscription(JointState, f"{simulator}/true_joint_states",
+                                               chosen(inputs.on_true_state), self._qos),
+                self._node.create_subscription(JointState, f"{prefix}/{controller}/desired",
+                                               chosen(inputs.on_desired), self._qos))
+        self.remote = self._remotes[ns]
+        self.remote.synced = False  # show this arm's settings
+        inputs.show_arm(ns, simulator)
         self._page.arm.draw_stops(NO_STOPS)
         self._page.hide_measured()
         self._grid.dropdown.value = ns
         self._say(f"arm {ns}")
 
-    def _draw_grid(self, everything: bool) -> None:
+    def draw(self, everything: bool) -> None:
+        """Draw the grid: the poses that came since the last draw (``everything``: all) and
+        each arm's status level."""
         grid = self._grid
         if grid is None:
             return
         if everything:
-            self._fleet_poses.update({ns: arm.pose for ns, arm in grid.arms.items() if hasattr(arm, "pose")})
-        poses, self._fleet_poses = self._fleet_poses, {}
+            self._poses.update({ns: arm.pose for ns, arm in grid.arms.items() if hasattr(arm, "pose")})
+        poses, self._poses = self._poses, {}
         for ns, q in poses.items():
             grid.draw(ns, q)
+        levels = self._inputs.levels
         for ns in grid.arms:
-            grid.set_status(ns, self._levels.get(f"{ns.rstrip('/')}/{SIMULATOR}"))
-
+            grid.set_status(ns, levels.get(f"{ns.rstrip('/')}/{SIMULATOR}"))

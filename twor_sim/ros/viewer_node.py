@@ -50,11 +50,10 @@ from rclpy.qos import QoSProfile
 from ..names import VIEWER
 from ..validation import InvalidValue
 from ..view import server as serving
-from ..view.fleet import FleetGrid
 from ..view.history import RunHistory, ViewerConfig, status_line, status_table
 from ..view.page import Page
 from .binding import ConfigurationError, ParameterBinding
-from .fleet_view import FleetPage, FleetWatch
+from .fleet_view import FleetPage
 from .remote import Remote
 from .runtime import DEFAULT_QOS, run_node
 from .viewer_inputs import ViewerInputs
@@ -72,7 +71,7 @@ def _startup_error(e: ValueError) -> ConfigurationError:
     return ConfigurationError(e.as_parameter() if isinstance(e, InvalidValue) else str(e))
 
 
-class ViewerNode(ViewerInputs, FleetPage, Node):
+class ViewerNode(Node):
     """The ``viewer`` node; ``kwargs`` go to :class:`rclpy.node.Node`. Raises
     :class:`ConfigurationError` for invalid parameters (or viser missing), before
     serving anything."""
@@ -93,45 +92,33 @@ class ViewerNode(ViewerInputs, FleetPage, Node):
         cfg: ViewerConfig = self._binding.config
         self._cfg = cfg
         self._history = RunHistory(cfg.history, cfg.params)
-        self._pose = None  # θ of the newest sample
-        self._desired = None  # θ_d of the newest ~/desired of a computed_torque controller
-        self._desired_drawn = True
-        self._truth = None  # (θ, wall time) of the newest ~/true_joint_states (sensor noise on)
-        self._pose_wall = 0.0  # wall time of the newest joint_states
-        self._pose_drawn = True  # ... already drawn for the pages open now
+        self._inputs = ViewerInputs(self, lambda: self._cfg, self._history)
         self._had_pages = False
-        self._t0: float | None = None
-        self._diagnostics = None
         self._actions: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._ticks = 0
         self._message = ""
-        self._qos = qos
-        self._remote = Remote(self, cfg.simulator_node_name, cfg.controller_node_name, qos,
-                              say=self._say, on_reset=self._history.clear, joint_names=cfg.joint_names)
-        self._remotes = {None: self._remote}  # by arm namespace (None: the node's own arm)
-        self._sim_name = cfg.simulator_node_name
-        # The fleet: arms found in the graph; with arms in other namespaces than the node's
-        # own, the page shows them all (a grid) and the selected one large.
-        self._fleet = FleetWatch(self, qos, self._on_fleet_sample)
-        self._grid: FleetGrid | None = None
-        self._selected: str | None = None  # the arm drawn large, None: the node's own (no fleet)
-        self._fleet_poses: dict = {}  # newest pose of each arm not yet drawn in the grid
-        self._levels: dict = {}  # /diagnostics level of each arm's simulator
-        self._arm_subs: dict = {}
+        own = Remote(self, cfg.simulator_node_name, cfg.controller_node_name, qos,
+                     say=self._say, on_reset=self._history.clear, joint_names=cfg.joint_names)
+        self._fleet: FleetPage | None = None
         try:
             self._server = serving.serve(cfg.host, cfg.port)
         except ValueError as e:  # InvalidValue (host) or ServeError
             super().destroy_node()
             raise _startup_error(e) from None
         try:
-            self._page = Page(self._server, cfg.params, _CurrentRemote(self), self._actions.put)
+            shown = _CurrentRemote(lambda: own if self._fleet is None else self._fleet.remote)
+            self._page = Page(self._server, cfg.params, shown, self._actions.put)
+            # The fleet: with arms found in other namespaces than the node's own, the page
+            # shows them all (a grid) and the selected one large.
+            self._fleet = FleetPage(self, qos, lambda: self._cfg, self._inputs, self._page, self._server,
+                                    self._actions.put, self._say, own, self._history.clear)
         except BaseException:
             self._stop_server()
             super().destroy_node()
             raise
         self._timer = self.create_timer(TICK, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"the arm in the browser: {self.url}")
-        self._listen(cfg, qos)  # subscribed last, once the page exists (a test can wait for this)
+        self._inputs.listen(qos)  # subscribed last, once the page exists (a test can wait for this)
 
     # ----------------------------------------------------------------- read-only view
     @property
@@ -152,7 +139,8 @@ class ViewerNode(ViewerInputs, FleetPage, Node):
         """The status in one line, as of now (the page shows it as :attr:`status_table`)."""
         h = self._history
         t_now = float(h.times()[-1]) if len(h) else None
-        return status_line(t_now, h.real_time_factor(), self._diagnostics, self._diagnostics_note)
+        return status_line(t_now, h.real_time_factor(), self._inputs.diagnostics,
+                           self._inputs.diagnostics_note)
 
     @property
     def status_table(self) -> str:
@@ -160,7 +148,42 @@ class ViewerNode(ViewerInputs, FleetPage, Node):
         command, fault), as of now."""
         h = self._history
         t_now = float(h.times()[-1]) if len(h) else None
-        return status_table(t_now, h.real_time_factor(), self._diagnostics, self._diagnostics_note)
+        return status_table(t_now, h.real_time_factor(), self._inputs.diagnostics,
+                            self._inputs.diagnostics_note)
+
+    @property
+    def inputs(self) -> ViewerInputs:
+        """What the node heard last of the arm shown (pose, truth, θ_d, status)."""
+        return self._inputs
+
+    @property
+    def noisy(self) -> bool:
+        """The shown arm's sensors are noisy (its truth is drawn, the measurement a ghost)."""
+        return self._inputs.noisy
+
+    @property
+    def desired(self) -> tuple[float, float] | None:
+        """θ_d of the controller's latest ``~/desired`` (computed_torque), None before any."""
+        return self._inputs.desired
+
+    @property
+    def arms(self) -> list[str]:
+        """The fleet's arms (namespaces) on the page; [] without a fleet."""
+        return self._fleet.arms
+
+    @property
+    def selected(self) -> str | None:
+        """The fleet's arm drawn large (its plots and controls), None without a fleet."""
+        return self._fleet.selected
+
+    @property
+    def fleet(self) -> FleetPage:
+        """The page's fleet (its grid, the arm selected, every arm's Remote)."""
+        return self._fleet
+
+    def select(self, ns: str) -> None:
+        """Draw the fleet's arm ``ns`` large; the controls act on it (executor's thread)."""
+        self._fleet.select(ns)
 
     @property
     def history(self) -> RunHistory:
@@ -170,13 +193,13 @@ class ViewerNode(ViewerInputs, FleetPage, Node):
     @property
     def pushing(self) -> bool:
         """A push button's feed-forward pulse is being sent (its closing zero not yet)."""
-        return self._remote.pushing
+        return self._fleet.remote.pushing
 
     @property
     def synced(self) -> bool:
         """The page has asked the controller and the simulator for their settings in force
         (kp, kd, target_positions, real_time_factor) to show them (again after a refusal)."""
-        return self._remote.synced
+        return self._fleet.remote.synced
 
     @property
     def controller_kind(self) -> str:
@@ -211,40 +234,40 @@ class ViewerNode(ViewerInputs, FleetPage, Node):
             except queue.Empty:
                 break
             action()
-        for remote in self._remotes.values():  # a push on an arm no longer selected still ends
-            remote.tick()
+        fleet, remote, page, inputs = self._fleet, self._fleet.remote, self._page, self._inputs
+        for r in fleet.remotes:  # a push on an arm no longer selected still ends
+            r.tick()
         self._ticks += 1
         if self._ticks % SCAN_EVERY == 1:
-            self._scan()
-        if self._ticks % PLOT_EVERY == 0 and not self._remote.synced:
-            self._remote.read_settings(self._page.show_setting)
+            fleet.scan()
+            remote = fleet.remote
+        if self._ticks % PLOT_EVERY == 0 and not remote.synced:
+            remote.read_settings(page.show_setting)
         elif self._ticks % LIMITS_EVERY == 0:  # the stops can change at run time
-            self._remote.read_simulator("position_limits", self._page.show_setting)
+            remote.read_simulator("position_limits", page.show_setting)
         if self._ticks % PLOT_EVERY == 0:
-            kind = self._remote.controller_kind()
-            if kind != self._page.controller:
-                self._page.show_controller(kind)
-                self._remote.synced = False  # show that controller's gains
-        pages = self._page.watched
+            kind = remote.controller_kind()
+            if kind != page.controller:
+                page.show_controller(kind)
+                remote.synced = False  # show that controller's gains
+        pages = page.watched
         first_look, self._had_pages = pages and not self._had_pages, pages
         if not pages:
             return  # nobody is looking: draw nothing (the next tick with a page draws it all)
-        if self._pose is not None and (first_look or not self._pose_drawn):
-            if self.noisy:
-                self._page.arm.draw(self._truth[0])
-                self._page.draw_measured(self._pose)
+        if inputs.pose is not None and (first_look or not inputs.pose_drawn):
+            if inputs.noisy:
+                page.arm.draw(inputs.truth[0])
+                page.draw_measured(inputs.pose)
             else:
-                self._page.arm.draw(self._pose)
-                self._page.hide_measured()
-            self._pose_drawn = True
-        if self._desired is not None and (first_look or not self._desired_drawn):
-            self._page.draw_desired(self._desired)
-            self._desired_drawn = True
-        self._truth = None  # (θ, wall time) of the newest ~/true_joint_states (sensor noise on)
-        self._pose_wall = 0.0  # wall time of the newest joint_states
+                page.arm.draw(inputs.pose)
+                page.hide_measured()
+            inputs.pose_drawn = True
+        if inputs.desired is not None and (first_look or not inputs.desired_drawn):
+            page.draw_desired(inputs.desired)
+            inputs.desired_drawn = True
         if first_look or self._ticks % PLOT_EVERY == 0:
-            self._page.draw_plots(self._history, self.status_table)
-            self._draw_grid(first_look)
+            page.draw_plots(self._history, self.status_table)
+            fleet.draw(first_look)
 
     # ------------------------------------------------------------------------ the end
     def _stop_server(self) -> None:
@@ -260,11 +283,11 @@ class ViewerNode(ViewerInputs, FleetPage, Node):
 class _CurrentRemote:
     """The page's controls: the :class:`Remote` of the arm shown now (a fleet's selected one)."""
 
-    def __init__(self, node: ViewerNode) -> None:
-        self._node = node
+    def __init__(self, current: Callable[[], Remote]) -> None:
+        self._current = current
 
     def __getattr__(self, name):
-        return getattr(self._node._remote, name)
+        return getattr(self._current(), name)
 
 
 def main(args=None) -> None:

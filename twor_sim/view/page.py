@@ -124,7 +124,7 @@ class Page:
         self._kd.on_update(self._from_page(lambda: self._send_gain("kd", self._kd.value)))
         clear.on_click(self._from_page(lambda: controls.set_controller("target_positions", [])))
         pushes.on_click(lambda event: self._enqueue(lambda v=event.target.value: self._push(v)))
-        reset.on_click(self._from_page(controls.reset))
+        reset.on_click(self._from_page(lambda: controls.reset()))  # the arm shown at the click
         self._paused.on_update(self._from_page(lambda: controls.set_paused(self._paused.value)))
         self._rtf.on_update(self._from_page(
             lambda: controls.set_simulator("real_time_factor", float(self._rtf.value))))
