@@ -100,7 +100,8 @@ def _table(specs, *, shared_model: bool = True) -> str:
 
 def _simulator(imperfections: bool) -> str:
     sim = _module("simulator")
-    return _table([s for s in sim.SPECS if (s.name in sim.IMPERFECTIONS) == imperfections], shared_model=False)
+    specs = [s for s in sim.SPECS if (s.name in sim.IMPERFECTIONS) == imperfections]
+    return _table(specs, shared_model=False)
 
 
 #: Every generated table: its name in the markers, and how it is rendered.

@@ -1,4 +1,4 @@
-"""Regenerate the README's pictures (``make pictures``): docs/release.png, a figure of a
+"""Regenerate the docs' pictures (``make pictures``): docs/release.png, a figure of a
 release (``python -m twor_sim --plot``), and docs/viewer.png, a screenshot of the browser
 view while the arm moves to a target.
 

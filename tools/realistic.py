@@ -1,7 +1,7 @@
-"""The README's "Making it realistic" example, measured: one PD + G loop on the ideal arm and
+"""docs/realistic.md's example, measured: one PD + G loop on the ideal arm and
 with each imperfection alone (0.5 N·m Coulomb friction, a 3-sample command delay, 1e-3 rad
 position noise), run in lockstep through the testing kit (so each run is exact and
-replayable), with the figures of the README's table and docs/realistic.png.
+replayable), with the figures of docs/realistic.md's table and docs/realistic.png.
 
     .venv/bin/python tools/realistic.py [--no-picture]
 

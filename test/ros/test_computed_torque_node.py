@@ -232,8 +232,8 @@ def _fill(msg, values: dict) -> None:
             setattr(msg, key, value)
 
 
-def test_the_readme_example_moves_the_arm_out_and_back(executor, setup):
-    """The README's `ros2 topic pub --once /joint_trajectory ...` line, parsed as ros2 topic
+def test_the_docs_example_moves_the_arm_out_and_back(executor, setup):
+    """docs/nodes.md's `ros2 topic pub --once /joint_trajectory ...` line, parsed as ros2 topic
     pub parses it, is accepted: out to (1.2, 0.3) at 2 s, back at 4 s, cubic, at rest."""
     import shlex
 
@@ -241,7 +241,7 @@ def test_the_readme_example_moves_the_arm_out_and_back(executor, setup):
 
     from conftest import REPO
 
-    line = next(ln for ln in (REPO / "README.md").read_text().splitlines()
+    line = next(ln for ln in (REPO / "docs" / "nodes.md").read_text().splitlines()
                 if ln.startswith("ros2 topic pub --once /joint_trajectory"))
     args = shlex.split(line)
     assert args[4:6] == ["/joint_trajectory", "trajectory_msgs/msg/JointTrajectory"]
@@ -251,7 +251,7 @@ def test_the_readme_example_moves_the_arm_out_and_back(executor, setup):
     q0 = (0.3, -0.5)
     answer(executor, probe, S, q0)
     probe.traj.publish(msg)
-    spin_until(executor, lambda: ctl.trajectories_accepted == 1, what="the README's trajectory")
+    spin_until(executor, lambda: ctl.trajectories_accepted == 1, what="the docs' trajectory")
     t0 = S + 10_000_000  # stamp 0: it starts at the next JointState's time
     _, des = answer(executor, probe, t0, q0)
     assert tuple(des.position) == q0

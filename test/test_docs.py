@@ -1,0 +1,116 @@
+"""The docs hold together: every relative link and anchor of README.md and docs/*.md resolves,
+the parameter tables are the specs' (tools/param_tables.py), and the README stays a way in."""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+
+_FENCE = re.compile(r"^(```|~~~).*?^\1[ \t]*$", re.S | re.M)
+_CODE = re.compile(r"(`+)(?!`).*?(?<!`)\1(?!`)", re.S)
+_LINK = re.compile(r"!?\[(?:[^\[\]]|\[[^\]]*\])*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
+_HEADING = re.compile(r"^ {0,3}(#{1,6})[ \t]+(.+?)[ \t#]*$", re.M)
+
+
+def _prose(text: str) -> str:
+    """The text without fenced code blocks and code spans (links there are not links)."""
+    return _CODE.sub("", _FENCE.sub("", text))
+
+
+def github_anchor(heading: str) -> str:
+    """The anchor GitHub gives a heading: markup and punctuation dropped, lowercase, each space
+    a '-' (letters, digits, '_' and '-' kept, in any script).
+
+    >>> github_anchor("Node `simulator` (`simulator_node`)")
+    'node-simulator-simulator_node'
+    >>> github_anchor("Lockstep: deterministic closed loops, faster than real time")
+    'lockstep-deterministic-closed-loops-faster-than-real-time'
+    >>> github_anchor("With a ROS 2 install (apt)")
+    'with-a-ros-2-install-apt'
+    """
+    text = re.sub(r"!?\[([^\]]*)\]\([^)]*\)", r"\1", heading)  # a link: its text
+    text = re.sub(r"<[^>]+>", "", text).replace("`", "").strip().lower()
+    return re.sub(r"[^\w\- ]", "", text).replace(" ", "-")
+
+
+def anchors(path: Path) -> set[str]:
+    """Every heading anchor of a Markdown page (a repeated one gets -1, -2, ... as on GitHub)."""
+    seen: dict[str, int] = {}
+    out = set()
+    for match in _HEADING.finditer(_FENCE.sub("", path.read_text())):
+        base = github_anchor(match[2])
+        n = seen.get(base, 0)
+        seen[base] = n + 1
+        out.add(base if n == 0 else f"{base}-{n}")
+    return out
+
+
+def links(path: Path) -> list[str]:
+    return [m[1] for m in _LINK.finditer(_prose(path.read_text()))]
+
+
+def broken(path: Path, root: Path = REPO) -> list[str]:
+    """The links of ``path`` that lead nowhere: a missing file, or an anchor no heading has
+    (paths said relative to ``root``)."""
+    bad = []
+    for target in links(path):
+        if re.match(r"^[a-z][a-z0-9+.-]*:", target, re.I):  # http:, https:, mailto:
+            continue
+        file, _, anchor = target.partition("#")
+        dest = (path.parent / file).resolve() if file else path
+        if not dest.exists():
+            bad.append(f"{target}: no file {dest.relative_to(root) if dest.is_relative_to(root) else dest}")
+        elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
+            bad.append(f"{target}: no heading with anchor #{anchor} in {dest.relative_to(root)}")
+        elif anchor and dest.suffix != ".md":
+            bad.append(f"{target}: an anchor into a file that is not Markdown")
+    return bad
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(REPO)))
+def test_every_relative_link_and_anchor_resolves(page):
+    assert broken(page) == [], f"{page.relative_to(REPO)} links to nothing"
+
+
+def test_the_link_check_sees_a_broken_link_and_anchor(tmp_path):
+    """The check itself: a missing file, a missing anchor, and what is not a link."""
+    (tmp_path / "other.md").write_text("# A `code` title: yes\n\n## Again\n## Again\n")
+    page = tmp_path / "page.md"
+    page.write_text("[ok](other.md#a-code-title-yes) [ok](other.md#again-1) [ok](#here)\n"
+                    "## Here\n[gone](missing.md) [gone](other.md#nope) [web](https://x.org/#y)\n"
+                    "`[code](nowhere.md)`\n```\n[block](nowhere.md)\n```\n")
+    problems = broken(page, root=tmp_path)
+    assert [p.split(":")[0] for p in problems] == ["missing.md", "other.md#nope"]
+
+
+def test_the_parameter_tables_are_the_specs():
+    """Every node's parameter table in docs/ is what tools/param_tables.py renders from the
+    specs; where one drifted, the message says which and the command that fixes it."""
+    pytest.importorskip("rclpy")
+    sys.path.insert(0, str(REPO))
+    try:
+        from tools import param_tables
+    finally:
+        sys.path.remove(str(REPO))
+    problems = param_tables.drift()
+    assert not problems, "\n".join(problems) + f"\nrun `{param_tables.COMMAND}` to rewrite the tables"
+
+
+def test_the_readme_is_a_way_in():
+    """At most ~250 lines, the two commands first (CI runs the second), `ros2 run` on the first
+    screen, the architecture page and the docs/ pages linked."""
+    text = (REPO / "README.md").read_text()
+    lines = text.splitlines()
+    assert len(lines) <= 260, f"README.md has {len(lines)} lines"
+    assert "make run     # set everything up" in text and "make test    # run the whole test suite" in text
+    first = next(i for i, line in enumerate(lines) if "ros2 run " in line)
+    assert first < 50, f"the first `ros2 run` is on line {first + 1}"
+    linked = {t.partition("#")[0] for t in links(REPO / "README.md")}
+    for page in sorted((REPO / "docs").glob("*.md")):
+        assert f"docs/{page.name}" in linked, f"README.md does not link docs/{page.name}"
