@@ -89,17 +89,31 @@ def test_the_link_check_sees_a_broken_link_and_anchor(tmp_path):
     assert [p.split(":")[0] for p in problems] == ["missing.md", "other.md#nope"]
 
 
-def test_the_parameter_tables_are_the_specs():
-    """Every node's parameter table in docs/ is what tools/param_tables.py renders from the
-    specs; where one drifted, the message says which and the command that fixes it."""
-    pytest.importorskip("rclpy")
+@pytest.fixture
+def param_tables():
+    pytest.importorskip("rclpy")  # the specs are rclpy ParamSpecs
     sys.path.insert(0, str(REPO))
     try:
         from tools import param_tables
     finally:
         sys.path.remove(str(REPO))
+    return param_tables
+
+
+def test_the_parameter_tables_are_the_specs(param_tables):
+    """Every node's parameter table in docs/ is what tools/param_tables.py renders from the
+    specs; where one drifted, the message says which and the command that fixes it."""
     problems = param_tables.drift()
     assert not problems, "\n".join(problems) + f"\nrun `{param_tables.COMMAND}` to rewrite the tables"
+
+
+def test_a_drifted_table_is_named_and_rewritten(param_tables):
+    page = REPO / "docs" / "interface.md"
+    good = page.read_text()
+    assert "| `arms` | int | 2 |" in good
+    new, problems = param_tables.render({page: good.replace("| `arms` | int | 2 |", "| `arms` | int | 3 |")})
+    assert problems == ["docs/interface.md: the table 'fleet parameters' differs from the parameter specs"]
+    assert new[page] == good
 
 
 def test_the_readme_is_a_way_in():

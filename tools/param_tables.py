@@ -121,27 +121,25 @@ def _pattern(name: str) -> re.Pattern:
 
 
 def render(pages: dict[Path, str]) -> tuple[dict[Path, str], list[str]]:
-    """``pages`` (path → text) with every table rewritten, and the problems with the markers
-    (a table not found, or in more than one place)."""
+    """``pages`` (path → text) with every table rewritten, and the problems: a table not found
+    or in more than one place, and each table whose text differed from the specs."""
     out, problems = dict(pages), []
     for name, make in TABLES.items():
-        where = [p for p, text in out.items() if len(_pattern(name).findall(text))]
-        count = sum(len(_pattern(name).findall(out[p])) for p in where)
-        if count != 1:
-            problems.append(f"table {name!r}: {count} places in docs/ (want exactly one pair of "
+        found = [(p, m) for p, text in out.items() for m in _pattern(name).finditer(text)]
+        if len(found) != 1:
+            problems.append(f"table {name!r}: {len(found)} places in docs/ (want exactly one pair of "
                             f"'<!-- BEGIN generated: {name} -->' / '<!-- END generated: {name} -->')")
             continue
-        table = make()
-        out[where[0]] = _pattern(name).sub(lambda m, t=table: m[1] + t + "\n" + m[3], out[where[0]])
+        (page, match), table = found[0], make() + "\n"
+        if match[2] != table:
+            problems.append(f"{page.relative_to(REPO)}: the table {name!r} differs from the parameter specs")
+            out[page] = out[page][:match.start(2)] + table + out[page][match.end(2):]
     return out, problems
 
 
 def drift() -> list[str]:
     """What differs between docs/ and the specs, one line each; empty when up to date."""
-    pages = {p: p.read_text() for p in sorted(DOCS.glob("*.md"))}
-    new, problems = render(pages)
-    changed = [f"{p.relative_to(REPO)} differs from the parameter specs" for p in pages if new[p] != pages[p]]
-    return problems + changed
+    return render({p: p.read_text() for p in sorted(DOCS.glob("*.md"))})[1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -161,9 +159,10 @@ def main(argv: list[str] | None = None) -> int:
         if new[p] != pages[p]:
             p.write_text(new[p])
             print(f"wrote {p.relative_to(REPO)}")
-    for line in problems:
+    missing = [line for line in problems if line.startswith("table ")]
+    for line in missing:
         print(line, file=sys.stderr)
-    return 1 if problems else 0
+    return 1 if missing else 0
 
 
 if __name__ == "__main__":
