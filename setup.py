@@ -23,7 +23,7 @@ setup(
     license="Apache-2.0",
     tests_require=["pytest"],
     # The executables (to lib/twor_sim, setup.cfg): small scripts that set the signal handling
-    # (twor_sim.ros.entry) before importing rclpy and the node; not console_scripts (see scripts/).
+    # (twor_sim.ros.process.entry) before importing rclpy and the node; not console_scripts (see scripts/).
     scripts=sorted(glob("scripts/*_node")),
     entry_points={
         # The testing kit's fixture twor_arm (twor_sim.testing), for users' own tests.

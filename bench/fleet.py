@@ -42,7 +42,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from twor_sim.ros.demo import find_config
-from twor_sim.ros.runtime import spin_until_shutdown
+from twor_sim.ros.process.runtime import spin_until_shutdown
 
 
 def arm_namespace(k: int, arms: int, namespaced: bool = False) -> str:

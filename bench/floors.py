@@ -30,7 +30,8 @@ same run so that every figure can be shown as a ratio to its floor.
   again every 0.1 s until the first answer, as the lockstep simulator does). ``ping``
   writes the round trips per wall second to ``--out`` (JSON). ``pingpong``: both nodes in
   one process on one executor. ``--answer-path``: each side takes its messages on a
-  :class:`~twor_sim.ros.answer_path.AnswerPath` (a wait set of that one subscription),
+  :class:`~twor_sim.ros.process.subscription_thread.ThreadedSubscriptions`
+   (a wait set of that one subscription),
   as twor_sim's nodes do: the least this design can do. ``--started FILE``: ``ping``
   touches it when its measured window starts (after the warm-up), so that the bench can
   sample the answerer's CPU over the same window.
@@ -57,8 +58,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from twor_sim.ros.answer_path import AnswerPath
-from twor_sim.ros.runtime import DEFAULT_QOS, spin_until_shutdown
+from twor_sim.ros.process.runtime import DEFAULT_QOS, spin_until_shutdown
+from twor_sim.ros.process.subscription_thread import ThreadedSubscriptions
 from twor_sim.sim.simulation import SimConfig, Simulator
 
 PUBLISH_RATE = 100.0  # the simulator's default
@@ -133,11 +134,11 @@ def fast_floor(node: Node) -> None:
 
 class _Floor(Node):
     """A floor node whose one subscription is on the executor, or (``answer_path``) on a
-    :class:`~twor_sim.ros.answer_path.AnswerPath` of its own, as twor_sim's nodes take theirs."""
+    ``ThreadedSubscriptions`` of its own, as twor_sim's nodes take theirs."""
 
     def __init__(self, name: str, answer_path: bool = False, **kwargs) -> None:
         super().__init__(name, **kwargs)
-        self.path = AnswerPath(self, "floor_answers") if answer_path else None
+        self.path = ThreadedSubscriptions(self, "floor_answers") if answer_path else None
 
     def subscribe(self, msg_type, topic: str, callback) -> None:
         if self.path is None:
@@ -233,7 +234,7 @@ def main(argv=None) -> int:
                     help="ping / pingpong: seconds after the first answer")
     ap.add_argument("--wait", type=float, default=30.0, help="ping / pingpong: give up without an answer")
     ap.add_argument("--answer-path", action="store_true",
-                    help="ping / pong / pingpong: take the messages on an AnswerPath, not the executor")
+                    help="ping / pong / pingpong: take the messages on a thread, not the executor")
     ap.add_argument("--started", type=Path, default=None,
                     help="ping / pingpong: touch this file when the measured window starts")
     args = ap.parse_args(argv)

@@ -18,7 +18,7 @@ checked, at the end.
 from /proc: it catches SIGTERM), recorded per stop and reported as a maximum: before it the
 Python interpreter itself is starting (a SIGINT then is a KeyboardInterrupt out of its own
 start-up, a SIGTERM the default death), which no program it runs can change. The
-executables set it first thing (``python -S``, then :mod:`twor_sim.ros.signals`, standard
+executables set it first thing (``python -S``, then :mod:`twor_sim.ros.process.signals`, standard
 library only): on a quiet machine within about 30 ms of exec.
 
 The driver (:func:`run_stops`) is also the stop-stress test's (test/ros/test_stop_stress.py).

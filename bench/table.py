@@ -136,7 +136,7 @@ def memory_rows(m: dict, t: Rows) -> None:
 
 def lockstep_rows(ls: dict, t: Rows) -> None:
     for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process"),
-                       ("floor_answer_path", "two processes, each on an answer path")):
+                       ("floor_answer_path", "two processes, each on an subscription thread")):
         if key not in ls:
             continue
         fl = ls[key]
@@ -152,7 +152,7 @@ def lockstep_rows(ls: dict, t: Rows) -> None:
               f"{where} ping-pong floor {floor:.2f}", f"{v['ratio_vs_floor']:.2f}× floor",
               f"≥ {target}× floor", v["ratio_vs_floor"] >= target)
         if "ratio_vs_answer_path_floor" in v:
-            t.row("  vs ping-pong on answer paths (the least this design can do)",
+            t.row("  vs ping-pong on subscription threads (the least this design can do)",
                   f"{v['sim_seconds_per_wall_second']:.2f}",
                   f"floor {ls['floor_answer_path']['sim_seconds_per_wall_second']:.2f}",
                   f"{v['ratio_vs_answer_path_floor']:.2f}× floor", "reported")

@@ -68,7 +68,7 @@ def _simulator_values(config):
     own name), over the declared defaults."""
     import yaml
 
-    from twor_sim.ros.simulator_params import SPECS
+    from twor_sim.ros.params.simulator import SPECS
 
     with open(config) as f:
         sections = yaml.safe_load(f) or {}
@@ -81,7 +81,7 @@ def _simulator_values(config):
 def description(config):
     """The URDF with the ``<ros2_control>`` block for the simulator configured by ``config``."""
     from twor_sim.model.urdf import arm_urdf
-    from twor_sim.ros.simulator_params import build_config
+    from twor_sim.ros.params.simulator import build_config
 
     try:
         cfg = build_config(_simulator_values(config))

@@ -7,7 +7,7 @@ so that every layer can phrase it without parsing a sentence:
 * ``str(error)`` is ``"<field> <problem>"`` (the core's words, e.g. :class:`SimConfig
   <twor_sim.sim.config.SimConfig>`),
 * :meth:`InvalidValue.as_parameter` is ``"parameter '<field>' <problem>"`` (the ROS
-  layer's words: :mod:`twor_sim.ros.binding` phrases every such error of a node's
+  layer's words: :mod:`twor_sim.ros.params.binding` phrases every such error of a node's
   configuration this way, the fields being named after the parameters).
 
 >>> real_pair("damping", [0.5, -1.0], nonnegative=True)

@@ -22,8 +22,8 @@ from conftest import spin_until
 from oracles import PinocchioArm
 from recorders import Commands, JointStates
 from twor_sim.model.dynamics import ArmParams
-from twor_sim.ros.binding import ConfigurationError
 from twor_sim.ros.computed_torque_node import ComputedTorqueNode
+from twor_sim.ros.params.binding import ConfigurationError
 
 pytestmark = pytest.mark.ros
 

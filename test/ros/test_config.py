@@ -88,7 +88,7 @@ def test_every_yaml_key_is_a_declared_parameter_of_its_type(section):
         wrong = {k: v for k, v in keys.items() if not _of_its_type(specs[k], v)}
         assert not wrong, (module, wrong)
     if section == "/**":  # the nodes that read only the model declare it too (ROBOT_SPECS)
-        from twor_sim.ros.robot_params import ROBOT_SPECS
+        from twor_sim.ros.params.robot import ROBOT_SPECS
 
         assert set(keys) <= {spec.name for spec in ROBOT_SPECS}
         for module in MODEL_ONLY:

@@ -178,7 +178,7 @@ def test_every_node_reads_the_file_per_arm_sections_and_the_command_line(fleet_o
     (["-p", "arms:=2.5"], "parameter 'arms' must be an integer (got the double 2.5)"),
 ])
 def test_invalid_fleet_parameters_are_refused_with_the_reason(fleet_on, ros_args, reason):
-    from twor_sim.ros.binding import ConfigurationError
+    from twor_sim.ros.params.binding import ConfigurationError
 
     with pytest.raises(ConfigurationError) as e:
         fleet_on("--params-file", CONFIG, *ros_args)
@@ -189,7 +189,7 @@ def test_an_invalid_arm_is_refused_naming_it_and_nothing_is_left_running(fleet_o
     import rclpy
     from rclpy.node import Node
 
-    from twor_sim.ros.binding import ConfigurationError
+    from twor_sim.ros.params.binding import ConfigurationError
 
     params = tmp_path / "bad.yaml"
     params.write_text(yaml.safe_dump({"/arm1/simulator": {"ros__parameters": {"masses": [1.0, -2.0]}}}))

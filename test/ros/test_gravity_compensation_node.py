@@ -23,8 +23,8 @@ from conftest import REPO, refusal, spin_until, stop_cleanly
 from oracles import expected_effort
 from recorders import Commands
 from twor_sim.model.dynamics import ArmParams
-from twor_sim.ros.binding import ConfigurationError
 from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
+from twor_sim.ros.params.binding import ConfigurationError
 from twor_sim.stamps import ns_to_sec_nanosec
 
 pytestmark = pytest.mark.ros

@@ -1,11 +1,11 @@
-"""The misspelled-override warning (twor_sim.ros.overrides): which overrides a node is told
+"""The misspelled-override warning (twor_sim.ros.params.overrides): which overrides a node is told
 about (command line, sections keyed to it; not ``/**``), and the nearest declared name."""
 
 from __future__ import annotations
 
 import pytest
 
-from twor_sim.ros.overrides import override_sources
+from twor_sim.ros.params.overrides import override_sources
 
 ARGS_FILE = """
 /**:
@@ -41,7 +41,7 @@ def test_sources_are_the_command_line_and_sections_keyed_to_the_node(params_file
 
 
 def test_section_keys_match_as_rcl_does(params_file, tmp_path):
-    from twor_sim.ros.overrides import _key_matches
+    from twor_sim.ros.params.overrides import _key_matches
 
     assert _key_matches("/**/simulator", "/simulator") and _key_matches("/**/simulator", "/a/b/simulator")
     assert _key_matches("simulator", "/simulator") and not _key_matches("simulator", "/arm0/simulator")
@@ -69,7 +69,7 @@ def context_with_args(params_file):
 
 @pytest.mark.ros
 def test_a_misspelled_override_is_reported_with_the_nearest_name_and_shared_ones_are_not(context_with_args):
-    from twor_sim.ros.overrides import unknown_overrides, warn_unknown_overrides
+    from twor_sim.ros.params.overrides import unknown_overrides, warn_unknown_overrides
     from twor_sim.ros.simulator_node import SimulatorNode
 
     context, args = context_with_args

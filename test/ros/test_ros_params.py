@@ -1,4 +1,4 @@
-"""The parameter machinery (twor_sim.ros.binding.ParameterBinding), tested once, against a
+"""The parameter machinery (twor_sim.ros.params.binding.ParameterBinding), tested once, against a
 small test node of its own: types, ranges, fixed-after-start-up, integer literals for
 doubles, empty and unset lists, several changes at once, descriptors, and that every
 refusal is one sentence naming the parameter, at start-up and at run time.
@@ -25,9 +25,9 @@ from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 
 from conftest import spin_until  # noqa: E402
 from twor_sim.model.dynamics import ArmParams  # noqa: E402
-from twor_sim.ros.binding import ConfigurationError, ParameterBinding  # noqa: E402
-from twor_sim.ros.params import ParamSpec, parameter_value  # noqa: E402
-from twor_sim.ros.robot_params import ROBOT_SPECS, arm_params_from, joint_names_from  # noqa: E402
+from twor_sim.ros.params.binding import ConfigurationError, ParameterBinding  # noqa: E402
+from twor_sim.ros.params.robot import ROBOT_SPECS, arm_params_from, joint_names_from  # noqa: E402
+from twor_sim.ros.params.specs import ParamSpec, parameter_value  # noqa: E402
 from twor_sim.validation import one_of, real_number, real_pair  # noqa: E402
 
 pytestmark = pytest.mark.ros

@@ -1,4 +1,4 @@
-"""twor_sim.ros.runtime's stop order with stand-in nodes (no ROS graph): every registered
+"""twor_sim.ros.process.runtime's stop order with stand-in nodes (no ROS graph): every registered
 ``ask`` runs before the first registered ``stop`` (so a fleet's threads wind down
 together), then the stops node by node, then the executors, the nodes last first, the
 context; and :func:`warm_up` leaves the imported message types' type support loaded."""
@@ -38,7 +38,7 @@ class Executor:
 
 
 def test_every_ask_runs_before_the_first_stop_then_the_order_of_close():
-    from twor_sim.ros.runtime import close, register_stop
+    from twor_sim.ros.process.runtime import close, register_stop
 
     log: list = []
     nodes = [StandIn(n, log) for n in ("a", "b", "c")]
@@ -56,7 +56,7 @@ def test_every_ask_runs_before_the_first_stop_then_the_order_of_close():
 def test_warm_up_loads_the_type_support_of_the_imported_message_types():
     from sensor_msgs.msg import Illuminance  # (a type nothing of twor_sim uses)
 
-    from twor_sim.ros.runtime import warm_up
+    from twor_sim.ros.process.runtime import warm_up
 
     warm_up()
     assert type(Illuminance)._TYPE_SUPPORT is not None
@@ -96,7 +96,8 @@ def test_the_fleet_imports_its_nodes_modules_before_it_starts_ros():
     import sys
 
     code = ("import sys\n"
-            "from twor_sim.ros import fleet_node, runtime\n"
+            "from twor_sim.ros import fleet_node\n"
+            "from twor_sim.ros.process import runtime\n"
             "runtime.run_nodes = lambda *a, **k: print(sorted(m for m in sys.modules if m.endswith('_node')"
             " and m.startswith('twor_sim.ros.')))\n"
             "fleet_node.main([])\n")

@@ -1,4 +1,4 @@
-"""twor_sim.ros.signals, the executables' own SIGINT / SIGTERM handling, in a small child
+"""twor_sim.ros.process.signals, the executables' own SIGINT / SIGTERM handling, in a small child
 process (no ROS): a first signal asks for a stop and raises nothing, a second is ignored,
 a third during a stop that hangs ends the process at once with one line; during the
 start-up imports (``exit_at_once``) a first signal is a quiet exit 0. Waits have deadlines;
@@ -19,7 +19,7 @@ TIMEOUT = 30.0  # s: a child's start on a loaded machine
 
 STOP_THEN_HANG = """
 import sys, time
-from twor_sim.ros import signals
+from twor_sim.ros.process import signals
 signals.install("child")
 print("ready", flush=True)
 assert signals.wait(30.0)
@@ -32,7 +32,7 @@ print("stopped", flush=True)
 
 IMPORTING = """
 import time
-from twor_sim.ros import signals
+from twor_sim.ros.process import signals
 signals.install("child")
 signals.exit_at_once(True)
 print("ready", flush=True)

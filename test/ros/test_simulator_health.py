@@ -106,7 +106,7 @@ def test_paused_is_said_at_once_and_the_last_sample_is_republished_with_its_stam
     rig = Rig(ros_context, executor)
     rig.until(lambda: len(rig.states) >= 3, "samples")
     assert rig.call(rig.pause_cli, SetBool.Request(data=True)).success
-    # (published at once, inside the service call: HealthMonitor's tests show the "on change")
+    # (published at once, inside the service call: StatusMonitor's tests show the "on change")
     rig.until(lambda: rig.last_diag().message == "paused", "the paused status")
     stamp = stamp_ns(rig.states[-1][1].header.stamp)
     k = len(rig.states)

@@ -33,7 +33,7 @@ from simulator_harness import (  # noqa: E402
     deviation,
     switched,
 )
-from twor_sim.ros.binding import ConfigurationError  # noqa: E402
+from twor_sim.ros.params.binding import ConfigurationError  # noqa: E402
 from twor_sim.ros.simulator_node import SPECS as SIM_SPECS  # noqa: E402
 from twor_sim.ros.simulator_node import SimulatorNode  # noqa: E402
 

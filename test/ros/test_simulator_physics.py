@@ -95,7 +95,7 @@ def test_a_failing_physics_thread_shuts_the_node_down(ros_context, instrumented)
 def test_run_node_exits_with_status_1_when_the_physics_thread_fails(instrumented):
     """node_runtime.run_node (the executables' main) on the default context: the failure ends
     the spin and the process's exit status is 1."""
-    from twor_sim.ros.runtime import run_node
+    from twor_sim.ros.process.runtime import run_node
 
     def make_node():
         node = SimulatorNode(autostart=False)

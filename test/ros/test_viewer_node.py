@@ -40,7 +40,7 @@ POSE = (0.6, 0.9)  # initial_positions: both masses in the upper right, clear of
 def test_invalid_parameters_are_refused_with_the_parameter_named(ros_context):
     from rclpy.parameter import Parameter
 
-    from twor_sim.ros.binding import ConfigurationError
+    from twor_sim.ros.params.binding import ConfigurationError
     from twor_sim.ros.viewer_node import ViewerNode
 
     for name, value, words in (("port", 70000, "parameter 'port' must be an integer between 0 and 65535"),

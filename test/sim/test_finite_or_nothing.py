@@ -225,7 +225,7 @@ def test_a_fault_after_a_mark_goes_back_to_the_mark_so_time_stays_on_a_sample_bo
     sim.set_command((1.0, 0.0))
     sim.step(40)
     boundary = state(sim)
-    sim.mark()
+    sim.checkpoint()
     sim.step(30)  # the sample's first chunk: fine
     assert sim.steps == boundary[4] + 30
     sim.set_command((1e300, 0.0))
@@ -233,8 +233,8 @@ def test_a_fault_after_a_mark_goes_back_to_the_mark_so_time_stays_on_a_sample_bo
         sim.step(30)  # a later chunk diverges
     assert state(sim) == boundary and sim.time_ns == boundary[5]
     sim.reset()
-    sim.mark()
-    sim.unmark()  # (an unmarked call is all or nothing on its own, as before)
+    sim.checkpoint()
+    sim.drop_checkpoint()  # (a call without a checkpoint is all or nothing on its own, as before)
     sim.step(5)
     here = state(sim)
     sim.set_command((1e300, 0.0))

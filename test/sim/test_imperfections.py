@@ -221,7 +221,7 @@ def test_the_default_config_is_the_ideal_arm():
 
 
 def test_diagnostics_carry_the_friction_and_stop_torques_and_which_joint_is_at_a_stop():
-    from twor_sim.sim.health import Counters, simulator_status
+    from twor_sim.sim.status import Counters, simulator_status
 
     sim = Simulator(SimConfig(coulomb_friction=(0.5, 0.5), position_limits=(-1.0, 1.0, -INF, INF),
                               initial_positions=(-1.0, 0.0), command_delay=2))

@@ -134,7 +134,7 @@ def test_remove_is_not_starved_by_members_ticking_back_to_back():
     handles = [pt.add(busy_for(300_000), lambda e: None) for _ in range(3)]
     pt.start()
     try:
-        wait_until(lambda: pt.looks > 20, 10.0, "ticks going")
+        wait_until(lambda: pt.wakeups > 20, 10.0, "ticks going")
         for h in handles:
             assert pt.remove(h, timeout=10.0) is True
         assert pt.members == 0
@@ -171,10 +171,10 @@ def test_a_fleet_on_one_grid_is_looked_at_once_per_sample_period():
             pt.add(arms[-1].tick, lambda e: None)
             time.sleep(0.0013)  # (staggering the starts is the point here)
         wait_until(lambda: all(a.steps >= 10 for a in arms), 30.0, "every arm running")
-        looks, steps = pt.looks, [a.steps for a in arms]
+        looks, steps = pt.wakeups, [a.steps for a in arms]
         asked.clear()
         wait_until(lambda: min(a.steps - s for a, s in zip(arms, steps)) >= 300, 60.0, "30 samples of each")
-        looks = pt.looks - looks
+        looks = pt.wakeups - looks
         wakes = set(asked)
     finally:
         pt.stop()

@@ -41,32 +41,15 @@ from ..control.joints import Rejected, match_joints
 from ..control.trajectory import InvalidTrajectory, Trajectory
 from ..names import COMPUTED_TORQUE
 from ..stamps import stamp_to_ns
-from .answer_path import NO_PUBLISHER_EVENTS
 from .controller_node import ControllerNode
-from .params import ParamSpec
-from .robot_params import ROBOT_SPECS, arm_params_from
-from .runtime import run_node
+from .params.controllers import COMPUTED_TORQUE_SPECS as SPECS
+from .params.controllers import build_computed_torque_config as build_config
+from .process.runtime import run_node
+from .process.subscription_thread import NO_PUBLISHER_EVENTS
 
 __all__ = ["ComputedTorqueNode", "main", "SPECS", "build_config", "trajectory_from_msg"]
 
-#: The node's parameters; the defaults of its own are :class:`ComputedTorqueConfig`'s.
-_LAW = ComputedTorqueConfig
-SPECS = ROBOT_SPECS + [
-    ParamSpec.from_field(_LAW, "kp", "position gains Kp1, Kp2 (1/s^2, multiplied by M), >= 0; "
-                                     "natural frequency sqrt(kp)"),
-    ParamSpec.from_field(_LAW, "kd", "velocity gains Kd1, Kd2 (1/s, multiplied by M), >= 0; "
-                                     "damping ratio kd / (2 sqrt(kp))"),
-    ParamSpec.from_field(_LAW, "ki",
-                         "integral gains Ki1, Ki2 (1/s^3, multiplied by M), >= 0; 0: no integral term"),
-    ParamSpec.from_field(_LAW, "effort_limits", "commands clamped to +-limit (N*m), > 0; .inf for none"),
-]
 
-
-def build_config(values: dict) -> ComputedTorqueConfig:
-    """The node's configuration from parameter values; ValueError names the parameter."""
-    return ComputedTorqueConfig(params=arm_params_from(values), joint_names=values["joint_names"],
-                                kp=values["kp"], kd=values["kd"], ki=values["ki"],
-                                effort_limits=values["effort_limits"])
 
 
 def trajectory_from_msg(msg: JointTrajectory, joint_names) -> Trajectory:

@@ -3,7 +3,8 @@ parameters bound and validated at start-up, the ``effort_commands`` publisher (o
 per accepted JointState), and the count of what they sent and rejected, each rejection
 logged as a throttled warning with its reason.
 
-The ``joint_states`` subscription is on an :class:`~twor_sim.ros.answer_path.AnswerPath`
+The ``joint_states`` subscription is on
+:class:`~twor_sim.ros.process.subscription_thread.ThreadedSubscriptions`
 (a thread waiting on it alone, or on the hot subscriptions of every node of a fleet
 process: JointState in, command out, nothing else of the node in between); parameters
 and the other topics stay on the executor. The node's ``_lock`` keeps the two apart:
@@ -22,10 +23,10 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from .answer_path import NO_PUBLISHER_EVENTS, AnswerPath, AnswerThread
-from .binding import ConfigurationError, ParameterBinding
-from .params import ParamSpec
-from .runtime import DEFAULT_QOS, register_stop
+from .params.binding import ConfigurationError, ParameterBinding
+from .params.specs import ParamSpec
+from .process.runtime import DEFAULT_QOS, register_stop
+from .process.subscription_thread import NO_PUBLISHER_EVENTS, SubscriptionThread, ThreadedSubscriptions
 
 __all__ = ["ControllerNode"]
 
@@ -34,11 +35,11 @@ class ControllerNode(Node):
     """Base of the controller nodes. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
     parameters, before creating any topic. ``answers``: an
-    :class:`~twor_sim.ros.answer_path.AnswerThread` shared with other nodes that takes
+    :class:`~twor_sim.ros.process.subscription_thread.SubscriptionThread` shared with other nodes that takes
     ``joint_states`` (its owner starts and stops it); by default a thread of the node's own."""
 
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], build: Callable[[dict], object],
-                 qos: QoSProfile | None = None, answers: AnswerThread | None = None, **kwargs) -> None:
+                 qos: QoSProfile | None = None, answers: SubscriptionThread | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._answers = None
         self._lock = threading.Lock()  # the answer thread's callbacks vs the executor's
@@ -52,7 +53,7 @@ class ControllerNode(Node):
         self._pub = self.create_publisher(Float64MultiArray, "effort_commands", self._qos,
                                           event_callbacks=NO_PUBLISHER_EVENTS)
         self._out = Float64MultiArray(data=[0.0, 0.0])  # refilled in place per command
-        self._answers = AnswerPath(self, "twor_sim_answers", on_error=self._fail, thread=answers)
+        self._answers = ThreadedSubscriptions(self, "twor_sim_answers", on_error=self._fail, thread=answers)
         register_stop(self, self._answers.stop, ask=self._answers.ask_stop)  # the runtime's stop order
         self._commands_sent = 0
         self._rejected = 0
@@ -90,7 +91,7 @@ class ControllerNode(Node):
         self._commands_sent += 1
 
     def _answer_joint_states(self, callback: Callable[[object], None]) -> None:
-        """Take ``joint_states`` on the answer path and start it (the subclass's last step)."""
+        """Take ``joint_states`` on the subscription thread and start it (the subclass's last step)."""
         self._answers.subscribe(JointState, "joint_states", callback, self._qos)
         self._answers.start()
 

@@ -118,8 +118,7 @@ def _viewer(port: int, controller: str, namespace: str = ""):
 
 def main(argv=None) -> int:
     args = _parse_args(sys.argv[1:] if argv is None else argv)
-    from . import signals
-
+    from .process import signals
     kept = signals.installed()
     signals.install("twor_sim demo")  # before the heavy imports: a Ctrl-C during them is a quiet stop
     try:
@@ -134,12 +133,12 @@ def _main(args) -> int:
     from rclpy.parameter import Parameter
 
     from ..defaults import RELEASE_POSE
-    from . import signals
-    from .binding import ConfigurationError
     from .fleet_node import FleetNode
     from .gravity_compensation_node import GravityCompensationNode
     from .monitor_node import PUSH_DURATION_SIM_S, PUSH_START_SIM_S, MonitorNode
-    from .runtime import close, init_or_exit, spin_until_shutdown
+    from .params.binding import ConfigurationError
+    from .process import signals
+    from .process.runtime import close, init_or_exit, spin_until_shutdown
     from .simulator_node import SimulatorNode
 
     config = args.config or find_config()

@@ -18,8 +18,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from ..control.joints import Rejected, match_joints
 from ..names import DEMO_TRAJECTORY
 from ..stamps import NS_PER_SEC, ns_to_sec_nanosec, stamp_to_ns
-from .binding import ParameterBinding
-from .robot_params import ROBOT_SPECS, joint_names_from
+from .params.binding import ParameterBinding
+from .params.robot import ROBOT_SPECS, joint_names_from
 
 __all__ = ["DemoTrajectoryNode", "demo_cycle"]
 

@@ -7,7 +7,7 @@ namespaces ``arm{k}`` for k = ``first_arm`` ... ``first_arm + arms - 1``, relati
 process's namespace (``-r __ns:=/lab`` → ``/lab/arm0/simulator``, ...). All of them run on
 one executor and share one :class:`~twor_sim.sim.physics_thread.PhysicsThread`, which wakes
 once per sample period for the whole fleet, and one
-:class:`~twor_sim.ros.answer_path.AnswerThread`, which takes every hosted node's hot
+:class:`~twor_sim.ros.process.subscription_thread.SubscriptionThread`, which takes every hosted node's hot
 subscriptions (commands, joint_states) in one wait set: one wake-up serves every message
 ready at that moment, instead of a thread per node waking per message.
 
@@ -31,67 +31,17 @@ docs/interface.md, "Node fleet".
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from rclpy.node import Node
 
-from ..names import COMPUTED_TORQUE, CONTROLLERS, FLEET, GRAVITY_COMPENSATION, SIMULATOR, arm_namespace
+from ..names import COMPUTED_TORQUE, FLEET, GRAVITY_COMPENSATION, SIMULATOR, arm_namespace
 from ..sim.physics_thread import PhysicsThread
-from ..validation import InvalidValue
-from . import signals
-from .answer_path import AnswerThread
-from .binding import ConfigurationError, ParameterBinding
-from .params import ParamSpec
-from .runtime import register_stop
+from .params.binding import ConfigurationError, ParameterBinding
+from .params.fleet import FLEET_CONTROLLERS, SPECS, FleetConfig, build_config
+from .process import signals
+from .process.runtime import register_stop
+from .process.subscription_thread import SubscriptionThread
 
 __all__ = ["FleetNode", "FleetConfig", "FLEET_CONTROLLERS", "SPECS", "main"]
-
-#: The ``controller`` parameter: the hosted controller node's name, or ``none`` (no controller).
-FLEET_CONTROLLERS = (*CONTROLLERS, "none")
-
-
-@dataclass(frozen=True)
-class FleetConfig:
-    """The ``fleet`` node's parameters, validated (ValueError names the parameter).
-
-    >>> FleetConfig(arms=3, first_arm=4).indices
-    range(4, 7)
-    """
-
-    arms: int = 2
-    first_arm: int = 0
-    controller: str = "gravity_compensation"
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.arms, int) or isinstance(self.arms, bool) or self.arms < 1:
-            raise InvalidValue("arms", f"must be an integer >= 1 (got {self.arms!r})")
-        if not isinstance(self.first_arm, int) or isinstance(self.first_arm, bool) or self.first_arm < 0:
-            raise InvalidValue("first_arm", f"must be an integer >= 0 (got {self.first_arm!r})")
-        if self.controller not in FLEET_CONTROLLERS:
-            raise InvalidValue("controller", f"must be one of {', '.join(FLEET_CONTROLLERS)} "
-                                             f"(got {self.controller!r})")
-
-    @property
-    def indices(self) -> range:
-        return range(self.first_arm, self.first_arm + self.arms)
-
-
-_DEFAULTS = FleetConfig()
-SPECS = [
-    ParamSpec("arms", _DEFAULTS.arms, "number of arms hosted (simulator + controller each), >= 1",
-              read_only=True),
-    ParamSpec("first_arm", _DEFAULTS.first_arm,
-              "index of the first arm (namespace arm{first_arm}), >= 0: several processes or hosts "
-              "split one fleet", read_only=True),
-    ParamSpec("controller", _DEFAULTS.controller,
-              "each arm's controller: " + " | ".join(FLEET_CONTROLLERS) + " (none: simulators only)",
-              read_only=True),
-]
-
-
-def build_config(values: dict) -> FleetConfig:
-    return FleetConfig(arms=values["arms"], first_arm=values["first_arm"], controller=values["controller"])
-
 
 def _controller_class(controller: str):
     if controller == GRAVITY_COMPENSATION:
@@ -122,7 +72,7 @@ class FleetNode(Node):
         self._nodes: list[Node] = []
         self._overrides = {"simulator": list(simulator_overrides), "controller": list(controller_overrides)}
         self._physics = PhysicsThread(name="twor_sim_fleet_physics")
-        self._answers = AnswerThread(self.context, "twor_sim_fleet_answers")
+        self._answers = SubscriptionThread(self.context, "twor_sim_fleet_answers")
         self._answers.start()  # commands and joint_states are taken from each node's start on
         try:
             self._binding = ParameterBinding(self, SPECS, build_config)
@@ -200,7 +150,7 @@ class FleetNode(Node):
         self._physics.start()
 
     @property
-    def answers(self) -> AnswerThread:
+    def answers(self) -> SubscriptionThread:
         return self._answers
 
     def stop(self) -> None:
@@ -231,12 +181,12 @@ SPIN_POLL = 1.0
 
 
 def main(args=None) -> None:
-    """``fleet_node``: :func:`twor_sim.ros.runtime.run_nodes` with every hosted node on the
+    """``fleet_node``: :func:`twor_sim.ros.process.runtime.run_nodes` with every hosted node on the
     one executor; the stop order stops the physics thread before any node is destroyed."""
     # The hosted nodes' modules now, while a signal still ends the console script at once
     # (imported while building the arms, a stop asked for during the imports waited for them).
     from . import computed_torque_node, gravity_compensation_node, simulator_node  # noqa: F401
-    from .runtime import run_nodes
+    from .process.runtime import run_nodes
 
     def make_nodes():
         fleet = FleetNode()

@@ -30,7 +30,6 @@ stops (a zero command on exit would drop the arm at once, which is no safer).
 
 from __future__ import annotations
 
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -45,38 +44,13 @@ from ..control.joints import Rejected, match_joints
 from ..names import GRAVITY_COMPENSATION
 from ..stamps import stamp_to_ns
 from .controller_node import ControllerNode
-from .params import ParamSpec
-from .robot_params import ROBOT_SPECS, arm_params_from
-from .runtime import run_node
+from .params.controllers import GRAVITY_COMPENSATION_SPECS as SPECS
+from .params.controllers import build_gravity_compensation_config as build_config
+from .process.runtime import run_node
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
 
-#: The node's parameters; the defaults of its own are :class:`GravityCompensationConfig`'s.
-_LAW = GravityCompensationConfig
-SPECS = ROBOT_SPECS + [
-    ParamSpec.from_field(_LAW, "kp",
-                         "proportional gains Kp1, Kp2 (N*m/rad), >= 0; used with target_positions"),
-    ParamSpec.from_field(_LAW, "kd", "derivative (damping) gains Kd1, Kd2 (N*m*s/rad), >= 0"),
-    ParamSpec.from_field(_LAW, "target_positions",
-                         "position target theta*1, theta*2 (rad); empty: no position term",
-                         type=Parameter.Type.DOUBLE_ARRAY),
-    ParamSpec.from_field(_LAW, "feedforward_timeout",
-                         "seconds of JointState time after which a feed-forward drops to zero (0 disables)",
-                         range=(0.0, 1e9)),
-]
 
-
-def build_config(values: dict) -> GravityCompensationConfig:
-    """The node's configuration from parameter values; ValueError names the parameter
-    (:class:`GravityCompensationConfig` validates the values, its fields being these parameters)."""
-    return GravityCompensationConfig(
-        params=arm_params_from(values),
-        joint_names=values["joint_names"],
-        kp=values["kp"],
-        kd=values["kd"],
-        target_positions=values["target_positions"],  # empty: no position term
-        feedforward_timeout=values["feedforward_timeout"],
-    )
 
 
 class GravityCompensationNode(ControllerNode):

@@ -21,8 +21,8 @@ from ..control.joints import Rejected, match_joints
 from ..model.dynamics import energy
 from ..names import MONITOR
 from ..stamps import stamp_to_ns
-from .binding import ParameterBinding
-from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
+from .params.binding import ParameterBinding
+from .params.robot import ROBOT_SPECS, arm_params_from, joint_names_from
 
 __all__ = ["MonitorNode", "PUSH_START_SIM_S", "PUSH_DURATION_SIM_S"]
 

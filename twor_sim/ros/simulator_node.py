@@ -4,8 +4,9 @@ Parameters, topics and services: docs/interface.md. The node wires them to one
 :class:`~twor_sim.sim.sample_loop.SampleLoop`, which does everything the arm does; the node
 keeps the threads, the lock and the messages. Physics runs on a
 :class:`~twor_sim.sim.physics_thread.PhysicsThread`, commands arrive on the node's
-:class:`~twor_sim.ros.answer_path.AnswerPath`, services, parameters and the 1 Hz diagnostics
-on the executor; one lock serialises them, so commands and changes act at sample boundaries.
+:class:`~twor_sim.ros.process.subscription_thread.ThreadedSubscriptions`, services,
+parameters and the 1 Hz diagnostics on the executor; one lock serialises them, so commands
+and changes act at sample boundaries.
 If the physics or the command thread dies of an unexpected error, the node logs it (FATAL)
 and shuts its context down (exit status 1).
 """
@@ -28,13 +29,13 @@ from ..sim.joint_commands import efforts_by_name
 from ..sim.physics_thread import STOP_WAIT, PhysicsThread
 from ..sim.sample_loop import Sample, SampleLoop
 from ..sim.simulation import CommandRejected
-from . import signals
-from .answer_path import AnswerPath, AnswerThread
-from .binding import ConfigurationError, ParameterBinding
-from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
-from .sample_output import SampleOutput
-from .simulator_params import SPECS, NodeConfig, build_config
-from .simulator_status import SimulatorStatus
+from .params.binding import ConfigurationError, ParameterBinding
+from .params.simulator import SPECS, NodeConfig, build_config
+from .parts.sample_output import SampleOutput
+from .parts.simulator_status import SimulatorStatus
+from .process import signals
+from .process.runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
+from .process.subscription_thread import SubscriptionThread, ThreadedSubscriptions
 
 __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
@@ -45,12 +46,12 @@ class SimulatorNode(Node):
     parameters, before creating any topic. ``physics``: a
     :class:`~twor_sim.sim.physics_thread.PhysicsThread` shared with other simulators (its owner
     starts and stops it); by default the node runs its own. ``answers``: an
-    :class:`~twor_sim.ros.answer_path.AnswerThread` taking the command topics, shared with
-    other nodes (its owner starts and stops it); by default a thread of the node's own."""
+    :class:`~twor_sim.ros.process.subscription_thread.SubscriptionThread` taking the command
+    topics, shared with other nodes (its owner starts and stops it); by default a thread of the node's own."""
 
     def __init__(self, *, node_name: str = SIMULATOR, autostart: bool = True,
                  qos: QoSProfile | None = None, physics: PhysicsThread | None = None,
-                 answers: AnswerThread | None = None, **kwargs) -> None:
+                 answers: SubscriptionThread | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._failed = False
@@ -74,8 +75,8 @@ class SimulatorNode(Node):
                                 aligned=not self._own_physics)
         self._status = SimulatorStatus(self, self._loop, qos)
         self._describe(cfg)
-        # Every command input goes on the answer path (same lockstep answer rules for each).
-        self._answers = AnswerPath(self, "twor_sim_commands", thread=answers,
+        # Every command input goes on the subscription thread (same lockstep answer rules for each).
+        self._answers = ThreadedSubscriptions(self, "twor_sim_commands", thread=answers,
                                    on_error=lambda e: self._fail(e, "command thread"))
         self._answers.subscribe(Float64MultiArray, "effort_commands", self._on_command, qos)
         self._answers.subscribe(JointState, "joint_commands", self._on_joint_command, qos)
@@ -107,7 +108,8 @@ class SimulatorNode(Node):
         self._take_command(msg.data)
 
     def _take_command(self, data) -> None:
-        """A command from either input (``effort_commands``, ``joint_commands``), on the answer path."""
+        """A command from either input (``effort_commands``, ``joint_commands``), taken on the
+        subscription thread."""
         with self._lock.counted():
             try:
                 wake = self._loop.command(data)
@@ -245,7 +247,7 @@ class SimulatorNode(Node):
             self._physics.start()
 
     def _wake(self) -> None:
-        """Something changed: the physics thread looks again at once."""
+        """Something changed: the physics thread wakes up at once."""
         if self._member is not None:
             self._physics.wake(self._member)
 
@@ -267,7 +269,7 @@ class SimulatorNode(Node):
         deadline = time.monotonic() + STOP_WAIT
         if self._answers is not None:
             self._answers.stop(max(0.0, deadline - time.monotonic()))
-            signals.trace("answer path joined")
+            signals.trace("subscription thread joined")
         if self._member is not None:
             self._physics.remove(self._member, max(0.0, deadline - time.monotonic()))  # a tick in flight
             signals.trace("removed from the physics thread")

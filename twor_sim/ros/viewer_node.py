@@ -7,7 +7,7 @@ face-on in its plane (x right, y up, gravity down), links and masses to scale, t
 effector's trace over ``history`` seconds, live plots of θ, θ̇, the applied τ and the total
 energy, and a status table (state, simulated time, real-time factor, command, fault). Its
 controls act through the ROS interfaces only
-(:class:`twor_sim.ros.remote.Remote`):
+(:class:`twor_sim.ros.parts.arm_controls.ArmControls`):
 
 With a ``computed_torque`` controller its ``~/desired`` θ_d is drawn as a faint arm beside θ.
 With the simulator's joint stops finite (``position_limits``), each stop is a mark on its
@@ -17,7 +17,7 @@ With arms in namespaces below the node's own other than its own (a fleet: ``join
 beside a ``simulator`` node, found from the ROS graph every second, arms appearing later
 added), the page is the fleet's: a grid of small arms coloured by their simulator's
 /diagnostics level, and the one selected in its "arm" list drawn large, with its plots,
-status and controls (:mod:`twor_sim.ros.fleet_view`).
+status and controls (:mod:`twor_sim.ros.parts.fleet_page`).
 
 * target θ* sliders and kp / kd fields: the controller's parameters (SetParameters on
   ``controller_node_name``; a refusal is shown on the page with its reason); with a
@@ -52,12 +52,12 @@ from ..validation import InvalidValue
 from ..view import server as serving
 from ..view.history import RunHistory, ViewerConfig, status_line, status_table
 from ..view.page import Page
-from .binding import ConfigurationError, ParameterBinding
-from .fleet_view import FleetPage
-from .remote import Remote
-from .runtime import DEFAULT_QOS, run_node
-from .viewer_inputs import ViewerInputs
-from .viewer_params import SPECS, build_config
+from .params.binding import ConfigurationError, ParameterBinding
+from .params.viewer import SPECS, build_config
+from .parts.arm_controls import ArmControls
+from .parts.fleet_page import FleetPage
+from .parts.viewer_inputs import ViewerInputs
+from .process.runtime import DEFAULT_QOS, run_node
 
 __all__ = ["ViewerNode", "main", "SPECS", "build_config"]
 
@@ -97,7 +97,7 @@ class ViewerNode(Node):
         self._actions: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._ticks = 0
         self._message = ""
-        own = Remote(self, cfg.simulator_node_name, cfg.controller_node_name, qos,
+        own = ArmControls(self, cfg.simulator_node_name, cfg.controller_node_name, qos,
                      say=self._say, on_reset=self._history.clear, joint_names=cfg.joint_names)
         self._fleet: FleetPage | None = None
         try:
@@ -178,7 +178,7 @@ class ViewerNode(Node):
 
     @property
     def fleet(self) -> FleetPage:
-        """The page's fleet (its grid, the arm selected, every arm's Remote)."""
+        """The page's fleet (its grid, the arm selected, every arm's ArmControls)."""
         return self._fleet
 
     def select(self, ns: str) -> None:
@@ -281,9 +281,9 @@ class ViewerNode(Node):
 
 
 class _CurrentRemote:
-    """The page's controls: the :class:`Remote` of the arm shown now (a fleet's selected one)."""
+    """The page's controls: the :class:`ArmControls` of the arm shown now (a fleet's selected one)."""
 
-    def __init__(self, current: Callable[[], Remote]) -> None:
+    def __init__(self, current: Callable[[], ArmControls]) -> None:
         self._current = current
 
     def __getattr__(self, name):

@@ -1,9 +1,9 @@
 """The thread that runs simulated arms: one or many, each a *member* with a ``tick``.
 
-ROS-free. A member's ``tick()`` carries out one look of its time mode and returns the
-wall time (``time.monotonic_ns``) of its next look, or None to wait until woken. The
+ROS-free. A member's ``tick()`` carries out one wake-up of its time mode and returns the
+wall time (``time.monotonic_ns``) of its next wake-up, or None to wait until woken. The
 thread ticks every member that is due or was woken (:meth:`PhysicsThread.wake`), then
-sleeps until the earliest next look. Members that want to go on at once (as fast as
+sleeps until the earliest next wake-up. Members that want to go on at once (as fast as
 possible) are ticked round-robin, and between rounds the thread lets the rest of the
 process in (:meth:`_yield`): a callback waiting for a member's lock gets it now (a sleep
 hands over both the lock and the GIL; the lock alone is not fair). For the GIL alone the
@@ -19,9 +19,9 @@ constructor), which saves a thread wake-up per sample and arm: the rclpy counter
 composing nodes in one container. Shared, the simulators pace real time on one wall-time
 grid (:class:`~twor_sim.sim.pacing.Pacer`'s ``grid_steps``: every arm's sample boundaries
 at the same wall times), so the thread wakes once per sample period for the whole fleet and
-ticks every arm in that one look (:attr:`PhysicsThread.looks` counts the looks).
+ticks every arm in that one wake-up (:attr:`PhysicsThread.wakeups` counts them).
 
-The thread's wait between looks is one lock acquire with a timeout (:class:`_Wakeup`), as
+The thread's wait between wake-ups is one lock acquire with a timeout (:class:`_Wakeup`), as
 cheap as a ``time.sleep``: a :class:`threading.Event`'s wait with a timeout goes through a
 Condition (a new lock and a list of waiters per wait), several µs of Python per sample of
 an idle arm.
@@ -76,7 +76,7 @@ class _Member:
     tick: Callable[[], int | None]
     fail: Callable[[BaseException], None]
     waiting: Callable[[], bool]  # a callback is waiting for this member's lock
-    next_ns: int | None = 0  # 0: look at once
+    next_ns: int | None = 0  # 0: at once
     woken: bool = True
     alive: bool = True  # False once removed: never ticked again
 
@@ -97,7 +97,7 @@ class PhysicsThread:
         self._in_tick: _Member | None = None
         self._removing = 0  # remove() calls waiting on _turn
         self._yield_ns = yield_ns
-        self.looks = 0  # passes that ticked at least one member (wake-ups, in real time)
+        self.wakeups = 0  # passes that ticked at least one member (wake-ups, in real time)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     # ---------------------------------------------------------------------- members
@@ -196,7 +196,7 @@ class PhysicsThread:
                         return
                 if m.next_ns is not None:
                     soonest = m.next_ns if soonest is None else min(soonest, m.next_ns)
-            self.looks += looked
+            self.wakeups += looked
             if soonest is None:
                 self._event.wait()
                 continue

@@ -179,7 +179,7 @@ class SampleLoop:
             n -= k
             chunked = k > STOP_CHECK_STEPS  # (else one step() call: all or nothing by itself)
             if chunked:
-                sim.mark()
+                sim.checkpoint()
             try:
                 while k > 0:
                     if self._stopping:
@@ -194,7 +194,7 @@ class SampleLoop:
                 return
             finally:
                 if chunked:
-                    sim.unmark()
+                    sim.drop_checkpoint()
             if schedule.is_publish_step(sim.steps):
                 self.publish()
 

@@ -181,7 +181,7 @@ class Simulator(CommandInput):
             raise ValueError(f"n must be >= 0 (got {n})")
         if self._fault is not None:
             raise StateDiverged(f"not stepping until reset: {self._fault}")
-        before, delayed = self._mark or self._snapshot()
+        before, delayed = self._checkpoint or self._snapshot()
         bad = self._run(n)
         if bad is not None:
             command, applied = self._command, self._applied
@@ -189,18 +189,18 @@ class Simulator(CommandInput):
             if delayed is not None:
                 self._command, self._command_step, queue = delayed
                 self._delay.restore(queue)
-            self._mark = None
+            self._checkpoint = None
             self._fault = self._divergence(n, bad, command, applied)
             raise StateDiverged(self._fault)
 
-    def mark(self) -> None:
-        """Until :meth:`unmark`, a step that diverges goes back to here, not to the start of
+    def checkpoint(self) -> None:
+        """Until :meth:`drop_checkpoint`, a step that diverges goes back to here, not to the start of
         its own call: a caller that steps one long sample in several calls (to look for a
         stop request between them) keeps time on the sample boundary after a fault."""
-        self._mark = self._snapshot()
+        self._checkpoint = self._snapshot()
 
-    def unmark(self) -> None:
-        self._mark = None
+    def drop_checkpoint(self) -> None:
+        self._checkpoint = None
 
     def _snapshot(self) -> tuple:
         """What a fault restores: (state, steps, last applied, applied, status), and the
@@ -261,7 +261,7 @@ class Simulator(CommandInput):
         stamps stay monotonic."""
         c = self._config
         self._fault: str | None = None
-        self._mark: tuple | None = None
+        self._checkpoint: tuple | None = None
         self._state = (*c.initial_positions, *c.initial_velocities)
         if c.wait_for_command:
             self._state = (*c.initial_positions, 0.0, 0.0)

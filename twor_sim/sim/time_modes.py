@@ -6,7 +6,7 @@ ROS-free and clock-free, like :mod:`twor_sim.sim.pacing`: callers pass the stead
 * :class:`Timing` — the simulator's time parameters (publish_rate, real_time_factor,
   lockstep, lockstep_timeout), validated, and the time mode they select.
 * The time modes, policy objects in the manner of rclpy's executors. Each answers, at wall
-  time ``now``, "how many steps now, when to look again, what to (re)publish"
+  time ``now``, "how many steps now, when to wake up again, what to (re)publish"
   (:meth:`~FreeRunning.plan`, a :class:`Plan`) and "is this command an answer"
   (:meth:`~FreeRunning.takes_command`, :meth:`~FreeRunning.answered`). :class:`FreeRunning`
   is real time or as fast as possible; :class:`Lockstep` waits for the controller's answer
@@ -42,11 +42,11 @@ class Halt:
 
 @dataclass(slots=True)
 class Plan:
-    """What the simulator does at one look: republish the last sample (same stamp) and/or
+    """What the simulator does at one wake-up: republish the last sample (same stamp) and/or
     publish a new sample of the current state, then run ``steps`` steps (ending on a sample
-    boundary; every boundary reached is published), then look again at wall time
+    boundary; every boundary reached is published), then wake up again at wall time
     ``wake_ns`` (None: only when woken; at or before now: at once). A value: made anew for
-    each look and never changed (not frozen only because one is made per sample, and a
+    each wake-up and never changed (not frozen only because one is made per sample, and a
     frozen dataclass's ``__init__`` costs about four times as much)."""
 
     steps: int = 0
@@ -98,7 +98,7 @@ class Timing:
 
 class FreeRunning:
     """Real time (``real_time_factor`` > 0, paced by a :class:`Pacer`) or as fast as
-    possible (0: one sample per look, and look again at once). Takes every command.
+    possible (0: one sample per wake-up, and wake up again at once). Takes every command.
     While paused, republishes the last sample once per wall second."""
 
     state = "running"
@@ -113,7 +113,7 @@ class FreeRunning:
         return f"FreeRunning(real_time_factor={self._rtf!r})"
 
     def retime(self, timing: Timing) -> None:
-        """New rates (a parameter change); pacing is re-anchored at the next look."""
+        """New rates (a parameter change); pacing is re-anchored at the next wake-up."""
         self._schedule = timing.schedule
         self._rtf = timing.real_time_factor
         self._pacer = None
@@ -135,7 +135,7 @@ class FreeRunning:
             return Plan(wake_ns=self._republish_at)
         self._republish_at = None
         schedule = self._schedule
-        if self._pacer is None:  # as fast as possible: one sample, then look again at once
+        if self._pacer is None:  # as fast as possible: one sample, then wake up again at once
             return Plan(steps=schedule.next_publish_step(step) - step, wake_ns=now_ns)
         n, dropped = self._pacer.due(now_ns, step)
         # Stop at the last sample boundary that is due (the rest runs next time).
@@ -154,7 +154,7 @@ class FreeRunning:
         return True
 
     def answered(self, now_ns: int, step: int, halt: str | None = None) -> int | None:
-        """A command was taken: the steps to run at once, 0 for none but look again (the
+        """A command was taken: the steps to run at once, 0 for none but wake up again (the
         physics thread is woken), None for nothing to do (commands act at the next sample
         boundary the physics thread reaches)."""
         return None
@@ -209,7 +209,7 @@ class Lockstep:
     def _sync(self, now_ns: int) -> None:
         self.state = "sync"
         self._since = now_ns
-        self._published_ns = now_ns - self.REPUBLISH_NS  # the next look republishes at once
+        self._published_ns = now_ns - self.REPUBLISH_NS  # the next wake-up republishes at once
 
     def _deadline(self) -> int | None:
         return self._since + self._timeout_ns if self._timeout_ns else None

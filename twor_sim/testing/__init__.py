@@ -83,11 +83,9 @@ def __getattr__(name: str):
     (with numpy): imported on first use."""
     if name in ("Arm", "NoAnswer"):
         from . import arm
-
         return getattr(arm, name)
     if name in ("Recording", "Trajectory"):
         from . import recording
-
         return getattr(recording, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ..ros.runtime import DEFAULT_QOS
+from ..ros.process.runtime import DEFAULT_QOS
 from .recording import Recorder
 
 __all__ = ["HelperNode", "RECORD_QOS"]

@@ -69,7 +69,7 @@ class Spinner:
             self._thread.join(timeout=JOIN_TIMEOUT)
             if self._thread.is_alive():
                 errors.append(RuntimeError(f"the executor thread did not stop within {JOIN_TIMEOUT:g} s"))
-        from ..ros.runtime import stop_threads
+        from ..ros.process.runtime import stop_threads
 
         attempt(stop_threads, list(reversed(self.nodes)))  # the runtime's stop order: physics first
         for node in reversed(self.nodes):

@@ -1,7 +1,7 @@
 """The viewer's web page on a viser server: the arm (:mod:`twor_sim.view.scene`), live plots
 of θ, θ̇, the applied τ and the total energy (:mod:`twor_sim.view.live_plots`), a status
 table, an answer line and the controls. Drawing only, no ROS: what the controls ask for goes
-to a :class:`Controls` object (in the node, :class:`twor_sim.ros.remote.Remote`), through
+to a :class:`Controls` object (in the node, :class:`twor_sim.ros.parts.arm_controls.ArmControls`), through
 ``enqueue``.
 
 Threads: viser calls the page's callbacks from its own threads; they only hand an action
@@ -30,7 +30,7 @@ DESIRED_OPACITY = 0.3  # the desired pose θ_d: a faint arm behind the measured 
 MEASURED_OPACITY = 0.45  # with sensor noise: what joint_states measured, a ghost beside the truth
 #: The page's fields that show a remote node's parameter of the same name.
 SETTINGS = ("kp", "kd", "target_positions", "real_time_factor")
-#: Remote settings the page draws (not fields): the simulator's joint stops.
+#: ArmControls settings the page draws (not fields): the simulator's joint stops.
 DRAWN_SETTINGS = ("position_limits",)
 #: The legend while sensor noise is on (the simulator publishes ~/true_joint_states).
 NOISE_LEGEND = ("**sensor noise on** — solid arm: the true state (`~/true_joint_states`, what the "

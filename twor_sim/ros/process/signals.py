@@ -1,7 +1,7 @@
 """The executables' own SIGINT and SIGTERM handling, set before rclpy is imported.
 
 ROS-free and light (the standard library only), so that the console scripts
-(:mod:`twor_sim.ros.entry`) install it first thing, and a signal during the heavy imports
+(:mod:`twor_sim.ros.process.entry`) install it first thing, and a signal during the heavy imports
 that follow is a stop like any other. Nothing is ever raised into the main thread (no
 ``KeyboardInterrupt`` out of an import, a callback or a ``destroy_node``):
 

@@ -1,4 +1,4 @@
-"""The simulator's :class:`~twor_sim.sim.health.Status` as a ``diagnostic_msgs/DiagnosticArray``
+"""The simulator's :class:`~twor_sim.sim.status.Status` as a ``diagnostic_msgs/DiagnosticArray``
 (docs/interface.md, "Diagnostics"): one status named after the node, hardware_id ``twor_sim``."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Header
 
-from ..sim.health import Status
+from ...sim.status import Status
 
 __all__ = ["HARDWARE_ID", "diagnostic_array"]
 

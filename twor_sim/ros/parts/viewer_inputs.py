@@ -15,9 +15,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from ..control.joints import Rejected, match_joints
-from ..stamps import stamp_to_sec
-from ..view.history import RunHistory, ViewerConfig, find_simulator_status
+from ...control.joints import Rejected, match_joints
+from ...stamps import stamp_to_sec
+from ...view.history import RunHistory, ViewerConfig, find_simulator_status
 
 __all__ = ["ViewerInputs", "TRUTH_STALE"]
 

@@ -13,7 +13,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 
-from ..validation import parameter_message
+from ...validation import parameter_message
 
 __all__ = ["guard_parameter_services"]
 

@@ -1,4 +1,5 @@
-"""The answer path (twor_sim.ros.answer_path): a node's hot subscriptions taken by a thread,
+"""Threaded subscriptions (twor_sim.ros.process.subscription_thread): a node's hot subscriptions
+taken by a thread,
 its own or one shared by several nodes (fleet_node's), never by the executor.
 
 Checked with plain rclpy nodes on the test's own context: every message reaches its
@@ -25,16 +26,17 @@ QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class _Hosted:
-    """A node with one answer path on ``topic``, recording (value, thread name) per message."""
+    """A node with one subscription thread on ``topic``, recording (value, thread name) per message."""
 
     def __init__(self, context, name: str, topic: str, thread=None, fail_on: float | None = None) -> None:
-        from twor_sim.ros.answer_path import AnswerPath
+        from twor_sim.ros.process.subscription_thread import ThreadedSubscriptions
 
         self.node = Node(name, context=context)
         self.got: list[tuple[float, str]] = []
         self.errors: list[BaseException] = []
         self.fail_on = fail_on
-        self.path = AnswerPath(self.node, f"own_{name}", on_error=self.errors.append, thread=thread)
+        self.path = ThreadedSubscriptions(self.node, f"own_{name}", on_error=self.errors.append,
+                                          thread=thread)
         self.path.subscribe(Float64MultiArray, topic, self._on, QOS)
         self.path.start()
 
@@ -63,9 +65,9 @@ def talker(ros_context):
 
 @pytest.fixture
 def shared(ros_context):
-    from twor_sim.ros.answer_path import AnswerThread
+    from twor_sim.ros.process.subscription_thread import SubscriptionThread
 
-    thread = AnswerThread(ros_context, "shared_answers")
+    thread = SubscriptionThread(ros_context, "shared_answers")
     thread.start()
     yield thread
     thread.stop()

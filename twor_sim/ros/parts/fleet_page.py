@@ -3,7 +3,7 @@ namespace that also has a ``simulator`` node, below the viewer's namespace; see
 :func:`twor_sim.view.fleet.find_arms`), each arm's latest pose (one ``joint_states``
 subscription per arm) and its /diagnostics level, for the page's grid of small arms.
 
-The viewer re-targets its page (plots, controls: :class:`twor_sim.ros.remote.Remote`) to
+The viewer re-targets its page (plots, controls: :class:`twor_sim.ros.parts.arm_controls.ArmControls`) to
 the selected arm; this module only finds and follows the arms.
 """
 
@@ -16,10 +16,10 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from ..control.joints import Rejected, match_joints
-from ..names import COMPUTED_TORQUE, GRAVITY_COMPENSATION, SIMULATOR
-from ..view.fleet import FLEET_CENTRE, FLEET_REACH, FleetGrid, find_arms, natural_order
-from .remote import Remote
+from ...control.joints import Rejected, match_joints
+from ...names import COMPUTED_TORQUE, GRAVITY_COMPENSATION, SIMULATOR
+from ...view.fleet import FLEET_CENTRE, FLEET_REACH, FleetGrid, find_arms, natural_order
+from .arm_controls import ArmControls
 from .viewer_inputs import ViewerInputs
 
 __all__ = ["FleetWatch", "FleetPage", "controller_of", "NO_STOPS"]
@@ -78,7 +78,7 @@ class FleetPage:
     Every method runs in the executor's thread."""
 
     def __init__(self, node: Node, qos: QoSProfile, config, inputs: ViewerInputs, page, server,
-                 queue_action: Callable, say: Callable[[str], None], own: Remote,
+                 queue_action: Callable, say: Callable[[str], None], own: ArmControls,
                  on_reset: Callable[[], None]) -> None:
         self._node, self._qos, self._config, self._inputs = node, qos, config, inputs
         self._page, self._server, self._queue_action, self._say = page, server, queue_action, say
@@ -88,11 +88,11 @@ class FleetPage:
         self._poses: dict = {}  # newest pose of each arm not yet drawn in the grid
         self._subs: dict = {}
         self._remotes: dict = {None: own}  # by arm namespace (None: the node's own arm)
-        self.remote = own  # the Remote of the arm shown
+        self.remote = own  # the ArmControls of the arm shown
 
     @property
-    def remotes(self) -> list[Remote]:
-        """Every arm's Remote made so far (a push on an arm no longer selected still ends)."""
+    def remotes(self) -> list[ArmControls]:
+        """Every arm's ArmControls made so far (a push on an arm no longer selected still ends)."""
         return list(self._remotes.values())
 
     @property
@@ -148,7 +148,7 @@ class FleetPage:
         controller = self._watch.controller(ns, cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1])
         simulator = f"{prefix}/{SIMULATOR}"
         if ns not in self._remotes:
-            self._remotes[ns] = Remote(self._node, simulator, f"{prefix}/{controller}", self._qos,
+            self._remotes[ns] = ArmControls(self._node, simulator, f"{prefix}/{controller}", self._qos,
                                        say=self._say, on_reset=self._on_reset,
                                        joint_names=cfg.joint_names, topics=prefix or "/")
 

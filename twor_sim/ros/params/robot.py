@@ -7,10 +7,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ..defaults import DEFAULT_JOINT_NAMES
-from ..model.arm_params import DEFAULT_ARM, ArmParams
-from ..validation import joint_name_pair, real_number, real_pair
-from .params import ParamSpec
+from ...defaults import DEFAULT_JOINT_NAMES
+from ...model.arm_params import DEFAULT_ARM, ArmParams
+from ...validation import joint_name_pair, real_number, real_pair
+from .specs import ParamSpec
 
 __all__ = ["ROBOT_SPECS", "robot_specs", "arm_params_from", "joint_names_from"]
 

@@ -8,11 +8,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import partial
 
-from ..model.integrators import INTEGRATORS
-from ..sim.config import SimConfig
-from ..sim.time_modes import MIN_PUBLISH_RATE, Timing
-from .params import ParamSpec
-from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
+from ...model.integrators import INTEGRATORS
+from ...sim.config import SimConfig
+from ...sim.time_modes import MIN_PUBLISH_RATE, Timing
+from .robot import ROBOT_SPECS, arm_params_from, joint_names_from
+from .specs import ParamSpec
 
 __all__ = ["SPECS", "NodeConfig", "build_config", "IMPERFECTIONS"]
 

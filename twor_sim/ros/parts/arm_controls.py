@@ -3,8 +3,8 @@ only: their parameters (SetParameters / GetParameters), the simulator's ``~/rese
 ``~/set_paused`` services, feed-forward pushes on ``feedforward_efforts``, and moves for a
 computed-torque controller on ``joint_trajectory``.
 
-:class:`Remote` is what the viewer's page controls (:class:`twor_sim.view.page.Controls`).
-Nothing here blocks: a request is sent, and :meth:`Remote.tick` (called from the node's
+:class:`ArmControls` is what the viewer's page controls (:class:`twor_sim.view.page.Controls`).
+Nothing here blocks: a request is sent, and :meth:`ArmControls.tick` (called from the node's
 executor thread, a few times a second) hands each answer on, or says none came within
 :data:`ANSWER_TIMEOUT`. Every outcome is one line for ``say``: a reply, a refusal with its
 reason, "not available" when the other node is not running.
@@ -24,13 +24,13 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-__all__ = ["Remote", "ANSWER_TIMEOUT", "PUSH_DURATION_WALL_S"]
+__all__ = ["ArmControls", "ANSWER_TIMEOUT", "PUSH_DURATION_WALL_S"]
 
 PUSH_DURATION_WALL_S = 0.2  # s (wall) a push's feed-forward lasts
 ANSWER_TIMEOUT = 5.0  # s (wall) to wait for a service's answer before saying so
 
 
-class Remote:
+class ArmControls:
     """The simulator ``simulator`` and the controller ``controller`` (node names relative to
     ``node``'s namespace, or absolute), driven from ``node``. ``say(text)`` reports every
     outcome; ``on_reset()`` runs after an accepted reset."""

@@ -1,11 +1,11 @@
-"""The answer path: a node's few hot subscriptions served by a thread, not by the executor.
+"""Threaded subscriptions: a node's few hot subscriptions served by a thread, not by the executor.
 
 rclpy's executor rebuilds its wait set on every wake-up from every entity of a node (the
 parameter services, the node's services and timers, each publisher's and subscription's
 QoS event handlers) and takes messages through its task machinery; for a node whose job
 is to answer one message with another (the simulator in lockstep: command in, next
 sample out; a controller: JointState in, command out) that is most of the round trip.
-An :class:`AnswerPath` is such a node's hot subscriptions; an :class:`AnswerThread` waits
+An :class:`ThreadedSubscriptions` is such a node's hot subscriptions; an :class:`SubscriptionThread` waits
 on exactly the subscriptions of its paths (and one guard condition to stop it or to
 change its paths) in an rclpy wait set built once per change of paths, takes each message
 and calls its callback in its own thread. Everything else of the node (parameters,
@@ -13,19 +13,19 @@ services, timers, other topics) stays on the executor the node is spun by. The p
 subscriptions belong to a callback group no executor runs, so the executor never waits
 on them.
 
-A node alone runs its path on a thread of the path's own (``AnswerPath(node, name)``).
-Nodes hosted together (``fleet_node``) share one thread (``AnswerPath(node, name,
+A node alone runs its path on a thread of the path's own (``ThreadedSubscriptions(node, name)``).
+Nodes hosted together (``fleet_node``) share one thread (``ThreadedSubscriptions(node, name,
 thread=shared)``): one wake-up serves every message ready at that moment, whichever node
 it is for, instead of one thread (one wake-up, one GIL hand-off) per node and message.
 
 Callbacks run in the answer thread, concurrently with the executor's: they share state
 with the node's other callbacks under the node's own lock. A path starts with
-:meth:`AnswerPath.start` (its messages are taken from then on) and stops with
-:meth:`AnswerPath.stop` (from the node's ``destroy_node``, before the node's entities go:
-it returns once the thread holds none of the path's subscriptions; :meth:`AnswerPath.ask_stop`
+:meth:`ThreadedSubscriptions.start` (its messages are taken from then on) and stops with
+:meth:`ThreadedSubscriptions.stop` (from the node's ``destroy_node``, before the node's entities go:
+it returns once the thread holds none of the path's subscriptions; :meth:`ThreadedSubscriptions.ask_stop`
 only asks, so that many paths wind down together: one of the node's registered stops,
-:func:`~twor_sim.ros.runtime.register_stop`); an own thread stops with its path, a shared
-one with :meth:`AnswerThread.stop` (its owner's); every thread also
+:func:`~twor_sim.ros.process.runtime.register_stop`); an own thread stops with its path, a shared
+one with :meth:`SubscriptionThread.stop` (its owner's); every thread also
 ends when the context shuts down. An exception from a callback that is not a shutdown is
 handed to that path's ``on_error`` and ends that path (the thread serves the others on).
 """
@@ -44,9 +44,9 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from ..sim.physics_thread import STOP_WAIT
+from ...sim.physics_thread import STOP_WAIT
 
-__all__ = ["AnswerPath", "AnswerThread", "NO_PUBLISHER_EVENTS"]
+__all__ = ["ThreadedSubscriptions", "SubscriptionThread", "NO_PUBLISHER_EVENTS"]
 
 #: For ``create_publisher(event_callbacks=...)``: no QoS event handlers (rclpy makes an
 #: incompatible-QoS and an incompatible-type handler per publisher by default, each one more
@@ -67,14 +67,14 @@ class _TakenElsewhere(CallbackGroup):
         pass
 
 
-class AnswerThread:
-    """One thread (named ``name``) serving the subscriptions of every :class:`AnswerPath`
+class SubscriptionThread:
+    """One thread (named ``name``) serving the subscriptions of every :class:`ThreadedSubscriptions`
     attached to it, all nodes of ``context``. Started by :meth:`start`, stopped by :meth:`stop`."""
 
     def __init__(self, context: Context, name: str) -> None:
         self._context = context
         self._name = name
-        self._paths: list[AnswerPath] = []
+        self._paths: list[ThreadedSubscriptions] = []
         self._changed = threading.Condition()  # guards _paths, _version, _built
         self._version = 0  # bumped by every change of the paths
         self._built = -1  # the version whose subscriptions the thread holds now (released the older)
@@ -102,7 +102,7 @@ class AnswerThread:
             except Exception:  # already destroyed (stopped): nothing to wake
                 pass
 
-    def attach(self, path: AnswerPath) -> None:
+    def attach(self, path: ThreadedSubscriptions) -> None:
         """Take ``path``'s messages from now on (the thread rebuilds its wait set)."""
         with self._changed:
             if path not in self._paths:
@@ -110,7 +110,7 @@ class AnswerThread:
                 self._version += 1
         self._wake()
 
-    def detach(self, path: AnswerPath, timeout: float = STOP_WAIT) -> None:
+    def detach(self, path: ThreadedSubscriptions, timeout: float = STOP_WAIT) -> None:
         """Take no more of ``path``'s messages; returns once the thread holds none of its
         subscriptions (or it has ended, or after ``timeout`` s)."""
         with self._changed:
@@ -206,19 +206,19 @@ class AnswerThread:
                         path.fail(e)
 
 
-class AnswerPath:
-    """Subscriptions of ``node`` served by an :class:`AnswerThread`: its own (named
+class ThreadedSubscriptions:
+    """Subscriptions of ``node`` served by an :class:`SubscriptionThread`: its own (named
     ``name``), or ``thread``, shared with other nodes of the same context."""
 
     def __init__(self, node: Node, name: str,
                  on_error: Callable[[BaseException], None] | None = None,
-                 thread: AnswerThread | None = None) -> None:
+                 thread: SubscriptionThread | None = None) -> None:
         self._node = node
         self.on_error = on_error
         self._group = _TakenElsewhere()
         self._subs: list = []
         self._own = thread is None
-        self._thread = AnswerThread(node.context, name) if thread is None else thread
+        self._thread = SubscriptionThread(node.context, name) if thread is None else thread
         self._started = False
         self.failed = False  # a callback raised: the path ended
 

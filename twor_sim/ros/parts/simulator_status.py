@@ -9,10 +9,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from ..sim.health import HealthMonitor, command_status_log, plan_warnings
-from ..sim.sample_loop import SampleLoop
-from ..sim.time_modes import Plan
-from .answer_path import NO_PUBLISHER_EVENTS
+from ...sim.sample_loop import SampleLoop
+from ...sim.status import StatusMonitor, command_status_log, plan_warnings
+from ...sim.time_modes import Plan
+from ..process.subscription_thread import NO_PUBLISHER_EVENTS
 from .diagnostics import diagnostic_array
 
 __all__ = ["SimulatorStatus", "WARN_EVERY_NS"]
@@ -29,7 +29,7 @@ class SimulatorStatus:
         self._node, self._loop = node, loop
         self._pub = node.create_publisher(DiagnosticArray, "/diagnostics", qos,
                                           event_callbacks=NO_PUBLISHER_EVENTS)
-        self._health = HealthMonitor()
+        self._monitor = StatusMonitor()
         self._last_status = loop.sim.command_status
         self._quiet_until_ns = 0
 
@@ -54,7 +54,7 @@ class SimulatorStatus:
         """After a wake-up's plan: whether it went wrong (then :meth:`warn` it, lock released)."""
         self.command_changed()
         if plan.dropped or plan.timed_out:
-            self._health.dropped(time.monotonic_ns(), plan.dropped)
+            self._monitor.dropped(time.monotonic_ns(), plan.dropped)
             self.diagnose()
             return True
         return False
@@ -78,7 +78,7 @@ class SimulatorStatus:
     def diagnose(self, periodic: bool = False) -> None:
         """Publish the status on /diagnostics if it changed, or ``periodic``."""
         loop = self._loop
-        status = self._health.check(time.monotonic_ns(), loop.sim, loop.mode, loop.timing, loop.paused,
+        status = self._monitor.check(time.monotonic_ns(), loop.sim, loop.mode, loop.timing, loop.paused,
                                     periodic)
         if status is not None:
             node = self._node

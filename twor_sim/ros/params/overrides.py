@@ -2,7 +2,7 @@
 
 rclpy drops an override it was never asked to declare without a word, so
 ``-p coulomb_frictoin:=[0.5,0.5]`` would leave friction off silently. At start-up each node
-(through :class:`~twor_sim.ros.binding.ParameterBinding`) warns once for each override that
+(through :class:`~twor_sim.ros.params.binding.ParameterBinding`) warns once for each override that
 came from the command line (``-p name:=value``, ``-p node:name:=value``) or from a
 parameter-file section keyed to this node (``simulator:``, ``/**/simulator:``,
 ``/arm0/simulator:``, ...) and names no declared parameter, with the nearest declared name.

@@ -1,4 +1,4 @@
-"""twor_sim.sim.health: the simulator's /diagnostics status, without ROS (docs/interface.md,
+"""twor_sim.sim.status: the simulator's /diagnostics status, without ROS (docs/interface.md,
 "Diagnostics"): level and message for each state, the key/values, when to report."""
 
 from __future__ import annotations
@@ -9,20 +9,20 @@ import pytest
 
 from oracles import closed_form_accel, rk4_reference
 from twor_sim.model.dynamics import ArmParams
-from twor_sim.sim.health import (
+from twor_sim.sim.simulation import SimConfig, Simulator, StateDiverged
+from twor_sim.sim.status import (
     ERROR,
     FELL_BEHIND_NS,
     OK,
     WAIT_WARN_S,
     WARN,
     Counters,
-    HealthMonitor,
     RateMeter,
+    StatusMonitor,
     command_status_log,
     plan_warnings,
     simulator_status,
 )
-from twor_sim.sim.simulation import SimConfig, Simulator, StateDiverged
 from twor_sim.sim.time_modes import Plan, Timing
 from twor_sim.stamps import NS_PER_SEC
 
@@ -145,7 +145,7 @@ class Mode:
 
 
 def test_monitor_sends_periodically_and_at_once_on_a_change_only():
-    h, sim, timing = HealthMonitor(), sim_of(), Timing(1000.0)
+    h, sim, timing = StatusMonitor(), sim_of(), Timing(1000.0)
     mode = Mode()
     assert h.check(0, sim, mode, timing, paused=False, periodic=True).message == "running"
     assert h.check(1, sim, mode, timing, paused=False) is None  # no change: nothing
@@ -155,7 +155,7 @@ def test_monitor_sends_periodically_and_at_once_on_a_change_only():
 
 
 def test_monitor_measures_the_achieved_rate_between_periodic_checks():
-    h, sim, timing = HealthMonitor(), sim_of(), Timing(1000.0)
+    h, sim, timing = StatusMonitor(), sim_of(), Timing(1000.0)
     h.check(0, sim, Mode(), timing, paused=False, periodic=True)
     sim.step(500)
     h.check(NS_PER_SEC // 2, sim, Mode(), timing, paused=True)  # a change in between: not a rate reading
@@ -165,7 +165,7 @@ def test_monitor_measures_the_achieved_rate_between_periodic_checks():
 
 
 def test_fell_behind_lasts_after_the_last_drop_and_counts_the_dropped_time():
-    h, sim, timing = HealthMonitor(), sim_of(), Timing(1000.0)
+    h, sim, timing = StatusMonitor(), sim_of(), Timing(1000.0)
     h.check(0, sim, Mode(), timing, paused=False, periodic=True)
     h.dropped(10, 0)  # nothing dropped: nothing said
     assert h.check(11, sim, Mode(), timing, paused=False) is None
@@ -179,7 +179,7 @@ def test_fell_behind_lasts_after_the_last_drop_and_counts_the_dropped_time():
 
 
 def test_monitor_reads_the_lockstep_wait_from_the_mode():
-    h, sim = HealthMonitor(), sim_of()
+    h, sim = StatusMonitor(), sim_of()
     lockstep = Timing(1000.0, lockstep=True)
     waiting = Mode("wait", timeouts=2, waiting_since_ns=NS_PER_SEC)
     s = h.check(NS_PER_SEC + int(WAIT_WARN_S * NS_PER_SEC) - 1, sim, waiting, lockstep, paused=False,

@@ -5,8 +5,8 @@ core (:meth:`ParamSpec.from_field`). This module says what each
 spec means to ROS (its :class:`~rcl_interfaces.msg.ParameterDescriptor`, for ``ros2 param
 describe``), how a value offered for it is read (:func:`coerce`: integer literals for doubles,
 ``[]`` for any list) and, when it is not acceptable on its own, the sentence that refuses it
-(:func:`refusal`), naming the parameter. :class:`~twor_sim.ros.binding.ParameterBinding`
-applies all this to a node; :mod:`twor_sim.ros.robot_params` holds the robot model's specs,
+(:func:`refusal`), naming the parameter. :class:`~twor_sim.ros.params.binding.ParameterBinding`
+applies all this to a node; :mod:`twor_sim.ros.params.robot` holds the robot model's specs,
 shared by every node.
 """
 
@@ -20,7 +20,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
-from ..validation import parameter_message
+from ...validation import parameter_message
 
 __all__ = ["ParamSpec", "parameter_value", "plain", "coerce", "refusal", "same"]
 
@@ -66,7 +66,7 @@ class ParamSpec:
 
     A node's own parameters take their defaults from a core configuration dataclass with
     :meth:`from_field`, so that each is written once (in the dataclass); the robot model's
-    come from :mod:`twor_sim.defaults` (:mod:`twor_sim.ros.robot_params`).
+    come from :mod:`twor_sim.defaults` (:mod:`twor_sim.ros.params.robot`).
     """
 
     name: str

@@ -2,7 +2,7 @@
 stop in order, exit.
 
 * invalid parameters: the reason on one line, exit status 2, no traceback;
-* SIGINT and SIGTERM (:mod:`twor_sim.ros.signals`, installed before rclpy is imported by the
+* SIGINT and SIGTERM (:mod:`twor_sim.ros.process.signals`, installed before rclpy is imported by the
   executables' scripts, else here): the process's own handling, not rclpy's (``rclpy.init`` with
   ``SignalHandlerOptions.NO``). A signal only *asks* for a stop and wakes the spin (a guard
   condition); the main thread then stops in :func:`close`'s order, so no publish, timer or
@@ -14,7 +14,7 @@ stop in order, exit.
 
 **The stop order** (:func:`close`), for every process and in-process user (the demo, the
 testing kit, a fleet): (1) everything registered with :func:`register_stop` (a node's
-physics thread and answer path, stopped and joined; an extra executor or wait set), so
+physics thread and subscription thread, stopped and joined; an extra executor or wait set), so
 that nothing of ours touches ROS after it: all of them asked first, then each waited for;
 (2) the executors shut down; (3) the nodes destroyed, last made first; (4) the context
 shut down.
@@ -37,8 +37,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from ..params.binding import ConfigurationError
 from . import signals
-from .binding import ConfigurationError
 
 #: Wall seconds of each bounded wait of the spin (a stop is seen within this long even
 #: without the guard condition's wake-up). Long: a stop wakes the wait at once (the guard
@@ -159,7 +159,7 @@ def _name(node) -> str:
 
 def spin_until_shutdown(executor, poll: float = POLL, *, until: Callable[[], bool] = lambda: False,
                         context=None) -> None:
-    """Spin ``executor`` until a stop is asked for (:mod:`~twor_sim.ros.signals`), the
+    """Spin ``executor`` until a stop is asked for (:mod:`~twor_sim.ros.process.signals`), the
     context (None: the default) shuts down, or ``until()`` is true."""
     ok = (lambda: rclpy.ok()) if context is None else context.ok
     while ok() and not signals.requested() and not until():

@@ -4,7 +4,7 @@ arm's URDF on ``robot_description`` (docs/interface.md, node ``simulator``).
 
 One message of each kind is refilled in place per sample (no allocation, no setter checks
 on the hot path); a republished copy is the same message again. The publishers create no
-QoS event handlers (:data:`~twor_sim.ros.answer_path.NO_PUBLISHER_EVENTS`).
+QoS event handlers (:data:`~twor_sim.ros.process.subscription_thread.NO_PUBLISHER_EVENTS`).
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from ..model.urdf import arm_urdf
-from ..sim.sample_loop import Sample
-from ..stamps import ns_to_sec_nanosec, stamp_to_ns
-from .answer_path import NO_PUBLISHER_EVENTS
+from ...model.urdf import arm_urdf
+from ...sim.sample_loop import Sample
+from ...stamps import ns_to_sec_nanosec, stamp_to_ns
+from ..process.subscription_thread import NO_PUBLISHER_EVENTS
 
 __all__ = ["SampleOutput", "DESCRIPTION_QOS"]
 

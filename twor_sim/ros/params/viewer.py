@@ -4,9 +4,9 @@ is written once) and the node's configuration built from their values."""
 
 from __future__ import annotations
 
-from ..view.history import ViewerConfig
-from .params import ParamSpec
-from .robot_params import ROBOT_SPECS, arm_params_from, joint_names_from
+from ...view.history import ViewerConfig
+from .robot import ROBOT_SPECS, arm_params_from, joint_names_from
+from .specs import ParamSpec
 
 __all__ = ["SPECS", "build_config"]
 

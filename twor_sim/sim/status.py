@@ -4,7 +4,7 @@
 node's counters (:class:`Counters`) into one :class:`Status`: a level (the values of
 ``diagnostic_msgs/DiagnosticStatus``: OK 0, WARN 1, ERROR 2), a message, and key/value
 pairs (docs/interface.md, "Diagnostics"). The node copies it into a DiagnosticArray; when to
-send one is :class:`HealthMonitor`'s call (once per wall second, and at once on a change),
+send one is :class:`StatusMonitor`'s call (once per wall second, and at once on a change),
 which also measures the achieved real-time factor (:class:`RateMeter`) between reports.
 :func:`command_status_log` is what the node logs when the command status changes.
 
@@ -38,7 +38,7 @@ from .command_input import CommandStatus
 from .simulation import Simulator
 
 __all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "FELL_BEHIND_NS", "Counters", "Status", "simulator_status",
-           "RateMeter", "HealthMonitor", "command_status_log", "plan_warnings"]
+           "RateMeter", "StatusMonitor", "command_status_log", "plan_warnings"]
 
 #: diagnostic_msgs/DiagnosticStatus levels (the byte values, as ints).
 OK, WARN, ERROR = 0, 1, 2
@@ -176,7 +176,7 @@ class RateMeter:
         return (sim_ns - last[1]) / (wall_ns - last[0])
 
 
-class HealthMonitor:
+class StatusMonitor:
     """The simulator node's health, ROS-free: fed what happens (:meth:`dropped`), asked at
     every event that may change the status and once per wall second (:meth:`check`);
     returns the :class:`Status` to send, or None when there is nothing new to say.
@@ -189,7 +189,7 @@ class HealthMonitor:
     >>> from twor_sim.sim.time_modes import Timing
     >>> from twor_sim.sim.simulation import Simulator
     >>> timing = Timing(1000.0)
-    >>> h, sim, mode = HealthMonitor(), Simulator(), timing.mode(0)
+    >>> h, sim, mode = StatusMonitor(), Simulator(), timing.mode(0)
     >>> h.check(0, sim, mode, timing, paused=False, periodic=True).message
     'running'
     >>> h.check(1, sim, mode, timing, paused=False) is None  # nothing new

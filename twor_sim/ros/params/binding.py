@@ -1,6 +1,6 @@
 """A node's parameters bound to its core configuration: declared, validated as a whole, applied.
 
-A node hands :class:`ParameterBinding` its specs (:class:`~twor_sim.ros.params.ParamSpec`)
+A node hands :class:`ParameterBinding` its specs (:class:`~twor_sim.ros.params.specs.ParamSpec`)
 and a ``build(values) -> config`` function that raises ``ValueError`` naming the parameter
 when the set of values is invalid: a :class:`~twor_sim.validation.InvalidValue` (from the
 core, whose fields are named after the parameters; phrased here with
@@ -21,7 +21,7 @@ and come before any callback, so the parameters are declared with dynamic typing
 without rclpy's read-only flag, and the binding checks type, range and "fixed after
 start-up" itself. The descriptor still carries the description, the range and the
 constraints, for ``ros2 param describe``. The node's parameter services are guarded too
-(:func:`~twor_sim.ros.parameter_services.guard_parameter_services`).
+(:func:`~twor_sim.ros.params.services.guard_parameter_services`).
 """
 
 from __future__ import annotations
@@ -33,10 +33,10 @@ from typing import Any
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
-from ..validation import InvalidValue, parameter_message
+from ...validation import InvalidValue, parameter_message
 from .overrides import warn_unknown_overrides
-from .parameter_services import guard_parameter_services
-from .params import ParamSpec, coerce, plain, refusal, same
+from .services import guard_parameter_services
+from .specs import ParamSpec, coerce, plain, refusal, same
 
 __all__ = ["ConfigurationError", "ParameterBinding"]
 

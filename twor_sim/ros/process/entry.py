@@ -1,5 +1,5 @@
 """The executables' entry points (scripts/, installed by setup.py): the signal handling and faulthandler
-first (:mod:`twor_sim.ros.signals`, standard library only), then the heavy imports (rclpy,
+first (:mod:`twor_sim.ros.process.signals`, standard library only), then the heavy imports (rclpy,
 the messages, numpy, the node) and the node's ``main()``. A SIGINT or SIGTERM from the
 first moment this module runs is a quiet stop with status 0, even during those imports.
 Once the node has stopped in order (the runtime's stop order) the process ends at once.
