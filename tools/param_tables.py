@@ -20,12 +20,12 @@ from pathlib import Path
 
 # Where the specs live: one line per module (a module moved is a one-line change here).
 SPEC_MODULES = {
-    "robot": "twor_sim.ros.robot_params",  # ROBOT_SPECS, shared by every node
-    "simulator": "twor_sim.ros.simulator_params",  # SPECS, IMPERFECTIONS
-    "gravity_compensation": "twor_sim.ros.gravity_compensation_node",  # SPECS
-    "computed_torque": "twor_sim.ros.computed_torque_node",  # SPECS
-    "fleet": "twor_sim.ros.fleet_node",  # SPECS
-    "viewer": "twor_sim.ros.viewer_params",  # SPECS
+    "robot": "twor_sim.ros.params.robot",  # ROBOT_SPECS, shared by every node
+    "simulator": "twor_sim.ros.params.simulator",  # SPECS, IMPERFECTIONS
+    "gravity_compensation": "twor_sim.ros.params.controllers",  # GRAVITY_COMPENSATION_SPECS
+    "computed_torque": "twor_sim.ros.params.controllers",  # COMPUTED_TORQUE_SPECS
+    "fleet": "twor_sim.ros.params.fleet",  # SPECS
+    "viewer": "twor_sim.ros.params.viewer",  # SPECS
 }
 
 REPO = Path(__file__).resolve().parent.parent
@@ -108,8 +108,9 @@ def _simulator(imperfections: bool) -> str:
 TABLES: dict[str, Callable[[], str]] = {
     "simulator parameters": lambda: _simulator(imperfections=False),
     "simulator imperfection parameters": lambda: _simulator(imperfections=True),
-    "gravity_compensation parameters": lambda: _table(_module("gravity_compensation").SPECS),
-    "computed_torque parameters": lambda: _table(_module("computed_torque").SPECS),
+    "gravity_compensation parameters":
+        lambda: _table(_module("gravity_compensation").GRAVITY_COMPENSATION_SPECS),
+    "computed_torque parameters": lambda: _table(_module("computed_torque").COMPUTED_TORQUE_SPECS),
     "fleet parameters": lambda: _table(_module("fleet").SPECS),
     "viewer parameters": lambda: _table(_module("viewer").SPECS),
 }
