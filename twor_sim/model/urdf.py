@@ -1,33 +1,10 @@
 """The arm as URDF, generated from its parameters (``python -m twor_sim.urdf``).
 
-The same arm as :mod:`twor_sim.model.dynamics`: joints about +z, massless links of lengths L1,
-L2 (drawn as thin cylinders), a point mass at each link end (a link of its own on a fixed
-joint, with zero rotational inertia: Pinocchio and KDL take a point mass as it is). The
-base frame is the plane of motion; gravity, which URDF does not carry, acts along −y of
-``base_link``. For visualisation (robot_state_publisher + RViz with twor_sim's
-joint_states) and for other tools' models; the simulator takes its model from its
-parameters, not from this file (it publishes this URDF on ``robot_description``).
-test/model/test_urdf.py builds Pinocchio from this XML and holds M, C, G to
-:mod:`twor_sim.model.dynamics`.
-
-Limits: a finite ``effort_limits`` value is the joint's ``<limit effort>``; a joint whose
-``position_limits`` are both finite is ``revolute`` with ``lower`` / ``upper``, otherwise
-``continuous``. URDF needs a velocity limit wherever it has a ``<limit>``: the arm has none,
-so it says :data:`VELOCITY_LIMIT`.
-
-With ``ros2_control=True`` (``--ros2-control``) the URDF carries a ``<ros2_control>`` block
-for ros2_control's topic hardware interface (:data:`HARDWARE_PLUGIN`): an ``effort`` command
-interface per joint (``min`` / ``max`` = ∓ the finite effort limits), ``position``,
-``velocity`` and ``effort`` state interfaces, the two topics it talks on (the simulator's
-``joint_commands`` and ``joint_states``, remapped there by the ros2_control launch file) and
-``trigger_joint_command_threshold`` −1: the interface's default threshold compares
-*position* commands with the positions read, so with effort-only joints it would skip
-sending whenever the arm is near θ = 0.
-
-The installed ``urdf/twor_arm.urdf`` is this module's output for the default arm; after
-changing the generator, regenerate it with::
-
-    python -m twor_sim.urdf -o urdf/twor_arm.urdf
+The model of :mod:`twor_sim.model.dynamics`: joints about +z, massless links drawn as thin
+cylinders, a point mass (zero rotational inertia) at each link end; gravity, which URDF does
+not carry, acts along −y of ``base_link``. For visualisation and other tools' models: the
+simulator takes its model from its parameters. The installed ``urdf/twor_arm.urdf`` is the
+default arm's output (regenerate: ``python -m twor_sim.urdf -o urdf/twor_arm.urdf``).
 
 >>> from twor_sim.model.dynamics import ArmParams
 >>> xml = arm_urdf(ArmParams(1.0, 2.0, 0.5, 0.25), ("shoulder", "elbow"))
@@ -54,13 +31,16 @@ from .arm_params import DEFAULT_ARM, ArmParams
 __all__ = ["arm_urdf", "main", "HARDWARE_PLUGIN", "JOINT_COMMANDS_TOPIC", "JOINT_STATES_TOPIC",
            "ROS2_CONTROL_NAME", "VELOCITY_LIMIT"]
 
-LINK_RADIUS = 0.02  # m, the cylinders drawn for the (massless) links
-MASS_RADIUS = 0.06  # m, the spheres drawn for the point masses
+#: Radius (m) of the cylinders drawn for the (massless) links.
+LINK_RADIUS = 0.02
+#: Radius (m) of the spheres drawn for the point masses.
+MASS_RADIUS = 0.06
 #: rad/s: the velocity of every ``<limit>`` (URDF requires one; the arm has no velocity limit).
 VELOCITY_LIMIT = 1e6
 #: The ros2_control hardware plugin of the ``<ros2_control>`` block (the topic hardware
 #: interface, formerly ``topic_based_ros2_control/TopicBasedSystem``).
 HARDWARE_PLUGIN = "joint_state_topic_hardware_interface/JointStateTopicSystem"
+#: The ``name`` of the ``<ros2_control>`` block.
 ROS2_CONTROL_NAME = "twor_arm"
 #: The topics the block names (the simulator's ``joint_commands`` and ``joint_states``,
 #: remapped to these by launch/twor_sim_ros2_control.launch.py), apart from the
@@ -116,7 +96,9 @@ def _joint(name: str, parent: str, child: str, x: float | None, effort: float, l
 
 
 def _ros2_control(joint_names: Sequence[str], effort_limits: Sequence[float], topics: Sequence[str]) -> str:
-    """The ``<ros2_control>`` block for the topic hardware interface."""
+    """The ``<ros2_control>`` block for the topic hardware interface: an ``effort`` command
+    interface per joint (``min`` / ``max`` = ∓ its finite effort limit), ``position``,
+    ``velocity`` and ``effort`` state interfaces, talking on ``topics`` (commands, states)."""
     commands, states = topics
     out = [f'  <ros2_control name="{ROS2_CONTROL_NAME}" type="system">',
            "    <hardware>",
@@ -157,12 +139,14 @@ def arm_urdf(params: ArmParams, joint_names: Sequence[str], *,
              effort_limits: Sequence[float] = (math.inf, math.inf),
              position_limits: Sequence[float] | None = None, ros2_control: bool = False,
              topics: Sequence[str] = (JOINT_COMMANDS_TOPIC, JOINT_STATES_TOPIC)) -> str:
-    """URDF of the arm ``params`` (masses, lengths; gravity is not part of URDF) with its
-    two revolute joints named ``joint_names`` (as in JointState), ``effort_limits`` (N·m, > 0,
-    ``inf``: none) and ``position_limits`` [lo1, hi1, lo2, hi2] (rad; None: none). With
-    ``ros2_control``, the ``<ros2_control>`` block for the topic hardware interface talking on
-    ``topics`` (joint commands, joint states). Bad limits raise
-    :class:`~twor_sim.validation.InvalidValue` naming the parameter."""
+    """URDF of the arm ``params`` (masses, lengths; gravity is not part of URDF).
+
+    ``joint_names``: the two joints' names (as in JointState). ``effort_limits``: N·m, > 0
+    (``inf``: none), each finite one the joint's ``<limit effort>``. ``position_limits``:
+    [lo1, hi1, lo2, hi2] in rad (None: none); a joint with both finite is ``revolute``,
+    otherwise ``continuous``. ``ros2_control``: add the ``<ros2_control>`` block talking on
+    ``topics`` (joint commands, joint states). Raises
+    :class:`~twor_sim.validation.InvalidValue` (naming the parameter) for bad limits."""
     j1, j2 = joint_names
     e1, e2 = real_pair("effort_limits", effort_limits, positive=True, allow_inf=True)
     lo1, hi1, lo2, hi2 = _position_limits(position_limits)

@@ -1,40 +1,12 @@
-"""ROS 2 node ``viewer``: the arm live in a web browser (``ros2 run twor_sim viewer_node``,
-then open the URL it logs: http://127.0.0.1:<port>/, ``port`` as in docs/interface.md).
+"""ROS 2 node ``viewer``: the arm live in a web browser (``ros2 run twor_sim viewer_node``, then
+open the URL it logs), drawn with viser.
 
-Made with `viser <https://viser.studio>`_ (PyPI; its web client ships inside the wheel,
-nothing is fetched at run time). The page (:class:`twor_sim.view.page.Page`) shows the arm
-face-on in its plane (x right, y up, gravity down), links and masses to scale, the end
-effector's trace over ``history`` seconds, live plots of θ, θ̇, the applied τ and the total
-energy, and a status table (state, simulated time, real-time factor, command, fault). Its
-controls act through the ROS interfaces only
-(:class:`twor_sim.ros.parts.arm_controls.ArmControls`):
-
-With a ``computed_torque`` controller its ``~/desired`` θ_d is drawn as a faint arm beside θ.
-With the simulator's joint stops finite (``position_limits``), each stop is a mark on its
-joint's arc. With sensor noise on (the simulator publishes ``~/true_joint_states``), the arm
-is drawn at the truth and ``joint_states`` (the measurement) as a faint ghost beside it.
-With arms in namespaces below the node's own other than its own (a fleet: ``joint_states``
-beside a ``simulator`` node, found from the ROS graph every second, arms appearing later
-added), the page is the fleet's: a grid of small arms coloured by their simulator's
-/diagnostics level, and the one selected in its "arm" list drawn large, with its plots,
-status and controls (:mod:`twor_sim.ros.parts.fleet_page`).
-
-* target θ* sliders and kp / kd fields: the controller's parameters (SetParameters on
-  ``controller_node_name``; a refusal is shown on the page with its reason); with a
-  ``computed_torque`` controller (found by its ``~/desired`` publisher) its own gains
-  (1/s², 1/s) and a move button (a JointTrajectory on ``joint_trajectory``) instead, and
-  θ plotted with θ_d,
-* push buttons: a feed-forward pulse on ``feedforward_efforts``,
-* reset, pause / resume: the simulator's ``~/reset`` and ``~/set_paused`` services,
-* real-time factor: the simulator's ``real_time_factor`` parameter.
-
-Threads: viser serves the page from its own threads; its callbacks only put actions in a
-queue. Everything ROS (publishing, service calls, their answers) and every drawing update
-runs in the executor's thread, from a steady-clock timer (so the view runs on with
-``use_sim_time`` and while paused), which drains that queue.
-
-Security: the page is served on ``host`` (default 127.0.0.1: this machine only); set
-``host:=0.0.0.0`` to let other machines see (and drive) the arm.
+The page shows the arm (or a fleet's arms, found from the ROS graph) with its plots and
+status, and acts only through ROS interfaces: the controller's parameters, a push on
+``feedforward_efforts``, the simulator's services and ``real_time_factor``. viser's callbacks
+only queue actions; everything ROS and every drawing runs in the executor's thread, from a
+steady-clock timer. Served on ``host`` (default 127.0.0.1: this machine only); parameters in
+docs/interface.md.
 """
 
 from __future__ import annotations
@@ -61,10 +33,14 @@ from .process.runtime import DEFAULT_QOS, run_node
 
 __all__ = ["ViewerNode", "main", "SPECS", "build_config"]
 
-TICK = 0.05  # s (wall) between drawing updates
-PLOT_EVERY = 4  # ticks between plot and status updates
-LIMITS_EVERY = 40  # ticks between readings of the simulator's position_limits
-SCAN_EVERY = 20  # ticks between looks at the ROS graph for arms (a fleet)
+#: Wall seconds between drawing updates (the steady timer's period).
+TICK = 0.05
+#: Ticks between plot and status updates.
+PLOT_EVERY = 4
+#: Ticks between readings of the simulator's ``position_limits`` (they can change at run time).
+LIMITS_EVERY = 40
+#: Ticks between scans of the ROS graph for a fleet's arms.
+SCAN_EVERY = 20
 
 
 def _startup_error(e: ValueError) -> ConfigurationError:
@@ -291,9 +267,9 @@ class _CurrentRemote:
 
 
 def main(args=None) -> None:
-    # viser first (its import is most of the viewer's start-up: ~0.5 s, seconds under a CPU
-    # hog), while a signal still ends the console script at once (runtime.warm_up's window);
-    # imported in the node's constructor instead, a stop asked for during it waited for it.
+    # viser first (its import is most of the viewer's start-up), while a signal still ends the
+    # console script at once (runtime.warm_up's window): imported in the node's constructor,
+    # a stop asked for during the import would wait for it.
     with contextlib.suppress(serving.ServeError):  # (missing: the node says so, status 2)
         serving.import_viser()
     run_node(ViewerNode, VIEWER, args)

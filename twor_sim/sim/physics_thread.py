@@ -1,30 +1,13 @@
-"""The thread that runs simulated arms: one or many, each a *member* with a ``tick``.
+"""The thread that runs simulated arms: one or many, each a *member* with a ``tick``. ROS-free.
 
-ROS-free. A member's ``tick()`` carries out one wake-up of its time mode and returns the
-wall time (``time.monotonic_ns``) of its next wake-up, or None to wait until woken. The
-thread ticks every member that is due or was woken (:meth:`PhysicsThread.wake`), then
-sleeps until the earliest next wake-up. Members that want to go on at once (as fast as
-possible) are ticked round-robin, and between rounds the thread lets the rest of the
-process in (:meth:`_yield`): a callback waiting for a member's lock gets it now (a sleep
-hands over both the lock and the GIL; the lock alone is not fair). For the GIL alone the
-thread does not sleep: while it runs, CPython's switch interval is at most ``yield_ns``
-(:func:`sys.setswitchinterval`, 5 ms by default), so a thread that wants the GIL (the
-executor, when a message has arrived) gets it within about that long, and nothing is
-spent when nobody wants it. (Sleeping every 0.5 ms instead cost 40 % of the thread's time
-in fast mode: under load the kernel gives the core away at each sleep.)
-
-One thread per simulator by default (:class:`~twor_sim.ros.simulator_node.SimulatorNode`
-makes its own); several simulators in one process can share one (``physics=`` in its
-constructor), which saves a thread wake-up per sample and arm: the rclpy counterpart of
-composing nodes in one container. Shared, the simulators pace real time on one wall-time
-grid (:class:`~twor_sim.sim.pacing.Pacer`'s ``grid_steps``: every arm's sample boundaries
-at the same wall times), so the thread wakes once per sample period for the whole fleet and
-ticks every arm in that one wake-up (:attr:`PhysicsThread.wakeups` counts them).
-
-The thread's wait between wake-ups is one lock acquire with a timeout (:class:`_Wakeup`), as
-cheap as a ``time.sleep``: a :class:`threading.Event`'s wait with a timeout goes through a
-Condition (a new lock and a list of waiters per wait), several µs of Python per sample of
-an idle arm.
+A member's ``tick()`` carries out one wake-up of its time mode and returns the wall time
+(``time.monotonic_ns``) of its next one, or None to wait until woken (:meth:`PhysicsThread.wake`).
+The thread ticks every member due or woken, then sleeps until the earliest next wake-up;
+members that go on at once (fast mode) are ticked round-robin without sleeping: sleeping
+there would give the core away under load, so other threads get the GIL through a short
+switch interval (``yield_ns``) and a waiting callback gets a member's lock through
+:meth:`PhysicsThread._yield`. Several simulators may share one thread (one wake-up per
+sample period for a whole fleet).
 """
 
 from __future__ import annotations
@@ -37,8 +20,8 @@ from dataclasses import dataclass
 
 __all__ = ["PhysicsThread", "STOP_WAIT"]
 
-#: As fast as possible: longest wall time another thread waits for the GIL (the switch interval).
-YIELD_NS = 500_000  # 5 ms (CPython's default) starved in-process subscribers: fast-mode stalls in CI
+#: Fast mode's switch interval (ns): the most another thread waits for the GIL (CPython's starved subscribers).
+YIELD_NS = 500_000
 #: Longest wall time (s) :meth:`PhysicsThread.stop` and :meth:`~PhysicsThread.remove` wait by
 #: default: a tick in flight ends soon after its owner asks for a stop (the simulator's
 #: checks between chunks of steps), so this bounds only a stuck one.
@@ -48,7 +31,8 @@ STOP_WAIT = 2.0
 class _Wakeup:
     """A :class:`threading.Event` for one waiting thread (``set``, ``clear``, ``wait``, the
     same meaning), made of one lock that is held while not set: ``wait`` is one
-    ``acquire`` with a timeout, ``set`` one ``release`` (from any thread)."""
+    ``acquire`` with a timeout, ``set`` one ``release`` (from any thread). As cheap as a
+    ``time.sleep``, where an Event's timed wait builds a Condition per wait."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()

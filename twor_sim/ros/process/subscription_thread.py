@@ -1,33 +1,11 @@
 """Threaded subscriptions: a node's few hot subscriptions served by a thread, not by the executor.
 
-rclpy's executor rebuilds its wait set on every wake-up from every entity of a node (the
-parameter services, the node's services and timers, each publisher's and subscription's
-QoS event handlers) and takes messages through its task machinery; for a node whose job
-is to answer one message with another (the simulator in lockstep: command in, next
-sample out; a controller: JointState in, command out) that is most of the round trip.
-An :class:`ThreadedSubscriptions` is such a node's hot subscriptions; an :class:`SubscriptionThread` waits
-on exactly the subscriptions of its paths (and one guard condition to stop it or to
-change its paths) in an rclpy wait set built once per change of paths, takes each message
-and calls its callback in its own thread. Everything else of the node (parameters,
-services, timers, other topics) stays on the executor the node is spun by. The paths'
-subscriptions belong to a callback group no executor runs, so the executor never waits
-on them.
-
-A node alone runs its path on a thread of the path's own (``ThreadedSubscriptions(node, name)``).
-Nodes hosted together (``fleet_node``) share one thread (``ThreadedSubscriptions(node, name,
-thread=shared)``): one wake-up serves every message ready at that moment, whichever node
-it is for, instead of one thread (one wake-up, one GIL hand-off) per node and message.
-
-Callbacks run in the answer thread, concurrently with the executor's: they share state
-with the node's other callbacks under the node's own lock. A path starts with
-:meth:`ThreadedSubscriptions.start` (its messages are taken from then on) and stops with
-:meth:`ThreadedSubscriptions.stop` (from the node's ``destroy_node``, before the node's entities go:
-it returns once the thread holds none of the path's subscriptions; :meth:`ThreadedSubscriptions.ask_stop`
-only asks, so that many paths wind down together: one of the node's registered stops,
-:func:`~twor_sim.ros.process.runtime.register_stop`); an own thread stops with its path, a shared
-one with :meth:`SubscriptionThread.stop` (its owner's); every thread also
-ends when the context shuts down. An exception from a callback that is not a shutdown is
-handed to that path's ``on_error`` and ends that path (the thread serves the others on).
+A :class:`SubscriptionThread` waits on exactly the subscriptions of the
+:class:`ThreadedSubscriptions` attached to it (one node's, or several nodes' of one context)
+and calls each callback in its own thread, concurrently with the executor: callbacks share
+state with the node's other callbacks under the node's own lock. Everything else of the node
+stays on its executor. A callback's exception (not a shutdown) goes to that path's
+``on_error`` and ends that path only.
 """
 
 from __future__ import annotations
@@ -69,7 +47,8 @@ class _TakenElsewhere(CallbackGroup):
 
 class SubscriptionThread:
     """One thread (named ``name``) serving the subscriptions of every :class:`ThreadedSubscriptions`
-    attached to it, all nodes of ``context``. Started by :meth:`start`, stopped by :meth:`stop`."""
+    attached to it, all nodes of ``context``. Started by :meth:`start`, stopped by :meth:`stop`
+    or when the context shuts down."""
 
     def __init__(self, context: Context, name: str) -> None:
         self._context = context
@@ -207,8 +186,10 @@ class SubscriptionThread:
 
 
 class ThreadedSubscriptions:
-    """Subscriptions of ``node`` served by an :class:`SubscriptionThread`: its own (named
-    ``name``), or ``thread``, shared with other nodes of the same context."""
+    """Subscriptions of ``node`` served by a :class:`SubscriptionThread`: its own (named
+    ``name``, stopped with this path), or ``thread``, shared with other nodes of the same
+    context (stopped by its owner). ``on_error`` gets a callback's exception; without it,
+    the exception ends the thread."""
 
     def __init__(self, node: Node, name: str,
                  on_error: Callable[[BaseException], None] | None = None,
