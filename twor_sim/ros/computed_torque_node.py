@@ -1,33 +1,16 @@
 """ROS 2 node ``computed_torque``: follows a joint trajectory with the whole model
 (``ros2 run twor_sim computed_torque_node``).
 
-A thin shell over :class:`twor_sim.control.computed_torque.ComputedTorqueController`. On every JointState
-it receives (at time t_k, its stamp) it publishes, at once and from the callback, one
-command on ``effort_commands``
+A shell over :class:`~twor_sim.control.computed_torque.ComputedTorqueController`. Each
+JointState on ``joint_states`` (stamp t_k) is answered at once, from the callback, with one
+command on ``effort_commands`` (N·m, clamped to ±``effort_limits``)
 
     τ = M(θ) (θ̈_d + Kp (θ_d − θ) + Ki ∫e dt + Kd (θ̇_d − θ̇)) + C(θ, θ̇)θ̇ + G(θ)
 
-clamped to ±``effort_limits``, with θ_d, θ̇_d, θ̈_d the trajectory's desired state at t_k,
-and one ``~/desired`` JointState (θ_d, θ̇_d, and the feed-forward M θ̈_d + Cθ̇ + G of the
-measured state in ``effort``, stamped t_k). One answer per JointState, so it also drives
-the simulator in lockstep.
-
-* ``joint_states`` (sensor_msgs/JointState): joints matched by name; a message missing a
-  joint, without velocities or with NaN/±inf is rejected with a throttled warning, and
-  no command is sent for it.
-* ``joint_trajectory`` (trajectory_msgs/JointTrajectory), as joint_trajectory_controller
-  reads it (:mod:`twor_sim.control.trajectory`): ``header.stamp`` is the start time (0: the next
-  JointState's stamp), joints matched by name, linear / cubic / quintic interpolation by
-  what the points give, the pose held before and after. An invalid trajectory is refused
-  whole with a throttled warning saying why; the current one goes on.
-
-Parameters (changeable at run time, validated as a whole and refused with a reason): the
-model ``masses``, ``lengths``, ``gravity``, ``joint_names`` (shared with the simulator
-through ``/**``), ``kp``, ``kd``, ``ki``, ``effort_limits``, with the defaults of
-:class:`~twor_sim.control.computed_torque.ComputedTorqueConfig` (critically damped error
-dynamics with ωn = 10 rad/s).
-
-On exit the node sends nothing more (the simulator's ``command_timeout`` drops the torque).
+and one ``~/desired`` JointState (θ_d, θ̇_d, the feed-forward in ``effort``; stamped t_k), so
+it can drive the simulator in lockstep. ``joint_trajectory`` sets what it follows (an invalid
+one is refused with a warning, the current one goes on); an invalid JointState gets no
+command. Parameters: docs/interface.md.
 """
 
 from __future__ import annotations

@@ -1,16 +1,11 @@
-"""What the controller nodes (``gravity_compensation``, ``computed_torque``) share: their
-parameters bound and validated at start-up, the ``effort_commands`` publisher (one command
-per accepted JointState), and the count of what they sent and rejected, each rejection
-logged as a throttled warning with its reason.
+"""The base of the controller nodes (``gravity_compensation``, ``computed_torque``).
 
-The ``joint_states`` subscription is on
-:class:`~twor_sim.ros.process.subscription_thread.ThreadedSubscriptions`
-(a thread waiting on it alone, or on the hot subscriptions of every node of a fleet
-process: JointState in, command out, nothing else of the node in between); parameters
-and the other topics stay on the executor. The node's ``_lock`` keeps the two apart:
-every callback that reads or changes the controller's state holds it. If the answer
-thread fails, the node logs it (FATAL) and shuts its context down (``failed``; exit
-status 1)."""
+It binds and validates their parameters, publishes ``effort_commands`` (one command per
+accepted JointState), counts what they sent and rejected (each rejection a throttled
+warning with its reason), and takes ``joint_states`` on a subscription thread; the other
+topics and the parameters stay on the executor, and every callback holds the node's
+``_lock``. If that thread fails, the node logs it (FATAL) and shuts its context down.
+"""
 
 from __future__ import annotations
 

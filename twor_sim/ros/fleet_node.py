@@ -1,32 +1,12 @@
-"""ROS 2 node ``fleet``: many arms in one process (``ros2 run twor_sim fleet_node``).
+"""ROS 2 node ``fleet``: many arms in one process (``ros2 run twor_sim fleet_node``), rclpy's
+stand-in for a component container.
 
-ROS 2 puts many nodes in few processes with component containers; rclpy has none, so this
-executable is the package's own container. It hosts ``arms`` arms, each a ``simulator``
-and (``controller``) its ``gravity_compensation`` or ``computed_torque`` node, in the
-namespaces ``arm{k}`` for k = ``first_arm`` ... ``first_arm + arms - 1``, relative to the
-process's namespace (``-r __ns:=/lab`` → ``/lab/arm0/simulator``, ...). All of them run on
-one executor and share one :class:`~twor_sim.sim.physics_thread.PhysicsThread`, which wakes
-once per sample period for the whole fleet, and one
-:class:`~twor_sim.ros.process.subscription_thread.SubscriptionThread`, which takes every hosted node's hot
-subscriptions (commands, joint_states) in one wait set: one wake-up serves every message
-ready at that moment, instead of a thread per node waking per message.
-
-Each hosted node is the same node as when run alone, and reads its parameters as it would
-alone: from the process's ``--params-file`` (``/**``, ``/**/simulator``, per-arm sections
-such as ``/arm3/simulator``) and ``-p`` (which reaches every node of the process, as ROS
-does; ``-p simulator:x:=...`` matches /simulator only, not /arm0/simulator). Its name and namespace are
-pinned by remapping rules of its own (``__node``, ``__ns``), which win over the process's
-(launch gives the process ``__node:=fleet``). ``/clock`` is remapped to the arm's own
-``clock``, so with ``publish_clock`` / ``use_sim_time`` each arm keeps its own time.
-
-Parameters of ``fleet`` (fixed after start-up): ``arms`` (int >= 1, default 2),
-``first_arm`` (int >= 0, default 0), ``controller`` (``gravity_compensation`` |
-``computed_torque`` | ``none``: simulators only, for the user's own controllers). An invalid
-value, or an invalid parameter of any hosted node, ends the process with the reason (naming
-the node) and exit status 2; nothing is left running. Ctrl-C / SIGTERM: the physics thread
-stops first, then the answer thread, then the nodes are destroyed, then the context; exit
-status 0. See
-docs/interface.md, "Node fleet".
+It hosts ``arms`` arms in the namespaces ``arm{k}`` (k from ``first_arm``), each a
+``simulator`` and its ``controller`` node, each the same node and reading its parameters as
+when run alone, with its own ``clock``. All run on one executor and share one physics thread
+and one subscription thread. An invalid parameter of the fleet or of any hosted node ends the
+process with the reason (naming the node) and exit status 2. Parameters: docs/interface.md,
+"Node fleet".
 """
 
 from __future__ import annotations

@@ -1,31 +1,16 @@
 """ROS 2 node ``gravity_compensation``: makes the arm weightless (``ros2 run twor_sim
 gravity_compensation_node``).
 
-A thin shell over :mod:`twor_sim.control.gravity_compensation`. On every JointState it
-receives it publishes, at once and from the callback, one command on ``effort_commands``
+A shell over :mod:`twor_sim.control.gravity_compensation`. Each JointState on
+``joint_states`` is answered at once, from the callback, with one command on
+``effort_commands`` (N·m)
 
     τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
 
-* ``joint_states`` (sensor_msgs/JointState): joints matched by name. A message missing a
-  configured joint, naming one twice, with arrays of the wrong length or a NaN/±inf is
-  rejected with a throttled warning, and no command is sent for it.
-* ``feedforward_efforts`` (std_msgs/Float64MultiArray ``[τ1, τ2]``, joint_names order):
-  added on top. Validated like the simulator's commands (a bad one is rejected and the
-  previous one stays); it drops to zero once older than ``feedforward_timeout`` seconds of
-  *JointState time* (the stamps: simulated time when driven by the simulator; see
-  :class:`twor_sim.control.gravity_compensation.LatestFeedforward`), so it behaves the same
-  in every time mode.
-* ``effort_commands`` (std_msgs/Float64MultiArray): the output, ``[τ1, τ2]``.
-
-Parameters (all changeable at run time, each change validated as a whole and refused
-with a reason): the model ``masses``, ``lengths``, ``gravity``, ``joint_names`` (shared
-with the simulator through ``/**`` in config/twor_sim.yaml; set them differently to study
-model mismatch), ``kp``, ``kd``, ``target_positions`` (empty: no position term) and
-``feedforward_timeout``.
-
-On exit the node sends nothing more: the last command stays in force until the
-simulator's ``command_timeout`` drops the torque to zero, as for any controller that
-stops (a zero command on exit would drop the arm at once, which is no safer).
+with τ_ff the latest ``feedforward_efforts``, dropped to zero once older than
+``feedforward_timeout`` seconds of JointState time. An invalid message gets no command (a
+throttled warning). On exit it sends nothing more: the simulator's ``command_timeout`` drops
+the torque. Parameters: docs/interface.md.
 """
 
 from __future__ import annotations

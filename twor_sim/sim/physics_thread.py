@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 __all__ = ["PhysicsThread", "STOP_WAIT"]
 
-#: Fast mode's switch interval (ns): the most another thread waits for the GIL (CPython's starved subscribers).
+#: Fast mode's switch interval (ns): the most other threads wait for the GIL (CPython's starved subscribers).
 YIELD_NS = 500_000
 #: Longest wall time (s) :meth:`PhysicsThread.stop` and :meth:`~PhysicsThread.remove` wait by
 #: default: a tick in flight ends soon after its owner asks for a stop (the simulator's

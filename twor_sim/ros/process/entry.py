@@ -1,8 +1,7 @@
-"""The executables' entry points (scripts/, installed by setup.py): the signal handling and faulthandler
-first (:mod:`twor_sim.ros.process.signals`, standard library only), then the heavy imports (rclpy,
-the messages, numpy, the node) and the node's ``main()``. A SIGINT or SIGTERM from the
-first moment this module runs is a quiet stop with status 0, even during those imports.
-Once the node has stopped in order (the runtime's stop order) the process ends at once.
+"""The executables' entry points (scripts/): the signal handling first, then the heavy imports
+and the node's ``main()``, so that a SIGINT or SIGTERM from the first moment is a quiet stop
+(status 0), even during the imports. Once the node has stopped in order, the process ends at
+once, without the interpreter's finalization.
 """
 
 from __future__ import annotations
@@ -33,8 +32,8 @@ def _run(module: str, name: str):
 
 def _exit(status) -> None:
     """End the process now that the node has stopped in order (its context shut down):
-    output flushed, without the interpreter's finalization, which on a loaded machine takes
-    seconds and runs the leftovers' ``__del__`` (where rclpy can print "Exception ignored")."""
+    output flushed, without the interpreter's finalization, which is slow on a loaded machine
+    and runs the leftovers' ``__del__`` (where rclpy can print "Exception ignored")."""
     if status is not None and not isinstance(status, int):
         print(status, file=sys.stderr)
         status = 1

@@ -1,26 +1,9 @@
-"""What the executables share: the interface's QoS, and ``main()``: start the nodes, spin,
-stop in order, exit.
+"""What the executables share: the interface's QoS, and ``main()``: start the nodes, spin, stop
+in order (:func:`close`), exit.
 
-* invalid parameters: the reason on one line, exit status 2, no traceback;
-* SIGINT and SIGTERM (:mod:`twor_sim.ros.process.signals`, installed before rclpy is imported by the
-  executables' scripts, else here): the process's own handling, not rclpy's (``rclpy.init`` with
-  ``SignalHandlerOptions.NO``). A signal only *asks* for a stop and wakes the spin (a guard
-  condition); the main thread then stops in :func:`close`'s order, so no publish, timer or
-  service call runs on a context that is going down. Status 0, nothing on stderr; a second
-  signal is ignored, a third during a stop that hangs ends the process at once. A signal
-  during start-up (the imports, ``rclpy.init``, building the nodes) is the same quiet stop;
-* a node that reports ``failed`` (e.g. the simulator's physics thread died; it shuts the
-  context down itself): status 1.
-
-**The stop order** (:func:`close`), for every process and in-process user (the demo, the
-testing kit, a fleet): (1) everything registered with :func:`register_stop` (a node's
-physics thread and subscription thread, stopped and joined; an extra executor or wait set), so
-that nothing of ours touches ROS after it: all of them asked first, then each waited for;
-(2) the executors shut down; (3) the nodes destroyed, last made first; (4) the context
-shut down.
-
-Spins with a bounded ``spin_once`` (``poll``) instead of ``executor.spin()``: the loop
-re-checks the stop request and the context even if a wake-up is lost.
+Exit status: 0 after a stop (SIGINT / SIGTERM, handled by :mod:`~twor_sim.ros.process.signals`,
+not rclpy; nothing on stderr); 2 for invalid parameters or ROS arguments (the reason on one
+line, no traceback); 1 when a node reports ``failed``.
 """
 
 from __future__ import annotations
@@ -40,16 +23,13 @@ from rclpy.signals import SignalHandlerOptions
 from ..params.binding import ConfigurationError
 from . import signals
 
-#: Wall seconds of each bounded wait of the spin (a stop is seen within this long even
-#: without the guard condition's wake-up). Long: a stop wakes the wait at once (the guard
-#: condition, from the signal watcher; rclpy's own wake at context shutdown), and each wake
-#: of an executor costs a few hundred µs (it rebuilds its wait set from every entity of the
-#: node), so an idle node's executor wakes for its 1 Hz timer and hardly anything else.
+#: Wall seconds of each bounded wait of the spin: the longest a lost wake-up delays a stop.
 POLL = 1.0
+# (Long on purpose: a stop wakes the wait at once, and each wake of an executor is costly,
+# as it rebuilds its wait set from every entity of the node.)
 
 
-#: docs/interface.md: every topic of both nodes is reliable, depth 10 (their constructors take
-#: ``qos=`` to use another profile, e.g. in tests or for a lossy link).
+#: Every topic's QoS: reliable, depth 10 (the nodes' ``qos=`` takes another profile).
 DEFAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -99,7 +79,7 @@ def register_stop(node, stop: Callable[[], None], ask: Callable[[], None] | None
     (``destroy_node`` may call it too) and not raise. ``ask``: the same stop only asked
     for, without waiting (a flag set, a thread woken); every node's ``ask`` is called
     before the first ``stop``, so that all the threads wind down together and the stops'
-    waits overlap instead of adding up (32 nodes of a fleet)."""
+    waits overlap instead of adding up (the many nodes of a fleet)."""
     node.__dict__.setdefault("_twor_sim_stop_first", []).append(stop)
     if ask is not None:
         node.__dict__.setdefault("_twor_sim_ask_first", []).append(ask)
@@ -123,9 +103,10 @@ def stop_threads(nodes: Iterable) -> None:
 
 
 def close(nodes: Sequence, executors: Iterable = (), context=None) -> list[BaseException]:
-    """Stop in order (module docstring): ``nodes``' registered stops, ``executors`` shut
-    down, ``nodes`` destroyed (last first), ``context`` (None: the default) shut down.
-    Goes on past an error; returns the errors, first first."""
+    """Stop in order, so that nothing of ours touches ROS on a context going down: (1)
+    ``nodes``' registered stops (:func:`register_stop`: all asked, then each waited for),
+    (2) ``executors`` shut down, (3) ``nodes`` destroyed (last first), (4) ``context``
+    (None: the default) shut down. Goes on past an error; returns the errors, first first."""
     errors: list[BaseException] = []
 
     def attempt(fn: Callable, *args) -> None:
@@ -218,14 +199,11 @@ def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None, po
 
 def warm_up() -> None:
     """Do now the lazy work of building the first nodes: load the type support of every
-    message and service type imported so far (rclpy loads each one at the first
-    publisher, subscription or service of its type) and fill :mod:`inspect`'s module
-    cache (rclpy's logger finds its caller with ``inspect.getframeinfo``, whose first call
-    looks at the file of every module: a quarter of a second). The executables do it
-    while a signal still ends the process at once (:func:`signals.exit_at_once`: no node,
-    so no DDS participant, exists yet): a stop asked for while the nodes are being built
-    waits for them to be built, which took seconds under a CPU hog (0.43 s on a quiet
-    machine; 0.13 s after this)."""
+    message and service type imported so far (rclpy loads each at its first entity) and
+    fill :mod:`inspect`'s module cache (rclpy's logger calls ``inspect.getframeinfo``,
+    whose first call reads every module's file). The executables call it while a signal
+    still ends the process at once (no node exists yet), so that a stop asked for while the
+    nodes are built has less to wait for."""
     import inspect
 
     for module_name, module in list(sys.modules.items()):

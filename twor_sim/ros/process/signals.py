@@ -1,27 +1,10 @@
-"""The executables' own SIGINT and SIGTERM handling, set before rclpy is imported.
+"""The executables' own SIGINT and SIGTERM handling, set before rclpy is imported. ROS-free.
 
-ROS-free and light (the standard library only), so that the console scripts
-(:mod:`twor_sim.ros.process.entry`) install it first thing, and a signal during the heavy imports
-that follow is a stop like any other. Nothing is ever raised into the main thread (no
-``KeyboardInterrupt`` out of an import, a callback or a ``destroy_node``):
-
-* the first signal *asks* for a stop: :func:`requested` turns true and every wake-up
-  registered with :func:`on_stop` runs (the runtime's triggers a guard condition, which
-  ends the executor's wait at once); the runtime then stops in its order (docs/interface.md);
-* the second is ignored (a double Ctrl-C, ``ros2 launch``'s SIGTERM after its SIGINT): the
-  stop goes on and the status stays 0;
-* a third, while the stop still runs (it hangs), ends the process at once: one line on
-  stderr, status 128 + the signal's number.
-
-The signals are counted by the Python-level handler and, independently, by a small
-watcher thread woken through :func:`signal.set_wakeup_fd` (the handler runs only when the
-main thread gets back to Python code, and a stop that hangs may hang in C; the watcher
-also wakes the executor's wait at once). :func:`install` also enables :mod:`faulthandler`,
-so a C-level crash prints where it happened.
-
-``TWOR_SIM_TRACE_STOP=1`` in the environment: :func:`trace` writes each phase of a stop
-to stderr, in seconds since the first signal (or stop request), for finding where a slow
-stop's time goes (bench/stops.py); unset, it does nothing.
+Nothing is ever raised into the main thread. The first signal *asks* for a stop
+(:func:`requested`, the wake-ups of :func:`on_stop`); the second is ignored (status stays 0);
+a third, while the stop still runs, ends the process at once with status 128 + the signal's
+number. ``TWOR_SIM_TRACE_STOP=1`` in the environment: :func:`trace` writes each phase of a
+stop to stderr.
 """
 
 from __future__ import annotations
@@ -38,6 +21,7 @@ from collections.abc import Callable
 __all__ = ["install", "uninstall", "installed", "requested", "on_stop", "request_stop", "wait",
            "exit_at_once", "trace", "SIGNALS"]
 
+#: The signals handled: each asks for a stop.
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 #: Reentrant: the Python-level handler runs in the main thread between any two bytecodes,
