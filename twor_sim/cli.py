@@ -28,7 +28,8 @@ from .model.joint_loads import limit_energy
 from .sim.config import SimConfig
 from .sim.simulation import Simulator
 
-PLOT_INTERVAL = 0.01  # s of simulated time between the samples of a --plot figure
+#: Simulated seconds between the samples of a --plot figure.
+PLOT_INTERVAL = 0.01
 
 
 def main(argv=None) -> int:

@@ -1,9 +1,6 @@
-"""The names the nodes and their arms go by, each written once.
-
-The node names are the defaults of the nodes' constructors and executables, and what the
-launch file, the demo and the viewer's defaults call them. Several arms live side by side
-in namespaces ``arm0``, ``arm1``, ... (:func:`arm_namespace`); one arm alone lives in the
-root namespace, or the one given (:func:`arm_namespaces`).
+"""The names the nodes and their arms go by, each written once: the nodes' default names, and
+the namespaces of several arms side by side (``arm0``, ``arm1``, ...; one arm alone: the root
+namespace, or the one given).
 
 >>> arm_namespace(3), arm_namespace(0, "lab")
 ('arm3', 'lab/arm0')
@@ -16,13 +13,20 @@ from __future__ import annotations
 __all__ = ["SIMULATOR", "GRAVITY_COMPENSATION", "COMPUTED_TORQUE", "VIEWER", "FLEET", "MONITOR",
            "DEMO_TRAJECTORY", "CONTROLLERS", "arm_namespace", "arm_namespaces"]
 
+#: simulator_node's name.
 SIMULATOR = "simulator"
+#: gravity_compensation_node's name.
 GRAVITY_COMPENSATION = "gravity_compensation"
+#: computed_torque_node's name.
 COMPUTED_TORQUE = "computed_torque"
+#: viewer_node's name.
 VIEWER = "viewer"
-FLEET = "fleet"  # fleet_node: many arms in one process
-MONITOR = "twor_sim_monitor"  # the demo's console printer
-DEMO_TRAJECTORY = "twor_sim_demo_trajectory"  # the demo's trajectory source for computed_torque
+#: fleet_node's name: many arms in one process.
+FLEET = "fleet"
+#: The demo's console printer.
+MONITOR = "twor_sim_monitor"
+#: The demo's trajectory source for computed_torque.
+DEMO_TRAJECTORY = "twor_sim_demo_trajectory"
 
 #: The controllers of the arm, by node name; each node's executable is ``<name>_node``.
 CONTROLLERS = (GRAVITY_COMPENSATION, COMPUTED_TORQUE)

@@ -19,6 +19,7 @@ from typing import Any
 
 __all__ = ["NS_PER_SEC", "stamp_to_ns", "stamp_to_sec", "ns_to_sec_nanosec"]
 
+#: Nanoseconds per second.
 NS_PER_SEC = 1_000_000_000
 
 

@@ -1,19 +1,15 @@
 """Closed-form dynamics of the 2R planar arm (Lynch & Park, *Modern Robotics*, ch. 8).
 
-Two revolute joints about +z, massless links of lengths L1, L2, point masses m1 at
-the end of link 1 and m2 at the end of link 2. θ1 is measured from the base +x axis,
-θ2 relative to link 1, gravity g acts along −y of the base frame.
+Two revolute joints about +z, massless links of lengths L1, L2 (m), point masses m1, m2 (kg)
+at the link ends; θ1 (rad) from the base +x axis, θ2 relative to link 1, gravity g (m/s²)
+along −y of the base frame:
 
     M(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = τ
 
-This module is the only place the equations are written. Each of M, Cθ̇, G is written
-in a *kernel* that works on plain floats (with :mod:`math`) and on numpy arrays (with
-numpy's ufuncs) alike, because it uses only arithmetic and the ``cos``/``sin`` it is
-given. The public functions are the numpy front (single state of shape (2,) or batch
-of shape (N, 2)) over the kernels. The integrators' hot path, :func:`make_accel`, is the
-one deliberate second copy: the kernels fused by hand for speed on floats (~25× faster
-than numpy 2×2 algebra for one arm), also used on arrays for a batch of arms; the tests
-hold it to the kernels and to independent oracles (sympy, Pinocchio).
+The only place the equations are written: each of M, Cθ̇, G is a *kernel* that works on
+floats and on numpy arrays alike; the public functions are its numpy front (a state of shape
+(2,) or a batch (N, 2)). :func:`make_accel`, the integrators' hot path, is the one deliberate
+second copy, fused by hand for speed on floats; the tests hold it to the kernels.
 """
 
 from __future__ import annotations
@@ -53,7 +49,9 @@ class Backend(NamedTuple):
     tanh: Callable = math.tanh  # (the joints' friction, model.joint_loads)
 
 
+#: The kernels on floats (one arm; :mod:`math`).
 SCALAR = Backend(math.cos, math.sin, abs)
+#: The kernels on numpy arrays (a batch of arms).
 ARRAY = Backend(np.cos, np.sin, lambda x: float(np.max(np.abs(x))), np.tanh)
 
 
@@ -114,9 +112,9 @@ def make_accel(params: ArmParams, backend: Backend = SCALAR):
     """Return ``accel(q1, q2, dq1, dq2, tau1, tau2) -> (ddq1, ddq2)``: θ̈ = M⁻¹(τ − Cθ̇ − G).
 
     The hot path of the integrators: the kernels above fused by hand into one closure
-    with the constants bound (one evaluation on floats costs ~1 µs instead of ~1.5 µs
-    through four calls). The public :func:`forward_dynamics` composes the kernels
-    instead, and the tests hold the two to each other and to independent oracles.
+    with the constants bound (cheaper on floats than four kernel calls). The public
+    :func:`forward_dynamics` composes the kernels instead; the tests hold the two to each
+    other and to independent oracles.
     """
     a, b, d, g1, g2 = coefficients(params)
     cos, sin = backend.cos, backend.sin

@@ -48,6 +48,7 @@ Stepper = Callable[..., tuple]
 
 #: Fixed-point tolerance of the implicit symplectic step, relative to |v| + 1.
 _FIXED_POINT_TOL = 4e-16
+#: Most fixed-point iterations of the implicit symplectic step.
 _FIXED_POINT_MAX_ITER = 60
 
 
@@ -86,10 +87,10 @@ def _rk4_staged(params: ArmParams, dt: float, damping: tuple[float, float], back
 def _rk4_fused(params: ArmParams, dt: float, damping: tuple[float, float]) -> Stepper:
     """:func:`_rk4_staged` on floats with ``accel`` written out in each stage and the steps
     looped inside one call: ``step.run(n, q1, q2, dq1, dq2, tau1, tau2)`` runs ``n`` steps
-    (what the simulator calls: a sample of 10 steps at the defaults costs ~20 % less than
-    10 calls of the staged step, 40 of ``accel``). The same operations in the same order,
-    so the same floats, bit for bit (test_integrators holds the two to each other); the
-    stages' names as in :func:`_rk4_staged`, and in each stage, as in ``make_accel``: the
+    (what the simulator calls: it saves the calls of the staged step and of ``accel``). The
+    same operations in the same order, so the same floats, bit for bit (test_integrators
+    holds the two to each other); the stages' names as in :func:`_rk4_staged`, and in each
+    stage, as in ``make_accel``: the
     stage's torque ``t``, ``M`` (``m11``, ``m12``, d), ``r`` = τ − Cθ̇ − G, θ̈ = M⁻¹ r."""
     a, b, d, g1, g2 = coefficients(params)
     b1, b2 = damping
@@ -294,6 +295,7 @@ def _symplectic_euler(params: ArmParams, dt: float, damping: tuple[float, float]
     return step
 
 
+#: The schemes by name (the simulator's ``integrator`` values): ``name -> factory``.
 INTEGRATORS = {"rk4": _rk4, "symplectic_euler": _symplectic_euler}
 
 

@@ -18,9 +18,8 @@ every integrator stage, so the integrators keep their order):
   With d = 0 it is a conservative spring (potential ½ k penetration²): a bounce loses no
   energy beyond the integrator's error.
 
-Numpy only, no ROS. The integrators fuse these terms into their hot path by hand (see
-:mod:`twor_sim.model.integrators`); :func:`make_joint_torque` is the plain version (one
-function for floats or arrays) and the public functions the numpy front.
+:func:`make_joint_torque` is the term for floats or arrays (the integrators also fuse it by
+hand); the public functions are its numpy front. No ROS.
 """
 
 from __future__ import annotations
@@ -106,6 +105,7 @@ def _four(field: str, values) -> list[float]:
     return floats
 
 
+#: The ideal joints: no damping, no friction, no stops.
 NO_LOADS = JointLoads()
 
 

@@ -45,6 +45,7 @@ __all__ = ["Arm", "Recording", "Trajectory", "NoAnswer"]
 
 #: Wall seconds to wait for the ROS graph to connect, or a service to answer.
 CONNECT_TIMEOUT = 30.0
+#: Wall seconds to wait for a simulator service to answer.
 SERVICE_TIMEOUT = 10.0
 #: Lockstep: wall seconds beyond lockstep_timeout without a sample before a run gives up
 #: (the simulator goes on without an answer after lockstep_timeout: this is a hang guard).

@@ -15,7 +15,8 @@ from collections.abc import Callable
 
 __all__ = ["ComputedTorquePanel", "MOVE_SECONDS"]
 
-MOVE_SECONDS = 2.0  # s: the move's default duration
+#: The move's default duration (s).
+MOVE_SECONDS = 2.0
 
 
 class ComputedTorquePanel:

@@ -20,10 +20,14 @@ from .scene import ArmDrawing
 __all__ = ["find_arms", "natural_order", "grid_cells", "FleetGrid", "STATUS_COLOURS", "FLEET_CENTRE",
            "FLEET_REACH", "SMALL_SCALE"]
 
+#: The topic whose publishers (beside a simulator) mark an arm of the fleet.
 JOINT_STATES = "joint_states"
-FLEET_CENTRE = 1.1  # · R: x of the point the camera looks at in fleet mode
-FLEET_REACH = 2.2  # · R: the camera sees a workspace of this reach about FLEET_CENTRE
-SMALL_SCALE = 0.4  # a small arm's reach, as a fraction of its cell's side
+#: In fleet mode, x of the point the camera looks at, in reaches R.
+FLEET_CENTRE = 1.1
+#: In fleet mode, the reach (in reaches R) of the workspace the camera sees about FLEET_CENTRE.
+FLEET_REACH = 2.2
+#: A small arm's reach, as a fraction of its cell's side.
+SMALL_SCALE = 0.4
 #: The status colours by /diagnostics level (0 OK, 1 WARN, 2 ERROR, 3 STALE; None: not heard).
 STATUS_COLOURS = {0: (40, 170, 60), 1: (240, 160, 0), 2: (220, 0, 0), 3: (120, 120, 120),
                   None: (190, 190, 190)}

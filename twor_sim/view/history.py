@@ -22,8 +22,10 @@ from ..validation import InvalidValue, real_number
 __all__ = ["ViewerConfig", "RunHistory", "camera_distance", "decimate", "status_line",
            "find_simulator_status", "CAMERA_FOV", "FRAME_MARGIN"]
 
-CAMERA_FOV = math.radians(35.0)  # vertical field of view of the fixed face-on camera
-FRAME_MARGIN = 1.25  # the camera frames a square of half-side FRAME_MARGIN × reach
+#: Vertical field of view (rad) of the fixed face-on camera.
+CAMERA_FOV = math.radians(35.0)
+#: The camera frames a square of half-side FRAME_MARGIN × reach.
+FRAME_MARGIN = 1.25
 
 
 def _name(field: str, value) -> str:

@@ -13,7 +13,8 @@ from .scene import MASS_COLOURS
 
 __all__ = ["LivePlots", "PLOT_POINTS"]
 
-PLOT_POINTS = 400  # samples per plot at most
+#: Samples per plot at most.
+PLOT_POINTS = 400
 
 
 def _rgb(c) -> str:

@@ -26,8 +26,10 @@ __all__ = ["Page", "Controls", "PLOT_POINTS", "SETTINGS", "push_torque", "GRAVIT
 
 GRAVITY_COMPENSATION, COMPUTED_TORQUE = "gravity_compensation", "computed_torque"  # controller kinds
 
-DESIRED_OPACITY = 0.3  # the desired pose θ_d: a faint arm behind the measured one
-MEASURED_OPACITY = 0.45  # with sensor noise: what joint_states measured, a ghost beside the truth
+#: The desired pose θ_d: a faint arm behind the measured one.
+DESIRED_OPACITY = 0.3
+#: With sensor noise: what joint_states measured, a ghost beside the truth.
+MEASURED_OPACITY = 0.45
 #: The page's fields that show a remote node's parameter of the same name.
 SETTINGS = ("kp", "kd", "target_positions", "real_time_factor")
 #: ArmControls settings the page draws (not fields): the simulator's joint stops.

@@ -21,7 +21,8 @@ from ..model.kinematics import forward_kinematics
 
 __all__ = ["plot_trajectory", "STROBE_POSES"]
 
-STROBE_POSES = 12  # arm poses drawn in the strobe picture, evenly spaced in time
+#: Arm poses drawn in the strobe picture, evenly spaced in time.
+STROBE_POSES = 12
 _JOINT_COLOURS = ("tab:blue", "tab:orange")
 
 

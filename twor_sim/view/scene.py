@@ -20,10 +20,13 @@ from .history import CAMERA_FOV, camera_distance
 __all__ = ["ArmDrawing", "draw_world", "place_camera", "about_z", "stop_arc", "MASS_COLOURS", "LINK_COLOUR",
            "TRACE_COLOUR", "BASE_COLOUR", "STOP_COLOUR", "STOP_RADIUS"]
 
-MASS_COLOURS = ((220, 30, 30), (30, 70, 230))  # m1 (elbow) red, m2 (end effector) blue
+#: RGB of the masses: m1 (elbow) red, m2 (end effector) blue.
+MASS_COLOURS = ((220, 30, 30), (30, 70, 230))
 LINK_COLOUR, TRACE_COLOUR, BASE_COLOUR = (20, 20, 20), (255, 150, 0), (110, 110, 110)
-STOP_COLOUR = (200, 0, 160)  # joint stops: magenta, unlike the masses, links and trace
-STOP_RADIUS = 0.12  # of the reach: the radius of a joint's arc (about its joint)
+#: RGB of the joint stops' marks: magenta, unlike the masses, links and trace.
+STOP_COLOUR = (200, 0, 160)
+#: Radius of a joint stop's arc about its joint, as a fraction of the reach.
+STOP_RADIUS = 0.12
 
 
 def stop_arc(lo: float, hi: float, radius: float, points: int = 48) -> tuple[np.ndarray, np.ndarray]:

@@ -26,8 +26,10 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 __all__ = ["ArmControls", "ANSWER_TIMEOUT", "PUSH_DURATION_WALL_S"]
 
-PUSH_DURATION_WALL_S = 0.2  # s (wall) a push's feed-forward lasts
-ANSWER_TIMEOUT = 5.0  # s (wall) to wait for a service's answer before saying so
+#: Wall seconds a push's feed-forward lasts.
+PUSH_DURATION_WALL_S = 0.2
+#: Wall seconds to wait for a service's answer before saying there is none.
+ANSWER_TIMEOUT = 5.0
 
 
 class ArmControls:

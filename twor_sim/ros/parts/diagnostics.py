@@ -11,6 +11,7 @@ from ...sim.status import Status
 
 __all__ = ["HARDWARE_ID", "diagnostic_array"]
 
+#: The ``hardware_id`` of every status the package publishes on /diagnostics.
 HARDWARE_ID = "twor_sim"
 
 

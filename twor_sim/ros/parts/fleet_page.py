@@ -24,6 +24,7 @@ from .viewer_inputs import ViewerInputs
 
 __all__ = ["FleetWatch", "FleetPage", "controller_of", "NO_STOPS"]
 
+#: ``position_limits`` without any stop (an arm just selected shows none until its own are read).
 NO_STOPS = [-math.inf, math.inf, -math.inf, math.inf]
 
 

@@ -21,7 +21,8 @@ from ...view.history import RunHistory, ViewerConfig, find_simulator_status
 
 __all__ = ["ViewerInputs", "TRUTH_STALE"]
 
-TRUTH_STALE = 1.0  # s (wall): no ~/true_joint_states for this long after joint_states: noise is off
+#: Wall seconds without ~/true_joint_states (joint_states still coming) after which noise is taken as off.
+TRUTH_STALE = 1.0
 
 
 def _diagnostics_type():
