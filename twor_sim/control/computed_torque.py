@@ -1,16 +1,13 @@
 """The ``computed_torque`` node's control law and its memory between samples, without ROS.
 
 The computed-torque law (Modern Robotics ch. 11, eq. 11.35) follows a trajectory with the
-whole model:
+whole model (τ in N·m, clamped to ±effort_limits):
 
-    τ = M(θ) (θ̈_d + Kp e + Ki ∫e dt + Kd ė) + C(θ, θ̇)θ̇ + G(θ),   e = θ_d − θ,
+    τ = M(θ) (θ̈_d + Kp e + Ki ∫e dt + Kd ė) + C(θ, θ̇)θ̇ + G(θ),   e = θ_d − θ
 
-clamped to ±effort_limits (:func:`computed_torque`, configured by
-:class:`ComputedTorqueConfig`, where its defaults are written); :class:`ComputedTorqueController`
-adds what it remembers between samples: the trajectory being followed
-(:mod:`twor_sim.control.trajectory_follower`) and the integral of the error (:class:`ErrorIntegral`).
-Input that cannot be used raises :class:`~twor_sim.control.joints.Rejected` with the reason.
-The node (:mod:`twor_sim.ros.computed_torque_node`) is a thin shell over this.
+:func:`computed_torque` is the law; :class:`ComputedTorqueController` adds the trajectory
+followed and the error's integral. Input it cannot use raises
+:class:`~twor_sim.control.joints.Rejected` with the reason.
 """
 
 from __future__ import annotations

@@ -1,17 +1,11 @@
-"""The ``gravity_compensation`` node's control law, without ROS.
+"""The ``gravity_compensation`` node's control law, without ROS (τ in N·m):
 
     τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
 
-G is the gravity torque of the model the controller *believes* (its own
-:class:`~twor_sim.model.dynamics.ArmParams`, which may differ from the simulator's); Kp and Kd
-are diagonal gains; the position term is left out when there is no target; τ_ff is the
-feed-forward torque other nodes add on top (:func:`validate_feedforward`), in force while
-:class:`LatestFeedforward` says it is fresh.
-
-:func:`gravity_compensation_effort` is a pure function of its inputs, configured by
-:class:`GravityCompensationConfig`; input that cannot be used raises
-:class:`~twor_sim.control.joints.Rejected` with the reason. The node
-(:mod:`twor_sim.ros.gravity_compensation_node`) is a thin shell over this.
+G from the model the controller *believes* (its own ArmParams, which may differ from the
+simulator's); Kp, Kd diagonal; no position term without a target θ*; τ_ff the feed-forward
+other nodes add, in force while :class:`LatestFeedforward` says it is fresh. Input it cannot
+use raises :class:`~twor_sim.control.joints.Rejected` with the reason.
 
 >>> from twor_sim.control.joints import match_joints
 >>> law = GravityCompensationConfig(ArmParams(1.0, 1.0, 1.0, 1.0, g=10.0))

@@ -1,15 +1,9 @@
 """Joint trajectories as joint_trajectory_controller reads them, without ROS.
 
-A :class:`Trajectory` is a validated value object built from the plain arrays of a
-``trajectory_msgs/JointTrajectory``: joint names, and per point a ``time_from_start``
-with positions and optionally velocities and accelerations. Joints are matched by *name*
-and stored in the controller's order; anything it cannot follow (unknown, missing or
-repeated joints, mismatched lengths, NaN/±inf, times not increasing) raises
-:class:`InvalidTrajectory` with a sentence saying what is wrong, and nothing of it is used.
-Following it over time: :mod:`twor_sim.control.trajectory_follower`.
-
-Time is integer nanoseconds everywhere (the simulator's stamps are exact integer ns):
-start times and ``time_from_start``.
+A :class:`Trajectory` is a validated value built from the plain arrays of a
+``trajectory_msgs/JointTrajectory``, joints matched by name and stored in the controller's
+order, times in integer ns. Anything it cannot follow raises :class:`InvalidTrajectory` with
+a sentence saying what is wrong, and nothing of it is used.
 
 >>> traj = Trajectory.build(("joint1", "joint2"), ["joint2", "joint1"], [1_000_000_000], [[0.5, 1.0]])
 >>> traj.points

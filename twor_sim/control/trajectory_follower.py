@@ -1,23 +1,7 @@
 """Following joint trajectories over time, as joint_trajectory_controller does, without ROS.
 
-A :class:`TrajectoryFollower` turns the trajectories received (each a validated
-:class:`~twor_sim.control.trajectory.Trajectory`) into the desired state θ_d, θ̇_d, θ̈_d at
-each sample time, with joint_trajectory_controller's semantics:
-
-* it starts at the trajectory's start time (``start_ns``; 0: at the next sample's time);
-  before that, what was followed before goes on (at start-up: the first measured pose,
-  held at rest);
-* from the start time to the first point it moves from the desired state it had at the
-  start time to that point (a first point with ``time_from_start`` 0: it jumps to it);
-* between consecutive points it interpolates as joint_trajectory_controller does, by
-  what *both* points give: quintic with positions, velocities and accelerations, cubic
-  with positions and velocities, linear with positions only;
-* after the last point it holds that point's position at rest;
-* a new trajectory replaces the current one from its own start time.
-
-Time is integer nanoseconds everywhere (the simulator's stamps are exact integer ns):
-start times, ``time_from_start`` and sample times; only the time elapsed within one
-segment is turned into float seconds, from an exact integer difference.
+A :class:`TrajectoryFollower` turns the validated trajectories it is given into the desired
+state θ_d, θ̇_d, θ̈_d (rad, rad/s, rad/s²) at each sample time (integer ns).
 
 >>> traj = Trajectory.build(("joint1", "joint2"), ["joint2", "joint1"], [1_000_000_000], [[0.5, 1.0]])
 >>> follower = TrajectoryFollower()
@@ -132,10 +116,20 @@ class _Anchored:
 
 
 class TrajectoryFollower:
-    """The desired state over time, from the trajectories submitted (module docstring).
+    """The desired state over time, from the trajectories submitted, with
+    joint_trajectory_controller's semantics:
 
-    Times must not go backwards; :meth:`reset` starts again from nothing (the node does
-    so when the sample times jump back: a new time base).
+    * a trajectory starts at its ``start_ns`` (0: the next sample's time); before that, what
+      was followed before goes on (at start-up: the first measured pose, held at rest);
+    * from the start time to the first point it moves from the desired state it had then
+      (a first point with ``time_from_start`` 0: it jumps to it);
+    * between points it interpolates by what *both* give: quintic with positions,
+      velocities and accelerations, cubic with positions and velocities, linear otherwise;
+    * after the last point it holds that position at rest;
+    * a new trajectory replaces the current one from its own start time.
+
+    Times are integer ns and must not go backwards; :meth:`reset` starts again from nothing
+    (the node does so when the sample times jump back: a new time base).
     """
 
     def __init__(self) -> None:
