@@ -1,29 +1,10 @@
-"""The command side of a :class:`~twor_sim.sim.simulation.Simulator`: which torque command
-is in force, and the torque it applies.
+"""The command side of a :class:`~twor_sim.sim.simulation.Simulator`: which torque command is
+in force, and the torque it applies (N·m, clamped to ±``effort_limits``).
 
-Commands:
-
-* :meth:`Simulator.set_command` validates a torque command (two finite numbers,
-  :func:`twor_sim.validation.torque_pair`). A bad one raises :class:`CommandRejected` with
-  the reason and changes nothing.
-* Applied torque = the last valid command clamped to ±``effort_limits``
-  (:attr:`Simulator.applied_effort`: for the next step; :attr:`Simulator.last_applied_effort`:
-  the torque the last step taken used, which is what a published sample reports).
-* ``command_timeout`` (simulated seconds, 0 disables): once that much simulated time has
-  passed since the last valid command, the applied torque is 0 until a new one arrives.
-  Simulated time, not wall time, so the behaviour is the same in every time mode and
-  deterministic in tests.
-* ``wait_for_command``: until the first valid command (after start or :meth:`reset`)
-  the arm is held still ("brakes on"): θ stays, θ̇ = 0, applied torque 0, time runs.
-* ``command_delay`` d (sample periods): a command taken at sample boundary k takes effect
-  at boundary k + d (:mod:`twor_sim.sim.delay`); until the first comes due after start or
-  :meth:`reset` the arm gets what it gets with no command. ``command_timeout`` counts from
-  when a command takes effect. Sample boundaries are those of :attr:`Simulator.schedule`
-  (every step when none is set).
-
-:class:`CommandInput` is a base class of :class:`~twor_sim.sim.simulation.Simulator`, not
-used alone; the simulator's stepping asks it what to apply (:attr:`CommandInput.applied_effort`,
-:attr:`CommandInput.command_status`) and lets it release delayed commands as they come due.
+A bad command raises :class:`CommandRejected` and changes nothing. ``command_timeout``
+(simulated s, 0: never) drops the torque to 0 that long after the command took effect;
+``wait_for_command`` holds the arm still until the first command; ``command_delay`` d makes a
+command act d sample boundaries later (:mod:`twor_sim.sim.delay`).
 """
 
 from __future__ import annotations
@@ -44,16 +25,30 @@ class CommandRejected(ValueError):
 class CommandStatus:
     """What drives the arm now (see :attr:`Simulator.command_status`)."""
 
-    HELD = "held"  # wait_for_command and no valid command yet: brakes on
-    NONE = "none"  # no command yet: zero torque
-    ACTIVE = "active"  # a valid command in force
-    TIMED_OUT = "timed_out"  # the last command is older than command_timeout: zero torque
+    #: wait_for_command and no valid command yet: brakes on.
+    HELD = "held"
+    #: No command yet: zero torque.
+    NONE = "none"
+    #: A valid command in force.
+    ACTIVE = "active"
+    #: The last command is older than command_timeout: zero torque.
+    TIMED_OUT = "timed_out"
 
 
 class CommandInput:
-    """The commands of a :class:`~twor_sim.sim.simulation.Simulator`. It reads the simulator's
-    ``_config``, ``_steps``, ``_delay`` and ``_next_boundary``; it keeps ``_command``,
-    ``_command_step``, ``_applied``, ``_last_applied`` and ``_status``."""
+    """The commands of a :class:`~twor_sim.sim.simulation.Simulator` (a base class of it, not
+    used alone). The rules, all in simulated time, so the same in every time mode:
+
+    * the torque applied is the last valid command clamped to ±``effort_limits``;
+    * ``command_timeout`` (s, 0 disables): that long after a command took effect with no
+      newer one, the torque is 0 until a new one arrives;
+    * ``wait_for_command``: until the first valid command (after start or :meth:`reset`)
+      the arm is held still ("brakes on"): θ stays, θ̇ = 0, torque 0, time runs;
+    * ``command_delay`` d (sample periods): a command taken at sample boundary k takes
+      effect at boundary k + d (every step is a boundary without a ``schedule``).
+
+    It reads the simulator's ``_config``, ``_steps``, ``_delay`` and ``_next_boundary``; it
+    keeps ``_command``, ``_command_step``, ``_applied``, ``_last_applied`` and ``_status``."""
 
     @property
     def applied_effort(self) -> tuple[float, float]:

@@ -1,15 +1,9 @@
 """The configuration of a :class:`~twor_sim.sim.simulation.Simulator`, validated as a whole.
 
-:class:`SimConfig` holds the arm, the step and the command rules; every field is named after
-the ``simulator`` node's parameter it comes from, so a refusal names that parameter. Beyond
-each field's own rule it refuses what cannot be integrated stably, whatever the commands
-(:mod:`twor_sim.model.stability`): masses and lengths so far apart that the mass matrix is
-numerically singular, and a step too long for the arm (``physics_rate`` too low for its
-masses, lengths, gravity, damping, friction and stops).
-
-The imperfections (docs/interface.md) are fields too: the joints' friction and stops
-(:attr:`SimConfig.joints`, terms of the ODE), the encoders' noise and resolution
-(:attr:`SimConfig.sensors`) and ``command_delay``; all off by default.
+:class:`SimConfig`'s fields are named after the ``simulator`` node's parameters, so a refusal
+(:class:`~twor_sim.validation.InvalidValue`) names the parameter. Beyond each field's own rule
+it refuses what cannot be integrated stably (:mod:`twor_sim.model.stability`). The
+imperfections (joint friction and stops, encoder noise, ``command_delay``) are off by default.
 """
 
 from __future__ import annotations
@@ -27,9 +21,7 @@ from .sensors import SensorConfig
 
 __all__ = ["SimConfig", "MAX_SPEED"]
 
-#: Joint speed (rad/s) above which a state is taken as diverged, not physics: 1e6 rad/s is
-#: 160 000 revolutions per second, far beyond any arm, and far below where the
-#: integrators overflow (a state past it would be garbage within a few steps anyway).
+#: Joint speed (rad/s) above which a state is taken as diverged: far beyond any arm, far below overflow.
 MAX_SPEED = 1e6
 
 

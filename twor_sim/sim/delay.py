@@ -1,10 +1,8 @@
 """The command delay line: commands waiting for the sample boundary at which they act.
 
-A command that would take effect at sample boundary k takes effect at boundary k + d
-(``command_delay`` d, in sample periods), the ones in between in order
-(docs/interface.md, "Imperfections"). The line holds (due step, command) pairs in order of
-due step; :class:`~twor_sim.sim.simulation.Simulator` pushes each command it takes and
-releases them as its step count reaches them. Integer steps only: no clock here.
+It holds (due step, command) pairs in order of due step: a command that would act at sample
+boundary k acts at boundary k + d (``command_delay`` d, in sample periods). Integer steps
+only: no clock here.
 
 >>> line = DelayLine()
 >>> [line.push(due, c) for due, c in [(30, (1.0, 0.0)), (40, (2.0, 0.0)), (40, (3.0, 0.0))]]

@@ -1,24 +1,16 @@
 """Torque commands given by joint name, as ros2_control's topic hardware interface sends them.
 
-The simulator's ``joint_commands`` topic (docs/interface.md) takes a ``sensor_msgs/JointState``
-whose ``name`` lists every joint of the arm once, in any order, with the torque of each in
-``effort`` (N·m) and ``position`` / ``velocity`` empty: what
-``joint_state_topic_hardware_interface/JointStateTopicSystem`` (formerly
-``topic_based_ros2_control/TopicBasedSystem``) publishes for joints whose only command
-interface is ``effort``. :func:`efforts_by_name` turns its lists into the torque pair
-[τ1, τ2] in ``joint_names`` order, or refuses the message with the reason; the torques then
-go the way of an ``effort_commands`` message (the same rule: two finite numbers,
-:func:`twor_sim.validation.torque_pair`; the same limits, timeout and lockstep answers).
+:func:`efforts_by_name` turns a ``joint_commands`` JointState (every joint once, in any order,
+torques in ``effort`` in N·m, ``position`` / ``velocity`` empty) into the torque pair in
+``joint_names`` order, or raises :class:`~twor_sim.sim.command_input.CommandRejected` with the
+reason. No ROS import.
 
 >>> efforts_by_name(("joint1", "joint2"), ["joint2", "joint1"], [], [], [0.5, 2.0])
 (2.0, 0.5)
 >>> efforts_by_name(("joint1", "joint2"), ["joint1", "joint2"], [0.1, 0.2], [], [1.0, 1.0])
 Traceback (most recent call last):
 ...
-twor_sim.sim.command_input.CommandRejected: joint command carries positions [0.1, 0.2]: this arm is \
-driven by torque (effort only; position and velocity must be empty)
-
-No ROS import here, by design.
+twor_sim.sim.command_input.CommandRejected: joint command carries positions [0.1, 0.2]: this arm is driven by torque (effort only; position and velocity must be empty)
 """
 
 from __future__ import annotations

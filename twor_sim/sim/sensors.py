@@ -3,11 +3,9 @@
     position_i = q_r(θ_i + σp_i · n_pi),   velocity_i = θ̇_i + σv_i · n_vi,
     q_r(x) = r · rint(x / r) when r > 0 (else x)
 
-The numbers come from ``numpy.random.default_rng(noise_seed)``, made anew at start-up, at
-every reset and at every change of ``noise_seed``: each *new* sample draws
-``standard_normal(4)`` → [n_p1, n_p2, n_v1, n_v2], if any σ or r is non-zero (nothing is
-drawn while all are zero). A republished copy of a sample repeats its values (the caller
-keeps them). docs/interface.md, "Imperfections". ROS-free, clock-free.
+The n come from ``numpy.random.default_rng(noise_seed)``, made anew at start-up, at every
+reset and at every change of ``noise_seed``: ``standard_normal(4)`` per new sample, nothing
+drawn while every σ and r is zero. ROS-free, clock-free.
 
 >>> s = Sensors(SensorConfig(position_noise=(0.0, 0.0), encoder_resolution=(0.01, 0.0)))
 >>> s.measure((0.123, 0.5), (1.0, 2.0))

@@ -1,27 +1,9 @@
 """What the simulator says about itself on ``/diagnostics``, without ROS.
 
-:func:`simulator_status` turns the :class:`~twor_sim.sim.simulation.Simulator` and the
-node's counters (:class:`Counters`) into one :class:`Status`: a level (the values of
-``diagnostic_msgs/DiagnosticStatus``: OK 0, WARN 1, ERROR 2), a message, and key/value
-pairs (docs/interface.md, "Diagnostics"). The node copies it into a DiagnosticArray; when to
-send one is :class:`StatusMonitor`'s call (once per wall second, and at once on a change),
-which also measures the achieved real-time factor (:class:`RateMeter`) between reports.
-:func:`command_status_log` is what the node logs when the command status changes.
-
-The message is the most important of (first wins):
-
-=====================================  =====  ==============================================
-state                                  level  message
-=====================================  =====  ==============================================
-the state diverged (Simulator.fault)   ERROR  ``non-finite state: paused until ~/reset``
-paused (~/set_paused)                  OK     ``paused``
-lockstep, no answer for WAIT_WARN_S    WARN   ``waiting for the controller``
-lockstep, gone on without answers      WARN   ``running without the controller ...``
-simulated time dropped this period     WARN   ``fell behind real time``
-the command timed out                  WARN   ``no valid command for ...: zero torque``
-held (wait_for_command)                OK     ``held until the first command``
-otherwise                              OK     ``running``
-=====================================  =====  ==============================================
+:func:`simulator_status` turns the Simulator and the node's :class:`Counters` into one
+:class:`Status` (a level, a message, key/value pairs); :class:`StatusMonitor` says when to send
+one (once per wall second, and at once on a change) and measures the achieved real-time
+factor between reports.
 
 >>> from twor_sim.sim.simulation import Simulator
 >>> s = simulator_status(Simulator(), Counters())
@@ -42,8 +24,7 @@ __all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "FELL_BEHIND_NS", "Counters", "
 
 #: diagnostic_msgs/DiagnosticStatus levels (the byte values, as ints).
 OK, WARN, ERROR = 0, 1, 2
-#: Wall seconds a lockstep sample may wait for its answer before the status says so (a
-#: healthy loop answers within milliseconds; the first answer takes up to ~0.2 s).
+#: Wall seconds a lockstep sample may wait for its answer before the status says so.
 WAIT_WARN_S = 0.5
 #: How long "fell behind real time" is reported after simulated time was last dropped.
 FELL_BEHIND_NS = 2 * NS_PER_SEC
@@ -56,8 +37,8 @@ class Counters:
     ``mode`` is the time mode's state: ``running`` (free running), or lockstep's ``sync``,
     ``grace``, ``wait``, ``go``, ``free`` (see :class:`twor_sim.sim.time_modes.Lockstep`);
     ``waiting_s`` the wall seconds the current lockstep sample has waited for its answer
-    (0 when not waiting); ``fell_behind`` whether simulated time was dropped since the
-    last report, ``dropped_s`` how much in all; ``achieved_rtf`` simulated seconds per
+    (0 when not waiting); ``fell_behind`` whether simulated time was dropped within the
+    last :data:`FELL_BEHIND_NS`, ``dropped_s`` how much in all; ``achieved_rtf`` simulated seconds per
     wall second since the last report (None: not measured yet); ``real_time_factor`` the
     target (0: as fast as possible).
     """
@@ -104,7 +85,21 @@ def _headline(sim: Simulator, c: Counters) -> tuple[int, str]:
 
 
 def simulator_status(sim: Simulator, counters: Counters) -> Status:
-    """The simulator's status now (call with its lock held, for a consistent reading).
+    """The simulator's status now (call with its lock held, for a consistent reading). Its
+    level is diagnostic_msgs' (OK 0, WARN 1, ERROR 2); its message the first that applies of:
+
+    =====================================  =====  ==============================================
+    state                                  level  message
+    =====================================  =====  ==============================================
+    the state diverged (Simulator.fault)   ERROR  ``non-finite state: paused until ~/reset``
+    paused (~/set_paused)                  OK     ``paused``
+    lockstep, no answer for WAIT_WARN_S    WARN   ``waiting for the controller``
+    lockstep, gone on without answers      WARN   ``running without the controller ...``
+    simulated time dropped lately          WARN   ``fell behind real time``
+    the command timed out                  WARN   ``no valid command for ...: zero torque``
+    held (wait_for_command)                OK     ``held until the first command``
+    otherwise                              OK     ``running``
+    =====================================  =====  ==============================================
 
     >>> from twor_sim.sim.config import SimConfig
     >>> s = simulator_status(Simulator(SimConfig(wait_for_command=True)), Counters(paused=False))
