@@ -10,7 +10,8 @@ reason. No ROS import.
 >>> efforts_by_name(("joint1", "joint2"), ["joint1", "joint2"], [0.1, 0.2], [], [1.0, 1.0])
 Traceback (most recent call last):
 ...
-twor_sim.sim.command_input.CommandRejected: joint command carries positions [0.1, 0.2]: this arm is driven by torque (effort only; position and velocity must be empty)
+twor_sim.sim.command_input.CommandRejected: joint command carries positions [0.1, 0.2]: this arm is \
+driven by torque (effort only; position and velocity must be empty)
 """
 
 from __future__ import annotations
