@@ -1,6 +1,7 @@
-"""Deprecated aliases of the modules that moved in round 4 (``twor_sim.ros`` by role): the
-old import path still works, gives the new module's names (and old names of renamed classes)
-and warns once (``DeprecationWarning``)."""
+"""Deprecated aliases of the modules that moved in round 4: each old import path still works,
+gives the new module's names (and old names of renamed classes) and warns once
+(``DeprecationWarning``).
+"""
 
 from __future__ import annotations
 

@@ -1,18 +1,14 @@
 """``python -m twor_sim``: release the arm from a pose and print t, θ, θ̇ and energy.
 
-No ROS needed: the Simulator alone. For example::
+No ROS needed: the Simulator alone; its options are the simulator's parameters of the same
+names. With τ = 0 and no damping the total energy E = T + V (J; with stops, their spring
+counts) stays constant (to ~1e-10 J with rk4 at 1 kHz; bounded with symplectic_euler).
+For example::
 
     python -m twor_sim --pose 0.3 -0.5 --duration 3 --every 0.5
     python -m twor_sim --integrator symplectic_euler --duration 100 --every 10
     python -m twor_sim --plot release.png     # also save a figure (needs matplotlib)
     python -m twor_sim --coulomb-friction 0.5 0.5 --position-limits -1 1 -1 0.2
-
-The joints' imperfections (Coulomb friction, stops) are the simulator's parameters of the
-same names; the energy then counts the stops' spring (½ k penetration²) and falls with
-friction.
-
-With τ = 0 and no damping the total energy E = T + V stays constant (to ~1e-10 J with
-rk4 at 1 kHz; bounded with symplectic_euler), which the last column shows.
 """
 
 from __future__ import annotations

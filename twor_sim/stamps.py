@@ -1,8 +1,6 @@
-"""Stamps ↔ integer nanoseconds, written once (no ROS import: any object with ``sec`` and
-``nanosec`` will do, such as builtin_interfaces/Time or a JointState's ``header.stamp``).
-
-Simulated time is an integer number of nanoseconds everywhere in twor_sim; these are the
-only places it is split into, or joined from, a message's (sec, nanosec).
+"""Stamps ↔ integer nanoseconds, written once: the only place simulated time (integer ns
+everywhere) is split into, or joined from, a message's (sec, nanosec). No ROS import: any
+object with ``sec`` and ``nanosec`` will do.
 
 >>> from types import SimpleNamespace
 >>> stamp_to_ns(SimpleNamespace(sec=2, nanosec=500_000_000))

@@ -1,14 +1,8 @@
 """The validation rules of twor_sim, each written once: the core and the ROS shells call these.
 
-Each check returns the value normalised (floats, tuples) or raises. A check of a named value
-raises :class:`InvalidValue` (a ``ValueError``) that keeps the field and the problem apart,
-so that every layer can phrase it without parsing a sentence:
-
-* ``str(error)`` is ``"<field> <problem>"`` (the core's words, e.g. :class:`SimConfig
-  <twor_sim.sim.config.SimConfig>`),
-* :meth:`InvalidValue.as_parameter` is ``"parameter '<field>' <problem>"`` (the ROS
-  layer's words: :mod:`twor_sim.ros.params.binding` phrases every such error of a node's
-  configuration this way, the fields being named after the parameters).
+Each check returns the value normalised (floats, tuples) or raises. A named value's check
+raises :class:`InvalidValue` (a ``ValueError``): ``str(error)`` is ``"<field> <problem>"``,
+:meth:`InvalidValue.as_parameter` ``"parameter '<field>' <problem>"``.
 
 >>> real_pair("damping", [0.5, -1.0], nonnegative=True)
 Traceback (most recent call last):
