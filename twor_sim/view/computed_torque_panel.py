@@ -1,11 +1,7 @@
-"""The page's controls for a ``computed_torque`` controller: its gains (kp in 1/s², kd in
-1/s: they multiply the inertia matrix) and a move: a goal pose and a duration, sent as a
-JointTrajectory of one point (at rest at the goal) that the controller follows from where
-its desired state is. Drawing only, no ROS; what the controls ask for goes to the page's
-:class:`~twor_sim.view.page.Controls` through ``enqueue`` (see :mod:`twor_sim.view.page`).
-
-(Gravity compensation's θ* sliders set its ``target_positions`` parameter, which computed
-torque does not have: it follows trajectories instead.)
+"""The page's controls for a ``computed_torque`` controller: its gains (kp in 1/s², kd in 1/s)
+and a move (a goal pose and a duration, sent as a one-point JointTrajectory). Drawing only, no
+ROS: what the controls ask for goes to the page's :class:`~twor_sim.view.page.Controls`
+through ``enqueue``.
 """
 
 from __future__ import annotations

@@ -1,12 +1,6 @@
-"""The fleet on the viewer's page: which arms there are (from the names in the ROS graph,
-given as plain lists: no ROS here) and a grid of small arms, each with its status colour,
-beside the selected arm drawn large.
-
-Layout (world coordinates, metres, the selected arm's base at the origin and its reach R):
-the grid fills the square x ∈ [1.2 R, 3.2 R], y ∈ [−R, R] with ``ceil(sqrt(n))`` columns of
-square cells; each small arm is the model scaled to 0.4 of a cell's side, its base at its
-cell's centre (:func:`grid_cells`). The camera looks at the middle of the whole
-(:data:`FLEET_CENTRE` · R) from far enough to see [−1.1 R, 3.3 R] across.
+"""The fleet on the viewer's page, without ROS: which arms there are (from the ROS graph's
+names, given as plain lists) and a grid of small arms coloured by status, beside the
+selected arm drawn large.
 """
 
 from __future__ import annotations
@@ -61,8 +55,10 @@ def natural_order(ns: str):
 
 
 def grid_cells(n: int, reach: float) -> tuple[list[tuple[float, float]], float]:
-    """The centres of ``n`` cells and their side, for a selected arm of ``reach`` (module
-    docstring): row by row from the top left.
+    """The centres of ``n`` cells and their side (m), row by row from the top left, for a
+    selected arm of ``reach`` R with its base at the origin: ``ceil(sqrt(n))`` columns of
+    square cells filling x ∈ [1.2 R, 3.2 R], y ∈ [−R, R]. A small arm is drawn at
+    :data:`SMALL_SCALE` of its cell's side, its base at the cell's centre.
 
     >>> grid_cells(4, 1.0)
     ([(1.7, 0.5), (2.7, 0.5), (1.7, -0.5), (2.7, -0.5)], 1.0)

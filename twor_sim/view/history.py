@@ -1,9 +1,5 @@
 """What the browser view shows, without ROS or viser: its configuration, the run's recent
 history, the face-on camera and the status line.
-
-:mod:`twor_sim.ros.viewer_node` is the shell: it feeds JointState samples in, and
-:mod:`twor_sim.view.page` draws what comes out with viser. The geometry itself is
-:mod:`twor_sim.model.kinematics`.
 """
 
 from __future__ import annotations

@@ -1,7 +1,6 @@
-"""The viewer page's live plots: θ (with a computed-torque controller θ beside its θ_d,
-dashed), θ̇, the applied τ and the total energy against simulated time, each of at most
-:data:`PLOT_POINTS` samples of a :class:`~twor_sim.view.history.RunHistory`. Drawing only, no
-ROS: a folder "Plots" on the page's viser gui (:class:`twor_sim.view.page.Page` holds it).
+"""The viewer page's live plots against simulated time: θ (beside θ_d with a computed-torque
+controller), θ̇, the applied τ and the total energy, each of at most :data:`PLOT_POINTS`
+samples. Drawing only, no ROS.
 """
 
 from __future__ import annotations

@@ -1,12 +1,7 @@
-"""The viewer's web page on a viser server: the arm (:mod:`twor_sim.view.scene`), live plots
-of θ, θ̇, the applied τ and the total energy (:mod:`twor_sim.view.live_plots`), a status
-table, an answer line and the controls. Drawing only, no ROS: what the controls ask for goes
-to a :class:`Controls` object (in the node, :class:`twor_sim.ros.parts.arm_controls.ArmControls`), through
-``enqueue``.
-
-Threads: viser calls the page's callbacks from its own threads; they only hand an action
-to ``enqueue`` (the node's queue, drained in its executor's thread). Every other method is
-called from the thread that drains that queue.
+"""The viewer's web page on a viser server: the arm, live plots, a status table, an answer line
+and the controls. Drawing only, no ROS: what the controls ask for goes to a :class:`Controls`
+object through ``enqueue``. viser calls the page's callbacks from its own threads, and they
+only enqueue; every other method is called from the thread that drains that queue.
 """
 
 from __future__ import annotations

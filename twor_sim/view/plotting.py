@@ -1,9 +1,6 @@
-"""Pictures of a run: θ, θ̇, τ and the total energy against time, and a strobe picture of
-the arm (no ROS).
-
-matplotlib is imported only when a picture is drawn (it is not needed to simulate), and
-only through its object API with the Agg canvas: no window, no global pyplot state, so
-it works on a headless machine and inside a test.
+"""Pictures of a run (no ROS): θ, θ̇, τ and the total energy against time, and a strobe picture
+of the arm. matplotlib is imported only when a picture is drawn, and used through its object
+API with the Agg canvas (no window, no pyplot state: fine headless and in tests).
 
     from twor_sim.view.plotting import plot_trajectory
     plot_trajectory("release.png", t, positions, velocities, efforts, ArmParams(1, 1, 1, 1))

@@ -1,10 +1,6 @@
 """The arm in viser's 3-D scene, face-on in its plane (x right, y up, gravity down): drawing
-only, no ROS.
-
-:func:`draw_world` draws what depends on the model's reach alone (grid, base, gravity arrow)
-and :func:`place_camera` the fixed face-on camera; an :class:`ArmDrawing` is one arm (links,
-masses to scale, the end effector's trace) under a scene path of its own, so that a page
-can draw several (another arm, a "measured" ghost: another ``prefix``, ``opacity``).
+only, no ROS. An :class:`ArmDrawing` is one arm (links, masses to scale, the end effector's
+trace) under a scene path of its own, so a page can draw several.
 """
 
 from __future__ import annotations

@@ -1,10 +1,7 @@
-"""Serving the browser view: the start-up checks and the viser server's life, without ROS.
-
-:func:`serve` checks that ``host`` is an address of this machine (viser itself would retry
-port after port for ever on one that is not), imports viser (only here, and only when a
-page is served: the package works without it), and starts the server quietly (viser prints
-a banner; the caller logs the URL). A problem raises :class:`~twor_sim.validation.InvalidValue`
-naming ``host`` or ``port``, or :class:`ServeError`, before anything is served.
+"""Serving the browser view, without ROS: :func:`serve` checks the address, imports viser (only
+here: the package works without it) and starts the server quietly. A problem raises
+:class:`~twor_sim.validation.InvalidValue` naming ``host`` or ``port``, or :class:`ServeError`,
+before anything is served.
 """
 
 from __future__ import annotations
@@ -60,7 +57,10 @@ def import_viser():
 
 def serve(host: str, port: int):
     """A started ``viser.ViserServer`` on ``host``, ``port`` (0: any free port; if taken,
-    viser takes the next free one)."""
+    viser takes the next free one). ``host`` is checked first (:func:`check_bindable`): on
+    an address not of this machine viser would retry port after port for ever. Raises
+    :class:`ServeError` (viser missing, or the server failed to start) or
+    :class:`~twor_sim.validation.InvalidValue` (``host``)."""
     viser = import_viser()
     logging.getLogger("websockets.server").addFilter(_QUIET_PROBES)
     check_bindable(host)
