@@ -8,22 +8,11 @@ Usage, with the pytest plugin (fixture ``twor_arm``)::
         arm.run(2.0)
         assert abs(arm.positions - [0.3, -0.5]).max() < 1e-6
 
-or without pytest, ``with simulated_arm(**parameters) as arm: ...``.
-
-Each arm is isolated: an rclpy context of its own on a ``ROS_DOMAIN_ID`` no other arm on
-this machine holds (an flock per id, see :func:`claim_domain_id`), with discovery on
-LOCALHOST (``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set to LOCALHOST for the arm's
-``rclpy.init`` only, whatever the environment says: a test's traffic never leaves the
-machine; other contexts of the process keep their setting: :mod:`twor_sim.testing.domain`).
-The simulator runs in lockstep by default, so a closed loop is the exact zero-delay
-sampled-data loop and runs as fast as the controller answers. See
-:mod:`twor_sim.testing.arm` for what an :class:`Arm` does, and
-:mod:`twor_sim.testing.recording` for what it records (:class:`Recording`).
-
-This module is the pytest plugin (entry point ``pytest11``: ``twor_sim =
-twor_sim.testing``) and is lazy: importing it imports neither rclpy nor numpy and touches
-no ROS state; that happens when an arm is first made. (PYTEST_DONT_REWRITE: it has no
-asserts for pytest to rewrite, and conftest.py files import it before pytest registers it.)
+or without pytest, ``with simulated_arm(**parameters) as arm: ...``. Each arm is isolated
+(a ``ROS_DOMAIN_ID`` of its own, discovery on LOCALHOST) and runs in lockstep by default.
+This module is the pytest plugin (entry point ``pytest11``) and is lazy: importing it
+imports neither rclpy nor numpy. (PYTEST_DONT_REWRITE: it has no asserts to rewrite, and
+conftest.py files import it before pytest registers it.)
 """
 
 from __future__ import annotations

@@ -1,26 +1,11 @@
-"""The simulated arm of :func:`twor_sim.testing.simulated_arm`: one rclpy context, one
-executor thread, the ``simulator`` node, a helper node (``arm.node``) and the user's nodes.
+"""The simulated arm of :func:`twor_sim.testing.simulated_arm`: one rclpy context, one executor
+thread, the ``simulator`` node, a helper node (``arm.node``) and the user's nodes.
 
-How ``run(seconds)`` is exact. Between runs the simulator holds at a run limit
-(:meth:`SimulatorNode.run_until <twor_sim.ros.simulator_node.SimulatorNode.run_until>`): time
-stands still, nothing is republished, and in lockstep a pending answer waits there. A run
-moves the limit ``seconds`` on (rounded up to a sample boundary) and returns once the
-sample at the limit has been recorded. In lockstep (the default) every sample on the way
-is answered by the controller before the simulator integrates past it, so the run is the
-exact zero-delay sampled-data loop, as fast as the controller answers; without lockstep
-the simulator runs on its own clock during the run (``real_time_factor``) and stops at the
-same boundary, the controller's answers landing when they land.
-
-``run()`` raises :class:`NoAnswer` when the simulator's ``lockstep_timeout`` (the arm's
-default: 10 s of wall time, :data:`~twor_sim.testing.parameters.LOCKSTEP_TIMEOUT`) passes
-without an answer, instead of hanging (the simulator itself goes on without the controller
-then; the test has failed).
-
-The helper node (:class:`~twor_sim.testing.helper.HelperNode`) records every sample the
-simulator publishes. Everything runs in one ``SingleThreadedExecutor`` spun by a background
-thread (:class:`~twor_sim.testing.spinner.Spinner`; the simulator steps physics in its own
-thread, as always); an exception raised in a callback stops it and is raised again by the
-arm's next call.
+Between runs the simulator holds at a run limit (time stands still); :meth:`Arm.run` moves
+the limit on and returns once the sample there is recorded. In lockstep (the default) every
+sample on the way is answered by the controller first: the exact zero-delay sampled-data
+loop. An exception raised in a callback stops the executor and is raised again by the arm's
+next call.
 """
 
 from __future__ import annotations
@@ -193,7 +178,11 @@ class Arm:
         return once the sample there is recorded. In lockstep: exactly that many samples,
         each answered by the controller (the answer to the last one, at the new
         :attr:`time`, may still be on its way: it drives the next run's first period);
-        raises :class:`NoAnswer` if one was not answered within ``lockstep_timeout`` (wall)."""
+        raises :class:`NoAnswer` if one was not answered within ``lockstep_timeout`` (wall s;
+        the arm's default :data:`~twor_sim.testing.parameters.LOCKSTEP_TIMEOUT`). Without
+        lockstep the simulator runs on its own clock (``real_time_factor``) to the same
+        boundary. Raises ``ValueError`` for ``seconds`` not finite and >= 0, ``RuntimeError``
+        while paused."""
         seconds = float(seconds)
         if not 0.0 <= seconds < float("inf"):
             raise ValueError(f"run(seconds): seconds must be finite and >= 0 (got {seconds!r})")

@@ -1,12 +1,7 @@
-"""An arm's own piece of the ROS graph: a ``ROS_DOMAIN_ID`` no other arm (or test run) on
-this machine holds, and an rclpy context on it with discovery on LOCALHOST.
-
-:func:`claim_domain_id` takes an flock per id (``/tmp/twor_sim_test_domain_<id>.lock``), so
-claims conflict across processes and within one; :func:`isolated_context` initialises a
-context on the claimed id with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` for its
-``rclpy.init`` only, whatever the environment says (a test's traffic never leaves the
-machine; other contexts of the process keep their setting). Importing this module imports
-no rclpy (the plugin module imports it); :func:`isolated_context` imports it when called.
+"""An arm's own piece of the ROS graph: a ``ROS_DOMAIN_ID`` no other arm (or test run) on this
+machine holds (:func:`claim_domain_id`, an flock per id), and an rclpy context on it with
+discovery on LOCALHOST for its ``rclpy.init`` only (:func:`isolated_context`), whatever the
+environment says. Importing this module imports no rclpy.
 """
 
 from __future__ import annotations
@@ -18,12 +13,13 @@ from dataclasses import dataclass
 
 __all__ = ["DOMAIN_IDS", "DomainClaim", "claim_domain_id", "isolated_context"]
 
-#: The ROS domain ids the kit (and twor_sim's own test harness) hands out: clear of 0 (the
-#: ROS default) and of the Makefile's ``run`` (42) and ``bench`` (43) domains, and below
-#: 233 (the highest id Fast DDS maps to valid ports).
+#: The domain ids the kit hands out: clear of 0, of the Makefile's 42 and 43, below Fast DDS's 233.
 DOMAIN_IDS = range(110, 210)
+#: The flock file of a claimed id.
 _LOCK_PATH = "/tmp/twor_sim_test_domain_{}.lock"
+#: The environment variable rcl_init reads the discovery range from.
 _DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+#: Held while the environment is changed for one ``rclpy.init``.
 _ENV_LOCK = threading.Lock()
 
 

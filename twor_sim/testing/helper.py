@@ -1,10 +1,7 @@
-"""``arm.node``, the helper node of a simulated arm (:mod:`twor_sim.testing.arm`): it records
-every sample the simulator publishes (a reliable subscription deep enough never to drop one,
-:data:`RECORD_QOS`; the simulator publishes with the same depth) and its truth beside a noisy
-measurement, the copies lockstep republishes while waiting for a first answer counted once
-(:class:`~twor_sim.testing.recording.Recorder`); in lockstep it counts the controller's
-answers; it calls the simulator's ``~/reset`` and ``~/set_paused``. The user may add
-publishers and subscriptions.
+"""``arm.node``, the helper node of a simulated arm: it records every sample the simulator
+publishes (never dropping one, :data:`RECORD_QOS`) and its truth, counts the controller's
+answers in lockstep, and calls the simulator's ``~/reset`` and ``~/set_paused``. The user may
+add publishers and subscriptions.
 """
 
 from __future__ import annotations
@@ -20,8 +17,7 @@ from .recording import Recorder
 
 __all__ = ["HelperNode", "RECORD_QOS"]
 
-#: The simulator's topics, and the recorder's subscription: reliable and deep enough never
-#: to drop a sample, also as fast as possible (the simulator stops at each run's limit).
+#: The arm's QoS (the simulator's topics, the recorder's subscription): reliable, deep enough to drop no sample.
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 

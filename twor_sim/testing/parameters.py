@@ -1,6 +1,6 @@
 """The keyword arguments of :func:`twor_sim.testing.simulated_arm` as the simulator's ROS
-parameters: the arm's own defaults (lockstep), conversion to ``rclpy`` parameters, and the
-check that each names a parameter the simulator has.
+parameters: the arm's defaults (lockstep), conversion to rclpy parameters, and the check that
+each names a parameter the simulator has.
 """
 
 from __future__ import annotations
@@ -13,9 +13,7 @@ from ..validation import parameter_message
 
 __all__ = ["LOCKSTEP_TIMEOUT", "ros_parameter", "simulator_overrides", "check_simulator_names"]
 
-#: The arm's default lockstep_timeout (the simulator's is 1 s): a test's controller may need
-#: longer than 1 s to hear its first sample on a loaded machine (discovery); a silent one
-#: fails the run after this long.
+#: The arm's default ``lockstep_timeout`` (wall s): longer than the simulator's, for discovery under load.
 LOCKSTEP_TIMEOUT = 10.0
 #: Parameters every rclpy node has, not the simulator's own.
 _NOT_SIMULATOR = {"use_sim_time", "start_type_description_service"}

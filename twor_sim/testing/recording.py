@@ -1,11 +1,6 @@
-"""The recorded run of a simulated arm: every sample the simulator published, and (in
-lockstep) the controller's answers counted.
-
-:class:`Recorder` is fed by the arm's helper node (its callbacks run in the arm's executor
-thread) and read by the test's thread, both under the arm's condition variable;
-:class:`Recording` is what :attr:`Arm.trajectory <twor_sim.testing.arm.Arm.trajectory>`
-returns: a snapshot of the samples as arrays. No rclpy here (messages are read by their
-fields).
+"""The recorded run of a simulated arm: :class:`Recorder` is fed by the arm's helper node (in
+the executor's thread) and read by the test's thread, both under the arm's condition
+variable; :class:`Recording` is a snapshot of the samples as arrays. No rclpy here.
 """
 
 from __future__ import annotations

@@ -1,10 +1,6 @@
 """Nodes spun by one ``SingleThreadedExecutor`` in a background thread, for a test's (or a
-tool's) thread to drive them meanwhile; used by the kit's :class:`~twor_sim.testing.arm.Arm`.
-
-A callback that raises stops the spinning; the exception is kept (:attr:`Spinner.error`)
-and handed to ``on_error``, for the driving thread to raise. :meth:`Spinner.close` stops the
-thread and destroys every node added, newest first, and the executor, going on past
-errors and returning them.
+tool's) thread to drive them meanwhile. A callback that raises stops the spinning; the
+exception is kept (:attr:`Spinner.error`) and handed to ``on_error``.
 """
 
 from __future__ import annotations
