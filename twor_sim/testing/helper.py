@@ -17,7 +17,7 @@ from .recording import Recorder
 
 __all__ = ["HelperNode", "RECORD_QOS"]
 
-#: The arm's QoS (the simulator's topics, the recorder's subscription): reliable, deep enough to drop no sample.
+#: The arm's QoS (the simulator's topics, the recorder's subscription): reliable, deep enough to drop none.
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
