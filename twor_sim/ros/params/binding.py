@@ -1,27 +1,10 @@
 """A node's parameters bound to its core configuration: declared, validated as a whole, applied.
 
-A node hands :class:`ParameterBinding` its specs (:class:`~twor_sim.ros.params.specs.ParamSpec`)
-and a ``build(values) -> config`` function that raises ``ValueError`` naming the parameter
-when the set of values is invalid: a :class:`~twor_sim.validation.InvalidValue` (from the
-core, whose fields are named after the parameters; phrased here with
-:meth:`~twor_sim.validation.InvalidValue.as_parameter`), or any other ``ValueError`` whose
-message is the sentence. The binding then
-
-* declares every parameter with a descriptor (description, range, constraints),
-* accepts integer literals for double parameters (``-p gravity:=10``,
-  ``masses:=[1, 2]``) and an empty list of any type for a list parameter (``[]``), at
-  start-up and at run time,
-* validates at start-up (raising :class:`ConfigurationError`, for ``main`` to print
-  and exit non-zero) and on every run-time change (refusing it with the reason), and
-* hands each accepted configuration to ``apply(config)``.
-
-Every refusal is one sentence of ours naming the parameter: rclpy's own checks (type,
-range, read-only) answer in its words ("Wrong parameter type, expected '3' got '4'")
-and come before any callback, so the parameters are declared with dynamic typing and
-without rclpy's read-only flag, and the binding checks type, range and "fixed after
-start-up" itself. The descriptor still carries the description, the range and the
-constraints, for ``ros2 param describe``. The node's parameter services are guarded too
-(:func:`~twor_sim.ros.params.services.guard_parameter_services`).
+Every refusal is one sentence of ours naming the parameter. rclpy's own checks (type, range,
+read-only) would answer first and in its words, so the parameters are declared with dynamic
+typing and without rclpy's read-only flag, and :class:`ParameterBinding` checks type, range
+and "fixed after start-up" itself; the descriptor still carries the description, range and
+constraints for ``ros2 param describe``.
 """
 
 from __future__ import annotations
@@ -69,9 +52,11 @@ class ParameterBinding:
 
     ``build(values: dict[name, value]) -> config`` raises ``ValueError`` (an
     :class:`~twor_sim.validation.InvalidValue`, or one whose message is the reason) for an
-    invalid set; ``apply(config)`` is called with each accepted run-time configuration.
-    The start-up configuration is :attr:`config`. Raises :class:`ConfigurationError`
-    (one sentence naming the parameter) for invalid start-up values.
+    invalid set; ``apply(config)`` is called with each accepted run-time configuration
+    (a refused change is answered with the reason). Integer literals are accepted for
+    doubles and ``[]`` for any list. The start-up configuration is :attr:`config`. Raises
+    :class:`ConfigurationError` (one sentence naming the parameter) for invalid start-up
+    values.
     """
 
     def __init__(self, node, specs: Sequence[ParamSpec], build: Callable[[dict], Any],

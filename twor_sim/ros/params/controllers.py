@@ -14,8 +14,8 @@ from .specs import ParamSpec
 __all__ = ["GRAVITY_COMPENSATION_SPECS", "build_gravity_compensation_config", "COMPUTED_TORQUE_SPECS",
            "build_computed_torque_config"]
 
-#: The node's parameters; the defaults of its own are :class:`GravityCompensationConfig`'s.
 _GRAVITY = GravityCompensationConfig
+#: ``gravity_compensation``'s parameters; the defaults of its own are :class:`GravityCompensationConfig`'s.
 GRAVITY_COMPENSATION_SPECS = ROBOT_SPECS + [
     ParamSpec.from_field(_GRAVITY, "kp",
                          "proportional gains Kp1, Kp2 (N*m/rad), >= 0; used with target_positions"),
@@ -42,8 +42,8 @@ def build_gravity_compensation_config(values: dict) -> GravityCompensationConfig
     )
 
 
-#: The node's parameters; the defaults of its own are :class:`ComputedTorqueConfig`'s.
 _COMPUTED = ComputedTorqueConfig
+#: ``computed_torque``'s parameters; the defaults of its own are :class:`ComputedTorqueConfig`'s.
 COMPUTED_TORQUE_SPECS = ROBOT_SPECS + [
     ParamSpec.from_field(_COMPUTED, "kp", "position gains Kp1, Kp2 (1/s^2, multiplied by M), >= 0; "
                                      "natural frequency sqrt(kp)"),

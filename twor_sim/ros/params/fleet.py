@@ -41,6 +41,7 @@ class FleetConfig:
 
 
 _DEFAULTS = FleetConfig()
+#: The ``fleet`` node's parameters (fixed after start-up); the defaults are :class:`FleetConfig`'s.
 SPECS = [
     ParamSpec("arms", _DEFAULTS.arms, "number of arms hosted (simulator + controller each), >= 1",
               read_only=True),

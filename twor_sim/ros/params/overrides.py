@@ -1,16 +1,10 @@
-"""Warn about parameter overrides that name no parameter of the node (a misspelling).
+"""Warn about parameter overrides that name no parameter of the node (a misspelling), which
+rclpy drops without a word.
 
-rclpy drops an override it was never asked to declare without a word, so
-``-p coulomb_frictoin:=[0.5,0.5]`` would leave friction off silently. At start-up each node
-(through :class:`~twor_sim.ros.params.binding.ParameterBinding`) warns once for each override that
-came from the command line (``-p name:=value``, ``-p node:name:=value``) or from a
-parameter-file section keyed to this node (``simulator:``, ``/**/simulator:``,
-``/arm0/simulator:``, ...) and names no declared parameter, with the nearest declared name.
-``/**`` sections stay quiet: they feed every node, each of which uses some of them.
-
-The overrides that reach the node are rcl's (``Node._parameter_overrides``, every source
-merged); which source each came from is read off the command-line arguments (``sys.argv``
-unless given), as rcl parsed them.
+Each node warns once per such override from the command line (``-p name:=value``,
+``-p node:name:=value``) or from a parameter-file section keyed to it (``simulator:``,
+``/**/simulator:``, ``/arm0/simulator:``, ...), with the nearest declared name. ``/**``
+sections stay quiet: they feed every node, each of which uses some of them.
 """
 
 from __future__ import annotations
@@ -107,8 +101,9 @@ def override_sources(args: Sequence[str], fqn: str) -> tuple[set[str], set[str]]
 
 def unknown_overrides(node, args: Sequence[str] | None = None) -> list[tuple[str, str | None]]:
     """(override name, nearest declared name or None) for each override of ``node`` that
-    names none of its declared parameters and came from the command line or a section
-    keyed to it (see the module docstring), in name order."""
+    names none of its declared parameters and came from the command line or a
+    parameter-file section keyed to it (not ``/**``), in name order. Which source each came
+    from is read off ``args`` (default ``sys.argv``) as rcl parsed them."""
     overrides = getattr(node, "_parameter_overrides", None) or {}
     declared = sorted(node._parameters)  # noqa: SLF001  (rclpy has no public listing of both)
     stray = [name for name in overrides if name not in node._parameters]  # noqa: SLF001

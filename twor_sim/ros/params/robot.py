@@ -1,6 +1,6 @@
-"""The robot model's parameters, the same on every node: ``masses``, ``lengths``, ``gravity``,
-``joint_names`` (config/twor_sim.yaml sets them once, under ``/**``), and the core values
-they stand for."""
+"""The robot model's parameters, the same on every node (``masses``, ``lengths``, ``gravity``,
+``joint_names``), and the core values they stand for.
+"""
 
 from __future__ import annotations
 
@@ -27,9 +27,7 @@ def robot_specs(params: ArmParams, joint_names: Sequence[str]) -> list[ParamSpec
     ]
 
 
-#: The robot model: the same parameters, in the same words and with the same defaults
-#: (:data:`~twor_sim.model.arm_params.DEFAULT_ARM`, :data:`~twor_sim.defaults.DEFAULT_JOINT_NAMES`)
-#: on every node; config/twor_sim.yaml sets them once under ``/**``.
+#: The robot model's parameters, alike on every node (defaults: ``DEFAULT_ARM``, ``DEFAULT_JOINT_NAMES``).
 ROBOT_SPECS = robot_specs(DEFAULT_ARM, DEFAULT_JOINT_NAMES)
 
 

@@ -19,6 +19,7 @@ __all__ = ["guard_parameter_services"]
 
 T = Parameter.Type
 
+#: The type bytes of ``rcl_interfaces/msg/ParameterType``.
 _TYPES = frozenset(t.value for t in T)
 
 

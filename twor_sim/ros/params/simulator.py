@@ -1,7 +1,7 @@
 """The ``simulator`` node's parameters as a contract: their specs (each default a field's of
-the core's :class:`~twor_sim.sim.config.SimConfig` or :class:`~twor_sim.sim.time_modes.Timing`,
-or of :class:`NodeConfig`, so each is written once) and the node's configuration built from
-their values."""
+:class:`~twor_sim.sim.config.SimConfig`, :class:`~twor_sim.sim.time_modes.Timing` or
+:class:`NodeConfig`) and the node's configuration built from their values.
+"""
 
 from __future__ import annotations
 
@@ -37,6 +37,7 @@ class NodeConfig:
 
 # Each default is the field's of the same name of the core dataclass.
 _sim, _timing = partial(ParamSpec.from_field, SimConfig), partial(ParamSpec.from_field, Timing)
+#: The ``simulator`` node's parameters: the robot model's, then its own.
 SPECS = ROBOT_SPECS + [
     _sim("physics_rate", "integration steps per simulated second (dt = 1/physics_rate)",
          read_only=True, range=(1.0, 1e6)),

@@ -1,13 +1,9 @@
 """ROS parameters as a contract: each one's spec, its descriptor, and the words that refuse it.
 
-A node describes its parameters as a list of :class:`ParamSpec`, each default taken from the
-core (:meth:`ParamSpec.from_field`). This module says what each
-spec means to ROS (its :class:`~rcl_interfaces.msg.ParameterDescriptor`, for ``ros2 param
-describe``), how a value offered for it is read (:func:`coerce`: integer literals for doubles,
-``[]`` for any list) and, when it is not acceptable on its own, the sentence that refuses it
-(:func:`refusal`), naming the parameter. :class:`~twor_sim.ros.params.binding.ParameterBinding`
-applies all this to a node; :mod:`twor_sim.ros.params.robot` holds the robot model's specs,
-shared by every node.
+A node lists its parameters as :class:`ParamSpec` objects, each default taken from the core
+(:meth:`ParamSpec.from_field`); :func:`coerce` reads a value offered (integer literals for
+doubles, ``[]`` for any list) and :func:`refusal` gives the sentence that refuses one,
+naming the parameter.
 """
 
 from __future__ import annotations

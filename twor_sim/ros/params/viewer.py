@@ -1,6 +1,7 @@
-"""The ``viewer`` node's parameters as a contract: their specs (the shared robot model's, and
-the viewer's own, each default a field's of :class:`~twor_sim.view.history.ViewerConfig`, so each
-is written once) and the node's configuration built from their values."""
+"""The ``viewer`` node's parameters as a contract: their specs (the robot model's, and the
+viewer's own with the defaults of :class:`~twor_sim.view.history.ViewerConfig`) and the
+node's configuration built from their values.
+"""
 
 from __future__ import annotations
 
