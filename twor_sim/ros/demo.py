@@ -1,28 +1,11 @@
 """The main job (``make run``, ``python -m twor_sim.ros.demo``): the simulated arm held up by
-the gravity-compensation controller, its state shown live in the terminal and in a browser.
+the gravity-compensation controller, shown live in the terminal and in a browser.
 
-One process, one executor, four nodes on one context (``--arms N``: N simulator +
-controller pairs in the namespaces ``/arm0 ... /arm{N-1}``, hosted by the ``fleet`` node of
-``fleet_node`` on one shared physics thread, the views showing ``/arm0``):
-
-* ``simulator`` (:class:`~twor_sim.ros.simulator_node.SimulatorNode`) with
-  ``wait_for_command: true`` — brakes on until the controller's first command,
-* ``gravity_compensation`` (:class:`~twor_sim.ros.gravity_compensation_node.GravityCompensationNode`),
-* ``viewer`` (:class:`~twor_sim.ros.viewer_node.ViewerNode`): the arm in a browser at the URL
-  it prints (port :data:`~twor_sim.defaults.VIEWER_PORT` unless ``--port``; ``--no-viewer``
-  leaves it out),
-* ``twor_sim_monitor`` (:class:`~twor_sim.ros.monitor_node.MonitorNode`), which prints t, θ1,
-  θ2, θ̇1, θ̇2, the applied τ and the total energy a few times per second: one line
-  rewritten in place on a terminal, plain lines otherwise (a pipe, a log file).
-
-All of them read ``config/twor_sim.yaml`` (the source tree's, else the installed package's,
-or ``--config``), so they share one robot model. Other nodes can join: publish torques on
-``feedforward_efforts`` to push the weightless arm, or change the controller's
-parameters with ``ros2 param set /gravity_compensation kp "[20.0, 10.0]"``.
-
-Networking follows the ROS environment (``make run`` sets ROS_AUTOMATIC_DISCOVERY_RANGE=
-LOCALHOST and its own ROS_DOMAIN_ID; elsewhere the ROS defaults apply). Ctrl-C or SIGTERM
-stops cleanly (exit status 0); invalid parameters exit with status 2 and the reason.
+One process, one executor: ``simulator`` (``wait_for_command``: brakes on until the first
+command), its controller, ``viewer`` (unless ``--no-viewer``) and ``twor_sim_monitor``; with
+``--arms N``, N arms hosted by a ``fleet`` node. All read ``config/twor_sim.yaml`` (or
+``--config``). Ctrl-C or SIGTERM stops cleanly (status 0); invalid parameters exit with
+status 2 and the reason.
 """
 
 from __future__ import annotations

@@ -1,12 +1,10 @@
 """Node ``twor_sim_demo_trajectory``: the built-in trajectory of ``make run ARGS="--controller
 computed_torque"``.
 
-From the first pose it measures, it plays a quintic move out to ``offset`` away and back
-(at rest at both ends: positions, velocities and accelerations given, so the
-computed-torque controller interpolates quintics), pausing ``pause`` seconds at each end,
-again and again. Each cycle is published on ``joint_trajectory`` one cycle ahead, stamped
-with its start time on the JointState clock (simulated time), so the controller's
-"replace from the start time" joins the cycles without a seam.
+From the first pose it measures, it plays a quintic move out to ``offset`` (rad) away and
+back, at rest at both ends and pausing ``pause`` seconds there, again and again. Each cycle
+goes out on ``joint_trajectory`` one cycle ahead, stamped with its start time in simulated
+time, so the cycles join without a seam.
 """
 
 from __future__ import annotations

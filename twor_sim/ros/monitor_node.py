@@ -1,10 +1,9 @@
 """Node ``twor_sim_monitor``: the terminal view of ``make run``.
 
-It prints t, θ1, θ2, θ̇1, θ̇2, the applied τ and the total energy ``rate`` times per
-second: one line rewritten in place on a terminal, plain lines otherwise (a pipe, a log
-file). With ``push`` it also publishes that feed-forward torque on ``feedforward_efforts``
-over the samples of [PUSH_START_SIM_S, PUSH_START_SIM_S + PUSH_DURATION_SIM_S) of simulated time,
-then zero.
+It prints t, θ1, θ2, θ̇1, θ̇2, the applied τ and the total energy ``rate`` times per second
+(one line rewritten in place on a terminal, plain lines otherwise). With ``push`` it also
+publishes that feed-forward torque on ``feedforward_efforts`` over
+[PUSH_START_SIM_S, PUSH_START_SIM_S + PUSH_DURATION_SIM_S) of simulated time, then zero.
 """
 
 from __future__ import annotations
@@ -26,7 +25,8 @@ from .params.robot import ROBOT_SPECS, arm_params_from, joint_names_from
 
 __all__ = ["MonitorNode", "PUSH_START_SIM_S", "PUSH_DURATION_SIM_S"]
 
-PUSH_START_SIM_S, PUSH_DURATION_SIM_S = 1.0, 0.2  # s of simulated time
+#: When ``push`` starts, and how long it lasts (simulated seconds).
+PUSH_START_SIM_S, PUSH_DURATION_SIM_S = 1.0, 0.2
 
 
 class MonitorNode(Node):

@@ -1,13 +1,10 @@
 """Driving the simulator and the controller from another node, through their ROS interfaces
-only: their parameters (SetParameters / GetParameters), the simulator's ``~/reset`` and
-``~/set_paused`` services, feed-forward pushes on ``feedforward_efforts``, and moves for a
-computed-torque controller on ``joint_trajectory``.
+only: their parameters, the simulator's ``~/reset`` and ``~/set_paused``, pushes on
+``feedforward_efforts`` and moves on ``joint_trajectory``.
 
-:class:`ArmControls` is what the viewer's page controls (:class:`twor_sim.view.page.Controls`).
-Nothing here blocks: a request is sent, and :meth:`ArmControls.tick` (called from the node's
-executor thread, a few times a second) hands each answer on, or says none came within
-:data:`ANSWER_TIMEOUT`. Every outcome is one line for ``say``: a reply, a refusal with its
-reason, "not available" when the other node is not running.
+Nothing here blocks: a request is sent, and :meth:`ArmControls.tick` (the node's executor
+thread) hands each answer on, or says none came within :data:`ANSWER_TIMEOUT`. Every outcome
+is one line for ``say``: a reply, a refusal with its reason, or "not available".
 """
 
 from __future__ import annotations

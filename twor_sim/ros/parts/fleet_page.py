@@ -1,10 +1,6 @@
-"""The viewer's fleet: every arm found in the ROS graph (a ``joint_states`` topic in a
-namespace that also has a ``simulator`` node, below the viewer's namespace; see
-:func:`twor_sim.view.fleet.find_arms`), each arm's latest pose (one ``joint_states``
-subscription per arm) and its /diagnostics level, for the page's grid of small arms.
-
-The viewer re-targets its page (plots, controls: :class:`twor_sim.ros.parts.arm_controls.ArmControls`) to
-the selected arm; this module only finds and follows the arms.
+"""The viewer's fleet: every arm found in the ROS graph (:func:`twor_sim.view.fleet.find_arms`),
+each arm's latest pose and its /diagnostics level, for the page's grid of small arms. It
+only finds and follows the arms; the viewer re-targets its page to the one selected.
 """
 
 from __future__ import annotations

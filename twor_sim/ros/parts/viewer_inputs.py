@@ -1,9 +1,7 @@
-"""What the ``viewer`` node hears of the arm it shows: ``joint_states`` (into the run's history),
-the simulator's ``~/true_joint_states`` (beside a noisy measurement), a ``computed_torque``
-controller's ``~/desired`` and ``/diagnostics`` (the status).
-
-The callbacks run in the executor's thread and only keep the newest of each, for the node's
-steady timer to draw."""
+"""What the ``viewer`` node hears of the arm it shows: ``joint_states``, the simulator's
+``~/true_joint_states``, a ``computed_torque`` controller's ``~/desired`` and ``/diagnostics``.
+The callbacks run in the executor's thread and only keep the newest of each.
+"""
 
 from __future__ import annotations
 
