@@ -1,9 +1,6 @@
-"""The arm's constants: :class:`ArmParams` (masses, lengths, gravity; validated) and
-:data:`DEFAULT_ARM`, the arm every node, the simulator and the URDF describe unless configured
-(the ``masses``, ``lengths`` and ``gravity`` parameters).
-
-:mod:`twor_sim.model.dynamics` (which re-exports :class:`ArmParams`) writes the equations over
-them.
+"""The arm's constants: :class:`ArmParams` (masses in kg, lengths in m, gravity in m/s²;
+validated) and :data:`DEFAULT_ARM`, the arm every node, the simulator and the URDF describe
+unless configured.
 """
 
 from __future__ import annotations

@@ -1,13 +1,10 @@
 """The thread that runs simulated arms: one or many, each a *member* with a ``tick``. ROS-free.
 
 A member's ``tick()`` carries out one wake-up of its time mode and returns the wall time
-(``time.monotonic_ns``) of its next one, or None to wait until woken (:meth:`PhysicsThread.wake`).
-The thread ticks every member due or woken, then sleeps until the earliest next wake-up;
-members that go on at once (fast mode) are ticked round-robin without sleeping: sleeping
-there would give the core away under load, so other threads get the GIL through a short
-switch interval (``yield_ns``) and a waiting callback gets a member's lock through
-:meth:`PhysicsThread._yield`. Several simulators may share one thread (one wake-up per
-sample period for a whole fleet).
+(``time.monotonic_ns``) of its next one, or None to wait until woken. The thread ticks every
+member due or woken, then sleeps until the earliest next wake-up. Members that go on at once
+(fast mode) are ticked round-robin without sleeping, which under load would give the core
+away: other threads get the GIL through a short switch interval (``yield_ns``).
 """
 
 from __future__ import annotations
