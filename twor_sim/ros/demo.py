@@ -2,10 +2,10 @@
 the gravity-compensation controller, shown live in the terminal and in a browser.
 
 One process, one executor: ``simulator`` (``wait_for_command``: brakes on until the first
-command), its controller, ``viewer`` (unless ``--no-viewer``) and ``twor_sim_monitor``; with
-``--arms N``, N arms hosted by a ``fleet`` node. All read ``config/twor_sim.yaml`` (or
-``--config``). Ctrl-C or SIGTERM stops cleanly (status 0); invalid parameters exit with
-status 2 and the reason.
+command), its controller (with ``computed_torque``, the demo trajectory too), ``viewer``
+(unless ``--no-viewer``) and ``twor_sim_monitor``; with ``--arms N``, N arms hosted by a
+``fleet`` node. All read ``config/twor_sim.yaml`` (or ``--config``). Ctrl-C or SIGTERM stops
+cleanly (status 0); invalid parameters exit with status 2 and the reason.
 """
 
 from __future__ import annotations

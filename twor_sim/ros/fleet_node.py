@@ -2,11 +2,11 @@
 stand-in for a component container.
 
 It hosts ``arms`` arms in the namespaces ``arm{k}`` (k from ``first_arm``), each a
-``simulator`` and its ``controller`` node, each the same node and reading its parameters as
-when run alone, with its own ``clock``. All run on one executor and share one physics thread
-and one subscription thread. An invalid parameter of the fleet or of any hosted node ends the
-process with the reason (naming the node) and exit status 2. Parameters: docs/interface.md,
-"Node fleet".
+``simulator`` and (unless ``controller`` is ``none``) its controller node, each the same node
+reading its parameters as when run alone, with its own ``clock``. All run on one executor and
+share one physics thread and one subscription thread. An invalid parameter of the fleet or of
+any hosted node ends the process with the reason (naming the node) and exit status 2.
+Parameters: docs/interface.md, node ``fleet``.
 """
 
 from __future__ import annotations

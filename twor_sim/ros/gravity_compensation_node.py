@@ -8,9 +8,10 @@ A shell over :mod:`twor_sim.control.gravity_compensation`. Each JointState on
     τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
 
 with τ_ff the latest ``feedforward_efforts``, dropped to zero once older than
-``feedforward_timeout`` seconds of JointState time. An invalid message gets no command (a
-throttled warning). On exit it sends nothing more: the simulator's ``command_timeout`` drops
-the torque. Parameters: docs/interface.md.
+``feedforward_timeout`` seconds of JointState time. An invalid JointState gets no command,
+an invalid feed-forward is refused and the previous one stays (each a throttled warning). On
+exit it sends nothing more: the simulator's ``command_timeout`` drops the torque.
+Parameters: docs/interface.md.
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ A member's ``tick()`` carries out one wake-up of its time mode and returns the w
 (``time.monotonic_ns``) of its next one, or None to wait until woken. The thread ticks every
 member due or woken, then sleeps until the earliest next wake-up. Members that go on at once
 (fast mode) are ticked round-robin without sleeping, which under load would give the core
-away: other threads get the GIL through a short switch interval (``yield_ns``).
+away: other threads get the GIL through a short switch interval (``yield_ns``), and a
+callback waiting for a member's lock gets it through a zero sleep between rounds.
 """
 
 from __future__ import annotations

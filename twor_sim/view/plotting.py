@@ -42,7 +42,7 @@ def plot_trajectory(path, t, positions, velocities, efforts, params: ArmParams,
     y up, gravity down) at :data:`STROBE_POSES` moments, later ones darker, with the end
     effector's path. With ``joints`` (the run's :class:`~twor_sim.model.joint_loads.JointLoads`)
     the finite stops are drawn as dashed lines on θ and their spring energy is counted in E.
-    Returns the path written.
+    Returns the path written; raises ``ValueError`` for arrays of the wrong shape.
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size == 0:
