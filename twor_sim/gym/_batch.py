@@ -1,0 +1,260 @@
+"""N arms' samples in one call: the simulator's RK4, commands, delay and sensors on arrays,
+giving each arm exactly the floats a :class:`~twor_sim.sim.simulation.Simulator` and
+:class:`~twor_sim.sim.sensors.Sensors` of its own configuration give.
+
+The stages are :func:`twor_sim.model.integrators._rk4_fused` (ideal joints) and
+``_rk4_loaded`` (friction, stops) written on arrays with the same operations in the same
+order, and with :mod:`twor_sim.gym._exact`'s cos, sin and tanh, so that each element is
+the scalar step's float. (The core's own array stepper, ``_rk4_loaded_arrays``, sums the
+joint torque in another order, and numpy's tanh differs from ``math.tanh`` in the last bit:
+both fine for a batch of its own, not for bit-identity with the node.) Each arm's
+parameters may differ (arrays of shape (N,)); physics_rate, publish_rate, command_timeout
+and wait_for_command are shared.
+
+The noise: arm i's numbers come from ``numpy.random.default_rng(seed_i)`` drawn in blocks
+(``standard_normal((B, 4))`` gives the same numbers as B calls of ``standard_normal(4)``,
+the Sensors' draw per sample), so N generators cost one call per arm every B samples.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+
+from ..model.dynamics import coefficients
+from ..sim.config import MAX_SPEED, SimConfig
+from ..sim.simulation import StateDiverged
+from ..sim.time_modes import Timing
+from ._exact import exact
+
+__all__ = ["BatchArms"]
+
+_BLOCK = 256  # noise samples drawn per generator call
+
+
+def _column(values):
+    """One constant per arm: a float when all are equal (cheaper), else an array (N,)."""
+    first = values[0]
+    if all(v == first and math.copysign(1.0, v) == math.copysign(1.0, first) for v in values):
+        return float(first)
+    return np.array(values, dtype=float)
+
+
+class BatchArms:
+    """The arms of ``configs`` (one SimConfig each; their initial states are ignored: see
+    :meth:`reset_arms`) sampled on ``timing``'s schedule. Raises ValueError when what must
+    be shared (physics_rate, publish_rate, integrator rk4, command_timeout,
+    wait_for_command) differs, or for an integrator other than rk4."""
+
+    def __init__(self, configs: list[SimConfig], timing: Timing) -> None:
+        c0 = configs[0]
+        for name in ("physics_rate", "integrator", "command_timeout", "wait_for_command"):
+            if any(getattr(c, name) != getattr(c0, name) for c in configs):
+                raise ValueError(f"{name} must be the same for every arm of a vector env")
+        if c0.integrator != "rk4":
+            raise ValueError(f"the vector env integrates with rk4 only (got integrator {c0.integrator!r})")
+        self.n = n = len(configs)
+        self._cos, self._sin, self._tanh = exact("cos"), exact("sin"), exact("tanh")
+        k = [coefficients(c.params) for c in configs]
+        col = _column
+        self.a, self.b, self.d = col([x.a for x in k]), col([x.b for x in k]), col([x.d for x in k])
+        self.g1, self.g2 = col([x.g1 for x in k]), col([x.g2 for x in k])
+        j = [c.joints for c in configs]
+        self.b1, self.b2 = col([x.damping[0] for x in j]), col([x.damping[1] for x in j])
+        self.friction = any(x.has_friction for x in j)
+        self.f1, self.f2 = col([x.coulomb_friction[0] for x in j]), col([x.coulomb_friction[1] for x in j])
+        self.ivs = col([1.0 / x.friction_velocity for x in j])
+        self.limits = any(x.has_limits for x in j)
+        self.lo1, self.hi1, self.lo2, self.hi2 = (col([x.position_limits[i] for x in j]) for i in range(4))
+        self.ks, self.kd = col([x.limit_stiffness for x in j]), col([x.limit_damping for x in j])
+        self.el1, self.el2 = col([c.effort_limits[0] for c in configs]), col([c.effort_limits[1] for c in configs])
+        self.lengths = (col([c.params.l1 for c in configs]), col([c.params.l2 for c in configs]))
+        # Sensors
+        s = [c.sensors for c in configs]
+        self.sp1, self.sp2 = col([x.position_noise[0] for x in s]), col([x.position_noise[1] for x in s])
+        self.sv1, self.sv2 = col([x.velocity_noise[0] for x in s]), col([x.velocity_noise[1] for x in s])
+        self.r1, self.r2 = (np.array([x.encoder_resolution[i] for x in s]) for i in range(2))
+        self.active = np.array([x.active for x in s])
+        self.any_active = bool(self.active.any())
+        self._rngs: list = [None] * n
+        self._noise = np.zeros((n, _BLOCK, 4)) if self.any_active else None
+        self._cursor = np.zeros(n, dtype=np.int64)
+        # Commands
+        self.delay = np.array([c.command_delay for c in configs], dtype=np.int64)
+        self._history = np.zeros((n, int(self.delay.max()) + 1, 2))
+        self.wait = c0.wait_for_command
+        self._timeout_steps = None
+        if c0.command_timeout > 0.0:
+            self._timeout_steps = max(1, math.ceil(c0.command_timeout * c0.physics_rate - 1e-9))
+        # Time: samples since each arm's reset, and the schedule's steps
+        ratio = Fraction(c0.physics_rate) / Fraction(timing.publish_rate)
+        self._p, self._q = ratio.numerator, ratio.denominator
+        ns = Fraction(1_000_000_000) / Fraction(c0.physics_rate)
+        self._ns_num, self._ns_den = ns.numerator, ns.denominator
+        self.samples = np.zeros(n, dtype=np.int64)
+        self.h = c0.dt
+        self.q1, self.q2, self.v1, self.v2 = (np.zeros(n) for _ in range(4))
+        self.effort = np.zeros((n, 2))
+
+    # ----------------------------------------------------------------------- resets
+    def reset_arms(self, index, positions, velocities, noise_seeds) -> None:
+        """Arms ``index`` (an int array) back to t = 0 at the given start states (sequences
+        of pairs), no command, their noise restarted from ``noise_seeds``."""
+        positions, velocities = np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float)
+        self.q1[index], self.q2[index] = positions[:, 0], positions[:, 1]
+        self.v1[index], self.v2[index] = (0.0, 0.0) if self.wait else (velocities[:, 0], velocities[:, 1])
+        self.samples[index] = 0
+        self._history[index] = 0.0
+        self.effort[index] = 0.0
+        if self.any_active:
+            for i, seed in zip(np.asarray(index).tolist(), noise_seeds):
+                if self.active[i]:
+                    self._rngs[i] = np.random.default_rng(seed)
+                    self._noise[i] = self._rngs[i].standard_normal((_BLOCK, 4))
+            self._cursor[index] = 0
+
+    # ---------------------------------------------------------------------- samples
+    def time_ns(self) -> np.ndarray:
+        """Each arm's simulated time (int ns since its reset), as Simulator.time_ns."""
+        steps = self._steps_of(self.samples)
+        q, r = np.divmod(steps * self._ns_num, self._ns_den)
+        return q + ((2 * r > self._ns_den) | ((2 * r == self._ns_den) & (q % 2 == 1)))
+
+    def _steps_of(self, k):
+        return -((-k * self._p) // self._q)  # ceil(k · physics_rate / publish_rate)
+
+    def measure(self, index=None):
+        """(measured positions (N, 2), measured velocities (N, 2)) of the current state, a
+        new draw of every active arm's noise (or of arms ``index`` only)."""
+        sl = slice(None) if index is None else index
+        q1, q2, v1, v2 = self.q1[sl], self.q2[sl], self.v1[sl], self.v2[sl]
+        if not self.any_active:
+            return np.stack([q1, q2], 1), np.stack([v1, v2], 1)
+        rows = np.arange(self.n)[sl]
+        active = self.active[sl]
+        cursor = self._cursor[sl]
+        nz = self._noise[rows, cursor]  # (m, 4); an inactive arm's row stays 0 and is not used
+        self._cursor[rows[active]] += 1
+        for i in rows[active & (cursor + 1 == _BLOCK)].tolist():  # a block used up: the next one
+            self._noise[i] = self._rngs[i].standard_normal((_BLOCK, 4))
+            self._cursor[i] = 0
+        def per(c):
+            return c if np.ndim(c) == 0 else c[sl]
+
+        x1, x2 = q1 + per(self.sp1) * nz[:, 0], q2 + per(self.sp2) * nz[:, 1]
+        r1, r2 = self.r1[sl], self.r2[sl]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x1 = np.where(r1 > 0.0, r1 * np.rint(x1 / r1), x1)
+            x2 = np.where(r2 > 0.0, r2 * np.rint(x2 / r2), x2)
+        y1, y2 = v1 + per(self.sv1) * nz[:, 2], v2 + per(self.sv2) * nz[:, 3]
+        pos = np.where(active[:, None], np.stack([x1, x2], 1), np.stack([q1, q2], 1))
+        vel = np.where(active[:, None], np.stack([y1, y2], 1), np.stack([v1, v2], 1))
+        return pos, vel
+
+    def step_sample(self, commands: np.ndarray) -> None:
+        """Take a command for every arm ((N, 2) N·m, finite), clamp it to effort_limits, and
+        run every arm to its next sample boundary; :attr:`effort` is the torque applied in
+        each arm's last step. Raises StateDiverged when an arm's state is not finite or
+        faster than MAX_SPEED (the states are then not to be used)."""
+        h = self._history
+        if h.shape[1] > 1:
+            h[:, 1:] = h[:, :-1].copy()
+        h[:, 0, 0] = np.minimum(np.maximum(commands[:, 0], -self.el1), self.el1)
+        h[:, 0, 1] = np.minimum(np.maximum(commands[:, 1], -self.el2), self.el2)
+        k = self.samples
+        if h.shape[1] > 1:
+            tau = h[np.arange(self.n), self.delay]  # the command due now (0 before the first)
+            tau1, tau2 = tau[:, 0], tau[:, 1]
+        else:
+            tau1, tau2 = h[:, 0, 0], h[:, 0, 1]
+        held = (k < self.delay) if self.wait else None
+        steps = self._steps_of(k + 1) - self._steps_of(k)
+        n_max = int(steps.max())
+        uniform = int(steps.min()) == n_max
+        t = self._timeout_steps
+        on = n_max if t is None else min(n_max, t)
+        state = (self.q1, self.q2, self.v1, self.v2)
+        if uniform:
+            state = self._run(on, state, tau1, tau2)
+            if on < n_max:
+                state = self._run(n_max - on, state, 0.0, 0.0)
+        else:  # samples of different lengths (publish_rate does not divide physics_rate)
+            for s in range(n_max):
+                z = s >= t if t is not None else False
+                new = self._run(1, state, np.where(z, 0.0, tau1), np.where(z, 0.0, tau2))
+                go = s < steps
+                state = tuple(np.where(go, x, y) for x, y in zip(new, state))
+        q1, q2, v1, v2 = state
+        e1, e2 = tau1, tau2
+        if t is not None and n_max > t:  # timed out within the sample: its last steps had 0
+            e1, e2 = np.where(steps > t, 0.0, tau1), np.where(steps > t, 0.0, tau2)
+        if held is not None and held.any():  # brakes on: nothing steps, velocities 0, no torque
+            q1, q2 = np.where(held, self.q1, q1), np.where(held, self.q2, q2)
+            v1, v2 = np.where(held, 0.0, v1), np.where(held, 0.0, v2)
+            e1, e2 = np.where(held, 0.0, e1), np.where(held, 0.0, e2)
+        with np.errstate(invalid="ignore"):
+            bad = ~((np.abs(v1) <= MAX_SPEED) & (np.abs(v2) <= MAX_SPEED) & np.isfinite(q1 + q2))
+        if bad.any():
+            arms = np.flatnonzero(bad)
+            raise StateDiverged(f"the state of arm(s) {arms[:10].tolist()} diverged (more than "
+                                f"{MAX_SPEED:g} rad/s or not finite) in the sample after t = "
+                                f"{self.time_ns()[arms[0]] * 1e-9:.6f} s")
+        self.q1, self.q2, self.v1, self.v2 = q1, q2, v1, v2
+        self.effort[:, 0], self.effort[:, 1] = e1, e2
+        self.samples = k + 1
+
+    def _run(self, n, state, tau1, tau2):
+        """``n`` RK4 steps of every arm under torques held constant (arrays or floats)."""
+        cos, sin, tanh = self._cos, self._sin, self._tanh
+        a, b, d, g1, g2 = self.a, self.b, self.d, self.g1, self.g2
+        b1, b2, f1, f2, ivs = self.b1, self.b2, self.f1, self.f2, self.ivs
+        h = self.h
+        h2, h6 = 0.5 * h, h / 6.0
+        friction, limits = self.friction, self.limits
+
+        def accel(q1, q2, v1, v2, tau1, tau2):
+            # u = τ − b v (− Fc tanh(v / v_s)) (+ the stops' torque), then θ̈ = M⁻¹(u − Cθ̇ − G)
+            u1, u2 = tau1 - b1 * v1, tau2 - b2 * v2
+            if friction:
+                u1, u2 = u1 - f1 * tanh(v1 * ivs), u2 - f2 * tanh(v2 * ivs)
+            if limits:
+                s1, s2 = self._stops(q1, q2, v1, v2)
+                u1, u2 = u1 + s1, u2 + s2
+            c2, bs2, g2c12 = cos(q2), b * sin(q2), g2 * cos(q1 + q2)
+            m12, m11 = d + b * c2, a + 2.0 * b * c2
+            r1 = u1 + bs2 * (2.0 * v1 * v2 + v2 * v2) - g1 * cos(q1) - g2c12
+            r2 = u2 - bs2 * v1 * v1 - g2c12
+            det = m11 * d - m12 * m12
+            return (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+        q1, q2, dq1, dq2 = state
+        with np.errstate(all="ignore"):
+            for _ in range(n):
+                a1, a2 = accel(q1, q2, dq1, dq2, tau1, tau2)
+                w1, w2 = dq1 + h2 * a1, dq2 + h2 * a2
+                k1, k2 = accel(q1 + h2 * dq1, q2 + h2 * dq2, w1, w2, tau1, tau2)
+                x1, x2 = dq1 + h2 * k1, dq2 + h2 * k2
+                e1, e2 = accel(q1 + h2 * w1, q2 + h2 * w2, x1, x2, tau1, tau2)
+                y1, y2 = dq1 + h * e1, dq2 + h * e2
+                f1_, f2_ = accel(q1 + h * x1, q2 + h * x2, y1, y2, tau1, tau2)
+                q1, q2, dq1, dq2 = (
+                    q1 + h6 * (dq1 + 2.0 * (w1 + x1) + y1),
+                    q2 + h6 * (dq2 + 2.0 * (w2 + x2) + y2),
+                    dq1 + h6 * (a1 + 2.0 * (k1 + e1) + f1_),
+                    dq2 + h6 * (a2 + 2.0 * (k2 + e2) + f2_),
+                )
+        return q1, q2, dq1, dq2
+
+    def _stops(self, q1, q2, v1, v2):
+        """The stops' torque (0 inside), as the scalar stepper's (which adds it only when a
+        joint is past a stop: the same floats, up to the sign of a zero)."""
+        k, dd = self.ks, self.kd
+
+        def stop(q, v, lo, hi):
+            upper = -np.maximum(0.0, k * (q - hi) + dd * v)
+            lower = np.maximum(0.0, k * (lo - q) - dd * v)
+            return np.where(q > hi, upper, np.where(q < lo, lower, 0.0))
+
+        return stop(q1, v1, self.lo1, self.hi1), stop(q2, v2, self.lo2, self.hi2)

@@ -1,0 +1,78 @@
+"""Elementwise cos, sin and tanh on arrays that give the floats :mod:`math` gives on each
+element: the batch kernels must reproduce the scalar fused RK4 (which calls ``math.cos``,
+``math.sin``, ``math.tanh``) bit for bit.
+
+numpy's ufuncs call the C library for float64 cos and sin on most builds, but use their own
+SIMD code on some (AVX-512, and tanh on AVX2), which can differ in the last bit. Each
+function here is chosen once, the first time it is asked for, by probing candidates
+against :mod:`math` over many arguments of every magnitude the arm meets: the ufunc itself,
+then (for tanh) fdlibm's formula over ``expm1`` (the C library's own algorithm), then a
+plain loop over :mod:`math` (always exact, ~10x slower). test/gym/test_exact.py holds the
+choice to :mod:`math` over random states.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+
+__all__ = ["exact", "choice"]
+
+
+def _probe() -> np.ndarray:
+    rng = np.random.default_rng(20261224)
+    parts = [rng.uniform(-s, s, 20_000) for s in (1e-9, 1e-4, 0.1, 1.0, 4.0, 10.0, 30.0, 100.0, 1e4)]
+    return np.concatenate(parts + [np.array([0.0, -0.0, 22.0, -22.0, 1.0, -1.0, 2.0 ** -56])])
+
+
+def _tanh_fdlibm(x):
+    """fdlibm's tanh (glibc's ``s_tanh.c``) in numpy: for |x| < 22, with t = expm1(±2|x|),
+    1 − 2/(t + 2) above 1 and −t/(t + 2) below; x(1 + x) below 2⁻⁵⁵; ±1 from 22 on."""
+    x = np.asarray(x, dtype=float)
+    ax = np.abs(x)
+    with np.errstate(over="ignore", invalid="ignore"):
+        t_big = np.expm1(2.0 * ax)
+        t_small = np.expm1(-2.0 * ax)
+        z = np.where(ax >= 1.0, 1.0 - 2.0 / (t_big + 2.0), -t_small / (t_small + 2.0))
+    z = np.where(ax >= 22.0, 1.0, z)
+    z = np.where(x < 0.0, -z, z)
+    return np.where(ax < 2.0 ** -55, x * (1.0 + x), z)
+
+
+def _loop(f):
+    u = np.frompyfunc(f, 1, 1)
+
+    def g(x):
+        return u(x).astype(float)
+
+    g.__name__ = f"math_{f.__name__}"
+    return g
+
+
+_CANDIDATES = {
+    "cos": (math.cos, [np.cos]),
+    "sin": (math.sin, [np.sin]),
+    "tanh": (math.tanh, [np.tanh, _tanh_fdlibm]),
+}
+
+
+@cache
+def exact(name: str):
+    """The fastest of the candidates for ``name`` ("cos", "sin" or "tanh") that gives, on
+    every probe argument, the float :mod:`math` gives; a loop over :mod:`math` if none does.
+    Raises KeyError for another name."""
+    reference, candidates = _CANDIDATES[name]
+    x = _probe()
+    want = np.array([reference(v) for v in x.tolist()])
+    for f in candidates:
+        got = f(x)
+        if np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want)):
+            return f
+    return _loop(reference)
+
+
+def choice() -> dict[str, str]:
+    """Which implementation each function uses on this machine (for reports and the bench)."""
+    return {name: getattr(exact(name), "__name__", repr(exact(name))) for name in _CANDIDATES}

@@ -1,0 +1,231 @@
+"""The single envs: one arm, one :class:`~twor_sim.gym._loop.SampleLoop` (the simulator's
+sample loop), one env step per sample."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields, replace
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ._config import EPISODE_ARGUMENTS, SIM_ARGUMENTS, build
+from ._loop import SampleLoop
+from .render import draw_arm
+from .tasks import Episode, Hold, Reach
+
+__all__ = ["TworSimEnv", "ReachEnv", "HoldEnv", "split_arguments", "episode_start"]
+
+
+def split_arguments(task_class, kwargs: dict):
+    """(the task, the simulator's parameters, the episode arguments given) from an env's
+    keyword arguments; TypeError for a name that is neither."""
+    names = {f.name for f in fields(task_class)}
+    task = task_class(**{k: v for k, v in kwargs.items() if k in names})
+    sim = {k: v for k, v in kwargs.items() if k not in names}
+    unknown = sorted(set(sim) - set(SIM_ARGUMENTS))
+    if unknown:
+        raise TypeError(f"unknown argument(s) {', '.join(unknown)}: an env takes the task's "
+                        f"({', '.join(sorted(names))}) and the simulator's ({', '.join(SIM_ARGUMENTS)})")
+    fixed = {k: sim[k] for k in EPISODE_ARGUMENTS if sim.get(k) is not None}
+    return task, sim, fixed
+
+
+def episode_start(ep: Episode, fixed: dict) -> tuple:
+    """(positions, velocities, noise_seed) of an episode: the drawn ones, or those given."""
+    return (tuple(fixed.get("initial_positions", ep.positions)),
+            tuple(fixed.get("initial_velocities", ep.velocities)),
+            fixed.get("noise_seed", ep.noise_seed))
+
+
+def observation_space() -> spaces.Box:
+    return spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
+
+
+def action_space(effort_limits) -> spaces.Box:
+    lim = np.asarray(effort_limits, dtype=np.float64)
+    return spaces.Box(-lim, lim, dtype=np.float64)
+
+
+class TworSimEnv(gym.Env):
+    """The base of :class:`ReachEnv` and :class:`HoldEnv` (its task: ``task_class``)."""
+
+    task_class = Reach
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(self, render_mode: str | None = None, **kwargs) -> None:
+        self.task, sim, self._fixed = split_arguments(self.task_class, kwargs)
+        self._base, self._timing = build(sim)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']} "
+                             f"(got {render_mode!r})")
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": self._timing.publish_rate}
+        self._limits = np.asarray(self._base.effort_limits)
+        self.action_space = action_space(self._base.effort_limits)
+        self.observation_space = observation_space()
+        self._loop = None
+
+    @property
+    def config(self):
+        """The episode's SimConfig (the simulator's configuration to reproduce it in ROS)."""
+        return self._loop.config if self._loop is not None else self._base
+
+    @property
+    def timing(self):
+        return self._timing
+
+    def _observe(self, s):
+        (p1, p2), (v1, v2), (e1, e2), (t1, t2) = s.measured_positions, s.measured_velocities, s.effort, self._target
+        obs = np.array([p1, p2, v1, v2, e1, e2, t1, t2], dtype=np.float64)
+        info = {"positions": np.array(s.positions), "velocities": np.array(s.velocities), "time": s.time_ns * 1e-9}
+        return obs, info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        p = self._base.params
+        ep = self.task.start(self.np_random, (p.l1, p.l2))
+        positions, velocities, noise_seed = episode_start(ep, self._fixed)
+        config = replace(self._base, initial_positions=positions, initial_velocities=velocities,
+                         noise_seed=noise_seed)
+        self._loop = SampleLoop(config, self._timing)
+        self._target, self._disturbance, self._k = ep.target, ep.disturbance, 0
+        self._last = s = self._loop.initial_sample()
+        return self._observe(s)
+
+    def step(self, action):
+        if self._loop is None:
+            raise RuntimeError("call reset() before step()")
+        tau = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -self._limits, self._limits)
+        command = tau
+        if self._disturbance is not None:
+            command = tau + self._disturbance[self._k // self.task.disturbance_period]
+        self._loop.command((float(command[0]), float(command[1])))  # raises CommandRejected
+        self._last = s = self._loop.step_sample()
+        (q1, q2), (v1, v2) = s.positions, s.velocities
+        p = self._loop.config.params
+        a = np.array
+        reward, terminated = self.task.reward(a([q1]), a([q2]), a([v1]), a([v2]), tau[0:1], tau[1:2],
+                                              a([self._target[0]]), a([self._target[1]]), p.l1, p.l2)
+        self._k += 1
+        obs, info = self._observe(s)
+        return obs, float(reward[0]), bool(terminated[0]), self._k >= self.task.episode_steps, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        p = self._base.params
+        q = self._last.positions if self._loop is not None else self._base.initial_positions
+        t = self._target if self._loop is not None else None
+        if t is not None and isinstance(self.task, Hold):
+            t = (p.l1 * math.cos(t[0]) + p.l2 * math.cos(t[0] + t[1]),
+                 p.l1 * math.sin(t[0]) + p.l2 * math.sin(t[0] + t[1]))
+        return draw_arm(q[0], q[1], p.l1, p.l2, t)
+
+
+def _task_arguments(task_class) -> str:
+    """The task's arguments with their defaults (from the dataclass: written once)."""
+    return ", ".join(f"``{f.name}`` ({f.default!r})" for f in fields(task_class))
+
+
+_ARGUMENTS = """
+    ## Arguments
+
+    ``gymnasium.make("twor_sim/{name}-v0", render_mode=None, **arguments)``. Every argument
+    is a keyword; an unknown name raises TypeError, a bad value the simulator's own
+    :class:`~twor_sim.validation.InvalidValue` (a ValueError) naming it.
+
+    * The task's: {task}.
+    * Every simulator parameter, by the ``simulator`` node's name and with its default
+      (:class:`~twor_sim.sim.config.SimConfig`, :class:`~twor_sim.sim.time_modes.Timing`):
+      ``masses``, ``lengths``, ``gravity``, ``physics_rate``, ``publish_rate`` (one env step
+      is one sample, 1/publish_rate s), ``integrator``, ``damping``, ``effort_limits``,
+      ``command_timeout``, ``wait_for_command``, ``coulomb_friction``,
+      ``friction_velocity``, ``position_limits``, ``limit_stiffness``, ``limit_damping``,
+      ``position_noise``, ``velocity_noise``, ``encoder_resolution``, ``command_delay``.
+    * ``initial_positions``, ``initial_velocities``, ``noise_seed``: None (default) draws
+      them at every reset (Starting State); a value fixes them for every episode.
+    * ``render_mode``: None or ``"rgb_array"`` (a 256 × 256 picture of the arm).
+
+    The episode's simulator configuration is :attr:`config`: ``simulator_node`` run with it
+    in lockstep, fed this env's actions, publishes this env's observations bit for bit.
+"""
+
+_COMMON = """
+    ## Action Space
+
+    ``Box(-effort_limits, effort_limits, (2,), float64)``: the joint torques τ1, τ2 (N·m),
+    clamped to ±``effort_limits`` as ``simulator_node`` clamps a command, held over the
+    sample (zero-order hold; with ``command_delay`` d it acts d samples later). A NaN
+    raises :class:`~twor_sim.sim.command_input.CommandRejected`.
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (8,), float64)``: what ``joint_states`` carries, then the target:
+
+    | 0, 1 | position of joints 1, 2 (rad), measured: noise, ``encoder_resolution`` |
+    | 2, 3 | velocity of joints 1, 2 (rad/s), measured: noise                        |
+    | 4, 5 | effort: the torque applied over the sample's steps (N·m)                |
+    | 6, 7 | the target (see Description)                                             |
+
+    ``info`` (reset and step): ``positions``, ``velocities`` (the true state, rad, rad/s,
+    arrays (2,)) and ``time`` (the sample's simulated time, s).
+"""
+
+
+class ReachEnv(TworSimEnv):
+    __doc__ = """Reach: bring the end effector of the 2R arm to a target point against gravity.
+
+    ## Description
+
+    The arm of Modern Robotics ch. 8 (point masses at the links' ends, gravity along −y),
+    simulated by twor_sim's own sample loop, the one ``simulator_node`` runs: exact
+    closed-form dynamics, RK4 at ``physics_rate``, the imperfections when configured. The
+    target (observation 6, 7) is a point (x, y) in m in the base frame.
+""" + _COMMON + """
+    ## Rewards
+
+    ``-‖p(θ) − target‖ − ctrl_cost_weight (τ1² + τ2²)`` per step, p the end effector of
+    the true positions (m), τ the clamped action (N·m).
+
+    ## Starting State
+
+    Drawn from the env's ``np_random`` in this order: θ = (−π/2, 0) + U(±start_spread)
+    rad (hanging down), θ̇ = U(±start_spread) rad/s; the target's distance from the base
+    uniform over the middle 80 % of the reachable annulus [|l1 − l2|, l1 + l2], its
+    direction uniform; the noise seed (an integer < 2⁶³).
+
+    ## Episode End
+
+    Never terminated; truncated after ``episode_steps`` steps.
+""" + _ARGUMENTS.format(name="Reach", task=_task_arguments(Reach))
+    task_class = Reach
+
+
+class HoldEnv(TworSimEnv):
+    __doc__ = """Hold: keep the 2R arm at a joint pose while random torques push it.
+
+    ## Description
+
+    The arm as in ``twor_sim/Reach-v0``; the target (observation 6, 7) is a pose
+    (θ1*, θ2*) in rad. Every ``disturbance_period`` samples a new disturbance torque,
+    N(0, ``disturbance_torque``) N·m on each joint, is added to the action before the
+    simulator clamps the sum (the simulator sees one command: action + disturbance).
+""" + _COMMON + """
+    ## Rewards
+
+    ``1 − (e1² + e2²) / (2 fall_angle²) − ctrl_cost_weight (τ1² + τ2²)`` per step,
+    e = θ − θ* of the true positions (rad), τ the clamped action (N·m).
+
+    ## Starting State
+
+    Drawn from ``np_random`` in this order: θ1* ~ U(−π, π), θ2* ~ U(−π/2, π/2);
+    θ = θ* + U(±start_spread) rad at rest; the noise seed; the disturbances.
+
+    ## Episode End
+
+    Terminated when |e1| or |e2| exceeds ``fall_angle`` (rad); truncated after
+    ``episode_steps`` steps.
+""" + _ARGUMENTS.format(name="Hold", task=_task_arguments(Hold))
+    task_class = Hold

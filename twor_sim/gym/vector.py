@@ -1,0 +1,201 @@
+"""The native vector envs: N arms in numpy arrays, every arm's sample in one call of the
+batch kernel (:mod:`twor_sim.gym._batch`), Gymnasium 1.x autoreset (next step).
+
+Arm i of a vector env reset with ``seed=s`` is, bit for bit and step after step under the
+same actions, the single env of the same arguments reset with ``seed=s + i``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..sim.command_input import CommandRejected
+from ..validation import torque_pair
+from ._batch import BatchArms
+from ._config import build
+from .envs import action_space, episode_start, observation_space, split_arguments
+from .tasks import Hold, Reach
+
+__all__ = ["TworSimVectorEnv", "ReachVectorEnv", "HoldVectorEnv"]
+
+
+class TworSimVectorEnv(VectorEnv):
+    """``num_envs`` arms of the task ``task_class``; ``kwargs`` as the single env's (shared
+    by every arm), ``arm_arguments``: None, or ``num_envs`` dicts of simulator parameters,
+    arm i's on top of ``kwargs`` (domain randomisation: masses, friction, command_delay, ...
+    per arm). physics_rate, publish_rate, command_timeout and wait_for_command are shared,
+    the integrator is rk4; otherwise ValueError. ``render_mode`` must be None.
+
+    Autoreset: :attr:`AutoresetMode.NEXT_STEP <gymnasium.vector.AutoresetMode>` (Gymnasium
+    1.x's default): the step after an arm's episode ended resets that arm (its action is
+    ignored; reward 0, terminated and truncated False, the reset's observation and info).
+    ``reset(options={"reset_mask": mask})`` resets only the arms of a boolean mask (N,).
+    ``info``: ``positions``, ``velocities`` (N, 2), ``time`` (N,), each with its ``_`` mask.
+    """
+
+    task_class = Reach
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, render_mode: str | None = None, arm_arguments=None, **kwargs) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a whole number >= 1 (got {num_envs!r})")
+        if render_mode is not None:
+            raise ValueError(f"the vector env does not render (render_mode must be None, got {render_mode!r})")
+        kwargs.pop("max_episode_steps", None)  # (make_vec passes the spec's; episode_steps is the task's)
+        self.num_envs = n = num_envs
+        self.task, sim, fixed = split_arguments(self.task_class, kwargs)
+        if arm_arguments is None:
+            base, self._timing = build(sim)
+            configs, self._fixed = [base] * n, [fixed] * n
+        else:
+            arm_arguments = list(arm_arguments)
+            if len(arm_arguments) != n:
+                raise ValueError(f"arm_arguments must have num_envs ({n}) entries (got {len(arm_arguments)})")
+            configs, self._fixed = [], []
+            for extra in arm_arguments:
+                _, s, f = split_arguments(self.task_class, {**kwargs, **extra})
+                c, self._timing = build(s)
+                configs.append(c)
+                self._fixed.append(f)
+            if len({c.effort_limits for c in configs}) > 1:
+                raise ValueError("effort_limits must be the same for every arm (the action space)")
+        self._configs = configs
+        self.render_mode = None
+        self.metadata = {**self.metadata}
+        self.single_observation_space = observation_space()
+        self.single_action_space = action_space(configs[0].effort_limits)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self._arms = BatchArms(configs, self._timing)
+        self._limits = np.asarray(configs[0].effort_limits)
+        self._lengths = [(c.params.l1, c.params.l2) for c in configs]
+        self._rngs: list = [None] * n
+        self._target = np.zeros((n, 2))
+        self._k = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._hold = isinstance(self.task, Hold)
+        if self._hold:
+            periods = -(-self.task.episode_steps // self.task.disturbance_period)
+            self._disturbance = np.zeros((n, periods, 2))
+        self._started = False
+
+    @property
+    def configs(self):
+        """Each arm's SimConfig (without the episode's start state and noise seed)."""
+        return list(self._configs)
+
+    def _reset_arms(self, index: np.ndarray):
+        """Draw the episodes of arms ``index`` from their generators, put the arms there;
+        their rows of observation and info."""
+        positions, velocities, seeds = [], [], []
+        for i in index.tolist():
+            ep = self.task.start(self._rngs[i], self._lengths[i])
+            p, v, s = episode_start(ep, self._fixed[i])
+            if self._configs[i].joints.has_limits or self._configs[i].wait_for_command:
+                replace(self._configs[i], initial_positions=p, initial_velocities=v)  # the single env's checks
+            positions.append(p)
+            velocities.append(v)
+            seeds.append(s)
+            self._target[i] = ep.target
+            if self._hold:
+                self._disturbance[i] = ep.disturbance
+        a = self._arms
+        a.reset_arms(index, positions, velocities, seeds)
+        self._k[index] = 0
+        return a.measure(index)
+
+    def _observation(self, pos, vel, rows=slice(None)):
+        return np.concatenate([pos, vel, self._arms.effort[rows], self._target[rows]], axis=1)
+
+    def _info(self):
+        a = self._arms
+        n = self.num_envs
+        ok = np.ones(n, dtype=bool)
+        return {"positions": np.stack([a.q1, a.q2], 1), "_positions": ok,
+                "velocities": np.stack([a.v1, a.v2], 1), "_velocities": ok,
+                "time": a.time_ns() * 1e-9, "_time": ok}
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        """Reset every arm (or those of ``options["reset_mask"]``): ``seed`` an int s gives
+        arm i the seed s + i, a list one seed per arm, None continues each arm's generator
+        (a fresh one the first time)."""
+        super().reset(seed=seed)
+        n = self.num_envs
+        mask = np.ones(n, dtype=bool) if not options or options.get("reset_mask") is None else \
+            np.asarray(options["reset_mask"], dtype=bool)
+        if mask.shape != (n,):
+            raise ValueError(f"reset_mask must have shape ({n},) (got {mask.shape})")
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed must be an int, None or num_envs ({n}) seeds (got {len(seeds)})")
+        for i in np.flatnonzero(mask).tolist():
+            if seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+        index = np.flatnonzero(mask)
+        pos, vel = self._reset_arms(index)
+        if not self._started:
+            self._obs = np.zeros((n, 8))
+            self._started = True
+        self._obs[index] = self._observation(pos, vel, index)
+        self._autoreset[index] = False
+        return self._obs.copy(), self._info()
+
+    def step(self, actions):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
+        tau = np.clip(actions, -self._limits, self._limits)
+        resetting = self._autoreset
+        bad = ~np.isfinite(tau).all(axis=1) & ~resetting
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            try:
+                torque_pair(tau[i].tolist(), what="command", error=CommandRejected)
+            except CommandRejected as e:
+                raise CommandRejected(f"arm {i}: {e}") from None
+        command = tau
+        k = self._k
+        if self._hold:
+            command = tau + self._disturbance[np.arange(self.num_envs), k // self.task.disturbance_period]
+        if resetting.any():
+            command = np.where(resetting[:, None], 0.0, command)
+        a = self._arms
+        a.step_sample(command)
+        pos, vel = a.measure()
+        l1, l2 = a.lengths
+        reward, terminated = self.task.reward(a.q1, a.q2, a.v1, a.v2, tau[:, 0], tau[:, 1],
+                                              self._target[:, 0], self._target[:, 1], l1, l2)
+        self._k = k = k + 1
+        truncated = k >= self.task.episode_steps
+        obs = self._observation(pos, vel)
+        if resetting.any():
+            index = np.flatnonzero(resetting)
+            rp, rv = self._reset_arms(index)
+            obs[index] = self._observation(rp, rv, index)
+            reward = np.where(resetting, 0.0, reward)
+            terminated, truncated = terminated & ~resetting, truncated & ~resetting
+        self._autoreset = terminated | truncated
+        self._obs = obs
+        return obs, reward, terminated, truncated, self._info()
+
+
+class ReachVectorEnv(TworSimVectorEnv):
+    """``twor_sim/Reach-v0`` × ``num_envs`` (:class:`~twor_sim.gym.envs.ReachEnv`)."""
+
+    task_class = Reach
+
+
+class HoldVectorEnv(TworSimVectorEnv):
+    """``twor_sim/Hold-v0`` × ``num_envs`` (:class:`~twor_sim.gym.envs.HoldEnv`)."""
+
+    task_class = Hold
