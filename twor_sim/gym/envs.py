@@ -62,7 +62,8 @@ class TworSimEnv(gym.Env):
                              f"(got {render_mode!r})")
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": self._timing.publish_rate}
-        self._limits = np.asarray(self._base.effort_limits)
+        self._limits = self._base.effort_limits
+        self._params = self._base.params
         self.action_space = action_space(self._base.effort_limits)
         self.observation_space = observation_space()
         self._loop = None
@@ -97,20 +98,21 @@ class TworSimEnv(gym.Env):
     def step(self, action):
         if self._loop is None:
             raise RuntimeError("call reset() before step()")
-        tau = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -self._limits, self._limits)
-        command = tau
+        a1, a2 = action  # (floats: the vector env's numpy elementwise operations give the same)
+        (l1, l2) = self._limits
+        tau1, tau2 = min(max(float(a1), -l1), l1), min(max(float(a2), -l2), l2)
+        command = (tau1, tau2)
         if self._disturbance is not None:
-            command = tau + self._disturbance[self._k // self.task.disturbance_period]
-        self._loop.command((float(command[0]), float(command[1])))  # raises CommandRejected
+            d1, d2 = self._disturbance[self._k // self.task.disturbance_period].tolist()
+            command = (tau1 + d1, tau2 + d2)
+        self._loop.command(command)  # raises CommandRejected
         self._last = s = self._loop.step_sample()
-        (q1, q2), (v1, v2) = s.positions, s.velocities
-        p = self._loop.config.params
-        a = np.array
-        reward, terminated = self.task.reward(a([q1]), a([q2]), a([v1]), a([v2]), tau[0:1], tau[1:2],
-                                              a([self._target[0]]), a([self._target[1]]), p.l1, p.l2)
+        (q1, q2), (v1, v2), (t1, t2) = s.positions, s.velocities, self._target
+        p = self._params
+        reward, terminated = self.task.reward(q1, q2, v1, v2, tau1, tau2, t1, t2, p.l1, p.l2)
         self._k += 1
         obs, info = self._observe(s)
-        return obs, float(reward[0]), bool(terminated[0]), self._k >= self.task.episode_steps, info
+        return obs, float(reward), bool(terminated), self._k >= self.task.episode_steps, info
 
     def render(self):
         if self.render_mode != "rgb_array":

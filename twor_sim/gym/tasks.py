@@ -1,7 +1,8 @@
 """The tasks, written once for the single env and the vector env: what an episode draws at
 its start (from the env's ``np_random``, in a fixed order) and the reward and end of a
-sample, on arrays of shape (N,) (the single env passes N = 1), so both envs compute the
-same floats."""
+sample, the same code on floats (the single env: :mod:`math`) and on arrays of shape (N,)
+(the vector env: :func:`twor_sim.gym._exact.exact`'s cos and sin, numpy's sqrt), so both
+envs compute the same floats."""
 
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..validation import InvalidValue, real_number
-from ._exact import exact
 
 __all__ = ["Episode", "Reach", "Hold", "TASKS"]
 
@@ -71,15 +71,16 @@ class Reach:
         target = (r * math.cos(angle), r * math.sin(angle))
         return Episode(positions, velocities, target, _noise_seed(rng))
 
-    def reward(self, q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2):
-        """(−distance(end effector, target) − ctrl_cost_weight (τ1² + τ2²), never terminated)."""
-        cos, sin = exact("cos"), exact("sin")
+    def reward(self, q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2, ops=math):
+        """(−distance(end effector, target) − ctrl_cost_weight (τ1² + τ2²), never terminated);
+        ``ops``: cos, sin, sqrt (:mod:`math` on floats)."""
+        cos, sin = ops.cos, ops.sin
         q12 = q1 + q2
         x = l1 * cos(q1) + l2 * cos(q12)
         y = l1 * sin(q1) + l2 * sin(q12)
         dx, dy = x - t1, y - t2
-        r = -np.sqrt(dx * dx + dy * dy) - self.ctrl_cost_weight * (tau1 * tau1 + tau2 * tau2)
-        return r, np.zeros(np.shape(r), dtype=bool)
+        r = -ops.sqrt(dx * dx + dy * dy) - self.ctrl_cost_weight * (tau1 * tau1 + tau2 * tau2)
+        return r, (np.zeros(np.shape(r), dtype=bool) if np.ndim(r) else False)
 
 
 @dataclass(frozen=True)
@@ -108,13 +109,13 @@ class Hold:
         d = self.disturbance_torque * rng.standard_normal((periods, 2))
         return Episode(positions, (0.0, 0.0), target, seed, d)
 
-    def reward(self, q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2):
+    def reward(self, q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2, ops=math):
         """(1 − (e1² + e2²) / (2 fall_angle²) − ctrl_cost_weight (τ1² + τ2²), terminated when
         |e1| or |e2| > fall_angle), e = θ − θ* (rad, true positions)."""
         e1, e2 = q1 - t1, q2 - t2
         f = self.fall_angle
         r = 1.0 - (e1 * e1 + e2 * e2) / (2.0 * f * f) - self.ctrl_cost_weight * (tau1 * tau1 + tau2 * tau2)
-        return r, (np.abs(e1) > f) | (np.abs(e2) > f)
+        return r, (abs(e1) > f) | (abs(e2) > f)
 
 
 TASKS = {"reach": Reach, "hold": Hold}

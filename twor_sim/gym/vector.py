@@ -18,10 +18,18 @@ from ..sim.command_input import CommandRejected
 from ..validation import torque_pair
 from ._batch import BatchArms
 from ._config import build
+from ._exact import exact
 from .envs import action_space, episode_start, observation_space, split_arguments
 from .tasks import Hold, Reach
 
 __all__ = ["TworSimVectorEnv", "ReachVectorEnv", "HoldVectorEnv"]
+
+
+class _Ops:
+    """The tasks' cos, sin, sqrt on arrays, each giving :mod:`math`'s float elementwise."""
+
+    def __init__(self) -> None:
+        self.cos, self.sin, self.sqrt = exact("cos"), exact("sin"), np.sqrt
 
 
 class TworSimVectorEnv(VectorEnv):
@@ -72,6 +80,7 @@ class TworSimVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self._arms = BatchArms(configs, self._timing)
+        self._ops = _Ops()
         self._limits = np.asarray(configs[0].effort_limits)
         self._lengths = [(c.params.l1, c.params.l2) for c in configs]
         self._rngs: list = [None] * n
@@ -174,7 +183,7 @@ class TworSimVectorEnv(VectorEnv):
         pos, vel = a.measure()
         l1, l2 = a.lengths
         reward, terminated = self.task.reward(a.q1, a.q2, a.v1, a.v2, tau[:, 0], tau[:, 1],
-                                              self._target[:, 0], self._target[:, 1], l1, l2)
+                                              self._target[:, 0], self._target[:, 1], l1, l2, self._ops)
         self._k = k = k + 1
         truncated = k >= self.task.episode_steps
         obs = self._observation(pos, vel)
