@@ -1,5 +1,5 @@
-"""The single envs: one arm, one :class:`~twor_sim.gym._loop.SampleLoop` (the simulator's
-sample loop), one env step per sample."""
+"""The single envs: one arm, one :class:`~twor_sim.sim.sample_loop.SampleLoop` (the
+simulator's own sample loop, the one ``simulator_node`` drives), one env step per sample."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ._config import EPISODE_ARGUMENTS, SIM_ARGUMENTS, build
-from ._loop import SampleLoop
+from ._loop import make_loop
 from .render import draw_arm
 from .tasks import Episode, Hold, Reach
 
@@ -90,9 +90,9 @@ class TworSimEnv(gym.Env):
         positions, velocities, noise_seed = episode_start(ep, self._fixed)
         config = replace(self._base, initial_positions=positions, initial_velocities=velocities,
                          noise_seed=noise_seed)
-        self._loop = SampleLoop(config, self._timing)
+        self._loop = make_loop(config, self._timing)
         self._target, self._disturbance, self._k = ep.target, ep.disturbance, 0
-        self._last = s = self._loop.initial_sample()
+        self._last = s = self._loop.publish()
         return self._observe(s)
 
     def step(self, action):
