@@ -16,6 +16,8 @@ setup(
         ("share/" + package_name + "/urdf", glob("urdf/*.urdf")),
     ],
     install_requires=["setuptools"],
+    # twor_sim.gym (the Gymnasium envs): optional, the core never imports it.
+    extras_require={"gym": ["gymnasium>=1.0"]},
     zip_safe=True,
     maintainer="twor_sim developers",
     maintainer_email="twor_sim@example.com",

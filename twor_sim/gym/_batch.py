@@ -69,7 +69,8 @@ class BatchArms:
         self.limits = any(x.has_limits for x in j)
         self.lo1, self.hi1, self.lo2, self.hi2 = (col([x.position_limits[i] for x in j]) for i in range(4))
         self.ks, self.kd = col([x.limit_stiffness for x in j]), col([x.limit_damping for x in j])
-        self.el1, self.el2 = col([c.effort_limits[0] for c in configs]), col([c.effort_limits[1] for c in configs])
+        self.el1 = col([c.effort_limits[0] for c in configs])
+        self.el2 = col([c.effort_limits[1] for c in configs])
         self.lengths = (col([c.params.l1 for c in configs]), col([c.params.l2 for c in configs]))
         # Sensors
         s = [c.sensors for c in configs]

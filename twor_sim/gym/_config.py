@@ -31,7 +31,8 @@ def build(arguments: dict) -> tuple[SimConfig, Timing]:
     :class:`~twor_sim.validation.InvalidValue` (a ValueError) naming the parameter."""
     unknown = sorted(set(arguments) - set(SIM_ARGUMENTS))
     if unknown:
-        raise TypeError(f"unknown simulator parameter(s) {', '.join(unknown)} (known: {', '.join(SIM_ARGUMENTS)})")
+        raise TypeError(f"unknown simulator parameter(s) {', '.join(unknown)} "
+                        f"(known: {', '.join(SIM_ARGUMENTS)})")
     a = {k: v for k, v in arguments.items() if v is not None or k not in EPISODE_ARGUMENTS}
     m1, m2 = real_pair("masses", a.get("masses", (DEFAULT_ARM.m1, DEFAULT_ARM.m2)), positive=True)
     l1, l2 = real_pair("lengths", a.get("lengths", (DEFAULT_ARM.l1, DEFAULT_ARM.l2)), positive=True)

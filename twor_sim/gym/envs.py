@@ -78,9 +78,11 @@ class TworSimEnv(gym.Env):
         return self._timing
 
     def _observe(self, s):
-        (p1, p2), (v1, v2), (e1, e2), (t1, t2) = s.measured_positions, s.measured_velocities, s.effort, self._target
+        (p1, p2), (v1, v2) = s.measured_positions, s.measured_velocities
+        (e1, e2), (t1, t2) = s.effort, self._target
         obs = np.array([p1, p2, v1, v2, e1, e2, t1, t2], dtype=np.float64)
-        info = {"positions": np.array(s.positions), "velocities": np.array(s.velocities), "time": s.time_ns * 1e-9}
+        info = {"positions": np.array(s.positions), "velocities": np.array(s.velocities),
+                "time": s.time_ns * 1e-9}
         return obs, info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

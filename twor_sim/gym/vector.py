@@ -49,11 +49,13 @@ class TworSimVectorEnv(VectorEnv):
     task_class = Reach
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, render_mode: str | None = None, arm_arguments=None, **kwargs) -> None:
+    def __init__(self, num_envs: int = 1, render_mode: str | None = None, arm_arguments=None,
+                 **kwargs) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1 (got {num_envs!r})")
         if render_mode is not None:
-            raise ValueError(f"the vector env does not render (render_mode must be None, got {render_mode!r})")
+            raise ValueError(f"the vector env does not render (render_mode must be None, "
+                             f"got {render_mode!r})")
         kwargs.pop("max_episode_steps", None)  # (make_vec passes the spec's; episode_steps is the task's)
         self.num_envs = n = num_envs
         self.task, sim, fixed = split_arguments(self.task_class, kwargs)
@@ -106,7 +108,8 @@ class TworSimVectorEnv(VectorEnv):
             ep = self.task.start(self._rngs[i], self._lengths[i])
             p, v, s = episode_start(ep, self._fixed[i])
             if self._configs[i].joints.has_limits or self._configs[i].wait_for_command:
-                replace(self._configs[i], initial_positions=p, initial_velocities=v)  # the single env's checks
+                # the single env's checks of the start state (in the stops), its sentences
+                replace(self._configs[i], initial_positions=p, initial_velocities=v)
             positions.append(p)
             velocities.append(v)
             seeds.append(s)
@@ -133,7 +136,7 @@ class TworSimVectorEnv(VectorEnv):
         """Reset every arm (or those of ``options["reset_mask"]``): ``seed`` an int s gives
         arm i the seed s + i, a list one seed per arm, None continues each arm's generator
         (a fresh one the first time)."""
-        super().reset(seed=seed)
+        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
         n = self.num_envs
         mask = np.ones(n, dtype=bool) if not options or options.get("reset_mask") is None else \
             np.asarray(options["reset_mask"], dtype=bool)
@@ -152,12 +155,12 @@ class TworSimVectorEnv(VectorEnv):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
         index = np.flatnonzero(mask)
         pos, vel = self._reset_arms(index)
-        if not self._started:
-            self._obs = np.zeros((n, 8))
-            self._started = True
-        self._obs[index] = self._observation(pos, vel, index)
+        obs = self._obs.copy() if self._started else np.zeros((n, 8))  # (not the array last returned)
+        self._started = True
+        obs[index] = self._observation(pos, vel, index)
+        self._obs = obs
         self._autoreset[index] = False
-        return self._obs.copy(), self._info()
+        return obs, self._info()
 
     def step(self, actions):
         if not self._started:

@@ -1,0 +1,46 @@
+"""The batch kernel's floats are the scalar kernel's: the vector env's cos, sin and tanh give
+:mod:`math`'s float on every element, and one batch step of many random arms equals each arm's
+scalar fused step (``_rk4_fused``, ``_rk4_loaded``: what the Simulator runs) bit for bit."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium")
+
+from twor_sim.gym._batch import BatchArms  # noqa: E402
+from twor_sim.gym._config import build  # noqa: E402
+from twor_sim.gym._exact import exact  # noqa: E402
+from twor_sim.model.integrators import make_stepper, run_steps  # noqa: E402
+
+N = 20_000
+
+
+@pytest.mark.parametrize("name", ["cos", "sin", "tanh"])
+def test_elementwise_functions_equal_math_over_random_arguments(name):
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.normal(0.0, s, N) for s in (1e-6, 0.3, 3.0, 30.0, 300.0)])
+    want = np.array([getattr(math, name)(v) for v in x.tolist()])
+    assert np.array_equal(exact(name)(x), want)
+
+
+@pytest.mark.parametrize("arguments", [
+    {},
+    dict(damping=(0.2, 0.1), coulomb_friction=(0.5, 0.3), friction_velocity=0.02),
+    dict(position_limits=(-1.0, 1.0, -0.5, 0.5), limit_stiffness=2000.0, limit_damping=10.0,
+         coulomb_friction=(0.1, 0.1)),
+], ids=["ideal", "friction", "stops"])
+def test_a_batch_sample_equals_each_arms_scalar_steps(arguments):
+    config, timing = build(arguments)
+    arms = BatchArms([config] * N, timing)
+    rng = np.random.default_rng(5)
+    q1, q2 = rng.uniform(-1.6, 1.6, N), rng.uniform(-1.2, 1.2, N)
+    v1, v2 = rng.normal(0.0, 3.0, N), rng.normal(0.0, 3.0, N)
+    tau = rng.uniform(-100.0, 100.0, (N, 2))
+    arms.q1, arms.q2, arms.v1, arms.v2 = q1, q2, v1, v2
+    arms.step_sample(tau)
+    run = run_steps(make_stepper(config.integrator, config.params, config.dt, joints=config.joints))
+    for i in range(0, N, 7):
+        want = run(10, q1[i], q2[i], v1[i], v2[i], tau[i, 0], tau[i, 1])
+        assert (arms.q1[i], arms.q2[i], arms.v1[i], arms.v2[i]) == want, i
