@@ -42,7 +42,7 @@ BUSY_WARNING = 25.0  # % of all cores used by other people's processes during a 
 
 def _versions() -> dict:
     out = {}
-    for dist in ("numpy", "mujoco", "pin", "psutil", "rclpy"):
+    for dist in ("numpy", "mujoco", "gymnasium", "pin", "psutil", "rclpy"):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:

@@ -63,6 +63,24 @@ def batch_rows(b: dict, t: Rows) -> None:
               f"single-arm loop {single:.3g}", f"{v['ratio_vs_single_arm_loop']:.3g}×", target, met)
 
 
+def gym_rows(g: dict, t: Rows) -> None:
+    rates = g["rates"]
+    base = rates.get("Reacher-v5", {}).get("env_steps_per_s")
+    shown = f"Reacher-v5 {base:.3g}" if base else "Reacher-v5 —"
+    for name, v in rates.items():
+        if name == "Reacher-v5":
+            continue
+        r = v["ratio_vs_reacher_v5"]
+        target, met = "—", None
+        if name == "twor_sim Reach-v0":
+            target, met = "≥ Reacher-v5", None if r is None else r >= 1.0
+        elif name == "twor_sim Reach-v0 vector N=65536":
+            target, met = "≥ 1e6 env-steps/s", v["env_steps_per_s"] >= 1e6
+        t.row(f"{name} (env-steps/s)", f"{v['env_steps_per_s']:.3g}", shown, _f(r, "{:.3g}×"), target, met)
+    if base:
+        t.row("Reacher-v5 (env-steps/s)", f"{base:.3g}", "—")
+
+
 def node_cpu_rows(c: dict, t: Rows) -> None:
     sim, naive = c["simulator_node"]["cpu_percent"], c["naive_node"]["cpu_percent"]
     ratio = c["ratio_vs_naive"]
