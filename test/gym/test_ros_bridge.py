@@ -1,0 +1,47 @@
+"""A policy learned in the env meets ``simulator_node``: run as a controller node in
+lockstep through the testing kit, it reproduces the env's rollout bit for bit (true and
+measured states, applied torques), with the imperfections on."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium")
+pytest.importorskip("rclpy")
+
+from twor_sim.gym.envs import HoldEnv, ReachEnv  # noqa: E402
+from twor_sim.gym.ros_bridge import PolicyNode, simulator_parameters  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+IMPERFECT = dict(coulomb_friction=(0.3, 0.2), damping=(0.1, 0.05), position_noise=(0.001, 0.002),
+                 velocity_noise=(0.01, 0.01), encoder_resolution=(0.0005, 0.0), command_delay=2)
+STEPS = 150
+
+
+def linear_policy(seed):
+    w = np.random.default_rng(seed).normal(0.0, 20.0, (2, 9))
+    return lambda obs: w @ np.append(obs, 1.0)
+
+
+@pytest.mark.parametrize("env_class", [ReachEnv, HoldEnv])
+def test_a_fixed_linear_policy_in_ros_lockstep_is_the_env_rollout_bit_for_bit(twor_arm, env_class):
+    policy = linear_policy(1)
+    env = env_class(**IMPERFECT)
+    obs, info = env.reset(seed=4)
+    positions, velocities, measured, efforts = [info["positions"]], [info["velocities"]], [obs[:4]], [obs[4:6]]
+    arm = twor_arm(**simulator_parameters(env))
+    arm.add_node(PolicyNode(policy, env, context=arm.context))
+    for _ in range(STEPS):
+        obs, _, _, _, info = env.step(policy(obs))
+        positions.append(info["positions"])
+        velocities.append(info["velocities"])
+        measured.append(obs[:4])
+        efforts.append(obs[4:6])
+    arm.run(STEPS / env.timing.publish_rate)
+    rec = arm.trajectory
+    assert len(rec) == STEPS + 1
+    assert np.array_equal(rec.positions, np.array(positions))
+    assert np.array_equal(rec.velocities, np.array(velocities))
+    assert np.array_equal(np.hstack([rec.measured_positions, rec.measured_velocities]), np.array(measured))
+    assert np.array_equal(rec.efforts, np.array(efforts))
+    assert not np.array_equal(rec.positions, rec.measured_positions)  # the noise was on
