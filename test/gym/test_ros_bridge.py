@@ -28,7 +28,8 @@ def test_a_fixed_linear_policy_in_ros_lockstep_is_the_env_rollout_bit_for_bit(tw
     policy = linear_policy(1)
     env = env_class(**IMPERFECT)
     obs, info = env.reset(seed=4)
-    positions, velocities, measured, efforts = [info["positions"]], [info["velocities"]], [obs[:4]], [obs[4:6]]
+    positions, velocities = [info["positions"]], [info["velocities"]]
+    measured, efforts = [obs[:4]], [obs[4:6]]
     arm = twor_arm(**simulator_parameters(env))
     arm.add_node(PolicyNode(policy, env, context=arm.context))
     for _ in range(STEPS):

@@ -49,9 +49,10 @@ class PolicyNode(Node):
     """Answers every ``joint_states`` sample with ``policy(observation)`` on
     ``effort_commands``: the observation is the env's (position, velocity, effort of the
     sample, then the episode's target), the command the action clamped to ±effort_limits,
-    plus the episode's disturbance for ``twor_sim/Hold-v0`` (sample k's, k counted from the
-    stamp of the first sample heard, which must be the episode's first). ``env``: the single env after its reset (its target,
-    disturbances, limits and publish rate); ``kwargs`` go to :class:`rclpy.node.Node`."""
+    plus the episode's disturbance for ``twor_sim/Hold-v0`` (sample k's, k counted from
+    the stamp of the first sample heard, which must be the episode's first). ``env``: the
+    single env after its reset (its target, disturbances, limits and publish rate);
+    ``kwargs`` go to :class:`rclpy.node.Node`."""
 
     def __init__(self, policy: Callable, env, node_name: str = "policy", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
