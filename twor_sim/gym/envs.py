@@ -100,7 +100,8 @@ class TworSimEnv(gym.Env):
     def step(self, action):
         if self._loop is None:
             raise RuntimeError("call reset() before step()")
-        a1, a2 = action  # (floats: the vector env's numpy elementwise operations give the same)
+        # (floats: the vector env's numpy elementwise operations give the same)
+        a1, a2 = action.tolist() if isinstance(action, np.ndarray) else action
         (l1, l2) = self._limits
         tau1, tau2 = min(max(float(a1), -l1), l1), min(max(float(a2), -l2), l2)
         command = (tau1, tau2)
