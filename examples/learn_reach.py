@@ -32,6 +32,10 @@ ARM = dict(coulomb_friction=[0.2, 0.1], damping=[0.05, 0.05], position_noise=[1e
 N_FEATURES = 7
 
 
+#: A baseline by hand: τ = Jᵀ k e − d θ̇ + G(θ) of the default arm (k = 150, d = 20).
+HAND = np.array([[150.0, 150.0, -20.0, 0.0, 19.62, 9.81, 0.0], [0.0, 150.0, 0.0, -20.0, 0.0, 9.81, 0.0]])
+
+
 def features(obs: np.ndarray, lengths=(1.0, 1.0)) -> np.ndarray:
     """φ(obs) for observations of shape (..., 8)."""
     l1, l2 = lengths
@@ -132,6 +136,10 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     w = learn(args.iterations, args.population, args.episodes, args.elite)
     print(f"learned in {time.perf_counter() - t0:.0f} s: W =\n{np.array2string(w, precision=2)}")
+    check = gym.make_vec("twor_sim/Reach-v0", num_envs=64, vectorization_mode="vector_entry_point", **ARM)
+    learned, by_hand = evaluate(check, np.stack([w, HAND]), 32, seed=777)
+    print(f"mean return on 32 new episodes: learned {learned:.1f}, a Jacobian-transpose PD with "
+          f"gravity compensation tuned by hand {by_hand:.1f}")
     policy = linear_policy(w)
     env = gym.make("twor_sim/Reach-v0", **ARM).unwrapped
     env_q, target = env_rollout(env, policy, seed=12345)
