@@ -79,6 +79,11 @@ def bench_gym(quick: bool) -> dict:
     for n in sizes:
         envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point")
         add(f"twor_sim Reach-v0 vector N={n}", _vector(envs, rng.uniform(-50.0, 50.0, (8, n, 2))), n)
+    if not quick:
+        n = SIZES[-1]
+        envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                            threads=2)
+        add(f"twor_sim Reach-v0 vector N={n} threads=2", _vector(envs, rng.uniform(-50, 50, (8, n, 2))), n)
     n_imp = 1024
     envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n_imp, vectorization_mode="vector_entry_point",
                         **IMPERFECT)

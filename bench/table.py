@@ -74,7 +74,7 @@ def gym_rows(g: dict, t: Rows) -> None:
         target, met = "—", None
         if name == "twor_sim Reach-v0":
             target, met = "≥ Reacher-v5", None if r is None else r >= 1.0
-        elif name == "twor_sim Reach-v0 vector N=65536":
+        elif name.startswith("twor_sim Reach-v0 vector N=65536") and "imperfect" not in name:
             target, met = "≥ 1e6 env-steps/s", v["env_steps_per_s"] >= 1e6
         t.row(f"{name} (env-steps/s)", f"{v['env_steps_per_s']:.3g}", shown, _f(r, "{:.3g}×"), target, met)
     if base:

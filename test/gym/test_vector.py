@@ -18,7 +18,7 @@ IMPERFECT = dict(coulomb_friction=(0.3, 0.2), damping=(0.1, 0.05), position_nois
 
 def assert_vector_is_singles(single, vector, arguments, n=5, steps=300, seed=11, arm_arguments=None,
                              scale=60.0):
-    singles = [single(**arguments, **(arm_arguments[i] if arm_arguments else {})) for i in range(n)]
+    singles = [single(**{**arguments, **(arm_arguments[i] if arm_arguments else {})}) for i in range(n)]
     envs = vector(num_envs=n, arm_arguments=arm_arguments, **arguments)
     first = [e.reset(seed=seed + i) for i, e in enumerate(singles)]
     obs, info = envs.reset(seed=seed)
@@ -77,6 +77,12 @@ def test_each_arm_its_own_parameters():
     arms = [dict(masses=(1.0 + 0.1 * i, 0.8), lengths=(1.0, 0.5 + 0.1 * i), command_delay=i % 3,
                  coulomb_friction=(0.1 * i, 0.0), position_noise=(0.001 * i, 0.0)) for i in range(5)]
     assert_vector_is_singles(HoldEnv, HoldVectorEnv, {}, arm_arguments=arms, steps=300)
+
+
+def test_threads_give_the_same_floats():
+    arms = [dict(masses=(1.0 + 0.1 * i, 0.8), coulomb_friction=(0.1 * i, 0.0)) for i in range(7)]
+    assert_vector_is_singles(HoldEnv, lambda **kw: HoldVectorEnv(threads=3, **kw), IMPERFECT,
+                             n=7, arm_arguments=arms, steps=200)
 
 
 def test_what_must_be_shared_is_refused_per_arm():

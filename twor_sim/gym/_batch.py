@@ -9,7 +9,8 @@ the scalar step's float. (The core's own array stepper, ``_rk4_loaded_arrays``, 
 joint torque in another order, and numpy's tanh differs from ``math.tanh`` in the last bit:
 both fine for a batch of its own, not for bit-identity with the node.) Each arm's
 parameters may differ (arrays of shape (N,)); physics_rate, publish_rate, command_timeout
-and wait_for_command are shared.
+and wait_for_command are shared. With ``threads`` > 1 the RK4 of contiguous slices of the
+arms runs in that many threads at once (numpy's loops let go of the GIL): the same floats.
 
 The noise: arm i's numbers come from ``numpy.random.default_rng(seed_i)`` drawn in blocks
 (``standard_normal((B, 4))`` gives the same numbers as B calls of ``standard_normal(4)``,
@@ -19,6 +20,7 @@ the Sensors' draw per sample), so N generators cost one call per arm every B sam
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from fractions import Fraction
 
 import numpy as np
@@ -48,7 +50,7 @@ class BatchArms:
     be shared (physics_rate, publish_rate, integrator rk4, command_timeout,
     wait_for_command) differs, or for an integrator other than rk4."""
 
-    def __init__(self, configs: list[SimConfig], timing: Timing) -> None:
+    def __init__(self, configs: list[SimConfig], timing: Timing, threads: int = 1) -> None:
         c0 = configs[0]
         for name in ("physics_rate", "integrator", "command_timeout", "wait_for_command"):
             if any(getattr(c, name) != getattr(c0, name) for c in configs):
@@ -98,6 +100,30 @@ class BatchArms:
         self.h = c0.dt
         self.q1, self.q2, self.v1, self.v2 = (np.zeros(n) for _ in range(4))
         self.effort = np.zeros((n, 2))
+        # threads: the RK4 of contiguous slices of the arms at once (numpy lets go of the GIL)
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise ValueError(f"threads must be a whole number >= 1 (got {threads!r})")
+        threads = min(threads, n)
+        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="twor_sim_gym") if threads > 1 else None
+        bounds = np.linspace(0, n, threads + 1).astype(int).tolist()
+        self._slices = [slice(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]
+
+    def close(self) -> None:
+        """Stop the threads (if any)."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    _CONSTANTS = ("a", "b", "d", "g1", "g2", "b1", "b2", "f1", "f2", "ivs", "lo1", "hi1", "lo2", "hi2",
+                  "ks", "kd")
+
+    def _constants(self, sl) -> dict:
+        """The kernel's constants of arms ``sl`` (a float where all arms share one)."""
+        out = {}
+        for name in self._CONSTANTS:
+            v = getattr(self, name)
+            out[name] = v if np.ndim(v) == 0 else v[sl]
+        return out
 
     # ----------------------------------------------------------------------- resets
     def reset_arms(self, index, positions, velocities, noise_seeds) -> None:
@@ -178,13 +204,21 @@ class BatchArms:
         on = n_max if t is None else min(n_max, t)
         state = (self.q1, self.q2, self.v1, self.v2)
         if uniform:
-            state = self._run(on, state, tau1, tau2)
-            if on < n_max:
-                state = self._run(n_max - on, state, 0.0, 0.0)
+            def phases(sl):
+                c = self._constants(sl)
+                s = self._run(on, tuple(x[sl] for x in state), tau1[sl], tau2[sl], c)
+                return self._run(n_max - on, s, 0.0, 0.0, c) if on < n_max else s
+
+            if self._pool is None:
+                state = phases(slice(None))
+            else:
+                parts = list(self._pool.map(phases, self._slices))
+                state = tuple(np.concatenate([p[i] for p in parts]) for i in range(4))
         else:  # samples of different lengths (publish_rate does not divide physics_rate)
             for s in range(n_max):
                 z = s >= t if t is not None else False
-                new = self._run(1, state, np.where(z, 0.0, tau1), np.where(z, 0.0, tau2))
+                new = self._run(1, state, np.where(z, 0.0, tau1), np.where(z, 0.0, tau2),
+                                self._constants(slice(None)))
                 go = s < steps
                 state = tuple(np.where(go, x, y) for x, y in zip(new, state))
         q1, q2, v1, v2 = state
@@ -206,11 +240,12 @@ class BatchArms:
         self.effort[:, 0], self.effort[:, 1] = e1, e2
         self.samples = k + 1
 
-    def _run(self, n, state, tau1, tau2):
-        """``n`` RK4 steps of every arm under torques held constant (arrays or floats)."""
+    def _run(self, n, state, tau1, tau2, c: dict):
+        """``n`` RK4 steps of the arms of ``state`` under torques held constant (arrays or
+        floats), ``c`` their constants (:meth:`_constants`)."""
         cos, sin, tanh = self._cos, self._sin, self._tanh
-        a, b, d, g1, g2 = self.a, self.b, self.d, self.g1, self.g2
-        b1, b2, f1, f2, ivs = self.b1, self.b2, self.f1, self.f2, self.ivs
+        a, b, d, g1, g2 = c["a"], c["b"], c["d"], c["g1"], c["g2"]
+        b1, b2, f1, f2, ivs = c["b1"], c["b2"], c["f1"], c["f2"], c["ivs"]
         h = self.h
         h2, h6 = 0.5 * h, h / 6.0
         friction, limits = self.friction, self.limits
@@ -221,7 +256,7 @@ class BatchArms:
             if friction:
                 u1, u2 = u1 - f1 * tanh(v1 * ivs), u2 - f2 * tanh(v2 * ivs)
             if limits:
-                s1, s2 = self._stops(q1, q2, v1, v2)
+                s1, s2 = self._stops(q1, q2, v1, v2, c)
                 u1, u2 = u1 + s1, u2 + s2
             c2, bs2, g2c12 = cos(q2), b * sin(q2), g2 * cos(q1 + q2)
             m12, m11 = d + b * c2, a + 2.0 * b * c2
@@ -248,14 +283,14 @@ class BatchArms:
                 )
         return q1, q2, dq1, dq2
 
-    def _stops(self, q1, q2, v1, v2):
+    def _stops(self, q1, q2, v1, v2, c: dict):
         """The stops' torque (0 inside), as the scalar stepper's (which adds it only when a
         joint is past a stop: the same floats, up to the sign of a zero)."""
-        k, dd = self.ks, self.kd
+        k, dd = c["ks"], c["kd"]
 
         def stop(q, v, lo, hi):
             upper = -np.maximum(0.0, k * (q - hi) + dd * v)
             lower = np.maximum(0.0, k * (lo - q) - dd * v)
             return np.where(q > hi, upper, np.where(q < lo, lower, 0.0))
 
-        return stop(q1, v1, self.lo1, self.hi1), stop(q2, v2, self.lo2, self.hi2)
+        return stop(q1, v1, c["lo1"], c["hi1"]), stop(q2, v2, c["lo2"], c["hi2"])

@@ -37,7 +37,9 @@ class TworSimVectorEnv(VectorEnv):
     by every arm), ``arm_arguments``: None, or ``num_envs`` dicts of simulator parameters,
     arm i's on top of ``kwargs`` (domain randomisation: masses, friction, command_delay, ...
     per arm). physics_rate, publish_rate, command_timeout and wait_for_command are shared,
-    the integrator is rk4; otherwise ValueError. ``render_mode`` must be None.
+    the integrator is rk4; otherwise ValueError. ``render_mode`` must be None. ``threads``:
+    integrate slices of the arms in that many threads (the same floats; worth it with free
+    cores and N in the thousands).
 
     Autoreset: :attr:`AutoresetMode.NEXT_STEP <gymnasium.vector.AutoresetMode>` (Gymnasium
     1.x's default): the step after an arm's episode ended resets that arm (its action is
@@ -50,7 +52,7 @@ class TworSimVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, arm_arguments=None,
-                 **kwargs) -> None:
+                 threads: int = 1, **kwargs) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1 (got {num_envs!r})")
         if render_mode is not None:
@@ -81,7 +83,7 @@ class TworSimVectorEnv(VectorEnv):
         self.single_action_space = action_space(configs[0].effort_limits)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self._arms = BatchArms(configs, self._timing)
+        self._arms = BatchArms(configs, self._timing, threads)
         self._ops = _Ops()
         self._limits = np.asarray(configs[0].effort_limits)
         self._lengths = [(c.params.l1, c.params.l2) for c in configs]
@@ -94,6 +96,9 @@ class TworSimVectorEnv(VectorEnv):
             periods = -(-self.task.episode_steps // self.task.disturbance_period)
             self._disturbance = np.zeros((n, periods, 2))
         self._started = False
+
+    def close_extras(self, **kwargs) -> None:
+        self._arms.close()
 
     @property
     def configs(self):
