@@ -60,14 +60,16 @@ class Reach:
     def start(self, rng, lengths: tuple[float, float]) -> Episode:
         """Hanging down, (−π/2, 0) + U(±spread) rad, velocities U(±spread) rad/s; the
         target uniform in angle, its distance from the base uniform over the middle 80 %
-        of the reachable annulus [|l1 − l2|, l1 + l2]; then the noise seed."""
+        of the reachable annulus [|l1 − l2|, l1 + l2]; then the noise seed. (The uniforms
+        come from one ``rng.random(6)``: one call per episode, which N arms' resets feel.)"""
         s = self.start_spread
-        positions = (-math.pi / 2 + float(rng.uniform(-s, s)), float(rng.uniform(-s, s)))
-        velocities = (float(rng.uniform(-s, s)), float(rng.uniform(-s, s)))
+        u1, u2, u3, u4, u5, u6 = rng.random(6).tolist()
+        positions = (-math.pi / 2 + s * (2.0 * u1 - 1.0), s * (2.0 * u2 - 1.0))
+        velocities = (s * (2.0 * u3 - 1.0), s * (2.0 * u4 - 1.0))
         l1, l2 = lengths
         inner, outer = abs(l1 - l2), l1 + l2
-        r = inner + (outer - inner) * float(rng.uniform(0.1, 0.9))
-        angle = float(rng.uniform(-math.pi, math.pi))
+        r = inner + (outer - inner) * (0.1 + 0.8 * u5)
+        angle = math.pi * (2.0 * u6 - 1.0)
         target = (r * math.cos(angle), r * math.sin(angle))
         return Episode(positions, velocities, target, _noise_seed(rng))
 
@@ -100,10 +102,11 @@ class Hold:
     def start(self, rng, lengths: tuple[float, float]) -> Episode:
         """The target pose θ* ~ U(−π, π) × U(−π/2, π/2); the start θ* + U(±spread) rad at
         rest; then the noise seed; then the disturbances, N(0, disturbance_torque) on each
-        joint, one pair per disturbance_period samples."""
-        target = (float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(-math.pi / 2, math.pi / 2)))
+        joint, one pair per disturbance_period samples. (The uniforms: one ``rng.random(4)``.)"""
+        u1, u2, u3, u4 = rng.random(4).tolist()
+        target = (math.pi * (2.0 * u1 - 1.0), 0.5 * math.pi * (2.0 * u2 - 1.0))
         s = self.start_spread
-        positions = (target[0] + float(rng.uniform(-s, s)), target[1] + float(rng.uniform(-s, s)))
+        positions = (target[0] + s * (2.0 * u3 - 1.0), target[1] + s * (2.0 * u4 - 1.0))
         seed = _noise_seed(rng)
         periods = -(-self.episode_steps // self.disturbance_period)
         d = self.disturbance_torque * rng.standard_normal((periods, 2))

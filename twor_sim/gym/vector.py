@@ -77,6 +77,7 @@ class TworSimVectorEnv(VectorEnv):
             if len({c.effort_limits for c in configs}) > 1:
                 raise ValueError("effort_limits must be the same for every arm (the action space)")
         self._configs = configs
+        self._has_limits = [c.joints.has_limits for c in configs]  # (then the start is checked)
         self.render_mode = None
         self.metadata = {**self.metadata}
         self.single_observation_space = observation_space()
@@ -109,10 +110,11 @@ class TworSimVectorEnv(VectorEnv):
         """Draw the episodes of arms ``index`` from their generators, put the arms there;
         their rows of observation and info."""
         positions, velocities, seeds = [], [], []
+        check = self._has_limits
         for i in index.tolist():
             ep = self.task.start(self._rngs[i], self._lengths[i])
             p, v, s = episode_start(ep, self._fixed[i])
-            if self._configs[i].joints.has_limits or self._configs[i].wait_for_command:
+            if check[i]:
                 # the single env's checks of the start state (in the stops), its sentences
                 replace(self._configs[i], initial_positions=p, initial_velocities=v)
             positions.append(p)
