@@ -60,6 +60,11 @@ def test_hold_with_imperfections_through_terminations():
     assert assert_vector_is_singles(HoldEnv, HoldVectorEnv, IMPERFECT, steps=400) > 0
 
 
+def test_hold_through_truncations():
+    arguments = dict(gravity=0.0, episode_steps=20, disturbance_period=10, disturbance_torque=0.5)
+    assert assert_vector_is_singles(HoldEnv, HoldVectorEnv, arguments, steps=70, scale=0.1) > 0
+
+
 def test_stops_uneven_samples_and_a_command_timeout_inside_the_sample():
     # publish_rate 300 Hz at 1000 Hz physics: samples of 3 and 4 steps; the command times out
     # after 2 steps of each.

@@ -185,7 +185,8 @@ class TworSimVectorEnv(VectorEnv):
         command = tau
         k = self._k
         if self._hold:
-            command = tau + self._disturbance[np.arange(self.num_envs), k // self.task.disturbance_period]
+            period = np.minimum(k // self.task.disturbance_period, self._disturbance.shape[1] - 1)  # (k = the
+            command = tau + self._disturbance[np.arange(self.num_envs), period]  # end for a resetting arm)
         if resetting.any():
             command = np.where(resetting[:, None], 0.0, command)
         a = self._arms
