@@ -106,7 +106,8 @@ class TworSimEnv(gym.Env):
         tau1, tau2 = min(max(float(a1), -l1), l1), min(max(float(a2), -l2), l2)
         command = (tau1, tau2)
         if self._disturbance is not None:
-            d1, d2 = self._disturbance[self._k // self.task.disturbance_period].tolist()
+            d = self._disturbance  # (past the episode's end: its last period's)
+            d1, d2 = d[min(self._k // self.task.disturbance_period, len(d) - 1)].tolist()
             command = (tau1 + d1, tau2 + d2)
         self._loop.command(command)  # raises CommandRejected
         self._last = s = self._loop.step_sample()

@@ -78,6 +78,6 @@ class PolicyNode(Node):
             if self._first_ns is None:
                 self._first_ns = stamp
             k = round((stamp - self._first_ns) * 1e-9 * self._rate)
-            d1, d2 = self._disturbance[k // self._period].tolist()
+            d1, d2 = self._disturbance[min(k // self._period, len(self._disturbance) - 1)].tolist()
             tau = [tau[0] + d1, tau[1] + d2]
         self._pub.publish(Float64MultiArray(data=tau))
