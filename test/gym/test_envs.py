@@ -137,3 +137,13 @@ def test_render_is_a_picture_of_the_arm():
     img = env.render()
     assert img.shape == (256, 256, 3) and img.dtype == np.uint8
     assert (img != 255).any() and (img == [220, 30, 30]).all(axis=2).any()  # the arm, the target
+
+
+def test_the_core_does_not_import_gymnasium():
+    import subprocess
+    import sys
+
+    code = ("import sys, twor_sim.sim.sample_loop, twor_sim.sim.simulation, twor_sim.model.integrators, "
+            "twor_sim.testing; print('gymnasium' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False"]
