@@ -103,6 +103,10 @@ class Pacer:
             return self._max_lag_steps, dropped
         return max(n, 0), 0
 
+    def wall_ns_of_steps(self, steps: int) -> int:
+        """The wall time (ns, rounded up) that ``steps`` steps take at this pace."""
+        return -(-steps * self._den // self._num)
+
     def wall_ns_of_step(self, step: int) -> int:
         """The wall time at which ``step`` becomes due."""
         if self._grid_ns is None:

@@ -6,7 +6,11 @@ A :class:`SampleLoop` owns a :class:`~twor_sim.sim.simulation.Simulator`, its
 the publish schedule. Its driver calls :meth:`SampleLoop.tick` at each wake-up and
 :meth:`SampleLoop.command` for each command; the loop steps, cuts at sample boundaries,
 checks for a stop request, keeps a faulting sample out, halts (pause, fault, run limit) and
-hands every sample that goes out to ``on_sample`` as a :class:`Sample`. Not thread-safe:
+hands every sample that goes out to ``on_sample`` as a :class:`Sample`. While paused it
+also runs exactly a given number of physics steps (:meth:`SampleLoop.step_exactly` at once,
+:meth:`SampleLoop.start_steps` in chunks on its ticks: a :class:`StepRun`), which may end
+between two sample boundaries; stepping on from there runs to the next boundary as usual.
+Not thread-safe:
 the driver serialises calls (the node holds its lock around each). Wall time comes from
 ``clock`` (integer ns, steady), so tests run without waiting.
 
@@ -29,7 +33,7 @@ from .sensors import Sensors
 from .simulation import Simulator, StateDiverged
 from .time_modes import Halt, Plan, Timing
 
-__all__ = ["Sample", "SampleLoop", "STOP_CHECK_STEPS"]
+__all__ = ["Sample", "SampleLoop", "STOP_CHECK_STEPS", "StepRun", "RunEnd", "NotSteppable"]
 
 #: Most steps run between checks for a stop request (a long sample must not delay a stop).
 STOP_CHECK_STEPS = 10_000
@@ -48,6 +52,53 @@ class Sample(NamedTuple):
     measured_velocities: tuple[float, float]
     effort: tuple[float, float]
     status: str
+
+
+class NotSteppable(RuntimeError):
+    """Exact steps asked for in a state that does not allow them; nothing ran. ``reason``:
+    :attr:`RUNNING` (not paused), :attr:`FAULT` (the state diverged: reset first) or
+    :attr:`BUSY` (a :class:`StepRun` is in flight); the message says it in a sentence."""
+
+    RUNNING = "running"
+    FAULT = "fault"
+    BUSY = "busy"
+
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+class RunEnd:
+    """Why a :class:`StepRun` ended (its ``ended``)."""
+
+    DONE = "done"  # every step asked for ran
+    CANCELLED = "cancelled"  # SampleLoop.cancel_steps
+    UNPAUSED = "unpaused"  # set_paused(False) before the end: simulated time runs on from there
+    STOPPED = "stopped"  # SampleLoop.stop: reset and paused
+    FAULT = "fault"  # the state diverged (on_fault was called); the last good state is kept
+    LIMIT = "limit"  # the run limit (run_until) was reached
+
+
+class StepRun:
+    """A run of exactly ``steps`` physics steps while paused (:meth:`SampleLoop.start_steps`),
+    carried out in chunks by the loop's ticks. ``done``: steps run so far; ``ended``: None
+    while it runs, else a :class:`RunEnd` value. ``on_progress(run)`` is called after each
+    chunk and once at the end, by the thread that drives the loop (its lock held)."""
+
+    __slots__ = ("steps", "done", "ended", "on_progress")
+
+    def __init__(self, steps: int, on_progress: Callable[[StepRun], None] | None = None) -> None:
+        self.steps = steps
+        self.done = 0
+        self.ended: str | None = None
+        self.on_progress = on_progress or (lambda run: None)
+
+    @property
+    def remaining(self) -> int:
+        return self.steps - self.done
+
+    def __repr__(self) -> str:
+        return f"StepRun(steps={self.steps}, done={self.done}, ended={self.ended!r})"
 
 
 class SampleLoop:
@@ -76,6 +127,8 @@ class SampleLoop:
         self._on_republish = on_republish or (lambda: None)
         self._on_fault = on_fault
         self._paused = False
+        self._stopped = False
+        self._run: StepRun | None = None
         self._limit_step: int | None = None
         self._stopping = False
         self.last_sample: Sample | None = None
@@ -107,6 +160,17 @@ class SampleLoop:
         return self._paused
 
     @property
+    def stopped(self) -> bool:
+        """True from :meth:`stop` until simulated time moves again (the arm paused at its
+        initial state, no step run since)."""
+        return self._stopped
+
+    @property
+    def stepping(self) -> StepRun | None:
+        """The :class:`StepRun` in flight, or None."""
+        return self._run
+
+    @property
     def halted(self) -> str | None:
         """Why simulated time stands still (:class:`~twor_sim.sim.time_modes.Halt`), or None:
         paused, or a fault until :meth:`reset` (``PAUSED``); the run limit reached (``LIMIT``)."""
@@ -124,6 +188,8 @@ class SampleLoop:
         what went wrong."""
         if self._stopping:
             return Plan()
+        if self._run is not None:
+            return self._run_chunk()
         plan = self._mode.plan(self._clock(), self._sim.steps, self.halted)
         if plan.republish:
             self._on_republish()
@@ -167,6 +233,76 @@ class SampleLoop:
         self._mode.published(self._clock())
         return sample
 
+    # ------------------------------------------------------------- exact steps, paused
+    def step_exactly(self, n: int) -> int:
+        """While paused: run exactly ``n`` physics steps (of 1/physics_rate) now, publishing
+        each sample boundary reached, and stay paused, possibly between two boundaries.
+        Returns the steps run: ``n``, fewer only at a fault, a stop request or the run
+        limit. Raises ``ValueError`` for ``n`` not an int >= 0, :class:`NotSteppable` (nothing
+        runs) when not paused, after a fault, or while a :class:`StepRun` is in flight."""
+        n = self._steps_asked(n)
+        if self._run is not None:
+            raise NotSteppable(NotSteppable.BUSY, f"already stepping ({self._run.remaining} steps to go)")
+        return self._step(n)
+
+    def start_steps(self, n: int, on_progress: Callable[[StepRun], None] | None = None) -> StepRun:
+        """While paused: start a :class:`StepRun` of exactly ``n`` steps, run in chunks (up
+        to the next sample boundary, at most :data:`STOP_CHECK_STEPS`) by the next ticks,
+        so its driver's lock is let go between them; the driver wakes the loop. ``n`` = 0
+        ends at once (``on_progress`` called). Raises as :meth:`step_exactly`."""
+        n = self._steps_asked(n)
+        if self._run is not None:
+            raise NotSteppable(NotSteppable.BUSY, f"already stepping ({self._run.remaining} steps to go)")
+        run = StepRun(n, on_progress)
+        self._run = run
+        if n == 0:
+            self._end_run(RunEnd.DONE)
+        return run
+
+    def cancel_steps(self) -> StepRun | None:
+        """End the :class:`StepRun` in flight (``ended`` = cancelled) after the steps already
+        run; the loop stays paused where it is. Returns it, or None if none was in flight."""
+        run = self._run
+        if run is not None:
+            self._end_run(RunEnd.CANCELLED)
+        return run
+
+    def _steps_asked(self, n) -> int:
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ValueError(f"steps must be an int >= 0 (got {n!r})")
+        if not self._paused:
+            raise NotSteppable(NotSteppable.RUNNING, "not paused: exact steps run only while paused")
+        if self._sim.fault is not None:
+            raise NotSteppable(NotSteppable.FAULT, f"the state diverged, reset first: {self._sim.fault}")
+        return n
+
+    def _step(self, n: int) -> int:
+        before = self._sim.steps
+        self._advance(n)
+        return self._sim.steps - before
+
+    def _run_chunk(self) -> Plan:
+        """One tick of the :class:`StepRun` in flight: a chunk, its progress, maybe its end."""
+        run, sim = self._run, self._sim
+        k = min(run.remaining, STOP_CHECK_STEPS, self._schedule.next_publish_step(sim.steps) - sim.steps)
+        run.done += self._step(k)
+        if self._stopping:
+            return Plan()
+        if run.remaining == 0:
+            self._end_run(RunEnd.DONE)
+        elif sim.fault is not None:
+            self._end_run(RunEnd.FAULT)
+        elif self._limit_step is not None and sim.steps >= self._limit_step:
+            self._end_run(RunEnd.LIMIT)
+        else:
+            run.on_progress(run)
+        return Plan(wake_ns=self._clock())  # look again at once: the next chunk, or the paused plan
+
+    def _end_run(self, why: str) -> None:
+        run, self._run = self._run, None
+        run.ended = why
+        run.on_progress(run)
+
     def _advance(self, n: int) -> None:
         """Run ``n`` steps (not past the run limit), publishing each sample boundary reached.
         A sample longer than :data:`STOP_CHECK_STEPS` runs in chunks, between which a stop
@@ -174,6 +310,8 @@ class SampleLoop:
         sim, schedule = self._sim, self._schedule
         if self._limit_step is not None:
             n = min(n, self._limit_step - sim.steps)
+        if n > 0:
+            self._stopped = False
         while n > 0:
             k = min(n, schedule.next_publish_step(sim.steps) - sim.steps)
             n -= k
@@ -211,11 +349,26 @@ class SampleLoop:
 
     def set_paused(self, paused: bool) -> None:
         """Pause (simulated time stands still; free-running modes republish once a second)
-        or run on; simulated time does not catch up on the pause."""
+        or run on; simulated time does not catch up on the pause. Running on ends a
+        :class:`StepRun` in flight (unpaused) and :attr:`stopped`."""
         was = self.halted
         self._paused = bool(paused)
+        if not self._paused:
+            self._stopped = False
+            if self._run is not None:
+                self._end_run(RunEnd.UNPAUSED)
         if was is not None and self.halted is None:
             self._mode.resume(self._clock(), self._sim.steps)
+
+    def stop(self) -> None:
+        """Stop: end a :class:`StepRun` in flight (stopped), :meth:`reset` and pause, so the
+        arm waits at its initial state (:attr:`stopped`) until it runs or is stepped again;
+        simulated time is not reset (stamps stay monotonic)."""
+        if self._run is not None:
+            self._end_run(RunEnd.STOPPED)
+        self.reset()
+        self.set_paused(True)
+        self._stopped = True
 
     def run_until(self, time_ns: int | None) -> int | None:
         """Run up to simulated time ``time_ns`` (rounded up to a sample boundary) and hold

@@ -13,8 +13,11 @@ ROS-free and clock-free, like :mod:`twor_sim.sim.pacing`: callers pass the stead
   to every sample. :class:`Halt` says why the simulator is not to step. The node keeps the
   threads, the lock and the publishing; every decision about time is made here.
 
-A step count handed to these objects is always a sample boundary, and every plan ends on
-one, so commands, services and parameter changes act at sample boundaries.
+A step count handed to these objects is a sample boundary, and every plan ends on one, so
+commands, services and parameter changes act at sample boundaries; the one exception is a
+step count left between two boundaries by exact steps while paused
+(:meth:`~twor_sim.sim.sample_loop.SampleLoop.step_exactly`): stepping on from there, every
+mode runs to the next boundary (real time: when it is due, counted from the resume).
 """
 
 from __future__ import annotations
@@ -138,16 +141,23 @@ class FreeRunning:
         if self._pacer is None:  # as fast as possible: one sample, then look again at once
             return Plan(steps=schedule.next_publish_step(step) - step, wake_ns=now_ns)
         n, dropped = self._pacer.due(now_ns, step)
-        # Stop at the last sample boundary that is due (the rest runs next time).
-        target = schedule.last_publish_step(step + n)
+        # Stop at the last sample boundary that is due (the rest runs next time); none yet
+        # after a resume between two boundaries: nothing runs before the next one is due.
+        target = max(schedule.last_publish_step(step + n), step)
         return Plan(steps=target - step, dropped=dropped,
                     wake_ns=self._pacer.wall_ns_of_step(schedule.next_publish_step(target)))
 
     def resume(self, now_ns: int, step: int) -> None:
         """Stepping may go on again (after a pause or a run limit): simulated time does not
-        catch up on the time spent halted."""
+        catch up on the time spent halted. Between two sample boundaries (after exact
+        steps) with ``aligned``, the last boundary is anchored on the shared wall-time grid,
+        so that the next ones fall on it as the other arms' do."""
         if self._pacer is not None:
-            self._pacer.anchor(now_ns, step)
+            at = self._schedule.last_publish_step(step)
+            if self._aligned and at < step:
+                self._pacer.anchor(now_ns - self._pacer.wall_ns_of_steps(step - at), at)
+            else:
+                self._pacer.anchor(now_ns, step)
         self._republish_at = None
 
     def takes_command(self, now_ns: int) -> bool:
