@@ -18,6 +18,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- optional at run time: the ROS simulation standard's services and action on the simulator
+       (twor_sim/ros/simulation_control.py); without it the simulator runs without them and says so -->
+  <exec_depend>simulation_interfaces</exec_depend>
   <!-- pictures of a run (python -m twor_sim with plot); the viewer needs viser, no rosdep key: pip install viser -->
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>launch</exec_depend>

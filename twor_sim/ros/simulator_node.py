@@ -1,6 +1,7 @@
 """ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
 
-Parameters, topics and services: docs/interface.md. The node wires them to one
+Parameters, topics and services: docs/interface.md; the ROS simulation standard's
+services and action: :mod:`twor_sim.ros.simulation_control`. The node wires them to one
 :class:`~twor_sim.sim.sample_loop.SampleLoop`, which does everything the arm does; the node
 keeps the threads, the lock and the messages. Physics runs on a
 :class:`~twor_sim.sim.physics_thread.PhysicsThread`, commands arrive on the node's
@@ -28,7 +29,7 @@ from ..sim.joint_commands import efforts_by_name
 from ..sim.physics_thread import STOP_WAIT, PhysicsThread
 from ..sim.sample_loop import Sample, SampleLoop
 from ..sim.simulation import CommandRejected
-from . import signals
+from . import signals, simulation_control
 from .answer_path import AnswerPath, AnswerThread
 from .binding import ConfigurationError, ParameterBinding
 from .runtime import DEFAULT_QOS, CountedLock, register_stop, run_node
@@ -54,7 +55,7 @@ class SimulatorNode(Node):
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._failed = False
-        self._physics = self._member = self._answers = self._loop = None
+        self._physics = self._member = self._answers = self._loop = self._control = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
         except ConfigurationError:
@@ -81,6 +82,8 @@ class SimulatorNode(Node):
         self._answers.subscribe(JointState, "joint_commands", self._on_joint_command, qos)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
+        # The ROS simulation standard's control services, where simulation_interfaces is installed.
+        self._control = simulation_control.offer(self, self._lock, self._loop, self._wake, self._status)
         self.create_timer(1.0, self._on_diagnostics_timer)
 
         self._physics = PhysicsThread() if physics is None else physics
@@ -277,6 +280,8 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self.stop_physics()
+        if self._control is not None:
+            self._control.destroy()
         super().destroy_node()
 
 
