@@ -129,13 +129,19 @@ def exactly(rig: Rig, steps: int) -> None:
 
 # ---------------------------------------------------------------- without the package
 def test_without_the_package_the_node_runs_on_and_says_so_once(ros_context, executor, monkeypatch):
+    from twor_sim.ros import simulation_control
+    from twor_sim.ros.simulator_node import SimulatorNode
+
     for name in ("simulation_interfaces", "simulation_interfaces.msg", "simulation_interfaces.srv",
                  "simulation_interfaces.action"):
         monkeypatch.setitem(sys.modules, name, None)  # import fails: as where it is not installed
+    monkeypatch.setattr(simulation_control, "_said_not_installed", False)  # (a new process)
     rig = Harness(ros_context, executor, real_time_factor=20.0, **X0)
+    second = SimulatorNode(context=ros_context, node_name="second_simulator", namespace="/other")
+    executor.add_node(second)  # a second simulator in the process (a fleet) says nothing more
     logs: list[Log] = []
     rig.node.create_subscription(Log, "/rosout", logs.append, ROSOUT_QOS)
-    rig.spin_until(lambda: any("simulating 2R arm" in m.msg for m in logs), what="the start line")
+    rig.spin_until(lambda: sum("simulating 2R arm" in m.msg for m in logs) == 2, what="both start lines")
     said = [m for m in logs if NOT_INSTALLED in m.msg]
     assert len(said) == 1 and said[0].level == Log.INFO and said[0].name == "simulator"
     names = {s.srv_name for s in rig.sim.services}  # (as given to create_service)

@@ -6,7 +6,7 @@ private names: ``~/get_simulator_features``, ``~/reset_simulation``,
 each does, what "stopped" means for this arm, and what is refused with which result code.
 
 :func:`offer` makes them where the package is importable (it is optional at run time) and
-otherwise says so in one info line. The node hands :class:`SimulationControl` what it needs:
+otherwise says so in one info line (once per process: a fleet's arms say it once). The node hands :class:`SimulationControl` what it needs:
 its lock, its :class:`~twor_sim.sim.sample_loop.SampleLoop`, a wake callback (the physics
 thread looks again) and its status (:class:`~twor_sim.ros.simulator_status.SimulatorStatus`).
 
@@ -71,13 +71,20 @@ def interfaces() -> SimpleNamespace:
                            SetSimulationState=SetSimulationState, StepSimulation=StepSimulation)
 
 
+_said_not_installed = False
+
+
 def offer(node: Node, lock, loop: SampleLoop, wake, status: SimulatorStatus) -> SimulationControl | None:
     """The standard's services and action on ``node`` (a :class:`SimulationControl`), or None
-    where ``simulation_interfaces`` is not importable: then one info line says so."""
+    where ``simulation_interfaces`` is not importable: then one info line says so, the first
+    time in this process."""
+    global _said_not_installed
     try:
         types = interfaces()
     except ImportError:
-        node.get_logger().info(_NOT_INSTALLED)
+        if not _said_not_installed:
+            _said_not_installed = True
+            node.get_logger().info(_NOT_INSTALLED)
         return None
     return SimulationControl(node, lock, loop, wake, status, types)
 
