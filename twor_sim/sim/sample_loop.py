@@ -185,7 +185,8 @@ class SampleLoop:
         """One wake-up: carry out the time mode's plan (republish, publish, run steps up to a
         sample boundary, publishing each boundary reached). Returns the plan: its ``wake_ns``
         is the wall time of the next wake-up (None: when woken), ``dropped`` and ``timed_out``
-        what went wrong."""
+        what went wrong. While a :class:`StepRun` is in flight it runs the run's next chunk
+        instead, and asks to be ticked again at once."""
         if self._stopping:
             return Plan()
         if self._run is not None:
