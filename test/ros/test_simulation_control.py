@@ -17,6 +17,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -313,9 +314,14 @@ def test_a_stop_of_the_node_during_a_run_ends_it(ros_context, executor, standard
     feedback = []
     rig.send_goal(10**15, feedback)
     rig.spin_until(lambda: feedback, what="a first feedback")
-    rig.sim.stop_physics()  # returns once the physics thread has stopped (bounded by STOP_WAIT)
-    stopped_at = rig.steps()
-    assert rig.steps() == stopped_at and not rig.sim.failed
+
+    def physics_threads() -> int:
+        return sum(t.name == "twor_sim_physics" and t.is_alive() for t in threading.enumerate())
+
+    before = physics_threads()
+    assert before >= 1
+    rig.sim.stop_physics()  # returns once its physics thread has ended: mid-run, at a chunk
+    assert physics_threads() == before - 1 and not rig.sim.failed
 
 
 def test_ctrl_c_ends_a_node_in_the_middle_of_a_long_run(ros_context, executor, standard, tmp_path):
@@ -324,7 +330,8 @@ def test_ctrl_c_ends_a_node_in_the_middle_of_a_long_run(ros_context, executor, s
     from rclpy.action import ActionClient
     from rclpy.node import Node
 
-    env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
+    path = os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH", "")) if p)
+    env = dict(os.environ, PYTHONPATH=path, PYTHONUNBUFFERED="1")
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"]
     proc = subprocess.Popen([sys.executable, "-m", "twor_sim.ros.simulator_node", "--ros-args", "-r",
                              "__node:=stepped_sim"], env=env, cwd=tmp_path, stdin=subprocess.DEVNULL,
@@ -378,6 +385,9 @@ def test_the_standard_under_the_ros_overlay():
         pass
     setup = _overlay_setup()
     if setup is None or not setup.is_file():
+        if os.environ.get("CI") == "true" and (REPO.parent / "shared" / "ros-src" / "build.sh").is_file():
+            pytest.fail("no ROS overlay found, though CI=true and ../shared/ros-src/build.sh exists "
+                        "(.ci/run should have built it)")
         pytest.skip("no ROS install with simulation_interfaces found (set TWOR_SIM_ROS_SETUP, or build the "
                     "overlay: bash ../shared/ros-src/build.sh ~/.cache/twor_sim/ros-overlay)")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
