@@ -140,9 +140,11 @@ def test_without_the_package_the_node_runs_on_and_says_so_once(ros_context, exec
     rig = Harness(ros_context, executor, real_time_factor=20.0, **X0)
     second = SimulatorNode(context=ros_context, node_name="second_simulator", namespace="/other")
     executor.add_node(second)  # a second simulator in the process (a fleet) says nothing more
+    second.get_logger().info("built")  # after all it said (one /rosout publisher: in order)
     logs: list[Log] = []
     rig.node.create_subscription(Log, "/rosout", logs.append, ROSOUT_QOS)
-    rig.spin_until(lambda: sum("simulating 2R arm" in m.msg for m in logs) == 2, what="both start lines")
+    rig.spin_until(lambda: any(NOT_INSTALLED in m.msg for m in logs) and any(m.msg == "built" for m in logs),
+                   what="the first simulator's line and all the second said")
     said = [m for m in logs if NOT_INSTALLED in m.msg]
     assert len(said) == 1 and said[0].level == Log.INFO and said[0].name == "simulator"
     names = {s.srv_name for s in rig.sim.services}  # (as given to create_service)

@@ -6,9 +6,10 @@ private names: ``~/get_simulator_features``, ``~/reset_simulation``,
 each does, what "stopped" means for this arm, and what is refused with which result code.
 
 :func:`offer` makes them where the package is importable (it is optional at run time) and
-otherwise says so in one info line (once per process: a fleet's arms say it once). The node hands :class:`SimulationControl` what it needs:
-its lock, its :class:`~twor_sim.sim.sample_loop.SampleLoop`, a wake callback (the physics
-thread looks again) and its status (:class:`~twor_sim.ros.simulator_status.SimulatorStatus`).
+otherwise says so in one info line (once per process: a fleet's arms say it once). The node
+hands :class:`SimulationControl` what it needs: its lock, its
+:class:`~twor_sim.sim.sample_loop.SampleLoop`, a wake callback (the physics thread looks
+again) and its status (:class:`~twor_sim.ros.simulator_status.SimulatorStatus`).
 
 Threads: requests are taken on the node's executor, in a callback group of their own
 (reentrant: an awaited step run is no callback in flight for the node's other services).

@@ -82,14 +82,14 @@ class SimulatorNode(Node):
         self._answers.subscribe(JointState, "joint_commands", self._on_joint_command, qos)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
-        # The ROS simulation standard's control services, where simulation_interfaces is installed.
-        self._control = simulation_control.offer(self, self._lock, self._loop, self._wake, self._status)
         self.create_timer(1.0, self._on_diagnostics_timer)
 
         self._physics = PhysicsThread() if physics is None else physics
         register_stop(self, self.stop_physics, ask=self._ask_stop)  # the runtime's stop order: first
         self._loop.publish()  # the initial state, at t = 0
-        self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")
+        self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")  # (its first line: "it is up")
+        # The ROS simulation standard's control services, where simulation_interfaces is installed.
+        self._control = simulation_control.offer(self, self._lock, self._loop, self._wake, self._status)
         self._answers.start()  # commands are taken from now on, started or not (as on an executor)
         if autostart:
             self.start()
