@@ -326,6 +326,19 @@ def test_a_stop_of_the_node_during_a_run_ends_it(ros_context, executor, standard
     assert physics_threads() == before - 1 and not rig.sim.failed
 
 
+def test_destroyed_after_its_context_went_down(standard):
+    """As after a physics failure (the node shuts its context down): destroy_node still works."""
+    from twor_sim.ros.simulator_node import SimulatorNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    sim = SimulatorNode(context=ctx, autostart=False)
+    assert any(type(w).__name__ == "ActionServer" for w in sim.waitables)
+    ctx.try_shutdown()
+    sim.destroy_node()
+    sim.destroy_node()  # idempotent
+
+
 def test_ctrl_c_ends_a_node_in_the_middle_of_a_long_run(ros_context, executor, standard, tmp_path):
     """Out of process (``python -m twor_sim.ros.simulator_node``, this python): SIGINT while
     a SimulateSteps goal of 10^15 steps runs: a clean exit (status 0, no traceback)."""

@@ -144,8 +144,11 @@ class SimulationControl:
                                     cancel_callback=self._on_cancel, callback_group=group)
 
     def destroy(self) -> None:
-        """Destroy the action server (the services go with the node)."""
-        self._action.destroy()
+        """Destroy the action server (the services go with the node); idempotent. Nothing to
+        do once the node's context is shut down (rclpy has let go of its waitables then)."""
+        if self._action is not None and self._action in list(self._node.waitables):
+            self._action.destroy()
+        self._action = None
 
     # -------------------------------------------------------------------- helpers
     def _result(self, code: int, message: str = ""):
