@@ -2,10 +2,11 @@
 (twor_sim/ros/simulation_control.py; docs/interface.md, "The ROS simulation standard"),
 in-process, through its public services and action only.
 
-With ``simulation_interfaces`` importable (the overlay of ../shared/ros-src/build.sh: run
-this file with its venv's python, or let :func:`test_the_standard_under_the_ros_overlay`
-do it): features, states, reset scopes, StepSimulation and SimulateSteps (feedback, cancel,
-refusals, a stop during a run). The oracle of every step count is a bare
+With ``simulation_interfaces`` importable (the overlay of ../shared/ros-src/build.sh: ``source
+~/.cache/twor_sim/ros-overlay/env.sh; PYTHONPATH=$REPO:$PYTHONPATH python -m pytest <this
+file>``, or let :func:`test_the_standard_under_the_ros_overlay` do it from any venv):
+features, states, reset scopes, StepSimulation and SimulateSteps (feedback, cancel, refusals,
+a stop during a run). The oracle of every step count is a bare
 twor_sim.sim.simulation.Simulator stepped the same number of steps (bit for bit), and the
 publish schedule (a sample after every 10th step at 1000/100 Hz). Without the package (made
 to fail to import): the node runs on without them and says so in one info line.
@@ -58,7 +59,7 @@ def standard():
         return interfaces()
     except ImportError as e:
         pytest.skip(f"simulation_interfaces is not importable here ({e}); run with the ROS overlay's "
-                    "python (source ~/.cache/twor_sim/ros-overlay/env.sh): "
+                    "python (source ~/.cache/twor_sim/ros-overlay/env.sh; PYTHONPATH=<repo>:$PYTHONPATH): "
                     "test_the_standard_under_the_ros_overlay does")
 
 
