@@ -1,6 +1,7 @@
 """ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
 
-Parameters, topics and services: docs/interface.md. The node wires them to one
+Parameters, topics and services: docs/interface.md; the ROS simulation standard's
+services and action: :mod:`twor_sim.ros.parts.simulation_control`. The node wires them to one
 :class:`~twor_sim.sim.sample_loop.SampleLoop`, which does everything the arm does; the node
 keeps the threads, the lock and the messages. Physics runs on a
 :class:`~twor_sim.sim.physics_thread.PhysicsThread`, commands arrive on the node's
@@ -31,6 +32,7 @@ from ..sim.sample_loop import Sample, SampleLoop
 from ..sim.simulation import CommandRejected
 from .params.binding import ConfigurationError, ParameterBinding
 from .params.simulator import SPECS, NodeConfig, build_config
+from .parts import simulation_control
 from .parts.sample_output import SampleOutput
 from .parts.simulator_status import SimulatorStatus
 from .process import signals
@@ -55,7 +57,7 @@ class SimulatorNode(Node):
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._failed = False
-        self._physics = self._member = self._answers = self._loop = None
+        self._physics = self._member = self._answers = self._loop = self._control = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
         except ConfigurationError:
@@ -87,7 +89,9 @@ class SimulatorNode(Node):
         self._physics = PhysicsThread() if physics is None else physics
         register_stop(self, self.stop_physics, ask=self._ask_stop)  # the runtime's stop order: first
         self._loop.publish()  # the initial state, at t = 0
-        self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")
+        self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")  # (its first line: "it is up")
+        # The ROS simulation standard's control services, where simulation_interfaces is installed.
+        self._control = simulation_control.offer(self, self._lock, self._loop, self._wake, self._status)
         self._answers.start()  # commands are taken from now on, started or not (as on an executor)
         if autostart:
             self.start()
@@ -279,6 +283,8 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self.stop_physics()
+        if self._control is not None:
+            self._control.destroy()
         super().destroy_node()
 
 
