@@ -12,7 +12,9 @@ of the node processes with psutil. Nothing here runs inside the measured process
 * ``realtime``: physics_rate 10 kHz, publish_rate 1 kHz: simulated / wall time (header
   stamps vs DDS receive times) and the intervals between messages.
 * ``fast``: real_time_factor 0 with /clock: simulated seconds per wall second, beside a
-  back-to-back stepping-and-publishing loop (:mod:`bench.floors` ``fast``).
+  back-to-back stepping-and-publishing loop (:mod:`bench.floors` ``fast``), each under a
+  best-effort subscriber (which never slows a publisher) and under a reliable one (the
+  subscriber attached: the publisher serves it), the floor and the node interleaved.
 The closed loops (latency, memory, lockstep, the controllers' cost per answer) are in
 :mod:`bench.loops`, the many arms in :mod:`bench.fleet_part`.
 """
@@ -282,22 +284,61 @@ def bench_realtime(logdir: Path, seconds: float) -> dict:
 # -------------------------------------------------------------------------- fast
 
 
-def bench_fast(logdir: Path, seconds: float) -> dict:
+FAST_PARAMS = {"real_time_factor": 0.0, "publish_clock": True}
+#: The fast part's two subscribers: bench.probe's flags for each.
+FAST_SUBSCRIBERS = {"best_effort": ("--best-effort",), "subscriber_attached": ()}
+
+
+def _fast_run(logdir: Path, name: str, seconds: float, flags: tuple, floor: bool) -> dict:
+    """One fast-mode run of the node (or its floor) under one probe: rate from the stamps
+    received over their DDS receive times, and the process's CPU per simulated second."""
+    argv = ["-m", FLOORS, "fast"] if floor else None
+    data, cpu = _record_simulator(logdir, name, {} if floor else FAST_PARAMS, seconds, *flags, argv=argv)
+    st = realtime_stats(data)
+    rate = st["sim_per_wall"]
+    return {"sim_seconds_per_wall_second": rate, "received_messages": st["messages"],
+            "sim_seconds": st["sim_seconds"], "wall_seconds": st["wall_seconds"], "cpu_percent": cpu,
+            "cpu_ms_per_sim_second": _ratio(10.0 * cpu, rate)}
+
+
+def _fast_case(runs: list, floors: list) -> dict:
+    """The median run of the node and of the floor, and the medians of the pairs' ratios."""
+    def median_run(rs):
+        return sorted(rs, key=lambda r: r["sim_seconds_per_wall_second"])[(len(rs) - 1) // 2]
+
+    node, floor = median_run(runs), median_run(floors)
+    rate_ratios = [_ratio(n["sim_seconds_per_wall_second"], f["sim_seconds_per_wall_second"])
+                   for n, f in zip(runs, floors)]
+    cpu_ratios = [_ratio(f["cpu_ms_per_sim_second"], n["cpu_ms_per_sim_second"])
+                  for n, f in zip(runs, floors)]
+    return {**node, "runs": runs,
+            "floor": {**floor, "runs": floors},
+            "ratio_vs_floor": float(np.median(rate_ratios)), "ratios_vs_floor": rate_ratios,
+            "cpu_ratio_vs_floor": float(np.median(cpu_ratios)), "cpu_ratios_vs_floor": cpu_ratios}
+
+
+def bench_fast(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     """Fast mode vs its floor (bench.floors fast: step and publish back to back in one
-    thread), measured the same way one after the other."""
-    params = {"real_time_factor": 0.0, "publish_clock": True}
-    floor_data, floor_cpu = _record_simulator(logdir, "fast_floor", {}, seconds, "--best-effort",
-                                              argv=["-m", FLOORS, "fast"])
-    data, cpu = _record_simulator(logdir, "fast", params, seconds, "--best-effort")
-    st, fl = realtime_stats(data), realtime_stats(floor_data)
-    return {"params": params,
-            "method": (f"one best-effort joint_states subscriber records {seconds:g} s after {WARMUP:g} s "
-                       "warm-up (it may drop messages; only the stamps of the first and last count); "
-                       "simulated time from header stamps over DDS receive time; the floor (bench.floors "
-                       "fast) first, then simulator_node"),
-            "sim_seconds_per_wall_second": st["sim_per_wall"],
-            "received_messages": st["messages"], "sim_seconds": st["sim_seconds"],
-            "wall_seconds": st["wall_seconds"], "simulator_cpu_percent": cpu,
-            "floor": {"sim_seconds_per_wall_second": fl["sim_per_wall"], "received_messages": fl["messages"],
-                      "cpu_percent": floor_cpu},
-            "ratio_vs_floor": st["sim_per_wall"] / fl["sim_per_wall"]}
+    thread), each under one subscriber of its own process: a best-effort one, and a
+    reliable one (the subscriber attached); ``rounds`` rounds of floor, node, floor, node.
+    The ratios are medians over the rounds of the node's figure over the floor's beside it:
+    simulated s per wall s, and (load-robust) the floor's CPU per simulated second over
+    the node's."""
+    runs: dict = {case: ([], []) for case in FAST_SUBSCRIBERS}
+    for i in range(rounds):
+        for case, flags in FAST_SUBSCRIBERS.items():
+            nodes_, floors = runs[case]
+            floors.append(_fast_run(logdir, f"fast_floor_{case}_{i}", seconds, flags, floor=True))
+            nodes_.append(_fast_run(logdir, f"fast_{case}_{i}", seconds, flags, floor=False))
+    best_effort = _fast_case(*runs["best_effort"])
+    return {"params": FAST_PARAMS,
+            "method": (f"one joint_states subscriber (bench.probe) in its own process records {seconds:g} s "
+                       f"after {WARMUP:g} s warm-up: best-effort (it may drop messages; only the stamps of "
+                       "the first and last count) and, as subscriber_attached, reliable (depth 10, the "
+                       "simulator's QoS); simulated time from the header stamps received over their DDS "
+                       "receive times; CPU: psutil user+system time of the publishing process over the "
+                       "recording, per simulated second; the floor (bench.floors fast) and simulator_node "
+                       f"one after the other under each subscriber, {rounds} round(s); figures: the median "
+                       "run; ratios: median over the rounds of node / floor beside it (CPU: floor / node)"),
+            **best_effort,
+            "subscriber_attached": _fast_case(*runs["subscriber_attached"])}

@@ -28,7 +28,7 @@ class Run:
 
     @property
     def rounds(self) -> int:
-        """Interleaved rounds of the loop parts (2; 1 for ``--quick``)."""
+        """Interleaved rounds of the fast and loop parts (2; 1 for ``--quick``)."""
         return 1 if self.quick else 2
 
     def seconds(self, full: float = 10.0) -> float:
@@ -55,7 +55,7 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
             table.node_cpu_rows, "simulator_node CPU (% of a core)", "simulator_node"),
     Section("realtime", lambda r: nodes.bench_realtime(r.logdir, r.seconds(30.0)), table.realtime_rows,
             "real-time ceiling", "sim_per_wall"),
-    Section("fast", lambda r: nodes.bench_fast(r.logdir, r.seconds()), table.fast_rows, "fast mode",
+    Section("fast", lambda r: nodes.bench_fast(r.logdir, r.seconds(), r.rounds), table.fast_rows, "fast mode",
             "sim_seconds_per_wall_second"),
     Section("latency", lambda r: loops.bench_latency(r.logdir, r.seconds()), table.latency_rows,
             "closed-loop latency", "defaults"),

@@ -108,10 +108,18 @@ def fast_rows(f: dict, t: Rows) -> None:
     v = f["sim_seconds_per_wall_second"]
     t.row("fast mode (rtf 0, /clock): sim s per wall s", f"{v:.1f}", "real time 1.0", f"{v:.1f}×", "≥ 100",
           v >= 100)
-    fr = f["ratio_vs_floor"]
-    t.row("  vs fast-mode floor: step + publish back to back, one thread", f"{v:.1f}",
-          f"floor {f['floor']['sim_seconds_per_wall_second']:.1f}", f"{fr:.2f}× floor", "≥ 0.9× floor",
-          fr >= 0.9)
+    cases = ((f, "best-effort subscriber"), (f.get("subscriber_attached"), "reliable subscriber attached"))
+    for case, label in cases:
+        if case is None:
+            continue
+        fr, fl = case["ratio_vs_floor"], case["floor"]
+        t.row(f"  vs fast-mode floor (step + publish back to back, one thread), {label}",
+              f"{case['sim_seconds_per_wall_second']:.1f}", f"floor {fl['sim_seconds_per_wall_second']:.1f}",
+              f"{fr:.2f}× floor", "≥ 0.9× floor", fr >= 0.9)
+        if "cpu_ratio_vs_floor" in case:
+            t.row("    CPU per simulated second (ms)", f"{case['cpu_ms_per_sim_second']:.1f}",
+                  f"floor {fl['cpu_ms_per_sim_second']:.1f}",
+                  f"{case['cpu_ratio_vs_floor']:.2f} (floor / node)", "reported")
 
 
 def latency_rows(la: dict, t: Rows) -> None:

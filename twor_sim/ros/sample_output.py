@@ -43,7 +43,8 @@ class SampleOutput:
         self._msg = JointState(position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
         self._true_msg: JointState | None = None  # the truth, while the sensors are imperfect
         self._clock_msg = Clock()
-        self._clock_msg.clock = self._msg.header.stamp = Time()
+        self._stamp = self._clock_msg.clock = self._msg.header.stamp = Time()  # one Time for both
+        self._arrays = self._msg.position, self._msg.velocity, self._msg.effort  # filled in place
         self.rename(joint_names)
 
     def rename(self, joint_names) -> None:
@@ -55,15 +56,14 @@ class SampleOutput:
     def publish(self, sample: Sample, stamp_ns: int, with_truth: bool) -> None:
         """A new sample, stamped ``stamp_ns``: the state as measured, the torque of the steps
         that led to it, and (``with_truth``: the sensors are imperfect) the truth beside it."""
-        msg = self._msg
-        stamp = msg.header.stamp  # (the same Time object as /clock's)
+        stamp = self._stamp
         stamp.sec, stamp.nanosec = ns_to_sec_nanosec(stamp_ns)
-        position, velocity, effort = msg.position, msg.velocity, msg.effort  # in place: no setters
+        position, velocity, effort = self._arrays
         effort[0], effort[1] = sample.effort
         position[0], position[1] = sample.measured_positions
         velocity[0], velocity[1] = sample.measured_velocities
         if with_truth:
-            true = self._true_msg = self._true_msg or JointState(name=list(msg.name))
+            true = self._true_msg = self._true_msg or JointState(name=list(self._msg.name))
             true.header.stamp = stamp
             true.position, true.velocity = list(sample.positions), list(sample.velocities)
             true.effort = list(effort)

@@ -26,7 +26,7 @@ class SimulatorStatus:
     node's lock is held (the loop is read)."""
 
     def __init__(self, node: Node, loop: SampleLoop, qos: QoSProfile) -> None:
-        self._node, self._loop = node, loop
+        self._node, self._loop, self._sim = node, loop, loop.sim
         self._pub = node.create_publisher(DiagnosticArray, "/diagnostics", qos,
                                           event_callbacks=NO_PUBLISHER_EVENTS)
         self._health = HealthMonitor()
@@ -52,7 +52,8 @@ class SimulatorStatus:
 
     def after_plan(self, plan: Plan) -> bool:
         """After a wake-up's plan: whether it went wrong (then :meth:`warn` it, lock released)."""
-        self.command_changed()
+        if self._sim.command_status != self._last_status:
+            self.command_changed()
         if plan.dropped or plan.timed_out:
             self._health.dropped(time.monotonic_ns(), plan.dropped)
             self.diagnose()

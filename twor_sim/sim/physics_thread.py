@@ -88,12 +88,14 @@ class PhysicsThread:
         self._members: list[_Member] = []
         self._members_lock = threading.Lock()
         self._event = _Wakeup()
-        self._stop = threading.Event()
+        self._stopping = False  # set once by ask_stop (from any thread), read by the loop
         # The member whose tick runs (None: none), under _turn; remove() waits on _turn for
         # it to be another. (Not a lock held for each tick: the thread takes such a lock
         # again within microseconds of letting it go, and a plain lock is not fair, so a
         # remove() under load waited out its whole timeout while fast mode went on ticking.)
-        self._turn = threading.Condition(threading.Lock())
+        # (The loop takes the Condition's lock itself: a plain lock's ``with`` is C code.)
+        self._turn_lock = threading.Lock()
+        self._turn = threading.Condition(self._turn_lock)
         self._in_tick: _Member | None = None
         self._removing = 0  # remove() calls waiting on _turn
         self._yield_ns = yield_ns
@@ -151,7 +153,7 @@ class PhysicsThread:
 
     def ask_stop(self) -> None:
         """Ask the thread to stop after the tick in flight, without waiting (see :meth:`stop`)."""
-        self._stop.set()
+        self._stopping = True
         self._event.set()
 
     def stop(self, timeout: float = STOP_WAIT) -> bool:
@@ -163,9 +165,10 @@ class PhysicsThread:
         return not self._thread.is_alive()
 
     def _run(self) -> None:
+        turn = self._turn_lock
         while True:
             self._event.clear()  # before looking: a wake from now on ends the wait below
-            if self._stop.is_set():  # (checked after the clear: a stop between the two is not lost)
+            if self._stopping:  # (checked after the clear: a stop between the two is not lost)
                 return
             now = time.monotonic_ns()
             soonest = None
@@ -173,7 +176,7 @@ class PhysicsThread:
             for m in self._members:
                 if m.woken or (m.next_ns is not None and m.next_ns <= now):
                     m.woken = False
-                    with self._turn:
+                    with turn:
                         if not m.alive:  # removed since this round began: never ticked again
                             continue
                         self._in_tick = m
@@ -184,7 +187,7 @@ class PhysicsThread:
                     except Exception as e:  # never die silently: the member's owner decides
                         failed = e
                     finally:
-                        with self._turn:
+                        with turn:
                             self._in_tick = None
                             if self._removing:
                                 self._turn.notify_all()
@@ -192,7 +195,7 @@ class PhysicsThread:
                         self.remove(m)
                         m.fail(failed)
                         continue
-                    if self._stop.is_set():
+                    if self._stopping:
                         return
                 if m.next_ns is not None:
                     soonest = m.next_ns if soonest is None else min(soonest, m.next_ns)
@@ -207,5 +210,7 @@ class PhysicsThread:
                 self._yield()
 
     def _yield(self) -> None:
-        if any(m.waiting() for m in self._members):
-            time.sleep(0)
+        for m in self._members:
+            if m.waiting():
+                time.sleep(0)
+                return

@@ -20,6 +20,7 @@ the driver serialises calls (the node holds its lock around each). Wall time com
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from typing import NamedTuple
@@ -39,7 +40,7 @@ class Sample(NamedTuple):
     """One sample as it goes out: simulated time (ns since the start), the true state (rad,
     rad/s), the state as the encoders measure it (the same values when they are perfect),
     the torque applied over the steps that led to it (N·m), and the command status after it.
-    A named tuple: made once per sample, it costs what a tuple costs."""
+    A named tuple; the loop makes one per sample with tuple's own constructor (:data:`_new_sample`)."""
 
     time_ns: int
     positions: tuple[float, float]
@@ -48,6 +49,10 @@ class Sample(NamedTuple):
     measured_velocities: tuple[float, float]
     effort: tuple[float, float]
     status: str
+
+
+#: ``Sample`` from a tuple of its seven fields, without the named tuple's ``__new__`` (Python code).
+_new_sample = functools.partial(tuple.__new__, Sample)
 
 
 class SampleLoop:
@@ -160,8 +165,8 @@ class SampleLoop:
         sim, sensors = self._sim, self._sensors
         positions, velocities = sim.positions, sim.velocities
         measured = sensors.measure(positions, velocities) if sensors.active else (positions, velocities)
-        sample = Sample(sim.time_ns, positions, velocities, *measured, sim.last_applied_effort,
-                        sim.command_status)
+        sample = _new_sample((sim.time_ns, positions, velocities, *measured, sim.last_applied_effort,
+                              sim.command_status))
         self.last_sample = sample
         self._on_sample(sample)
         self._mode.published(self._clock())
@@ -175,7 +180,9 @@ class SampleLoop:
         if self._limit_step is not None:
             n = min(n, self._limit_step - sim.steps)
         while n > 0:
-            k = min(n, schedule.next_publish_step(sim.steps) - sim.steps)
+            steps = sim.steps
+            boundary = schedule.next_publish_step(steps)
+            k = min(n, boundary - steps)
             n -= k
             chunked = k > STOP_CHECK_STEPS  # (else one step() call: all or nothing by itself)
             if chunked:
@@ -195,7 +202,7 @@ class SampleLoop:
             finally:
                 if chunked:
                     sim.unmark()
-            if schedule.is_publish_step(sim.steps):
+            if sim.steps == boundary:
                 self.publish()
 
     # ---------------------------------------------------------------------- changes

@@ -136,7 +136,7 @@ class FreeRunning:
         self._republish_at = None
         schedule = self._schedule
         if self._pacer is None:  # as fast as possible: one sample, then look again at once
-            return Plan(steps=schedule.next_publish_step(step) - step, wake_ns=now_ns)
+            return Plan(schedule.next_publish_step(step) - step, now_ns)  # (steps, wake_ns)
         n, dropped = self._pacer.due(now_ns, step)
         # Stop at the last sample boundary that is due (the rest runs next time).
         target = schedule.last_publish_step(step + n)
