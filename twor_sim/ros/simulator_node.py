@@ -25,7 +25,7 @@ from std_srvs.srv import SetBool, Trigger
 from ..model.dynamics import ArmParams
 from ..names import SIMULATOR
 from ..sim.joint_commands import efforts_by_name
-from ..sim.physics_thread import STOP_WAIT, PhysicsThread
+from ..sim.physics_thread import STOP_WAIT, YIELD_NS, PhysicsThread
 from ..sim.sample_loop import Sample, SampleLoop
 from ..sim.simulation import CommandRejected
 from . import signals
@@ -227,14 +227,27 @@ class SimulatorNode(Node):
         self.context.try_shutdown()
 
     def _tick(self) -> int | None:
-        """One wake-up of the loop; the wall time (monotonic ns) of the next, None: when woken."""
+        """One wake-up of the loop; the wall time (monotonic ns) of the next, None: when woken.
+        While the loop goes on at once (as fast as possible) it is ticked again in the same
+        wake-up, the lock held, until something waits for the lock or
+        :data:`~twor_sim.sim.physics_thread.YIELD_NS` have passed (then the physics thread's
+        other members have their turn)."""
         if self._stop.is_set():
             return None  # stopping: no more wake-ups (not one at once after another, in fast mode)
-        with self._lock:
-            plan = self._loop.tick()
-            trouble = self._status.after_plan(plan)
-        if trouble:
-            self._status.warn(plan)
+        lock, loop, status = self._lock, self._loop, self._status
+        with lock:
+            until = time.monotonic_ns() + YIELD_NS
+            while True:
+                plan = loop.tick()
+                if status.after_plan(plan):
+                    break  # trouble: warned below, the lock released
+                wake = plan.wake_ns
+                if wake is None or lock.waiting:
+                    return wake
+                now = time.monotonic_ns()
+                if wake > now or now >= until:
+                    return wake
+        status.warn(plan)
         return plan.wake_ns
 
     def start(self) -> None:
