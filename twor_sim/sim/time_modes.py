@@ -139,7 +139,7 @@ class FreeRunning:
         self._republish_at = None
         schedule = self._schedule
         if self._pacer is None:  # as fast as possible: one sample, then wake up again at once
-            return Plan(steps=schedule.next_publish_step(step) - step, wake_ns=now_ns)
+            return Plan(schedule.next_publish_step(step) - step, now_ns)  # (steps, wake_ns)
         n, dropped = self._pacer.due(now_ns, step)
         # Stop at the last sample boundary that is due (the rest runs next time); none yet
         # after a resume between two boundaries: nothing runs before the next one is due.
