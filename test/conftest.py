@@ -183,3 +183,83 @@ def refusal(proc, node: str, timeout: float = 60.0) -> str:
     prefix = f"[{node}] invalid configuration: "
     assert len(lines) == 1 and lines[0].startswith(prefix), err
     return lines[0][len(prefix):]
+
+
+# ------------------------------------------------------------------ real ROS (issue 28)
+#: Where .ci/run builds ../shared/ros-src/build.sh's overlay (outside the checkout).
+ROS_OVERLAY_CACHE = Path.home() / ".cache" / "twor_sim" / "ros-overlay"
+OVERLAY_BUILD = REPO.parent / "shared" / "ros-src" / "build.sh"
+
+
+def find_ros_setup() -> Path | None:
+    """The script that makes a ROS install usable (``source`` it): ``$TWOR_SIM_ROS_SETUP``,
+    else the overlay cache's ``env.sh`` (a complete build), else the newest
+    ``/opt/ros/*/setup.bash`` (an apt install); None where there is none."""
+    given = os.environ.get("TWOR_SIM_ROS_SETUP")
+    if given:
+        return Path(given)
+    if (ROS_OVERLAY_CACHE / ".complete").is_file() and (ROS_OVERLAY_CACHE / "env.sh").is_file():
+        return ROS_OVERLAY_CACHE / "env.sh"
+    apt = sorted(Path("/opt/ros").glob("*/setup.bash"))
+    return apt[-1] if apt else None
+
+
+def _no_ros(reason: str):
+    """Skip (a machine without ROS), but fail in CI where the overlay is meant to be built."""
+    if os.environ.get("CI") == "true" and OVERLAY_BUILD.is_file():
+        pytest.fail(f"{reason} (CI=true and {OVERLAY_BUILD} exists: .ci/run should have built it)")
+    pytest.skip(reason)
+
+
+@pytest.fixture(scope="session")
+def ros_setup() -> Path:
+    """The ROS install the ``real_ros`` tests use (:func:`find_ros_setup`); skips where none
+    is found, fails under ``CI=true`` when ../shared/ros-src/build.sh exists."""
+    setup = find_ros_setup()
+    if setup is None:
+        _no_ros("no ROS install found (set TWOR_SIM_ROS_SETUP to its setup script, or build the "
+                f"overlay: bash {OVERLAY_BUILD} {ROS_OVERLAY_CACHE})")
+    if not setup.is_file():
+        _no_ros(f"ROS setup script {setup} does not exist")
+    return setup
+
+
+def ros_shell_env() -> dict:
+    """This process's environment without the test venv and the source tree on the paths
+    (a user's shell before ``source``), ``ROS_AUTOMATIC_DISCOVERY_RANGE``/``ROS_DOMAIN_ID`` kept."""
+    env = dict(os.environ)
+    for name in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME", "AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH"):
+        env.pop(name, None)
+    venv_bin = str(Path(sys.executable).parent)
+    env["PATH"] = ":".join(p for p in env.get("PATH", "/usr/bin:/bin").split(":") if p and p != venv_bin)
+    env["PYTHONUNBUFFERED"] = "1"
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"]
+    return env
+
+
+@pytest.fixture(scope="session")
+def ros_workspace(ros_setup, tmp_path_factory) -> Path:
+    """twor_sim colcon-built over the ROS install (once per session, in a temporary
+    workspace), its runtime requirements checked importable there. Returns the workspace's
+    ``install`` directory: ``source <ros_setup>; source <install>/local_setup.bash`` gives
+    ``ros2 run twor_sim ...`` / ``ros2 launch twor_sim ...``."""
+    import shutil
+    import subprocess
+
+    ws = tmp_path_factory.mktemp("real_ros_ws")
+    shutil.copytree(REPO, ws / "src" / "twor_sim",
+                    ignore=lambda d, names: [n for n in names if n in _NOT_SOURCE or n.endswith(".egg-info")])
+    script = (f'source "{ros_setup}" && command -v colcon >/dev/null '
+              '|| { echo "colcon is not installed in this ROS install" >&2; exit 3; } && '
+              'python3 -c "import rclpy, yaml, numpy, viser, matplotlib" '
+              '|| { echo "twor_sim needs requirements.txt in this ROS install\'s python '
+              '(pip install -r requirements.txt)" >&2; exit 3; } && '
+              'colcon --log-base log build --packages-select twor_sim --base-paths src '
+              '--build-base build --install-base install')
+    proc = subprocess.run(["bash", "-c", script], cwd=ws, env=ros_shell_env(), capture_output=True,
+                          text=True, timeout=300)
+    if proc.returncode == 3:
+        _no_ros(proc.stderr.strip().splitlines()[-1])
+    if proc.returncode != 0:
+        pytest.fail(f"colcon build over {ros_setup} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+    return ws / "install"

@@ -220,6 +220,36 @@ def test_bad_joint_commands_are_rejected_with_the_reason_and_the_last_valid_one_
     assert all(math.isfinite(v) for row in hw.samples.values() for v in row[0])
 
 
+def test_all_nan_joint_commands_are_no_command_the_hold_stays_and_nothing_is_logged(ros_context, executor):
+    """What the topic interface sends before any controller claims its command interfaces
+    (they start at NaN): every effort NaN, each cycle. Not a fault: no warning, the
+    wait_for_command hold stays (the arm at its initial pose, no torque), and the first
+    valid command releases it."""
+    sim = simulator(ros_context, real_time_factor=20.0)
+    reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    hw = TopicInterface(ros_context, states_qos=reliable, send=False)
+    rosout: list = []
+    hw.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
+    for n in (sim, hw):
+        executor.add_node(n)
+    spin_until(executor, lambda: hw.pub.get_subscription_count() > 0, 10.0, "discovery of joint_commands")
+    spin_until(executor, lambda: len(hw.samples) > 0, 10.0, "a first sample")
+    t0 = max(hw.samples)
+    for _ in range(300):  # 3 s of a 100 Hz interface, faster: more than the 1-s warning throttle
+        hw.command(reversed(NAMES), (math.nan, math.nan))
+        executor.spin_once(timeout_sec=0.005)
+    # A marker after them on the same path (rejected: it is logged), so every NaN was handled.
+    hw.command(reversed(NAMES), (math.nan, 1.0))
+    spin_until(executor, lambda: any("rejected joint command" in m.msg for m in rosout), 20.0,
+               "the marker's warning")
+    assert [m.msg for m in rosout if "joint command" in m.msg and "nan, nan" in m.msg] == []
+    held = [row for s, row in sorted(hw.samples.items()) if s > t0]
+    assert held and all(q == START and dq == (0.0, 0.0) and eff == (0.0, 0.0) for q, dq, eff in held)
+    hw.command(reversed(NAMES), (0.25, -0.5))
+    spin_until(executor, lambda: any(r[2] == (-0.5, 0.25) for r in hw.samples.values()), 20.0,
+               "the first valid command applied")
+
+
 # ------------------------------------------------------------------------ robot_description
 
 

@@ -56,3 +56,24 @@ def test_the_torques_then_follow_the_effort_commands_rules():
     sim = Simulator(SimConfig(effort_limits=(2.0, 3.0)))
     assert sim.set_command(efforts_by_name(("joint1", "joint2"), ["joint2", "joint1"], [], [], [-5.0, 5.0])) \
         == (2.0, -3.0)
+
+
+def test_all_nan_efforts_are_no_command_and_a_nan_beside_a_number_is_still_rejected():
+    """ros2_control's unclaimed command interfaces are NaN: all NaN is "no command" (None),
+    in any order and whatever NaN's sign; one NaN with a number is a fault."""
+    from array import array
+
+    from twor_sim.sim.joint_commands import NO_COMMAND
+
+    assert NO_COMMAND is None
+    nan = math.nan
+    for efforts in ([nan, nan], [-nan, nan], array("d", [nan, nan])):
+        assert efforts_by_name(NAMES, ["elbow", "shoulder"], [], [], efforts) is None
+    for efforts in ([nan, 0.0], [0.0, nan], [nan, math.inf]):
+        with pytest.raises(CommandRejected, match="finite"):
+            efforts_by_name(NAMES, ["elbow", "shoulder"], [], [], efforts)
+    # The shape is still checked first: NaNs do not excuse a missing joint or positions.
+    with pytest.raises(CommandRejected, match="missing joint 'elbow'"):
+        efforts_by_name(NAMES, ["shoulder"], [], [], [nan])
+    with pytest.raises(CommandRejected, match="driven by torque"):
+        efforts_by_name(NAMES, list(NAMES), [nan, nan], [], [nan, nan])

@@ -150,6 +150,8 @@ class SimulatorNode(SimulatorServices, SimulatorExtras, Node):
             self.get_logger().warning(f"rejected joint command: {e}; keeping the previous command",
                                       throttle_duration_sec=1.0)
             return
+        if effort is None:  # every effort NaN: ros2_control's "no command", nothing taken (joint_commands.py)
+            return
         self._take_command(effort)
 
     def _describe(self, cfg: NodeConfig) -> None:

@@ -10,8 +10,16 @@ interface is ``effort``. :func:`efforts_by_name` turns its lists into the torque
 go the way of an ``effort_commands`` message (the same rule: two finite numbers,
 :func:`twor_sim.validation.torque_pair`; the same limits, timeout and lockstep answers).
 
+A message whose efforts are *all* NaN is ros2_control's "no command": its command interfaces
+start at NaN and stay so until a controller claims them and writes, and the interface sends
+them every cycle. :func:`efforts_by_name` returns ``None`` (:data:`NO_COMMAND`) for it: not a
+fault, nothing is taken (no warning; the previous command, or the ``wait_for_command`` hold,
+stays as it was). A NaN beside a number is still a rejected command.
+
 >>> efforts_by_name(("joint1", "joint2"), ["joint2", "joint1"], [], [], [0.5, 2.0])
 (2.0, 0.5)
+>>> efforts_by_name(("joint1", "joint2"), ["joint1", "joint2"], [], [], [float("nan")] * 2) is NO_COMMAND
+True
 >>> efforts_by_name(("joint1", "joint2"), ["joint1", "joint2"], [0.1, 0.2], [], [1.0, 1.0])
 Traceback (most recent call last):
 ...
@@ -23,13 +31,17 @@ No ROS import here, by design.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
 from ..validation import is_sequence, torque_pair
 from .command_input import CommandRejected
 
-__all__ = ["efforts_by_name"]
+__all__ = ["NO_COMMAND", "efforts_by_name"]
+
+#: What :func:`efforts_by_name` returns for ros2_control's "no command" (every effort NaN).
+NO_COMMAND = None
 
 
 def _floats(values: Any) -> list:
@@ -40,8 +52,9 @@ def _floats(values: Any) -> list:
 
 
 def efforts_by_name(joint_names: Sequence[str], names: Any, positions: Any, velocities: Any,
-                    efforts: Any) -> tuple[float, float]:
-    """The torques [τ1, τ2] (N·m) of a JointState command, in ``joint_names`` order.
+                    efforts: Any) -> tuple[float, float] | None:
+    """The torques [τ1, τ2] (N·m) of a JointState command, in ``joint_names`` order, or
+    :data:`NO_COMMAND` (``None``) when every effort is NaN (ros2_control's "no command").
 
     ``names``, ``positions``, ``velocities``, ``efforts`` are the message's lists. Raises
     :class:`~twor_sim.sim.command_input.CommandRejected` with the reason, and nothing is taken,
@@ -71,5 +84,7 @@ def efforts_by_name(joint_names: Sequence[str], names: Any, positions: Any, velo
         n = len(efforts) if is_sequence(efforts) else efforts
         raise CommandRejected(f"joint command must have one effort per name ({len(names)} names, got {n} "
                               "efforts)")
-    return torque_pair([efforts[index[name]] for name in joint_names], what="joint command",
-                       error=CommandRejected)
+    ordered = [efforts[index[name]] for name in joint_names]
+    if all(isinstance(v, float) and math.isnan(v) for v in ordered):
+        return NO_COMMAND
+    return torque_pair(ordered, what="joint command", error=CommandRejected)
