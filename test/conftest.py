@@ -263,3 +263,20 @@ def ros_workspace(ros_setup, tmp_path_factory) -> Path:
     if proc.returncode != 0:
         pytest.fail(f"colcon build over {ros_setup} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
     return ws / "install"
+
+
+@pytest.fixture
+def ros_shell(ros_setup, ros_workspace, tmp_path):
+    """A :class:`real_ros_kit.RosShell` (test/real_ros): a user's shell with the ROS install
+    and twor_sim's workspace sourced, on a ROS domain of its own; every process it started
+    is killed (by process group) after the test."""
+    kit = str(Path(__file__).resolve().parent / "real_ros")
+    if kit not in sys.path:
+        sys.path.insert(0, kit)
+    from real_ros_kit import RosShell
+
+    shell = RosShell(ros_setup, ros_workspace, tmp_path)
+    try:
+        yield shell
+    finally:
+        shell.close()

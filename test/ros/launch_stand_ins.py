@@ -37,8 +37,10 @@ def stand_ins(share: str) -> dict:
             ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions",
              "ament_index_python", "ament_index_python.packages")}
     mods["launch"].LaunchDescription = type("LaunchDescription", (_Recorded,), {})
-    mods["launch.actions"].DeclareLaunchArgument = type("DeclareLaunchArgument", (_Recorded,), {})
-    mods["launch.actions"].OpaqueFunction = type("OpaqueFunction", (_Recorded,), {})
+    mods["launch"].Event = type("Event", (), {})
+    mods["launch"].EventHandler = type("EventHandler", (_Recorded,), {})
+    for action in ("DeclareLaunchArgument", "OpaqueFunction", "OpaqueCoroutine", "RegisterEventHandler"):
+        setattr(mods["launch.actions"], action, type(action, (_Recorded,), {}))
     mods["launch.substitutions"].LaunchConfiguration = _LaunchConfiguration
     mods["launch_ros.actions"].Node = type("Node", (_Recorded,), {})
     mods["ament_index_python.packages"].get_package_share_directory = \
@@ -49,8 +51,9 @@ def stand_ins(share: str) -> dict:
 def describe(monkeypatch, launch_file: Path, share: str) -> tuple[dict, object]:
     """(declared arguments by name, ``nodes(**values)``): ``launch_file``'s description built
     with the stand-ins (installed in ``sys.modules`` through ``monkeypatch``), and its node
-    list (each Node's keyword arguments) for launch arguments ``values``, the rest at their
-    declared defaults. The OpaqueFunction must come after every declaration."""
+    list (each Node's keyword arguments, those started by an event handler in its place, with
+    ``"on_event": <the handler's matcher>`` added) for launch arguments ``values``, the rest
+    at their declared defaults. The OpaqueFunction must come after every declaration."""
     for name, mod in stand_ins(share).items():
         monkeypatch.setitem(sys.modules, name, mod)
     spec = importlib.util.spec_from_file_location(f"{launch_file.stem.replace('.', '_')}_under_test",
@@ -66,6 +69,15 @@ def describe(monkeypatch, launch_file: Path, share: str) -> tuple[dict, object]:
         unknown = set(values) - set(declared)
         assert not unknown, f"not declared: {unknown}"
         context = {name: kw["default_value"] for name, kw in declared.items()} | values
-        return [n.kwargs for n in opaque.kwargs["function"](context)]
+        got = []
+        for entity in opaque.kwargs["function"](context):
+            kind = type(entity).__name__
+            if kind == "Node":
+                got.append(entity.kwargs)
+            elif kind == "RegisterEventHandler":
+                (handler,) = entity.args
+                matcher = handler.kwargs["matcher"]
+                got += [n.kwargs | {"on_event": matcher} for n in handler.kwargs["entities"]]
+        return got
 
     return declared, nodes

@@ -3,9 +3,10 @@
 
 As in test_launch.py, ROS ``launch`` / ``launch_ros`` are not on PyPI, so the file is loaded
 with stand-ins that record what it builds (test/ros/launch_stand_ins.py), and its
-OpaqueFunction is run on the arguments' values. The simulator's remappings are then applied
-to a real SimulatorNode (the command line launch_ros would build), whose topics must be the
-block's.
+OpaqueFunction is run on the arguments' values. What the real tools do with it (the
+controller manager, the spawners, the topic hardware interface and the simulator talking on
+the block's topics) is test/real_ros/test_real_ros2_control.py's; kept here what those runs do
+not cover: other configs' URDFs, rviz:=true (no RViz in the overlay), every refusal.
 """
 
 import xml.etree.ElementTree as ET
@@ -34,7 +35,8 @@ def _block(urdf: str) -> dict:
 
 def test_every_argument_is_declared_with_a_description(described):
     declared, _ = described
-    assert set(declared) == {"config", "controllers", "controller", "ros2_control", "rviz"}
+    assert set(declared) == {"config", "controllers", "controller", "ros2_control", "rviz", "thread_priority"}
+    assert declared["thread_priority"]["default_value"] == "0"  # an ordinary thread, root or not
     assert declared["config"]["default_value"] == CONFIG
     assert declared["controllers"]["default_value"] == CONTROLLERS  # installed by setup.py's config glob
     for name, kw in declared.items():
@@ -50,6 +52,9 @@ def test_defaults_start_the_simulator_remapped_to_the_blocks_topics_and_ros2_con
         ("twor_sim", "simulator_node"), ("robot_state_publisher", "robot_state_publisher"),
         ("controller_manager", "ros2_control_node"), ("controller_manager", "spawner"),
         ("controller_manager", "spawner"), ("controller_manager", "spawner")]
+    # Only the active controller's spawner waits for an event (the arm's state reached the
+    # controller manager: test/real_ros/test_real_ros2_control.py runs it for real).
+    assert ["on_event" in n for n in got] == [False] * 5 + [True]
     sim, rsp, cm, *spawners = got
     assert sim["name"] == "simulator" and sim["parameters"] == [CONFIG]
     remaps = dict(sim["remappings"])
@@ -61,12 +66,13 @@ def test_defaults_start_the_simulator_remapped_to_the_blocks_topics_and_ros2_con
     # /joint_states (the broadcaster's) and /robot_description (robot_state_publisher's) stay free.
     assert "/joint_states" not in remaps.values() and remaps["robot_description"] != "/robot_description"
     assert joints == ["joint1", "joint2"]  # the file's joint_names
-    assert cm["parameters"] == [CONTROLLERS]
-    assert ("~/robot_description", "/robot_description") in cm["remappings"]
+    assert cm["parameters"] == [CONTROLLERS, {"thread_priority": 0}]
+    assert "remappings" not in cm  # it subscribes to robot_description (relative): /robot_description
     assert [s["arguments"] for s in spawners] == [
         ["joint_state_broadcaster", "--controller-manager", "/controller_manager"],
-        ["joint_trajectory_controller", "--controller-manager", "/controller_manager"],
-        ["effort_controller", "--controller-manager", "/controller_manager", "--inactive"]]
+        ["effort_controller", "--controller-manager", "/controller_manager", "--inactive"],
+        ["joint_trajectory_controller", "--controller-manager", "/controller_manager"]]
+    assert nodes(thread_priority="50")[2]["parameters"] == [CONTROLLERS, {"thread_priority": 50}]
 
 
 def test_the_urdf_is_the_configured_arm(described, tmp_path):
@@ -102,43 +108,19 @@ def test_ros2_control_false_starts_only_the_simulator_and_rviz_true_adds_rviz(de
 def test_controller_argument_picks_the_active_controller(described):
     _, nodes = described
     spawners = [n["arguments"] for n in nodes(controller="effort_controller") if n["executable"] == "spawner"]
-    assert spawners[1][0] == "effort_controller" and "--inactive" not in spawners[1]
-    assert spawners[2][0] == "joint_trajectory_controller" and spawners[2][-1] == "--inactive"
+    assert spawners[2][0] == "effort_controller" and "--inactive" not in spawners[2]
+    assert spawners[1][0] == "joint_trajectory_controller" and spawners[1][-1] == "--inactive"
 
 
 @pytest.mark.parametrize("name, value, words", [
     ("controller", "pid", "must be one of"), ("ros2_control", "yes", "must be true or false"),
     ("rviz", "1", "must be true or false"), ("controllers", "/no/such.yaml", "must name an existing"),
     ("config", "/no/such.yaml", "must name an existing"),
+    ("thread_priority", "100", "must be an integer from 0 to 99"),
+    ("thread_priority", "-1", "must be an integer from 0 to 99"),
+    ("thread_priority", "fifo", "must be an integer from 0 to 99"),
 ])
 def test_bad_arguments_are_refused_naming_them(described, name, value, words):
     _, nodes = described
     with pytest.raises(ValueError, match=f"launch argument '{name}' {words}"):
         nodes(**{name: value})
-
-
-def test_the_remapped_simulator_uses_the_blocks_topics(described):
-    """The remappings handed to a real simulator (as launch_ros passes them: -r from:=to)."""
-    rclpy = pytest.importorskip("rclpy")
-    from twor_sim.ros.simulator_node import SimulatorNode
-
-    _, nodes = described
-    sim_kw, rsp_kw = nodes()[:2]
-    params, _ = _block(rsp_kw["parameters"][0]["robot_description"])
-    args = ["--ros-args", "-r", "__node:=simulator"]
-    for a, b in sim_kw["remappings"]:
-        args += ["-r", f"{a}:={b}"]
-    ctx = rclpy.Context()
-    rclpy.init(args=args, context=ctx)
-    try:
-        sim = SimulatorNode(context=ctx, autostart=False)
-        try:
-            subs = {t for t, _ in sim.get_subscriber_names_and_types_by_node("simulator", "/")}
-            pubs = {t for t, _ in sim.get_publisher_names_and_types_by_node("simulator", "/")}
-        finally:
-            sim.destroy_node()
-    finally:
-        rclpy.shutdown(context=ctx)
-    assert params["joint_commands_topic"] in subs and "/effort_commands" in subs
-    assert params["joint_states_topic"] in pubs and "/twor_sim/robot_description" in pubs
-    assert "/joint_states" not in pubs and "/robot_description" not in pubs

@@ -1,0 +1,110 @@
+"""Bench (not a test): how many runs of N of the ros2_control launch end with the arm held by
+joint_trajectory_controller (issue 28's race), with the real tools.
+
+    python test/real_ros/race_bench.py --setup ~/.cache/twor_sim/ros-overlay/env.sh \
+        --install WS/install [--launch-file PATH] [--runs 20] [--hog 2] [ARG:=VALUE ...]
+
+Each run: ``ros2 launch`` (the installed file, or ``--launch-file``), on a ROS domain of its
+own, DDS on loopback; waits for the spawner's "activated joint_trajectory_controller" line,
+then HOLD_S s; "held" = over the last second every simulator sample within 1e-3 rad of the
+release pose and its applied torque within 2 % of G(pose) (the closed form; the simulator's
+own wait_for_command hold applies zero torque); then one SIGINT to the process group.
+Counts per run the simulator's "rejected" lines and the controller's "non-finite" lines.
+``--hog K`` runs K busy-loop processes for the whole bench.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path[:0] = [str(HERE), str(HERE.parent), str(HERE.parent.parent)]
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", "0")  # conftest's helpers assert one is set; each run claims its own
+
+from real_ros_kit import Probe, RosShell, by_name  # noqa: E402
+
+POSE = (0.3, -0.5)
+NAMES = ("joint1", "joint2")
+HOLD_S = 8.0
+
+
+def gravity(q, m1=1.0, m2=1.0, l1=1.0, l2=1.0, g=9.81):
+    return ((m1 + m2) * l1 * g * math.cos(q[0]) + m2 * g * l2 * math.cos(q[0] + q[1]),
+            m2 * g * l2 * math.cos(q[0] + q[1]))
+
+
+def _busy():
+    while True:
+        pass
+
+
+def one_run(setup: Path, install: Path, launch: str, args: list[str], logs: Path) -> dict:
+    shell = RosShell(setup, install, logs)
+    probe = Probe(shell.domain_id)
+    try:
+        rows = probe.joint_states("/twor_sim/joint_states")
+        cmd = shell.start(f"ros2 launch {launch} {' '.join(args)}")
+        t0 = time.monotonic()
+        deadline = t0 + 60
+        while "activated joint_trajectory_controller" not in cmd.log():
+            if time.monotonic() > deadline or cmd.proc.poll() is not None:
+                return {"held": False, "why": "no activation", "log": cmd.log()[-2000:]}
+            time.sleep(0.05)
+        t_act = time.monotonic() - t0
+        time.sleep(HOLD_S)  # a bench: a fixed observation window after activation
+        last = [by_name(r, NAMES) for r in probe.since("/twor_sim/joint_states", time.monotonic() - 1.0)]
+        g = gravity(POSE)
+        held = bool(last) and all(
+            max(abs(q[i] - POSE[i]) for i in range(2)) < 1e-3
+            and all(abs(tau[i] - g[i]) < 0.02 * abs(g[i]) for i in range(2)) for q, _, tau in last)
+        log = cmd.log()
+        rc = cmd.ctrl_c(timeout=20)
+        worst = max((max(abs(q[i] - POSE[i]) for i in range(2)) for q, _, _ in last), default=math.nan)
+        return {"held": held, "activated_s": round(t_act, 2), "worst_err": worst, "rc": rc,
+                "rejected": log.count("rejected"), "non_finite": log.count("non-finite"),
+                "samples": len(rows)}
+    finally:
+        probe.close()
+        shell.close()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--setup", type=Path, required=True)
+    ap.add_argument("--install", type=Path, required=True)
+    ap.add_argument("--launch-file", default="twor_sim twor_sim_ros2_control.launch.py")
+    ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--hog", type=int, default=0)
+    ap.add_argument("args", nargs="*")
+    a = ap.parse_args()
+    hogs = [multiprocessing.Process(target=_busy, daemon=True) for _ in range(a.hog)]
+    for h in hogs:
+        h.start()
+    results = []
+    try:
+        for i in range(a.runs):
+            with tempfile.TemporaryDirectory() as logs:
+                r = one_run(a.setup, a.install, a.launch_file, a.args, Path(logs))
+            results.append(r)
+            print(json.dumps({"run": i, **{k: v for k, v in r.items() if k != "log"}}), flush=True)
+            if "log" in r:
+                print(r["log"], flush=True)
+    finally:
+        for h in hogs:
+            h.terminate()
+    held = sum(r["held"] for r in results)
+    print(f"HELD {held} of {len(results)} (hog={a.hog}, launch={a.launch_file}, args={a.args})", flush=True)
+    return 0 if held == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,201 @@
+"""Running a user's ROS commands, as written, against a real ROS install (issue 28).
+
+:class:`RosShell` runs a command line the way a user's shell does after
+``source <ros install>; source <ws>/install/local_setup.bash`` (fixtures ``ros_setup`` and
+``ros_workspace`` in test/conftest.py), each shell on a ROS domain of its own (claimed with
+:func:`twor_sim.testing.claim_domain_id`) and DDS on loopback. Every command runs in a
+process group of its own, its output (stdout and stderr together) into a log file, so a
+Ctrl-C is a SIGINT to the group, as a terminal sends it, and nothing is left running after
+the test (the groups are killed). :class:`Probe` is an rclpy node of the test's on the same
+domain, to see what the tools did.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shlex
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from conftest import ros_shell_env, wait_until
+from twor_sim.testing import claim_domain_id
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+class Command:
+    """A command line running in its own process group; ``log()`` is its output so far."""
+
+    def __init__(self, line: str, proc: subprocess.Popen, log_path: Path):
+        self.line, self.proc, self.log_path = line, proc, log_path
+
+    def log(self) -> str:
+        """The output so far, terminal colours removed (the spawner colours controller names)."""
+        return _ANSI.sub("", self.log_path.read_text(errors="replace"))
+
+    def wait_for_line(self, words: str, timeout: float = 30.0) -> None:
+        wait_until(lambda: words in self.log() or self.proc.poll() is not None, timeout,
+                   f"{words!r} in the output of `{self.line}`")
+        assert words in self.log(), \
+            f"`{self.line}` exited {self.proc.returncode} first:\n{self.log()[-3000:]}"
+
+    def group(self) -> list[psutil.Process]:
+        """Every live process of the command's process group (its children included)."""
+        found = []
+        for p in psutil.process_iter(["pid"]):
+            try:
+                if os.getpgid(p.pid) == self.proc.pid and p.status() != psutil.STATUS_ZOMBIE:
+                    found.append(p)
+            except (ProcessLookupError, psutil.Error):
+                continue
+        return found
+
+    def ctrl_c(self, timeout: float = 20.0) -> int:
+        """One SIGINT to the process group (a terminal's Ctrl-C); waits ``timeout`` s for every
+        process of the group to end. Returns the command's exit status."""
+        os.killpg(self.proc.pid, signal.SIGINT)
+        return self.wait_all(timeout)
+
+    def wait_all(self, timeout: float) -> int:
+        deadline = time.monotonic() + timeout
+        try:
+            rc = self.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"`{self.line}` still running {timeout} s after SIGINT:\n{self.log()[-3000:]}")
+        wait_until(lambda: not self.group(), max(0.1, deadline - time.monotonic()),
+                   f"every process of `{self.line}` to end (left: "
+                   f"{[' '.join(p.cmdline()[:3]) for p in self.group()]})")
+        return rc
+
+    def kill(self) -> None:
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            pass
+
+
+class RosShell:
+    """A user's shell with the ROS install and twor_sim's workspace sourced, on a domain of
+    its own. ``start(line)`` / ``run(line)`` run a command line as written."""
+
+    def __init__(self, setup: Path, install: Path, logs: Path):
+        self.claim = claim_domain_id()
+        self.domain_id = self.claim.id
+        self.setup, self.install, self.logs = setup, install, logs
+        self.env = ros_shell_env() | {"ROS_DOMAIN_ID": str(self.domain_id),
+                                      "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        self.cwd = install.parent  # the workspace: install/twor_sim/share/... as in the README
+        self.commands: list[Command] = []
+
+    def _argv(self, line: str) -> list[str]:
+        return ["bash", "-c", f"source {shlex.quote(str(self.setup))} && "
+                f"source {shlex.quote(str(self.install / 'local_setup.bash'))} && exec {line}"]
+
+    def start(self, line: str, env: dict | None = None) -> Command:
+        log_path = self.logs / f"cmd{len(self.commands)}.log"
+        with open(log_path, "wb") as out:
+            proc = subprocess.Popen(self._argv(line), env=self.env | (env or {}), cwd=self.cwd,
+                                    stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                                    start_new_session=True)
+        cmd = Command(line, proc, log_path)
+        self.commands.append(cmd)
+        return cmd
+
+    def run(self, line: str, timeout: float = 60.0) -> tuple[int, str]:
+        """Run ``line`` to its end; (exit status, output)."""
+        cmd = self.start(line)
+        try:
+            rc = cmd.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            cmd.kill()
+            pytest.fail(f"`{line}` did not end within {timeout} s:\n{cmd.log()[-3000:]}")
+        return rc, cmd.log()
+
+    def stdout_of(self, line: str, timeout: float = 60.0) -> str:
+        """The output of ``line``, which must exit 0."""
+        rc, out = self.run(line, timeout)
+        assert rc == 0, f"`{line}` exited {rc}:\n{out[-3000:]}"
+        return out
+
+    def close(self) -> None:
+        for cmd in self.commands:
+            cmd.kill()
+        self.claim.release()
+
+
+class Probe:
+    """An rclpy node of the test's on the shell's domain, spun in a thread of its own:
+    ``joint_states(topic)`` records (receive time, names, θ, θ̇, τ) of every message."""
+
+    def __init__(self, domain_id: int):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from twor_sim.testing.domain import isolated_context
+
+        self.context = isolated_context(domain_id)
+        self.node = rclpy.create_node("real_ros_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.records: dict[str, list] = {}
+        self._stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def joint_states(self, topic: str, qos=None) -> list:
+        from rclpy.qos import QoSProfile
+        from sensor_msgs.msg import JointState
+
+        rows = self.records.setdefault(topic, [])
+
+        def on(m):
+            with self.lock:
+                rows.append((time.monotonic(), tuple(m.name), tuple(m.position), tuple(m.velocity),
+                             tuple(m.effort)))
+
+        self.node.create_subscription(JointState, topic, on, qos or QoSProfile(depth=100))
+        return rows
+
+    def latest(self, topic: str):
+        with self.lock:
+            rows = self.records.get(topic) or []
+            return rows[-1] if rows else None
+
+    def since(self, topic: str, t0: float) -> list:
+        with self.lock:
+            return [r for r in self.records.get(topic, []) if r[0] >= t0]
+
+    def close(self) -> None:
+        self._stop = True
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        if self.context.ok():
+            self.context.try_shutdown()
+
+
+def finite(row) -> bool:
+    return row is not None and all(math.isfinite(v) for v in (*row[2], *row[3]))
+
+
+def by_name(row, names) -> tuple:
+    """(θ, θ̇, τ) of a recorded JointState row in ``names`` order."""
+    index = {n: i for i, n in enumerate(row[1])}
+    return tuple(tuple(field[index[n]] for n in names) for field in row[2:5])
