@@ -1,0 +1,163 @@
+"""The README's ROS commands, as written (each taken from the README's text by
+:func:`as_written`, so a test fails when the README changes under it), run with the real
+tools: ros2 launch, ros2 run, ros2 topic, ros2 param, ros2 service.
+
+Independent facts: a gravity-compensated arm at rest applies τ = G(θ) (the closed form,
+Modern Robotics ch. 8, written out in test_real_ros2_control.py); the launch arguments are
+the README's table; a Ctrl-C (SIGINT to the process group) ends every process with status 0.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+from real_ros_kit import Probe, by_name
+from test_real_ros2_control import NAMES, POSE, gravity
+
+from conftest import REPO, wait_until
+
+pytestmark = [pytest.mark.real_ros, pytest.mark.slow]
+
+README = (REPO / "README.md").read_text()
+
+
+def as_written(start: str) -> str:
+    """The README's command line beginning with ``start`` (in a ```bash block), without its
+    trailing ``# comment``; continuation lines (``\\``) joined."""
+    blocks = re.findall(r"```bash\n(.*?)```", README, re.S)
+    lines = "\n".join(blocks).replace("\\\n", " ").splitlines()
+    found = [line for line in lines if line.startswith(start)]
+    assert found, f"no README command starts with {start!r}"
+    return re.sub(r"\s+#[^\"']*$", "", found[0]).strip()
+
+
+def in_the_text(command: str) -> str:
+    """``command``, which the README's prose gives (in backticks, maybe across a line break)."""
+    assert f"`{command}`" in " ".join(README.split()), f"the README does not give `{command}`"
+    return command
+
+
+@pytest.fixture
+def probe(ros_shell):
+    p = Probe(ros_shell.domain_id)
+    yield p
+    p.close()
+
+
+def readme_table_arguments() -> list[str]:
+    section = README.split("| launch argument | default | effect |")[1].split("\n\n")[0]
+    return re.findall(r"^\| `(\w+)` \|", section, re.M)
+
+
+def test_show_args_lists_every_launch_argument_of_the_readme(ros_shell):
+    rc, out = ros_shell.run(as_written("ros2 launch twor_sim twor_sim.launch.py --show-args"))
+    assert rc == 0, out
+    shown = re.findall(r"^\s+'(\w+)':", out, re.M)
+    assert sorted(shown) == sorted(readme_table_arguments()), out
+
+
+def held_by_gravity_compensation(probe, topic, pose=POSE, window=1.0) -> bool:
+    rows = [by_name(r, NAMES) for r in probe.since(topic, time.monotonic() - window)]
+    return len(rows) > 30 and all(
+        max(abs(q[0] - pose[0]), abs(q[1] - pose[1])) < 1e-3
+        and all(abs(t - g) < 1e-3 * abs(g) for t, g in zip(tau, gravity(q))) for q, _, tau in rows)
+
+
+def test_the_default_launch_holds_the_arm_serves_the_viewer_and_stops_on_one_ctrl_c(ros_shell, probe):
+    import urllib.request
+
+    probe.joint_states("/joint_states")
+    launch = ros_shell.start(as_written("ros2 launch twor_sim twor_sim.launch.py "))
+    wait_until(lambda: held_by_gravity_compensation(probe, "/joint_states"), 60.0,
+               "the arm held at the release pose by gravity compensation (τ = G)")
+
+    def viewer_answers():
+        try:
+            with urllib.request.urlopen("http://localhost:8080/", timeout=2) as r:
+                return r.status == 200
+        except OSError:
+            return False
+
+    wait_until(viewer_answers, 60.0, "the viewer's page on port 8080")
+    assert launch.ctrl_c(timeout=20.0) == 0, launch.log()[-3000:]
+    assert "Traceback" not in launch.log() and "rejected" not in launch.log()
+
+
+def test_the_fleet_of_16_holds_every_arm_and_one_sigint_ends_every_process_within_5_s(ros_shell, probe):
+    line = as_written("ros2 launch twor_sim twor_sim.launch.py arms:=8 viewer:=false")
+    line = line.replace("arms:=8", "arms:=16")  # issue 28: the fleet at 16
+    for k in range(16):
+        probe.joint_states(f"/arm{k}/joint_states")
+    launch = ros_shell.start(line)
+    for k in range(16):
+        wait_until(lambda k=k: held_by_gravity_compensation(probe, f"/arm{k}/joint_states"), 90.0,
+                   f"/arm{k} held by gravity compensation")
+    t0 = time.monotonic()
+    rc = launch.ctrl_c(timeout=5.0)
+    assert rc == 0, launch.log()[-3000:]
+    assert time.monotonic() - t0 < 5.0
+    assert "Traceback" not in launch.log()
+
+
+def test_ros2_run_fleet_node_with_32_arms(ros_shell, probe):
+    probe.joint_states("/arm31/joint_states")
+    probe.joint_states("/arm0/joint_states")
+    fleet = ros_shell.start(as_written("ros2 run twor_sim fleet_node"))
+    for k in (0, 31):
+        wait_until(lambda k=k: held_by_gravity_compensation(probe, f"/arm{k}/joint_states"), 90.0,
+                   f"/arm{k} of 32 held")
+    assert fleet.ctrl_c(timeout=20.0) == 0, fleet.log()[-3000:]
+
+
+def test_ros2_run_simulator_node_defaults_then_the_readme_overrides(ros_shell):
+    sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node "))
+    out = ros_shell.stdout_of("ros2 topic echo --once /joint_states")
+    assert "name:\n- joint1\n- joint2" in out, out
+    assert sim.ctrl_c() == 0
+    sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node --ros-args -p masses"))
+    wait_until(lambda: ros_shell.run("ros2 param get /simulator masses", 30)[0] == 0, 30.0, "/simulator up")
+    assert re.search(r"\[1\.0, 2\.0\]", ros_shell.stdout_of("ros2 param get /simulator masses"))
+    assert re.search(r"\[0\.3, -0\.5\]", ros_shell.stdout_of("ros2 param get /simulator initial_positions"))
+    assert sim.ctrl_c() == 0
+
+
+def test_publishing_torques_and_echoing_joint_states(ros_shell, probe):
+    sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node "))
+    pub = ros_shell.start(as_written("ros2 topic pub -r 100 /effort_commands"))
+    echo = ros_shell.start(as_written("ros2 topic echo /joint_states"))
+    echo.wait_for_line("effort:\n- 20.0\n- 5.0", 30.0)
+    for cmd in (echo, pub, sim):
+        assert cmd.ctrl_c() == 0, cmd.log()[-2000:]
+
+
+def test_ros2_param_set_moves_the_held_arm_and_refuses_bad_values_with_their_sentences(ros_shell, probe):
+    probe.joint_states("/joint_states")
+    launch = ros_shell.start("ros2 launch twor_sim twor_sim.launch.py viewer:=false")
+    wait_until(lambda: held_by_gravity_compensation(probe, "/joint_states"), 60.0, "the arm held")
+    for start in ('ros2 param set /gravity_compensation target_positions',
+                  'ros2 param set /gravity_compensation kp', 'ros2 param set /gravity_compensation kd'):
+        out = ros_shell.stdout_of(as_written(start))
+        assert "Set parameter successful" in out, out
+    # "settles: within 0.01 rad in ~4 s": a deadline well past it (no timed assertion).
+    wait_until(lambda: (r := probe.latest("/joint_states")) and
+               max(abs(a - b) for a, b in zip(by_name(r, NAMES)[0], (0.8, 0.2))) < 0.01, 60.0,
+               "the arm within 0.01 rad of [0.8, 0.2]")
+    for line, words in (
+            ('ros2 param set /gravity_compensation kp "[-1.0, 10.0]"', "kp"),
+            ('ros2 param set /gravity_compensation target_positions "[0.8]"', "target_positions"),
+            ("ros2 param set /simulator wait_for_command false", "wait_for_command")):
+        out = ros_shell.stdout_of(line)
+        assert "Setting parameter failed" in out and words in out, out
+        print(line, "->", out.strip())
+    assert launch.ctrl_c(timeout=20.0) == 0
+
+
+def test_ros2_service_call_reset(ros_shell, probe):
+    probe.joint_states("/joint_states")
+    sim = ros_shell.start("ros2 run twor_sim simulator_node --ros-args -p wait_for_command:=false")
+    wait_until(lambda: probe.latest("/joint_states") is not None, 30.0, "a sample")
+    out = ros_shell.stdout_of(in_the_text("ros2 service call /simulator/reset std_srvs/srv/Trigger"))
+    assert "success=True" in out, out
+    assert sim.ctrl_c() == 0
