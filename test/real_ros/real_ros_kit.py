@@ -75,6 +75,14 @@ class Command:
                    f"{[' '.join(p.cmdline()[:3]) for p in self.group()]})")
         return rc
 
+    def launched_processes_finished_cleanly(self) -> None:
+        """For ``ros2 launch``: every process it started ("process started with pid [N]") has
+        "finished cleanly" (exit 0), none "died"."""
+        log = self.log()
+        started = set(re.findall(r"process started with pid \[(\d+)\]", log))
+        clean = set(re.findall(r"process has finished cleanly \[pid (\d+)\]", log))
+        assert started and started == clean and "process has died" not in log, log[-3000:]
+
     def kill(self) -> None:
         try:
             os.killpg(self.proc.pid, signal.SIGKILL)

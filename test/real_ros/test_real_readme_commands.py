@@ -18,6 +18,9 @@ from test_real_ros2_control import NAMES, POSE, gravity
 
 from conftest import REPO, wait_until
 
+#: The exit status of ros2cli's own verbs (topic echo/pub) on Ctrl-C: ros2cli returns SIGINT's number.
+CLI_CTRL_C = 2
+
 pytestmark = [pytest.mark.real_ros, pytest.mark.slow]
 
 README = (REPO / "README.md").read_text()
@@ -82,6 +85,7 @@ def test_the_default_launch_holds_the_arm_serves_the_viewer_and_stops_on_one_ctr
 
     wait_until(viewer_answers, 60.0, "the viewer's page on port 8080")
     assert launch.ctrl_c(timeout=20.0) == 0, launch.log()[-3000:]
+    launch.launched_processes_finished_cleanly()
     assert "Traceback" not in launch.log() and "rejected" not in launch.log()
 
 
@@ -97,6 +101,7 @@ def test_the_fleet_of_16_holds_every_arm_and_one_sigint_ends_every_process_withi
     t0 = time.monotonic()
     rc = launch.ctrl_c(timeout=5.0)
     assert rc == 0, launch.log()[-3000:]
+    launch.launched_processes_finished_cleanly()
     assert time.monotonic() - t0 < 5.0
     assert "Traceback" not in launch.log()
 
@@ -111,13 +116,16 @@ def test_ros2_run_fleet_node_with_32_arms(ros_shell, probe):
     assert fleet.ctrl_c(timeout=20.0) == 0, fleet.log()[-3000:]
 
 
+ECHO_ONCE = "ros2 topic echo --once /joint_states sensor_msgs/msg/JointState"  # typed: waits for the topic
+
+
 def test_ros2_run_simulator_node_defaults_then_the_readme_overrides(ros_shell):
     sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node "))
-    out = ros_shell.stdout_of("ros2 topic echo --once /joint_states")
+    out = ros_shell.stdout_of(ECHO_ONCE)
     assert "name:\n- joint1\n- joint2" in out, out
     assert sim.ctrl_c() == 0
     sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node --ros-args -p masses"))
-    wait_until(lambda: ros_shell.run("ros2 param get /simulator masses", 30)[0] == 0, 30.0, "/simulator up")
+    ros_shell.stdout_of(ECHO_ONCE)  # up
     assert re.search(r"\[1\.0, 2\.0\]", ros_shell.stdout_of("ros2 param get /simulator masses"))
     assert re.search(r"\[0\.3, -0\.5\]", ros_shell.stdout_of("ros2 param get /simulator initial_positions"))
     assert sim.ctrl_c() == 0
@@ -125,11 +133,13 @@ def test_ros2_run_simulator_node_defaults_then_the_readme_overrides(ros_shell):
 
 def test_publishing_torques_and_echoing_joint_states(ros_shell, probe):
     sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node "))
+    ros_shell.stdout_of(ECHO_ONCE)  # the simulator is up (an untyped echo needs the topic there)
     pub = ros_shell.start(as_written("ros2 topic pub -r 100 /effort_commands"))
     echo = ros_shell.start(as_written("ros2 topic echo /joint_states"))
     echo.wait_for_line("effort:\n- 20.0\n- 5.0", 30.0)
-    for cmd in (echo, pub, sim):
-        assert cmd.ctrl_c() == 0, cmd.log()[-2000:]
+    for cmd in (echo, pub):
+        assert cmd.ctrl_c() == CLI_CTRL_C, cmd.log()[-2000:]
+    assert sim.ctrl_c() == 0, sim.log()[-2000:]
 
 
 def test_ros2_param_set_moves_the_held_arm_and_refuses_bad_values_with_their_sentences(ros_shell, probe):
@@ -144,14 +154,21 @@ def test_ros2_param_set_moves_the_held_arm_and_refuses_bad_values_with_their_sen
     wait_until(lambda: (r := probe.latest("/joint_states")) and
                max(abs(a - b) for a, b in zip(by_name(r, NAMES)[0], (0.8, 0.2))) < 0.01, 60.0,
                "the arm within 0.01 rad of [0.8, 0.2]")
-    for line, words in (
-            ('ros2 param set /gravity_compensation kp "[-1.0, 10.0]"', "kp"),
-            ('ros2 param set /gravity_compensation target_positions "[0.8]"', "target_positions"),
-            ("ros2 param set /simulator wait_for_command false", "wait_for_command")):
+    # Refused, with the sentence naming the parameter (README: "at run time `ros2 param set`
+    # reports it and nothing changes").
+    for line, sentence in (
+            ('ros2 param set /gravity_compensation kp "[-1.0, 10.0]"',
+             "parameter 'kp' must be >= 0 (got [-1.0, 10.0])"),
+            ('ros2 param set /gravity_compensation target_positions "[0.8]"',
+             "parameter 'target_positions' must have exactly 2 values (got 1: [0.8])"),
+            ("ros2 param set /simulator wait_for_command false",
+             "parameter 'wait_for_command' is fixed after start-up; restart the node with "
+             "-p wait_for_command:=<value>")):
         out = ros_shell.stdout_of(line)
-        assert "Setting parameter failed" in out and words in out, out
-        print(line, "->", out.strip())
+        assert out.strip() == f"Setting parameter failed: {sentence}", out
+    assert re.search(r"\[20\.0, 5\.0\]", ros_shell.stdout_of("ros2 param get /gravity_compensation kd"))
     assert launch.ctrl_c(timeout=20.0) == 0
+    launch.launched_processes_finished_cleanly()
 
 
 def test_ros2_service_call_reset(ros_shell, probe):

@@ -110,10 +110,11 @@ def test_the_launch_holds_the_arm_tracks_a_trajectory_switches_to_efforts_and_st
     t_applied = time.monotonic()
     wait_until(lambda: len(probe.since("/twor_sim/joint_states", t_applied)) >= 50, 10.0, "50 more samples")
     assert {by_name(r, NAMES)[2] for r in probe.since("/twor_sim/joint_states", t_applied)} == {(25.0, 9.0)}
-    assert pub.ctrl_c() == 0
+    assert pub.ctrl_c() == 2  # ros2cli's verbs exit with SIGINT's number on Ctrl-C
 
     log = launch.log()
     assert launch.ctrl_c(timeout=20.0) == 0, launch.log()[-3000:]
+    launch.launched_processes_finished_cleanly()
     assert "rejected" not in log and "non-finite" not in log, log[-3000:]
     assert "Traceback" not in launch.log()
 
@@ -133,5 +134,6 @@ def test_the_controller_is_activated_only_after_the_arms_state_whatever_the_star
     assert log.index("simulating 2R arm") < log.index(ACTIVATED), log[-4000:]
     wait_until(lambda: held_by_the_controller(probe), 30.0, HELD)
     assert launch.ctrl_c(timeout=20.0) == 0
+    launch.launched_processes_finished_cleanly()
     log = launch.log()
     assert "rejected" not in log and "non-finite" not in log, log[-4000:]
