@@ -111,19 +111,21 @@ class RosShell:
         return ["bash", "-c", f"source {shlex.quote(str(self.setup))} && "
                 f"source {shlex.quote(str(self.install / 'local_setup.bash'))} && exec {line}"]
 
-    def start(self, line: str, env: dict | None = None) -> Command:
+    def start(self, line: str, env: dict | None = None, cwd: Path | None = None) -> Command:
+        """Start ``line`` (a trailing ``&`` of the README's is the shell's: dropped)."""
+        line = line.removesuffix("&").strip()
         log_path = self.logs / f"cmd{len(self.commands)}.log"
         with open(log_path, "wb") as out:
-            proc = subprocess.Popen(self._argv(line), env=self.env | (env or {}), cwd=self.cwd,
+            proc = subprocess.Popen(self._argv(line), env=self.env | (env or {}), cwd=cwd or self.cwd,
                                     stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
                                     start_new_session=True)
         cmd = Command(line, proc, log_path)
         self.commands.append(cmd)
         return cmd
 
-    def run(self, line: str, timeout: float = 60.0) -> tuple[int, str]:
+    def run(self, line: str, timeout: float = 60.0, cwd: Path | None = None) -> tuple[int, str]:
         """Run ``line`` to its end; (exit status, output)."""
-        cmd = self.start(line)
+        cmd = self.start(line, cwd=cwd)
         try:
             rc = cmd.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -131,9 +133,9 @@ class RosShell:
             pytest.fail(f"`{line}` did not end within {timeout} s:\n{cmd.log()[-3000:]}")
         return rc, cmd.log()
 
-    def stdout_of(self, line: str, timeout: float = 60.0) -> str:
+    def stdout_of(self, line: str, timeout: float = 60.0, cwd: Path | None = None) -> str:
         """The output of ``line``, which must exit 0."""
-        rc, out = self.run(line, timeout)
+        rc, out = self.run(line, timeout, cwd)
         assert rc == 0, f"`{line}` exited {rc}:\n{out[-3000:]}"
         return out
 

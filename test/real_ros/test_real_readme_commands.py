@@ -28,12 +28,15 @@ README = (REPO / "README.md").read_text()
 
 def as_written(start: str) -> str:
     """The README's command line beginning with ``start`` (in a ```bash block), without its
-    trailing ``# comment``; continuation lines (``\\``) joined."""
+    trailing ``# comment``; continuation lines (``\\``) joined. ``start`` must be the whole
+    line or the start of exactly one."""
     blocks = re.findall(r"```bash\n(.*?)```", README, re.S)
     lines = "\n".join(blocks).replace("\\\n", " ").splitlines()
-    found = [line for line in lines if line.startswith(start)]
-    assert found, f"no README command starts with {start!r}"
-    return re.sub(r"\s+#[^\"']*$", "", found[0]).strip()
+    found = {re.sub(r"\s+#[^\"']*$", "", line).strip() for line in lines if line.startswith(start)}
+    if start.strip() in found:
+        return start.strip()
+    assert len(found) == 1, f"not one README command starts with {start!r}: {found}"
+    return found.pop()
 
 
 def in_the_text(command: str) -> str:
@@ -72,7 +75,7 @@ def test_the_default_launch_holds_the_arm_serves_the_viewer_and_stops_on_one_ctr
     import urllib.request
 
     probe.joint_states("/joint_states")
-    launch = ros_shell.start(as_written("ros2 launch twor_sim twor_sim.launch.py "))
+    launch = ros_shell.start(as_written("ros2 launch twor_sim twor_sim.launch.py"))
     wait_until(lambda: held_by_gravity_compensation(probe, "/joint_states"), 60.0,
                "the arm held at the release pose by gravity compensation (τ = G)")
 
@@ -120,7 +123,7 @@ ECHO_ONCE = "ros2 topic echo --once /joint_states sensor_msgs/msg/JointState"  #
 
 
 def test_ros2_run_simulator_node_defaults_then_the_readme_overrides(ros_shell):
-    sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node "))
+    sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node"))
     out = ros_shell.stdout_of(ECHO_ONCE)
     assert "name:\n- joint1\n- joint2" in out, out
     assert sim.ctrl_c() == 0
@@ -132,7 +135,7 @@ def test_ros2_run_simulator_node_defaults_then_the_readme_overrides(ros_shell):
 
 
 def test_publishing_torques_and_echoing_joint_states(ros_shell, probe):
-    sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node "))
+    sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node"))
     ros_shell.stdout_of(ECHO_ONCE)  # the simulator is up (an untyped echo needs the topic there)
     pub = ros_shell.start(as_written("ros2 topic pub -r 100 /effort_commands"))
     echo = ros_shell.start(as_written("ros2 topic echo /joint_states"))
@@ -178,3 +181,40 @@ def test_ros2_service_call_reset(ros_shell, probe):
     out = ros_shell.stdout_of(in_the_text("ros2 service call /simulator/reset std_srvs/srv/Trigger"))
     assert "success=True" in out, out
     assert sim.ctrl_c() == 0
+
+
+def near(row, target, tol) -> bool:
+    return row is not None and max(abs(a - b) for a, b in zip(by_name(row, NAMES)[0], target)) < tol
+
+
+def test_lockstep_simulator_and_gravity_compensation_faster_than_real_time(ros_shell, probe):
+    rows = probe.joint_states("/joint_states")
+    sim = ros_shell.start(as_written("ros2 run twor_sim simulator_node --ros-args -p lockstep:=true"))
+    ctl = ros_shell.start(as_written("ros2 run twor_sim gravity_compensation_node --ros-args -p kp"))
+    wait_until(lambda: near(probe.latest("/joint_states"), (0.5, 0.2), 0.01), 60.0,
+               "the arm at [0.5, 0.2] (lockstep, as fast as possible)")
+    assert ctl.ctrl_c() == 0 and sim.ctrl_c() == 0
+    assert "Traceback" not in sim.log() + ctl.log()
+    assert len(rows) > 10
+
+
+def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
+    src = ros_shell.cwd / "src" / "twor_sim"  # the README's relative config/twor_sim.yaml: the checkout
+    probe.joint_states("/joint_states")
+    desired = probe.joint_states("/computed_torque/desired")
+    first = as_written("ros2 run twor_sim simulator_node --ros-args --params-file config/twor_sim.yaml &")
+    sim = ros_shell.start(first, cwd=src)
+    ctl = ros_shell.start(as_written("ros2 run twor_sim computed_torque_node"), cwd=src)
+    wait_until(lambda: probe.node.count_publishers("/computed_torque/desired") > 0, 60.0,
+               "computed_torque up")
+    echo = ros_shell.start(as_written("ros2 topic echo /computed_torque/desired"))
+    t0 = time.monotonic()
+    out = ros_shell.stdout_of(as_written("ros2 topic pub --once /joint_trajectory"))
+    assert "publishing #1" in out, out
+    wait_until(lambda: any(near(r, (1.2, 0.3), 0.02) for r in probe.since("/joint_states", t0)), 60.0,
+               "the arm through [1.2, 0.3]")
+    wait_until(lambda: near(probe.latest("/joint_states"), POSE, 0.005), 60.0, "the arm back at [0.3, -0.5]")
+    echo.wait_for_line("- 1.2", 10.0)  # the desired state passed through the first point
+    assert desired
+    assert echo.ctrl_c() == CLI_CTRL_C
+    assert ctl.ctrl_c() == 0 and sim.ctrl_c() == 0
