@@ -31,6 +31,8 @@ G = 9.81
 #: "held": every sample of a second within this of the pose (the issue's run: 5e-4 rad for 10 s).
 HOLD_TOL = 1e-3
 ACTIVATED = "activated joint_trajectory_controller"
+EXPECTED = {"joint_state_broadcaster": "active", "joint_trajectory_controller": "active",
+            "effort_controller": "inactive"}  # the README's list_controllers
 HELD = "the arm held at the release pose by the controller"
 
 
@@ -76,8 +78,7 @@ def test_the_launch_holds_the_arm_tracks_a_trajectory_switches_to_efforts_and_st
     assert finite(sim[0]) and all(finite(r) for r in sim)
 
     state = controllers(ros_shell)
-    assert state == {"joint_state_broadcaster": "active", "joint_trajectory_controller": "active",
-                     "effort_controller": "inactive"}, state
+    assert state == EXPECTED, state
     # /joint_states (joint_state_broadcaster) is the simulator's state as ros2_control read it.
     js = probe.latest("/joint_states")
     assert set(js[1]) == set(NAMES) and finite(js)
@@ -137,3 +138,41 @@ def test_the_controller_is_activated_only_after_the_arms_state_whatever_the_star
     launch.launched_processes_finished_cleanly()
     log = launch.log()
     assert "rejected" not in log and "non-finite" not in log, log[-4000:]
+
+
+def by_hand(start: str) -> str:
+    """The README's by-hand ros2_control command beginning with ``start``."""
+    from test_real_readme_commands import as_written
+
+    return as_written(start)
+
+
+def test_the_readme_by_hand_block(ros_shell, probe):
+    """The README's "By hand instead" block, line by line, each once the one before is up
+    (as typed in terminals of their own), the simulator first."""
+    src = ros_shell.cwd / "src" / "twor_sim"  # the README's relative config/...: the checkout
+    probe.joint_states("/twor_sim/joint_states")
+    ros_shell.stdout_of(by_hand("python3 -m twor_sim.urdf --ros2-control > twor_arm.urdf"), cwd=src)
+    assert "<ros2_control" in (src / "twor_arm.urdf").read_text()
+    remapped = "ros2 run twor_sim simulator_node --ros-args --params-file config/twor_sim.yaml -r"
+    ros_shell.start(by_hand(remapped), cwd=src)
+    wait_until(lambda: probe.latest("/twor_sim/joint_states") is not None, 60.0, "the simulator's samples")
+    ros_shell.start(by_hand("ros2 run robot_state_publisher"), cwd=src)
+    cm = ros_shell.start(by_hand("ros2 run controller_manager ros2_control_node"), cwd=src)
+    out = ros_shell.stdout_of(by_hand("ros2 run controller_manager spawner joint_state_broadcaster"),
+                              timeout=120)
+    assert "activated joint_trajectory_controller" in out, out
+    out = ros_shell.stdout_of(by_hand("ros2 run controller_manager spawner effort_controller --inactive"),
+                              timeout=120)
+    assert controllers(ros_shell) == EXPECTED
+    wait_until(lambda: held_by_the_controller(probe), 30.0, HELD)
+    out = ros_shell.stdout_of(by_hand("ros2 control switch_controllers"))
+    assert "Successfully switched controllers" in out, out
+    pub = ros_shell.start(by_hand("ros2 topic pub -r 100 /effort_controller/commands"))
+    t0 = time.monotonic()
+    wait_until(lambda: any(by_name(r, NAMES)[2] == (25.0, 9.0)
+                           for r in probe.since("/twor_sim/joint_states", t0)), 30.0,
+               "the README's torques applied")
+    assert pub.ctrl_c() == 2
+    assert "rejected" not in "".join(c.log() for c in ros_shell.commands)
+    assert cm.ctrl_c() == 0
