@@ -180,6 +180,11 @@ def test_ros2_service_call_reset(ros_shell, probe):
     wait_until(lambda: probe.latest("/joint_states") is not None, 30.0, "a sample")
     out = ros_shell.stdout_of(in_the_text("ros2 service call /simulator/reset std_srvs/srv/Trigger"))
     assert "success=True" in out, out
+    # "`ros2 topic echo /diagnostics` shows one status named after the node (`/simulator`),
+    # hardware_id `twor_sim`" (typed, --once: it waits for the 1-Hz status).
+    assert "ros2 topic echo /diagnostics" in README
+    out = ros_shell.stdout_of("ros2 topic echo --once /diagnostics diagnostic_msgs/msg/DiagnosticArray")
+    assert "name: /simulator" in out and "hardware_id: twor_sim" in out, out
     assert sim.ctrl_c() == 0
 
 
