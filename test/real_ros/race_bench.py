@@ -6,9 +6,10 @@ joint_trajectory_controller (issue 28's race), with the real tools.
 
 Each run: ``ros2 launch`` (the installed file, or ``--launch-file``), on a ROS domain of its
 own, DDS on loopback; waits for the spawner's "activated joint_trajectory_controller" line,
-then HOLD_S s; "held" = over the last second every simulator sample within 1e-3 rad of the
-release pose and its applied torque within 2 % of G(pose) (the closed form; the simulator's
-own wait_for_command hold applies zero torque); then one SIGINT to the process group.
+then until "held" (HOLD_S s at most) = over the last second every simulator sample within
+1e-3 rad of the release pose and its applied torque within 2 % of G(pose) (the closed form;
+the simulator's own wait_for_command hold applies zero torque); then one SIGINT to the
+process group.
 Counts per run the simulator's "rejected" lines and the controller's "non-finite" lines.
 ``--hog K`` runs K busy-loop processes for the whole bench.
 """
@@ -34,7 +35,7 @@ from real_ros_kit import Probe, RosShell, by_name  # noqa: E402
 
 POSE = (0.3, -0.5)
 NAMES = ("joint1", "joint2")
-HOLD_S = 8.0
+HOLD_S = 20.0  # the deadline for the hold after the activation
 
 
 def gravity(q, m1=1.0, m2=1.0, l1=1.0, l2=1.0, g=9.81):
@@ -60,16 +61,37 @@ def one_run(setup: Path, install: Path, launch: str, args: list[str], logs: Path
                 return {"held": False, "why": "no activation", "log": cmd.log()[-2000:]}
             time.sleep(0.05)
         t_act = time.monotonic() - t0
-        time.sleep(HOLD_S)  # a bench: a fixed observation window after activation
-        last = [by_name(r, NAMES) for r in probe.since("/twor_sim/joint_states", time.monotonic() - 1.0)]
         g = gravity(POSE)
-        held = bool(last) and all(
-            max(abs(q[i] - POSE[i]) for i in range(2)) < 1e-3
-            and all(abs(tau[i] - g[i]) < 0.02 * abs(g[i]) for i in range(2)) for q, _, tau in last)
+
+        def held_now():
+            last = [by_name(r, NAMES) for r in probe.since("/twor_sim/joint_states", time.monotonic() - 1.0)]
+            return len(last) > 50 and all(
+                max(abs(q[i] - POSE[i]) for i in range(2)) < 1e-3
+                and all(abs(tau[i] - g[i]) < 0.02 * abs(g[i]) for i in range(2)) for q, _, tau in last), last
+
+        deadline = time.monotonic() + HOLD_S
+        held, last = held_now()
+        while not held and time.monotonic() < deadline:
+            time.sleep(0.1)
+            held, last = held_now()
+        t_held = round(time.monotonic() - t0 - t_act, 2) if held else None
         log = cmd.log()
         rc = cmd.ctrl_c(timeout=20)
         worst = max((max(abs(q[i] - POSE[i]) for i in range(2)) for q, _, _ in last), default=math.nan)
-        return {"held": held, "activated_s": round(t_act, 2), "worst_err": worst, "rc": rc,
+        # The sag: from the controller's first torque, the largest deviation and when the arm
+        # came back within 1e-3 rad for good (receive times, wall).
+        data = [(r[0], *by_name(r, NAMES)) for r in rows]
+        first = next((i for i, d in enumerate(data) if d[3] != (0.0, 0.0)), None)
+        sag = settle = None
+        if first is not None:
+            errs = [(t, max(abs(q[i] - POSE[i]) for i in range(2)), q) for t, q, _, _ in data[first:]]
+            sag = max(errs, key=lambda e: e[1])
+            out = [t for t, e, _ in errs if e >= 1e-3]
+            settle = round((out[-1] if out else errs[0][0]) - errs[0][0], 2)
+            sag = [round(v, 4) for v in sag[2]]
+        return {"held": held, "activated_s": round(t_act, 2), "held_after_s": t_held, "worst_err": worst,
+                "rc": rc,
+                "sag_pose": sag, "settle_s": settle,
                 "rejected": log.count("rejected"), "non_finite": log.count("non-finite"),
                 "samples": len(rows)}
     finally:

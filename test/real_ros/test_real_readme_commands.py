@@ -31,7 +31,7 @@ def as_written(start: str) -> str:
     trailing ``# comment``; continuation lines (``\\``) joined. ``start`` must be the whole
     line or the start of exactly one."""
     blocks = re.findall(r"```bash\n(.*?)```", README, re.S)
-    lines = "\n".join(blocks).replace("\\\n", " ").splitlines()
+    lines = re.sub(r" *\\\n\s*", " ", "\n".join(blocks)).splitlines()
     found = {re.sub(r"\s+#[^\"']*$", "", line).strip() for line in lines if line.startswith(start)}
     if start.strip() in found:
         return start.strip()

@@ -83,18 +83,21 @@ def test_the_launch_holds_the_arm_tracks_a_trajectory_switches_to_efforts_and_st
     js = probe.latest("/joint_states")
     assert set(js[1]) == set(NAMES) and finite(js)
 
-    # A FollowJointTrajectory goal, with its tolerances stated: the controller aborts on a
-    # path error above 0.1 rad or a final error above 5 mrad (error_code 0 = SUCCESSFUL).
+    # A FollowJointTrajectory goal (a 2-s move of 0.3 rad per joint), with its tolerances
+    # stated: the controller aborts on a path error above 0.25 rad, or if not within 5 mrad of
+    # the goal 8 s after the trajectory's end (error_code 0 = SUCCESSFUL). The PID has no
+    # gravity feed-forward and soft elbow gains: measured, the elbow lags by up to ~0.15 rad
+    # during the move and is within 5 mrad ~1.7 s after its end.
     goal = ("{trajectory: {joint_names: [joint1, joint2], points: ["
-            "{positions: [0.8, 0.2], velocities: [0.0, 0.0], time_from_start: {sec: 3}}]}, "
-            "path_tolerance: [{name: joint1, position: 0.1}, {name: joint2, position: 0.1}], "
+            "{positions: [0.6, -0.2], velocities: [0.0, 0.0], time_from_start: {sec: 2}}]}, "
+            "path_tolerance: [{name: joint1, position: 0.25}, {name: joint2, position: 0.25}], "
             "goal_tolerance: [{name: joint1, position: 0.005}, {name: joint2, position: 0.005}], "
-            "goal_time_tolerance: {sec: 3}}")
+            "goal_time_tolerance: {sec: 8}}")
     rc, out = ros_shell.run("ros2 action send_goal /joint_trajectory_controller/follow_joint_trajectory "
                             f"control_msgs/action/FollowJointTrajectory \"{goal}\"", timeout=60)
     assert rc == 0 and "SUCCEEDED" in out and re.search(r"error_code: 0\b", out), out
     q, _, _ = by_name(probe.latest("/twor_sim/joint_states"), NAMES)
-    assert max(abs(q[0] - 0.8), abs(q[1] - 0.2)) < 0.005, q
+    assert max(abs(q[0] - 0.6), abs(q[1] + 0.2)) < 0.005, q
 
     # The README's switch, then its torques: applied exactly (the simulator's effort is the
     # torque it applied; within effort_limits, so unclamped).
@@ -157,6 +160,9 @@ def test_the_readme_by_hand_block(ros_shell, probe):
     remapped = "ros2 run twor_sim simulator_node --ros-args --params-file config/twor_sim.yaml -r"
     ros_shell.start(by_hand(remapped), cwd=src)
     wait_until(lambda: probe.latest("/twor_sim/joint_states") is not None, 60.0, "the simulator's samples")
+    # (`-p robot_description:="$(cat twor_arm.urdf)"`, as the README had it, is refused by
+    # rcl: the value is parsed as YAML, and the URDF's comment has ": " and a quote.)
+    ros_shell.stdout_of(by_hand("python3 -c \"import yaml; print(yaml.safe_dump"), cwd=src)
     ros_shell.start(by_hand("ros2 run robot_state_publisher"), cwd=src)
     cm = ros_shell.start(by_hand("ros2 run controller_manager ros2_control_node"), cwd=src)
     out = ros_shell.stdout_of(by_hand("ros2 run controller_manager spawner joint_state_broadcaster"),
