@@ -3,15 +3,13 @@
 ROS ``launch`` / ``launch_ros`` are not on PyPI, so the file is loaded with stand-ins for
 them that record what it builds (test/ros/launch_stand_ins.py), and the OpaqueFunction is
 run on a context holding the arguments' values, as ``ros2 launch`` does after applying the
-declared defaults. Where the real packages are installed (a ROS install), the file is also
-loaded with them.
+declared defaults. With the real tools: test/real_ros/ (`--show-args`, the launch run).
 
 How the Node keywords become parameters is then checked with real rclpy: the command line
 launch_ros builds (``__node``, ``__ns``, the config file, then the dict in a file under the
 node's full name, since name and namespace are both given) is handed to the real nodes.
 """
 
-import importlib.util
 
 import pytest
 
@@ -321,24 +319,6 @@ def test_launch_arguments_win_over_the_file_and_the_file_applies_in_any_namespac
     finally:
         ctl.destroy_node()
         rclpy.shutdown(context=ctx)
-
-
-def test_with_real_launch_where_installed():
-    """On a ROS install: the real launch packages build the description and list the
-    arguments (what ``ros2 launch ... --show-args`` prints)."""
-    pytest.importorskip("launch.actions")  # (not the source tree's launch/ folder)
-    pytest.importorskip("launch_ros.actions")
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        get_package_share_directory("twor_sim")
-    except (ImportError, PackageNotFoundError):
-        pytest.skip("twor_sim is not installed in an ament index here")
-    spec = importlib.util.spec_from_file_location("twor_sim_launch_real", LAUNCH_FILE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    names = [a.name for a in module.generate_launch_description().get_launch_arguments()]
-    assert names == ["config", "namespace", "use_sim_time", "lockstep", "viewer", "real_time_factor",
-                     "controller", "arms", "processes"]
 
 
 def test_a_fleet_process_as_launched_hosts_its_arms_with_the_launch_arguments(described, tmp_path):
