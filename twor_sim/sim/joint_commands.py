@@ -5,8 +5,16 @@ torques in ``effort`` in N·m, ``position`` / ``velocity`` empty) into the torqu
 ``joint_names`` order, or raises :class:`~twor_sim.sim.command_input.CommandRejected` with the
 reason. No ROS import.
 
+A message whose efforts are *all* NaN is ros2_control's "no command": its command interfaces
+start at NaN and stay so until a controller claims them and writes, and the interface sends
+them every cycle. :func:`efforts_by_name` returns ``None`` (:data:`NO_COMMAND`) for it: not a
+fault, nothing is taken (no warning; the previous command, or the ``wait_for_command`` hold,
+stays as it was). A NaN beside a number is still a rejected command.
+
 >>> efforts_by_name(("joint1", "joint2"), ["joint2", "joint1"], [], [], [0.5, 2.0])
 (2.0, 0.5)
+>>> efforts_by_name(("joint1", "joint2"), ["joint1", "joint2"], [], [], [float("nan")] * 2) is NO_COMMAND
+True
 >>> efforts_by_name(("joint1", "joint2"), ["joint1", "joint2"], [0.1, 0.2], [], [1.0, 1.0])
 Traceback (most recent call last):
 ...
@@ -16,13 +24,17 @@ driven by torque (effort only; position and velocity must be empty)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
 from ..validation import is_sequence, torque_pair
 from .command_input import CommandRejected
 
-__all__ = ["efforts_by_name"]
+__all__ = ["NO_COMMAND", "efforts_by_name"]
+
+#: What :func:`efforts_by_name` returns for ros2_control's "no command" (every effort NaN).
+NO_COMMAND = None
 
 
 def _floats(values: Any) -> list:
@@ -33,8 +45,9 @@ def _floats(values: Any) -> list:
 
 
 def efforts_by_name(joint_names: Sequence[str], names: Any, positions: Any, velocities: Any,
-                    efforts: Any) -> tuple[float, float]:
-    """The torques [τ1, τ2] (N·m) of a JointState command, in ``joint_names`` order.
+                    efforts: Any) -> tuple[float, float] | None:
+    """The torques [τ1, τ2] (N·m) of a JointState command, in ``joint_names`` order, or
+    :data:`NO_COMMAND` (``None``) when every effort is NaN (ros2_control's "no command").
 
     ``names``, ``positions``, ``velocities``, ``efforts`` are the message's lists. Raises
     :class:`~twor_sim.sim.command_input.CommandRejected` with the reason, and nothing is taken,
@@ -64,5 +77,7 @@ def efforts_by_name(joint_names: Sequence[str], names: Any, positions: Any, velo
         n = len(efforts) if is_sequence(efforts) else efforts
         raise CommandRejected(f"joint command must have one effort per name ({len(names)} names, got {n} "
                               "efforts)")
-    return torque_pair([efforts[index[name]] for name in joint_names], what="joint command",
-                       error=CommandRejected)
+    ordered = [efforts[index[name]] for name in joint_names]
+    if all(isinstance(v, float) and math.isnan(v) for v in ordered):
+        return NO_COMMAND
+    return torque_pair(ordered, what="joint command", error=CommandRejected)
