@@ -139,6 +139,19 @@ class RosShell:
         assert rc == 0, f"`{line}` exited {rc}:\n{out[-3000:]}"
         return out
 
+    def wait_in_graph(self, kind: str, name: str, timeout: float = 60.0) -> None:
+        """Until ``ros2 <kind> list`` (``node`` or ``topic``: the CLI's own view of the graph,
+        through its daemon, which a freshly started verb reads) lists ``name``; fails after
+        ``timeout`` s. (A verb started before its daemon has discovered the node says "Node not
+        found" or "Could not determine the type".)"""
+        deadline = time.monotonic() + timeout
+        while True:
+            rc, out = self.run(f"ros2 {kind} list", timeout=max(5.0, deadline - time.monotonic()))
+            if rc == 0 and name in out.split():
+                return
+            if time.monotonic() > deadline:
+                pytest.fail(f"`ros2 {kind} list` did not list {name} within {timeout} s:\n{out[-2000:]}")
+
     def close(self) -> None:
         for cmd in self.commands:
             cmd.kill()

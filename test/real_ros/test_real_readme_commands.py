@@ -1,4 +1,4 @@
-"""The README's ROS commands, as written (each taken from the README's text by
+"""The ROS commands of the README and its docs/ pages, as written (each taken from their text by
 :func:`as_written`, so a test fails when the README changes under it), run with the real
 tools: ros2 launch, ros2 run, ros2 topic, ros2 param, ros2 service.
 
@@ -150,6 +150,7 @@ def test_ros2_param_set_moves_the_held_arm_and_refuses_bad_values_with_their_sen
     probe.joint_states("/joint_states")
     launch = ros_shell.start("ros2 launch twor_sim twor_sim.launch.py viewer:=false")
     wait_until(lambda: held_by_gravity_compensation(probe, "/joint_states"), 60.0, "the arm held")
+    ros_shell.wait_in_graph("node", "/gravity_compensation")
     for start in ('ros2 param set /gravity_compensation target_positions',
                   'ros2 param set /gravity_compensation kp', 'ros2 param set /gravity_compensation kd'):
         out = ros_shell.stdout_of(as_written(start))
@@ -179,7 +180,7 @@ def test_ros2_service_call_reset(ros_shell, probe):
     probe.joint_states("/joint_states")
     sim = ros_shell.start("ros2 run twor_sim simulator_node --ros-args -p wait_for_command:=false")
     wait_until(lambda: probe.latest("/joint_states") is not None, 30.0, "a sample")
-    out = ros_shell.stdout_of(in_the_text("ros2 service call /simulator/reset std_srvs/srv/Trigger"))
+    out = ros_shell.stdout_of(as_written("ros2 service call /simulator/reset std_srvs/srv/Trigger"))
     assert "success=True" in out, out
     # "`ros2 topic echo /diagnostics` shows one status named after the node (`/simulator`),
     # hardware_id `twor_sim`" (typed, --once: it waits for the 1-Hz status).
@@ -213,6 +214,7 @@ def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
     ctl = ros_shell.start(as_written("ros2 run twor_sim computed_torque_node"), cwd=src)
     wait_until(lambda: probe.node.count_publishers("/computed_torque/desired") > 0, 60.0,
                "computed_torque up")
+    ros_shell.wait_in_graph("topic", "/computed_torque/desired")
     echo = ros_shell.start(as_written("ros2 topic echo /computed_torque/desired"))
     t0 = time.monotonic()
     out = ros_shell.stdout_of(as_written("ros2 topic pub --once /joint_trajectory"))

@@ -34,6 +34,9 @@ ACTIVATED = "activated joint_trajectory_controller"
 EXPECTED = {"joint_state_broadcaster": "active", "joint_trajectory_controller": "active",
             "effort_controller": "inactive"}  # the README's list_controllers
 HELD = "the arm held at the release pose by the controller"
+#: Longest wait for that (s): the spawners wait for the arm's state, then the sag (docs/ros2_control.md:
+#: back within 1 mrad 5.5-7.6 s after the first torque, 5-12 s after the launch on a loaded machine).
+HOLD_WAIT = 90.0
 
 
 def gravity(q):
@@ -73,7 +76,7 @@ def test_the_launch_holds_the_arm_tracks_a_trajectory_switches_to_efforts_and_st
     probe.joint_states("/joint_states")
     launch = ros_shell.start(LAUNCH)
     launch.wait_for_line(ACTIVATED, 90.0)
-    wait_until(lambda: held_by_the_controller(probe), 30.0, HELD)
+    wait_until(lambda: held_by_the_controller(probe), HOLD_WAIT, HELD)
     # The sag before the hold (README: how long it takes): the first sample that left the pose.
     assert finite(sim[0]) and all(finite(r) for r in sim)
 
@@ -136,7 +139,7 @@ def test_the_controller_is_activated_only_after_the_arms_state_whatever_the_star
     launch.wait_for_line(ACTIVATED, 60.0)
     log = launch.log()
     assert log.index("simulating 2R arm") < log.index(ACTIVATED), log[-4000:]
-    wait_until(lambda: held_by_the_controller(probe), 30.0, HELD)
+    wait_until(lambda: held_by_the_controller(probe), HOLD_WAIT, HELD)
     assert launch.ctrl_c(timeout=20.0) == 0
     launch.launched_processes_finished_cleanly()
     log = launch.log()
@@ -171,7 +174,7 @@ def test_the_readme_by_hand_block(ros_shell, probe):
     out = ros_shell.stdout_of(by_hand("ros2 run controller_manager spawner effort_controller --inactive"),
                               timeout=120)
     assert controllers(ros_shell) == EXPECTED
-    wait_until(lambda: held_by_the_controller(probe), 30.0, HELD)
+    wait_until(lambda: held_by_the_controller(probe), HOLD_WAIT, HELD)
     out = ros_shell.stdout_of(by_hand("ros2 control switch_controllers"))
     assert "Successfully switched controllers" in out, out
     pub = ros_shell.start(by_hand("ros2 topic pub -r 100 /effort_controller/commands"))
