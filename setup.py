@@ -16,8 +16,9 @@ setup(
         ("share/" + package_name + "/urdf", glob("urdf/*.urdf")),
     ],
     install_requires=["setuptools"],
-    # twor_sim.gym (the Gymnasium envs): optional, the core never imports it.
-    extras_require={"gym": ["gymnasium>=1.0"]},
+    # twor_sim.gym (the Gymnasium envs): optional, the core never imports it. numba: the
+    # vector env's compiled RK4 (without it the env runs its numpy kernel, the same floats).
+    extras_require={"gym": ["gymnasium>=1.0", "numba>=0.61"]},
     zip_safe=True,
     maintainer="twor_sim developers",
     maintainer_email="twor_sim@example.com",

@@ -26,14 +26,20 @@ from fractions import Fraction
 import numpy as np
 
 from ..model.dynamics import coefficients
+from ..model.integrators import make_stepper, run_steps
 from ..sim.config import MAX_SPEED, SimConfig
 from ..sim.simulation import StateDiverged
 from ..sim.time_modes import Timing
+from . import _numba
 from ._exact import exact
 
-__all__ = ["BatchArms"]
+__all__ = ["BatchArms", "KERNELS"]
+
+KERNELS = ("auto", "numba", "numpy")  # auto: numba when installed and exact, else numpy
 
 _BLOCK = 256  # noise samples drawn per generator call
+_CHUNK = 2048  # arms per block of the array kernel (its work arrays stay in cache)
+_SCALAR_MAX = 48  # up to this many arms, each arm is stepped on floats (numpy's per-call cost dominates)
 
 
 def _column(values):
@@ -44,13 +50,33 @@ def _column(values):
     return np.array(values, dtype=float)
 
 
+def _pairs(x, y):
+    """(N, 2) of two arrays (N,)."""
+    out = np.empty((len(x), 2))
+    out[:, 0], out[:, 1] = x, y
+    return out
+
+
+def _into(f):
+    """``f`` taking ``out=`` (a ufunc is itself; another function writes into ``out``)."""
+    if isinstance(f, np.ufunc):
+        return f
+
+    def g(x, out):
+        out[...] = f(x)
+        return out
+
+    return g
+
+
 class BatchArms:
     """The arms of ``configs`` (one SimConfig each; their initial states are ignored: see
     :meth:`reset_arms`) sampled on ``timing``'s schedule. Raises ValueError when what must
     be shared (physics_rate, publish_rate, integrator rk4, command_timeout,
     wait_for_command) differs, or for an integrator other than rk4."""
 
-    def __init__(self, configs: list[SimConfig], timing: Timing, threads: int = 1) -> None:
+    def __init__(self, configs: list[SimConfig], timing: Timing, threads: int = 1,
+                 kernel: str = "auto") -> None:
         c0 = configs[0]
         for name in ("physics_rate", "integrator", "command_timeout", "wait_for_command"):
             if any(getattr(c, name) != getattr(c0, name) for c in configs):
@@ -58,7 +84,22 @@ class BatchArms:
         if c0.integrator != "rk4":
             raise ValueError(f"the vector env integrates with rk4 only (got integrator {c0.integrator!r})")
         self.n = n = len(configs)
-        self._cos, self._sin, self._tanh = exact("cos"), exact("sin"), exact("tanh")
+        self._cos, self._sin, self._tanh = _into(exact("cos")), _into(exact("sin")), exact("tanh")
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {', '.join(KERNELS)} (got {kernel!r})")
+        self._nb = None if kernel == "numpy" else _numba.kernel()
+        if kernel == "numba" and self._nb is None:
+            raise ValueError("kernel 'numba': numba is not installed (pip install twor_sim[gym]), or its "
+                             "floats are not the scalar stepper's on this machine")
+        self.kernel = "numba" if self._nb is not None else "numpy"
+        self._table = _numba.table(configs) if self._nb is not None else None
+        self._scalar = None  # few arms: each arm's own fused stepper (the simulator's) on floats
+        if self._nb is None and n <= _SCALAR_MAX:
+            runs = {}
+            for c in configs:
+                if id(c) not in runs:
+                    runs[id(c)] = run_steps(make_stepper(c.integrator, c.params, c.dt, joints=c.joints))
+            self._scalar = [runs[id(c)] for c in configs]
         k = [coefficients(c.params) for c in configs]
         col = _column
         self.a, self.b, self.d = col([x.a for x in k]), col([x.b for x in k]), col([x.d for x in k])
@@ -98,12 +139,13 @@ class BatchArms:
         self._ns_num, self._ns_den = ns.numerator, ns.denominator
         self.samples = np.zeros(n, dtype=np.int64)
         self.h = c0.dt
+        self._constants_of: dict = {}
         self.q1, self.q2, self.v1, self.v2 = (np.zeros(n) for _ in range(4))
         self.effort = np.zeros((n, 2))
         # threads: the RK4 of contiguous slices of the arms at once (numpy lets go of the GIL)
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
             raise ValueError(f"threads must be a whole number >= 1 (got {threads!r})")
-        threads = min(threads, n)
+        threads = min(threads, n) if self._scalar is None else 1
         self._pool = ThreadPoolExecutor(threads, thread_name_prefix="twor_sim_gym") if threads > 1 else None
         bounds = np.linspace(0, n, threads + 1).astype(int).tolist()
         self._slices = [slice(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]
@@ -119,7 +161,11 @@ class BatchArms:
 
     def _constants(self, sl) -> dict:
         """The kernel's constants of arms ``sl`` (a float where all arms share one)."""
-        out = {}
+        key = (sl.start, sl.stop, sl.step)
+        cached = self._constants_of.get(key)
+        if cached is not None:
+            return cached
+        out = self._constants_of[key] = {}
         for name in self._CONSTANTS:
             v = getattr(self, name)
             out[name] = v if np.ndim(v) == 0 else v[sl]
@@ -146,10 +192,14 @@ class BatchArms:
     def time_ns(self) -> np.ndarray:
         """Each arm's simulated time (int ns since its reset), as Simulator.time_ns."""
         steps = self._steps_of(self.samples)
+        if self._ns_den == 1:
+            return steps * self._ns_num
         q, r = np.divmod(steps * self._ns_num, self._ns_den)
         return q + ((2 * r > self._ns_den) | ((2 * r == self._ns_den) & (q % 2 == 1)))
 
     def _steps_of(self, k):
+        if self._q == 1:
+            return k * self._p
         return -((-k * self._p) // self._q)  # ceil(k · physics_rate / publish_rate)
 
     def measure(self, index=None):
@@ -158,7 +208,7 @@ class BatchArms:
         sl = slice(None) if index is None else index
         q1, q2, v1, v2 = self.q1[sl], self.q2[sl], self.v1[sl], self.v2[sl]
         if not self.any_active:
-            return np.stack([q1, q2], 1), np.stack([v1, v2], 1)
+            return _pairs(q1, q2), _pairs(v1, v2)
         rows = np.arange(self.n)[sl]
         active = self.active[sl]
         cursor = self._cursor[sl]
@@ -176,8 +226,8 @@ class BatchArms:
             x1 = np.where(r1 > 0.0, r1 * np.rint(x1 / r1), x1)
             x2 = np.where(r2 > 0.0, r2 * np.rint(x2 / r2), x2)
         y1, y2 = v1 + per(self.sv1) * nz[:, 2], v2 + per(self.sv2) * nz[:, 3]
-        pos = np.where(active[:, None], np.stack([x1, x2], 1), np.stack([q1, q2], 1))
-        vel = np.where(active[:, None], np.stack([y1, y2], 1), np.stack([v1, v2], 1))
+        pos = np.where(active[:, None], _pairs(x1, x2), _pairs(q1, q2))
+        vel = np.where(active[:, None], _pairs(y1, y2), _pairs(v1, v2))
         return pos, vel
 
     def step_sample(self, commands: np.ndarray) -> None:
@@ -197,17 +247,20 @@ class BatchArms:
         else:
             tau1, tau2 = h[:, 0, 0], h[:, 0, 1]
         held = (k < self.delay) if self.wait else None
-        steps = self._steps_of(k + 1) - self._steps_of(k)
-        n_max = int(steps.max())
-        uniform = int(steps.min()) == n_max
+        if self._q == 1:  # every sample the same number of steps
+            steps, n_max, uniform = self._p, self._p, True
+        else:
+            steps = self._steps_of(k + 1) - self._steps_of(k)
+            n_max = int(steps.max())
+            uniform = int(steps.min()) == n_max
         t = self._timeout_steps
         on = n_max if t is None else min(n_max, t)
         state = (self.q1, self.q2, self.v1, self.v2)
         if uniform:
             def phases(sl):
                 c = self._constants(sl)
-                s = self._run(on, tuple(x[sl] for x in state), tau1[sl], tau2[sl], c)
-                return self._run(n_max - on, s, 0.0, 0.0, c) if on < n_max else s
+                s = self._run(on, tuple(x[sl] for x in state), tau1[sl], tau2[sl], c, sl)
+                return self._run(n_max - on, s, 0.0, 0.0, c, sl) if on < n_max else s
 
             if self._pool is None:
                 state = phases(slice(None))
@@ -240,48 +293,157 @@ class BatchArms:
         self.effort[:, 0], self.effort[:, 1] = e1, e2
         self.samples = k + 1
 
-    def _run(self, n, state, tau1, tau2, c: dict):
-        """``n`` RK4 steps of the arms of ``state`` under torques held constant (arrays or
-        floats), ``c`` their constants (:meth:`_constants`)."""
+    def _run(self, n, state, tau1, tau2, c: dict, sl=slice(None)):
+        """``n`` RK4 steps of the arms ``sl`` of ``state`` (their rows) under torques held
+        constant (arrays or floats), ``c`` their constants (:meth:`_constants`). Few arms:
+        each arm on floats by the core's own stepper (the simulator's, so its floats); many:
+        the arrays in blocks of :data:`_CHUNK` arms, every stage's operations in place."""
+        if n == 0:
+            return state
+        if self._nb is not None:
+            m = len(state[0])
+            out = np.empty((4, m))
+            t1 = np.full(m, tau1) if isinstance(tau1, float) else np.ascontiguousarray(tau1)
+            t2 = np.full(m, tau2) if isinstance(tau2, float) else np.ascontiguousarray(tau2)
+            self._nb(n, *(np.ascontiguousarray(x) for x in state), t1, t2, self._table[sl], self.h, out)
+            return tuple(out)
+        if self._scalar is not None:
+            return self._run_scalar(n, state, tau1, tau2, sl)
+        m = len(state[0])
+        out = tuple(np.empty(m) for _ in range(4))
+        for lo in range(0, m, _CHUNK):
+            part = slice(lo, min(m, lo + _CHUNK))
+            cc = {k: (v if isinstance(v, float) else v[part]) for k, v in c.items()}
+            t1 = tau1 if isinstance(tau1, float) else tau1[part]
+            t2 = tau2 if isinstance(tau2, float) else tau2[part]
+            self._run_chunk(n, tuple(x[part] for x in state), t1, t2, cc, tuple(o[part] for o in out))
+        return out
+
+    def _run_scalar(self, n, state, tau1, tau2, sl):
+        rows = range(self.n)[sl]
+        runs = self._scalar
+        lists = [x.tolist() for x in state]
+        t1 = tau1.tolist() if not isinstance(tau1, float) else [tau1] * len(rows)
+        t2 = tau2.tolist() if not isinstance(tau2, float) else [tau2] * len(rows)
+        new = [runs[i](n, a, b, c, d, e, f) for i, a, b, c, d, e, f in zip(rows, *lists, t1, t2)]
+        return tuple(np.array(x, dtype=float) for x in zip(*new))
+
+    def _run_chunk(self, n, state, tau1, tau2, c: dict, out):
+        """:meth:`_run` on one block of arms (``state`` its rows, ``c`` its constants), the
+        result in ``out``: the operations of ``_rk4_fused`` / ``_rk4_loaded`` in their order,
+        each into a work array of the block (no temporaries: the block stays in cache)."""
         cos, sin, tanh = self._cos, self._sin, self._tanh
         a, b, d, g1, g2 = c["a"], c["b"], c["d"], c["g1"], c["g2"]
         b1, b2, f1, f2, ivs = c["b1"], c["b2"], c["f1"], c["f2"], c["ivs"]
+        two_b = 2.0 * b  # (2.0 * b * c2 is (2.0 * b) * c2)
         h = self.h
         h2, h6 = 0.5 * h, h / 6.0
         friction, limits = self.friction, self.limits
+        m = len(state[0])
+        E = np.empty
+        mul, add, sub, div = np.multiply, np.add, np.subtract, np.divide
+        u1, u2, c2, bs2, g12, m11, m12, r1, r2, det, t, z = (E(m) for _ in range(12))
+        p1, p2 = E(m), E(m)
 
-        def accel(q1, q2, v1, v2, tau1, tau2):
+        def accel(q1, q2, v1, v2, o1, o2):
             # u = τ − b v (− Fc tanh(v / v_s)) (+ the stops' torque), then θ̈ = M⁻¹(u − Cθ̇ − G)
-            u1, u2 = tau1 - b1 * v1, tau2 - b2 * v2
+            mul(b1, v1, out=t)
+            sub(tau1, t, out=u1)
+            mul(b2, v2, out=t)
+            sub(tau2, t, out=u2)
             if friction:
-                u1, u2 = u1 - f1 * tanh(v1 * ivs), u2 - f2 * tanh(v2 * ivs)
+                mul(v1, ivs, out=t)
+                mul(f1, tanh(t), out=t)
+                sub(u1, t, out=u1)
+                mul(v2, ivs, out=t)
+                mul(f2, tanh(t), out=t)
+                sub(u2, t, out=u2)
             if limits:
                 s1, s2 = self._stops(q1, q2, v1, v2, c)
-                u1, u2 = u1 + s1, u2 + s2
-            c2, bs2, g2c12 = cos(q2), b * sin(q2), g2 * cos(q1 + q2)
-            m12, m11 = d + b * c2, a + 2.0 * b * c2
-            r1 = u1 + bs2 * (2.0 * v1 * v2 + v2 * v2) - g1 * cos(q1) - g2c12
-            r2 = u2 - bs2 * v1 * v1 - g2c12
-            det = m11 * d - m12 * m12
-            return (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+                add(u1, s1, out=u1)
+                add(u2, s2, out=u2)
+            cos(q2, out=c2)
+            sin(q2, out=bs2)
+            mul(b, bs2, out=bs2)
+            add(q1, q2, out=t)
+            cos(t, out=g12)
+            mul(g2, g12, out=g12)
+            mul(b, c2, out=m12)
+            add(d, m12, out=m12)
+            mul(two_b, c2, out=m11)
+            add(a, m11, out=m11)
+            # r1 = u1 + bs2 (2 v1 v2 + v2²) − g1 cos q1 − g2 cos(q1 + q2)
+            mul(2.0, v1, out=t)
+            mul(t, v2, out=t)
+            mul(v2, v2, out=z)
+            add(t, z, out=t)
+            mul(bs2, t, out=t)
+            add(u1, t, out=r1)
+            cos(q1, out=t)
+            mul(g1, t, out=t)
+            sub(r1, t, out=r1)
+            sub(r1, g12, out=r1)
+            # r2 = u2 − bs2 v1 v1 − g2 cos(q1 + q2)
+            mul(bs2, v1, out=t)
+            mul(t, v1, out=t)
+            sub(u2, t, out=r2)
+            sub(r2, g12, out=r2)
+            # det = m11 d − m12²; θ̈ = ((d r1 − m12 r2) / det, (m11 r2 − m12 r1) / det)
+            mul(m11, d, out=det)
+            mul(m12, m12, out=t)
+            sub(det, t, out=det)
+            mul(d, r1, out=t)
+            mul(m12, r2, out=z)
+            sub(t, z, out=t)
+            mul(m11, r2, out=z)
+            mul(m12, r1, out=r1)
+            sub(z, r1, out=z)
+            div(t, det, out=o1)
+            div(z, det, out=o2)
 
-        q1, q2, dq1, dq2 = state
+        def point(q, hh, v, o):  # o = q + hh v
+            mul(hh, v, out=o)
+            add(q, o, out=o)
+
+        def combine(x0, s2, s3, s4, o):  # o = x0 + h6 (s1 + 2 (s2 + s3) + s4), s1 = the state's
+            add(s2, s3, out=t)
+            mul(2.0, t, out=t)
+            add(s1_[0], t, out=t)
+            add(t, s4, out=t)
+            mul(h6, t, out=t)
+            add(x0, t, out=o)
+
+        q1, q2, dq1, dq2 = (np.array(x, dtype=float) for x in state)  # (copies: written in place)
+        a1, a2, w1, w2, k1, k2, x1, x2, e1, e2, y1, y2, ff1, ff2 = (E(m) for _ in range(14))
+        s1_ = [None]
         with np.errstate(all="ignore"):
             for _ in range(n):
-                a1, a2 = accel(q1, q2, dq1, dq2, tau1, tau2)
-                w1, w2 = dq1 + h2 * a1, dq2 + h2 * a2
-                k1, k2 = accel(q1 + h2 * dq1, q2 + h2 * dq2, w1, w2, tau1, tau2)
-                x1, x2 = dq1 + h2 * k1, dq2 + h2 * k2
-                e1, e2 = accel(q1 + h2 * w1, q2 + h2 * w2, x1, x2, tau1, tau2)
-                y1, y2 = dq1 + h * e1, dq2 + h * e2
-                f1_, f2_ = accel(q1 + h * x1, q2 + h * x2, y1, y2, tau1, tau2)
-                q1, q2, dq1, dq2 = (
-                    q1 + h6 * (dq1 + 2.0 * (w1 + x1) + y1),
-                    q2 + h6 * (dq2 + 2.0 * (w2 + x2) + y2),
-                    dq1 + h6 * (a1 + 2.0 * (k1 + e1) + f1_),
-                    dq2 + h6 * (a2 + 2.0 * (k2 + e2) + f2_),
-                )
-        return q1, q2, dq1, dq2
+                accel(q1, q2, dq1, dq2, a1, a2)
+                point(dq1, h2, a1, w1)
+                point(dq2, h2, a2, w2)
+                point(q1, h2, dq1, p1)
+                point(q2, h2, dq2, p2)
+                accel(p1, p2, w1, w2, k1, k2)
+                point(dq1, h2, k1, x1)
+                point(dq2, h2, k2, x2)
+                point(q1, h2, w1, p1)
+                point(q2, h2, w2, p2)
+                accel(p1, p2, x1, x2, e1, e2)
+                point(dq1, h, e1, y1)
+                point(dq2, h, e2, y2)
+                point(q1, h, x1, p1)
+                point(q2, h, x2, p2)
+                accel(p1, p2, y1, y2, ff1, ff2)
+                s1_[0] = dq1
+                combine(q1, w1, x1, y1, q1)
+                s1_[0] = dq2
+                combine(q2, w2, x2, y2, q2)
+                s1_[0] = a1
+                combine(dq1, k1, e1, ff1, dq1)
+                s1_[0] = a2
+                combine(dq2, k2, e2, ff2, dq2)
+        for x, o in zip((q1, q2, dq1, dq2), out):
+            o[...] = x
 
     def _stops(self, q1, q2, v1, v2, c: dict):
         """The stops' torque (0 inside), as the scalar stepper's (which adds it only when a

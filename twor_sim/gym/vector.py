@@ -16,7 +16,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..sim.command_input import CommandRejected
 from ..validation import torque_pair
-from ._batch import BatchArms
+from ._batch import BatchArms, _pairs
 from ._config import build
 from ._exact import exact
 from .envs import action_space, episode_start, observation_space, split_arguments
@@ -39,7 +39,10 @@ class TworSimVectorEnv(VectorEnv):
     per arm). physics_rate, publish_rate, command_timeout and wait_for_command are shared,
     the integrator is rk4; otherwise ValueError. ``render_mode`` must be None. ``threads``:
     integrate slices of the arms in that many threads (the same floats; worth it with free
-    cores and N in the thousands).
+    cores and N in the thousands). ``kernel``: "numba" (the RK4 compiled by numba, an
+    optional dependency: ``pip install twor_sim[gym]``), "numpy" (arrays; up to 48 arms each
+    arm on floats by the core's stepper), or "auto" (numba when installed and exact on this
+    machine, else numpy); all give the same floats. :attr:`kernel` says which runs.
 
     Autoreset: :attr:`AutoresetMode.NEXT_STEP <gymnasium.vector.AutoresetMode>` (Gymnasium
     1.x's default): the step after an arm's episode ended resets that arm (its action is
@@ -52,7 +55,7 @@ class TworSimVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, arm_arguments=None,
-                 threads: int = 1, **kwargs) -> None:
+                 threads: int = 1, kernel: str = "auto", **kwargs) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1 (got {num_envs!r})")
         if render_mode is not None:
@@ -84,7 +87,7 @@ class TworSimVectorEnv(VectorEnv):
         self.single_action_space = action_space(configs[0].effort_limits)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self._arms = BatchArms(configs, self._timing, threads)
+        self._arms = BatchArms(configs, self._timing, threads, kernel)
         self._ops = _Ops()
         self._limits = np.asarray(configs[0].effort_limits)
         self._lengths = [(c.params.l1, c.params.l2) for c in configs]
@@ -98,8 +101,15 @@ class TworSimVectorEnv(VectorEnv):
             self._disturbance = np.zeros((n, periods, 2))
         self._started = False
 
+    @property
+    def kernel(self) -> str:
+        """The RK4 kernel that runs: "numba" or "numpy"."""
+        return self._arms.kernel
+
     def close_extras(self, **kwargs) -> None:
-        self._arms.close()
+        arms = getattr(self, "_arms", None)  # (None when __init__ raised before)
+        if arms is not None:
+            arms.close()
 
     @property
     def configs(self):
@@ -135,8 +145,8 @@ class TworSimVectorEnv(VectorEnv):
         a = self._arms
         n = self.num_envs
         ok = np.ones(n, dtype=bool)
-        return {"positions": np.stack([a.q1, a.q2], 1), "_positions": ok,
-                "velocities": np.stack([a.v1, a.v2], 1), "_velocities": ok,
+        return {"positions": _pairs(a.q1, a.q2), "_positions": ok,
+                "velocities": _pairs(a.v1, a.v2), "_velocities": ok,
                 "time": a.time_ns() * 1e-9, "_time": ok}
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
