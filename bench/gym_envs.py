@@ -76,14 +76,22 @@ def bench_gym(quick: bool) -> dict:
         errors["Reacher-v5"] = f"{type(e).__name__}: {e}"
     acrobot = gym.make("Acrobot-v1")
     add("Acrobot-v1", _single(acrobot, rng.integers(0, 3, 1000)), 1)
+    kernels = {}
     for n in sizes:
         envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        kernels[n] = envs.unwrapped.kernel
         add(f"twor_sim Reach-v0 vector N={n}", _vector(envs, rng.uniform(-50.0, 50.0, (8, n, 2))), n)
     if not quick:
         n = SIZES[-1]
         envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point",
                             threads=2)
         add(f"twor_sim Reach-v0 vector N={n} threads=2", _vector(envs, rng.uniform(-50, 50, (8, n, 2))), n)
+    if "numba" in kernels.values():  # the numpy kernel beside it (what runs without numba)
+        for n in sizes[1:]:
+            envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                                kernel="numpy")
+            pool = rng.uniform(-50, 50, (8, n, 2))
+            add(f"twor_sim Reach-v0 vector N={n} kernel=numpy", _vector(envs, pool), n)
     n_imp = 1024
     envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n_imp, vectorization_mode="vector_entry_point",
                         **IMPERFECT)
@@ -102,10 +110,11 @@ def bench_gym(quick: bool) -> dict:
     return {
         "method": (f"median of {rounds} interleaved rounds of ~{seconds} s per env; random actions drawn "
                    "beforehand; single envs through gymnasium.make (its wrappers), reset at episode end; "
-                   "vector envs autoreset; twor_sim at its defaults (physics_rate 1000 Hz, publish_rate "
-                   "100 Hz: 10 RK4 steps per env step)"),
+                   "vector envs autoreset (kernel 'auto' unless named); twor_sim at its defaults "
+                   "(physics_rate 1000 Hz, publish_rate 100 Hz: 10 RK4 steps per env step)"),
         "gymnasium": gym.__version__,
         "exact_functions": choice(),
+        "vector_kernel": kernels,  # the kernel "auto" chose at each N (numba when installed)
         "errors": errors,
         "rates": rates,
     }

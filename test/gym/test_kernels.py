@@ -10,6 +10,8 @@ import pytest
 
 pytest.importorskip("gymnasium")
 
+from test_vector import IMPERFECT, assert_vector_is_singles  # noqa: E402
+
 from twor_sim.gym import _batch, _numba  # noqa: E402
 from twor_sim.gym._batch import BatchArms  # noqa: E402
 from twor_sim.gym._config import build  # noqa: E402
@@ -17,12 +19,10 @@ from twor_sim.gym.envs import HoldEnv, ReachEnv  # noqa: E402
 from twor_sim.gym.vector import HoldVectorEnv, ReachVectorEnv  # noqa: E402
 from twor_sim.model.integrators import make_stepper, run_steps  # noqa: E402
 
-from test_vector import IMPERFECT, assert_vector_is_singles  # noqa: E402
-
 HAVE_NUMBA = _numba.kernel() is not None
 # (kernel, stepping few arms on floats allowed?)
 PATHS = [("numpy", False), ("numpy", True),
-         pytest.param(("numba", True), marks=pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed"))]
+         pytest.param(("numba", True), marks=pytest.mark.skipif(not HAVE_NUMBA, reason="no numba"))]
 IDS = ["numpy-arrays", "numpy-floats", "numba"]
 
 

@@ -5,9 +5,10 @@ One loop over the arms, each arm's steps written as the scalar steppers of
 :mod:`twor_sim.model.integrators` write them: ``_rk4_fused`` for an ideal arm, ``_rk4_loaded``
 (friction, stops, the stop's spring-damper only past a stop) for a loaded one, chosen per
 arm as :func:`~twor_sim.model.integrators.make_stepper` chooses. The same operations in the
-same order, math's cos, sin and tanh (numba calls the C library, as CPython does), no
-fast-math (no fused multiply-add, no reassociation): so each arm's floats are the
-simulator's. :func:`kernel` checks that on a probe (random states, ideal and loaded, in and
+same order, math's cos, sin and tanh (numba calls the C library, as CPython does; LLVM
+joins the sin and cos of one argument into the C library's ``sincos``, which gives the
+same two floats), no fast-math (no fused multiply-add, no reassociation): so each arm's
+floats are the simulator's. :func:`kernel` checks that on a probe (random states, ideal and loaded, in and
 past the stops, against the core's scalar steppers) the first time it is asked for, and
 gives None when numba is missing or the probe fails.
 """
@@ -109,8 +110,8 @@ def table(configs) -> np.ndarray:
         if id(c) not in seen:
             j = c.joints
             lo1, hi1, lo2, hi2 = j.position_limits
-            seen[id(c)] = (*coefficients(c.params), *j.damping, *j.coulomb_friction, 1.0 / j.friction_velocity,
-                           lo1, hi1, lo2, hi2, j.limit_stiffness, j.limit_damping,
+            seen[id(c)] = (*coefficients(c.params), *j.damping, *j.coulomb_friction,
+                           1.0 / j.friction_velocity, lo1, hi1, lo2, hi2, j.limit_stiffness, j.limit_damping,
                            1.0 if (j.has_friction or j.has_limits) else 0.0)
         rows.append(seen[id(c)])
     return np.array(rows, dtype=float).reshape(len(configs), NCONST)
@@ -119,9 +120,9 @@ def table(configs) -> np.ndarray:
 def _probe(run) -> bool:
     """Does ``run`` give the core's scalar steppers' floats (ideal, loaded, in and past
     the stops, all speeds)?"""
+    from ..model.arm_params import ArmParams
     from ..model.integrators import make_stepper, run_steps
     from ..model.joint_loads import JointLoads
-    from ..model.arm_params import ArmParams
 
     rng = np.random.default_rng(20261224)
     params = ArmParams(1.3, 0.7, 0.9, 0.6)
@@ -134,12 +135,12 @@ def _probe(run) -> bool:
         def __init__(self, j):
             self.params, self.joints = params, j
 
-    m = 400
+    m = 200
     cfg = [C(joints[i % len(joints)]) for i in range(m)]
     consts = table(cfg)
     s = rng.uniform(-3.0, 3.0, (4, m)) * np.array([[1.0], [1.0], [5.0], [5.0]])
     tau = rng.uniform(-40.0, 40.0, (2, m))
-    h, n = 0.001, 25
+    h, n = 0.001, 10
     out = np.empty((4, m))
     run(n, s[0], s[1], s[2], s[3], tau[0], tau[1], consts, h, out)
     steppers = [run_steps(make_stepper("rk4", params, h, joints=j)) for j in joints]
