@@ -159,6 +159,6 @@ def kernel():
     are not the scalar steppers' on the probe."""
     try:
         run = _build()
-    except ImportError:
+        return run if _probe(run) else None
+    except Exception:  # numba missing, or unable to compile here (a version it does not support)
         return None
-    return run if _probe(run) else None

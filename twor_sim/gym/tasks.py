@@ -82,7 +82,7 @@ class Reach:
         y = l1 * sin(q1) + l2 * sin(q12)
         dx, dy = x - t1, y - t2
         r = -ops.sqrt(dx * dx + dy * dy) - self.ctrl_cost_weight * (tau1 * tau1 + tau2 * tau2)
-        return r, (np.zeros(np.shape(r), dtype=bool) if np.ndim(r) else False)
+        return r, (False if isinstance(r, float) else np.zeros(np.shape(r), dtype=bool))
 
 
 @dataclass(frozen=True)
