@@ -38,7 +38,7 @@ __all__ = ["BatchArms", "KERNELS"]
 KERNELS = ("auto", "numba", "numpy")  # auto: numba when installed and exact, else numpy
 
 _BLOCK = 256  # noise samples drawn per generator call
-_CHUNK = 2048  # arms per block of the array kernel (its work arrays stay in cache)
+_CHUNK = 8192  # arms per block of the array kernel (its work arrays stay in cache)
 _SCALAR_MAX = 48  # up to this many arms, each arm is stepped on floats (numpy's per-call cost dominates)
 
 
