@@ -59,12 +59,8 @@ def simulated_arm(**parameters) -> Iterator[Arm]:
     """
     from .arm import Arm
 
-    arm = Arm(parameters)
-    try:
-        arm._start()
+    with Arm(parameters) as arm:
         yield arm
-    finally:
-        arm._close()
 
 
 def __getattr__(name: str):

@@ -68,6 +68,19 @@ class Arm:
         self._nodes: list[Node] = []  # the user's
 
     # ------------------------------------------------------------------ life cycle
+    def __enter__(self) -> Arm:
+        """Start the arm (its context, simulator and executor); on a failed start, everything
+        made is destroyed before the error propagates."""
+        try:
+            self._start()
+        except BaseException:
+            self._close()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._close()
+
     def _start(self) -> None:
         self._claim = claim_domain_id()
         self._context = isolated_context(self._claim.id)  # discovery on LOCALHOST, whatever the env says
