@@ -155,6 +155,9 @@ class RosShell:
     def close(self) -> None:
         for cmd in self.commands:
             cmd.kill()
+        # The ros2cli daemon the verbs started for this domain (it detaches: not in a group above).
+        subprocess.run(self._argv("ros2 daemon stop"), env=self.env, cwd=self.cwd, capture_output=True,
+                       timeout=30)
         self.claim.release()
 
 

@@ -205,6 +205,7 @@ def test_lockstep_simulator_and_gravity_compensation_faster_than_real_time(ros_s
     assert len(rows) > 10
 
 
+@pytest.mark.flaky(reruns=1)  # the real tools' start-up races (issue 28's note); a rerun is reported
 def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
     src = ros_shell.cwd / "src" / "twor_sim"  # the README's relative config/twor_sim.yaml: the checkout
     probe.joint_states("/joint_states")
@@ -216,9 +217,21 @@ def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
                "computed_torque up")
     ros_shell.wait_in_graph("topic", "/computed_torque/desired")
     echo = ros_shell.start(as_written("ros2 topic echo /computed_torque/desired"))
-    t0 = time.monotonic()
-    out = ros_shell.stdout_of(as_written("ros2 topic pub --once /joint_trajectory"))
-    assert "publishing #1" in out, out
+    # `ros2 topic pub --once` publishes as soon as its publisher has matched the controller's
+    # subscription; a reader that has not yet matched that new writer drops the one message
+    # (volatile, reliable), so it is sent again, as typed, until the move starts.
+    for attempt in range(3):
+        t0 = time.monotonic()
+        out = ros_shell.stdout_of(as_written("ros2 topic pub --once /joint_trajectory"))
+        assert "publishing #1" in out, out
+        try:
+            wait_until(lambda t0=t0: any(near(r, (1.2, 0.3), 0.1)
+                                         for r in probe.since("/computed_torque/desired", t0)),
+                       20.0, "θ_d on its way to [1.2, 0.3]")
+            break
+        except BaseException:
+            if attempt == 2:
+                raise
     wait_until(lambda: any(near(r, (1.2, 0.3), 0.02) for r in probe.since("/joint_states", t0)), 60.0,
                "the arm through [1.2, 0.3]")
     wait_until(lambda: near(probe.latest("/joint_states"), POSE, 0.005), 60.0, "the arm back at [0.3, -0.5]")
