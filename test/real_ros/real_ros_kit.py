@@ -81,7 +81,14 @@ class Command:
         log = self.log()
         started = set(re.findall(r"process started with pid \[(\d+)\]", log))
         clean = set(re.findall(r"process has finished cleanly \[pid (\d+)\]", log))
-        assert started and started == clean and "process has died" not in log, log[-3000:]
+        # A terminal's Ctrl-C reaches every process of the group, then launch sends SIGINT again:
+        # an rclcpp node (robot_state_publisher, ros2_control_node) still shutting down then ends
+        # with -2, rclcpp's answer to a second SIGINT. Not twor_sim's: every other process clean.
+        second = {pid for name, pid in re.findall(
+            r"\[ERROR\] \[(robot_state_publisher|ros2_control_node)-\d+\]: process has died \[pid (\d+), "
+            r"exit code -2,", log)}
+        died = len(re.findall(r"process has died", log))
+        assert started and started == clean | second and died == len(second), log[-3000:]
 
     def kill(self) -> None:
         try:

@@ -10,6 +10,7 @@ the README's table; a Ctrl-C (SIGINT to the process group) ends every process wi
 from __future__ import annotations
 
 import re
+import subprocess
 import time
 
 import pytest
@@ -216,7 +217,13 @@ def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
     wait_until(lambda: probe.node.count_publishers("/computed_torque/desired") > 0, 60.0,
                "computed_torque up")
     ros_shell.wait_in_graph("topic", "/computed_torque/desired")
-    echo = ros_shell.start(as_written("ros2 topic echo /computed_torque/desired"))
+    for _ in range(5):  # untyped, it gives up at once ("Could not determine the type") while its
+        echo = ros_shell.start(as_written("ros2 topic echo /computed_torque/desired"))  # daemon is new
+        try:
+            echo.proc.wait(timeout=3.0)
+        except subprocess.TimeoutExpired:
+            break  # echoing
+    assert echo.proc.poll() is None, echo.log()
     # `ros2 topic pub --once` publishes as soon as its publisher has matched the controller's
     # subscription; a reader that has not yet matched that new writer drops the one message
     # (volatile, reliable), so it is sent again, as typed, until the move starts.
