@@ -39,6 +39,7 @@ from recorders import JointStates
 from twor_sim.control.gravity_compensation import GravityCompensationConfig, gravity_compensation_effort
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.ros.gravity_compensation_node import GravityCompensationNode
+from twor_sim.ros.monitor_node import PUSH_DURATION_SIM_S, PUSH_START_SIM_S
 from twor_sim.stamps import stamp_to_ns
 
 pytestmark = pytest.mark.ros
@@ -449,8 +450,14 @@ def test_demo_push_sets_the_weightless_arm_coasting():
     the kinetic energy T = ½ θ̇ᵀMθ̇ (Pinocchio) stays nearly constant. Not exactly: the
     controller's G(θ_k) is held over each 10 ms sample while the arm moves, and that lag
     does work ∫ θ̇ᵀ(G(θ_k) − G(θ)) dt ≈ ½ T_s θ̇ᵀ(∂G/∂θ)θ̇ per second ≈ 0.01 J/s here, about
-    5 % of T per second (the feed-forward pulse test bounds this lag rigorously)."""
-    proc = _demo("--duration", "3", "--push", "3", "0")
+    5 % of T per second (the feed-forward pulse test bounds this lag rigorously).
+
+    In lockstep (``--lockstep``): each G(θ_k) is then applied over exactly its own sample.
+    In real time a loaded machine makes the controller answer late, and a torque held over
+    d samples does d times that work (31 % of T seen at a load average of 10). T is taken
+    from the lines after the push: the feed-forward is not part of lockstep, so its end may
+    reach the simulator a sample or two late."""
+    proc = _demo("--duration", "4", "--push", "3", "0", "--lockstep")
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     lines = _state_lines(out)
@@ -461,8 +468,14 @@ def test_demo_push_sets_the_weightless_arm_coasting():
     assert q[0] > 0.3 + 0.1 and q[1] < -0.5 - 0.1
     assert dq[0] > 0.0 and dq[1] < 0.0  # still coasting in the push's direction
     pin = PinocchioArm(P)
-    kinetic = [pin.energy(_numbers(ln, "theta"), _numbers(ln, "dtheta"))[0] for ln in moving[1:]]
-    assert 0.05 < kinetic[0] and max(kinetic) - min(kinetic) < 0.2 * max(kinetic)
+    # Once the push is over (its last sample and the zero that follows it in): coasting.
+    coast_from = PUSH_START_SIM_S + PUSH_DURATION_SIM_S + 0.03
+    coasting = [ln for ln in moving if float(ln[2:].split("s", 1)[0]) >= coast_from]
+    assert len(coasting) >= 3, out
+    kinetic = [pin.energy(_numbers(ln, "theta"), _numbers(ln, "dtheta"))[0] for ln in coasting]
+    spread = (max(kinetic) - min(kinetic)) / max(kinetic)
+    assert 0.05 < kinetic[0] and spread < 0.2, (kinetic[0], spread)
+    print(f"kinetic energy after the push {kinetic[0]:.4f} J, spread {spread:.1%} over {len(kinetic)} lines")
     held_q = _numbers(held[-1], "theta")
     assert held_q == [0.3, -0.5]
 
