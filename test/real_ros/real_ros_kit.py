@@ -28,6 +28,12 @@ import pytest
 from conftest import ros_shell_env, wait_until
 from twor_sim.testing import claim_domain_id
 
+#: What a ros2cli verb (``ros2 topic echo/pub``) exits with on Ctrl-C, by where the SIGINT lands
+#: (ros2cli/cli.py): 2 (SIGINT's number) if it raised KeyboardInterrupt, 15 (SIGTERM's) if
+#: rclpy's own handler shut the context down first (ExternalShutdownException), 0 if the verb's
+#: loop saw that shutdown and returned. All three seen here under a two-core hog.
+CLI_CTRL_C = (0, signal.SIGINT, signal.SIGTERM)
+
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
@@ -63,6 +69,13 @@ class Command:
         process of the group to end. Returns the command's exit status."""
         os.killpg(self.proc.pid, signal.SIGINT)
         return self.wait_all(timeout)
+
+    def cli_ctrl_c(self, timeout: float = 20.0) -> int:
+        """:meth:`ctrl_c` for a ros2cli verb (``ros2 topic pub/echo``): it must end within
+        ``timeout`` s with one of :data:`CLI_CTRL_C` and no traceback. Returns the status."""
+        rc = self.ctrl_c(timeout)
+        assert rc in CLI_CTRL_C and "Traceback" not in self.log(), (rc, self.log()[-2000:])
+        return rc
 
     def wait_all(self, timeout: float) -> int:
         deadline = time.monotonic() + timeout

@@ -19,9 +19,6 @@ from test_real_ros2_control import NAMES, POSE, gravity
 
 from conftest import REPO, wait_until
 
-#: The exit status of ros2cli's own verbs (topic echo/pub) on Ctrl-C: ros2cli returns SIGINT's number.
-CLI_CTRL_C = 2
-
 pytestmark = [pytest.mark.real_ros, pytest.mark.slow]
 
 #: The documentation a user reads: the README and the pages it links (docs/), one text.
@@ -143,7 +140,7 @@ def test_publishing_torques_and_echoing_joint_states(ros_shell, probe):
     echo = ros_shell.start(as_written("ros2 topic echo /joint_states"))
     echo.wait_for_line("effort:\n- 20.0\n- 5.0", 30.0)
     for cmd in (echo, pub):
-        assert cmd.ctrl_c() == CLI_CTRL_C, cmd.log()[-2000:]
+        cmd.cli_ctrl_c()
     assert sim.ctrl_c() == 0, sim.log()[-2000:]
 
 
@@ -244,5 +241,5 @@ def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
     wait_until(lambda: near(probe.latest("/joint_states"), POSE, 0.005), 60.0, "the arm back at [0.3, -0.5]")
     echo.wait_for_line("- 1.2", 10.0)  # the desired state passed through the first point
     assert desired
-    assert echo.ctrl_c() == CLI_CTRL_C
+    echo.cli_ctrl_c()
     assert ctl.ctrl_c() == 0 and sim.ctrl_c() == 0

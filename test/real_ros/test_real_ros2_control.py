@@ -118,7 +118,7 @@ def test_the_launch_holds_the_arm_tracks_a_trajectory_switches_to_efforts_and_st
     t_applied = time.monotonic()
     wait_until(lambda: len(probe.since("/twor_sim/joint_states", t_applied)) >= 50, 10.0, "50 more samples")
     assert {by_name(r, NAMES)[2] for r in probe.since("/twor_sim/joint_states", t_applied)} == {(25.0, 9.0)}
-    assert pub.ctrl_c() == 2  # ros2cli's verbs exit with SIGINT's number on Ctrl-C
+    pub.cli_ctrl_c()
 
     log = launch.log()
     assert launch.ctrl_c(timeout=20.0) == 0, launch.log()[-3000:]
@@ -198,6 +198,6 @@ def test_the_readme_by_hand_block(ros_shell, probe):
     wait_until(lambda: any(by_name(r, NAMES)[2] == (25.0, 9.0)
                            for r in probe.since("/twor_sim/joint_states", t0)), 30.0,
                "the README's torques applied")
-    assert pub.ctrl_c() == 2
+    pub.cli_ctrl_c()
     assert "rejected" not in "".join(c.log() for c in ros_shell.commands)
     assert cm.ctrl_c() == 0
