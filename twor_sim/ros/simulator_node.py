@@ -1,15 +1,11 @@
 """ROS 2 node ``simulator``: the simulated 2R arm (``ros2 run twor_sim simulator_node``).
 
-Parameters, topics and services: docs/interface.md; the ROS simulation standard's
-services and action: :mod:`twor_sim.ros.parts.simulation_control`. The node wires them to one
-:class:`~twor_sim.sim.sample_loop.SampleLoop`, which does everything the arm does; the node
-keeps the threads, the lock and the messages. Physics runs on a
-:class:`~twor_sim.sim.physics_thread.PhysicsThread`, commands arrive on the node's
-:class:`~twor_sim.ros.process.subscription_thread.ThreadedSubscriptions`, services,
-parameters and the 1 Hz diagnostics on the executor; one lock serialises them, so commands
-and changes act at sample boundaries.
-If the physics or the command thread dies of an unexpected error, the node logs it (FATAL)
-and shuts its context down (exit status 1).
+Interface: docs/interface.md; simulation-standard services: :mod:`twor_sim.ros.parts.simulation_control`.
+The node keeps threads, lock and messages; one :class:`~twor_sim.sim.sample_loop.SampleLoop`
+does all the arm does, on a :class:`~twor_sim.sim.physics_thread.PhysicsThread`. Commands come
+on a subscription thread, services, parameters and 1 Hz diagnostics on the executor; one lock
+serialises them (changes act at sample boundaries). If the physics or the command thread dies
+of an unexpected error, the node logs it (FATAL) and shuts its context down (exit status 1).
 """
 
 from __future__ import annotations
@@ -43,13 +39,16 @@ __all__ = ["SimulatorNode", "main", "SPECS", "build_config"]
 
 
 class SimulatorNode(Node):
-    """The ``simulator`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
-    parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
-    parameters, before creating any topic. ``physics``: a
-    :class:`~twor_sim.sim.physics_thread.PhysicsThread` shared with other simulators (its owner
-    starts and stops it); by default the node runs its own. ``answers``: an
-    :class:`~twor_sim.ros.process.subscription_thread.SubscriptionThread` taking the command
-    topics, shared with other nodes (its owner starts and stops it); by default a thread of the node's own."""
+    """The ``simulator`` node.
+
+    :param autostart: start simulating at once (else call :meth:`start`).
+    :param qos: of every topic (default: ``DEFAULT_QOS`` of :mod:`twor_sim.ros.process.runtime`).
+    :param physics: a :class:`PhysicsThread` shared with other simulators; default: its own.
+    :param answers: a :class:`SubscriptionThread` for the command topics, shared; default: its own
+        (a shared thread's owner starts and stops it).
+    :param kwargs: to :class:`rclpy.node.Node` (context, parameter_overrides, namespace, ...).
+    :raises ConfigurationError: invalid parameters (before any topic is created).
+    """
 
     def __init__(self, *, node_name: str = SIMULATOR, autostart: bool = True,
                  qos: QoSProfile | None = None, physics: PhysicsThread | None = None,
@@ -63,8 +62,7 @@ class SimulatorNode(Node):
         except ConfigurationError:
             super().destroy_node()  # never half-start: leave nothing in the ROS graph
             raise
-        cfg: NodeConfig = self._binding.config
-        self._cfg = cfg
+        self._cfg = cfg = self._binding.config
         self._lock = CountedLock()  # executor callbacks take it counted: fast mode lets them in
         self._start_ns = 0 if cfg.publish_clock else self.get_clock().now().nanoseconds
 
@@ -73,14 +71,16 @@ class SimulatorNode(Node):
         self._own_physics = physics is None
         # A shared physics thread: every arm on one wall-time grid, so it wakes once per sample.
         self._loop = SampleLoop(cfg.sim, cfg.timing, on_sample=self._publish,
-                                on_republish=self._out.republish, on_fault=self._on_fault,
+                                on_republish=self._out.republish,
+                                on_fault=lambda message: self._status.fault(message),
                                 aligned=not self._own_physics)
         self._status = SimulatorStatus(self, self._loop, qos)
-        self._describe(cfg)
+        self._out.describe(cfg.sim.params, cfg.joint_names, cfg.sim.effort_limits, cfg.sim.position_limits)
         # Every command input goes on the subscription thread (same lockstep answer rules for each).
         self._answers = ThreadedSubscriptions(self, "twor_sim_commands", thread=answers,
                                    on_error=lambda e: self._fail(e, "command thread"))
-        self._answers.subscribe(Float64MultiArray, "effort_commands", self._on_command, qos)
+        self._answers.subscribe(Float64MultiArray, "effort_commands",
+                                lambda msg: self._take_command(msg.data), qos)
         self._answers.subscribe(JointState, "joint_commands", self._on_joint_command, qos)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
@@ -100,20 +100,9 @@ class SimulatorNode(Node):
     def _publish(self, sample: Sample) -> None:
         self._out.publish(sample, self._start_ns + sample.time_ns, self._loop.sensors.active)
 
-    def _on_fault(self, message: str) -> None:
-        self._status.fault(message)
-
-    def _describe(self, cfg: NodeConfig) -> None:
-        sim = cfg.sim
-        self._out.describe(sim.params, cfg.joint_names, sim.effort_limits, sim.position_limits)
-
     # ---------------------------------------------------------------------- callbacks
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        self._take_command(msg.data)
-
     def _take_command(self, data) -> None:
-        """A command from either input (``effort_commands``, ``joint_commands``), taken on the
-        subscription thread."""
+        """A command of ``effort_commands`` or ``joint_commands`` (on the subscription thread)."""
         with self._lock.counted():
             try:
                 wake = self._loop.command(data)
@@ -127,8 +116,7 @@ class SimulatorNode(Node):
 
     def _on_joint_command(self, msg: JointState) -> None:
         """``joint_commands``: efforts by joint name (ros2_control's topic hardware interface),
-        handed to the ``effort_commands`` path: the same validation, limits, timeout and
-        lockstep answers."""
+        then as ``effort_commands`` (same validation, limits, timeout, lockstep answers)."""
         try:
             effort = efforts_by_name(self._cfg.joint_names, msg.name, msg.position, msg.velocity, msg.effort)
         except CommandRejected as e:
@@ -145,7 +133,7 @@ class SimulatorNode(Node):
             self._loop.reconfigure(cfg.sim, cfg.timing)
             self._out.rename(cfg.joint_names)
             self._cfg = cfg
-        self._describe(cfg)
+        self._out.describe(cfg.sim.params, cfg.joint_names, cfg.sim.effort_limits, cfg.sim.position_limits)
         self._wake()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -186,8 +174,7 @@ class SimulatorNode(Node):
 
     @property
     def publishes_truth(self) -> bool:
-        """True while ``~/true_joint_states`` goes out beside every sample (sensor noise or
-        encoder resolution set)."""
+        """True while ``~/true_joint_states`` goes out with each sample (noise or encoder resolution)."""
         with self._lock:
             return self._loop.sensors.active
 
@@ -218,9 +205,8 @@ class SimulatorNode(Node):
         return self._loop.mode.timeouts
 
     def run_until(self, time_ns: int | None) -> int | None:
-        """Simulate up to simulated time ``time_ns`` (rounded up to a sample boundary) and
-        hold there, as if paused but republishing nothing; None lifts the limit. Returns the
-        simulated time (ns) of the boundary. For in-process drivers (``twor_sim.testing``)."""
+        """Simulate to ``time_ns`` (rounded up to a sample boundary), then hold as if paused, republishing
+        nothing; None lifts the limit. Returns the boundary (ns). For in-process drivers (the kit)."""
         with self._lock.counted():
             limit = self._loop.run_until(time_ns)
         self._wake()
@@ -235,11 +221,9 @@ class SimulatorNode(Node):
         self.context.try_shutdown()
 
     def _tick(self) -> int | None:
-        """One wake-up of the loop; the wall time (monotonic ns) of the next, None: when woken.
-        While the loop goes on at once (as fast as possible) it is ticked again in the same
-        wake-up, the lock held, until something waits for the lock or
-        :data:`~twor_sim.sim.physics_thread.YIELD_NS` have passed (then the physics thread's
-        other members have their turn)."""
+        """One wake-up of the loop; returns the monotonic ns of the next (None: when woken).
+        A loop going on at once is ticked again, lock held, until the lock is waited for or
+        :data:`~twor_sim.sim.physics_thread.YIELD_NS` pass (the thread's other members' turn)."""
         if self._stop.is_set():
             return None  # stopping: no more wake-ups (not one at once after another, in fast mode)
         lock, loop, status = self._lock, self._loop, self._status
@@ -281,9 +265,8 @@ class SimulatorNode(Node):
             self._physics.ask_stop()
 
     def stop_physics(self) -> None:
-        """Stop simulating; returns once no tick of this node runs (its own physics thread
-        joined), so nothing of it publishes after this: every thread asked at once, then
-        waited for, all within one :data:`~twor_sim.sim.physics_thread.STOP_WAIT`. Idempotent."""
+        """Stop simulating; returns once no tick of this node runs (nothing of it publishes
+        after): all threads asked at once, then joined, within one ``STOP_WAIT``. Idempotent."""
         self._ask_stop()
         deadline = time.monotonic() + STOP_WAIT
         if self._answers is not None:
