@@ -82,3 +82,71 @@ def test_test_modules_have_unique_names():
     module by its file name: two files of one name in different folders break collection."""
     names = [f.name for f in (REPO / "test").rglob("*.py")]
     assert sorted({n for n in names if names.count(n) > 1}) == []
+
+
+#: The private attributes of other objects the package reads anyway, each for its reason.
+PRIVATE_ALLOWED = {
+    # the standard library's way to end a process at once, skipping clean-up (a second signal)
+    "os._exit",
+    # rclpy keeps the overrides a node was given only there: no public listing of them
+    # (twor_sim/ros/params/overrides.py: a misspelled -p name is otherwise ignored silently)
+    "node._parameter_overrides",
+}
+
+
+def _private(name) -> bool:
+    return isinstance(name, str) and name.startswith("_") and not name.startswith("__")
+
+
+def _imported_module(path: Path, node: ast.ImportFrom, name: str) -> bool:
+    """Whether ``from ... import name`` in ``path`` imports a module of the package (a private
+    module is the package's own business, not another object's attribute)."""
+    if node.level == 0:
+        parts = (node.module or "").split(".")
+        if parts[0] != "twor_sim":
+            return False
+        base = REPO.joinpath(*parts)
+    else:
+        base = path.parent
+        for _ in range(node.level - 1):
+            base = base.parent
+        if node.module:
+            base = base.joinpath(*node.module.split("."))
+    return (base / f"{name}.py").exists() or (base / name / "__init__.py").exists()
+
+
+def private_accesses(path: Path) -> list[str]:
+    """Each ``x._name`` of ``path`` whose ``x`` is not ``self`` or ``cls`` (an attribute,
+    ``getattr(x, "_name", ...)`` and its kin, or ``from m import _name`` of what is no module),
+    as ``file:line: x._name``, unless :data:`PRIVATE_ALLOWED`."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        owner, names = None, []
+        if isinstance(node, ast.Attribute) and _private(node.attr):
+            owner, names = node.value, [node.attr]
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and len(node.args) >= 2
+              and node.func.id in ("getattr", "hasattr", "setattr", "delattr")
+              and isinstance(node.args[1], ast.Constant) and _private(node.args[1].value)):
+            owner, names = node.args[0], [node.args[1].value]
+        elif isinstance(node, ast.ImportFrom):
+            names = [a.name for a in node.names
+                     if _private(a.name) and not _imported_module(path, node, a.name)]
+        if not names or isinstance(owner, ast.Name) and owner.id in ("self", "cls"):
+            continue
+        if owner is not None:
+            where = ast.unparse(owner) + "."
+        else:  # from m import _name: m._name
+            where = "." * node.level + (f"{node.module}." if node.module else "")
+        found += [(node.lineno, f"{path.relative_to(REPO)}:{node.lineno}: {where}{name}") for name in names
+                  if where + name not in PRIVATE_ALLOWED]
+    return [line for _, line in sorted(found)]
+
+
+def test_no_module_reads_another_objects_private_attributes():
+    """A leading underscore is private to its object, class or module: the package reads
+    another's only through public names (a property, a public function), but for
+    :data:`PRIVATE_ALLOWED`."""
+    modules = sorted((REPO / "twor_sim").rglob("*.py"))
+    assert len(modules) > 50
+    found = [line for path in modules for line in private_accesses(path)]
+    assert found == [], "private attributes of other objects read:\n" + "\n".join(found)

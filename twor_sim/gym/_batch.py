@@ -33,7 +33,7 @@ from ..sim.time_modes import Timing
 from . import _numba
 from ._exact import exact
 
-__all__ = ["BatchArms", "KERNELS"]
+__all__ = ["BatchArms", "KERNELS", "pairs"]
 
 KERNELS = ("auto", "numba", "numpy")  # auto: numba when installed and exact, else numpy
 
@@ -50,7 +50,7 @@ def _column(values):
     return np.array(values, dtype=float)
 
 
-def _pairs(x, y):
+def pairs(x, y):
     """(N, 2) of two arrays (N,)."""
     out = np.empty((len(x), 2))
     out[:, 0], out[:, 1] = x, y
@@ -208,7 +208,7 @@ class BatchArms:
         sl = slice(None) if index is None else index
         q1, q2, v1, v2 = self.q1[sl], self.q2[sl], self.v1[sl], self.v2[sl]
         if not self.any_active:
-            return _pairs(q1, q2), _pairs(v1, v2)
+            return pairs(q1, q2), pairs(v1, v2)
         rows = np.arange(self.n)[sl]
         active = self.active[sl]
         cursor = self._cursor[sl]
@@ -226,8 +226,8 @@ class BatchArms:
             x1 = np.where(r1 > 0.0, r1 * np.rint(x1 / r1), x1)
             x2 = np.where(r2 > 0.0, r2 * np.rint(x2 / r2), x2)
         y1, y2 = v1 + per(self.sv1) * nz[:, 2], v2 + per(self.sv2) * nz[:, 3]
-        pos = np.where(active[:, None], _pairs(x1, x2), _pairs(q1, q2))
-        vel = np.where(active[:, None], _pairs(y1, y2), _pairs(v1, v2))
+        pos = np.where(active[:, None], pairs(x1, x2), pairs(q1, q2))
+        vel = np.where(active[:, None], pairs(y1, y2), pairs(v1, v2))
         return pos, vel
 
     def step_sample(self, commands: np.ndarray) -> None:

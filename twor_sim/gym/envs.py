@@ -67,6 +67,7 @@ class TworSimEnv(gym.Env):
         self.action_space = action_space(self._base.effort_limits)
         self.observation_space = observation_space()
         self._loop = None
+        self._target = self._disturbance = None  # the episode's, from reset()
 
     @property
     def config(self):
@@ -76,6 +77,19 @@ class TworSimEnv(gym.Env):
     @property
     def timing(self):
         return self._timing
+
+    @property
+    def target(self) -> tuple[float, float] | None:
+        """The episode's target, observation 6, 7 (Reach: x, y in m; Hold: θ1*, θ2* in rad);
+        None before :meth:`reset`."""
+        return self._target
+
+    @property
+    def disturbance(self) -> np.ndarray | None:
+        """Hold's disturbance torques of the episode, an (n, 2) array (N·m): step k adds row
+        ``k // disturbance_period`` (the last row past it) to the action; None for Reach and
+        before :meth:`reset`. The env's own array: read it, do not change it."""
+        return self._disturbance
 
     def _observe(self, s):
         (p1, p2), (v1, v2) = s.measured_positions, s.measured_velocities
@@ -156,6 +170,8 @@ _ARGUMENTS = """
 
     The episode's simulator configuration is :attr:`config`: ``simulator_node`` run with it
     in lockstep, fed this env's actions, publishes this env's observations bit for bit.
+    After :meth:`reset`, :attr:`target` is the episode's target (observation 6, 7) and
+    :attr:`disturbance` Hold's disturbance torques (N·m, one row per period; None for Reach).
 """
 
 _COMMON = """

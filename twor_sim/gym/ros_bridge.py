@@ -58,9 +58,9 @@ class PolicyNode(Node):
         super().__init__(node_name, **kwargs)
         e = env.unwrapped
         self._policy = policy
-        self._target = tuple(float(x) for x in e._target)
+        self._target = tuple(float(x) for x in e.target)
         self._limits = e.config.effort_limits
-        self._disturbance = e._disturbance
+        self._disturbance = e.disturbance
         self._period = getattr(e.task, "disturbance_period", 1)
         self._rate = e.timing.publish_rate
         self._first_ns: int | None = None  # the stamp of sample 0

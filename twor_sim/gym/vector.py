@@ -16,7 +16,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..sim.command_input import CommandRejected
 from ..validation import torque_pair
-from ._batch import BatchArms, _pairs
+from ._batch import BatchArms, pairs
 from ._config import build
 from ._exact import exact
 from .envs import action_space, episode_start, observation_space, split_arguments
@@ -145,8 +145,8 @@ class TworSimVectorEnv(VectorEnv):
         a = self._arms
         n = self.num_envs
         ok = np.ones(n, dtype=bool)
-        return {"positions": _pairs(a.q1, a.q2), "_positions": ok,
-                "velocities": _pairs(a.v1, a.v2), "_velocities": ok,
+        return {"positions": pairs(a.q1, a.q2), "_positions": ok,
+                "velocities": pairs(a.v1, a.v2), "_velocities": ok,
                 "time": a.time_ns() * 1e-9, "_time": ok}
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):

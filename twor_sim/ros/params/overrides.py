@@ -104,9 +104,11 @@ def unknown_overrides(node, args: Sequence[str] | None = None) -> list[tuple[str
     names none of its declared parameters and came from the command line or a
     parameter-file section keyed to it (not ``/**``), in name order. Which source each came
     from is read off ``args`` (default ``sys.argv``) as rcl parsed them."""
-    overrides = getattr(node, "_parameter_overrides", None) or {}
-    declared = sorted(node._parameters)  # noqa: SLF001  (rclpy has no public listing of both)
-    stray = [name for name in overrides if name not in node._parameters]  # noqa: SLF001
+    # rclpy keeps the overrides a node was given only in this private dict: it has no public
+    # listing of them (get_parameters_by_prefix and has_parameter see declared parameters only).
+    overrides = getattr(node, "_parameter_overrides", None) or {}  # noqa: SLF001
+    declared = sorted(node.get_parameters_by_prefix(""))  # "": every declared parameter
+    stray = [name for name in overrides if not node.has_parameter(name)]
     if not stray:
         return []
     loud, _ = override_sources(sys.argv if args is None else args, node.get_fully_qualified_name())

@@ -12,13 +12,15 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 
 import rclpy
+from rclpy.exceptions import NoTypeSupportImportedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.type_support import check_for_type_support
 
 from ..params.binding import ConfigurationError
 from . import signals
@@ -210,9 +212,11 @@ def warm_up() -> None:
         if ".msg._" not in module_name and ".srv._" not in module_name and ".action._" not in module_name:
             continue
         for value in list(vars(module).values()):
-            meta = type(value)
-            if isinstance(value, type) and getattr(meta, "_TYPE_SUPPORT", False) is None:
-                meta.__import_type_support__()  # (what rclpy's check_for_type_support does)
+            if isinstance(value, type) and not issubclass(value, type):  # a class, not a metaclass
+                # rclpy's public loader (what it runs at a type's first entity); not a ROS
+                # type, or no type support to load: left to that first entity to report
+                with suppress(AttributeError, NoTypeSupportImportedException):
+                    check_for_type_support(value)
     inspect.getframeinfo(inspect.currentframe())
 
 
