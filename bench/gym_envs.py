@@ -17,7 +17,10 @@ IMPERFECT = dict(coulomb_friction=(0.3, 0.2), damping=(0.1, 0.05), position_nois
                  velocity_noise=(0.01, 0.01), encoder_resolution=(0.0005, 0.0), command_delay=2)
 
 
-def _single(env, pool):
+def _steps(env, pool, autoreset: bool = False):
+    """``run(n)``: ``n`` steps of ``env`` (reset with seed 0 first) under the actions of
+    ``pool`` in turn, carried on from the last call; a single env is reset when its episode
+    ends, a vector env (``autoreset``) resets its arms itself."""
     env.reset(seed=0)
     state = {"i": 0}
 
@@ -26,25 +29,19 @@ def _single(env, pool):
         for _ in range(n):
             _, _, terminated, truncated, _ = env.step(pool[i % len(pool)])
             i += 1
-            if terminated or truncated:
+            if not autoreset and (terminated or truncated):
                 env.reset()
         state["i"] = i
 
     return run
 
 
+def _single(env, pool):
+    return _steps(env, pool)
+
+
 def _vector(envs, pool):
-    envs.reset(seed=0)
-    state = {"i": 0}
-
-    def run(n):
-        i = state["i"]
-        for _ in range(n):
-            envs.step(pool[i % len(pool)])  # (autoreset inside)
-            i += 1
-        state["i"] = i
-
-    return run
+    return _steps(envs, pool, autoreset=True)
 
 
 def bench_gym(quick: bool) -> dict:

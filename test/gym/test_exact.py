@@ -9,10 +9,8 @@ import pytest
 
 pytest.importorskip("gymnasium")
 
-from twor_sim.gym._batch import BatchArms  # noqa: E402
-from twor_sim.gym._config import build  # noqa: E402
+from batch_probe import assert_batch_sample_is_scalar_steps  # noqa: E402
 from twor_sim.gym._exact import exact  # noqa: E402
-from twor_sim.model.integrators import make_stepper, run_steps  # noqa: E402
 
 N = 20_000
 
@@ -32,15 +30,4 @@ def test_elementwise_functions_equal_math_over_random_arguments(name):
          coulomb_friction=(0.1, 0.1)),
 ], ids=["ideal", "friction", "stops"])
 def test_a_batch_sample_equals_each_arms_scalar_steps(arguments):
-    config, timing = build(arguments)
-    arms = BatchArms([config] * N, timing)
-    rng = np.random.default_rng(5)
-    q1, q2 = rng.uniform(-1.6, 1.6, N), rng.uniform(-1.2, 1.2, N)
-    v1, v2 = rng.normal(0.0, 3.0, N), rng.normal(0.0, 3.0, N)
-    tau = rng.uniform(-100.0, 100.0, (N, 2))
-    arms.q1, arms.q2, arms.v1, arms.v2 = q1, q2, v1, v2
-    arms.step_sample(tau)
-    run = run_steps(make_stepper(config.integrator, config.params, config.dt, joints=config.joints))
-    for i in range(0, N, 7):
-        want = run(10, q1[i], q2[i], v1[i], v2[i], tau[i, 0], tau[i, 1])
-        assert (arms.q1[i], arms.q2[i], arms.v1[i], arms.v2[i]) == want, i
+    assert_batch_sample_is_scalar_steps(arguments, N, seed=5, every=7)

@@ -5,19 +5,16 @@ bit, and through one batch sample of many random arms against each arm's scalar 
 
 import functools
 
-import numpy as np
 import pytest
 
 pytest.importorskip("gymnasium")
 
 from test_vector import IMPERFECT, assert_vector_is_singles  # noqa: E402
 
+from batch_probe import assert_batch_sample_is_scalar_steps  # noqa: E402
 from twor_sim.gym import _batch, _numba  # noqa: E402
-from twor_sim.gym._batch import BatchArms  # noqa: E402
-from twor_sim.gym._config import build  # noqa: E402
 from twor_sim.gym.envs import HoldEnv, ReachEnv  # noqa: E402
 from twor_sim.gym.vector import HoldVectorEnv, ReachVectorEnv  # noqa: E402
-from twor_sim.model.integrators import make_stepper, run_steps  # noqa: E402
 
 HAVE_NUMBA = _numba.kernel() is not None
 # (kernel, stepping few arms on floats allowed?)
@@ -69,20 +66,7 @@ def test_the_kernel_is_reported(kernel):
     dict(position_limits=(-1.0, 1.0, -0.5, 0.5), limit_stiffness=2000.0, limit_damping=10.0),
 ], ids=["ideal", "friction", "stops"])
 def test_a_batch_sample_equals_each_arms_scalar_steps(kernel, arguments):
-    n = 5_000
-    config, timing = build(arguments)
-    arms = BatchArms([config] * n, timing, kernel=kernel, threads=2)
-    rng = np.random.default_rng(8)
-    q1, q2 = rng.uniform(-1.6, 1.6, n), rng.uniform(-1.2, 1.2, n)
-    v1, v2 = rng.normal(0.0, 3.0, n), rng.normal(0.0, 3.0, n)
-    tau = rng.uniform(-100.0, 100.0, (n, 2))
-    arms.q1, arms.q2, arms.v1, arms.v2 = q1, q2, v1, v2
-    arms.step_sample(tau)
-    arms.close()
-    run = run_steps(make_stepper(config.integrator, config.params, config.dt, joints=config.joints))
-    for i in range(0, n, 3):
-        want = run(10, q1[i], q2[i], v1[i], v2[i], tau[i, 0], tau[i, 1])
-        assert (arms.q1[i], arms.q2[i], arms.v1[i], arms.v2[i]) == want, i
+    assert_batch_sample_is_scalar_steps(arguments, 5_000, seed=8, every=3, kernel=kernel, threads=2)
 
 
 def test_an_unknown_or_missing_kernel_is_refused():

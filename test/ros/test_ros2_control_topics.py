@@ -171,6 +171,20 @@ def test_in_lockstep_the_loop_through_joint_commands_is_the_zero_delay_loop(ros_
     assert float(np.max(np.abs(q[n] - TARGET))) < 0.05  # the loop did go somewhere
 
 
+def listening_interface(ros_context, executor, sim) -> tuple[TopicInterface, list]:
+    """(hw, rosout): a stand-in interface sending only what the test sends (its samples taken
+    on a reliable subscription) and the /rosout messages it hears; hw and ``sim`` on
+    ``executor``, returned once ``sim`` hears hw's joint_commands."""
+    reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    hw = TopicInterface(ros_context, states_qos=reliable, send=False)
+    rosout: list = []
+    hw.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
+    for n in (sim, hw):
+        executor.add_node(n)
+    spin_until(executor, lambda: hw.pub.get_subscription_count() > 0, 10.0, "discovery of joint_commands")
+    return hw, rosout
+
+
 BAD = [  # (names, efforts, positions, velocities), what the warning says
     ((NAMES[1], NAMES[0]), (1.0, 1.0), (0.1, 0.2), (), "driven by torque"),
     ((NAMES[1], NAMES[0]), (1.0, 1.0), (), (0.0, 0.0), "driven by torque"),
@@ -183,13 +197,7 @@ BAD = [  # (names, efforts, positions, velocities), what the warning says
 
 def test_bad_joint_commands_are_rejected_with_the_reason_and_the_last_valid_one_stays(ros_context, executor):
     sim = simulator(ros_context, real_time_factor=20.0, command_timeout=0.0)
-    reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    hw = TopicInterface(ros_context, states_qos=reliable, send=False)
-    rosout: list = []
-    hw.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
-    for n in (sim, hw):
-        executor.add_node(n)
-    spin_until(executor, lambda: hw.pub.get_subscription_count() > 0, 10.0, "discovery of joint_commands")
+    hw, rosout = listening_interface(ros_context, executor, sim)
     good = (0.7, -0.3)  # shoulder, elbow
 
     def applied_since(t0):
@@ -226,13 +234,7 @@ def test_all_nan_joint_commands_are_no_command_the_hold_stays_and_nothing_is_log
     wait_for_command hold stays (the arm at its initial pose, no torque), and the first
     valid command releases it."""
     sim = simulator(ros_context, real_time_factor=20.0)
-    reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    hw = TopicInterface(ros_context, states_qos=reliable, send=False)
-    rosout: list = []
-    hw.create_subscription(Log, "/rosout", rosout.append, ROSOUT_QOS)
-    for n in (sim, hw):
-        executor.add_node(n)
-    spin_until(executor, lambda: hw.pub.get_subscription_count() > 0, 10.0, "discovery of joint_commands")
+    hw, rosout = listening_interface(ros_context, executor, sim)
     spin_until(executor, lambda: len(hw.samples) > 0, 10.0, "a first sample")
     t0 = max(hw.samples)
     for _ in range(300):  # 3 s of a 100 Hz interface, faster: more than the 1-s warning throttle

@@ -345,6 +345,15 @@ class BatchArms:
         u1, u2, c2, bs2, g12, m11, m12, r1, r2, det, t, z = (E(m) for _ in range(12))
         p1, p2 = E(m), E(m)
 
+        def madd(x, k, y, o):  # o = x + k y
+            mul(k, y, out=o)
+            add(x, o, out=o)
+
+        def cross(p, q, r, s, o, w):  # o = p q − r s (w: a work array, may be r or s)
+            mul(p, q, out=o)
+            mul(r, s, out=w)
+            sub(o, w, out=o)
+
         def accel(q1, q2, v1, v2, o1, o2):
             # u = τ − b v (− Fc tanh(v / v_s)) (+ the stops' torque), then θ̈ = M⁻¹(u − Cθ̇ − G)
             mul(b1, v1, out=t)
@@ -368,17 +377,14 @@ class BatchArms:
             add(q1, q2, out=t)
             cos(t, out=g12)
             mul(g2, g12, out=g12)
-            mul(b, c2, out=m12)
-            add(d, m12, out=m12)
-            mul(two_b, c2, out=m11)
-            add(a, m11, out=m11)
+            madd(d, b, c2, m12)
+            madd(a, two_b, c2, m11)
             # r1 = u1 + bs2 (2 v1 v2 + v2²) − g1 cos q1 − g2 cos(q1 + q2)
             mul(2.0, v1, out=t)
             mul(t, v2, out=t)
             mul(v2, v2, out=z)
             add(t, z, out=t)
-            mul(bs2, t, out=t)
-            add(u1, t, out=r1)
+            madd(u1, bs2, t, r1)
             cos(q1, out=t)
             mul(g1, t, out=t)
             sub(r1, t, out=r1)
@@ -389,21 +395,11 @@ class BatchArms:
             sub(u2, t, out=r2)
             sub(r2, g12, out=r2)
             # det = m11 d − m12²; θ̈ = ((d r1 − m12 r2) / det, (m11 r2 − m12 r1) / det)
-            mul(m11, d, out=det)
-            mul(m12, m12, out=t)
-            sub(det, t, out=det)
-            mul(d, r1, out=t)
-            mul(m12, r2, out=z)
-            sub(t, z, out=t)
-            mul(m11, r2, out=z)
-            mul(m12, r1, out=r1)
-            sub(z, r1, out=z)
+            cross(m11, d, m12, m12, det, t)
+            cross(d, r1, m12, r2, t, z)
+            cross(m11, r2, m12, r1, z, r1)
             div(t, det, out=o1)
             div(z, det, out=o2)
-
-        def point(q, hh, v, o):  # o = q + hh v
-            mul(hh, v, out=o)
-            add(q, o, out=o)
 
         def combine(x0, s2, s3, s4, o):  # o = x0 + h6 (s1 + 2 (s2 + s3) + s4), s1 = the state's
             add(s2, s3, out=t)
@@ -416,24 +412,19 @@ class BatchArms:
         q1, q2, dq1, dq2 = (np.array(x, dtype=float) for x in state)  # (copies: written in place)
         a1, a2, w1, w2, k1, k2, x1, x2, e1, e2, y1, y2, ff1, ff2 = (E(m) for _ in range(14))
         s1_ = [None]
+        # RK4's stages 2-4: (hh, the stage's θ̇, its θ̈), at θ + hh θ̇, θ̇ + hh θ̈ of the one before
+        stages = ((h2, (w1, w2), (k1, k2)), (h2, (x1, x2), (e1, e2)), (h, (y1, y2), (ff1, ff2)))
         with np.errstate(all="ignore"):
             for _ in range(n):
                 accel(q1, q2, dq1, dq2, a1, a2)
-                point(dq1, h2, a1, w1)
-                point(dq2, h2, a2, w2)
-                point(q1, h2, dq1, p1)
-                point(q2, h2, dq2, p2)
-                accel(p1, p2, w1, w2, k1, k2)
-                point(dq1, h2, k1, x1)
-                point(dq2, h2, k2, x2)
-                point(q1, h2, w1, p1)
-                point(q2, h2, w2, p2)
-                accel(p1, p2, x1, x2, e1, e2)
-                point(dq1, h, e1, y1)
-                point(dq2, h, e2, y2)
-                point(q1, h, x1, p1)
-                point(q2, h, x2, p2)
-                accel(p1, p2, y1, y2, ff1, ff2)
+                (v1, v2), (o1, o2) = (dq1, dq2), (a1, a2)  # the stage before's θ̇, θ̈
+                for hh, (sv1, sv2), (so1, so2) in stages:
+                    madd(dq1, hh, o1, sv1)
+                    madd(dq2, hh, o2, sv2)
+                    madd(q1, hh, v1, p1)
+                    madd(q2, hh, v2, p2)
+                    accel(p1, p2, sv1, sv2, so1, so2)
+                    (v1, v2), (o1, o2) = (sv1, sv2), (so1, so2)
                 s1_[0] = dq1
                 combine(q1, w1, x1, y1, q1)
                 s1_[0] = dq2
