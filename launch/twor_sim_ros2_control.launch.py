@@ -63,19 +63,24 @@ def _arguments(share):
     """(name, default, description, choices or None) of every launch argument."""
     return [
         ("config", os.path.join(share, "config", "twor_sim.yaml"),
-         "the simulator's parameter file (robot model under /**, its settings under /**/simulator); "
-         "the URDF given to ros2_control and robot_state_publisher is made from the same values", None),
+         "The simulator's parameter file: the robot model under /**, its settings under /**/simulator. "
+         "The URDF given to ros2_control and robot_state_publisher is made from the same values.", None),
         ("controllers", os.path.join(share, "config", "ros2_controllers.yaml"),
-         "the controller manager's parameter file (controllers and their settings)", None),
+         "The controller manager's parameter file: the controllers it can load and their settings "
+         "(the installed one: joint_state_broadcaster and the two controller choices).", None),
         ("controller", "joint_trajectory_controller",
-         "the controller spawned active (the other one is loaded inactive)", list(CONTROLLERS)),
-        ("ros2_control", "true", "start ros2_control_node, the spawners and robot_state_publisher "
-         "(false: only the simulator, remapped, for a ros2_control setup of your own)", list(BOOLS)),
-        ("rviz", "false", "start rviz2 (needs an apt install of RViz)", list(BOOLS)),
+         "The controller spawned active, once the arm's state has reached the controller manager; "
+         "the other one is loaded inactive (both claim the joints' effort command interfaces).",
+         list(CONTROLLERS)),
+        ("ros2_control", "true", "true: start ros2_control_node, the spawners and "
+         "robot_state_publisher; false: only the simulator, remapped, for a ros2_control setup of "
+         "your own (see docs/ros2_control.md).", list(BOOLS)),
+        ("rviz", "false", "true: start rviz2, then add a RobotModel display and set the fixed frame to "
+         "base_link (RViz comes from apt: ros-<distro>-rviz2).", list(BOOLS)),
         ("thread_priority", "0",
-         "the controller manager's loop thread priority, 0-99 (wins over the controllers file): 0, an "
-         "ordinary thread like every other node's; ros2_control's own default is 50, which as root (or "
-         "with an rtprio limit) makes the loop SCHED_FIFO 50", None),
+         "The controller manager's loop thread priority, an integer from 0 to 99; it wins over the "
+         "controllers file. 0: an ordinary thread, like every other node's; ros2_control's own "
+         "default, 50, makes the loop SCHED_FIFO 50 when run as root (or with an rtprio limit).", None),
     ]
 
 
