@@ -1,5 +1,6 @@
 """The docs hold together: every relative link and anchor of README.md and docs/*.md resolves,
-the parameter tables are the specs' (tools/param_tables.py), and the README stays a way in."""
+the parameter tables are the specs' and the launch-argument tables the launch files'
+(tools/param_tables.py, tools/launch_tables.py), and the README stays a way in."""
 
 from __future__ import annotations
 
@@ -89,21 +90,31 @@ def test_the_link_check_sees_a_broken_link_and_anchor(tmp_path):
     assert [p.split(":")[0] for p in problems] == ["missing.md", "other.md#nope"]
 
 
+def _tools():
+    sys.path.insert(0, str(REPO))
+    try:
+        from tools import launch_tables, param_tables
+    finally:
+        sys.path.remove(str(REPO))
+    return param_tables, launch_tables
+
+
 @pytest.fixture
 def param_tables():
     pytest.importorskip("rclpy")  # the specs are rclpy ParamSpecs
-    sys.path.insert(0, str(REPO))
-    try:
-        from tools import param_tables
-    finally:
-        sys.path.remove(str(REPO))
-    return param_tables
+    return _tools()[0]
+
+
+@pytest.fixture
+def launch_tables():
+    """(tools.param_tables, tools.launch_tables): the launch tables need no rclpy (nor ROS launch)."""
+    return _tools()
 
 
 def test_the_parameter_tables_are_the_specs(param_tables):
     """Every node's parameter table in docs/ is what tools/param_tables.py renders from the
     specs; where one drifted, the message says which and the command that fixes it."""
-    problems = param_tables.drift()
+    problems = param_tables.drift(param_tables.PARAMETER_TABLES)
     assert not problems, "\n".join(problems) + f"\nrun `{param_tables.COMMAND}` to rewrite the tables"
 
 
@@ -111,9 +122,65 @@ def test_a_drifted_table_is_named_and_rewritten(param_tables):
     page = REPO / "docs" / "interface.md"
     good = page.read_text()
     assert "| `arms` | int | 2 |" in good
-    new, problems = param_tables.render({page: good.replace("| `arms` | int | 2 |", "| `arms` | int | 3 |")})
+    new, problems = param_tables.render({page: good.replace("| `arms` | int | 2 |", "| `arms` | int | 3 |")},
+                                        param_tables.PARAMETER_TABLES)
     assert problems == ["docs/interface.md: the table 'fleet parameters' differs from the parameter specs"]
     assert new[page] == good
+
+
+def test_the_launch_argument_tables_are_the_launch_files(launch_tables):
+    """Each launch file's argument table in docs/ is what tools/launch_tables.py reads from its
+    declarations (what `--show-args` prints); where one drifted, the message says which."""
+    param_tables, launch = launch_tables
+    assert set(launch.TABLES) == {"twor_sim.launch.py arguments", "twor_sim_ros2_control.launch.py arguments"}
+    problems = param_tables.drift(list(launch.TABLES))
+    assert not problems, "\n".join(problems) + f"\nrun `{param_tables.COMMAND}` to rewrite the tables"
+
+
+def test_an_edited_launch_description_is_a_named_drift_and_rewritten(launch_tables, monkeypatch, tmp_path):
+    """A description edited in the launch file (here a copy of it) and not in the docs: the
+    check names the page, the table and the launch file; the rewrite carries the new text."""
+    param_tables, launch = launch_tables
+    source = REPO / "launch/twor_sim.launch.py"
+    old = '"The number of simulator + controller pairs, a whole number >= 1.'
+    assert old in source.read_text()
+    edited = tmp_path / "twor_sim.launch.py"
+    edited.write_text(source.read_text().replace(old, '"How many arms, a whole number >= 1.'))
+    name = "twor_sim.launch.py arguments"
+    monkeypatch.setitem(param_tables.TABLES, name, lambda: launch.table(edited))
+    page = REPO / "docs" / "nodes.md"
+    good = page.read_text()
+    new, problems = param_tables.render({page: good}, [name])
+    assert problems == [f"docs/nodes.md: the table {name!r} differs from launch/twor_sim.launch.py "
+                        "(its launch arguments: names, defaults, choices, descriptions)"]
+    (row,) = [r for r in new[page].splitlines() if r.startswith("| `arms` |")]
+    assert row.startswith("| `arms` | `1` |  | How many arms, a whole number >= 1. More than 1: ")
+
+
+def test_the_launch_reader_renders_literal_declarations_and_computed_defaults(launch_tables, tmp_path):
+    """A DeclareLaunchArgument call with a literal name is read too; names from twor_sim
+    resolve; a default only known at launch is shown as its expression; no default is said."""
+    _, launch = launch_tables
+    f = tmp_path / "x.launch.py"
+    f.write_text(
+        "import os\n"
+        "from launch.actions import DeclareLaunchArgument\n"
+        "from twor_sim.names import CONTROLLERS, VIEWER\n"
+        "MODES = ('a', 'b')\n"
+        "def generate_launch_description():\n"
+        "    jobs = str(os.cpu_count())\n"
+        "    return [DeclareLaunchArgument('jobs', default_value=jobs, description='Workers | threads.'),\n"
+        "            DeclareLaunchArgument('mode', default_value=MODES[0], choices=list(MODES),\n"
+        "                                  description=f'{VIEWER} or {CONTROLLERS[1]} under /**/<ns>.'),\n"
+        "            DeclareLaunchArgument('host', description='Required.')]\n")
+    assert launch.table(f).splitlines()[2:] == [
+        "| `jobs` | computed at launch: `str(os.cpu_count())` |  | Workers \\| threads. |",
+        "| `mode` | `a` | `a`, `b` | viewer or computed_torque under /\\*\\*/\\<ns>. |",
+        "| `host` | (none: must be given) |  | Required. |",
+    ]
+    f.write_text("def generate_launch_description():\n    return []\n")
+    with pytest.raises(ValueError, match="no launch arguments found"):
+        launch.arguments(f)
 
 
 def test_the_readme_is_a_way_in():

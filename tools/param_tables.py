@@ -1,7 +1,9 @@
-"""The nodes' parameter tables in docs/, rendered from their parameter specs (one source per fact).
+"""The tables of docs/ that are generated (one source per fact): the nodes' parameter tables,
+rendered from their parameter specs, and the launch files' argument tables, read from the
+launch files (tools/launch_tables.py).
 
     python -m tools.param_tables          rewrite every table between its markers
-    python -m tools.param_tables --check  exit 1, naming the tables, if a page differs from the specs
+    python -m tools.param_tables --check  exit 1, naming the tables, if a page differs from its source
 
 Each table sits in one page of docs/ between ``<!-- BEGIN generated: NAME -->`` and
 ``<!-- END generated: NAME -->``; what is outside the markers is left alone. test/test_docs.py
@@ -17,6 +19,8 @@ import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
+
+from . import launch_tables
 
 # Where the specs live: one line per module (a module moved is a one-line change here).
 SPEC_MODULES = {
@@ -104,8 +108,8 @@ def _simulator(imperfections: bool) -> str:
     return _table(specs, shared_model=False)
 
 
-#: Every generated table: its name in the markers, and how it is rendered.
-TABLES: dict[str, Callable[[], str]] = {
+#: Every node's parameter table: its name in the markers, and how it is rendered.
+PARAMETER_TABLES: dict[str, Callable[[], str]] = {
     "simulator parameters": lambda: _simulator(imperfections=False),
     "simulator imperfection parameters": lambda: _simulator(imperfections=True),
     "gravity_compensation parameters":
@@ -115,32 +119,48 @@ TABLES: dict[str, Callable[[], str]] = {
     "viewer parameters": lambda: _table(_module("viewer").SPECS),
 }
 
+#: Every generated table: the parameter tables, then each launch file's argument table.
+TABLES: dict[str, Callable[[], str]] = PARAMETER_TABLES | {
+    name: (lambda f=f: launch_tables.table(f)) for name, f in launch_tables.TABLES.items()}
+
+#: What each table is generated from, as its drift message names it.
+SOURCES = {name: "the parameter specs" for name in PARAMETER_TABLES} | {
+    name: f"{f} (its launch arguments: names, defaults, choices, descriptions)"
+    for name, f in launch_tables.TABLES.items()}
+
 
 def _pattern(name: str) -> re.Pattern:
     return re.compile(rf"(<!-- BEGIN generated: {re.escape(name)} -->\n)(.*?)(<!-- END generated: "
                       rf"{re.escape(name)} -->)", re.S)
 
 
-def render(pages: dict[Path, str]) -> tuple[dict[Path, str], list[str]]:
-    """``pages`` (path → text) with every table rewritten, and the problems: a table not found
-    or in more than one place, and each table whose text differed from the specs."""
+def render(pages: dict[Path, str], names=None) -> tuple[dict[Path, str], list[str]]:
+    """``pages`` (path → text) with every table (or those ``names``) rewritten, and the problems:
+    a table not found, in more than one place or not rendered, and each table whose text
+    differed from its source."""
     out, problems = dict(pages), []
-    for name, make in TABLES.items():
+    for name in TABLES if names is None else names:
         found = [(p, m) for p, text in out.items() for m in _pattern(name).finditer(text)]
         if len(found) != 1:
             problems.append(f"table {name!r}: {len(found)} places in docs/ (want exactly one pair of "
                             f"'<!-- BEGIN generated: {name} -->' / '<!-- END generated: {name} -->')")
             continue
-        (page, match), table = found[0], make() + "\n"
+        try:
+            table = TABLES[name]() + "\n"
+        except ValueError as e:  # a launch file the reader cannot read
+            problems.append(f"table {name!r}: not rendered: {e}")
+            continue
+        page, match = found[0]
         if match[2] != table:
-            problems.append(f"{page.relative_to(REPO)}: the table {name!r} differs from the parameter specs")
+            problems.append(f"{page.relative_to(REPO)}: the table {name!r} differs from {SOURCES[name]}")
             out[page] = out[page][:match.start(2)] + table + out[page][match.end(2):]
     return out, problems
 
 
-def drift() -> list[str]:
-    """What differs between docs/ and the specs, one line each; empty when up to date."""
-    return render({p: p.read_text() for p in sorted(DOCS.glob("*.md"))})[1]
+def drift(names=None) -> list[str]:
+    """What differs between docs/ and the sources (every table, or those ``names``), one line
+    each; empty when up to date."""
+    return render({p: p.read_text() for p in sorted(DOCS.glob("*.md"))}, names)[1]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -54,16 +54,24 @@ def probe(ros_shell):
     p.close()
 
 
-def readme_table_arguments() -> list[str]:
-    section = README.split("| launch argument | default | effect |")[1].split("\n\n")[0]
+def readme_table_arguments(launch_file: str) -> list[str]:
+    """The arguments of ``launch_file``'s table in the docs (generated from its declarations,
+    between the markers ``<!-- BEGIN generated: <launch_file> arguments -->`` and END)."""
+    sections = README.split(f"<!-- BEGIN generated: {launch_file} arguments -->\n")
+    assert len(sections) == 2, f"not one table of {launch_file}'s arguments in the docs"
+    section = sections[1].split(f"<!-- END generated: {launch_file} arguments -->")[0]
+    assert section.startswith("| launch argument | default |"), section[:200]
     return re.findall(r"^\| `(\w+)` \|", section, re.M)
 
 
-def test_show_args_lists_every_launch_argument_of_the_readme(ros_shell):
-    rc, out = ros_shell.run(as_written("ros2 launch twor_sim twor_sim.launch.py --show-args"))
+@pytest.mark.parametrize("launch_file", ["twor_sim.launch.py", "twor_sim_ros2_control.launch.py"])
+def test_show_args_lists_every_launch_argument_of_the_readme(ros_shell, launch_file):
+    """What the real ``ros2 launch ... --show-args`` lists: the arguments of the docs' table (read
+    from the launch file's text without ROS launch: tools/launch_tables.py), in order."""
+    rc, out = ros_shell.run(as_written(f"ros2 launch twor_sim {launch_file} --show-args"))
     assert rc == 0, out
     shown = re.findall(r"^\s+'(\w+)':", out, re.M)
-    assert sorted(shown) == sorted(readme_table_arguments()), out
+    assert shown == readme_table_arguments(launch_file), out
 
 
 def held_by_gravity_compensation(probe, topic, pose=POSE, window=1.0) -> bool:

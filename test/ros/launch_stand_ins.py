@@ -81,3 +81,16 @@ def describe(monkeypatch, launch_file: Path, share: str) -> tuple[dict, object]:
         return got
 
     return declared, nodes
+
+
+def declared_and_read(monkeypatch, launch_file: Path) -> tuple[list, list]:
+    """(what ``launch_file`` declares when run, what tools/launch_tables.py reads from its text
+    for the docs' table), each a list of (name, default, description, choices or None): the
+    file run with the stand-ins and the share directory the tables write."""
+    from tools import launch_tables
+
+    declared, _ = describe(monkeypatch, launch_file, launch_tables.share_directory("twor_sim"))
+    run = [(name, kw.get("default_value"), kw.get("description"),
+            tuple(kw["choices"]) if "choices" in kw else None) for name, kw in declared.items()]
+    read = [(a.name, a.default, a.description, a.choices) for a in launch_tables.arguments(launch_file)]
+    return run, read

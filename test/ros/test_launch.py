@@ -14,7 +14,7 @@ node's full name, since name and namespace are both given) is handed to the real
 import pytest
 
 from conftest import REPO
-from launch_stand_ins import describe
+from launch_stand_ins import declared_and_read, describe
 from twor_sim.defaults import VIEWER_PORT
 
 LAUNCH_FILE = REPO / "launch/twor_sim.launch.py"
@@ -58,6 +58,14 @@ def test_every_argument_is_declared_with_a_description(described):
     assert declared["processes"]["default_value"] == "auto"
     assert set(declared["controller"]["choices"]) == {"gravity_compensation", "computed_torque"}
     assert set(declared["viewer"]["choices"]) == set(declared["use_sim_time"]["choices"]) == {"true", "false"}
+
+
+def test_the_docs_table_reads_what_the_file_declares(monkeypatch):
+    """docs/' argument table is read from the file's text (tools/launch_tables.py, ast: ROS
+    launch is not needed): the same names, defaults, descriptions and choices, in order, as the
+    file declares when run."""
+    run, read = declared_and_read(monkeypatch, LAUNCH_FILE)
+    assert read == run
 
 
 def test_defaults_start_simulator_controller_and_viewer_with_the_config(described):

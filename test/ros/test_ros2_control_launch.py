@@ -14,7 +14,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from conftest import REPO
-from launch_stand_ins import describe
+from launch_stand_ins import declared_and_read, describe
 
 LAUNCH_FILE = REPO / "launch/twor_sim_ros2_control.launch.py"
 CONFIG = str(REPO / "config/twor_sim.yaml")
@@ -43,6 +43,14 @@ def test_every_argument_is_declared_with_a_description(described):
         assert len(kw["description"]) > 20, name
         if "choices" in kw:
             assert kw["default_value"] in kw["choices"], name
+
+
+def test_the_docs_table_reads_what_the_file_declares(monkeypatch):
+    """docs/' argument table is read from the file's text (tools/launch_tables.py, ast: ROS
+    launch is not needed): the same names, defaults, descriptions and choices, in order, as the
+    file declares when run."""
+    run, read = declared_and_read(monkeypatch, LAUNCH_FILE)
+    assert read == run
 
 
 def test_defaults_start_the_simulator_remapped_to_the_blocks_topics_and_ros2_control(described):
