@@ -137,6 +137,14 @@ def _regenerate_args(argv: list) -> str:
     return " ".join(out)
 
 
+def with_kept_sections(table: str, path: Path) -> str:
+    """``table`` (a run's head of bench/RESULTS.md) followed by the ``## `` sections the file at
+    ``path`` already has (written by hand, or by other runs): a run replaces only the head."""
+    old = path.read_text() if path.exists() else ""
+    start = old.find("\n## ")
+    return table if start < 0 else table.rstrip("\n") + "\n" + old[start:]
+
+
 def results_markdown(results: dict, rows: list) -> str:
     """bench/RESULTS.md: the table of one run, with the machine and how to regenerate it."""
     m = results["meta"]
@@ -250,8 +258,8 @@ def main(argv=None) -> int:
         print(f"\n[bench] other processes used a large share of the cores during: {', '.join(loaded)}; "
               "those figures are unreliable (rerun on a quieter machine, or with --wait-quiet 120)")
     if args.results_md is not None:
-        args.results_md.write_text(results_markdown(results, rows))
-        print(f"\n[bench] table written to {args.results_md}")
+        args.results_md.write_text(with_kept_sections(results_markdown(results, rows), args.results_md))
+        print(f"\n[bench] table written to {args.results_md} (its ## sections kept)")
     print(f"\n[bench] {results['meta']['elapsed_s']:.0f} s; results in {args.output}")
     return 0
 

@@ -162,7 +162,7 @@ def memory_rows(m: dict, t: Rows) -> None:
 
 def lockstep_rows(ls: dict, t: Rows) -> None:
     for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process"),
-                       ("floor_answer_path", "two processes, each on an subscription thread")):
+                       ("floor_answer_path", "two processes, each on a subscription thread")):
         if key not in ls:
             continue
         fl = ls[key]

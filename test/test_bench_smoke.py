@@ -50,3 +50,14 @@ def test_quick_benchmark_writes_every_part(tmp_path):
         assert results["controllers"]["echo"]["answerer_us_per_answer"] > 0
     for mode in results["fleet"].get("modes", {}):
         assert results["fleet"][mode]["runs"], mode
+
+
+def test_a_results_run_replaces_only_the_head_of_results_md(tmp_path):
+    """``--results-md`` rewrites the run's table and keeps every ``## `` section after it."""
+    from bench.run import with_kept_sections
+
+    md = tmp_path / "RESULTS.md"
+    md.write_text("# old head\n\n| old | table |\n\n## Written by hand\n\nkept.\n\n## Another\n\nkept too.\n")
+    out = with_kept_sections("# new head\n\n| new | table |\n", md)
+    assert out == "# new head\n\n| new | table |\n\n## Written by hand\n\nkept.\n\n## Another\n\nkept too.\n"
+    assert with_kept_sections("# head\n", tmp_path / "none.md") == "# head\n"
