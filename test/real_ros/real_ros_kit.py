@@ -31,8 +31,11 @@ from twor_sim.testing import claim_domain_id
 #: What a ros2cli verb (``ros2 topic echo/pub``) exits with on Ctrl-C, by where the SIGINT lands
 #: (ros2cli/cli.py): 2 (SIGINT's number) if it raised KeyboardInterrupt, 15 (SIGTERM's) if
 #: rclpy's own handler shut the context down first (ExternalShutdownException), 0 if the verb's
-#: loop saw that shutdown and returned. All three seen here under a two-core hog.
+#: loop saw that shutdown and returned. All three seen here under a two-core hog; and 1 when
+#: the shutdown lands while rclpy builds a wait set (rcl's RCLError, a RuntimeError, which
+#: ros2cli prints and returns): only with :data:`CLI_SHUTDOWN_RACE` as its last words.
 CLI_CTRL_C = (0, signal.SIGINT, signal.SIGTERM)
+CLI_SHUTDOWN_RACE = "failed to initialize wait set: the given context is not valid"
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
@@ -74,7 +77,9 @@ class Command:
         """:meth:`ctrl_c` for a ros2cli verb (``ros2 topic pub/echo``): it must end within
         ``timeout`` s with one of :data:`CLI_CTRL_C` and no traceback. Returns the status."""
         rc = self.ctrl_c(timeout)
-        assert rc in CLI_CTRL_C and "Traceback" not in self.log(), (rc, self.log()[-2000:])
+        log = self.log()
+        raced = rc == 1 and CLI_SHUTDOWN_RACE in log.strip().splitlines()[-1]
+        assert (rc in CLI_CTRL_C or raced) and "Traceback" not in log, (rc, log[-2000:])
         return rc
 
     def wait_all(self, timeout: float) -> int:

@@ -22,11 +22,19 @@ class ServeError(ValueError):
 
 
 class _QuietProbes(logging.Filter):
-    """Drops websockets' "opening handshake failed" errors (with their tracebacks): a TCP
-    connection that closes without a request (a port probe, a health check) is no error."""
+    """Drops two websockets errors (with their tracebacks) that are no error of the page:
+    "opening handshake failed", a TCP connection that closes without a request (a port probe,
+    a health check); and "connection handler failed" of a page that connected while viser was
+    still building its server (viser 1.1.1 serves before it sets the attributes its connection
+    handler reads: AttributeError "... partially constructed ..."). That page's client
+    reconnects (a reopened tab does so the moment the viewer is back); seen under a CPU hog."""
 
     def filter(self, record: logging.LogRecord) -> bool:
-        return "opening handshake failed" not in record.getMessage()
+        message = record.getMessage()
+        if message == "connection handler failed" and record.exc_info:
+            error = record.exc_info[1]
+            return not (isinstance(error, AttributeError) and "partially constructed" in str(error))
+        return "opening handshake failed" not in message
 
 
 _QUIET_PROBES = _QuietProbes()
