@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -19,14 +20,13 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- optional at run time: the ROS simulation standard's services and action on the simulator
-       (twor_sim/ros/simulation_control.py); without it the simulator runs without them and says so -->
+       (twor_sim/ros/parts/simulation_control.py); without it the simulator runs without them and says so -->
   <exec_depend>simulation_interfaces</exec_depend>
   <!-- pictures of a run (python -m twor_sim with plot); the viewer needs viser, no rosdep key: pip install viser -->
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ros2launch</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <!-- launch/twor_sim_ros2_control.launch.py alone also starts, where installed (apt), and not
        needed otherwise: controller_manager, ros2_controllers, joint_state_topic_hardware_interface,
        robot_state_publisher, rviz2 -->

@@ -4,6 +4,8 @@ the parameter tables are the specs' and the launch-argument tables the launch fi
 
 from __future__ import annotations
 
+import ast
+import importlib
 import re
 import sys
 from pathlib import Path
@@ -195,3 +197,127 @@ def test_the_readme_is_a_way_in():
     linked = {t.partition("#")[0] for t in links(REPO / "README.md")}
     for page in sorted((REPO / "docs").glob("*.md")):
         assert f"docs/{page.name}" in linked, f"README.md does not link docs/{page.name}"
+
+
+# --- Every name and path the docs give resolves -------------------------------------------
+
+#: A dotted ``twor_sim.`` name (a module, or an attribute of one), not part of a path or a longer word.
+_DOTTED = re.compile(r"(?<![\w./-])twor_sim(?:\.[A-Za-z_]\w*)+")
+#: File names that look dotted (twor_sim.launch.py, twor_sim.yaml): their last part is a suffix.
+_SUFFIXES = {"py", "yaml", "md", "urdf", "xml", "txt", "json", "png", "html"}
+_TOP = sorted(p.name for p in REPO.iterdir() if p.name not in (".git", ".venv") and not p.name.endswith(".egg-info"))
+#: A repository path: one of the top-level folders, then its path (``*`` globs allowed), or a top-level file.
+_PATH = re.compile(r"(?<![\w./~$<-])(?:(?:%s)/[\w.*/-]*|(?:%s))(?![\w/-])" % (
+    "|".join(re.escape(t) for t in _TOP if (REPO / t).is_dir()),
+    "|".join(re.escape(t) for t in _TOP if (REPO / t).is_file())))
+#: What looks like a path and is not one: a Gymnasium id (twor_sim/Reach-v0), a file a run writes (gitignored).
+_NOT_PATHS = re.compile(r"twor_sim/\w+-v\d+|bench/results\.json")
+
+
+def docstrings(path: Path) -> list[tuple[str, str]]:
+    """(``path:line``, text) of every docstring of a Python file: module, classes, functions."""
+    tree = ast.parse(path.read_text())
+    nodes = [n for n in ast.walk(tree) if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef,
+                                                          ast.AsyncFunctionDef))]
+    where = path.relative_to(REPO)
+    return [(f"{where}:{getattr(n, 'lineno', 1)}", d) for n in nodes if (d := ast.get_docstring(n, clean=False))]
+
+
+def documentation() -> list[tuple[str, str]]:
+    """(where, text) of what names the code: README.md, docs/*.md, package.xml, the requirements,
+    and the docstrings of the package, the launch files, tools/ and test/."""
+    texts = [(str(p.relative_to(REPO)), p.read_text())
+             for p in [*PAGES, REPO / "package.xml", *sorted(REPO.glob("requirements*.txt"))]]
+    for folder in ("twor_sim", "launch", "tools", "test"):
+        for path in sorted((REPO / folder).rglob("*.py")):
+            texts += docstrings(path)
+    return texts
+
+
+def resolve(name: str):
+    """The object a dotted name names: its longest importable module, then attributes (raises
+    ImportError / AttributeError when it names nothing)."""
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        module = ".".join(parts[:i])
+        try:
+            obj = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            if not (module == e.name or module.startswith(f"{e.name}.")):
+                raise  # the module exists, a dependency of it is missing
+            continue
+        for attr in parts[i:]:
+            obj = getattr(obj, attr)
+        return obj
+    raise ImportError(name)
+
+
+def unresolved(texts: list[tuple[str, str]], root: Path = REPO) -> list[str]:
+    """Each dotted ``twor_sim.`` name that names no module or attribute, and each repository path
+    that names no file or folder under ``root``, with where it is written."""
+    bad = []
+    for where, text in texts:
+        for name in dict.fromkeys(m[0] for m in _DOTTED.finditer(text)):
+            if name.rsplit(".", 1)[1] in _SUFFIXES:
+                continue
+            try:
+                resolve(name)
+            except (ImportError, AttributeError) as e:
+                bad.append(f"{where}: {name} ({type(e).__name__}: {e})")
+        for path in dict.fromkeys(m[0].rstrip(".") for m in _PATH.finditer(text)):
+            if not _NOT_PATHS.fullmatch(path) and not any(root.glob(path)):
+                bad.append(f"{where}: {path} (no such file or folder)")
+    return bad
+
+
+def test_every_dotted_name_and_repository_path_in_the_docs_resolves():
+    """A dotted ``twor_sim.`` name in README.md, docs/ or a docstring imports (or is an attribute of
+    what imports), and a path names a file of the repository: moved or renamed code fails here."""
+    pytest.importorskip("rclpy")
+    pytest.importorskip("gymnasium")
+    problems = unresolved(documentation())
+    assert not problems, "names and paths that resolve to nothing:\n" + "\n".join(problems)
+
+
+def test_the_name_check_sees_a_wrong_module_attribute_and_path(tmp_path):
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "a.md").touch()
+    (tmp_path / "launch").mkdir()
+    (tmp_path / "launch" / "twor_sim.launch.py").touch()
+    text = ("`twor_sim.stamps.stamp_to_ns`, twor_sim.launch_args, docs/ and docs/*.md resolve;\n"
+            "twor_sim.stamps.no_such and twor_sim.no_such_module.X, docs/gone.md do not;\n"
+            "launch/twor_sim.launch.py, twor_sim.yaml, twor_sim/Reach-v0, ~/twor_sim/x are not names.\n")
+    assert unresolved([("page", text)], root=tmp_path) == [
+        "page: twor_sim.stamps.no_such (AttributeError: module 'twor_sim.stamps' has no attribute 'no_such')",
+        "page: twor_sim.no_such_module.X (AttributeError: module 'twor_sim' has no attribute 'no_such_module')",
+        "page: docs/gone.md (no such file or folder)",
+    ]
+
+
+#: Imports whose rosdep key is not their name; and those with no rosdep key (pip: package.xml's comments).
+_ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
+                "pytest": "python3-pytest"}
+_NO_ROSDEP_KEY = {"viser", "gymnasium", "numba"}
+
+
+def imported(folder: Path) -> set[str]:
+    """The top-level modules the files under ``folder`` import, outside the standard library and twor_sim."""
+    out = set()
+    for path in folder.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                out |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                out.add(node.module.split(".")[0])
+    return out - set(sys.stdlib_module_names) - {"twor_sim"}
+
+
+def test_package_xml_names_every_dependency_once():
+    """What rosdep installs for twor_sim: each package the package imports (builtin_interfaces
+    too), none twice."""
+    import xml.etree.ElementTree as ET
+
+    keys = [e.text for e in ET.parse(REPO / "package.xml").getroot() if e.tag.endswith("depend")]
+    assert len(keys) == len(set(keys)), f"package.xml names a dependency twice: {sorted(keys)}"
+    wanted = {_ROSDEP_KEYS.get(m, m) for m in imported(REPO / "twor_sim") - _NO_ROSDEP_KEY}
+    assert wanted - set(keys) == set(), "imported by twor_sim/ and not in package.xml"

@@ -1,7 +1,7 @@
 """Lockstep (docs/interface.md): the simulator waits for the controller's answer to every sample.
 
 The oracle is the exact zero-delay sampled-data loop, computed here from the closed form
-(test/oracles.closed_form_accel) and a textbook RK4 (oracles.rk4_reference), with the
+(closed_form_accel of test/oracles.py) and a textbook RK4 (oracles.rk4_reference), with the
 controller's law from Pinocchio's gravity (oracles.expected_effort): τ_k = PD + G of
 sample k, held over [t_k, t_k+1). In lockstep every sample the test receives must lie on
 that trajectory to 1e-9 rad, whatever the load and the real_time_factor, and two runs must

@@ -4,7 +4,7 @@ twor_sim.sim.delay), friction and stops in the Simulator, and SimConfig's refusa
 
 References: numpy's default_rng(seed) drawn here in the specified order; a zero-delay
 sampled loop with τ_k = controller(x_{k−d}); the stepper itself (held to a textbook RK4 in
-test/model/test_joints.py).
+test/model/test_joint_loads.py).
 """
 
 from __future__ import annotations
