@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from importlib import import_module
 
-from . import _moved
-
 #: Each public name and the module it lives in.
 _WHERE = {
     # the arm
@@ -48,5 +46,3 @@ def __getattr__(name: str):
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
 
-
-_moved.install()
