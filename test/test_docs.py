@@ -205,22 +205,21 @@ def test_the_readme_is_a_way_in():
 _DOTTED = re.compile(r"(?<![\w./-])twor_sim(?:\.[A-Za-z_]\w*)+")
 #: File names that look dotted (twor_sim.launch.py, twor_sim.yaml): their last part is a suffix.
 _SUFFIXES = {"py", "yaml", "md", "urdf", "xml", "txt", "json", "png", "html"}
-_TOP = sorted(p.name for p in REPO.iterdir() if p.name not in (".git", ".venv") and not p.name.endswith(".egg-info"))
-#: A repository path: one of the top-level folders, then its path (``*`` globs allowed), or a top-level file.
-_PATH = re.compile(r"(?<![\w./~$<-])(?:(?:%s)/[\w.*/-]*|(?:%s))(?![\w/-])" % (
-    "|".join(re.escape(t) for t in _TOP if (REPO / t).is_dir()),
-    "|".join(re.escape(t) for t in _TOP if (REPO / t).is_file())))
-#: What looks like a path and is not one: a Gymnasium id (twor_sim/Reach-v0), a file a run writes (gitignored).
+_TOP = [p for p in sorted(REPO.iterdir()) if p.name not in (".git", ".venv") and p.suffix != ".egg-info"]
+_DIRS, _FILES = ("|".join(re.escape(p.name) for p in _TOP if test(p)) for test in (Path.is_dir, Path.is_file))
+#: A repository path: a top-level folder, then its path (``*`` globs allowed), or a top-level file.
+_PATH = re.compile(rf"(?<![\w./~$<-])(?:(?:{_DIRS})/[\w.*/-]*|(?:{_FILES}))(?![\w/-])")
+#: What looks like a path and is not one: a Gymnasium id (twor_sim/Reach-v0), a file a run writes.
 _NOT_PATHS = re.compile(r"twor_sim/\w+-v\d+|bench/results\.json")
 
 
 def docstrings(path: Path) -> list[tuple[str, str]]:
     """(``path:line``, text) of every docstring of a Python file: module, classes, functions."""
-    tree = ast.parse(path.read_text())
-    nodes = [n for n in ast.walk(tree) if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef,
-                                                          ast.AsyncFunctionDef))]
+    kinds = (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)
+    nodes = [n for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, kinds)]
     where = path.relative_to(REPO)
-    return [(f"{where}:{getattr(n, 'lineno', 1)}", d) for n in nodes if (d := ast.get_docstring(n, clean=False))]
+    return [(f"{where}:{getattr(n, 'lineno', 1)}", text) for n in nodes
+            if (text := ast.get_docstring(n, clean=False))]
 
 
 def documentation() -> list[tuple[str, str]]:
@@ -288,8 +287,10 @@ def test_the_name_check_sees_a_wrong_module_attribute_and_path(tmp_path):
             "twor_sim.stamps.no_such and twor_sim.no_such_module.X, docs/gone.md do not;\n"
             "launch/twor_sim.launch.py, twor_sim.yaml, twor_sim/Reach-v0, ~/twor_sim/x are not names.\n")
     assert unresolved([("page", text)], root=tmp_path) == [
-        "page: twor_sim.stamps.no_such (AttributeError: module 'twor_sim.stamps' has no attribute 'no_such')",
-        "page: twor_sim.no_such_module.X (AttributeError: module 'twor_sim' has no attribute 'no_such_module')",
+        "page: twor_sim.stamps.no_such (AttributeError: module 'twor_sim.stamps' has no attribute "
+        "'no_such')",
+        "page: twor_sim.no_such_module.X (AttributeError: module 'twor_sim' has no attribute "
+        "'no_such_module')",
         "page: docs/gone.md (no such file or folder)",
     ]
 

@@ -97,16 +97,16 @@ def _graph_nodes(node) -> set[str]:
 
 def test_arms_in_namespaces_relative_to_the_process_namespace(fleet_on):
     """-r __ns:=/lab, arms:=3, first_arm:=2: /lab/arm2 ... /lab/arm4, each a simulator and
-    its gravity_compensation, on one physics thread and one answer thread (no thread of
+    its gravity_compensation, on one physics thread and one subscription thread (no thread of
     their own)."""
-    own = ("twor_sim_physics", "twor_sim_commands", "twor_sim_answers")  # a node's own threads
+    own = ("twor_sim_physics", "twor_sim_commands", "twor_sim_joint_states")  # a node's own threads
     before = {t for t in threading.enumerate() if t.name in own}
     r = fleet_on("-r", "__ns:=/lab", "--params-file", CONFIG, "-p", "arms:=3", "-p", "first_arm:=2")
     assert r.fleet.get_fully_qualified_name() == "/lab/fleet"
     names = [n.get_fully_qualified_name() for n in r.fleet.nodes]
     assert names == [f"/lab/arm{k}/{n}" for k in (2, 3, 4) for n in ("simulator", "gravity_compensation")]
     assert {t for t in threading.enumerate() if t.name in own} <= before
-    assert r.fleet.physics.members == 3 and r.fleet.physics.is_alive and r.fleet.answers.is_alive
+    assert r.fleet.physics.members == 3 and r.fleet.physics.is_alive and r.fleet.subscription_thread.is_alive
     probe = r.node("fleet_test_probe")
     expected = {"/lab/fleet", *names}
     r.spin_until(lambda: expected <= _graph_nodes(probe), 30.0, "every hosted node in the graph")
@@ -239,7 +239,7 @@ def test_three_arms_in_lockstep_are_each_the_zero_delay_loop(fleet_on, tmp_path)
         ls.assert_on_oracle(indexed, 200, f"fleet arm {k} of 3")
         assert sim.lockstep_timeouts == 0
     r.fleet.stop()  # clean: both shared threads end, then every node goes
-    assert not r.fleet.physics.is_alive and not r.fleet.answers.is_alive
+    assert not r.fleet.physics.is_alive and not r.fleet.subscription_thread.is_alive
 
 
 # ---------------------------------------------------------------------------- installed

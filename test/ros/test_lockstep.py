@@ -189,7 +189,7 @@ def test_pause_and_reset_keep_the_loop_exact(ros_context, executor):
 
     spin_until(executor, lambda: rec.last_ns() - t0 >= 10**9, 60.0, "1 s simulated")
     assert call(pause, SetBool.Request(data=True)).success
-    # The loop runs on the nodes' own answer threads: the recorder (on this executor) may be
+    # The loop runs on the nodes' own subscription threads: the recorder (on this executor) may be
     # a few samples behind; the last sample before the pause is the simulator's time now.
     spin_until(executor, lambda: rec.last_ns() - t0 == sim.time_ns, 10.0, "the recorder to catch up")
     held_at, messages = rec.last_ns(), len(rec.messages)

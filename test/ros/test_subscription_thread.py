@@ -3,7 +3,7 @@ taken by a thread,
 its own or one shared by several nodes (fleet_node's), never by the executor.
 
 Checked with plain rclpy nodes on the test's own context: every message reaches its
-callback in the answer thread (none through the executor, which is never spun here); one
+callback in the subscription thread (none through the executor, which is never spun here); one
 shared thread serves every node attached to it; a stopped path holds no subscription (its
 node goes at once and the graph shows no subscriber left); a callback that raises ends its
 own path only (on_error gets the exception), and the thread serves the others on.

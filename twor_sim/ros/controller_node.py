@@ -29,15 +29,16 @@ __all__ = ["ControllerNode"]
 class ControllerNode(Node):
     """Base of the controller nodes. ``kwargs`` go to :class:`rclpy.node.Node` (context,
     parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
-    parameters, before creating any topic. ``answers``: an
+    parameters, before creating any topic. ``subscription_thread``: a
     :class:`~twor_sim.ros.process.subscription_thread.SubscriptionThread` shared with other nodes that takes
     ``joint_states`` (its owner starts and stops it); by default a thread of the node's own."""
 
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], build: Callable[[dict], object],
-                 qos: QoSProfile | None = None, answers: SubscriptionThread | None = None, **kwargs) -> None:
+                 qos: QoSProfile | None = None, subscription_thread: SubscriptionThread | None = None,
+                 **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        self._answers = None
-        self._lock = threading.Lock()  # the answer thread's callbacks vs the executor's
+        self._subs = None
+        self._lock = threading.Lock()  # the subscription thread's callbacks vs the executor's
         self._failed = False
         try:
             self._binding = ParameterBinding(self, specs, build, apply=self._apply)
@@ -48,15 +49,16 @@ class ControllerNode(Node):
         self._pub = self.create_publisher(Float64MultiArray, "effort_commands", self._qos,
                                           event_callbacks=NO_PUBLISHER_EVENTS)
         self._out = Float64MultiArray(data=[0.0, 0.0])  # refilled in place per command
-        self._answers = ThreadedSubscriptions(self, "twor_sim_answers", on_error=self._fail, thread=answers)
-        register_stop(self, self._answers.stop, ask=self._answers.ask_stop)  # the runtime's stop order
+        self._subs = ThreadedSubscriptions(self, "twor_sim_joint_states", on_error=self._fail,
+                                           thread=subscription_thread)
+        register_stop(self, self._subs.stop, ask=self._subs.ask_stop)  # the runtime's stop order
         self._commands_sent = 0
         self._rejected = 0
         self._last_rejection = ""
 
     @property
     def failed(self) -> bool:
-        """True once the answer thread has died of an unexpected error (context shut down)."""
+        """True once the subscription thread has died of an unexpected error (context shut down)."""
         return self._failed
 
     @property
@@ -87,19 +89,20 @@ class ControllerNode(Node):
 
     def _answer_joint_states(self, callback: Callable[[object], None]) -> None:
         """Take ``joint_states`` on the subscription thread and start it (the subclass's last step)."""
-        self._answers.subscribe(JointState, "joint_states", callback, self._qos)
-        self._answers.start()
+        self._subs.subscribe(JointState, "joint_states", callback, self._qos)
+        self._subs.start()
 
     def _fail(self, error: BaseException) -> None:
         if not self.context.ok():
             return  # shutting down: a consequence of that
         self._failed = True
-        self.get_logger().fatal(f"answer thread failed: {error!r}; shutting down\n{traceback.format_exc()}")
+        self.get_logger().fatal(f"subscription thread failed: {error!r}; shutting down\n"
+                                f"{traceback.format_exc()}")
         self.context.try_shutdown()
 
     def destroy_node(self) -> None:
-        if self._answers is not None:
-            self._answers.stop()
+        if self._subs is not None:
+            self._subs.stop()
         super().destroy_node()
 
     def _apply(self, config) -> None:

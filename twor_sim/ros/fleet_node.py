@@ -52,8 +52,8 @@ class FleetNode(Node):
         self._nodes: list[Node] = []
         self._overrides = {"simulator": list(simulator_overrides), "controller": list(controller_overrides)}
         self._physics = PhysicsThread(name="twor_sim_fleet_physics")
-        self._answers = SubscriptionThread(self.context, "twor_sim_fleet_answers")
-        self._answers.start()  # commands and joint_states are taken from each node's start on
+        self._shared_thread = SubscriptionThread(self.context, "twor_sim_fleet_subscriptions")
+        self._shared_thread.start()  # commands and joint_states are taken from each node's start on
         try:
             self._binding = ParameterBinding(self, SPECS, build_config)
             self.config: FleetConfig = self._binding.config
@@ -67,7 +67,7 @@ class FleetNode(Node):
         where = self._arm_ns(first) if first == last else f"{self._arm_ns(first)} ... {self._arm_ns(last)}"
         self.get_logger().info(f"hosting {self.config.arms} arm{'s' if self.config.arms > 1 else ''} "
                                f"({self.config.controller} controller) in {where}, "
-                               "one executor, one physics thread, one answer thread")
+                               "one executor, one physics thread, one subscription thread")
         register_stop(self, self.stop, ask=self._ask_stop)  # the runtime's stop order: first
         if autostart:
             self.start()
@@ -93,10 +93,11 @@ class FleetNode(Node):
             if signals.requested():
                 return  # a stop while the fleet is still being built (ros2 run): no more arms
             self._nodes.append(self._hosted(SimulatorNode, SIMULATOR, k, physics=self._physics,
-                                            answers=self._answers,
+                                            subscription_thread=self._shared_thread,
                                             parameter_overrides=self._overrides["simulator"]))
             if controller is not None:
-                self._nodes.append(self._hosted(controller, self.config.controller, k, answers=self._answers,
+                self._nodes.append(self._hosted(controller, self.config.controller, k,
+                                                subscription_thread=self._shared_thread,
                                                 parameter_overrides=self._overrides["controller"]))
 
     def _align_timers(self) -> None:
@@ -130,19 +131,19 @@ class FleetNode(Node):
         self._physics.start()
 
     @property
-    def answers(self) -> SubscriptionThread:
-        return self._answers
+    def subscription_thread(self) -> SubscriptionThread:
+        return self._shared_thread
 
     def stop(self) -> None:
-        """Stop the physics thread, then the answer thread (no sample is published, no
+        """Stop the physics thread, then the subscription thread (no sample is published, no
         command or joint_states taken, after this returns)."""
         self._physics.stop()
-        self._answers.stop()
+        self._shared_thread.stop()
 
     def _ask_stop(self) -> None:
         """Ask both shared threads to end, without waiting (the runtime's asks, before any stop)."""
         self._physics.ask_stop()
-        self._answers.ask_stop()
+        self._shared_thread.ask_stop()
 
     def _destroy_all(self) -> None:
         self.stop()  # first: nothing steps or publishes while the nodes go

@@ -44,19 +44,19 @@ class SimulatorNode(Node):
     :param autostart: start simulating at once (else call :meth:`start`).
     :param qos: of every topic (default: ``DEFAULT_QOS`` of :mod:`twor_sim.ros.process.runtime`).
     :param physics: a :class:`PhysicsThread` shared with other simulators; default: its own.
-    :param answers: a :class:`SubscriptionThread` for the command topics, shared; default: its own
-        (a shared thread's owner starts and stops it).
+    :param subscription_thread: a :class:`SubscriptionThread` for the command topics, shared;
+        default: its own (a shared thread's owner starts and stops it).
     :param kwargs: to :class:`rclpy.node.Node` (context, parameter_overrides, namespace, ...).
     :raises ConfigurationError: invalid parameters (before any topic is created).
     """
 
     def __init__(self, *, node_name: str = SIMULATOR, autostart: bool = True,
                  qos: QoSProfile | None = None, physics: PhysicsThread | None = None,
-                 answers: SubscriptionThread | None = None, **kwargs) -> None:
+                 subscription_thread: SubscriptionThread | None = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self._stop = threading.Event()
         self._failed = False
-        self._physics = self._member = self._answers = self._loop = self._control = None
+        self._physics = self._member = self._subs = self._loop = self._control = None
         try:
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
         except ConfigurationError:
@@ -77,11 +77,11 @@ class SimulatorNode(Node):
         self._status = SimulatorStatus(self, self._loop, qos)
         self._out.describe(cfg.sim.params, cfg.joint_names, cfg.sim.effort_limits, cfg.sim.position_limits)
         # Every command input goes on the subscription thread (same lockstep answer rules for each).
-        self._answers = ThreadedSubscriptions(self, "twor_sim_commands", thread=answers,
-                                   on_error=lambda e: self._fail(e, "command thread"))
-        self._answers.subscribe(Float64MultiArray, "effort_commands",
-                                lambda msg: self._take_command(msg.data), qos)
-        self._answers.subscribe(JointState, "joint_commands", self._on_joint_command, qos)
+        self._subs = ThreadedSubscriptions(self, "twor_sim_commands", thread=subscription_thread,
+                                           on_error=lambda e: self._fail(e, "command thread"))
+        self._subs.subscribe(Float64MultiArray, "effort_commands",
+                           lambda msg: self._take_command(msg.data), qos)
+        self._subs.subscribe(JointState, "joint_commands", self._on_joint_command, qos)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_paused", self._on_set_paused)
         self.create_timer(1.0, self._on_diagnostics_timer)
@@ -92,7 +92,7 @@ class SimulatorNode(Node):
         self.get_logger().info(f"simulating 2R arm: {cfg.summary()}")  # (its first line: "it is up")
         # The ROS simulation standard's control services, where simulation_interfaces is installed.
         self._control = simulation_control.offer(self, self._lock, self._loop, self._wake, self._status)
-        self._answers.start()  # commands are taken from now on, started or not (as on an executor)
+        self._subs.start()  # commands are taken from now on, started or not (as on an executor)
         if autostart:
             self.start()
 
@@ -259,8 +259,8 @@ class SimulatorNode(Node):
         self._stop.set()
         if self._loop is not None:
             self._loop.ask_stop()  # a sample in flight ends at its next chunk of steps
-        if self._answers is not None:
-            self._answers.ask_stop()
+        if self._subs is not None:
+            self._subs.ask_stop()
         if self._own_physics and self._physics is not None:
             self._physics.ask_stop()
 
@@ -269,8 +269,8 @@ class SimulatorNode(Node):
         after): all threads asked at once, then joined, within one ``STOP_WAIT``. Idempotent."""
         self._ask_stop()
         deadline = time.monotonic() + STOP_WAIT
-        if self._answers is not None:
-            self._answers.stop(max(0.0, deadline - time.monotonic()))
+        if self._subs is not None:
+            self._subs.stop(max(0.0, deadline - time.monotonic()))
             signals.trace("subscription thread joined")
         if self._member is not None:
             self._physics.remove(self._member, max(0.0, deadline - time.monotonic()))  # a tick in flight

@@ -82,7 +82,7 @@ class ViewerNode(Node):
             super().destroy_node()
             raise _startup_error(e) from None
         try:
-            shown = _CurrentRemote(lambda: own if self._fleet is None else self._fleet.remote)
+            shown = _SelectedArmControls(lambda: own if self._fleet is None else self._fleet.controls)
             self._page = Page(self._server, cfg.params, shown, self._actions.put)
             # The fleet: with arms found in other namespaces than the node's own, the page
             # shows them all (a grid) and the selected one large.
@@ -169,13 +169,13 @@ class ViewerNode(Node):
     @property
     def pushing(self) -> bool:
         """A push button's feed-forward pulse is being sent (its closing zero not yet)."""
-        return self._fleet.remote.pushing
+        return self._fleet.controls.pushing
 
     @property
     def synced(self) -> bool:
         """The page has asked the controller and the simulator for their settings in force
         (kp, kd, target_positions, real_time_factor) to show them (again after a refusal)."""
-        return self._fleet.remote.synced
+        return self._fleet.controls.synced
 
     @property
     def controller_kind(self) -> str:
@@ -210,22 +210,22 @@ class ViewerNode(Node):
             except queue.Empty:
                 break
             action()
-        fleet, remote, page, inputs = self._fleet, self._fleet.remote, self._page, self._inputs
-        for r in fleet.remotes:  # a push on an arm no longer selected still ends
+        fleet, controls, page, inputs = self._fleet, self._fleet.controls, self._page, self._inputs
+        for r in fleet.all_controls:  # a push on an arm no longer selected still ends
             r.tick()
         self._ticks += 1
         if self._ticks % SCAN_EVERY == 1:
             fleet.scan()
-            remote = fleet.remote
-        if self._ticks % PLOT_EVERY == 0 and not remote.synced:
-            remote.read_settings(page.show_setting)
+            controls = fleet.controls
+        if self._ticks % PLOT_EVERY == 0 and not controls.synced:
+            controls.read_settings(page.show_setting)
         elif self._ticks % LIMITS_EVERY == 0:  # the stops can change at run time
-            remote.read_simulator("position_limits", page.show_setting)
+            controls.read_simulator("position_limits", page.show_setting)
         if self._ticks % PLOT_EVERY == 0:
-            kind = remote.controller_kind()
+            kind = controls.controller_kind()
             if kind != page.controller:
                 page.show_controller(kind)
-                remote.synced = False  # show that controller's gains
+                controls.synced = False  # show that controller's gains
         pages = page.watched
         first_look, self._had_pages = pages and not self._had_pages, pages
         if not pages:
@@ -256,7 +256,7 @@ class ViewerNode(Node):
         super().destroy_node()
 
 
-class _CurrentRemote:
+class _SelectedArmControls:
     """The page's controls: the :class:`ArmControls` of the arm shown now (a fleet's selected one)."""
 
     def __init__(self, current: Callable[[], ArmControls]) -> None:

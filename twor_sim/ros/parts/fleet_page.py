@@ -70,7 +70,7 @@ class FleetWatch:
 
 class FleetPage:
     """The viewer's fleet on its page: the grid of the arms its :class:`FleetWatch` finds, the
-    selected one drawn large, the page's plots and controls (:attr:`remote`) re-targeted to it.
+    selected one drawn large, the page's plots and controls (:attr:`controls`) re-targeted to it.
     Without arms in other namespaces than the node's own it does nothing (the page is one arm's).
     Every method runs in the executor's thread."""
 
@@ -84,13 +84,13 @@ class FleetPage:
         self._grid: FleetGrid | None = None
         self._poses: dict = {}  # newest pose of each arm not yet drawn in the grid
         self._subs: dict = {}
-        self._remotes: dict = {None: own}  # by arm namespace (None: the node's own arm)
-        self.remote = own  # the ArmControls of the arm shown
+        self._by_arm: dict = {None: own}  # by arm namespace (None: the node's own arm)
+        self.controls = own  # the ArmControls of the arm shown
 
     @property
-    def remotes(self) -> list[ArmControls]:
+    def all_controls(self) -> list[ArmControls]:
         """Every arm's ArmControls made so far (a push on an arm no longer selected still ends)."""
-        return list(self._remotes.values())
+        return list(self._by_arm.values())
 
     @property
     def arms(self) -> list[str]:
@@ -144,8 +144,8 @@ class FleetPage:
         prefix = ns.rstrip("/")
         controller = self._watch.controller(ns, cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1])
         simulator = f"{prefix}/{SIMULATOR}"
-        if ns not in self._remotes:
-            self._remotes[ns] = ArmControls(self._node, simulator, f"{prefix}/{controller}", self._qos,
+        if ns not in self._by_arm:
+            self._by_arm[ns] = ArmControls(self._node, simulator, f"{prefix}/{controller}", self._qos,
                                        say=self._say, on_reset=self._on_reset,
                                        joint_names=cfg.joint_names, topics=prefix or "/")
 
@@ -156,8 +156,8 @@ class FleetPage:
                                                chosen(inputs.on_true_state), self._qos),
                 self._node.create_subscription(JointState, f"{prefix}/{controller}/desired",
                                                chosen(inputs.on_desired), self._qos))
-        self.remote = self._remotes[ns]
-        self.remote.synced = False  # show this arm's settings
+        self.controls = self._by_arm[ns]
+        self.controls.synced = False  # show this arm's settings
         inputs.show_arm(ns, simulator)
         self._page.arm.draw_stops(NO_STOPS)
         self._page.hide_measured()

@@ -33,7 +33,7 @@ NO_PUBLISHER_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 
 
 class _TakenElsewhere(CallbackGroup):
-    """A callback group no executor runs (nor waits on): the answer thread takes its entities."""
+    """A callback group no executor runs (nor waits on): the subscription thread takes its entities."""
 
     def can_execute(self, entity) -> bool:
         return False
