@@ -18,8 +18,8 @@ copy of the file (``config:=my.yaml``) or at run time with
 with ``first_arm``; every hosted node reads the same file. The launch arguments reach the
 hosted nodes through a small parameter file written for the launch (``/**/simulator``,
 ``/**/<controller>`` sections after the config's). With ``use_sim_time:=true`` each arm's
-simulator publishes its own ``<ns>/armK/clock``, which that arm's nodes follow. The viewer
-shows ``/arm0`` (port VIEWER_PORT). ``processes:=per_node`` keeps one process per node instead
+simulator publishes its own ``<ns>/armK/clock``, which that arm's nodes follow. One viewer page
+shows every arm (port VIEWER_PORT). ``processes:=per_node`` keeps one process per node instead
 (each arm's viewer then on port VIEWER_PORT + K, twor_sim.defaults).
 """
 

@@ -1,4 +1,4 @@
-"""The simulated arm driven by ros2_control and shown in RViz (README, "With ros2_control and RViz").
+"""The simulated arm driven by ros2_control and shown in RViz (docs/ros2_control.md).
 
     ros2 launch twor_sim twor_sim_ros2_control.launch.py                  # simulator + ros2_control + RSP
     ros2 launch twor_sim twor_sim_ros2_control.launch.py rviz:=true       # ... and RViz

@@ -1,4 +1,4 @@
-"""ros2_control for real (README, "With ros2_control and RViz"): `ros2 launch twor_sim
+"""ros2_control for real (docs/ros2_control.md): `ros2 launch twor_sim
 twor_sim_ros2_control.launch.py` with the real controller manager, spawners,
 joint_state_topic_hardware_interface, joint_trajectory_controller, effort_controllers and
 robot_state_publisher, and the README's `ros2 control` / `ros2 topic pub` commands as written.

@@ -56,7 +56,8 @@ def _parse_args(argv):
                     help="at t = 1 s, push the weightless arm: feed-forward torques (N*m) for 0.2 s")
     ap.add_argument("--arms", type=int, default=1, metavar="N",
                     help="simulate N arms, each with its controller, in namespaces /arm0 ... /arm{N-1} "
-                         "(default 1: one arm in the root namespace); the views show /arm0")
+                         "(default 1: one arm in the root namespace); the browser page shows every arm, "
+                         "the terminal /arm0")
     ap.add_argument("--no-viewer", dest="viewer", action="store_false",
                     help="no browser view (by default the viewer node serves it on http://127.0.0.1:PORT/)")
     ap.add_argument("--port", type=int, default=VIEWER_PORT,
@@ -153,7 +154,8 @@ def _main(args) -> int:
     spaces = arm_namespaces(args.arms)
     if args.arms > 1:
         print(f"{args.arms} arms, each with its controller, in /arm0 ... /arm{args.arms - 1} "
-              "(the fleet node: one executor, one physics thread); showing /arm0.", file=out, flush=True)
+              "(the fleet node: one executor, one physics thread); this terminal shows /arm0, the page "
+              "every arm.", file=out, flush=True)
 
     init_or_exit("twor_sim demo", ros_args, own_signals=signals.installed())
     nodes = []
