@@ -34,43 +34,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from twor_sim.defaults import VIEWER_PORT
-from twor_sim.launch_args import BOOLS, as_bool, refuse
+from twor_sim.launch_args import TWOR_SIM, as_bool, declarations, refuse
 from twor_sim.names import CONTROLLERS, FLEET, SIMULATOR, VIEWER, arm_namespaces
-
-
-def _arguments(default_config):
-    """(name, default, description, choices or None) of every launch argument."""
-    return [
-        ("config", default_config, "The parameter file every node reads: the robot model under /**, "
-         "each node's settings under /**/<node name>. To change settings the arguments do not "
-         "cover, pass a copy of the installed one (config:=my.yaml).", None),
-        ("namespace", "", "The namespace of the nodes; empty: the root namespace. With arms > 1 the "
-         "arms go in <namespace>/arm0, <namespace>/arm1, ...", None),
-        ("use_sim_time", "false", "true: the simulator publishes its simulated time on /clock (its "
-         "publish_clock parameter) and every other node follows it; with arms > 1 each arm has its "
-         "own <namespace>/armK/clock, which that arm's nodes follow.", list(BOOLS)),
-        ("lockstep", "", "The simulator's lockstep parameter. true: the simulator waits for the "
-         "controller's answer to every sample; false: it does not; empty: as the config file says "
-         "(false if it says nothing, as the installed one).", ["", *BOOLS]),
-        ("viewer", "true", f"true: start the browser view ({VIEWER}_node, node {VIEWER}), on port "
-         f"{VIEWER_PORT} unless the config file sets another; with arms > 1 one page shows every "
-         "arm (processes:=per_node: one page per arm, see processes).", list(BOOLS)),
-        ("real_time_factor", "", "The simulator's real_time_factor parameter: simulated seconds per "
-         "wall-clock second, a number >= 0; 0: as fast as possible; empty: as the config file says "
-         "(the installed one: 1.0).", None),
-        ("controller", CONTROLLERS[0], f"The arm's controller: {CONTROLLERS[0]} "
-         f"(gravity compensation + PD: holds the arm, at a target pose if given one) or "
-         f"{CONTROLLERS[1]} (follows trajectories).", list(CONTROLLERS)),
-        ("arms", "1", "The number of simulator + controller pairs, a whole number >= 1. More than 1: "
-         f"the arms go in <namespace>/arm0 ... <namespace>/arm{{N-1}}, hosted by {FLEET}_node "
-         "processes (see processes), and one viewer page shows them all (see docs/fleets.md).",
-         None),
-        ("processes", "auto", f"With arms > 1, the processes hosting the arms: auto (one {FLEET}_node "
-         f"per CPU core, at most arms) or a whole number N (N {FLEET}_node processes), the arms split "
-         "evenly between them (their first_arm parameter); or per_node: one process per node, each "
-         f"arm's viewer on port {VIEWER_PORT} + K. With arms:=1 every node has its own process.",
-         None),
-    ]
 
 
 def node_actions(values):
@@ -208,15 +173,10 @@ def _node(name, namespace, config, overrides, remappings):
 
 
 def _launch_nodes(context):
-    names = [name for name, *_ in _arguments("")]
-    return node_actions({name: LaunchConfiguration(name).perform(context) for name in names})
+    return node_actions({a.name: LaunchConfiguration(a.name).perform(context) for a in TWOR_SIM})
 
 
 def generate_launch_description():
-    default_config = os.path.join(get_package_share_directory("twor_sim"), "config", "twor_sim.yaml")
-    declared = []
-    for name, default, description, choices in _arguments(default_config):
-        kwargs = {"choices": choices} if choices else {}
-        declared.append(DeclareLaunchArgument(name, default_value=default, description=description,
-                                              **kwargs))
+    share = get_package_share_directory("twor_sim")
+    declared = [DeclareLaunchArgument(name, **kw) for name, kw in declarations(TWOR_SIM, share)]
     return LaunchDescription([*declared, OpaqueFunction(function=_launch_nodes)])

@@ -41,7 +41,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueCoroutine, OpaqueFunctio
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from twor_sim.launch_args import BOOLS, as_bool, refuse
+from twor_sim.launch_args import ROS2_CONTROL, as_bool, declarations, refuse
+from twor_sim.launch_args import ROS2_CONTROLLERS as CONTROLLERS
 
 #: The simulator's topics remapped (its name -> the name ros2_control and RViz setups use).
 SIMULATOR_REMAPS = {
@@ -49,39 +50,11 @@ SIMULATOR_REMAPS = {
     "joint_states": "/twor_sim/joint_states",  # = the block's joint_states_topic
     "robot_description": "/twor_sim/robot_description",  # /robot_description is robot_state_publisher's
 }
-#: controller argument -> the other controller (spawned inactive: both claim the effort interfaces).
-CONTROLLERS = {"joint_trajectory_controller": "effort_controller",
-               "effort_controller": "joint_trajectory_controller"}
 CONTROLLER_MANAGER = "/controller_manager"
 #: joint_state_broadcaster's output: the controller manager's own view of the arm's state.
 BROADCAST_STATES = "/joint_states"
 #: How often the gate says it is still waiting for the arm's state (s).
 GATE_REMINDER_S = 10.0
-
-
-def _arguments(share):
-    """(name, default, description, choices or None) of every launch argument."""
-    return [
-        ("config", os.path.join(share, "config", "twor_sim.yaml"),
-         "The simulator's parameter file: the robot model under /**, its settings under /**/simulator. "
-         "The URDF given to ros2_control and robot_state_publisher is made from the same values.", None),
-        ("controllers", os.path.join(share, "config", "ros2_controllers.yaml"),
-         "The controller manager's parameter file: the controllers it can load and their settings "
-         "(the installed one: joint_state_broadcaster and the two controller choices).", None),
-        ("controller", "joint_trajectory_controller",
-         "The controller spawned active, once the arm's state has reached the controller manager; "
-         "the other one is loaded inactive (both claim the joints' effort command interfaces).",
-         list(CONTROLLERS)),
-        ("ros2_control", "true", "true: start ros2_control_node, the spawners and "
-         "robot_state_publisher; false: only the simulator, remapped, for a ros2_control setup of "
-         "your own (see docs/ros2_control.md).", list(BOOLS)),
-        ("rviz", "false", "true: start rviz2, then add a RobotModel display and set the fixed frame to "
-         "base_link (RViz comes from apt: ros-<distro>-rviz2).", list(BOOLS)),
-        ("thread_priority", "0",
-         "The controller manager's loop thread priority, an integer from 0 to 99; it wins over the "
-         "controllers file. 0: an ordinary thread, like every other node's; ros2_control's own "
-         "default, 50, makes the loop SCHED_FIFO 50 when run as root (or with an rtprio limit).", None),
-    ]
 
 
 def _simulator_values(config):
@@ -211,14 +184,10 @@ def _after_the_arms_state(action):
 
 
 def _launch_nodes(context):
-    names = [name for name, *_ in _arguments("")]
-    return node_actions({name: LaunchConfiguration(name).perform(context) for name in names})
+    return node_actions({a.name: LaunchConfiguration(a.name).perform(context) for a in ROS2_CONTROL})
 
 
 def generate_launch_description():
     share = get_package_share_directory("twor_sim")
-    declared = []
-    for name, default, text, choices in _arguments(share):
-        kwargs = {"choices": choices} if choices else {}
-        declared.append(DeclareLaunchArgument(name, default_value=default, description=text, **kwargs))
+    declared = [DeclareLaunchArgument(name, **kw) for name, kw in declarations(ROS2_CONTROL, share)]
     return LaunchDescription([*declared, OpaqueFunction(function=_launch_nodes)])

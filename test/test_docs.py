@@ -131,58 +131,51 @@ def test_a_drifted_table_is_named_and_rewritten(param_tables):
 
 
 def test_the_launch_argument_tables_are_the_launch_files(launch_tables):
-    """Each launch file's argument table in docs/ is what tools/launch_tables.py reads from its
-    declarations (what `--show-args` prints); where one drifted, the message says which."""
+    """Each launch file's argument table in docs/ is what tools/launch_tables.py renders from the
+    records it declares (twor_sim/launch_args.py: what `--show-args` prints); where one drifted,
+    the message says which."""
     param_tables, launch = launch_tables
     assert set(launch.TABLES) == {"twor_sim.launch.py arguments", "twor_sim_ros2_control.launch.py arguments"}
     problems = param_tables.drift(list(launch.TABLES))
     assert not problems, "\n".join(problems) + f"\nrun `{param_tables.COMMAND}` to rewrite the tables"
 
 
-def test_an_edited_launch_description_is_a_named_drift_and_rewritten(launch_tables, monkeypatch, tmp_path):
-    """A description edited in the launch file (here a copy of it) and not in the docs: the
-    check names the page, the table and the launch file; the rewrite carries the new text."""
+def test_an_edited_launch_description_is_a_named_drift_and_rewritten(launch_tables, monkeypatch):
+    """A description edited in twor_sim/launch_args.py (what the launch file declares) and not in
+    the docs: the check names the page, the table and the records; the rewrite carries the new text."""
     param_tables, launch = launch_tables
-    source = REPO / "launch/twor_sim.launch.py"
-    old = '"The number of simulator + controller pairs, a whole number >= 1.'
-    assert old in source.read_text()
-    edited = tmp_path / "twor_sim.launch.py"
-    edited.write_text(source.read_text().replace(old, '"How many arms, a whole number >= 1.'))
+    from twor_sim import launch_args
+
+    was = "The number of simulator + controller pairs, a whole number >= 1."
+    assert [a.name for a in launch_args.TWOR_SIM if a.description.startswith(was)] == ["arms"]
+    edited = tuple(a._replace(description=a.description.replace(was, "How many arms, a whole number >= 1."))
+                   for a in launch_args.TWOR_SIM)
+    monkeypatch.setattr(launch_args, "TWOR_SIM", edited)
     name = "twor_sim.launch.py arguments"
-    monkeypatch.setitem(param_tables.TABLES, name, lambda: launch.table(edited))
     page = REPO / "docs" / "nodes.md"
-    good = page.read_text()
-    new, problems = param_tables.render({page: good}, [name])
-    assert problems == [f"docs/nodes.md: the table {name!r} differs from launch/twor_sim.launch.py "
-                        "(its launch arguments: names, defaults, choices, descriptions)"]
+    new, problems = param_tables.render({page: page.read_text()}, [name])
+    assert problems == [f"docs/nodes.md: the table {name!r} differs from twor_sim/launch_args.py's "
+                        "TWOR_SIM (the arguments of launch/twor_sim.launch.py)"]
     (row,) = [r for r in new[page].splitlines() if r.startswith("| `arms` |")]
     assert row.startswith("| `arms` | `1` |  | How many arms, a whole number >= 1. More than 1: ")
 
 
-def test_the_launch_reader_renders_literal_declarations_and_computed_defaults(launch_tables, tmp_path):
-    """A DeclareLaunchArgument call with a literal name is read too; names from twor_sim
-    resolve; a default only known at launch is shown as its expression; no default is said."""
+def test_the_launch_table_renders_cells_literally_and_installed_defaults_as_such(launch_tables, monkeypatch):
+    """A record's ``|``, ``*`` and ``<`` are text in the cell, not Markdown; a default in the share
+    directory is said as the installed file; an empty default and the choices are code."""
     _, launch = launch_tables
-    f = tmp_path / "x.launch.py"
-    f.write_text(
-        "import os\n"
-        "from launch.actions import DeclareLaunchArgument\n"
-        "from twor_sim.names import CONTROLLERS, VIEWER\n"
-        "MODES = ('a', 'b')\n"
-        "def generate_launch_description():\n"
-        "    jobs = str(os.cpu_count())\n"
-        "    return [DeclareLaunchArgument('jobs', default_value=jobs, description='Workers | threads.'),\n"
-        "            DeclareLaunchArgument('mode', default_value=MODES[0], choices=list(MODES),\n"
-        "                                  description=f'{VIEWER} or {CONTROLLERS[1]} under /**/<ns>.'),\n"
-        "            DeclareLaunchArgument('host', description='Required.')]\n")
-    assert launch.table(f).splitlines()[2:] == [
-        "| `jobs` | computed at launch: `str(os.cpu_count())` |  | Workers \\| threads. |",
-        "| `mode` | `a` | `a`, `b` | viewer or computed_torque under /\\*\\*/\\<ns>. |",
-        "| `host` | (none: must be given) |  | Required. |",
+    from twor_sim import launch_args
+
+    monkeypatch.setitem(launch.LAUNCH_FILES, "launch/x.launch.py", "X")
+    monkeypatch.setattr(launch_args, "X", (
+        launch_args.Argument("file", f"{launch_args.SHARE}/config/x.yaml", "Workers | threads."),
+        launch_args.Argument("mode", "", "Under /**/<ns>.", ("", "a")),
+    ), raising=False)
+    assert launch.table("launch/x.launch.py").splitlines()[2:] == [
+        "| `file` | the installed `config/x.yaml` (in `ros2 pkg prefix --share twor_sim`) |  "
+        "| Workers \\| threads. |",
+        "| `mode` | `''` | `''`, `a` | Under /\\*\\*/\\<ns>. |",
     ]
-    f.write_text("def generate_launch_description():\n    return []\n")
-    with pytest.raises(ValueError, match="no launch arguments found"):
-        launch.arguments(f)
 
 
 def test_the_readme_is_a_way_in():

@@ -1,6 +1,6 @@
 """The tables of docs/ that are generated (one source per fact): the nodes' parameter tables,
-rendered from their parameter specs, and the launch files' argument tables, read from the
-launch files (tools/launch_tables.py).
+rendered from their parameter specs, and the launch files' argument tables, rendered from
+twor_sim/launch_args.py (tools/launch_tables.py).
 
     python -m tools.param_tables          rewrite every table between its markers
     python -m tools.param_tables --check  exit 1, naming the tables, if a page differs from its source
@@ -125,7 +125,7 @@ TABLES: dict[str, Callable[[], str]] = PARAMETER_TABLES | {
 
 #: What each table is generated from, as its drift message names it.
 SOURCES = {name: "the parameter specs" for name in PARAMETER_TABLES} | {
-    name: f"{f} (its launch arguments: names, defaults, choices, descriptions)"
+    name: f"twor_sim/launch_args.py's {launch_tables.LAUNCH_FILES[f]} (the arguments of {f})"
     for name, f in launch_tables.TABLES.items()}
 
 

@@ -64,7 +64,7 @@ def readme_table_arguments(launch_file: str) -> list[str]:
 @pytest.mark.parametrize("launch_file", ["twor_sim.launch.py", "twor_sim_ros2_control.launch.py"])
 def test_show_args_lists_every_launch_argument_of_the_readme(ros_shell, launch_file):
     """What the real ``ros2 launch ... --show-args`` lists: the arguments of the docs' table (read
-    from the launch file's text without ROS launch: tools/launch_tables.py), in order."""
+    from the records the launch file declares, twor_sim/launch_args.py), in order."""
     rc, out = ros_shell.run(as_written(f"ros2 launch twor_sim {launch_file} --show-args"))
     assert rc == 0, out
     shown = re.findall(r"^\s+'(\w+)':", out, re.M)

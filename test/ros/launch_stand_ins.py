@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import REPO
+
 
 class _Recorded:
     def __init__(self, *args, **kwargs):
@@ -84,13 +86,15 @@ def describe(monkeypatch, launch_file: Path, share: str) -> tuple[dict, object]:
 
 
 def declared_and_read(monkeypatch, launch_file: Path) -> tuple[list, list]:
-    """(what ``launch_file`` declares when run, what tools/launch_tables.py reads from its text
-    for the docs' table), each a list of (name, default, description, choices or None): the
-    file run with the stand-ins and the share directory the tables write."""
+    """(what ``launch_file`` declares when run, the records of twor_sim/launch_args.py that
+    docs/' table is rendered from, tools/launch_tables.py), each a list of (name, default,
+    description, choices or None): the file run with the stand-ins and the share directory the
+    tables write."""
     from tools import launch_tables
+    from twor_sim.launch_args import SHARE
 
-    declared, _ = describe(monkeypatch, launch_file, launch_tables.share_directory("twor_sim"))
+    declared, _ = describe(monkeypatch, launch_file, SHARE)
     run = [(name, kw.get("default_value"), kw.get("description"),
             tuple(kw["choices"]) if "choices" in kw else None) for name, kw in declared.items()]
-    read = [(a.name, a.default, a.description, a.choices) for a in launch_tables.arguments(launch_file)]
+    read = list(launch_tables.arguments(str(launch_file.relative_to(REPO))))
     return run, read

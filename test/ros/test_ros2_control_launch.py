@@ -46,9 +46,9 @@ def test_every_argument_is_declared_with_a_description(described):
 
 
 def test_the_docs_table_reads_what_the_file_declares(monkeypatch):
-    """docs/' argument table is read from the file's text (tools/launch_tables.py, ast: ROS
-    launch is not needed): the same names, defaults, descriptions and choices, in order, as the
-    file declares when run."""
+    """docs/' argument table is rendered from twor_sim/launch_args.py (tools/launch_tables.py):
+    the same names, defaults, descriptions and choices, in order, as the file declares when run
+    (none of its own beside them)."""
     run, read = declared_and_read(monkeypatch, LAUNCH_FILE)
     assert read == run
 
