@@ -179,14 +179,23 @@ def test_the_launch_table_renders_cells_literally_and_installed_defaults_as_such
 
 
 def test_the_readme_is_a_way_in():
-    """At most ~250 lines, the two commands first (CI runs the second), `ros2 run` on the first
-    screen, the architecture page and the docs/ pages linked."""
+    """At most ~250 lines; what it is in one line, then the two commands (CI runs the second);
+    on the first screen a ROS user's path (rosdep, colcon, `ros2 launch`, `ros2 run`) and the
+    topics; the architecture page and the docs/ pages linked."""
     text = (REPO / "README.md").read_text()
     lines = text.splitlines()
     assert len(lines) <= 260, f"README.md has {len(lines)} lines"
-    assert "make run     # set everything up" in text and "make test    # run the whole test suite" in text
-    first = next(i for i, line in enumerate(lines) if "ros2 run " in line)
-    assert first < 50, f"the first `ros2 run` is on line {first + 1}"
+    assert lines[0] == "# twor_sim" and lines[3] == "", "what it is: one line under the title"
+    assert lines[2].startswith("A ROS 2 simulator of the 2R planar arm of *Modern Robotics* ch. 8")
+    first_block = re.search(r"```bash\n(.*?)```", text, re.S)[1].splitlines()
+    assert [line.split("#")[0].strip() for line in first_block] == ["make run", "make test"]
+    assert first_block[0].startswith("make run     # set everything up")
+    assert first_block[1] == "make test    # run the whole test suite"
+    screen = "\n".join(lines[:50])
+    for what in ("rosdep install --from-paths src", "colcon build --packages-select twor_sim",
+                 "ros2 launch twor_sim twor_sim.launch.py", "ros2 run twor_sim simulator_node",
+                 "`effort_commands`", "`joint_states`"):
+        assert what in screen, f"not on the README's first screen (50 lines): {what}"
     linked = {t.partition("#")[0] for t in links(REPO / "README.md")}
     for page in sorted((REPO / "docs").glob("*.md")):
         assert f"docs/{page.name}" in linked, f"README.md does not link docs/{page.name}"
