@@ -324,3 +324,23 @@ def test_package_xml_names_every_dependency_once():
     assert len(keys) == len(set(keys)), f"package.xml names a dependency twice: {sorted(keys)}"
     wanted = {_ROSDEP_KEYS.get(m, m) for m in imported(REPO / "twor_sim") - _NO_ROSDEP_KEY}
     assert wanted - set(keys) == set(), "imported by twor_sim/ and not in package.xml"
+
+
+#: Module docstrings allowed past the limit: the integrators' equations.
+_LONG_DOCSTRINGS = {"twor_sim/model/integrators.py"}
+#: Past it until issue 33's other branches (one physics source, one sample loop) merge: drop then.
+_SHORTENED_ELSEWHERE = {"twor_sim/gym/_batch.py", "twor_sim/gym/_numba.py", "twor_sim/model/joint_loads.py",
+                        "twor_sim/ros/parts/simulation_control.py", "twor_sim/sim/sample_loop.py",
+                        "twor_sim/sim/simulation.py", "twor_sim/sim/time_modes.py"}
+
+
+def test_every_module_docstring_is_at_most_150_words():
+    """A module's docstring says what the module is in a paragraph or two (examples included);
+    the rest belongs to the functions it describes, or to docs/."""
+    long = {}
+    for path in sorted((REPO / "twor_sim").rglob("*.py")):
+        where = str(path.relative_to(REPO))
+        words = len((ast.get_docstring(ast.parse(path.read_text())) or "").split())
+        if words > 150 and where not in _LONG_DOCSTRINGS | _SHORTENED_ELSEWHERE:
+            long[where] = words
+    assert long == {}, f"module docstrings over 150 words: {long}"

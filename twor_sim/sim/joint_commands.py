@@ -1,15 +1,6 @@
-"""Torque commands given by joint name, as ros2_control's topic hardware interface sends them.
-
-:func:`efforts_by_name` turns a ``joint_commands`` JointState (every joint once, in any order,
-torques in ``effort`` in N·m, ``position`` / ``velocity`` empty) into the torque pair in
-``joint_names`` order, or raises :class:`~twor_sim.sim.command_input.CommandRejected` with the
-reason. No ROS import.
-
-A message whose efforts are *all* NaN is ros2_control's "no command": its command interfaces
-start at NaN and stay so until a controller claims them and writes, and the interface sends
-them every cycle. :func:`efforts_by_name` returns ``None`` (:data:`NO_COMMAND`) for it: not a
-fault, nothing is taken (no warning; the previous command, or the ``wait_for_command`` hold,
-stays as it was). A NaN beside a number is still a rejected command.
+"""Torque commands given by joint name, as ros2_control's topic hardware interface sends them
+(no ROS import): :func:`efforts_by_name` turns a ``joint_commands`` JointState into the torque
+pair in ``joint_names`` order, or its refusal with the reason.
 
 >>> efforts_by_name(("joint1", "joint2"), ["joint2", "joint1"], [], [], [0.5, 2.0])
 (2.0, 0.5)
@@ -48,6 +39,12 @@ def efforts_by_name(joint_names: Sequence[str], names: Any, positions: Any, velo
                     efforts: Any) -> tuple[float, float] | None:
     """The torques [τ1, τ2] (N·m) of a JointState command, in ``joint_names`` order, or
     :data:`NO_COMMAND` (``None``) when every effort is NaN (ros2_control's "no command").
+
+    The message names every joint once, in any order, torques in ``effort``, ``position`` and
+    ``velocity`` empty. All-NaN efforts are not a fault: ros2_control's command interfaces
+    start at NaN and stay so until a controller claims them and writes, and the interface sends
+    them every cycle; nothing is taken (no warning; the previous command, or the
+    ``wait_for_command`` hold, stays as it was). A NaN beside a number is a rejected command.
 
     ``names``, ``positions``, ``velocities``, ``efforts`` are the message's lists. Raises
     :class:`~twor_sim.sim.command_input.CommandRejected` with the reason, and nothing is taken,
