@@ -1,9 +1,6 @@
-"""The launch files' arguments, as data, and their rules (ROS-free).
-
-``TWOR_SIM`` and ``ROS2_CONTROL`` are the arguments of launch/twor_sim.launch.py and
-launch/twor_sim_ros2_control.launch.py: each file declares its list (:func:`declarations`), and
-``python -m tools.param_tables`` renders the same records as the tables of docs/nodes.md and
-docs/ros2_control.md.
+"""The launch files' arguments as data, and their rules (ROS-free): ``TWOR_SIM`` and
+``ROS2_CONTROL`` are the records launch/twor_sim.launch.py and twor_sim_ros2_control.launch.py
+declare (:func:`declarations`) and ``python -m tools.param_tables`` renders in docs/.
 
 >>> as_bool("viewer", "True")
 True

@@ -1,16 +1,9 @@
 """ROS 2 node ``computed_torque``: follows a joint trajectory with the whole model
-(``ros2 run twor_sim computed_torque_node``).
-
-A shell over :class:`~twor_sim.control.computed_torque.ComputedTorqueController`. Each
-JointState on ``joint_states`` (stamp t_k) is answered at once, from the callback, with one
-command on ``effort_commands`` (N·m, clamped to ±``effort_limits``)
-
-    τ = M(θ) (θ̈_d + Kp (θ_d − θ) + Ki ∫e dt + Kd (θ̇_d − θ̇)) + C(θ, θ̇)θ̇ + G(θ)
-
-and one ``~/desired`` JointState (θ_d, θ̇_d, the feed-forward in ``effort``; stamped t_k), so
-it can drive the simulator in lockstep. ``joint_trajectory`` sets what it follows (an invalid
-one is refused with a warning, the current one goes on); an invalid JointState gets no
-command. Parameters: docs/interface.md.
+(``ros2 run twor_sim computed_torque_node``). A shell over
+:class:`~twor_sim.control.computed_torque.ComputedTorqueController` (the law) on
+:class:`~twor_sim.ros.controller_node.ControllerNode` (one command per JointState), with a
+``~/desired`` JointState beside each command and ``joint_trajectory`` in. Topics, parameters
+and the rules for bad input: docs/interface.md.
 """
 
 from __future__ import annotations
@@ -31,8 +24,6 @@ from .process.runtime import run_node
 from .process.subscription_thread import NO_PUBLISHER_EVENTS
 
 __all__ = ["ComputedTorqueNode", "main", "SPECS", "build_config", "trajectory_from_msg"]
-
-
 
 
 def trajectory_from_msg(msg: JointTrajectory, joint_names) -> Trajectory:

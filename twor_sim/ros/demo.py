@@ -23,7 +23,6 @@ from ..names import COMPUTED_TORQUE, CONTROLLERS, GRAVITY_COMPENSATION, arm_name
 __all__ = ["main", "find_config"]
 
 
-
 def find_config() -> Path | None:
     """config/twor_sim.yaml next to this package (source tree), else the installed one."""
     here = Path(__file__).resolve().parents[2] / "config" / "twor_sim.yaml"

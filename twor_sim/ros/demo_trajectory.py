@@ -22,7 +22,6 @@ from .params.robot import ROBOT_SPECS, joint_names_from
 __all__ = ["DemoTrajectoryNode", "demo_cycle"]
 
 
-
 def demo_cycle(home, offset, move: float, pause: float):
     """One cycle's points as (time_from_start in ns, positions): home → home + offset →
     home, each point at rest, ``move`` seconds per move and ``pause`` at each end. The

@@ -1,17 +1,8 @@
 """ROS 2 node ``gravity_compensation``: makes the arm weightless (``ros2 run twor_sim
-gravity_compensation_node``).
-
-A shell over :mod:`twor_sim.control.gravity_compensation`. Each JointState on
-``joint_states`` is answered at once, from the callback, with one command on
-``effort_commands`` (N·m)
-
-    τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff
-
-with τ_ff the latest ``feedforward_efforts``, dropped to zero once older than
-``feedforward_timeout`` seconds of JointState time. An invalid JointState gets no command,
-an invalid feed-forward is refused and the previous one stays (each a throttled warning). On
-exit it sends nothing more: the simulator's ``command_timeout`` drops the torque.
-Parameters: docs/interface.md.
+gravity_compensation_node``). A shell over :mod:`twor_sim.control.gravity_compensation`
+(the law, τ = G(θ) + Kp (θ* − θ) − Kd θ̇ + τ_ff) on
+:class:`~twor_sim.ros.controller_node.ControllerNode` (one command per JointState), τ_ff from
+``feedforward_efforts``. Topics, parameters and the rules for bad input: docs/interface.md.
 """
 
 from __future__ import annotations
@@ -35,8 +26,6 @@ from .params.controllers import build_gravity_compensation_config as build_confi
 from .process.runtime import run_node
 
 __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
-
-
 
 
 class GravityCompensationNode(ControllerNode):

@@ -25,7 +25,6 @@ __all__ = ["SimConfig", "MAX_SPEED"]
 MAX_SPEED = 1e6
 
 
-
 @dataclass(frozen=True)
 class SimConfig:
     """Everything a :class:`Simulator` is configured with, validated on construction.
