@@ -5,6 +5,7 @@ the parameter tables are the specs' and the launch-argument tables the launch fi
 from __future__ import annotations
 
 import ast
+import fnmatch
 import importlib
 import re
 import sys
@@ -207,7 +208,11 @@ def test_the_readme_is_a_way_in():
 _DOTTED = re.compile(r"(?<![\w./-])twor_sim(?:\.[A-Za-z_]\w*)+")
 #: File names that look dotted (twor_sim.launch.py, twor_sim.yaml): their last part is a suffix.
 _SUFFIXES = {"py", "yaml", "md", "urdf", "xml", "txt", "json", "png", "html"}
-_TOP = [p for p in sorted(REPO.iterdir()) if p.name not in (".git", ".venv") and p.suffix != ".egg-info"]
+#: What git ignores (.gitignore: .venv/, build/, install/, ...): not the repository's, even when there.
+_IGNORED = [line.strip().rstrip("/") for line in (REPO / ".gitignore").read_text().splitlines()
+            if line.strip() and not line.startswith("#")]
+_TOP = [p for p in sorted(REPO.iterdir())
+        if p.name != ".git" and not any(fnmatch.fnmatch(p.name, pattern) for pattern in _IGNORED)]
 _DIRS, _FILES = ("|".join(re.escape(p.name) for p in _TOP if test(p)) for test in (Path.is_dir, Path.is_file))
 #: A repository path: a top-level folder, then its path (``*`` globs allowed), or a top-level file.
 _PATH = re.compile(rf"(?<![\w./~$<-])(?:(?:{_DIRS})/[\w.*/-]*|(?:{_FILES}))(?![\w/-])")
