@@ -4,11 +4,14 @@ and numba's compiled loop when numba is installed; each one through N single env
 bit, and through one batch sample of many random arms against each arm's scalar steps."""
 
 import functools
+import importlib.util
+import os
 
 import pytest
 
 pytest.importorskip("gymnasium")
 
+import numpy as np  # noqa: E402
 from test_vector import IMPERFECT, assert_vector_is_singles  # noqa: E402
 
 from batch_probe import assert_batch_sample_is_scalar_steps  # noqa: E402
@@ -16,7 +19,9 @@ from twor_sim.gym import _batch, _numba  # noqa: E402
 from twor_sim.gym.envs import HoldEnv, ReachEnv  # noqa: E402
 from twor_sim.gym.vector import HoldVectorEnv, ReachVectorEnv  # noqa: E402
 
-HAVE_NUMBA = _numba.kernel() is not None
+# numba installed: the numba path must then run and be exact (a kernel whose floats differ
+# from the scalar steppers' is a failure here, not a skip; users fall back to numpy)
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 # (kernel, stepping few arms on floats allowed?)
 PATHS = [("numpy", False), ("numpy", True),
          pytest.param(("numba", True), marks=pytest.mark.skipif(not HAVE_NUMBA, reason="no numba"))]
@@ -67,6 +72,43 @@ def test_the_kernel_is_reported(kernel):
 ], ids=["ideal", "friction", "stops"])
 def test_a_batch_sample_equals_each_arms_scalar_steps(kernel, arguments):
     assert_batch_sample_is_scalar_steps(arguments, 5_000, seed=8, every=3, kernel=kernel, threads=2)
+
+
+def test_numba_is_installed_under_ci():
+    """requirements-test.txt pins numba: a CI run without it would skip the numba path."""
+    if os.environ.get("CI") == "true":
+        assert HAVE_NUMBA, "CI=true but numba is not installed (requirements-test.txt pins it)"
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="no numba")
+def test_the_numba_kernel_compiles_and_gives_the_scalar_steppers_floats():
+    """With numba installed the kernel compiles and passes its probe; kernel() None (the
+    users' fallback to numpy) would otherwise read as "no numba" in every test above."""
+    run = _numba.compiled()
+    assert run is not None, "numba is installed but the kernel did not compile"
+    assert _numba.mismatch(run) is None
+    assert _numba.kernel() is run
+
+
+def test_a_kernel_that_differs_is_refused_and_named(monkeypatch):
+    """The probe catches a kernel one ulp off, says where, and kernel() then falls back."""
+    if not HAVE_NUMBA:
+        pytest.skip("no numba")
+    run = _numba.compiled()
+
+    def off(n, q1, q2, v1, v2, tau1, tau2, consts, h, out):
+        run(n, q1, q2, v1, v2, tau1, tau2, consts, h, out)
+        out[2, 7] = float(np.nextafter(out[2, 7], np.inf))
+
+    assert "arm 7" in _numba.mismatch(off)
+    monkeypatch.setattr(_numba, "compiled", lambda: off)
+    _numba.kernel.cache_clear()
+    try:
+        assert _numba.kernel() is None
+        with pytest.raises(ValueError, match="floats are not the scalar stepper"):
+            ReachVectorEnv(num_envs=2, kernel="numba")
+    finally:
+        _numba.kernel.cache_clear()
 
 
 def test_an_unknown_or_missing_kernel_is_refused():
