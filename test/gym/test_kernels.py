@@ -1,7 +1,7 @@
-"""Every RK4 kernel of the vector env gives the simulator's floats: the numpy array kernel
-(forced below the arm count where it would step each arm on floats), the per-arm float path,
-and numba's compiled loop when numba is installed; each one through N single envs, bit for
-bit, and through one batch sample of many random arms against each arm's scalar steps."""
+"""Both RK4 paths of the vector env give the simulator's floats: each arm on floats through
+the core's stepper ("numpy"), and the same step compiled by numba when numba is installed;
+each one through N single envs, bit for bit, and through one batch sample of many random
+arms against each arm's scalar steps."""
 
 import functools
 import importlib.util
@@ -15,26 +15,19 @@ import numpy as np  # noqa: E402
 from test_vector import IMPERFECT, assert_vector_is_singles  # noqa: E402
 
 from batch_probe import assert_batch_sample_is_scalar_steps  # noqa: E402
-from twor_sim.gym import _batch, _numba  # noqa: E402
+from twor_sim.gym import _numba  # noqa: E402
 from twor_sim.gym.envs import HoldEnv, ReachEnv  # noqa: E402
 from twor_sim.gym.vector import HoldVectorEnv, ReachVectorEnv  # noqa: E402
 
 # numba installed: the numba path must then run and be exact (a kernel whose floats differ
 # from the scalar steppers' is a failure here, not a skip; users fall back to numpy)
 HAVE_NUMBA = importlib.util.find_spec("numba") is not None
-# (kernel, stepping few arms on floats allowed?)
-PATHS = [("numpy", False), ("numpy", True),
-         pytest.param(("numba", True), marks=pytest.mark.skipif(not HAVE_NUMBA, reason="no numba"))]
-IDS = ["numpy-arrays", "numpy-floats", "numba"]
+PATHS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not HAVE_NUMBA, reason="no numba"))]
 
 
-@pytest.fixture(params=PATHS, ids=IDS)
-def kernel(request, monkeypatch):
-    name, floats = request.param
-    if not floats:
-        monkeypatch.setattr(_batch, "_SCALAR_MAX", 0)
-        monkeypatch.setattr(_batch, "_CHUNK", 3)  # several blocks, a short last one
-    return name
+@pytest.fixture(params=PATHS)
+def kernel(request):
+    return request.param
 
 
 def test_reach_with_imperfections(kernel):

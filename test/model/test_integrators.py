@@ -294,20 +294,39 @@ def test_batch_path_equals_scalar_path_arm_by_arm(name):
     assert np.abs(got - x0).min() > 1e-6
 
 
-def test_the_fused_scalar_rk4_gives_the_staged_rk4s_floats_bit_for_bit():
-    """The simulator's hot path (RK4 on floats with make_accel written out in each stage,
-    n steps in one call) against the staged RK4 over make_accel (the batch path's code, here
-    on floats): the same floats exactly, from random states, torques and damping, for one
-    step and for runs of n; and run_steps() of a stepper without a fused loop repeats it."""
-    from twor_sim.model.dynamics import SCALAR
-    from twor_sim.model.integrators import _rk4_staged, run_steps
+def textbook_rk4(params, dt, damping):
+    """RK4 by its Butcher tableau over make_accel, damping −b θ̇ in each stage (the oracle
+    of the scheme's code: k1..k4, then x + h/6 (k1 + 2 (k2 + k3) + k4))."""
+    accel = make_accel(params)
+    b1, b2 = damping
+
+    def f(q1, q2, v1, v2, t1, t2):
+        return (v1, v2, *accel(q1, q2, v1, v2, t1 - b1 * v1, t2 - b2 * v2))
+
+    def step(q1, q2, v1, v2, t1, t2):
+        x = (q1, q2, v1, v2)
+        k1 = f(*x, t1, t2)
+        k2 = f(*(xi + 0.5 * dt * ki for xi, ki in zip(x, k1)), t1, t2)
+        k3 = f(*(xi + 0.5 * dt * ki for xi, ki in zip(x, k2)), t1, t2)
+        k4 = f(*(xi + dt * ki for xi, ki in zip(x, k3)), t1, t2)
+        return tuple(xi + dt / 6.0 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
+
+    return step
+
+
+def test_the_rk4_stepper_gives_the_textbook_rk4s_floats_bit_for_bit():
+    """The simulator's hot path (rk4 over accel, n steps in one call) against RK4 written
+    from its tableau over make_accel: the same floats exactly, from random states, torques
+    and damping, for one step and for runs of n; and run_steps() of a stepper without a
+    loop of its own repeats it."""
+    from twor_sim.model.integrators import run_steps
 
     rng = np.random.default_rng(21)
     for params in (UNIT, OTHER, ArmParams(0.3, 2.0, 0.5, 1.7, g=3.7)):
         for _ in range(200):
             dt = float(rng.choice([1e-3, 2e-3, 1e-4]))
             b = tuple(float(x) for x in rng.uniform(0.0, 1.0, 2)) if rng.random() < 0.5 else (0.0, 0.0)
-            staged, fused = _rk4_staged(params, dt, b, SCALAR), make_stepper("rk4", params, dt, b)
+            staged, fused = textbook_rk4(params, dt, b), make_stepper("rk4", params, dt, b)
             x = tuple(float(v) for v in rng.uniform(-4.0, 4.0, 4))
             tau = tuple(float(v) for v in rng.uniform(-20.0, 20.0, 2))
             n = int(rng.integers(1, 25))

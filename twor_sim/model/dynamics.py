@@ -6,16 +6,18 @@ along −y of the base frame:
 
     M(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = τ
 
-The only place the equations are written: each of M, Cθ̇, G is a *kernel* that works on
-floats and on numpy arrays alike; the public functions are its numpy front (a state of shape
-(2,) or a batch (N, 2)). :func:`make_accel`, the integrators' hot path, is the one deliberate
-second copy, fused by hand for speed on floats; the tests hold it to the kernels.
+The only place the equations are written. :func:`accel`, θ̈ on floats with the constants
+an explicit tuple, is what every integrator calls, on one arm and (compiled by numba, the
+same function) in the batch kernel; the terms M, Cθ̇, G are also written as *kernels* on
+floats or numpy arrays alike, whose numpy front are the public functions (a state of shape
+(2,) or a batch (N, 2)); the tests hold the two forms to each other and to oracles.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from math import cos, sin
 from typing import NamedTuple
 
 import numpy as np
@@ -30,6 +32,7 @@ __all__ = [
     "forward_dynamics",
     "inverse_dynamics",
     "energy",
+    "accel",
     "make_accel",
     "make_gravity",
     "make_manipulator",
@@ -108,29 +111,37 @@ def _solve(m11, m12, m22, r1, r2):
     return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
 
+def accel(k, q1, q2, dq1, dq2, tau1, tau2):
+    """θ̈ = M⁻¹(τ − Cθ̇ − G) on floats, ``k`` the arm's :class:`Coefficients`: the kernels
+    above written out in one function (cheaper on floats than four kernel calls)."""
+    a, b, d, g1, g2 = k
+    c2 = cos(q2)
+    bs2 = b * sin(q2)
+    g2c12 = g2 * cos(q1 + q2)
+    m12 = d + b * c2
+    m11 = a + 2.0 * b * c2
+    r1 = tau1 + bs2 * (2.0 * dq1 * dq2 + dq2 * dq2) - g1 * cos(q1) - g2c12
+    r2 = tau2 - bs2 * dq1 * dq1 - g2c12
+    det = m11 * d - m12 * m12
+    return (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
 def make_accel(params: ArmParams, backend: Backend = SCALAR):
-    """Return ``accel(q1, q2, dq1, dq2, tau1, tau2) -> (ddq1, ddq2)``: θ̈ = M⁻¹(τ − Cθ̇ − G).
+    """Return ``accel(q1, q2, dq1, dq2, tau1, tau2) -> (ddq1, ddq2)`` for ``params``: on
+    floats :func:`accel` with the constants bound, on arrays the kernels composed."""
+    k = coefficients(params)
+    if backend is SCALAR:
+        def bound(q1, q2, dq1, dq2, tau1, tau2):
+            return accel(k, q1, q2, dq1, dq2, tau1, tau2)
 
-    The hot path of the integrators: the kernels above fused by hand into one closure
-    with the constants bound (cheaper on floats than four kernel calls). The public
-    :func:`forward_dynamics` composes the kernels instead; the tests hold the two to each
-    other and to independent oracles.
-    """
-    a, b, d, g1, g2 = coefficients(params)
-    cos, sin = backend.cos, backend.sin
+        return bound
 
-    def accel(q1, q2, dq1, dq2, tau1, tau2):
-        c2 = cos(q2)
-        bs2 = b * sin(q2)
-        g2c12 = g2 * cos(q1 + q2)
-        m12 = d + b * c2
-        m11 = a + 2.0 * b * c2
-        r1 = tau1 + bs2 * (2.0 * dq1 * dq2 + dq2 * dq2) - g1 * cos(q1) - g2c12
-        r2 = tau2 - bs2 * dq1 * dq1 - g2c12
-        det = m11 * d - m12 * m12
-        return (d * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+    def composed(q1, q2, dq1, dq2, tau1, tau2):
+        c1, c2 = _coriolis(k, q2, dq1, dq2, backend)
+        gr1, gr2 = _gravity(k, q1, q2, backend)
+        return _solve(*_mass(k, q2, backend), tau1 - (c1 + gr1), tau2 - (c2 + gr2))
 
-    return accel
+    return composed
 
 
 def make_gravity(params: ArmParams, backend: Backend = SCALAR):

@@ -18,21 +18,22 @@ every integrator stage, so the integrators keep their order):
   With d = 0 it is a conservative spring (potential ½ k penetration²): a bounce loses no
   energy beyond the integrator's error.
 
-:func:`make_joint_torque` is the term for floats or arrays (the integrators also fuse it by
-hand); the public functions are its numpy front. No ROS.
+:func:`applied` is the term, once, on floats, its constants an explicit tuple
+(:meth:`JointLoads.constants`) so that the batch kernel compiles the same function; the
+public functions are its numpy front. No ROS.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from math import tanh
 
 import numpy as np
 
 from ..validation import InvalidValue, is_real, is_sequence, real_number, real_pair
-from .dynamics import ARRAY, Backend
 
-__all__ = ["JointLoads", "NO_LOADS", "make_joint_torque", "friction_torque", "limit_torque",
+__all__ = ["JointLoads", "NO_LOADS", "applied", "stop", "friction_torque", "limit_torque",
            "limit_energy"]
 
 _INF = math.inf
@@ -79,6 +80,13 @@ class JointLoads:
         """Any finite stop."""
         return any(math.isfinite(x) for x in self.position_limits)
 
+    def constants(self) -> tuple:
+        """The constants of :func:`applied`: (b1, b2, Fc1, Fc2, 1/v_s, lo1, hi1, lo2, hi2, k,
+        d, loaded), ``loaded`` False for damping alone (no friction, no finite stop)."""
+        return (*self.damping, *self.coulomb_friction, 1.0 / self.friction_velocity,
+                *self.position_limits, self.limit_stiffness, self.limit_damping,
+                self.has_friction or self.has_limits)
+
     def inside(self, q1: float, q2: float) -> bool:
         """True when (θ1, θ2) lies within the limits (bounds included)."""
         lo1, hi1, lo2, hi2 = self.position_limits
@@ -109,40 +117,35 @@ def _four(field: str, values) -> list[float]:
 NO_LOADS = JointLoads()
 
 
-def make_joint_torque(loads: JointLoads, backend: Backend):
-    """Return ``joint_torque(q1, q2, dq1, dq2) -> (τ1, τ2)``: τ_joint above, on floats
-    (``backend`` SCALAR) or arrays of shape (N,) (ARRAY).
+def stop(q, v, lo, hi, k, d):
+    """τ_limit of one joint at angle ``q``, speed ``v``, stops [lo, hi], on floats.
 
-    >>> from twor_sim.model.dynamics import SCALAR
-    >>> f = make_joint_torque(JointLoads(position_limits=(-1.0, 1.0, -_INF, _INF)), SCALAR)
-    >>> f(1.01, 0.0, 0.0, 0.0)  # 0.01 rad into the upper stop of joint 1, k = 1e4
-    (-100.00000000000009, 0.0)
+    >>> stop(1.01, 0.0, -1.0, 1.0, 1e4, 50.0)  # 0.01 rad into the upper stop, k = 1e4
+    -100.00000000000009
     """
-    b1, b2 = loads.damping
-    f1, f2 = loads.coulomb_friction
-    ivs = 1.0 / loads.friction_velocity
-    lo1, hi1, lo2, hi2 = loads.position_limits
-    k, d = loads.limit_stiffness, loads.limit_damping
-    tanh = backend.tanh
+    if q > hi:
+        x = k * (q - hi) + d * v
+        return -(x if x > 0.0 else 0.0)
+    if q < lo:
+        x = k * (lo - q) - d * v
+        return x if x > 0.0 else 0.0
+    return 0.0
 
-    if backend is ARRAY:
-        def stop(q, v, lo, hi):
-            upper = np.where(q > hi, np.maximum(0.0, k * (q - hi) + d * v), 0.0)
-            lower = np.where(q < lo, np.maximum(0.0, k * (lo - q) - d * v), 0.0)
-            return lower - upper
-    else:
-        def stop(q, v, lo, hi):
-            if q > hi:
-                return -max(0.0, k * (q - hi) + d * v)
-            if q < lo:
-                return max(0.0, k * (lo - q) - d * v)
-            return 0.0
 
-    def joint_torque(q1, q2, dq1, dq2):
-        return (-b1 * dq1 - f1 * tanh(dq1 * ivs) + stop(q1, dq1, lo1, hi1),
-                -b2 * dq2 - f2 * tanh(dq2 * ivs) + stop(q2, dq2, lo2, hi2))
+def applied(j, q1, q2, v1, v2, tau1, tau2):
+    """τ_applied + τ_joint at (θ, θ̇) = (q, v), on floats; ``j``: :meth:`JointLoads.constants`.
+    A stop's spring-damper is evaluated only past a stop.
 
-    return joint_torque
+    >>> applied(JointLoads(damping=(0.5, 0.0)).constants(), 0.0, 0.0, 2.0, 1.0, 1.0, 1.0)
+    (0.0, 1.0)
+    """
+    b1, b2, f1, f2, ivs, lo1, hi1, lo2, hi2, k, d, loaded = j
+    u1, u2 = tau1 - b1 * v1, tau2 - b2 * v2
+    if loaded:
+        u1, u2 = u1 - f1 * tanh(v1 * ivs), u2 - f2 * tanh(v2 * ivs)
+        if not (lo1 <= q1 <= hi1 and lo2 <= q2 <= hi2):
+            u1, u2 = u1 + stop(q1, v1, lo1, hi1, k, d), u2 + stop(q2, v2, lo2, hi2, k, d)
+    return u1, u2
 
 
 def friction_torque(dq, loads: JointLoads) -> np.ndarray:
@@ -162,14 +165,12 @@ def limit_torque(q, dq, loads: JointLoads) -> np.ndarray:
     ...              limit_stiffness=100.0))
     array([-50.,   0.])
     """
-    q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
-    lim = np.asarray(loads.position_limits).reshape(2, 2)
-    lo, hi = lim[:, 0], lim[:, 1]
+    q, dq = np.broadcast_arrays(np.asarray(q, dtype=float), np.asarray(dq, dtype=float))
+    lo1, hi1, lo2, hi2 = loads.position_limits
     k, d = loads.limit_stiffness, loads.limit_damping
-    with np.errstate(invalid="ignore"):
-        upper = np.where(q > hi, np.maximum(0.0, k * (q - hi) + d * dq), 0.0)
-        lower = np.where(q < lo, np.maximum(0.0, k * (lo - q) - d * dq), 0.0)
-    return lower - upper
+    out = np.array([(stop(a, v, lo1, hi1, k, d), stop(b, w, lo2, hi2, k, d))
+                    for (a, b), (v, w) in zip(q.reshape(-1, 2).tolist(), dq.reshape(-1, 2).tolist())])
+    return out.reshape(q.shape)
 
 
 def limit_energy(q, loads: JointLoads):
