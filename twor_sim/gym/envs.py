@@ -3,13 +3,13 @@ simulator's own sample loop, the one ``simulator_node`` drives), one env step pe
 
 from __future__ import annotations
 
-import math
 from dataclasses import fields, replace
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..model.kinematics import end_effector
 from ._config import EPISODE_ARGUMENTS, SIM_ARGUMENTS, build
 from ._loop import make_loop
 from .render import draw_arm
@@ -139,8 +139,7 @@ class TworSimEnv(gym.Env):
         q = self._last.positions if self._loop is not None else self._base.initial_positions
         t = self._target if self._loop is not None else None
         if t is not None and isinstance(self.task, Hold):
-            t = (p.l1 * math.cos(t[0]) + p.l2 * math.cos(t[0] + t[1]),
-                 p.l1 * math.sin(t[0]) + p.l2 * math.sin(t[0] + t[1]))
+            t = end_effector(t[0], t[1], p.l1, p.l2)
         return draw_arm(q[0], q[1], p.l1, p.l2, t)
 
 

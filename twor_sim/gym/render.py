@@ -4,9 +4,10 @@ pose's end effector for Hold), gravity down the picture."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from ..model.kinematics import elbow as elbow_xy
+from ..model.kinematics import end_effector
 
 __all__ = ["draw_arm"]
 
@@ -30,8 +31,7 @@ def draw_arm(q1: float, q2: float, l1: float, l2: float, target_xy=None, size: i
     ys, xs = np.mgrid[0:size, 0:size]
     px, py = (xs - size / 2) / scale, (size / 2 - ys) / scale  # metres, y up
     img = np.full((size, size, 3), 255, dtype=np.uint8)
-    elbow = (l1 * math.cos(q1), l1 * math.sin(q1))
-    tip = (elbow[0] + l2 * math.cos(q1 + q2), elbow[1] + l2 * math.sin(q1 + q2))
+    elbow, tip = elbow_xy(q1, l1), end_effector(q1, q2, l1, l2)
     w = 0.03 * reach
     for a, b in (((0.0, 0.0), elbow), (elbow, tip)):
         img[_segment_mask(px, py, a, b, w)] = (90, 90, 90)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.kinematics import end_effector
 from ..validation import InvalidValue, real_number
 
 __all__ = ["Episode", "Reach", "Hold", "TASKS"]
@@ -76,10 +77,7 @@ class Reach:
     def reward(self, q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2, ops=math):
         """(−distance(end effector, target) − ctrl_cost_weight (τ1² + τ2²), never terminated);
         ``ops``: cos, sin, sqrt (:mod:`math` on floats)."""
-        cos, sin = ops.cos, ops.sin
-        q12 = q1 + q2
-        x = l1 * cos(q1) + l2 * cos(q12)
-        y = l1 * sin(q1) + l2 * sin(q12)
+        x, y = end_effector(q1, q2, l1, l2, ops)
         dx, dy = x - t1, y - t2
         r = -ops.sqrt(dx * dx + dy * dy) - self.ctrl_cost_weight * (tau1 * tau1 + tau2 * tau2)
         return r, (False if isinstance(r, float) else np.zeros(np.shape(r), dtype=bool))

@@ -10,11 +10,29 @@ and at the end effector):
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
 
-__all__ = ["forward_kinematics", "TraceBuffer"]
+__all__ = ["forward_kinematics", "elbow", "end_effector", "TraceBuffer"]
+
+
+def elbow(q1, l1, ops=math):
+    """(x, y) of the elbow: floats with ``ops`` :mod:`math`, arrays with an ``ops`` whose
+    ``cos`` and ``sin`` work on them (numpy, or the gym's exact elementwise ones)."""
+    return l1 * ops.cos(q1), l1 * ops.sin(q1)
+
+
+def end_effector(q1, q2, l1, l2, ops=math):
+    """(x, y) of the tip (``ops`` as for :func:`elbow`).
+
+    >>> end_effector(math.pi / 2, -math.pi / 2, 2.0, 1.0)  # up 2, then 1 along +x
+    (1.0000000000000002, 2.0)
+    """
+    x, y = elbow(q1, l1, ops)
+    q12 = q1 + q2
+    return x + l2 * ops.cos(q12), y + l2 * ops.sin(q12)
 
 
 def forward_kinematics(q, lengths) -> tuple[np.ndarray, np.ndarray]:
@@ -30,11 +48,8 @@ def forward_kinematics(q, lengths) -> tuple[np.ndarray, np.ndarray]:
     if q.shape[-1:] != (2,):
         raise ValueError(f"q must have shape (2,) or (N, 2), got {q.shape}")
     l1, l2 = (float(v) for v in lengths)
-    q1 = q[..., 0]
-    q12 = q1 + q[..., 1]
-    elbow = np.stack([l1 * np.cos(q1), l1 * np.sin(q1)], axis=-1)
-    tip = elbow + np.stack([l2 * np.cos(q12), l2 * np.sin(q12)], axis=-1)
-    return elbow, tip
+    q1, q2 = q[..., 0], q[..., 1]
+    return np.stack(elbow(q1, l1, np), axis=-1), np.stack(end_effector(q1, q2, l1, l2, np), axis=-1)
 
 
 class TraceBuffer:
