@@ -5,8 +5,9 @@
   Pinocchio's ``aba``, all on the same arm, all driven from a Python loop, timed
   interleaved. Before timing, the three trajectories are compared (they must agree to
   :data:`TRAJECTORY_TOLERANCE`). Also the cost per step of ``Simulator.step(n)``.
-* ``batch``: arm-steps per second of the numpy batch path (``backend=ARRAY``, arrays of
-  shape (N,)) for several N, vs the single-arm loop measured in ``step``.
+* ``batch``: arm-steps per second of the batch path (the vector env's numba kernel, the
+  core's rk4 compiled; without numba ``backend=ARRAY``, each arm on floats) for several N,
+  vs the single-arm loop measured in ``step``.
 """
 
 from __future__ import annotations
@@ -122,11 +123,15 @@ def bench_step(quick: bool) -> dict:
 
 
 def bench_batch(quick: bool) -> dict:
-    """Arm-steps per second of the numpy batch stepper for several batch sizes N, against
+    """Arm-steps per second of the batch stepper for several batch sizes N, against
     the single-arm loop timed in the same rounds."""
+    from twor_sim.gym import _numba
+
+    run = _numba.kernel()
     sizes = [1000, 100_000] if quick else [1, 100, 1000, 10_000, 100_000, 1_000_000]
+    if run is None:
+        sizes = [n for n in sizes if n <= 10_000]  # (each arm on floats: ~2 µs an arm-step)
     seconds, rounds = (0.05, 3) if quick else (0.4, 5)
-    step = make_stepper("rk4", ARM, DT, backend=ARRAY)
     rng = np.random.default_rng(0)
     per_n = {}
     single_s = []
@@ -134,8 +139,16 @@ def bench_batch(quick: bool) -> dict:
         state = (rng.uniform(-np.pi, np.pi, n_arms), rng.uniform(-np.pi, np.pi, n_arms),
                  rng.uniform(-1.0, 1.0, n_arms), rng.uniform(-1.0, 1.0, n_arms))
         t1, t2 = np.zeros(n_arms), np.zeros(n_arms)
+        if run is None:
+            step = make_stepper("rk4", ARM, DT, backend=ARRAY)
+        else:
+            consts, out = _numba.table([SimConfig(params=ARM)] * n_arms), np.empty((4, n_arms))
 
-        def batch(n, state=state, t1=t1, t2=t2):
+            def step(q1, q2, v1, v2, t1, t2, consts=consts, out=out):
+                run(1, q1, q2, v1, v2, t1, t2, consts, DT, out)
+                return out[0].copy(), out[1].copy(), out[2].copy(), out[3].copy()
+
+        def batch(n, state=state, t1=t1, t2=t2, step=step):
             s = state
             for _ in range(n):
                 s = step(*s, t1, t2)
@@ -154,7 +167,8 @@ def bench_batch(quick: bool) -> dict:
     for v in per_n.values():
         v["ratio_vs_single_arm_loop"] = v["arm_steps_per_s"] / single
     return {
-        "method": f"median of {rounds} rounds per N; state arrays of shape (N,), tau = 0",
+        "method": f"median of {rounds} rounds per N; state arrays of shape (N,), tau = 0; kernel "
+                  f"{'numba' if run is not None else 'each arm on floats'}",
         "single_arm_loop_arm_steps_per_s": single,
         "by_n_arms": per_n,
     }

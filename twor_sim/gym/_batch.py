@@ -22,7 +22,9 @@ from fractions import Fraction
 import numpy as np
 
 from ..model.integrators import make_stepper, run_steps
+from ..sim.command_input import clamped, timeout_steps
 from ..sim.config import MAX_SPEED, SimConfig
+from ..sim.pacing import ns_of_steps, sample_step
 from ..sim.simulation import StateDiverged
 from ..sim.time_modes import Timing
 from . import _numba
@@ -99,7 +101,7 @@ class BatchArms:
         self.wait = c0.wait_for_command
         self._timeout_steps = None
         if c0.command_timeout > 0.0:
-            self._timeout_steps = max(1, math.ceil(c0.command_timeout * c0.physics_rate - 1e-9))
+            self._timeout_steps = timeout_steps(c0.command_timeout, c0.physics_rate)
         # Time: samples since each arm's reset, and the schedule's steps
         ratio = Fraction(c0.physics_rate) / Fraction(timing.publish_rate)
         self._p, self._q = ratio.numerator, ratio.denominator
@@ -143,16 +145,10 @@ class BatchArms:
     # ---------------------------------------------------------------------- samples
     def time_ns(self) -> np.ndarray:
         """Each arm's simulated time (int ns since its reset), as Simulator.time_ns."""
-        steps = self._steps_of(self.samples)
-        if self._ns_den == 1:
-            return steps * self._ns_num
-        q, r = np.divmod(steps * self._ns_num, self._ns_den)
-        return q + ((2 * r > self._ns_den) | ((2 * r == self._ns_den) & (q % 2 == 1)))
+        return ns_of_steps(self._steps_of(self.samples), self._ns_num, self._ns_den)
 
     def _steps_of(self, k):
-        if self._q == 1:
-            return k * self._p
-        return -((-k * self._p) // self._q)  # ceil(k · physics_rate / publish_rate)
+        return sample_step(k, self._p, self._q)  # the step that ends sample k
 
     def measure(self, index=None):
         """(measured positions (N, 2), measured velocities (N, 2)) of the current state, a
@@ -190,8 +186,8 @@ class BatchArms:
         h = self._history
         if h.shape[1] > 1:
             h[:, 1:] = h[:, :-1].copy()
-        h[:, 0, 0] = np.minimum(np.maximum(commands[:, 0], -self.el1), self.el1)
-        h[:, 0, 1] = np.minimum(np.maximum(commands[:, 1], -self.el2), self.el2)
+        h[:, 0, 0] = clamped(commands[:, 0], self.el1, np.minimum, np.maximum)
+        h[:, 0, 1] = clamped(commands[:, 1], self.el2, np.minimum, np.maximum)
         k = self.samples
         if h.shape[1] > 1:
             tau = h[np.arange(self.n), self.delay]  # the command due now (0 before the first)

@@ -15,7 +15,17 @@ from collections.abc import Sequence
 from ..validation import torque_pair
 from .delay import due_step
 
-__all__ = ["CommandRejected", "CommandStatus", "CommandInput"]
+__all__ = ["CommandRejected", "CommandStatus", "CommandInput", "clamped", "timeout_steps"]
+
+
+def clamped(tau, limit, minimum=min, maximum=max):
+    """``tau`` clamped to ±``limit`` (floats; numpy arrays with np.minimum, np.maximum)."""
+    return minimum(maximum(tau, -limit), limit)
+
+
+def timeout_steps(command_timeout: float, physics_rate: float) -> int:
+    """How many steps a command stays in force: ceil(command_timeout · physics_rate), >= 1."""
+    return max(1, math.ceil(command_timeout * physics_rate - 1e-9))
 
 
 class CommandRejected(ValueError):
@@ -96,7 +106,7 @@ class CommandInput:
         if delay:
             self._delay.push(due_step(self._steps, delay, self._next_boundary), (tau1, tau2))
             l1, l2 = self._config.effort_limits
-            return (min(max(tau1, -l1), l1), min(max(tau2, -l2), l2))
+            return clamped(tau1, l1), clamped(tau2, l2)
         self._command = (tau1, tau2)
         self._command_step = self._steps
         self._update_applied()
@@ -114,11 +124,11 @@ class CommandInput:
             self._status = CommandStatus.ACTIVE
             l1, l2 = c.effort_limits
             tau1, tau2 = self._command
-            self._applied = (min(max(tau1, -l1), l1), min(max(tau2, -l2), l2))
+            self._applied = (clamped(tau1, l1), clamped(tau2, l2))
 
     def _timeout_steps(self) -> int:
         """How many steps a command stays in force: ceil(command_timeout · physics_rate)."""
-        return max(1, math.ceil(self._config.command_timeout * self._config.physics_rate - 1e-9))
+        return timeout_steps(self._config.command_timeout, self._config.physics_rate)
 
     def _release_due(self) -> None:
         """Put in force the delayed command due by now (if any); its timeout counts from

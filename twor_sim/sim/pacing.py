@@ -22,11 +22,28 @@ from fractions import Fraction
 
 from ..stamps import NS_PER_SEC
 
-__all__ = ["PublishSchedule", "Pacer", "MAX_CATCH_UP"]
+__all__ = ["PublishSchedule", "Pacer", "MAX_CATCH_UP", "sample_step", "ns_of_steps"]
 
 #: Most simulated time run in one catch-up after a stall (real time); the rest is dropped.
 #: (At least two publish periods, when publishing is slower than that.)
 MAX_CATCH_UP = 0.25
+
+
+def sample_step(k, p: int, q: int):
+    """The step that ends sample ``k``, ceil(k · p / q), for p / q steps per sample (exact,
+    in integers: ints or numpy int arrays alike)."""
+    return -(-k * p // q)
+
+
+def ns_of_steps(steps, num: int, den: int):
+    """round(steps · num / den), halves to even, in integers (ints or numpy int arrays): the
+    simulated time in ns of ``steps`` steps of num / den ns each.
+
+    >>> ns_of_steps(3, 1_000_000_000, 3), ns_of_steps(1, 1, 2), ns_of_steps(3, 1, 2)
+    (1000000000, 0, 2)
+    """
+    q, r = divmod(steps * num, den)
+    return q + ((2 * r > den) | ((2 * r == den) & (q % 2 == 1)))
 
 
 class PublishSchedule:
@@ -40,13 +57,11 @@ class PublishSchedule:
 
     def next_publish_step(self, step: int) -> int:
         """The first publishing step strictly after ``step``."""
-        k = step * self._q // self._p + 1  # the next sample's index
-        return -(-k * self._p // self._q)  # ceil(k · ratio)
+        return sample_step(step * self._q // self._p + 1, self._p, self._q)  # the next sample's end
 
     def last_publish_step(self, step: int) -> int:
         """The last publishing step at or before ``step`` (0, the initial sample, if none)."""
-        k = step * self._q // self._p  # the last sample's index
-        return -(-k * self._p // self._q)
+        return sample_step(step * self._q // self._p, self._p, self._q)  # the last sample's end
 
     def is_publish_step(self, step: int) -> bool:
         return self.next_publish_step(step - 1) == step

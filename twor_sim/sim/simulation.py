@@ -41,6 +41,7 @@ from ..validation import shown_number, shown_pair
 from .command_input import CommandInput, CommandRejected, CommandStatus
 from .config import MAX_SPEED, SimConfig
 from .delay import DelayLine
+from .pacing import ns_of_steps
 
 __all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED"]
 
@@ -145,8 +146,7 @@ class Simulator(CommandInput):
         return max(0, -(-time_ns * self._ns_den // self._ns_num))  # ceil(time_ns / ns per step), exact
 
     def steps_to_ns(self, steps: int) -> int:
-        q, r = divmod(steps * self._ns_num, self._ns_den)  # round(steps · 1e9 / rate), in integers
-        return q + (2 * r > self._ns_den or (2 * r == self._ns_den and q % 2 == 1))
+        return ns_of_steps(steps, self._ns_num, self._ns_den)
 
     def energy(self) -> tuple[float, float]:
         """(T, V) of the current state."""
