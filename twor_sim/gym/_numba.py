@@ -2,8 +2,8 @@
 twor_sim[gym]`` pins it; without it the vector env steps each arm through the same Python).
 
 No physics here: :func:`~twor_sim.model.integrators.rk4`, the
-:func:`~twor_sim.model.dynamics.accel` and :func:`~twor_sim.model.joint_loads.applied` it
-calls are compiled as written (each function's globals pointing at the others' compiled
+:func:`~twor_sim.model.dynamics.accel` it calls and the
+:func:`~twor_sim.model.joint_loads.friction_and_stops` that calls are compiled as written (each function's globals pointing at the others' compiled
 versions), inside one loop over the arms that reads each arm's constants from a table. No
 fast-math, and numba calls the C library's cos, sin and tanh as CPython does, so each arm
 gets the simulator's floats. :func:`kernel` checks that on a probe (random states, ideal
@@ -21,7 +21,7 @@ import numpy as np
 
 __all__ = ["kernel", "compiled", "mismatch", "table", "NCONST"]
 
-NK, NJ = 5, 12  # the arm's coefficients, then its joints' constants (JointLoads.constants)
+NK, NJ = 8, 9  # dynamics.constants, then JointLoads.constants
 NCONST = NK + NJ
 
 
@@ -38,16 +38,16 @@ def _build():
 
     jit = numba.njit(nogil=True, error_model="numpy")
     stop = jit(joint_loads.stop)
-    applied = jit(_with(joint_loads.applied, stop=stop))
-    accel = jit(dynamics.accel)
-    rk4 = jit(_with(integrators.rk4, applied=applied, accel=accel))
+    loads = jit(_with(joint_loads.friction_and_stops, stop=stop))
+    accel = jit(_with(dynamics.accel, friction_and_stops=loads))
+    rk4 = jit(_with(integrators.rk4, accel=accel))
 
     @jit
     def run(n, q1s, q2s, v1s, v2s, tau1s, tau2s, consts, h, out):
         for i in range(q1s.shape[0]):
             c = consts[i]
-            k = (c[0], c[1], c[2], c[3], c[4])
-            j = (c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14], c[15], c[16] != 0.0)
+            k = (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7] != 0.0)
+            j = (c[8], c[9], c[10], c[11], c[12], c[13], c[14], c[15], c[16])
             out[0, i], out[1, i], out[2, i], out[3, i] = rk4(k, j, h, n, q1s[i], q2s[i], v1s[i], v2s[i],
                                                              tau1s[i], tau2s[i])
 
@@ -56,12 +56,12 @@ def _build():
 
 def table(configs) -> np.ndarray:
     """The kernel's constants (N, NCONST) of the arms of ``configs`` (SimConfigs)."""
-    from ..model.dynamics import coefficients
+    from ..model.dynamics import constants
 
     rows, seen = [], {}
     for c in configs:
         if id(c) not in seen:
-            seen[id(c)] = (*coefficients(c.params), *c.joints.constants())
+            seen[id(c)] = (*constants(c.params, c.joints), *c.joints.constants())
         rows.append(seen[id(c)])
     return np.array(rows, dtype=float).reshape(len(configs), NCONST)
 

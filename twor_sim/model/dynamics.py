@@ -6,8 +6,9 @@ along −y of the base frame:
 
     M(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = τ
 
-The only place the equations are written. :func:`accel`, θ̈ on floats with the constants
-an explicit tuple, is what every integrator calls, on one arm and (compiled by numba, the
+The only place the equations are written. :func:`accel`, θ̈ on floats (the joints' torque
+of :mod:`~twor_sim.model.joint_loads` added), its constants explicit tuples, is what every
+integrator calls, on one arm and (compiled by numba, the
 same function) in the batch kernel; the terms M, Cθ̇, G are also written as *kernels* on
 floats or numpy arrays alike, whose numpy front are the public functions (a state of shape
 (2,) or a batch (N, 2)); the tests hold the two forms to each other and to oracles.
@@ -23,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .arm_params import ArmParams
+from .joint_loads import NO_LOADS, JointLoads, friction_and_stops
 
 __all__ = [
     "ArmParams",
@@ -111,10 +113,21 @@ def _solve(m11, m12, m22, r1, r2):
     return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
 
-def accel(k, q1, q2, dq1, dq2, tau1, tau2):
-    """θ̈ = M⁻¹(τ − Cθ̇ − G) on floats, ``k`` the arm's :class:`Coefficients`: the kernels
-    above written out in one function (cheaper on floats than four kernel calls)."""
-    a, b, d, g1, g2 = k
+def constants(params: ArmParams, joints: JointLoads = NO_LOADS) -> tuple:
+    """The constants of :func:`accel`: the :class:`Coefficients` of ``params``, then the
+    joints' damping b1, b2, and whether they have friction or a finite stop."""
+    return (*coefficients(params), *joints.damping, joints.has_friction or joints.has_limits)
+
+
+def accel(k, j, q1, q2, dq1, dq2, tau1, tau2):
+    """θ̈ = M⁻¹(τ − b θ̇ [+ friction + stops] − Cθ̇ − G) on floats: ``k`` the arm's
+    :func:`constants`, ``j`` its joints' (:meth:`~twor_sim.model.joint_loads.JointLoads.constants`,
+    used by :func:`~twor_sim.model.joint_loads.friction_and_stops` when ``k`` says so). The
+    kernels above written out in one function (cheaper on floats than four kernel calls)."""
+    a, b, d, g1, g2, b1, b2, loaded = k
+    tau1, tau2 = tau1 - b1 * dq1, tau2 - b2 * dq2
+    if loaded:
+        tau1, tau2 = friction_and_stops(j, q1, q2, dq1, dq2, tau1, tau2)
     c2 = cos(q2)
     bs2 = b * sin(q2)
     g2c12 = g2 * cos(q1 + q2)
@@ -127,14 +140,17 @@ def accel(k, q1, q2, dq1, dq2, tau1, tau2):
 
 
 def make_accel(params: ArmParams, backend: Backend = SCALAR):
-    """Return ``accel(q1, q2, dq1, dq2, tau1, tau2) -> (ddq1, ddq2)`` for ``params``: on
-    floats :func:`accel` with the constants bound, on arrays the kernels composed."""
-    k = coefficients(params)
+    """Return ``accel(q1, q2, dq1, dq2, tau1, tau2) -> (ddq1, ddq2)`` for ``params``, ideal
+    joints: on floats :func:`accel` with the constants bound, on arrays the kernels composed."""
     if backend is SCALAR:
+        k, j = constants(params), NO_LOADS.constants()
+
         def bound(q1, q2, dq1, dq2, tau1, tau2):
-            return accel(k, q1, q2, dq1, dq2, tau1, tau2)
+            return accel(k, j, q1, q2, dq1, dq2, tau1, tau2)
 
         return bound
+
+    k = coefficients(params)
 
     def composed(q1, q2, dq1, dq2, tau1, tau2):
         c1, c2 = _coriolis(k, q2, dq1, dq2, backend)

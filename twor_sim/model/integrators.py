@@ -2,8 +2,8 @@
 
 A *stepper* advances the state (θ1, θ2, θ̇1, θ̇2) by one step of length ``dt`` under a
 torque (τ1, τ2) held constant over the step (zero-order hold), the joints' own torque
-(:func:`~twor_sim.model.joint_loads.applied`: damping −b θ̇, Coulomb friction, stops) added
-to it at every stage:
+(damping −b θ̇, Coulomb friction, stops: :mod:`~twor_sim.model.joint_loads`) added to it
+at every stage:
 
     step(q1, q2, dq1, dq2, tau1, tau2) -> (q1, q2, dq1, dq2)
 
@@ -41,8 +41,8 @@ from functools import partial
 import numpy as np
 
 from ..validation import InvalidValue, one_of, real_number, real_pair
-from .dynamics import SCALAR, ArmParams, Backend, accel, coefficients, make_canonical
-from .joint_loads import JointLoads, applied
+from .dynamics import SCALAR, ArmParams, Backend, accel, constants, make_canonical
+from .joint_loads import JointLoads, friction_and_stops
 
 __all__ = ["INTEGRATORS", "make_stepper", "run_steps", "rk4"]
 
@@ -55,26 +55,18 @@ _FIXED_POINT_MAX_ITER = 60
 
 
 def rk4(k, j, h, n, q1, q2, dq1, dq2, tau1, tau2):
-    """``n`` classic RK4 steps of length ``h`` in (θ, θ̇): ``k`` the arm's
-    :class:`~twor_sim.model.dynamics.Coefficients`, ``j`` its
-    :meth:`~twor_sim.model.joint_loads.JointLoads.constants`. Stages k1..k4 of θ̇ are dq,
+    """``n`` classic RK4 steps of length ``h`` in (θ, θ̇) over
+    :func:`~twor_sim.model.dynamics.accel` (``k``, ``j``: its constants). Stages k1..k4 of θ̇ are dq,
     w, x, y; of θ̈ a, c, e, f."""
     h2, h6 = 0.5 * h, h / 6.0
     for _ in range(n):
-        u1, u2 = applied(j, q1, q2, dq1, dq2, tau1, tau2)
-        a1, a2 = accel(k, q1, q2, dq1, dq2, u1, u2)
+        a1, a2 = accel(k, j, q1, q2, dq1, dq2, tau1, tau2)
         w1, w2 = dq1 + h2 * a1, dq2 + h2 * a2
-        p1, p2 = q1 + h2 * dq1, q2 + h2 * dq2
-        u1, u2 = applied(j, p1, p2, w1, w2, tau1, tau2)
-        c1, c2 = accel(k, p1, p2, w1, w2, u1, u2)
+        c1, c2 = accel(k, j, q1 + h2 * dq1, q2 + h2 * dq2, w1, w2, tau1, tau2)
         x1, x2 = dq1 + h2 * c1, dq2 + h2 * c2
-        p1, p2 = q1 + h2 * w1, q2 + h2 * w2
-        u1, u2 = applied(j, p1, p2, x1, x2, tau1, tau2)
-        e1, e2 = accel(k, p1, p2, x1, x2, u1, u2)
+        e1, e2 = accel(k, j, q1 + h2 * w1, q2 + h2 * w2, x1, x2, tau1, tau2)
         y1, y2 = dq1 + h * e1, dq2 + h * e2
-        p1, p2 = q1 + h * x1, q2 + h * x2
-        u1, u2 = applied(j, p1, p2, y1, y2, tau1, tau2)
-        f1, f2 = accel(k, p1, p2, y1, y2, u1, u2)
+        f1, f2 = accel(k, j, q1 + h * x1, q2 + h * x2, y1, y2, tau1, tau2)
         q1, q2, dq1, dq2 = (
             q1 + h6 * (dq1 + 2.0 * (w1 + x1) + y1),
             q2 + h6 * (dq2 + 2.0 * (w2 + x2) + y2),
@@ -87,7 +79,7 @@ def rk4(k, j, h, n, q1, q2, dq1, dq2, tau1, tau2):
 def _rk4(params: ArmParams, dt: float, joints: JointLoads) -> Stepper:
     """:func:`rk4` with the arm's constants bound; ``step.run(n, ...)`` runs ``n`` steps
     in one call (what the simulator calls)."""
-    run = partial(rk4, tuple(coefficients(params)), joints.constants(), dt)
+    run = partial(rk4, constants(params, joints), joints.constants(), dt)
 
     def step(q1, q2, dq1, dq2, tau1, tau2):
         return run(1, q1, q2, dq1, dq2, tau1, tau2)
@@ -126,7 +118,8 @@ def _elementwise(step: Stepper) -> Stepper:
 
 def _symplectic_euler(params: ArmParams, dt: float, joints: JointLoads) -> Stepper:
     mass, force = make_canonical(params, SCALAR)
-    j = joints.constants()
+    b1, b2 = joints.damping
+    loaded, j = joints.has_friction or joints.has_limits, joints.constants()
 
     def step(q1, q2, dq1, dq2, tau1, tau2):
         m11, m12, m22 = mass(q2)
@@ -136,7 +129,9 @@ def _symplectic_euler(params: ArmParams, dt: float, joints: JointLoads) -> Stepp
         w1, w2 = dq1, dq2  # ... and the implicit stage's velocity w, from θ̇
         for _ in range(_FIXED_POINT_MAX_ITER):
             f1, f2 = force(q1, q2, w1, w2)
-            u1, u2 = applied(j, q1, q2, w1, w2, tau1, tau2)  # damping, friction, stops at (θ, w)
+            u1, u2 = tau1 - b1 * w1, tau2 - b2 * w2  # damping, friction, stops at (θ, w)
+            if loaded:
+                u1, u2 = friction_and_stops(j, q1, q2, w1, w2, u1, u2)
             p1_next = p1 + dt * (u1 + f1)
             p2_next = p2 + dt * (u2 + f2)
             n1 = (m22 * p1_next - m12 * p2_next) / det

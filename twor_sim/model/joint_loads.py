@@ -18,9 +18,9 @@ every integrator stage, so the integrators keep their order):
   With d = 0 it is a conservative spring (potential ½ k penetration²): a bounce loses no
   energy beyond the integrator's error.
 
-:func:`applied` is the term, once, on floats, its constants an explicit tuple
-(:meth:`JointLoads.constants`) so that the batch kernel compiles the same function; the
-public functions are its numpy front. No ROS.
+:func:`friction_and_stops` is the term, once, on floats (the damping is
+:func:`~twor_sim.model.dynamics.accel`'s), its constants an explicit tuple so that the batch
+kernel compiles the same function; the public functions are its numpy front. No ROS.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import numpy as np
 
 from ..validation import InvalidValue, is_real, is_sequence, real_number, real_pair
 
-__all__ = ["JointLoads", "NO_LOADS", "applied", "stop", "friction_torque", "limit_torque",
+__all__ = ["JointLoads", "NO_LOADS", "friction_and_stops", "stop", "friction_torque", "limit_torque",
            "limit_energy"]
 
 _INF = math.inf
@@ -81,11 +81,10 @@ class JointLoads:
         return any(math.isfinite(x) for x in self.position_limits)
 
     def constants(self) -> tuple:
-        """The constants of :func:`applied`: (b1, b2, Fc1, Fc2, 1/v_s, lo1, hi1, lo2, hi2, k,
-        d, loaded), ``loaded`` False for damping alone (no friction, no finite stop)."""
-        return (*self.damping, *self.coulomb_friction, 1.0 / self.friction_velocity,
-                *self.position_limits, self.limit_stiffness, self.limit_damping,
-                self.has_friction or self.has_limits)
+        """The constants of :func:`friction_and_stops`: (Fc1, Fc2, 1/v_s, lo1, hi1, lo2, hi2,
+        k, d)."""
+        return (*self.coulomb_friction, 1.0 / self.friction_velocity, *self.position_limits,
+                self.limit_stiffness, self.limit_damping)
 
     def inside(self, q1: float, q2: float) -> bool:
         """True when (θ1, θ2) lies within the limits (bounds included)."""
@@ -132,19 +131,18 @@ def stop(q, v, lo, hi, k, d):
     return 0.0
 
 
-def applied(j, q1, q2, v1, v2, tau1, tau2):
-    """τ_applied + τ_joint at (θ, θ̇) = (q, v), on floats; ``j``: :meth:`JointLoads.constants`.
-    A stop's spring-damper is evaluated only past a stop.
+def friction_and_stops(j, q1, q2, v1, v2, u1, u2):
+    """``u`` + the Coulomb friction and the stops' torque at (θ, θ̇) = (q, v), on floats
+    (``j``: :meth:`JointLoads.constants`; the damping −b θ̇ is the dynamics'). A stop's
+    spring-damper is evaluated only past a stop.
 
-    >>> applied(JointLoads(damping=(0.5, 0.0)).constants(), 0.0, 0.0, 2.0, 1.0, 1.0, 1.0)
-    (0.0, 1.0)
+    >>> friction_and_stops(JointLoads(coulomb_friction=(0.5, 0.0)).constants(), 0.0, 0.0, 2.0, 1.0, 1.0, 1.0)
+    (0.5, 1.0)
     """
-    b1, b2, f1, f2, ivs, lo1, hi1, lo2, hi2, k, d, loaded = j
-    u1, u2 = tau1 - b1 * v1, tau2 - b2 * v2
-    if loaded:
-        u1, u2 = u1 - f1 * tanh(v1 * ivs), u2 - f2 * tanh(v2 * ivs)
-        if not (lo1 <= q1 <= hi1 and lo2 <= q2 <= hi2):
-            u1, u2 = u1 + stop(q1, v1, lo1, hi1, k, d), u2 + stop(q2, v2, lo2, hi2, k, d)
+    f1, f2, ivs, lo1, hi1, lo2, hi2, k, d = j
+    u1, u2 = u1 - f1 * tanh(v1 * ivs), u2 - f2 * tanh(v2 * ivs)
+    if not (lo1 <= q1 <= hi1 and lo2 <= q2 <= hi2):
+        u1, u2 = u1 + stop(q1, v1, lo1, hi1, k, d), u2 + stop(q2, v2, lo2, hi2, k, d)
     return u1, u2
 
 
