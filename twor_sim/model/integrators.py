@@ -7,10 +7,9 @@ at every stage:
 
     step(q1, q2, dq1, dq2, tau1, tau2) -> (q1, q2, dq1, dq2)
 
-Each scheme is written once, on floats, over :func:`~twor_sim.model.dynamics.accel`:
-:func:`rk4` takes its constants as arguments, so the batch kernel (``twor_sim.gym._numba``)
-compiles this very function; :func:`make_stepper` binds them for one arm. On numpy arrays
-(``backend`` ARRAY) the stepper steps each element through the same floats.
+Each scheme is written once, on floats: :func:`rk4` takes its constants as arguments, so
+the batch kernel (``twor_sim.gym._numba``) compiles this very function; :func:`make_stepper`
+binds them for one arm, and on numpy arrays (``backend`` ARRAY) steps each element.
 
 Schemes (names are the values of the simulator's ``integrator`` parameter):
 
@@ -25,12 +24,8 @@ Schemes (names are the values of the simulator's ``integrator`` parameter):
         p⁺ = p + dt (τ − b w − ∂H/∂θ(θ, w)),   w = M(θ)⁻¹ p⁺
         θ⁺ = θ + dt w,                         θ̇⁺ = M(θ⁺)⁻¹ p⁺
 
-    (In the code: ``p1, p2`` the momentum p, ``w1, w2`` the velocity w of the implicit
-    stage; ``params`` is always the arm's :class:`~twor_sim.model.dynamics.ArmParams`.)
-
-    Its energy error stays bounded with no trend for as long as you run it. (The
-    "semi-implicit Euler" v += a dt; q += v dt in (θ, θ̇) is *not* symplectic for this
-    arm, because M depends on θ, and drifts.)
+    Its energy error stays bounded with no trend. (The "semi-implicit Euler" in (θ, θ̇)
+    is *not* symplectic for this arm, because M depends on θ, and drifts.)
 """
 
 from __future__ import annotations

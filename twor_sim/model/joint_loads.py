@@ -1,13 +1,10 @@
-"""What the joints add to the arm's equation: viscous damping, Coulomb friction, joint stops.
-
-The torque the joints exert, beside the applied command, as a term of the ODE (evaluated at
-every integrator stage, so the integrators keep their order):
+"""What the joints add to the arm's equation, as a term of the ODE evaluated at every
+integrator stage (so the integrators keep their order):
 
     M θ̈ + C θ̇ + G = τ_applied + τ_joint,   τ_joint = −b θ̇ − Fc tanh(θ̇ / v_s) + τ_limit
 
 * viscous damping ``b`` (N·m·s/rad);
-* smooth Coulomb friction ``Fc`` (N·m) with smoothing velocity ``v_s`` (rad/s): at
-  |θ̇| ≫ v_s it is ∓Fc, through 0 at rest with slope Fc / v_s;
+* smooth Coulomb friction ``Fc`` (N·m), smoothing velocity ``v_s`` (rad/s);
 * joint limits [lo, hi] as a one-sided spring-damper (stiffness k, damping d) that only
   pushes out of the stop:
 
@@ -15,12 +12,9 @@ every integrator stage, so the integrators keep their order):
       θ < lo:  τ_limit = +max(0, k (lo − θ) − d θ̇)
       else:    τ_limit = 0
 
-  With d = 0 it is a conservative spring (potential ½ k penetration²): a bounce loses no
-  energy beyond the integrator's error.
-
-:func:`friction_and_stops` is the term, once, on floats (the damping is
+:func:`friction_and_stops` is the term on floats (the damping is
 :func:`~twor_sim.model.dynamics.accel`'s), its constants an explicit tuple so that the batch
-kernel compiles the same function; the public functions are its numpy front. No ROS.
+kernel compiles the same function; the public functions are its numpy front.
 """
 
 from __future__ import annotations
