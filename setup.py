@@ -17,7 +17,7 @@ setup(
     ],
     install_requires=["setuptools"],
     # twor_sim.gym (the Gymnasium envs): optional, the core never imports it. numba: the
-    # vector env's compiled RK4 (without it the env runs its numpy kernel, the same floats).
+    # core's RK4 compiled for the vector env (without it each arm steps in Python, the same floats).
     extras_require={"gym": ["gymnasium>=1.0", "numba>=0.61"]},
     zip_safe=True,
     maintainer="twor_sim developers",

@@ -1,5 +1,5 @@
 """The batch kernel's probe shared by test_exact.py and test_kernels.py: one batch sample of
-many random arms beside each arm's scalar fused steps (``_rk4_fused``, ``_rk4_loaded``: what
+many random arms beside each arm's scalar steps (``model.integrators.rk4``: what
 the Simulator runs), bit for bit. (twor_sim.gym is imported on use: this module is collected
 for doctests where gymnasium may be missing.)"""
 

@@ -1,6 +1,6 @@
 """The batch kernel's floats are the scalar kernel's: the vector env's cos, sin and tanh give
 :mod:`math`'s float on every element, and one batch step of many random arms equals each arm's
-scalar fused step (``_rk4_fused``, ``_rk4_loaded``: what the Simulator runs) bit for bit."""
+scalar step (``model.integrators.rk4``: what the Simulator runs) bit for bit."""
 
 import math
 

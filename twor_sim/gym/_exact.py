@@ -1,6 +1,6 @@
 """Elementwise cos, sin and tanh on arrays that give the floats :mod:`math` gives on each
-element: the batch kernels must reproduce the scalar fused RK4 (which calls ``math.cos``,
-``math.sin``, ``math.tanh``) bit for bit.
+element: the vector env's task rewards (the end effector, :mod:`twor_sim.model.kinematics`)
+must be the single env's, which calls ``math.cos`` and ``math.sin``, bit for bit.
 
 numpy's ufuncs call the C library for float64 cos and sin on most builds, but use their own
 SIMD code on some (AVX-512, and tanh on AVX2), which can differ in the last bit. Each

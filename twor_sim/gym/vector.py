@@ -39,10 +39,10 @@ class TworSimVectorEnv(VectorEnv):
     per arm). physics_rate, publish_rate, command_timeout and wait_for_command are shared,
     the integrator is rk4; otherwise ValueError. ``render_mode`` must be None. ``threads``:
     integrate slices of the arms in that many threads (the same floats; worth it with free
-    cores and N in the thousands). ``kernel``: "numba" (the RK4 compiled by numba, an
-    optional dependency: ``pip install twor_sim[gym]``), "numpy" (arrays; up to 48 arms each
-    arm on floats by the core's stepper), or "auto" (numba when installed and exact on this
-    machine, else numpy); all give the same floats. :attr:`kernel` says which runs.
+    cores and N in the thousands). ``kernel``: "numba" (the core's RK4 compiled by numba, an
+    optional dependency: ``pip install twor_sim[gym]``), "numpy" (each arm through the core's
+    stepper on floats), or "auto" (numba when installed and exact on this machine, else
+    numpy); both give the same floats. :attr:`kernel` says which runs.
 
     Autoreset: :attr:`AutoresetMode.NEXT_STEP <gymnasium.vector.AutoresetMode>` (Gymnasium
     1.x's default): the step after an arm's episode ended resets that arm (its action is
