@@ -32,7 +32,7 @@ MAX_CATCH_UP = 0.25
 def sample_step(k, p: int, q: int):
     """The step that ends sample ``k``, ceil(k · p / q), for p / q steps per sample (exact,
     in integers: ints or numpy int arrays alike)."""
-    return -(-k * p // q)
+    return k * p if q == 1 else -(-k * p // q)
 
 
 def ns_of_steps(steps, num: int, den: int):
@@ -42,6 +42,8 @@ def ns_of_steps(steps, num: int, den: int):
     >>> ns_of_steps(3, 1_000_000_000, 3), ns_of_steps(1, 1, 2), ns_of_steps(3, 1, 2)
     (1000000000, 0, 2)
     """
+    if den == 1:
+        return steps * num
     q, r = divmod(steps * num, den)
     return q + ((2 * r > den) | ((2 * r == den) & (q % 2 == 1)))
 
