@@ -1,4 +1,4 @@
-"""Exact steps while paused (SampleLoop.step_exactly, start_steps: what ~/step_simulation and
+"""Exact steps while paused (SampleLoop.exact: ExactSteps.run, start: what ~/step_simulation and
 ~/simulate_steps run), without ROS and without waiting: wall time is a fake clock in integer
 nanoseconds. Oracles: a bare Simulator stepped the same number of steps in one call (the loop
 adds nothing to the physics, bit for bit), the publish schedule's arithmetic (sample k after
@@ -10,7 +10,8 @@ import math
 import pytest
 
 from twor_sim.sim.config import SimConfig
-from twor_sim.sim.sample_loop import STOP_CHECK_STEPS, NotSteppable, RunEnd, SampleLoop
+from twor_sim.sim.exact_steps import NotSteppable, RunEnd
+from twor_sim.sim.sample_loop import STOP_CHECK_STEPS, SampleLoop
 from twor_sim.sim.simulation import Simulator
 from twor_sim.sim.time_modes import Halt, Timing
 
@@ -48,7 +49,7 @@ def test_exact_steps_equal_a_bare_simulator_and_publish_each_boundary_reached(n)
     loop.publish()
     loop.set_paused(True)
     loop.command((1.5, -2.0))
-    assert loop.step_exactly(n) == n
+    assert loop.exact.run(n) == n
     bare = Simulator(loop.config)
     bare.set_command((1.5, -2.0))
     bare.step(n)  # one call: the oracle
@@ -66,8 +67,8 @@ def test_a_non_integer_ratio_publishes_exactly_the_schedules_boundaries():
                                real_time_factor=0.0)
     loop.publish()
     loop.set_paused(True)
-    loop.step_exactly(5)
-    loop.step_exactly(13)
+    loop.exact.run(5)
+    loop.exact.run(13)
     boundaries = [math.ceil(k * 1000 / 300) for k in range(7)]  # 0, 4, 7, 10, 14, 17, 20
     assert [s.time_ns // MS for s in out] == [b for b in boundaries if b <= 18]
     bare = Simulator(loop.config)
@@ -79,7 +80,7 @@ def test_as_fast_as_possible_goes_on_from_between_two_boundaries_to_the_next():
     loop, clock, out, _ = make(real_time_factor=0.0)
     loop.publish()
     loop.set_paused(True)
-    loop.step_exactly(3)
+    loop.exact.run(3)
     loop.set_paused(False)
     plan = loop.tick()
     assert plan.steps == 7 and out[-1].time_ns == 10 * MS
@@ -98,7 +99,7 @@ def test_real_time_resumed_between_boundaries_waits_for_the_next_one_counted_fro
     loop.tick()
     assert out[-1].time_ns == 10 * MS
     loop.set_paused(True)
-    loop.step_exactly(3)  # step 13: between the boundaries of 10 and 20 ms
+    loop.exact.run(3)  # step 13: between the boundaries of 10 and 20 ms
     clock.now = 5 * SECOND
     loop.set_paused(False)
     plan = loop.tick()
@@ -116,7 +117,7 @@ def test_aligned_real_time_resumed_between_boundaries_keeps_them_on_the_shared_g
     loop, clock, out, _ = make(real_time_factor=1.0, aligned=True, clock=Clock(3 * SECOND + 1234567))
     loop.publish()
     loop.set_paused(True)
-    loop.step_exactly(13)
+    loop.exact.run(13)
     clock.now += 777_777
     loop.set_paused(False)
     wakes = []
@@ -143,7 +144,7 @@ def test_lockstep_stepped_while_paused_then_resumed_between_boundaries_waits_for
     loop.set_paused(True)
     loop.command((2.0, 0.5))  # the answer to the sample at 10 ms, taken while paused
     assert loop.sim.steps == 10  # paused: it runs nothing
-    loop.step_exactly(15)  # to step 25: the sample at 20 ms goes out on the way
+    loop.exact.run(15)  # to step 25: the sample at 20 ms goes out on the way
     bare.set_command((2.0, 0.5))
     bare.step(15)
     assert [s.time_ns // MS for s in out[-2:]] == [10, 20] and same_state(loop, bare)
@@ -162,12 +163,12 @@ def test_command_delay_counts_boundaries_from_a_command_taken_between_two():
     loop, clock, out, _ = make(config, real_time_factor=0.0)
     loop.publish()
     loop.set_paused(True)
-    loop.step_exactly(14)  # between the boundaries at steps 10 and 20
+    loop.exact.run(14)  # between the boundaries at steps 10 and 20
     loop.command((4.0, -1.0))
     assert loop.sim.pending_commands == 1
-    loop.step_exactly(15)  # step 29: not yet
+    loop.exact.run(15)  # step 29: not yet
     assert loop.sim.applied_effort == (0.0, 0.0) and loop.sim.pending_commands == 1
-    loop.step_exactly(1)  # step 30: the second boundary after step 14
+    loop.exact.run(1)  # step 30: the second boundary after step 14
     assert loop.sim.applied_effort == (4.0, -1.0) and loop.sim.pending_commands == 0
     bare = Simulator(config, schedule=loop.timing.schedule)
     bare.step(14)
@@ -184,12 +185,12 @@ def test_a_step_run_goes_in_chunks_to_each_boundary_and_reports_its_progress():
     loop, clock, out, _ = make(real_time_factor=1.0)
     loop.publish()
     loop.set_paused(True)
-    loop.step_exactly(4)
+    loop.exact.run(4)
     seen = []
-    run = loop.start_steps(27, on_progress=lambda r: seen.append((r.done, r.ended)))
-    assert loop.stepping is run and run.remaining == 27
+    run = loop.exact.start(27, on_progress=lambda r: seen.append((r.done, r.ended)))
+    assert loop.exact.in_flight is run and run.remaining == 27
     plans = []
-    while loop.stepping is not None:
+    while loop.exact.in_flight is not None:
         plans.append(loop.tick())
     assert seen == [(6, None), (16, None), (26, None), (27, RunEnd.DONE)]
     assert all(p.wake_ns == clock.now for p in plans)  # looks again at once, even in real time
@@ -209,8 +210,8 @@ def test_a_long_sample_of_a_step_run_goes_in_chunks_of_the_stop_check():
     loop.publish()
     loop.set_paused(True)
     seen = []
-    loop.start_steps(25_000, on_progress=lambda r: seen.append(r.done))
-    while loop.stepping is not None:
+    loop.exact.start(25_000, on_progress=lambda r: seen.append(r.done))
+    while loop.exact.in_flight is not None:
         loop.tick()
     assert seen == [STOP_CHECK_STEPS, 2 * STOP_CHECK_STEPS, 25_000]
     bare = Simulator(config)
@@ -222,23 +223,23 @@ def test_refusals_change_nothing():
     loop, clock, out, faults = make(real_time_factor=0.0)
     loop.publish()
     with pytest.raises(NotSteppable, match="not paused") as e:
-        loop.step_exactly(1)
+        loop.exact.run(1)
     assert e.value.reason == NotSteppable.RUNNING
     with pytest.raises(NotSteppable):
-        loop.start_steps(1)
+        loop.exact.start(1)
     loop.set_paused(True)
     for bad in (-1, 1.5, True, "3"):
         with pytest.raises(ValueError, match="steps must be an int"):
-            loop.step_exactly(bad)
-    loop.start_steps(5)
+            loop.exact.run(bad)
+    loop.exact.start(5)
     with pytest.raises(NotSteppable, match="already stepping") as e:
-        loop.step_exactly(1)
+        loop.exact.run(1)
     assert e.value.reason == NotSteppable.BUSY
     with pytest.raises(NotSteppable):
-        loop.start_steps(1)
+        loop.exact.start(1)
     assert loop.sim.steps == 0 and len(out) == 1
     loop.tick()
-    assert loop.sim.steps == 5 and loop.stepping is None
+    assert loop.sim.steps == 5 and loop.exact.in_flight is None
 
 
 def test_a_fault_ends_a_run_and_keeps_the_last_good_state():
@@ -246,17 +247,17 @@ def test_a_fault_ends_a_run_and_keeps_the_last_good_state():
     loop, clock, out, faults = make(config, real_time_factor=0.0)
     loop.publish()
     loop.set_paused(True)
-    loop.step_exactly(12)
+    loop.exact.run(12)
     loop.command((1e300, 1e300))
-    run = loop.start_steps(30)
-    while loop.stepping is not None:
+    run = loop.exact.start(30)
+    while loop.exact.in_flight is not None:
         loop.tick()
     assert run.ended == RunEnd.FAULT and run.done == 0 and faults and loop.sim.steps == 12
     with pytest.raises(NotSteppable, match="diverged") as e:
-        loop.step_exactly(1)
+        loop.exact.run(1)
     assert e.value.reason == NotSteppable.FAULT
     loop.reset()
-    assert loop.step_exactly(3) == 3
+    assert loop.exact.run(3) == 3
 
 
 def test_unpause_cancel_stop_and_the_run_limit_end_a_run():
@@ -264,24 +265,24 @@ def test_unpause_cancel_stop_and_the_run_limit_end_a_run():
     loop.publish()
     loop.set_paused(True)
     ends = []
-    run = loop.start_steps(100, on_progress=lambda r: r.ended and ends.append(r.ended))
+    run = loop.exact.start(100, on_progress=lambda r: r.ended and ends.append(r.ended))
     loop.tick()
-    assert loop.cancel_steps() is run and run.ended == RunEnd.CANCELLED and run.done == 10
-    assert loop.cancel_steps() is None and loop.paused
-    run = loop.start_steps(100, on_progress=lambda r: r.ended and ends.append(r.ended))
+    assert loop.exact.cancel() is run and run.ended == RunEnd.CANCELLED and run.done == 10
+    assert loop.exact.cancel() is None and loop.paused
+    run = loop.exact.start(100, on_progress=lambda r: r.ended and ends.append(r.ended))
     loop.tick()
     loop.set_paused(False)
-    assert run.ended == RunEnd.UNPAUSED and run.done == 10 and loop.stepping is None
+    assert run.ended == RunEnd.UNPAUSED and run.done == 10 and loop.exact.in_flight is None
     loop.tick()  # runs on as usual
     assert loop.sim.steps == 30
     loop.set_paused(True)
     loop.run_until(45 * MS)  # the boundary at or after it: 50 ms
-    run = loop.start_steps(100, on_progress=lambda r: r.ended and ends.append(r.ended))
-    while loop.stepping is not None:
+    run = loop.exact.start(100, on_progress=lambda r: r.ended and ends.append(r.ended))
+    while loop.exact.in_flight is not None:
         loop.tick()
     assert run.ended == RunEnd.LIMIT and run.done == 20 and loop.sim.steps == 50
     loop.run_until(None)
-    run = loop.start_steps(100, on_progress=lambda r: r.ended and ends.append(r.ended))
+    run = loop.exact.start(100, on_progress=lambda r: r.ended and ends.append(r.ended))
     loop.tick()
     loop.stop()
     assert run.ended == RunEnd.STOPPED and loop.stopped and loop.paused
@@ -303,8 +304,8 @@ def test_stopped_is_reset_and_paused_until_time_moves_again():
     loop.reset()
     loop.set_paused(True)
     assert loop.stopped and loop.sim.steps == 20  # nothing moved
-    assert loop.start_steps(0).ended == RunEnd.DONE and loop.stopped  # zero steps: nothing moved
-    loop.step_exactly(1)
+    assert loop.exact.start(0).ended == RunEnd.DONE and loop.stopped  # zero steps: nothing moved
+    loop.exact.run(1)
     assert not loop.stopped
     loop.stop()
     loop.set_paused(False)
@@ -315,7 +316,7 @@ def test_a_stop_request_ends_the_chunks_of_a_run():
     loop, clock, out, _ = make(real_time_factor=0.0)
     loop.publish()
     loop.set_paused(True)
-    run = loop.start_steps(1000)
+    run = loop.exact.start(1000)
     loop.tick()
     loop.ask_stop()
     assert loop.tick().wake_ns is None and run.done == 10 and run.ended is None

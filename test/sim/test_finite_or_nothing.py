@@ -17,6 +17,7 @@ import pytest
 from oracles import closed_form_accel, rk4_reference
 from twor_sim.model.dynamics import ArmParams
 from twor_sim.model.integrators import make_stepper, run_steps
+from twor_sim.sim.pacing import PublishSchedule
 from twor_sim.sim.simulation import (
     MAX_SPEED,
     CommandStatus,
@@ -217,24 +218,25 @@ def test_extreme_but_valid_configurations_match_the_reference(kwargs):
 
 
 
-def test_a_fault_after_a_mark_goes_back_to_the_mark_so_time_stays_on_a_sample_boundary():
-    """A caller stepping one long sample in several calls (the node: chunks of 10,000 steps,
-    to see a stop request) marks the sample's start; a fault in a later chunk restores the
-    marked state and time, not the start of the failing chunk."""
-    sim = Simulator(SimConfig(initial_positions=X0, effort_limits=UNLIMITED, command_timeout=0.0))
+def test_a_fault_after_a_sample_boundary_goes_back_to_it_so_time_stays_on_a_boundary():
+    """Simulator.run across sample boundaries (the loop: each one published): a fault in a
+    later segment restores the state and time of the last boundary reached, not of the
+    call's start nor of the failing segment's."""
+    sim = Simulator(SimConfig(initial_positions=X0, effort_limits=UNLIMITED, command_timeout=0.0),
+                    schedule=PublishSchedule(1000.0, 25.0))  # a boundary every 40 steps
     sim.set_command((1.0, 0.0))
-    sim.step(40)
-    boundary = state(sim)
-    sim.checkpoint()
-    sim.step(30)  # the sample's first chunk: fine
-    assert sim.steps == boundary[4] + 30
-    sim.set_command((1e300, 0.0))
+    seen = []
+
+    def on_boundary():
+        seen.append(state(sim))
+        if len(seen) == 1:
+            sim.set_command((1e300, 0.0))  # the next segment diverges
+
     with pytest.raises(StateDiverged):
-        sim.step(30)  # a later chunk diverges
-    assert state(sim) == boundary and sim.time_ns == boundary[5]
-    sim.reset()
-    sim.checkpoint()
-    sim.drop_checkpoint()  # (a call without a checkpoint is all or nothing on its own, as before)
+        sim.run(70, on_boundary)
+    boundary = seen[0]
+    assert boundary[4] == 40 and state(sim) == boundary and sim.time_ns == boundary[5]
+    sim.reset()  # (a call without boundaries is all or nothing on its own)
     sim.step(5)
     here = state(sim)
     sim.set_command((1e300, 0.0))

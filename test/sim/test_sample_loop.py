@@ -80,7 +80,7 @@ def test_a_diverging_sample_is_not_kept_and_halts_until_reset():
     loop.tick()
     assert faults and "diverged" in faults[0]
     assert loop.sim.time_ns == before.time_ns and out[-1] == before  # nothing of the sample kept
-    assert loop.halted == Halt.PAUSED
+    assert loop.halted == Halt.FAULT
     n = len(out)
     clock.now += 3 * SECOND
     loop.tick()
@@ -96,19 +96,18 @@ def test_a_long_sample_runs_in_chunks_and_a_fault_in_a_later_chunk_goes_back_to_
     loop, clock, out, _, faults = make(config, publish_rate=4.0, real_time_factor=0.0)
     per_sample = 25_000
     assert per_sample > STOP_CHECK_STEPS
-    calls = []
-    step = loop.sim.step
+    calls = []  # the step count at each look for a stop request: where each chunk starts
 
-    def spy(n):
-        calls.append(n)
-        if len(calls) == 5:  # the second sample's second chunk
+    def spy():
+        calls.append(loop.sim.steps)
+        if len(calls) == 5:  # before the second sample's second chunk
             loop.sim.set_command((1e300, 1e300))
-        step(n)
+        return False
 
-    loop.sim.step = spy
+    loop.stop_requested = spy
     loop.publish()
     loop.tick()
-    assert calls == [10_000, 10_000, 5_000] and out[-1].time_ns == 250 * MS
+    assert calls == [0, 10_000, 20_000] and out[-1].time_ns == 250 * MS  # chunks 10,000, 10,000, 5,000
     loop.tick()
     assert faults and loop.sim.time_ns == 250 * MS  # back to the boundary, not to the chunk's start
 
@@ -117,18 +116,19 @@ def test_a_stop_request_ends_a_long_sample_at_its_next_chunk():
     config = SimConfig(physics_rate=100_000.0)
     loop, clock, out, _, _ = make(config, publish_rate=1.0, real_time_factor=0.0)
     calls = []
-    step = loop.sim.step
+    asked = loop.stop_requested
 
-    def spy(n):
-        calls.append(n)
+    def spy():  # a stop asked while the first chunk runs
+        calls.append(loop.sim.steps)
+        stopping = asked()
         loop.ask_stop()
-        step(n)
+        return stopping
 
-    loop.sim.step = spy
+    loop.stop_requested = spy
     loop.publish()
     loop.tick()
-    assert calls == [STOP_CHECK_STEPS] and len(out) == 1
-    assert loop.tick().steps == 0 and calls == [STOP_CHECK_STEPS]  # stopped: nothing more
+    assert calls == [0, STOP_CHECK_STEPS] and len(out) == 1 and loop.sim.steps == STOP_CHECK_STEPS
+    assert loop.tick().steps == 0 and calls == [0, STOP_CHECK_STEPS]  # stopped: nothing more
 
 
 def test_run_until_holds_on_the_boundary_at_or_after_the_limit_and_republishes_nothing():

@@ -73,7 +73,8 @@ class SimulatorNode(Node):
         self._loop = SampleLoop(cfg.sim, cfg.timing, on_sample=self._publish,
                                 on_republish=self._out.republish,
                                 on_fault=lambda message: self._status.fault(message),
-                                aligned=not self._own_physics)
+                                aligned=not self._own_physics, yield_ns=YIELD_NS,
+                                yield_to=lambda: self._lock.waiting > 0)
         self._status = SimulatorStatus(self, self._loop, qos)
         self._out.describe(cfg.sim.params, cfg.joint_names, cfg.sim.effort_limits, cfg.sim.position_limits)
         # Every command input goes on the subscription thread (same lockstep answer rules for each).
@@ -221,25 +222,15 @@ class SimulatorNode(Node):
         self.context.try_shutdown()
 
     def _tick(self) -> int | None:
-        """One wake-up of the loop; returns the monotonic ns of the next (None: when woken).
-        A loop going on at once is ticked again, lock held, until the lock is waited for or
-        :data:`~twor_sim.sim.physics_thread.YIELD_NS` pass (the thread's other members' turn)."""
+        """One wake-up of the loop (its lock held); returns the monotonic ns of the next
+        (None: when woken). The loop decides how much to run (:meth:`SampleLoop.tick`)."""
         if self._stop.is_set():
             return None  # stopping: no more wake-ups (not one at once after another, in fast mode)
-        lock, loop, status = self._lock, self._loop, self._status
-        with lock:
-            until = time.monotonic_ns() + YIELD_NS
-            while True:
-                plan = loop.tick()
-                if status.after_plan(plan):
-                    break  # trouble: warned below, the lock released
-                wake = plan.wake_ns
-                if wake is None or lock.waiting:
-                    return wake
-                now = time.monotonic_ns()
-                if wake > now or now >= until:
-                    return wake
-        status.warn(plan)
+        with self._lock:
+            plan = self._loop.tick()
+            trouble = self._status.after_plan(plan)
+        if trouble:
+            self._status.warn(plan)  # the lock released
         return plan.wake_ns
 
     def start(self) -> None:

@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 
 from ..validation import torque_pair
-from .delay import due_step
+from .delay import DelayLine, due_step
 
 __all__ = ["CommandRejected", "CommandStatus", "CommandInput"]
 
@@ -36,94 +36,89 @@ class CommandStatus:
 
 
 class CommandInput:
-    """The commands of a :class:`~twor_sim.sim.simulation.Simulator` (a base class of it, not
-    used alone). The rules, all in simulated time, so the same in every time mode:
+    """The commands of one :class:`~twor_sim.sim.simulation.Simulator`, an object it holds
+    and tells the step count (``step``). The rules, all in simulated time, so the same in
+    every time mode:
 
     * the torque applied is the last valid command clamped to ±``effort_limits``;
     * ``command_timeout`` (s, 0 disables): that long after a command took effect with no
       newer one, the torque is 0 until a new one arrives;
-    * ``wait_for_command``: until the first valid command (after start or :meth:`reset`)
+    * ``wait_for_command``: until the first valid command (after start or :meth:`clear`)
       the arm is held still ("brakes on"): θ stays, θ̇ = 0, torque 0, time runs;
     * ``command_delay`` d (sample periods): a command taken at sample boundary k takes
-      effect at boundary k + d (every step is a boundary without a ``schedule``).
+      effect at boundary k + d (``next_boundary(step)``: the first boundary after ``step``).
 
-    It reads the simulator's ``_config``, ``_steps``, ``_delay`` and ``_next_boundary``; it
-    keeps ``_command``, ``_command_step``, ``_applied``, ``_last_applied`` and ``_status``."""
+    Its fields are read by the simulator's loop: ``config``; ``command`` (the valid command
+    in force, before clamping), ``command_step`` (when it took effect), ``applied`` (the
+    torque of the next step), ``last_applied`` (of the step just taken), ``status`` (a
+    :class:`CommandStatus` value) and ``delay`` (the :class:`~twor_sim.sim.delay.DelayLine`)."""
 
-    @property
-    def applied_effort(self) -> tuple[float, float]:
-        """The torque the *next* step will apply, given what is known now (the last valid
-        command clamped to ±effort_limits; 0 with no command, while held, or once the
-        command has timed out). It changes when a command arrives or times out, on
-        :meth:`reset` and on :meth:`reconfigure`. For the torque of the step just taken
-        see :attr:`last_applied_effort`."""
-        return self._applied
+    def __init__(self, config) -> None:
+        self.config = config
+        self.delay = DelayLine()
+        self.last_applied = (0.0, 0.0)
+        self.clear(0)
 
-    @property
-    def last_applied_effort(self) -> tuple[float, float]:
-        """The torque applied in the most recent step taken, (0, 0) before the first one.
-        Differs from :attr:`applied_effort` when something changed since that step: e.g.
-        when a command times out at the end of :meth:`step`, every step of it used the
-        command (this) but the next gets 0 (``applied_effort``). :meth:`reset` and
-        :meth:`reconfigure` leave it as it is: it describes the past step."""
-        return self._last_applied
+    def clear(self, step: int) -> None:
+        """No command, nothing delayed (the hold re-engages with ``wait_for_command``)."""
+        self.command: tuple[float, float] | None = None
+        self.command_step = step
+        self.delay.clear()
+        self.update(step)
 
-    @property
-    def pending_commands(self) -> int:
-        """Commands taken but not yet in force (``command_delay``)."""
-        return len(self._delay)
-
-    @property
-    def command_status(self) -> str:
-        return self._status
-
-    @property
-    def last_command(self) -> tuple[float, float] | None:
-        """The valid command in force (before clamping; with ``command_delay``, the last one
-        that came due), None after reset."""
-        return self._command
-
-    # ---------------------------------------------------------------------- commands
-    def set_command(self, effort: Sequence[float]) -> tuple[float, float]:
-        """Take a torque command [τ1, τ2] (N·m). Returns it as clamped for application.
+    def set_command(self, effort: Sequence[float], step: int, next_boundary) -> tuple[float, float]:
+        """Take a torque command [τ1, τ2] (N·m) at ``step``. Returns it as clamped for application.
 
         Raises :class:`CommandRejected` (and changes nothing) unless ``effort`` is exactly
         two finite numbers. With ``command_delay`` d > 0 it joins the delay line and takes
         effect d sample boundaries from now.
         """
         tau1, tau2 = torque_pair(effort, what="command", error=CommandRejected)
-        delay = self._config.command_delay
+        delay = self.config.command_delay
         if delay:
-            self._delay.push(due_step(self._steps, delay, self._next_boundary), (tau1, tau2))
-            l1, l2 = self._config.effort_limits
+            self.delay.push(due_step(step, delay, next_boundary), (tau1, tau2))
+            l1, l2 = self.config.effort_limits
             return (min(max(tau1, -l1), l1), min(max(tau2, -l2), l2))
-        self._command = (tau1, tau2)
-        self._command_step = self._steps
-        self._update_applied()
-        return self._applied
+        self.command = (tau1, tau2)
+        self.command_step = step
+        self.update(step)
+        return self.applied
 
-    def _update_applied(self) -> None:
-        c = self._config
-        if self._command is None:
-            self._status = CommandStatus.HELD if c.wait_for_command else CommandStatus.NONE
-            self._applied = (0.0, 0.0)
-        elif c.command_timeout > 0.0 and self._steps - self._command_step >= self._timeout_steps():
-            self._status = CommandStatus.TIMED_OUT
-            self._applied = (0.0, 0.0)
+    def update(self, step: int) -> None:
+        """``status`` and ``applied`` at ``step``."""
+        c = self.config
+        if self.command is None:
+            self.status = CommandStatus.HELD if c.wait_for_command else CommandStatus.NONE
+            self.applied = (0.0, 0.0)
+        elif c.command_timeout > 0.0 and step - self.command_step >= self.timeout_steps():
+            self.status = CommandStatus.TIMED_OUT
+            self.applied = (0.0, 0.0)
         else:
-            self._status = CommandStatus.ACTIVE
+            self.status = CommandStatus.ACTIVE
             l1, l2 = c.effort_limits
-            tau1, tau2 = self._command
-            self._applied = (min(max(tau1, -l1), l1), min(max(tau2, -l2), l2))
+            tau1, tau2 = self.command
+            self.applied = (min(max(tau1, -l1), l1), min(max(tau2, -l2), l2))
 
-    def _timeout_steps(self) -> int:
+    def timeout_steps(self) -> int:
         """How many steps a command stays in force: ceil(command_timeout · physics_rate)."""
-        return max(1, math.ceil(self._config.command_timeout * self._config.physics_rate - 1e-9))
+        return max(1, math.ceil(self.config.command_timeout * self.config.physics_rate - 1e-9))
 
-    def _release_due(self) -> None:
-        """Put in force the delayed command due by now (if any); its timeout counts from
+    def release_due(self, step: int) -> None:
+        """Put in force the delayed command due by ``step`` (if any); its timeout counts from
         when it is due."""
-        due = self._delay.release(self._steps)
+        due = self.delay.release(step)
         if due is not None:
-            self._command_step, self._command = due
-            self._update_applied()
+            self.command_step, self.command = due
+            self.update(step)
+
+    def snapshot(self) -> tuple:
+        """What :meth:`restore` puts back (the command and the delay line only while
+        something is delayed: else no step changes them)."""
+        delayed = (self.command, self.command_step, self.delay.snapshot()) if len(self.delay) else None
+        return self.applied, self.last_applied, self.status, delayed
+
+    def restore(self, snapshot: tuple) -> None:
+        self.applied, self.last_applied, self.status, delayed = snapshot
+        if delayed is not None:
+            self.command, self.command_step, queue = delayed
+            self.delay.restore(queue)

@@ -21,9 +21,9 @@ Finite or nothing:
 * :class:`~twor_sim.sim.config.SimConfig` (:mod:`twor_sim.sim.config`, importable from here
   too, as what a :class:`Simulator` takes) refuses a configuration that cannot be
   integrated stably, whatever the commands.
-* :meth:`Simulator.step` checks the state once per chunk of steps: a result that is not
+* :meth:`Simulator.run` checks the state once per segment of steps: a result that is not
   finite, or whose joint speed exceeds :data:`MAX_SPEED`, is never kept. The simulator keeps
-  the last good state and time (the whole ``step(n)`` call is refused), records
+  the last good state and time (of the last sample boundary, or of the call), records
   :attr:`Simulator.fault` (a sentence naming the command and parameters that led there),
   raises :class:`StateDiverged`, and refuses to step until :meth:`Simulator.reset`.
 """
@@ -31,6 +31,7 @@ Finite or nothing:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from fractions import Fraction
 
@@ -40,9 +41,12 @@ from ..model.joint_loads import friction_torque, limit_torque
 from ..validation import shown_number, shown_pair
 from .command_input import CommandInput, CommandRejected, CommandStatus
 from .config import MAX_SPEED, SimConfig
-from .delay import DelayLine
 
-__all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED"]
+__all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED",
+           "STOP_CHECK_STEPS"]
+
+#: Most steps run between two looks at ``stop`` in :meth:`Simulator.run` (a long sample must not delay a stop).
+STOP_CHECK_STEPS = 10_000
 
 
 class StateDiverged(ValueError):
@@ -51,7 +55,7 @@ class StateDiverged(ValueError):
     The message says which command and parameters led there."""
 
 
-class Simulator(CommandInput):
+class Simulator:
     """One simulated arm. Not thread-safe: drive it from one thread.
 
     >>> sim = Simulator(SimConfig(initial_positions=(-math.pi / 2, 0.0)))  # hanging down
@@ -64,13 +68,12 @@ class Simulator(CommandInput):
         config = SimConfig() if config is None else config
         self._config = config
         self.schedule = schedule
-        self._delay = DelayLine()
+        self._commands = CommandInput(config)
         self._rate = Fraction(config.physics_rate)
         ns_per_step = Fraction(1_000_000_000) / self._rate  # exact
         self._ns_num, self._ns_den = ns_per_step.numerator, ns_per_step.denominator
         self._run_steps = self._make_run_steps(config)
         self._steps = 0
-        self._last_applied = (0.0, 0.0)
         self.reset()
 
     # ------------------------------------------------------------------ configuration
@@ -98,7 +101,8 @@ class Simulator(CommandInput):
         if new.physics_rate != self._config.physics_rate:
             raise ValueError("physics_rate cannot change at run time (restart the simulator)")
         self._config, self._run_steps = new, self._make_run_steps(new)
-        self._update_applied()
+        self._commands.config = new
+        self._commands.update(self._steps)
 
     @staticmethod
     def _make_run_steps(c: SimConfig):
@@ -116,6 +120,41 @@ class Simulator(CommandInput):
     def schedule(self, schedule) -> None:
         self._schedule = schedule
         self._next_boundary = (lambda s: s + 1) if schedule is None else schedule.next_publish_step
+
+    # ---------------------------------------------------------------------- commands
+    def set_command(self, effort) -> tuple[float, float]:
+        """Take a torque command [τ1, τ2] (N·m); returns it clamped (:class:`CommandInput`).
+        Raises :class:`CommandRejected` (nothing changes) for a bad one."""
+        return self._commands.set_command(effort, self._steps, self._next_boundary)
+
+    @property
+    def applied_effort(self) -> tuple[float, float]:
+        """The torque the *next* step applies, given what is known now (the command clamped;
+        0 with none, while held, once timed out). It changes when a command arrives or times
+        out, on :meth:`reset` and :meth:`reconfigure`."""
+        return self._commands.applied
+
+    @property
+    def last_applied_effort(self) -> tuple[float, float]:
+        """The torque of the most recent step taken, (0, 0) before the first; :meth:`reset`
+        and :meth:`reconfigure` leave it (e.g. a command that times out at the end of
+        :meth:`step`: every step used it, ``applied_effort`` is 0)."""
+        return self._commands.last_applied
+
+    @property
+    def pending_commands(self) -> int:
+        """Commands taken but not yet in force (``command_delay``)."""
+        return len(self._commands.delay)
+
+    @property
+    def command_status(self) -> str:
+        return self._commands.status
+
+    @property
+    def last_command(self) -> tuple[float, float] | None:
+        """The valid command in force (before clamping; with ``command_delay``, the last one
+        that came due), None after reset."""
+        return self._commands.command
 
     # ------------------------------------------------------------------------- state
     @property
@@ -168,78 +207,81 @@ class Simulator(CommandInput):
 
     # ---------------------------------------------------------------------- stepping
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` fixed steps of dt (n ≥ 0).
+        """Advance ``n`` fixed steps of dt (n ≥ 0), all or nothing: :meth:`run` without
+        sample boundaries or stop checks."""
+        self.run(n)
 
-        All or nothing: if the state is not finite, or moves faster than
-        :data:`MAX_SPEED`, at the end of any chunk of the call (the steps up to a command
-        timeout, or all ``n``), nothing of the call is kept (state, time, command status
-        stay as they were before it), :attr:`fault` says why, :class:`StateDiverged` is
-        raised, and nothing steps again until :meth:`reset` (it is raised at once while
-        :attr:`fault` is set).
+    def run(self, n: int, on_boundary: Callable[[], None] | None = None,
+            stop: Callable[[], bool] | None = None) -> int:
+        """Run ``n`` steps (n ≥ 0) in segments, each up to the next of: the end, the command
+        timeout, the next delayed command due, and, when given, the next sample boundary of
+        :attr:`schedule` (``on_boundary()`` is called there: the sample goes out, and a later
+        fault goes back to it) and :data:`STOP_CHECK_STEPS` past the last look at ``stop()``
+        (asked before the first segment and at each boundary too: True ends the run there).
+        Returns the steps run.
+
+        A segment whose state is not finite, or faster than :data:`MAX_SPEED`, is not kept:
+        state, time and commands go back to the last boundary reached (or the call's start),
+        :attr:`fault` says why, :class:`StateDiverged` is raised, and nothing steps again
+        until :meth:`reset` (it is raised at once while :attr:`fault` is set).
         """
         if n < 0:
             raise ValueError(f"n must be >= 0 (got {n})")
         if self._fault is not None:
             raise StateDiverged(f"not stepping until reset: {self._fault}")
-        before, delayed = self._checkpoint or self._snapshot()
-        bad = self._run(n)
-        if bad is not None:
-            command, applied = self._command, self._applied
-            self._state, self._steps, self._last_applied, self._applied, self._status = before
-            if delayed is not None:
-                self._command, self._command_step, queue = delayed
-                self._delay.restore(queue)
-            self._checkpoint = None
-            self._fault = self._divergence(n, bad, command, applied)
-            raise StateDiverged(self._fault)
-
-    def checkpoint(self) -> None:
-        """Until :meth:`drop_checkpoint`, a step that diverges goes back to here, not to the start of
-        its own call: a caller that steps one long sample in several calls (to look for a
-        stop request between them) keeps time on the sample boundary after a fault."""
-        self._checkpoint = self._snapshot()
-
-    def drop_checkpoint(self) -> None:
-        self._checkpoint = None
-
-    def _snapshot(self) -> tuple:
-        """What a fault restores: (state, steps, last applied, applied, status), and the
-        command in force with the delay line (None while nothing is delayed)."""
-        delayed = (self._command, self._command_step, self._delay.snapshot()) if len(self._delay) else None
-        return (self._state, self._steps, self._last_applied, self._applied, self._status), delayed
-
-    def _run(self, n: int) -> tuple | None:
-        """Step ``n`` times; the state a chunk diverged to (not kept), or None."""
-        delay = self._delay
-        while n > 0:
-            if delay:  # (empty at defaults: nothing more per chunk)
-                self._release_due()
-            status = self._status
-            if status == CommandStatus.ACTIVE and self._config.command_timeout > 0.0:
-                # Steps that can run before the command times out.
-                chunk = min(n, self._command_step + self._timeout_steps() - self._steps)
-            else:
-                chunk = n
-            if delay:  # ... or before the next delayed command takes effect
-                chunk = min(chunk, delay.next_due - self._steps)
-            if status == CommandStatus.HELD:
+        cmd, start = self._commands, self._steps
+        delay, timeout = cmd.delay, self._config.command_timeout > 0.0
+        end = start + n
+        back = (self._state, start, cmd.snapshot())  # where a fault goes back to
+        boundary = end + 1 if on_boundary is None else self._next_boundary(start)  # (none: never reached)
+        check = end if stop is None else start + STOP_CHECK_STEPS
+        if stop is not None and stop():
+            return 0
+        if delay:
+            cmd.release_due(start)
+        steps = start
+        while steps < end:
+            to = min(end, boundary, check)
+            if timeout and cmd.status == CommandStatus.ACTIVE:  # up to the command's timeout
+                to = min(to, cmd.command_step + cmd.timeout_steps())
+            if delay:  # ... or to the next delayed command due
+                to = min(to, delay.next_due)
+            if cmd.status == CommandStatus.HELD:
                 self._state = (self._state[0], self._state[1], 0.0, 0.0)
             else:
                 try:
-                    s = self._run_steps(chunk, *self._state, *self._applied)
+                    s = self._run_steps(to - steps, *self._state, *cmd.applied)
                 except (ArithmeticError, ValueError):  # 1/0, math.cos(inf): diverged on the way
                     s = (math.nan,) * 4
-                # Once per chunk (cheap): NaN fails every comparison, inf the speed test.
+                # Once per segment (cheap): NaN fails every comparison, inf the speed test.
                 if not (abs(s[2]) <= MAX_SPEED and abs(s[3]) <= MAX_SPEED and math.isfinite(s[0] + s[1])):
-                    return s
+                    self._diverged(min(end, boundary) - back[1], s, back)
                 self._state = s
-            self._last_applied = self._applied  # the torque of every step of this chunk
-            self._steps += chunk
-            n -= chunk
-            self._update_applied()
-        if delay:
-            self._release_due()
-        return None
+            cmd.last_applied = cmd.applied  # the torque of every step of this segment
+            self._steps = steps = to
+            cmd.update(to)
+            if delay:
+                cmd.release_due(to)
+            if to == boundary:
+                on_boundary()
+                if steps < end:
+                    back = (self._state, steps, cmd.snapshot())
+                    boundary = self._next_boundary(steps)
+                    check = steps if stop is not None else check  # a look at stop() at every boundary
+            if to == check and steps < end:
+                if stop():
+                    return steps - start
+                check = steps + STOP_CHECK_STEPS
+        return n
+
+    def _diverged(self, n: int, state: tuple, back: tuple) -> None:
+        """Go back to ``back`` (state, steps, commands), record why and raise StateDiverged."""
+        cmd = self._commands
+        command, applied = cmd.command, cmd.applied
+        self._state, self._steps, snapshot = back
+        cmd.restore(snapshot)
+        self._fault = self._divergence(n, state, command, applied)
+        raise StateDiverged(self._fault)
 
     def _divergence(self, n: int, state: tuple, command, applied) -> str:
         """Why ``n`` steps from now diverged to ``state``: the command and parameters."""
@@ -261,11 +303,7 @@ class Simulator(CommandInput):
         stamps stay monotonic."""
         c = self._config
         self._fault: str | None = None
-        self._checkpoint: tuple | None = None
         self._state = (*c.initial_positions, *c.initial_velocities)
         if c.wait_for_command:
             self._state = (*c.initial_positions, 0.0, 0.0)
-        self._command: tuple[float, float] | None = None
-        self._command_step = self._steps
-        self._delay.clear()
-        self._update_applied()
+        self._commands.clear(self._steps)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from ..stamps import NS_PER_SEC
 from .command_input import CommandStatus
 from .simulation import Simulator
+from .time_modes import LockstepState as _S
 
 __all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "FELL_BEHIND_NS", "Counters", "Status", "simulator_status",
            "RateMeter", "StatusMonitor", "command_status_log", "plan_warnings"]
@@ -45,7 +46,7 @@ class Counters:
 
     paused: bool = False
     lockstep: bool = False
-    mode: str = "running"
+    mode: str = _S.RUNNING
     waiting_s: float = 0.0
     lockstep_timeouts: int = 0
     fell_behind: bool = False
@@ -71,9 +72,9 @@ def _headline(sim: Simulator, c: Counters) -> tuple[int, str]:
         return ERROR, "non-finite state: paused until ~/reset"
     if c.paused:
         return OK, "paused"
-    if c.lockstep and c.mode in ("sync", "wait") and c.waiting_s >= WAIT_WARN_S:
+    if c.lockstep and c.mode in (_S.SYNC, _S.WAIT) and c.waiting_s >= WAIT_WARN_S:
         return WARN, "waiting for the controller"
-    if c.lockstep and c.mode == "free":
+    if c.lockstep and c.mode == _S.FREE:
         return WARN, "running without the controller (no answer within lockstep_timeout)"
     if c.fell_behind:
         return WARN, "fell behind real time"
@@ -209,7 +210,7 @@ class StatusMonitor:
     def counters(self, now_ns: int, sim: Simulator, mode, timing, paused: bool) -> Counters:
         lockstep = bool(timing.lockstep)
         waiting = 0.0
-        if lockstep and mode.state in ("sync", "wait"):
+        if lockstep and mode.state in (_S.SYNC, _S.WAIT):
             waiting = (now_ns - mode.waiting_since_ns) * 1e-9
         return Counters(
             paused=paused, lockstep=lockstep, mode=mode.state, waiting_s=waiting,

@@ -30,7 +30,7 @@ from ..stamps import NS_PER_SEC
 from ..validation import InvalidValue, real_number
 from .pacing import MAX_CATCH_UP, Pacer, PublishSchedule
 
-__all__ = ["Halt", "Plan", "Timing", "FreeRunning", "Lockstep", "MIN_PUBLISH_RATE"]
+__all__ = ["Halt", "Plan", "Timing", "FreeRunning", "Lockstep", "LockstepState", "MIN_PUBLISH_RATE"]
 
 #: Lowest publish_rate (Hz): a sample is run with the simulator's lock held, so it must not be long.
 MIN_PUBLISH_RATE = 1.0
@@ -40,7 +40,19 @@ class Halt:
     """Why the simulator is not to step (the ``halt`` argument of ``plan`` and ``answered``)."""
 
     PAUSED = "paused"  # ~/set_paused: free-running modes republish the last sample once a second
+    FAULT = "fault"  # the state diverged, until reset: republished as when paused
     LIMIT = "limit"  # a run limit was reached (SimulatorNode.run_until): nothing is republished
+
+
+class LockstepState:
+    """The states of :class:`Lockstep` (its ``state``; :class:`FreeRunning`'s is ``RUNNING``)."""
+
+    SYNC = "sync"  # start, reset, re-engaging: the waiting sample republished until the first answer
+    GRACE = "grace"  # answers to the copies discarded for Lockstep.GRACE_NS
+    WAIT = "wait"  # sample published, waiting for its answer
+    GO = "go"  # answered: run the next sample (when pacing allows)
+    FREE = "free"  # no answer within lockstep_timeout: free running until a command comes
+    RUNNING = "running"  # not lockstep
 
 
 @dataclass(slots=True)
@@ -104,7 +116,7 @@ class FreeRunning:
     possible (0: one sample per wake-up, and wake up again at once). Takes every command.
     While paused, republishes the last sample once per wall second."""
 
-    state = "running"
+    state = LockstepState.RUNNING
     timeouts = 0
 
     def __init__(self, timing: Timing, aligned: bool = False) -> None:
@@ -128,7 +140,7 @@ class FreeRunning:
 
     def plan(self, now_ns: int, step: int, halt: str | None = None) -> Plan:
         if halt is not None:
-            if halt != Halt.PAUSED:
+            if halt == Halt.LIMIT:
                 return Plan()
             if self._republish_at is None:
                 self._republish_at = now_ns + NS_PER_SEC
@@ -176,17 +188,15 @@ class FreeRunning:
         """The state was reset (it goes out with the next sample)."""
 
 
-class Lockstep:
-    """Wait for the controller's answer to every sample (docs/interface.md, "Lockstep").
+_S = LockstepState
 
-    States: ``sync`` (start, reset, re-engaging: the waiting sample is republished every
-    :attr:`REPUBLISH_NS` until the first answer), ``grace`` (commands are discarded for
-    :attr:`GRACE_NS`, so answers to the copies are not taken for answers to the next
-    sample), ``wait`` (sample published, waiting for its answer), ``go`` (answered: run
-    the sample now, or when pacing allows with ``real_time_factor`` > 0: never faster, no
-    catch-up), ``free`` (no answer within ``lockstep_timeout``: run free, as
-    :class:`FreeRunning`, until a command comes, then ``sync`` again).
-    """
+
+class Lockstep:
+    """Wait for the controller's answer to every sample (docs/interface.md, "Lockstep"),
+    through the states of :class:`LockstepState`: ``sync`` republishes the waiting sample
+    every :attr:`REPUBLISH_NS`, ``grace`` lasts :attr:`GRACE_NS`, ``go`` runs the sample at
+    once or when pacing allows with ``real_time_factor`` > 0 (never faster, no catch-up),
+    ``free`` runs as :class:`FreeRunning` until a command comes, then ``sync`` again."""
 
     REPUBLISH_NS = 100_000_000
     GRACE_NS = 100_000_000
@@ -217,7 +227,7 @@ class Lockstep:
         return self._since
 
     def _sync(self, now_ns: int) -> None:
-        self.state = "sync"
+        self.state = _S.SYNC
         self._since = now_ns
         self._published_ns = now_ns - self.REPUBLISH_NS  # the next wake-up republishes at once
 
@@ -231,7 +241,7 @@ class Lockstep:
 
     def _time_out(self, now_ns: int, step: int) -> Plan:
         self.timeouts += 1
-        self.state = "free"
+        self.state = _S.FREE
         self._free.resume(now_ns, step)
         p = self._free.plan(now_ns, step)
         return Plan(steps=p.steps, wake_ns=p.wake_ns, dropped=p.dropped, timed_out=True)
@@ -240,7 +250,7 @@ class Lockstep:
         if halt is not None:
             return Plan()  # nothing republished while halted in lockstep
         deadline = self._deadline()
-        if self.state == "sync":
+        if self.state == _S.SYNC:
             if deadline is not None and now_ns >= deadline:
                 return self._time_out(now_ns, step)
             republish = now_ns >= self._published_ns + self.REPUBLISH_NS
@@ -248,53 +258,53 @@ class Lockstep:
                 self._published_ns = now_ns
             wake = self._published_ns + self.REPUBLISH_NS
             return Plan(wake_ns=wake if deadline is None else min(wake, deadline), republish=republish)
-        if self.state == "grace":
+        if self.state == _S.GRACE:
             if now_ns < self._grace_end:
                 return Plan(wake_ns=self._grace_end)
             if self._publish_after_grace:  # after a reset: its state is the sample to answer
                 self._sync(now_ns)
                 self._published_ns = now_ns
                 return Plan(publish=True, wake_ns=now_ns + self.REPUBLISH_NS)
-            self.state = "go"
-        if self.state == "go":
+            self.state = _S.GO
+        if self.state == _S.GO:
             n = self._steps_if_due(now_ns, step)
             return Plan(steps=n, wake_ns=now_ns) if n else Plan(wake_ns=self._due_ns)
-        if self.state == "wait":
+        if self.state == _S.WAIT:
             if deadline is not None and now_ns >= deadline:
                 return self._time_out(now_ns, step)
             return Plan(wake_ns=deadline)
         return self._free.plan(now_ns, step)  # free
 
     def resume(self, now_ns: int, step: int) -> None:
-        if self.state in ("sync", "wait"):
+        if self.state in (_S.SYNC, _S.WAIT):
             self._since = now_ns  # the wait for the answer starts again
-            if self.state == "sync":
+            if self.state == _S.SYNC:
                 self._published_ns = now_ns - self.REPUBLISH_NS
-        elif self.state == "free":
+        elif self.state == _S.FREE:
             self._free.resume(now_ns, step)
 
     def takes_command(self, now_ns: int) -> bool:
-        return self.state in ("sync", "wait", "free")
+        return self.state in (_S.SYNC, _S.WAIT, _S.FREE)
 
     def answered(self, now_ns: int, step: int, halt: str | None = None) -> int:
-        if self.state == "sync":  # the first answer: let answers to the copies pass by
-            self.state, self._grace_end, self._publish_after_grace = "grace", now_ns + self.GRACE_NS, False
-        elif self.state == "wait":
-            self.state = "go"
+        if self.state == _S.SYNC:  # the first answer: let answers to the copies pass by
+            self.state, self._grace_end, self._publish_after_grace = _S.GRACE, now_ns + self.GRACE_NS, False
+        elif self.state == _S.WAIT:
+            self.state = _S.GO
             if halt is None:
                 return self._steps_if_due(now_ns, step)
-        elif self.state == "free":  # a controller is back: engage again, as at the start
+        elif self.state == _S.FREE:  # a controller is back: engage again, as at the start
             self._sync(now_ns)
         return 0
 
     def published(self, now_ns: int) -> None:
-        if self.state == "free":
+        if self.state == _S.FREE:
             return
-        if self.state == "go":
-            self.state = "wait"
+        if self.state == _S.GO:
+            self.state = _S.WAIT
         self._since = self._published_ns = now_ns
         self._due_ns = now_ns + self._period_ns
 
     def reset(self, now_ns: int) -> None:
         # Let an answer to the sample before the reset pass by, then publish the reset state.
-        self.state, self._grace_end, self._publish_after_grace = "grace", now_ns + self.GRACE_NS, True
+        self.state, self._grace_end, self._publish_after_grace = _S.GRACE, now_ns + self.GRACE_NS, True

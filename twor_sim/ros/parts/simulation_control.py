@@ -14,7 +14,7 @@ again) and its status (:class:`~twor_sim.ros.parts.simulator_status.SimulatorSta
 Threads: requests are taken on the node's executor, in a callback group of their own
 (reentrant: an awaited step run is no callback in flight for the node's other services).
 Exact steps run on the loop's owner, the physics thread, in chunks
-(:meth:`~twor_sim.sim.sample_loop.SampleLoop.start_steps`); the step service and the
+(:meth:`~twor_sim.sim.exact_steps.ExactSteps.start`); the step service and the
 action's execute callback are coroutines that await the run's progress, so neither the
 executor nor the lock is held while it runs, a cancel is taken between two chunks, and a
 stop of the node (Ctrl-C) ends the physics thread at its next chunk as at any other time.
@@ -29,7 +29,8 @@ from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ...sim.sample_loop import NotSteppable, RunEnd, SampleLoop, StepRun
+from ...sim.exact_steps import NotSteppable, RunEnd, StepRun
+from ...sim.sample_loop import SampleLoop
 from ...sim.time_modes import Halt
 from .simulator_status import SimulatorStatus
 
@@ -159,7 +160,7 @@ class SimulationControl:
         s, loop = self._t.SimulationState, self._loop
         if loop.stopped:
             return s.STATE_STOPPED
-        return s.STATE_PAUSED if loop.halted == Halt.PAUSED else s.STATE_PLAYING
+        return s.STATE_PAUSED if loop.halted in (Halt.PAUSED, Halt.FAULT) else s.STATE_PLAYING
 
     # ------------------------------------------------------------------- services
     def _on_features(self, request, response):
@@ -238,8 +239,8 @@ class SimulationControl:
     def _on_cancel(self, goal_handle) -> CancelResponse:
         with self._lock.counted():
             run = self._goal_runs.get(id(goal_handle))
-            if run is not None and self._loop.stepping is run:
-                self._loop.cancel_steps()
+            if run is not None and self._loop.exact.in_flight is run:
+                self._loop.exact.cancel()
         return CancelResponse.ACCEPT
 
     async def _execute(self, goal_handle):
@@ -275,7 +276,7 @@ class SimulationControl:
         progress = _Progress(self._node)
         with self._lock.counted():
             try:
-                run = self._loop.start_steps(n, progress.report)
+                run = self._loop.exact.start(n, progress.report)
             except NotSteppable as e:
                 # StepSimulation.srv and SimulateSteps.action: not paused -> OPERATION_FAILED.
                 running = e.reason == NotSteppable.RUNNING
