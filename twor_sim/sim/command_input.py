@@ -49,9 +49,13 @@ class CommandInput:
       effect at boundary k + d (``next_boundary(step)``: the first boundary after ``step``).
 
     Its fields are read by the simulator's loop: ``config``; ``command`` (the valid command
-    in force, before clamping), ``command_step`` (when it took effect), ``applied`` (the
-    torque of the next step), ``last_applied`` (of the step just taken), ``status`` (a
-    :class:`CommandStatus` value) and ``delay`` (the :class:`~twor_sim.sim.delay.DelayLine`)."""
+    in force, before clamping; with ``command_delay``, the last one due), ``command_step``
+    (when it took effect), ``applied`` (the torque the next step applies, given what is known
+    now: it changes when a command arrives or times out, on a reset or a new configuration),
+    ``last_applied`` (the torque of the step just taken: e.g. when a command times out at the
+    end of a run, every step of it used the command but ``applied`` is 0 already; a reset
+    leaves it), ``status`` (a :class:`CommandStatus` value) and ``delay`` (the
+    :class:`~twor_sim.sim.delay.DelayLine`)."""
 
     def __init__(self, config) -> None:
         self.config = config

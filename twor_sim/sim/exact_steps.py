@@ -130,5 +130,6 @@ class ExactSteps:
         if loop.sim.fault is not None:
             raise NotSteppable(NotSteppable.FAULT, f"the state diverged, reset first: {loop.sim.fault}")
         if self.in_flight is not None:
-            raise NotSteppable(NotSteppable.BUSY, f"already stepping ({self.in_flight.remaining} steps to go)")
+            busy = f"already stepping ({self.in_flight.remaining} steps to go)"
+            raise NotSteppable(NotSteppable.BUSY, busy)
         return n

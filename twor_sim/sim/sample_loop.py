@@ -150,15 +150,17 @@ class SampleLoop:
         sample boundary, publishing each boundary reached), or the next chunk of the exact
         steps in flight; again while the plan goes on at once, for up to ``yield_ns``.
         Returns the last plan: its ``wake_ns`` is the wall time of the next wake-up (None:
-        when woken), ``dropped`` and ``timed_out`` what went wrong (the tick ends there)."""
-        until = self._clock() + self._yield_ns
+        when woken), ``dropped`` and ``timed_out`` what went wrong (the tick ends there, and
+        where the command status changed: the driver sees each plan that changes something)."""
+        sim = self._sim
+        until, status = self._clock() + self._yield_ns, sim.command_status
         while True:
             if self._stopping:
                 return Plan()
             if self.exact.in_flight is not None:
                 plan = self.exact.tick()
             else:
-                plan = self._mode.plan(self._clock(), self._sim.steps, self.halted)
+                plan = self._mode.plan(self._clock(), sim.steps, self.halted)
                 if plan.republish:
                     self._on_republish()
                 if plan.publish:
@@ -166,7 +168,8 @@ class SampleLoop:
                 if plan.steps:
                     self.advance(plan.steps)
             wake = plan.wake_ns
-            if wake is None or plan.dropped or plan.timed_out or self._yield_to():
+            if (wake is None or plan.dropped or plan.timed_out or sim.command_status != status
+                    or self._yield_to()):
                 return plan
             now = self._clock()
             if wake > now or now >= until:

@@ -1,31 +1,17 @@
 """A ROS-free simulator of one 2R arm: state, simulated time, commands, limits, stepping.
 
-The ROS node (:mod:`twor_sim.ros.simulator_node`) is a thin shell over :class:`Simulator`;
-everything that decides what the arm does lives here, so it can be tested without ROS.
+Everything that decides what the arm does lives here (the node is a thin shell). Time is an
+integer count of fixed steps of ``dt = 1 / physics_rate``; simulated time is derived from
+it, exactly, in integer nanoseconds. The commands are a
+:class:`~twor_sim.sim.command_input.CommandInput` the simulator holds. Friction and joint
+stops are terms of the ODE (:mod:`twor_sim.model.joint_loads`); the encoders' imperfections
+are the publisher's (:mod:`twor_sim.sim.sensors`).
 
-Time is an integer count of fixed steps of ``dt = 1 / physics_rate``; simulated time is
-derived from that count (exactly, in integer nanoseconds), never accumulated in floats.
-
-Commands (:mod:`twor_sim.sim.command_input`): :meth:`Simulator.set_command` takes a torque
-command or raises :class:`CommandRejected`; the applied torque is it clamped to
-±``effort_limits``, or 0 with none, once it timed out (``command_timeout``) and while held
-(``wait_for_command``); ``command_delay`` postpones it by sample periods.
-
-Imperfections (docs/interface.md): Coulomb friction and joint stops are terms of the ODE
-(:mod:`twor_sim.model.joint_loads`, :attr:`SimConfig.joints`); the encoders' noise and resolution
-are :attr:`SimConfig.sensors`, applied by the publisher of the samples
-(:mod:`twor_sim.sim.sensors`).
-
-Finite or nothing:
-
-* :class:`~twor_sim.sim.config.SimConfig` (:mod:`twor_sim.sim.config`, importable from here
-  too, as what a :class:`Simulator` takes) refuses a configuration that cannot be
-  integrated stably, whatever the commands.
-* :meth:`Simulator.run` checks the state once per segment of steps: a result that is not
-  finite, or whose joint speed exceeds :data:`MAX_SPEED`, is never kept. The simulator keeps
-  the last good state and time (of the last sample boundary, or of the call), records
-  :attr:`Simulator.fault` (a sentence naming the command and parameters that led there),
-  raises :class:`StateDiverged`, and refuses to step until :meth:`Simulator.reset`.
+One loop runs every step: :meth:`Simulator.run`, in segments up to the next sample boundary,
+command timeout, delayed command due or stop check. Finite or nothing: a segment whose state
+is not finite, or faster than :data:`MAX_SPEED`, is never kept; the simulator goes back to the
+last good state, records :attr:`Simulator.fault`, raises :class:`StateDiverged` and steps no
+more until :meth:`Simulator.reset`.
 """
 
 from __future__ import annotations
@@ -34,6 +20,7 @@ import math
 from collections.abc import Callable
 from dataclasses import replace
 from fractions import Fraction
+from operator import attrgetter
 
 from ..model.dynamics import energy
 from ..model.integrators import make_stepper, run_steps
@@ -45,7 +32,7 @@ from .config import MAX_SPEED, SimConfig
 __all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED",
            "STOP_CHECK_STEPS"]
 
-#: Most steps run between two looks at ``stop`` in :meth:`Simulator.run` (a long sample must not delay a stop).
+#: Most steps :meth:`Simulator.run` runs between two looks at ``stop`` (a long sample must not delay a stop).
 STOP_CHECK_STEPS = 10_000
 
 
@@ -66,13 +53,11 @@ class Simulator:
 
     def __init__(self, config: SimConfig | None = None, schedule=None) -> None:
         config = SimConfig() if config is None else config
-        self._config = config
         self.schedule = schedule
         self._commands = CommandInput(config)
-        self._rate = Fraction(config.physics_rate)
-        ns_per_step = Fraction(1_000_000_000) / self._rate  # exact
+        ns_per_step = Fraction(1_000_000_000) / Fraction(config.physics_rate)  # exact
         self._ns_num, self._ns_den = ns_per_step.numerator, ns_per_step.denominator
-        self._run_steps = self._make_run_steps(config)
+        self._configure(config)
         self._steps = 0
         self.reset()
 
@@ -100,14 +85,13 @@ class Simulator:
             new = config
         if new.physics_rate != self._config.physics_rate:
             raise ValueError("physics_rate cannot change at run time (restart the simulator)")
-        self._config, self._run_steps = new, self._make_run_steps(new)
-        self._commands.config = new
+        self._configure(new)
         self._commands.update(self._steps)
 
-    @staticmethod
-    def _make_run_steps(c: SimConfig):
-        """``run(n, q1, q2, dq1, dq2, tau1, tau2)``: ``n`` steps of the configured scheme."""
-        return run_steps(make_stepper(c.integrator, c.params, c.dt, joints=c.joints))
+    def _configure(self, c: SimConfig) -> None:
+        self._config = self._commands.config = c
+        # run(n, q1, q2, dq1, dq2, tau1, tau2): n steps of the configured scheme
+        self._run_steps = run_steps(make_stepper(c.integrator, c.params, c.dt, joints=c.joints))
 
     @property
     def schedule(self):
@@ -127,34 +111,18 @@ class Simulator:
         Raises :class:`CommandRejected` (nothing changes) for a bad one."""
         return self._commands.set_command(effort, self._steps, self._next_boundary)
 
-    @property
-    def applied_effort(self) -> tuple[float, float]:
-        """The torque the *next* step applies, given what is known now (the command clamped;
-        0 with none, while held, once timed out). It changes when a command arrives or times
-        out, on :meth:`reset` and :meth:`reconfigure`."""
-        return self._commands.applied
-
-    @property
-    def last_applied_effort(self) -> tuple[float, float]:
-        """The torque of the most recent step taken, (0, 0) before the first; :meth:`reset`
-        and :meth:`reconfigure` leave it (e.g. a command that times out at the end of
-        :meth:`step`: every step used it, ``applied_effort`` is 0)."""
-        return self._commands.last_applied
+    # What the commands make of it now (CommandInput's fields; its docstring says what each means).
+    applied_effort = property(attrgetter("_commands.applied"), doc="The torque (N·m) the next step applies.")
+    last_applied_effort = property(attrgetter("_commands.last_applied"),
+                                   doc="The torque (N·m) of the last step taken, (0, 0) before the first.")
+    command_status = property(attrgetter("_commands.status"), doc="A :class:`CommandStatus` value.")
+    last_command = property(attrgetter("_commands.command"),
+                            doc="The valid command in force, not clamped (None after reset).")
 
     @property
     def pending_commands(self) -> int:
         """Commands taken but not yet in force (``command_delay``)."""
         return len(self._commands.delay)
-
-    @property
-    def command_status(self) -> str:
-        return self._commands.status
-
-    @property
-    def last_command(self) -> tuple[float, float] | None:
-        """The valid command in force (before clamping; with ``command_delay``, the last one
-        that came due), None after reset."""
-        return self._commands.command
 
     # ------------------------------------------------------------------------- state
     @property

@@ -35,12 +35,11 @@ FELL_BEHIND_NS = 2 * NS_PER_SEC
 class Counters:
     """The node's side of the story (everything the Simulator does not know).
 
-    ``mode`` is the time mode's state: ``running`` (free running), or lockstep's ``sync``,
-    ``grace``, ``wait``, ``go``, ``free`` (see :class:`twor_sim.sim.time_modes.Lockstep`);
-    ``waiting_s`` the wall seconds the current lockstep sample has waited for its answer
-    (0 when not waiting); ``fell_behind`` whether simulated time was dropped within the
-    last :data:`FELL_BEHIND_NS`, ``dropped_s`` how much in all; ``achieved_rtf`` simulated seconds per
-    wall second since the last report (None: not measured yet); ``real_time_factor`` the
+    ``mode`` is the time mode's state (:class:`~twor_sim.sim.time_modes.LockstepState`);
+    ``waiting_s`` the wall seconds the current lockstep sample has waited for its answer (0
+    when not waiting); ``fell_behind`` whether simulated time was dropped within the last
+    :data:`FELL_BEHIND_NS`, ``dropped_s`` how much in all; ``achieved_rtf`` simulated seconds
+    per wall second since the last report (None: not measured yet); ``real_time_factor`` the
     target (0: as fast as possible).
     """
 

@@ -1,23 +1,17 @@
 """The simulator's time modes: *when* it steps, publishes and takes commands.
 
-ROS-free and clock-free, like :mod:`twor_sim.sim.pacing`: callers pass the steady
-(monotonic) time in nanoseconds, so the logic is tested without waiting.
+ROS-free and clock-free, like :mod:`twor_sim.sim.pacing`: callers pass the steady wall time
+in nanoseconds, so the logic is tested without waiting. :class:`Timing` holds the time
+parameters, validated, and makes the mode they select. A mode answers, at wall time ``now``,
+"how many steps now, when to wake up again, what to (re)publish" (``plan``, a :class:`Plan`)
+and "is this command an answer" (``takes_command``, ``answered``): :class:`FreeRunning` runs
+in real time or as fast as possible, :class:`Lockstep` waits for the controller's answer to
+every sample. :class:`Halt` says why not to step.
 
-* :class:`Timing` — the simulator's time parameters (publish_rate, real_time_factor,
-  lockstep, lockstep_timeout), validated, and the time mode they select.
-* The time modes, policy objects in the manner of rclpy's executors. Each answers, at wall
-  time ``now``, "how many steps now, when to wake up again, what to (re)publish"
-  (:meth:`~FreeRunning.plan`, a :class:`Plan`) and "is this command an answer"
-  (:meth:`~FreeRunning.takes_command`, :meth:`~FreeRunning.answered`). :class:`FreeRunning`
-  is real time or as fast as possible; :class:`Lockstep` waits for the controller's answer
-  to every sample. :class:`Halt` says why the simulator is not to step. The node keeps the
-  threads, the lock and the publishing; every decision about time is made here.
-
-A step count handed to these objects is a sample boundary, and every plan ends on one, so
-commands, services and parameter changes act at sample boundaries; the one exception is a
-step count left between two boundaries by exact steps while paused
-(:meth:`~twor_sim.sim.sample_loop.SampleLoop.step_exactly`): stepping on from there, every
-mode runs to the next boundary (real time: when it is due, counted from the resume).
+Every plan ends on a sample boundary, so commands, services and parameter changes act at
+boundaries; only exact steps while paused (:mod:`twor_sim.sim.exact_steps`) may leave the
+count between two: stepping on from there, every mode runs to the next boundary (real time:
+when it is due, counted from the resume).
 """
 
 from __future__ import annotations
@@ -58,11 +52,9 @@ class LockstepState:
 @dataclass(slots=True)
 class Plan:
     """What the simulator does at one wake-up: republish the last sample (same stamp) and/or
-    publish a new sample of the current state, then run ``steps`` steps (ending on a sample
-    boundary; every boundary reached is published), then wake up again at wall time
-    ``wake_ns`` (None: only when woken; at or before now: at once). A value: made anew for
-    each wake-up and never changed (not frozen only because one is made per sample, and a
-    frozen dataclass's ``__init__`` is slower)."""
+    publish a new one of the current state, run ``steps`` steps (ending on a sample boundary,
+    each boundary reached published), then wake up again at wall time ``wake_ns`` (None: only
+    when woken; at or before now: at once). A value, made anew for each wake-up."""
 
     steps: int = 0
     wake_ns: int | None = None

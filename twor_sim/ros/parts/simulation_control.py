@@ -1,23 +1,16 @@
-"""The simulation-control part of the ROS simulation standard (the ``simulation_interfaces``
-package: what Gazebo, Isaac Sim and O3DE implement) for one ``simulator`` node, under its
-private names: ``~/get_simulator_features``, ``~/reset_simulation``,
-``~/get_simulation_state``, ``~/set_simulation_state``, ``~/step_simulation`` and the action
-``~/simulate_steps``. docs/interface.md ("The ROS simulation standard") is the contract: what
-each does, what "stopped" means for this arm, and what is refused with which result code.
+"""The simulation-control part of the ROS simulation standard (``simulation_interfaces``: what
+Gazebo, Isaac Sim and O3DE implement) for one ``simulator`` node, under its private names:
+``~/get_simulator_features``, ``~/reset_simulation``, ``~/get_simulation_state``,
+``~/set_simulation_state``, ``~/step_simulation`` and the action ``~/simulate_steps``.
+docs/interface.md ("The ROS simulation standard") is the contract.
 
-:func:`offer` makes them where the package is importable (it is optional at run time) and
-otherwise says so in one info line (once per process: a fleet's arms say it once). The node
-hands :class:`SimulationControl` what it needs: its lock, its
-:class:`~twor_sim.sim.sample_loop.SampleLoop`, a wake callback (the physics thread looks
-again) and its status (:class:`~twor_sim.ros.parts.simulator_status.SimulatorStatus`).
-
-Threads: requests are taken on the node's executor, in a callback group of their own
-(reentrant: an awaited step run is no callback in flight for the node's other services).
-Exact steps run on the loop's owner, the physics thread, in chunks
-(:meth:`~twor_sim.sim.exact_steps.ExactSteps.start`); the step service and the
-action's execute callback are coroutines that await the run's progress, so neither the
-executor nor the lock is held while it runs, a cancel is taken between two chunks, and a
-stop of the node (Ctrl-C) ends the physics thread at its next chunk as at any other time.
+:func:`offer` makes them where the package is importable (it is optional) and otherwise says
+so in one info line per process. Requests are taken on the node's executor, in a reentrant
+callback group of their own. Exact steps (:class:`~twor_sim.sim.exact_steps.ExactSteps`) run
+in chunks on the physics thread; the step service and the action's execute callback are
+coroutines that await the run's progress, so neither the executor nor the lock is held while
+it runs, a cancel is taken between two chunks, and a stop of the node ends the physics thread
+at its next chunk.
 """
 
 from __future__ import annotations
