@@ -45,7 +45,7 @@ class InstrumentedSimulator(Simulator):
         self.entered = threading.Event()
         self.step_calls = 0
 
-    def step(self, n: int = 1) -> None:
+    def run(self, n: int, on_boundary=None, stop=None) -> int:  # (every step goes through run)
         self.entered.set()
         self.step_calls += 1
         if self.failure is not None:
@@ -53,7 +53,7 @@ class InstrumentedSimulator(Simulator):
         if self.stall_s:  # the process stalls (inside a sample, with the node's lock held)
             self.stalled_at, seconds, self.stall_s = self.steps, self.stall_s, 0.0
             time.sleep(seconds)
-        super().step(n)
+        return super().run(n, on_boundary, stop)
 
 
 @pytest.fixture

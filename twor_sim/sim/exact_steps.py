@@ -67,11 +67,11 @@ class StepRun:
 
 
 class ExactSteps:
-    """The exact steps of one sample loop (``loop``: its public interface only)."""
+    """The exact steps of one sample loop (``loop``: its public interface only); ``in_flight``:
+    the :class:`StepRun` under way, or None."""
 
     def __init__(self, loop) -> None:
-        self._loop = loop
-        self.in_flight: StepRun | None = None
+        self._loop, self.in_flight = loop, None
 
     def run(self, n: int) -> int:
         """While paused: run exactly ``n`` physics steps now and stay paused. Returns the

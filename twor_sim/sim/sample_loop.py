@@ -39,8 +39,7 @@ __all__ = ["Sample", "SampleLoop", "STOP_CHECK_STEPS"]
 class Sample(NamedTuple):
     """One sample as it goes out: simulated time (ns since the start), the true state (rad,
     rad/s), the state as the encoders measure it (the same values when they are perfect),
-    the torque applied over the steps that led to it (N·m), and the command status after it.
-    A named tuple; the loop makes one per sample with tuple's own constructor (:data:`_new_sample`)."""
+    the torque applied over the steps that led to it (N·m), and the command status after it."""
 
     time_ns: int
     positions: tuple[float, float]
@@ -230,8 +229,7 @@ class SampleLoop:
         return sim.steps - before
 
     def stop_requested(self) -> bool:
-        """Whether :meth:`ask_stop` was called."""
-        return self._stopping
+        return self._stopping  # (ask_stop)
 
     # ---------------------------------------------------------------------- changes
     def reset(self) -> None:

@@ -50,20 +50,13 @@ _NOT_INSTALLED = ("simulation_interfaces is not installed: the ROS simulation st
 def interfaces() -> SimpleNamespace:
     """The types of ``simulation_interfaces`` this module uses. Raises ``ImportError``
     where the package is not installed."""
-    from simulation_interfaces.action import SimulateSteps
-    from simulation_interfaces.msg import Result, SimulationState, SimulatorFeatures
-    from simulation_interfaces.srv import (
-        GetSimulationState,
-        GetSimulatorFeatures,
-        ResetSimulation,
-        SetSimulationState,
-        StepSimulation,
-    )
+    from simulation_interfaces import action, msg, srv
 
-    return SimpleNamespace(SimulateSteps=SimulateSteps, Result=Result, SimulationState=SimulationState,
-                           SimulatorFeatures=SimulatorFeatures, GetSimulationState=GetSimulationState,
-                           GetSimulatorFeatures=GetSimulatorFeatures, ResetSimulation=ResetSimulation,
-                           SetSimulationState=SetSimulationState, StepSimulation=StepSimulation)
+    return SimpleNamespace(SimulateSteps=action.SimulateSteps, Result=msg.Result,
+                           SimulationState=msg.SimulationState, SimulatorFeatures=msg.SimulatorFeatures,
+                           GetSimulationState=srv.GetSimulationState,
+                           GetSimulatorFeatures=srv.GetSimulatorFeatures, ResetSimulation=srv.ResetSimulation,
+                           SetSimulationState=srv.SetSimulationState, StepSimulation=srv.StepSimulation)
 
 
 _said_not_installed = False
