@@ -96,18 +96,18 @@ def test_a_long_sample_runs_in_chunks_and_a_fault_in_a_later_chunk_goes_back_to_
     loop, clock, out, _, faults = make(config, publish_rate=4.0, real_time_factor=0.0)
     per_sample = 25_000
     assert per_sample > STOP_CHECK_STEPS
-    calls = []  # the step count at each look for a stop request: where each chunk starts
+    calls = []  # the step count at each look for a stop request: between two chunks
 
     def spy():
         calls.append(loop.sim.steps)
-        if len(calls) == 5:  # before the second sample's second chunk
+        if len(calls) == 3:  # before the second sample's second chunk
             loop.sim.set_command((1e300, 1e300))
         return False
 
     loop.stop_requested = spy
     loop.publish()
     loop.tick()
-    assert calls == [0, 10_000, 20_000] and out[-1].time_ns == 250 * MS  # chunks 10,000, 10,000, 5,000
+    assert calls == [10_000, 20_000] and out[-1].time_ns == 250 * MS  # chunks 10,000, 10,000, 5,000
     loop.tick()
     assert faults and loop.sim.time_ns == 250 * MS  # back to the boundary, not to the chunk's start
 
@@ -118,17 +118,16 @@ def test_a_stop_request_ends_a_long_sample_at_its_next_chunk():
     calls = []
     asked = loop.stop_requested
 
-    def spy():  # a stop asked while the first chunk runs
+    def spy():  # the first look after a stop asked while the first chunk ran
         calls.append(loop.sim.steps)
-        stopping = asked()
         loop.ask_stop()
-        return stopping
+        return asked()
 
     loop.stop_requested = spy
     loop.publish()
     loop.tick()
-    assert calls == [0, STOP_CHECK_STEPS] and len(out) == 1 and loop.sim.steps == STOP_CHECK_STEPS
-    assert loop.tick().steps == 0 and calls == [0, STOP_CHECK_STEPS]  # stopped: nothing more
+    assert calls == [STOP_CHECK_STEPS] and len(out) == 1 and loop.sim.steps == STOP_CHECK_STEPS
+    assert loop.tick().steps == 0 and calls == [STOP_CHECK_STEPS]  # stopped: nothing more
 
 
 def test_run_until_holds_on_the_boundary_at_or_after_the_limit_and_republishes_nothing():

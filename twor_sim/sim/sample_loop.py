@@ -141,7 +141,8 @@ class SampleLoop:
             return Halt.PAUSED
         if self._sim.fault is not None:
             return Halt.FAULT
-        return Halt.LIMIT if self.limit_reached else None
+        limit = self._limit_step
+        return Halt.LIMIT if limit is not None and self._sim.steps >= limit else None
 
     # ----------------------------------------------------------------------- driving
     def tick(self) -> Plan:
@@ -216,7 +217,7 @@ class SampleLoop:
         sim = self._sim
         if self._limit_step is not None:
             n = min(n, self._limit_step - sim.steps)
-        if n <= 0:
+        if n <= 0 or self._stopping:
             return 0
         self._stopped = False
         before = sim.steps

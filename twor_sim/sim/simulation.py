@@ -185,7 +185,7 @@ class Simulator:
         timeout, the next delayed command due, and, when given, the next sample boundary of
         :attr:`schedule` (``on_boundary()`` is called there: the sample goes out, and a later
         fault goes back to it) and :data:`STOP_CHECK_STEPS` past the last look at ``stop()``
-        (asked before the first segment and at each boundary too: True ends the run there).
+        (asked at each boundary too, not before the first segment: True ends the run there).
         Returns the steps run.
 
         A segment whose state is not finite, or faster than :data:`MAX_SPEED`, is not kept:
@@ -203,8 +203,6 @@ class Simulator:
         back = (self._state, start, cmd.snapshot())  # where a fault goes back to
         boundary = end + 1 if on_boundary is None else self._next_boundary(start)  # (none: never reached)
         check = end if stop is None else start + STOP_CHECK_STEPS
-        if stop is not None and stop():
-            return 0
         if delay:
             cmd.release_due(start)
         steps = start
