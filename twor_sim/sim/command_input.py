@@ -25,14 +25,10 @@ class CommandRejected(ValueError):
 class CommandStatus:
     """What drives the arm now (see :attr:`Simulator.command_status`)."""
 
-    #: wait_for_command and no valid command yet: brakes on.
-    HELD = "held"
-    #: No command yet: zero torque.
-    NONE = "none"
-    #: A valid command in force.
-    ACTIVE = "active"
-    #: The last command is older than command_timeout: zero torque.
-    TIMED_OUT = "timed_out"
+    HELD = "held"  # wait_for_command and no valid command yet: brakes on
+    NONE = "none"  # no command yet: zero torque
+    ACTIVE = "active"  # a valid command in force
+    TIMED_OUT = "timed_out"  # the last command is older than command_timeout: zero torque
 
 
 class CommandInput:
@@ -48,14 +44,12 @@ class CommandInput:
     * ``command_delay`` d (sample periods): a command taken at sample boundary k takes
       effect at boundary k + d (``next_boundary(step)``: the first boundary after ``step``).
 
-    Its fields are read by the simulator's loop: ``config``; ``command`` (the valid command
-    in force, before clamping; with ``command_delay``, the last one due), ``command_step``
-    (when it took effect), ``applied`` (the torque the next step applies, given what is known
-    now: it changes when a command arrives or times out, on a reset or a new configuration),
-    ``last_applied`` (the torque of the step just taken: e.g. when a command times out at the
-    end of a run, every step of it used the command but ``applied`` is 0 already; a reset
-    leaves it), ``status`` (a :class:`CommandStatus` value) and ``delay`` (the
-    :class:`~twor_sim.sim.delay.DelayLine`)."""
+    Its fields, read by the simulator's loop: ``config``; ``command`` (the valid command in
+    force, not clamped; with ``command_delay``, the last one due) and ``command_step`` (when it
+    took effect); ``applied``, the torque the next step applies given what is known now, and
+    ``last_applied``, that of the step just taken (a command timing out at the end of a run:
+    it, while ``applied`` is 0 already; a reset leaves it); ``status``, a
+    :class:`CommandStatus` value; ``delay``, the :class:`~twor_sim.sim.delay.DelayLine`."""
 
     def __init__(self, config) -> None:
         self.config = config

@@ -1,12 +1,10 @@
-"""Exact physics steps while paused: what the ROS simulation standard's ``~/step_simulation``
-and ``~/simulate_steps`` run (:mod:`twor_sim.ros.parts.simulation_control`).
-
-A :class:`~twor_sim.sim.sample_loop.SampleLoop` holds one :class:`ExactSteps` (its
-``exact``). :meth:`ExactSteps.run` runs ``n`` steps at once; :meth:`ExactSteps.start` a
-:class:`StepRun`, carried out in chunks (up to the next sample boundary, at most
-:data:`~twor_sim.sim.simulation.STOP_CHECK_STEPS`) by the loop's ticks, so the driver's lock
-is let go between them. Either may end between two sample boundaries; stepping on from there
-runs to the next boundary as usual. Every boundary reached is published.
+"""Exact physics steps while paused (what ``~/step_simulation`` and ``~/simulate_steps`` run,
+:mod:`twor_sim.ros.parts.simulation_control`): a :class:`~twor_sim.sim.sample_loop.SampleLoop`
+holds one :class:`ExactSteps` (its ``exact``). :meth:`ExactSteps.run` runs ``n`` steps at
+once, :meth:`ExactSteps.start` a :class:`StepRun` in chunks (to the next sample boundary, at
+most :data:`~twor_sim.sim.simulation.STOP_CHECK_STEPS`) on the loop's ticks, the driver's lock
+let go between them. Either may end between two boundaries (each one reached is published);
+stepping on from there runs to the next one as usual.
 """
 
 from __future__ import annotations
