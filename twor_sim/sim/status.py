@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from ..stamps import NS_PER_SEC
 from .command_input import CommandStatus
 from .simulation import Simulator
+from .time_modes import LockstepState as _S
 
 __all__ = ["OK", "WARN", "ERROR", "WAIT_WARN_S", "FELL_BEHIND_NS", "Counters", "Status", "simulator_status",
            "RateMeter", "StatusMonitor", "command_status_log", "plan_warnings"]
@@ -34,18 +35,17 @@ FELL_BEHIND_NS = 2 * NS_PER_SEC
 class Counters:
     """The node's side of the story (everything the Simulator does not know).
 
-    ``mode`` is the time mode's state: ``running`` (free running), or lockstep's ``sync``,
-    ``grace``, ``wait``, ``go``, ``free`` (see :class:`twor_sim.sim.time_modes.Lockstep`);
-    ``waiting_s`` the wall seconds the current lockstep sample has waited for its answer
-    (0 when not waiting); ``fell_behind`` whether simulated time was dropped within the
-    last :data:`FELL_BEHIND_NS`, ``dropped_s`` how much in all; ``achieved_rtf`` simulated seconds per
-    wall second since the last report (None: not measured yet); ``real_time_factor`` the
+    ``mode`` is the time mode's state (:class:`~twor_sim.sim.time_modes.LockstepState`);
+    ``waiting_s`` the wall seconds the current lockstep sample has waited for its answer (0
+    when not waiting); ``fell_behind`` whether simulated time was dropped within the last
+    :data:`FELL_BEHIND_NS`, ``dropped_s`` how much in all; ``achieved_rtf`` simulated seconds
+    per wall second since the last report (None: not measured yet); ``real_time_factor`` the
     target (0: as fast as possible).
     """
 
     paused: bool = False
     lockstep: bool = False
-    mode: str = "running"
+    mode: str = _S.RUNNING
     waiting_s: float = 0.0
     lockstep_timeouts: int = 0
     fell_behind: bool = False
@@ -71,9 +71,9 @@ def _headline(sim: Simulator, c: Counters) -> tuple[int, str]:
         return ERROR, "non-finite state: paused until ~/reset"
     if c.paused:
         return OK, "paused"
-    if c.lockstep and c.mode in ("sync", "wait") and c.waiting_s >= WAIT_WARN_S:
+    if c.lockstep and c.mode in (_S.SYNC, _S.WAIT) and c.waiting_s >= WAIT_WARN_S:
         return WARN, "waiting for the controller"
-    if c.lockstep and c.mode == "free":
+    if c.lockstep and c.mode == _S.FREE:
         return WARN, "running without the controller (no answer within lockstep_timeout)"
     if c.fell_behind:
         return WARN, "fell behind real time"
@@ -209,7 +209,7 @@ class StatusMonitor:
     def counters(self, now_ns: int, sim: Simulator, mode, timing, paused: bool) -> Counters:
         lockstep = bool(timing.lockstep)
         waiting = 0.0
-        if lockstep and mode.state in ("sync", "wait"):
+        if lockstep and mode.state in (_S.SYNC, _S.WAIT):
             waiting = (now_ns - mode.waiting_since_ns) * 1e-9
         return Counters(
             paused=paused, lockstep=lockstep, mode=mode.state, waiting_s=waiting,

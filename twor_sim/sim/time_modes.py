@@ -1,23 +1,17 @@
 """The simulator's time modes: *when* it steps, publishes and takes commands.
 
-ROS-free and clock-free, like :mod:`twor_sim.sim.pacing`: callers pass the steady
-(monotonic) time in nanoseconds, so the logic is tested without waiting.
+ROS-free and clock-free, like :mod:`twor_sim.sim.pacing`: callers pass the steady wall time
+in nanoseconds, so the logic is tested without waiting. :class:`Timing` holds the time
+parameters, validated, and makes the mode they select. A mode answers, at wall time ``now``,
+"how many steps now, when to wake up again, what to (re)publish" (``plan``, a :class:`Plan`)
+and "is this command an answer" (``takes_command``, ``answered``): :class:`FreeRunning` runs
+in real time or as fast as possible, :class:`Lockstep` waits for the controller's answer to
+every sample. :class:`Halt` says why not to step.
 
-* :class:`Timing` — the simulator's time parameters (publish_rate, real_time_factor,
-  lockstep, lockstep_timeout), validated, and the time mode they select.
-* The time modes, policy objects in the manner of rclpy's executors. Each answers, at wall
-  time ``now``, "how many steps now, when to wake up again, what to (re)publish"
-  (:meth:`~FreeRunning.plan`, a :class:`Plan`) and "is this command an answer"
-  (:meth:`~FreeRunning.takes_command`, :meth:`~FreeRunning.answered`). :class:`FreeRunning`
-  is real time or as fast as possible; :class:`Lockstep` waits for the controller's answer
-  to every sample. :class:`Halt` says why the simulator is not to step. The node keeps the
-  threads, the lock and the publishing; every decision about time is made here.
-
-A step count handed to these objects is a sample boundary, and every plan ends on one, so
-commands, services and parameter changes act at sample boundaries; the one exception is a
-step count left between two boundaries by exact steps while paused
-(:meth:`~twor_sim.sim.sample_loop.SampleLoop.step_exactly`): stepping on from there, every
-mode runs to the next boundary (real time: when it is due, counted from the resume).
+Every plan ends on a sample boundary, so commands, services and parameter changes act at
+boundaries; only exact steps while paused (:mod:`twor_sim.sim.exact_steps`) may leave the
+count between two: stepping on from there, every mode runs to the next boundary (real time:
+when it is due, counted from the resume).
 """
 
 from __future__ import annotations
@@ -30,7 +24,7 @@ from ..stamps import NS_PER_SEC
 from ..validation import InvalidValue, real_number
 from .pacing import MAX_CATCH_UP, Pacer, PublishSchedule
 
-__all__ = ["Halt", "Plan", "Timing", "FreeRunning", "Lockstep", "MIN_PUBLISH_RATE"]
+__all__ = ["Halt", "Plan", "Timing", "FreeRunning", "Lockstep", "LockstepState", "MIN_PUBLISH_RATE"]
 
 #: Lowest publish_rate (Hz): a sample is run with the simulator's lock held, so it must not be long.
 MIN_PUBLISH_RATE = 1.0
@@ -40,17 +34,27 @@ class Halt:
     """Why the simulator is not to step (the ``halt`` argument of ``plan`` and ``answered``)."""
 
     PAUSED = "paused"  # ~/set_paused: free-running modes republish the last sample once a second
+    FAULT = "fault"  # the state diverged, until reset: republished as when paused
     LIMIT = "limit"  # a run limit was reached (SimulatorNode.run_until): nothing is republished
+
+
+class LockstepState:
+    """The states of :class:`Lockstep` (its ``state``; :class:`FreeRunning`'s is ``RUNNING``)."""
+
+    SYNC = "sync"  # start, reset, re-engaging: the waiting sample republished until the first answer
+    GRACE = "grace"  # answers to the copies discarded for Lockstep.GRACE_NS
+    WAIT = "wait"  # sample published, waiting for its answer
+    GO = "go"  # answered: run the next sample (when pacing allows)
+    FREE = "free"  # no answer within lockstep_timeout: free running until a command comes
+    RUNNING = "running"  # not lockstep
 
 
 @dataclass(slots=True)
 class Plan:
     """What the simulator does at one wake-up: republish the last sample (same stamp) and/or
-    publish a new sample of the current state, then run ``steps`` steps (ending on a sample
-    boundary; every boundary reached is published), then wake up again at wall time
-    ``wake_ns`` (None: only when woken; at or before now: at once). A value: made anew for
-    each wake-up and never changed (not frozen only because one is made per sample, and a
-    frozen dataclass's ``__init__`` is slower)."""
+    publish a new one of the current state, run ``steps`` steps (ending on a sample boundary,
+    each boundary reached published), then wake up again at wall time ``wake_ns`` (None: only
+    when woken; at or before now: at once). A value, made anew for each wake-up."""
 
     steps: int = 0
     wake_ns: int | None = None
@@ -104,7 +108,7 @@ class FreeRunning:
     possible (0: one sample per wake-up, and wake up again at once). Takes every command.
     While paused, republishes the last sample once per wall second."""
 
-    state = "running"
+    state = LockstepState.RUNNING
     timeouts = 0
 
     def __init__(self, timing: Timing, aligned: bool = False) -> None:
@@ -128,7 +132,7 @@ class FreeRunning:
 
     def plan(self, now_ns: int, step: int, halt: str | None = None) -> Plan:
         if halt is not None:
-            if halt != Halt.PAUSED:
+            if halt == Halt.LIMIT:
                 return Plan()
             if self._republish_at is None:
                 self._republish_at = now_ns + NS_PER_SEC
@@ -176,17 +180,15 @@ class FreeRunning:
         """The state was reset (it goes out with the next sample)."""
 
 
-class Lockstep:
-    """Wait for the controller's answer to every sample (docs/interface.md, "Lockstep").
+_S = LockstepState
 
-    States: ``sync`` (start, reset, re-engaging: the waiting sample is republished every
-    :attr:`REPUBLISH_NS` until the first answer), ``grace`` (commands are discarded for
-    :attr:`GRACE_NS`, so answers to the copies are not taken for answers to the next
-    sample), ``wait`` (sample published, waiting for its answer), ``go`` (answered: run
-    the sample now, or when pacing allows with ``real_time_factor`` > 0: never faster, no
-    catch-up), ``free`` (no answer within ``lockstep_timeout``: run free, as
-    :class:`FreeRunning`, until a command comes, then ``sync`` again).
-    """
+
+class Lockstep:
+    """Wait for the controller's answer to every sample (docs/interface.md, "Lockstep"),
+    through the states of :class:`LockstepState`: ``sync`` republishes the waiting sample
+    every :attr:`REPUBLISH_NS`, ``grace`` lasts :attr:`GRACE_NS`, ``go`` runs the sample at
+    once or when pacing allows with ``real_time_factor`` > 0 (never faster, no catch-up),
+    ``free`` runs as :class:`FreeRunning` until a command comes, then ``sync`` again."""
 
     REPUBLISH_NS = 100_000_000
     GRACE_NS = 100_000_000
@@ -217,7 +219,7 @@ class Lockstep:
         return self._since
 
     def _sync(self, now_ns: int) -> None:
-        self.state = "sync"
+        self.state = _S.SYNC
         self._since = now_ns
         self._published_ns = now_ns - self.REPUBLISH_NS  # the next wake-up republishes at once
 
@@ -231,7 +233,7 @@ class Lockstep:
 
     def _time_out(self, now_ns: int, step: int) -> Plan:
         self.timeouts += 1
-        self.state = "free"
+        self.state = _S.FREE
         self._free.resume(now_ns, step)
         p = self._free.plan(now_ns, step)
         return Plan(steps=p.steps, wake_ns=p.wake_ns, dropped=p.dropped, timed_out=True)
@@ -240,7 +242,7 @@ class Lockstep:
         if halt is not None:
             return Plan()  # nothing republished while halted in lockstep
         deadline = self._deadline()
-        if self.state == "sync":
+        if self.state == _S.SYNC:
             if deadline is not None and now_ns >= deadline:
                 return self._time_out(now_ns, step)
             republish = now_ns >= self._published_ns + self.REPUBLISH_NS
@@ -248,53 +250,53 @@ class Lockstep:
                 self._published_ns = now_ns
             wake = self._published_ns + self.REPUBLISH_NS
             return Plan(wake_ns=wake if deadline is None else min(wake, deadline), republish=republish)
-        if self.state == "grace":
+        if self.state == _S.GRACE:
             if now_ns < self._grace_end:
                 return Plan(wake_ns=self._grace_end)
             if self._publish_after_grace:  # after a reset: its state is the sample to answer
                 self._sync(now_ns)
                 self._published_ns = now_ns
                 return Plan(publish=True, wake_ns=now_ns + self.REPUBLISH_NS)
-            self.state = "go"
-        if self.state == "go":
+            self.state = _S.GO
+        if self.state == _S.GO:
             n = self._steps_if_due(now_ns, step)
             return Plan(steps=n, wake_ns=now_ns) if n else Plan(wake_ns=self._due_ns)
-        if self.state == "wait":
+        if self.state == _S.WAIT:
             if deadline is not None and now_ns >= deadline:
                 return self._time_out(now_ns, step)
             return Plan(wake_ns=deadline)
         return self._free.plan(now_ns, step)  # free
 
     def resume(self, now_ns: int, step: int) -> None:
-        if self.state in ("sync", "wait"):
+        if self.state in (_S.SYNC, _S.WAIT):
             self._since = now_ns  # the wait for the answer starts again
-            if self.state == "sync":
+            if self.state == _S.SYNC:
                 self._published_ns = now_ns - self.REPUBLISH_NS
-        elif self.state == "free":
+        elif self.state == _S.FREE:
             self._free.resume(now_ns, step)
 
     def takes_command(self, now_ns: int) -> bool:
-        return self.state in ("sync", "wait", "free")
+        return self.state in (_S.SYNC, _S.WAIT, _S.FREE)
 
     def answered(self, now_ns: int, step: int, halt: str | None = None) -> int:
-        if self.state == "sync":  # the first answer: let answers to the copies pass by
-            self.state, self._grace_end, self._publish_after_grace = "grace", now_ns + self.GRACE_NS, False
-        elif self.state == "wait":
-            self.state = "go"
+        if self.state == _S.SYNC:  # the first answer: let answers to the copies pass by
+            self.state, self._grace_end, self._publish_after_grace = _S.GRACE, now_ns + self.GRACE_NS, False
+        elif self.state == _S.WAIT:
+            self.state = _S.GO
             if halt is None:
                 return self._steps_if_due(now_ns, step)
-        elif self.state == "free":  # a controller is back: engage again, as at the start
+        elif self.state == _S.FREE:  # a controller is back: engage again, as at the start
             self._sync(now_ns)
         return 0
 
     def published(self, now_ns: int) -> None:
-        if self.state == "free":
+        if self.state == _S.FREE:
             return
-        if self.state == "go":
-            self.state = "wait"
+        if self.state == _S.GO:
+            self.state = _S.WAIT
         self._since = self._published_ns = now_ns
         self._due_ns = now_ns + self._period_ns
 
     def reset(self, now_ns: int) -> None:
         # Let an answer to the sample before the reset pass by, then publish the reset state.
-        self.state, self._grace_end, self._publish_after_grace = "grace", now_ns + self.GRACE_NS, True
+        self.state, self._grace_end, self._publish_after_grace = _S.GRACE, now_ns + self.GRACE_NS, True

@@ -1,23 +1,16 @@
-"""The simulation-control part of the ROS simulation standard (the ``simulation_interfaces``
-package: what Gazebo, Isaac Sim and O3DE implement) for one ``simulator`` node, under its
-private names: ``~/get_simulator_features``, ``~/reset_simulation``,
-``~/get_simulation_state``, ``~/set_simulation_state``, ``~/step_simulation`` and the action
-``~/simulate_steps``. docs/interface.md ("The ROS simulation standard") is the contract: what
-each does, what "stopped" means for this arm, and what is refused with which result code.
+"""The simulation-control part of the ROS simulation standard (``simulation_interfaces``: what
+Gazebo, Isaac Sim and O3DE implement) for one ``simulator`` node, under its private names:
+``~/get_simulator_features``, ``~/reset_simulation``, ``~/get_simulation_state``,
+``~/set_simulation_state``, ``~/step_simulation`` and the action ``~/simulate_steps``.
+docs/interface.md ("The ROS simulation standard") is the contract.
 
-:func:`offer` makes them where the package is importable (it is optional at run time) and
-otherwise says so in one info line (once per process: a fleet's arms say it once). The node
-hands :class:`SimulationControl` what it needs: its lock, its
-:class:`~twor_sim.sim.sample_loop.SampleLoop`, a wake callback (the physics thread looks
-again) and its status (:class:`~twor_sim.ros.parts.simulator_status.SimulatorStatus`).
-
-Threads: requests are taken on the node's executor, in a callback group of their own
-(reentrant: an awaited step run is no callback in flight for the node's other services).
-Exact steps run on the loop's owner, the physics thread, in chunks
-(:meth:`~twor_sim.sim.sample_loop.SampleLoop.start_steps`); the step service and the
-action's execute callback are coroutines that await the run's progress, so neither the
-executor nor the lock is held while it runs, a cancel is taken between two chunks, and a
-stop of the node (Ctrl-C) ends the physics thread at its next chunk as at any other time.
+:func:`offer` makes them where the package is importable (it is optional) and otherwise says
+so in one info line per process. Requests are taken on the node's executor, in a reentrant
+callback group of their own. Exact steps (:class:`~twor_sim.sim.exact_steps.ExactSteps`) run
+in chunks on the physics thread; the step service and the action's execute callback are
+coroutines that await the run's progress, so neither the executor nor the lock is held while
+it runs, a cancel is taken between two chunks, and a stop of the node ends the physics thread
+at its next chunk.
 """
 
 from __future__ import annotations
@@ -29,7 +22,8 @@ from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ...sim.sample_loop import NotSteppable, RunEnd, SampleLoop, StepRun
+from ...sim.exact_steps import NotSteppable, RunEnd, StepRun
+from ...sim.sample_loop import SampleLoop
 from ...sim.time_modes import Halt
 from .simulator_status import SimulatorStatus
 
@@ -56,20 +50,13 @@ _NOT_INSTALLED = ("simulation_interfaces is not installed: the ROS simulation st
 def interfaces() -> SimpleNamespace:
     """The types of ``simulation_interfaces`` this module uses. Raises ``ImportError``
     where the package is not installed."""
-    from simulation_interfaces.action import SimulateSteps
-    from simulation_interfaces.msg import Result, SimulationState, SimulatorFeatures
-    from simulation_interfaces.srv import (
-        GetSimulationState,
-        GetSimulatorFeatures,
-        ResetSimulation,
-        SetSimulationState,
-        StepSimulation,
-    )
+    from simulation_interfaces import action, msg, srv
 
-    return SimpleNamespace(SimulateSteps=SimulateSteps, Result=Result, SimulationState=SimulationState,
-                           SimulatorFeatures=SimulatorFeatures, GetSimulationState=GetSimulationState,
-                           GetSimulatorFeatures=GetSimulatorFeatures, ResetSimulation=ResetSimulation,
-                           SetSimulationState=SetSimulationState, StepSimulation=StepSimulation)
+    return SimpleNamespace(SimulateSteps=action.SimulateSteps, Result=msg.Result,
+                           SimulationState=msg.SimulationState, SimulatorFeatures=msg.SimulatorFeatures,
+                           GetSimulationState=srv.GetSimulationState,
+                           GetSimulatorFeatures=srv.GetSimulatorFeatures, ResetSimulation=srv.ResetSimulation,
+                           SetSimulationState=srv.SetSimulationState, StepSimulation=srv.StepSimulation)
 
 
 _said_not_installed = False
@@ -159,7 +146,7 @@ class SimulationControl:
         s, loop = self._t.SimulationState, self._loop
         if loop.stopped:
             return s.STATE_STOPPED
-        return s.STATE_PAUSED if loop.halted == Halt.PAUSED else s.STATE_PLAYING
+        return s.STATE_PAUSED if loop.halted in (Halt.PAUSED, Halt.FAULT) else s.STATE_PLAYING
 
     # ------------------------------------------------------------------- services
     def _on_features(self, request, response):
@@ -238,8 +225,8 @@ class SimulationControl:
     def _on_cancel(self, goal_handle) -> CancelResponse:
         with self._lock.counted():
             run = self._goal_runs.get(id(goal_handle))
-            if run is not None and self._loop.stepping is run:
-                self._loop.cancel_steps()
+            if run is not None and self._loop.exact.in_flight is run:
+                self._loop.exact.cancel()
         return CancelResponse.ACCEPT
 
     async def _execute(self, goal_handle):
@@ -275,7 +262,7 @@ class SimulationControl:
         progress = _Progress(self._node)
         with self._lock.counted():
             try:
-                run = self._loop.start_steps(n, progress.report)
+                run = self._loop.exact.start(n, progress.report)
             except NotSteppable as e:
                 # StepSimulation.srv and SimulateSteps.action: not paused -> OPERATION_FAILED.
                 running = e.reason == NotSteppable.RUNNING
