@@ -202,27 +202,45 @@ def test_refuses_non_positive_rtf():
 @pytest.mark.parametrize("physics_rate, rtf, publish_rate", [(1000.0, 1.0, 100.0), (300.0, 1.7, 70.0)])
 def test_no_drift_over_ten_hours(physics_rate, rtf, publish_rate):
     """A physics loop driven the way the node drives it (wake at the wall time of the next
-    sample, late by a random 0..30 ms, sometimes stalled for less than the cap) over 10
-    hours of wall timestamps: simulated time stays exactly floor(rtf · wall · rate) steps,
-    with nothing dropped and nothing gained."""
+    sample, late by a random 0..30 ms, and one wake in 20 stalled: late by up to just under
+    the cap, ``max_lag`` of simulated time behind) over 10 hours of wall timestamps (a fake
+    clock): simulated time stays exactly floor(rtf · wall · rate) steps, with nothing dropped
+    and nothing gained."""
     rng = random.Random(1)
     sched = PublishSchedule(physics_rate, publish_rate)
     p = Pacer(physics_rate, rtf, max_lag=0.25)
+    cap = math.ceil(0.25 * physics_rate)  # steps behind beyond which the pacer drops
     t0 = 987_654_321_000
     now, step, total_dropped = t0, 0, 0
     p.anchor(now, step)
     end = t0 + 10 * 3600 * SECOND
+    stalls, behind = 0, []  # steps due at each stalled wake
+    stalled = False
     # Big strides through the 10 hours (a wake every ~0.1 s of wall time) keep it fast.
     while True:
         n, dropped = p.due(now, step)
+        if stalled:
+            behind.append(n)
         step += n
         total_dropped += dropped
         assert step == p.target_step(now)
         if now >= end:
             break
-        # Next wake-up: a sample a little while ahead, plus scheduling jitter.
+        # Next wake-up: a sample a little while ahead, plus scheduling jitter; or a stall,
+        # waking at any moment before more than `cap` steps are due (one time in four at the
+        # last such nanosecond: exactly `cap` due, the most that is never dropped).
         target = sched.next_publish_step(step + int(0.1 * physics_rate * rtf))
-        now = max(now, p.wall_ns_of_step(target)) + rng.randrange(0, 30_000_000)
+        on_time = max(now, p.wall_ns_of_step(target))
+        stalled = rng.random() < 0.05
+        if stalled:
+            limit = p.wall_ns_of_step(step + cap + 1)  # from here on, more than `cap` are due
+            now = limit - 1 if rng.random() < 0.25 else rng.randrange(on_time, limit)
+            stalls += 1
+        else:
+            now = on_time + rng.randrange(0, 30_000_000)
+    # The stalls happened, and reached the cap: the loop was up to `cap` steps behind.
+    assert stalls > 1000 and max(behind) == cap, (stalls, max(behind), cap)
+    assert sum(b > 0.2 * physics_rate for b in behind) > 100  # twice the stride behind, often
     assert total_dropped == 0
     exact = Fraction(now - t0, SECOND) * Fraction(physics_rate) * Fraction(rtf)
     assert step == math.floor(exact)
