@@ -309,11 +309,18 @@ def test_installed_lockstep_is_exact_and_bit_identical_under_load_and_at_any_spe
             h.kill()
             h.wait()
     for name, other in (("real_time_factor 1", paced), ("under a CPU hog", loaded)):
-        common = sorted(set(fast) & set(other) & set(range(501)))
-        assert len(common) >= 450, f"{name}: only {len(common)} common samples"
-        for k in common:
-            assert fast[k] == other[k], f"{name}: sample {k} differs: {fast[k]} vs {other[k]}"
-        print(f"{name}: {len(common)} samples bit-identical")
+        assert_bit_identical(fast, other, 500, name)
+
+
+def assert_bit_identical(fast: dict, other: dict, n: int, name: str) -> None:
+    """Samples 0..``n`` of two runs ({index: row}), every one of them received in both (the
+    recorder matched before the run started: it misses nothing) and equal bit for bit."""
+    for run, samples in (("as fast as possible", fast), (name, other)):
+        missing = sorted(set(range(n + 1)) - set(samples))
+        assert not missing, f"{run}: {len(missing)} of samples 0..{n} not received, e.g. {missing[:10]}"
+    for k in range(n + 1):
+        assert fast[k] == other[k], f"{name}: sample {k} differs: {fast[k]} vs {other[k]}"
+    print(f"{name}: all {n + 1} samples bit-identical")
 
 
 @pytest.mark.slow
