@@ -83,6 +83,10 @@ def test_constant_torque_matches_closed_form_and_pinocchio(ros_context, executor
     assert np.max(np.abs(ref - passive)) > 0.1  # and the torque matters
     h.until_step(n)
     samples = [s for s in h.samples if s.step <= n]
+    # Most of the 2000 steps after the switch (at 100 Hz, 200 samples;
+    # a loaded machine may lose a few on the way, as above).
+    after = [s for s in samples if s.step > b]
+    assert len(after) >= 100 and after[-1].step >= n - 100, (len(after), after[-1].step if after else None)
     err = max(deviation(samples, ref), deviation(samples, ref_pin))
     print(f"constant torque from step {b}: max deviation {err:.2e} over {len(samples)} samples")
     assert err < TOL
@@ -108,7 +112,11 @@ def test_a_command_taken_before_the_start_is_in_force_from_step_0(ros_context, e
     h.until_step(n)
     ref = rk4_reference(closed_form_accel(*ARM_ARGS), (*q0, 0.0, 0.0), 1e-3, n, torque=tau)
     samples = [s for s in h.samples if 0 < s.step <= n]
-    assert samples and all(s.effort == tau for s in samples)
+    # From the first samples (step 10: the torque acted from step 0) to the end of the run:
+    # most of its 100 samples.
+    assert len(samples) >= 50 and samples[0].step <= 50 and samples[-1].step >= n - 100, \
+        [s.step for s in samples]
+    assert all(s.effort == tau for s in samples)
     assert deviation(samples, ref) < TOL
 
 
