@@ -48,7 +48,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 
 __all__ = ["CRASH_WORDS", "SCENARIOS", "FLEET_16", "Stop", "StopReport", "cpu_hog", "run_stops",
-           "colcon_build", "installed_env"]
+           "colcon_build", "installed_env", "EXECUTABLES", "EarlyStop", "early_stops", "pip_install"]
 
 #: What a user reads as a crash, on stdout or stderr.
 CRASH_WORDS = ("Traceback", "Segmentation", "Fatal Python error", "Exception ignored", "core dumped")
@@ -372,6 +372,122 @@ def run_stops(bindir: Path, env: dict, count: int, seed: int, logdir: Path, work
     return report
 
 
+# ------------------------------------------------------ early stops, from exec (pip)
+#: The installed executables (scripts/).
+EXECUTABLES = ("simulator_node", "gravity_compensation_node", "computed_torque_node", "viewer_node", "fleet_node")
+
+
+@dataclass
+class EarlyStop:
+    """One start of an executable and one signal ``delay`` s after its exec."""
+
+    executable: str
+    signal: str
+    delay: float
+    ours: float | None = None  # s after exec when its own code first held or caught SIGINT/SIGTERM
+    returncode: int | None = None
+    output: str = ""
+
+    @property
+    def bad(self) -> bool:
+        """A crash word (a traceback) is always bad, and so is a process still there after
+        :data:`EXIT_LIMIT`; else exit 0, or the signal's default death (no output) when it
+        came before any code of the executable's own had held or caught it (the shell, the
+        interpreter starting: nothing a program can change)."""
+        if self.returncode is None or _crash_word(self.output):
+            return True
+        if self.returncode == 0:
+            return False
+        before_ours = self.ours is None or self.delay < self.ours
+        return not (self.returncode == -getattr(signal, self.signal) and before_ours and not self.output.strip())
+
+    def line(self) -> str:
+        ours = "never" if self.ours is None else f"{self.ours:.3f} s"
+        crash = _crash_word(self.output)
+        said = f", printed {crash!r}" if crash else ""
+        return (f"{self.executable}: {self.signal} {self.delay:.3f} s after exec (own handling from {ours}): "
+                f"exit {self.returncode}{said}")
+
+
+def _own_mask(pid: int) -> bool:
+    """Whether process ``pid``'s own code has taken SIGINT and SIGTERM: it holds either
+    (SigBlk) or catches SIGTERM (SigCgt; the interpreter catches SIGINT itself, for its
+    KeyboardInterrupt, but never SIGTERM)."""
+    with open(f"/proc/{pid}/status") as f:
+        masks = {k: int(v, 16) for k, _, v in (line.partition(":\t") for line in f) if k in ("SigBlk", "SigCgt")}
+    held = masks.get("SigBlk", 0) & ((1 << (signal.SIGINT - 1)) | (1 << (signal.SIGTERM - 1)))
+    return bool(held or masks.get("SigCgt", 0) & (1 << (signal.SIGTERM - 1)))
+
+
+def early_stops(bindir: Path, env: dict, count: int, seed: int, window: float = 0.5,
+                executables=EXECUTABLES, progress=None) -> list[EarlyStop]:
+    """``count`` starts of the executables in ``bindir``, one at a time, each sent SIGINT or
+    SIGTERM at a seeded random moment 0–``window`` s after exec (the issue's figure: 0–0.5 s),
+    while a thread polls /proc every ms for the moment its own code holds or catches them."""
+    rng = random.Random(seed)
+    stops = []
+    for _ in range(count):
+        stop = EarlyStop(rng.choice(executables), rng.choice(("SIGINT", "SIGTERM")), rng.uniform(0.0, window))
+        t0 = time.monotonic()
+        proc = subprocess.Popen([str(bindir / stop.executable)], env=env, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        done = threading.Event()
+
+        def watch(proc=proc, stop=stop, t0=t0, done=done) -> None:
+            while not done.is_set() and proc.poll() is None:
+                try:
+                    if _own_mask(proc.pid):
+                        stop.ours = time.monotonic() - t0
+                        return
+                except (OSError, ValueError):  # gone
+                    return
+                time.sleep(0.001)
+
+        watcher = threading.Thread(target=watch, daemon=True)
+        watcher.start()
+        time.sleep(max(0.0, t0 + stop.delay - time.monotonic()))  # the moment under test, not a wait
+        stop.delay = time.monotonic() - t0  # as sent
+        if proc.poll() is None:
+            proc.send_signal(getattr(signal, stop.signal))
+        try:
+            stop.output, _ = proc.communicate(timeout=EXIT_LIMIT)
+            stop.returncode = proc.returncode
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            stop.output, _ = proc.communicate()
+        done.set()
+        watcher.join()
+        stops.append(stop)
+        if progress is not None:
+            progress(stop, len(stops))
+    return stops
+
+
+def pip_install(dest: Path, source: Path = REPO, editable: bool = False) -> tuple[Path, dict]:
+    """``source`` installed by ``pip install [-e]`` (no dependencies, no build isolation) into a
+    new venv at ``dest`` that has this one's packages (its lib/ and share/ mirrored as
+    symlinks: the ROS wheels, their libraries and .pth files) and the same base interpreter;
+    the venv's bin/ (the executables, as pip writes them) and the environment to run them
+    in (no PYTHONPATH: the installed copy; DDS on loopback)."""
+    venv = Path(sys.prefix)
+    subprocess.run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", "--without-pip", str(dest)],
+                   check=True, capture_output=True, timeout=120)
+    shutil.rmtree(dest / "lib")
+    subprocess.run(["cp", "-as", str(venv / "lib"), str(venv / "share"), str(dest)], check=True, timeout=600)
+    src = dest / "src" / "twor_sim"
+    shutil.copytree(source, src, ignore=lambda d, names: [n for n in names if n in _NOT_SOURCE
+                                                           or n.endswith(".egg-info")])
+    cmd = [str(dest / "bin" / "python"), "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+           "--no-index", *(["-e"] if editable else []), str(src)]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=600, cwd=dest)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "_ROS_WHEELS_BOOTSTRAP_COMPLETE",
+                                                             "LD_LIBRARY_PATH")}
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("ROS_DOMAIN_ID", "45")
+    env["PYTHONUNBUFFERED"] = "1"
+    return dest / "bin", env
+
+
 # ---------------------------------------------------------------------- the bench
 _NOT_SOURCE = {".venv", ".git", "build", "install", "log", "__pycache__", ".pytest_cache", ".hypothesis"}
 
@@ -445,8 +561,14 @@ def main(argv=None) -> int:
     ap.add_argument("--install", type=Path, default=None,
                     help="an installed twor_sim prefix (default: colcon build)")
     ap.add_argument("--results-md", type=Path, default=None)
+    ap.add_argument("--early", type=int, default=0, metavar="N",
+                    help="instead: N signals 0-0.5 s after exec of the pip-installed executables (early_stops)")
+    ap.add_argument("--source", type=Path, default=REPO, help="with --early: the checkout to pip install")
+    ap.add_argument("--editable", action="store_true", help="with --early: pip install -e")
     args = ap.parse_args(argv)
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1 << 30)
+    if args.early:
+        return _early_main(args, seed)
     with tempfile.TemporaryDirectory(prefix="twor_stops_") as tmp:
         tmp = Path(tmp)
         prefix = args.install or colcon_build(tmp / "ws")
@@ -470,6 +592,30 @@ def main(argv=None) -> int:
     if args.results_md is not None:
         replace_section(args.results_md, results_section(report, args.hog, args.workers))
     return 1 if report.bad else 0
+
+
+def _early_main(args, seed: int) -> int:
+    with tempfile.TemporaryDirectory(prefix="twor_early_") as tmp:
+        bindir, env = pip_install(Path(tmp) / "venv", args.source, args.editable)
+        how = "pip install -e" if args.editable else "pip install"
+        print(f"early stops: seed {seed}, {args.early} signals 0-0.5 s after exec ({how} {args.source}), "
+              f"hog {args.hog}", flush=True)
+
+        def progress(stop: EarlyStop, n: int) -> None:
+            if stop.bad:
+                print(f"  BAD {stop.line()}\n{stop.output[-1500:]}", flush=True)
+
+        with cpu_hog(args.hog):
+            stops = early_stops(bindir, env, args.early, seed, progress=progress)
+    bad = [s for s in stops if s.bad]
+    tracebacks = sum("Traceback" in s.output for s in stops)
+    deaths = sum((s.returncode or 0) < 0 and not s.bad for s in stops)
+    ours = [s.ours for s in stops if s.ours is not None]
+    print(f"seed {seed}: {len(bad)} bad of {len(stops)} ({tracebacks} with a traceback); "
+          f"{deaths} default deaths before the executable's own code; exit 0: "
+          f"{sum(s.returncode == 0 for s in stops)}; exec to own code held or caught the signals: "
+          f"max {max(ours):.3f} s" if ours else "", flush=True)
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":

@@ -2,6 +2,15 @@
 and the node's ``main()``, so that a SIGINT or SIGTERM from the first moment is a quiet stop
 (status 0), even during the imports. Once the node has stopped in order, the process ends at
 once, without the interpreter's finalization.
+
+The scripts hold (block) SIGINT and SIGTERM as their first statement; :func:`run` sets the
+handlers, runs the site module where the script's ``python -S`` skipped it, and only then lets
+the signals through (:func:`signals.release`): a signal that came in between is pending, and
+delivered to the executable's handler (a quiet exit 0). Held signals stay held, and pending,
+across an ``exec``: the ROS wheels' .pth re-executes the interpreter during the site module,
+and the new one starts with them held. Installed by pip, whose scripts lose ``-S``, the site
+module runs before the script: ``twor_sim_signals.pth`` (setup.py), processed first, holds
+them there for these executables.
 """
 
 from __future__ import annotations
@@ -11,14 +20,33 @@ import sys
 
 from . import signals
 
+#: Each executable (scripts/): (the module whose ``main()`` it runs, the node's name).
+EXECUTABLES = {
+    "simulator_node": ("simulator_node", "simulator"),
+    "gravity_compensation_node": ("gravity_compensation_node", "gravity_compensation"),
+    "computed_torque_node": ("computed_torque_node", "computed_torque"),
+    "viewer_node": ("viewer_node", "viewer"),
+    "fleet_node": ("fleet_node", "fleet"),
+}
+
+
+def run(executable: str):
+    """Run ``executable`` (a key of :data:`EXECUTABLES`) as its script does, and end the
+    process; SIGINT and SIGTERM may be held (the script holds them) and are let through
+    once its handling is set."""
+    return _run(*EXECUTABLES[executable])
+
 
 def _run(module: str, name: str):
-    signals.install(name)
-    signals.exit_at_once(True)  # until the runtime starts ROS (runtime.run_nodes turns it off)
-    if sys.flags.no_site and "site" not in sys.modules:  # the scripts run python -S: site now
-        import site
+    try:
+        signals.install(name)
+        signals.exit_at_once(True)  # until the runtime starts ROS (runtime.run_nodes turns it off)
+        if sys.flags.no_site and "site" not in sys.modules:  # the scripts run python -S: site now
+            import site
 
-        site.main()
+            site.main()  # (may re-execute the interpreter: the signals held, and pending, go along)
+    finally:
+        signals.release()  # a signal that came during the start-up reaches the handler now: exit 0
     if signals.requested():  # (the imports below take a while on a loaded machine)
         _exit(0)
     from importlib import import_module

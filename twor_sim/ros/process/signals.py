@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable
 
 __all__ = ["install", "uninstall", "installed", "requested", "on_stop", "request_stop", "wait",
-           "exit_at_once", "trace", "SIGNALS"]
+           "exit_at_once", "trace", "hold", "release", "SIGNALS"]
 
 #: The signals handled: each asks for a stop.
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -53,6 +53,20 @@ def trace(what: str) -> None:
     t0 = _trace_t0[0] if _trace_t0 else now
     thread = threading.current_thread().name
     os.write(2, f"[{_name}] stop {now - t0:+.3f} s (monotonic {now:.3f}) [{thread}]: {what}\n".encode())
+
+
+def hold() -> None:
+    """Hold (block) SIGINT and SIGTERM in the calling thread: one that comes stays pending
+    until :func:`release`, also across an ``exec``. The scripts do it as their first
+    statement (with the built-in ``_signal``, before any of this runs; so does
+    ``scripts/00twor_sim_signals.pth`` where pip installed them)."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+
+
+def release() -> None:
+    """Let SIGINT and SIGTERM through again in the calling thread (a pending one is delivered
+    at once: to the handler :func:`install` set, if it did)."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
 
 
 def installed() -> bool:
