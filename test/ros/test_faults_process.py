@@ -72,13 +72,40 @@ class Observer:
                 and max(abs(v) for v in m.velocity) < tol)
 
 
-def double_signal(proc: subprocess.Popen, first, second, gap: float, name: str) -> None:
-    """``first``, then ``second`` ``gap`` s later (during shutdown); clean exit asserted.
-    With no gap the second certainly lands during the shutdown; 20 ms later it mostly does.
-    When the process is already gone by then the case has nothing to test: it checks the
-    first stop was clean and skips, saying so (it never passes without testing)."""
+def _pending(pid: int, sig) -> bool:
+    """Whether ``sig`` is pending for process ``pid`` (sent, not yet taken by any thread)."""
+    bit = 1 << (sig - 1)
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            return any(line.startswith(("ShdPnd:", "SigPnd:")) and int(line.split()[1], 16) & bit
+                       for line in f)
+    except OSError:  # gone
+        return False
+
+
+def first_of_a_pair(proc: subprocess.Popen, first, second, gap: float) -> None:
+    """Send ``first``, and return when ``second`` is due: ``gap`` s later, and for a
+    same-signal pair not before the first is taken. The kernel keeps one pending signal of a
+    number: a second SIGINT sent while the first is still pending (the process not yet
+    scheduled to take it, on a loaded machine) merges into it, and the pair is one signal.
+    So "0 ms" is: the moment the first is taken (/proc), for SIGINT-SIGINT and SIGTERM-SIGTERM."""
+    t0 = time.monotonic()
     proc.send_signal(first)
-    time.sleep(gap)  # the spacing under test, not a wait for anything
+    if second == first:
+        deadline = t0 + EXIT_TIMEOUT
+        while proc.poll() is None and _pending(proc.pid, first):
+            if time.monotonic() > deadline:
+                pytest.fail(f"{first.name} still pending after {EXIT_TIMEOUT} s")
+            time.sleep(0.0002)  # polling the kernel's pending set, with a deadline
+    time.sleep(max(0.0, t0 + gap - time.monotonic()))  # the spacing under test, not a wait for anything
+
+
+def double_signal(proc: subprocess.Popen, first, second, gap: float, name: str) -> None:
+    """``first``, then ``second`` ``gap`` s later (during shutdown; :func:`first_of_a_pair`); clean
+    exit asserted. With no gap the second certainly lands during the shutdown; 20 ms later
+    it mostly does. When the process is already gone by then the case has nothing to test:
+    it checks the first stop was clean and skips, saying so (it never passes without testing)."""
+    first_of_a_pair(proc, first, second, gap)
     if proc.poll() is not None:
         out, err = proc.communicate()
         assert proc.returncode == 0 and "Traceback" not in err, f"{name} on {first.name}:\n{err[-2000:]}"
@@ -90,6 +117,50 @@ def double_signal(proc: subprocess.Popen, first, second, gap: float, name: str) 
 
 PAIRS = [(signal.SIGINT, signal.SIGINT), (signal.SIGTERM, signal.SIGTERM), (signal.SIGINT, signal.SIGTERM)]
 GAPS = [0.0, 0.02]  # s between the two signals
+
+#: A process that takes no signal for its first 0.3 s (as a busy one on a loaded machine),
+#: then counts every SIGINT and SIGTERM the kernel delivers (one byte each on the wakeup fd)
+#: for 2 s, and prints the count.
+COUNTER = """
+import signal, socket, time
+r, w = socket.socketpair()
+w.setblocking(False)
+signal.set_wakeup_fd(w.fileno(), warn_on_full_buffer=False)
+for s in (signal.SIGINT, signal.SIGTERM):
+    signal.signal(s, lambda *a: None)
+signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
+print("ready", flush=True)
+time.sleep(0.3)
+signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT, signal.SIGTERM))
+r.settimeout(2.0)
+got = b""
+try:
+    while len(got) < 2:
+        got += r.recv(16)
+except TimeoutError:
+    pass
+print(len(got), flush=True)
+"""
+
+
+@pytest.mark.parametrize("gap", GAPS, ids=["0ms", "20ms"])
+@pytest.mark.parametrize("first, second", PAIRS, ids=[f"{a.name}-{b.name}" for a, b in PAIRS])
+def test_a_pair_is_two_signals_even_when_the_process_is_slow_to_take_the_first(first, second, gap):
+    """What the double-signal tests send: two signals, delivered as two, also to a process
+    that takes nothing for a while (where a pending SIGINT absorbs a second)."""
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", COUNTER], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        first_of_a_pair(proc, first, second, gap)
+        proc.send_signal(second)
+        out, _ = proc.communicate(timeout=EXIT_TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert out.strip() == "2", f"{first.name} then {second.name} {gap * 1e3:.0f} ms later: {out.strip()} delivered"
 
 
 @pytest.mark.parametrize("gap", GAPS, ids=["0ms", "20ms"])
