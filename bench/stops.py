@@ -374,7 +374,8 @@ def run_stops(bindir: Path, env: dict, count: int, seed: int, logdir: Path, work
 
 # ------------------------------------------------------ early stops, from exec (pip)
 #: The installed executables (scripts/).
-EXECUTABLES = ("simulator_node", "gravity_compensation_node", "computed_torque_node", "viewer_node", "fleet_node")
+EXECUTABLES = ("simulator_node", "gravity_compensation_node", "computed_torque_node", "viewer_node",
+               "fleet_node")
 
 
 @dataclass
@@ -399,7 +400,8 @@ class EarlyStop:
         if self.returncode == 0:
             return False
         before_ours = self.ours is None or self.delay < self.ours
-        return not (self.returncode == -getattr(signal, self.signal) and before_ours and not self.output.strip())
+        default_death = self.returncode == -getattr(signal, self.signal)
+        return not (default_death and before_ours and not self.output.strip())
 
     def line(self) -> str:
         ours = "never" if self.ours is None else f"{self.ours:.3f} s"
@@ -414,7 +416,8 @@ def _own_mask(pid: int) -> bool:
     (SigBlk) or catches SIGTERM (SigCgt; the interpreter catches SIGINT itself, for its
     KeyboardInterrupt, but never SIGTERM)."""
     with open(f"/proc/{pid}/status") as f:
-        masks = {k: int(v, 16) for k, _, v in (line.partition(":\t") for line in f) if k in ("SigBlk", "SigCgt")}
+        rows = (line.partition(":\t") for line in f)
+        masks = {k: int(v, 16) for k, _, v in rows if k in ("SigBlk", "SigCgt")}
     held = masks.get("SigBlk", 0) & ((1 << (signal.SIGINT - 1)) | (1 << (signal.SIGTERM - 1)))
     return bool(held or masks.get("SigCgt", 0) & (1 << (signal.SIGTERM - 1)))
 
@@ -470,18 +473,20 @@ def pip_install(dest: Path, source: Path = REPO, editable: bool = False) -> tupl
     the venv's bin/ (the executables, as pip writes them) and the environment to run them
     in (no PYTHONPATH: the installed copy; DDS on loopback)."""
     venv = Path(sys.prefix)
-    subprocess.run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", "--without-pip", str(dest)],
-                   check=True, capture_output=True, timeout=120)
+    base = getattr(sys, "_base_executable", sys.executable)
+    subprocess.run([base, "-m", "venv", "--without-pip", str(dest)], check=True, capture_output=True,
+                   timeout=120)
     shutil.rmtree(dest / "lib")
     subprocess.run(["cp", "-as", str(venv / "lib"), str(venv / "share"), str(dest)], check=True, timeout=600)
     src = dest / "src" / "twor_sim"
     shutil.copytree(source, src, ignore=lambda d, names: [n for n in names if n in _NOT_SOURCE
                                                            or n.endswith(".egg-info")])
-    cmd = [str(dest / "bin" / "python"), "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-           "--no-index", *(["-e"] if editable else []), str(src)]
+    cmd = [str(dest / "bin" / "python"), "-m", "pip", "install", "--quiet", "--no-deps",
+           "--no-build-isolation", "--no-index", *(["-e"] if editable else []), str(src)]
     subprocess.run(cmd, check=True, capture_output=True, timeout=600, cwd=dest)
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "_ROS_WHEELS_BOOTSTRAP_COMPLETE",
-                                                             "LD_LIBRARY_PATH")}
+    # As a user's shell has it: not the test's paths, nor what the ROS wheels' .pth set (it runs again).
+    gone = ("PYTHONPATH", "_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")
+    env = {k: v for k, v in os.environ.items() if k not in gone}
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("ROS_DOMAIN_ID", "45")
     env["PYTHONUNBUFFERED"] = "1"
@@ -562,7 +567,7 @@ def main(argv=None) -> int:
                     help="an installed twor_sim prefix (default: colcon build)")
     ap.add_argument("--results-md", type=Path, default=None)
     ap.add_argument("--early", type=int, default=0, metavar="N",
-                    help="instead: N signals 0-0.5 s after exec of the pip-installed executables (early_stops)")
+                    help="instead: N signals 0-0.5 s after exec of the pip-installed executables")
     ap.add_argument("--source", type=Path, default=REPO, help="with --early: the checkout to pip install")
     ap.add_argument("--editable", action="store_true", help="with --early: pip install -e")
     args = ap.parse_args(argv)

@@ -16,8 +16,9 @@ sys.path.insert(1, str(Path(__file__).resolve().parent.parent))  # twor_sim and 
 
 from twor_sim import testing as twor_testing  # noqa: E402  (lazy: no ROS imported)
 
-# The kit's plugin (fixture twor_arm), unless pip/colcon installed it already (entry point).
-pytest_plugins = twor_testing.plugins_unless_installed()
+# The kit's plugin (fixture twor_arm), unless pip/colcon installed it already (entry point);
+# ci_guard: under CI=true a skip is a failure, unless it says where the test runs instead.
+pytest_plugins = [*twor_testing.plugins_unless_installed(), "ci_guard"]
 # The session's domain: one flock from the same pool as the kit's arms (held until exit).
 _SESSION_DOMAIN = None if os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") else twor_testing.claim_domain_id()
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

@@ -24,6 +24,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from ci_guard import honest_skip  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
@@ -110,8 +111,8 @@ def double_signal(proc: subprocess.Popen, first, second, gap: float, name: str) 
         out, err = proc.communicate()
         assert proc.returncode == 0 and "Traceback" not in err, f"{name} on {first.name}:\n{err[-2000:]}"
         assert gap > 0, f"{name} had already exited after {first.name}: the second signal tested nothing"
-        pytest.skip(f"{name} had stopped (cleanly) within {gap * 1e3:.0f} ms of {first.name}: "
-                    "the second signal had no shutdown to land in")
+        honest_skip(f"{name} had stopped (cleanly) within {gap * 1e3:.0f} ms of {first.name}: this run had "
+                    "no shutdown for the second signal to land in (the 0 ms case always has one)")
     stop_cleanly(proc, second, EXIT_TIMEOUT, name)
 
 
@@ -160,7 +161,7 @@ def test_a_pair_is_two_signals_even_when_the_process_is_slow_to_take_the_first(f
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert out.strip() == "2", f"{first.name} then {second.name} {gap * 1e3:.0f} ms later: {out.strip()} delivered"
+    assert out.strip() == "2", f"{first.name}, {second.name} {gap * 1e3:.0f} ms on: {out.strip()} delivered"
 
 
 @pytest.mark.parametrize("gap", GAPS, ids=["0ms", "20ms"])

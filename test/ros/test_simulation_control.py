@@ -26,6 +26,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from ci_guard import honest_skip  # noqa: E402
 from rcl_interfaces.msg import Log  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
@@ -58,10 +59,10 @@ def standard():
         from twor_sim.ros.parts.simulation_control import interfaces
 
         return interfaces()
-    except ImportError as e:
-        pytest.skip(f"simulation_interfaces is not importable here ({e}); run with the ROS overlay's "
-                    "python (source ~/.cache/twor_sim/ros-overlay/env.sh; PYTHONPATH=<repo>:$PYTHONPATH): "
-                    "test_the_standard_under_the_ros_overlay does")
+    except ImportError as e:  # (the venv's python: the PyPI wheels have no simulation_interfaces)
+        honest_skip(f"simulation_interfaces is not importable here ({e}): this test runs under the ROS "
+                    "overlay's python, in test_the_standard_under_the_ros_overlay (which fails under CI=true "
+                    "when the overlay is missing, and when any test of this file skips there)")
 
 
 class Rig(Harness):
@@ -403,7 +404,7 @@ def test_the_standard_under_the_ros_overlay():
     try:
         import simulation_interfaces  # noqa: F401
 
-        pytest.skip("simulation_interfaces is importable here: this file's tests ran in this python")
+        honest_skip("simulation_interfaces is importable here: this file's tests ran in this python")
     except ImportError:
         pass
     setup = _overlay_setup()
