@@ -412,9 +412,12 @@ class EarlyStop:
 
 
 def _own_mask(pid: int) -> bool:
-    """Whether process ``pid``'s own code has taken SIGINT and SIGTERM: it holds either
-    (SigBlk) or catches SIGTERM (SigCgt; the interpreter catches SIGINT itself, for its
-    KeyboardInterrupt, but never SIGTERM)."""
+    """Whether process ``pid`` is the interpreter (not yet the sh of the scripts' header,
+    which holds every signal around a fork, nor env) and its own code has taken SIGINT and
+    SIGTERM: it holds either (SigBlk) or catches SIGTERM (SigCgt; the interpreter catches
+    SIGINT itself, for its KeyboardInterrupt, but never SIGTERM)."""
+    if not os.path.basename(os.path.realpath(f"/proc/{pid}/exe")).startswith("python"):
+        return False
     with open(f"/proc/{pid}/status") as f:
         rows = (line.partition(":\t") for line in f)
         masks = {k: int(v, 16) for k, _, v in rows if k in ("SigBlk", "SigCgt")}
