@@ -14,12 +14,16 @@ of its own; the partners a scenario needs (the simulator feeding a controller, t
 controller answering a lockstep simulator) run for the whole run and are stopped, and
 checked, at the end.
 
-"After exec" counts from the moment the process has set its own signal handling (read
-from /proc: it catches SIGTERM), recorded per stop and reported as a maximum: before it the
-Python interpreter itself is starting (a SIGINT then is a KeyboardInterrupt out of its own
-start-up, a SIGTERM the default death), which no program it runs can change. The
-executables set it first thing (``python -S``, then :mod:`twor_sim.ros.process.signals`, standard
-library only): on a quiet machine within about 30 ms of exec.
+Here "after exec" counts from the moment the process has set its own signal handling (read
+from /proc: it catches SIGTERM), recorded per stop and reported as a maximum; the moments
+before it are :func:`early_stops`'. The executables set it first thing (the signals held
+from the scripts' sh header on, then :mod:`twor_sim.ros.process.signals`, standard library
+only): on a quiet machine within about 30 ms of exec.
+
+:func:`early_stops` counts from exec itself: one signal 0–0.5 s after exec of each start
+(the issue's figure, ``--early 100``: the executables ``pip install``-ed into a venv of their
+own, :func:`pip_install`), every one a clean exit 0 or, when it came before the interpreter
+held or caught it (the scripts' sh header), the signal's default death, never a traceback.
 
 The driver (:func:`run_stops`) is also the stop-stress test's (test/ros/test_stop_stress.py).
 Here: ``python -m bench.stops --stops 1000`` builds the package with colcon into a temporary
