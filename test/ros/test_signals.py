@@ -84,3 +84,33 @@ def test_a_signal_during_the_start_up_imports_is_a_quiet_exit_0(sig):
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=TIMEOUT)
     assert (proc.returncode, out, err) == (0, "", "")
+
+
+HELD = """
+import os, sys, time
+from twor_sim.ros.process import signals
+signals.hold()
+print("ready", flush=True)
+t0 = time.monotonic()
+while not os.path.exists(sys.argv[1]) and time.monotonic() - t0 < 30.0:  # the test has sent it
+    time.sleep(0.01)
+signals.install("child")
+signals.exit_at_once(True)
+signals.release()  # the held signal reaches the handler here: exit 0
+time.sleep(30.0)
+print("not stopped", flush=True)
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_held_before_the_handling_is_set_reaches_it_once_released(sig, tmp_path):
+    """What the executables do from exec on: a signal that comes while held (before the
+    handlers exist) waits, and is a quiet exit 0 once they are set and it is let through."""
+    sent = tmp_path / "sent"
+    proc = subprocess.Popen([sys.executable, "-c", HELD, str(sent)], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready", proc.communicate(timeout=TIMEOUT)
+    proc.send_signal(sig)  # held: pending, the process goes on
+    sent.touch()
+    out, err = proc.communicate(timeout=TIMEOUT)
+    assert (proc.returncode, out, err) == (0, "", "")
