@@ -623,10 +623,11 @@ def _early_main(args, seed: int) -> int:
     tracebacks = sum("Traceback" in s.output for s in stops)
     deaths = sum((s.returncode or 0) < 0 and not s.bad for s in stops)
     ours = [s.ours for s in stops if s.ours is not None]
+    held = f"max {max(ours):.3f} s" if ours else "never within a stop"
     print(f"seed {seed}: {len(bad)} bad of {len(stops)} ({tracebacks} with a traceback); "
           f"{deaths} default deaths before the executable's own code; exit 0: "
-          f"{sum(s.returncode == 0 for s in stops)}; exec to own code held or caught the signals: "
-          f"max {max(ours):.3f} s" if ours else "", flush=True)
+          f"{sum(s.returncode == 0 for s in stops)}; exec to own code held or caught the signals: {held}",
+          flush=True)
     return 1 if bad else 0
 
 
