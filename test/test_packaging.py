@@ -1,4 +1,6 @@
-"""A real colcon build installs the layout that ``ros2 run`` and ``ros2 launch`` rely on."""
+"""A real colcon build installs the layout that ``ros2 run`` and ``ros2 launch`` rely on; the
+executables, installed by colcon, ``pip install`` or ``pip install -e``, take a SIGINT or
+SIGTERM at any moment after exec without a traceback (issue 35)."""
 
 import os
 import signal
