@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import core, fleet_part, gym_envs, loops, nodes, table
+from . import core, fleet_part, gym_envs, learn, loops, nodes, table
 
 
 @dataclass
@@ -53,6 +53,8 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
             "by_n_arms", ros=False),
     Section("gym", lambda r: gym_envs.bench_gym(r.quick), table.gym_rows, "Gymnasium envs (env-steps/s)",
             "rates", ros=False),
+    Section("learn", lambda r: learn.bench_learn(r.quick), learn.learn_rows,
+            "Stable-Baselines3 learns the envs", "runs", ros=False),
     Section("node_cpu", lambda r: nodes.bench_node_cpu(r.logdir, r.seconds(20.0), r.rounds),
             table.node_cpu_rows, "simulator_node CPU (% of a core)", "simulator_node"),
     Section("realtime", lambda r: nodes.bench_realtime(r.logdir, r.seconds(30.0)), table.realtime_rows,

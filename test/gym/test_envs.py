@@ -1,7 +1,9 @@
-"""The single envs against Gymnasium's checker and against the core they run on: the
-simulator's own sample loop (Simulator + Sensors), its clamping, its sentences."""
+"""The single envs against Gymnasium's and Stable-Baselines3's checkers and against the core
+they run on: the simulator's own sample loop (Simulator + Sensors), its clamping, its
+sentences; their observations, actions and rewards against independent computations."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import twor_sim.gym  # noqa: E402, F401  (registers the envs)
 from twor_sim.gym.envs import HoldEnv, ReachEnv  # noqa: E402
+from twor_sim.gym.tasks import VELOCITY_SCALE, Disturbance  # noqa: E402
 from twor_sim.gym.vector import HoldVectorEnv, ReachVectorEnv  # noqa: E402
 from twor_sim.sim.command_input import CommandRejected  # noqa: E402
 from twor_sim.sim.sensors import Sensors  # noqa: E402
@@ -26,7 +29,21 @@ IMPERFECT = dict(coulomb_friction=(0.3, 0.2), damping=(0.1, 0.05), position_nois
 @pytest.mark.parametrize("arguments", [{}, IMPERFECT], ids=["ideal", "imperfect"])
 def test_check_env_passes(env_id, arguments):
     env = gym.make(env_id, render_mode="rgb_array", **arguments)
-    check_env(env.unwrapped)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    # No warning but Gymnasium's note that the observation box is unbounded (velocities and
+    # the pose error have no bound): the action box is [-1, 1], float32, as it recommends.
+    assert [str(w.message) for w in caught if "infinity" not in str(w.message)] == []
+
+
+@pytest.mark.parametrize("env_id", twor_sim.gym.ENV_IDS)
+def test_stable_baselines3_check_env_passes_without_a_warning(env_id):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker",
+                                      reason="Stable-Baselines3 not installed (pip install stable-baselines3)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_checker.check_env(gym.make(env_id), warn=True)
 
 
 @pytest.mark.parametrize("env_id, single, vector", [("twor_sim/Reach-v0", ReachEnv, ReachVectorEnv),
@@ -45,7 +62,7 @@ def _rollout(env, seed, actions):
 
 
 def test_the_seed_fixes_start_target_and_noise():
-    actions = np.random.default_rng(1).uniform(-50, 50, (60, 2))
+    actions = np.random.default_rng(1).uniform(-0.5, 0.5, (60, 2)).astype(np.float32)
     a = _rollout(ReachEnv(**IMPERFECT), 5, actions)
     b = _rollout(ReachEnv(**IMPERFECT), 5, actions)
     c = _rollout(ReachEnv(**IMPERFECT), 6, actions)
@@ -54,49 +71,139 @@ def test_the_seed_fixes_start_target_and_noise():
     assert not np.array_equal(obs(a)[0], obs(c)[0])
 
 
+def gravity(q1, q2, m1=1.0, m2=1.0, l1=1.0, l2=1.0, g=9.81):
+    """G(θ) of the 2R arm with point masses (Modern Robotics ch. 8), written out here."""
+    return ((m1 + m2) * g * l1 * math.cos(q1) + m2 * g * l2 * math.cos(q1 + q2),
+            m2 * g * l2 * math.cos(q1 + q2))
+
+
 def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
     """The env against the core pieces run by hand: Simulator stepped to the sample
-    boundary, Sensors seeded with the episode's noise seed, the command clamped."""
+    boundary, Sensors seeded with the episode's noise seed, the command G(θ̂) + a · limits
+    (θ̂ the measured angles the action answers) clamped to effort_limits."""
     env = ReachEnv(effort_limits=(20.0, 5.0), position_noise=(0.01, 0.02), velocity_noise=(0.1, 0.1))
     obs, info = env.reset(seed=3)
     config = env.config
     timing = Timing(config.physics_rate)
     sim, sensors = Simulator(config, schedule=timing.schedule), Sensors(config.sensors)
-    assert np.array_equal(obs[:4], np.concatenate(sensors.measure(sim.positions, sim.velocities)))
-    assert obs[4:6].tolist() == [0.0, 0.0] and info["time"] == 0.0
+    measured = np.concatenate(sensors.measure(sim.positions, sim.velocities))
+    assert np.array_equal(np.concatenate([info["measured_positions"], info["measured_velocities"]]), measured)
+    assert info["effort"].tolist() == [0.0, 0.0] and info["time"] == 0.0
     for k in range(30):
-        action = np.array([100.0, -100.0]) if k % 2 else np.array([3.0, 1.0])
+        action = np.array([1.0, -1.0], np.float32) if k % 2 else np.array([0.15, 0.1], np.float32)
+        q1, q2 = measured[:2]
+        g1, g2 = gravity(q1, q2)
+        want = (min(max(g1 + float(action[0]) * 20.0, -20.0), 20.0),
+                min(max(g2 + float(action[1]) * 5.0, -5.0), 5.0))
         obs, reward, terminated, truncated, info = env.step(action)
-        sim.set_command(action.tolist())
+        assert info["effort"].tolist() == pytest.approx(want, rel=1e-12, abs=1e-12)
+        sim.set_command(info["effort"].tolist())  # (the env's own floats, to compare states bit for bit)
         sim.step(10)
+        measured = np.concatenate(sensors.measure(sim.positions, sim.velocities))
         assert info["positions"].tolist() == list(sim.positions)
         assert info["velocities"].tolist() == list(sim.velocities)
-        assert np.array_equal(obs[:4], np.concatenate(sensors.measure(sim.positions, sim.velocities)))
-        assert obs[4:6].tolist() == list(sim.last_applied_effort)
+        assert np.array_equal(np.concatenate([info["measured_positions"], info["measured_velocities"]]), measured)
+        assert info["effort"].tolist() == list(sim.last_applied_effort)
         assert info["time"] == sim.time
     assert sim.last_applied_effort == (20.0, -5.0)  # clamped to effort_limits, as the node does
 
 
+def _tip(q1, q2, l1=1.0, l2=1.0):
+    return np.array([l1 * math.cos(q1) + l2 * math.cos(q1 + q2), l1 * math.sin(q1) + l2 * math.sin(q1 + q2)])
+
+
+def test_reach_observation_is_built_from_the_measured_sample():
+    env = ReachEnv(lengths=(1.2, 0.7), effort_limits=(50.0, 20.0), position_noise=(0.01, 0.01),
+                   velocity_noise=(0.1, 0.1))
+    env.reset(seed=5)
+    target = np.array(env.target)
+    for action in np.random.default_rng(2).uniform(-0.3, 0.3, (20, 2)).astype(np.float32):
+        obs, _, _, _, info = env.step(action)
+        (q1, q2), v, e = info["measured_positions"], info["measured_velocities"], info["effort"]
+        want = np.concatenate([[math.cos(q1), math.sin(q1), math.cos(q1 + q2), math.sin(q1 + q2)],
+                               v * VELOCITY_SCALE, e / [50.0, 20.0], _tip(q1, q2, 1.2, 0.7) - target, target])
+        assert obs.shape == (12,) and obs == pytest.approx(want, rel=1e-12, abs=1e-12)
+        assert env.observation_space.contains(obs)
+        tq = info["positions"]
+        assert info["distance"] == pytest.approx(np.linalg.norm(_tip(*tq, 1.2, 0.7) - target), rel=1e-12)
+
+
+def test_hold_observation_is_built_from_the_measured_sample():
+    env = HoldEnv(position_noise=(0.01, 0.01))
+    env.reset(seed=5)
+    target = np.array(env.target)
+    for _ in range(10):
+        obs, _, _, _, info = env.step(np.array([0.05, -0.02], np.float32))
+        (q1, q2), v, e = info["measured_positions"], info["measured_velocities"], info["effort"]
+        want = np.concatenate([[math.cos(q1), math.sin(q1), math.cos(q1 + q2), math.sin(q1 + q2)],
+                               v * VELOCITY_SCALE, e / 100.0, np.array([q1, q2]) - target])
+        assert obs.shape == (10,) and obs == pytest.approx(want, rel=1e-12, abs=1e-12)
+
+
 def test_reach_reward_is_minus_the_distance_and_the_control_cost():
-    env = ReachEnv(gravity=0.0)
-    obs, _ = env.reset(seed=0)
-    _, reward, terminated, truncated, info = env.step(np.zeros(2))
-    q1, q2 = info["positions"]
-    tip = np.array([math.cos(q1) + math.cos(q1 + q2), math.sin(q1) + math.sin(q1 + q2)])
-    assert reward == pytest.approx(-np.linalg.norm(tip - obs[6:8]), rel=1e-12)
-    assert not terminated and not truncated
+    """With actions that cost (issue 35: a zero action never checked the control cost) and
+    with a ctrl_cost_weight of its own: −‖tip − target‖ − w ‖a‖², a clipped to [−1, 1]."""
+    for weight in (0.1, 0.37):
+        env = ReachEnv(ctrl_cost_weight=weight)
+        env.reset(seed=0)
+        target = np.array(env.target)
+        actions = [np.array([0.5, -0.25], np.float32), np.array([-0.8, 0.3], np.float32),
+                   np.array([2.0, -3.0], np.float32)]  # (the last clipped to [1, -1])
+        for action in actions:
+            _, reward, terminated, truncated, info = env.step(action)
+            a = np.clip(action.astype(np.float64), -1.0, 1.0)
+            want = -np.linalg.norm(_tip(*info["positions"]) - target) - weight * float(a @ a)
+            assert reward == pytest.approx(want, rel=1e-12)
+            assert not terminated and not truncated
+        assert weight * 2.0 > 0.1  # (the clipped action's cost is a whole term of the reward)
 
 
-def test_reach_truncates_after_episode_steps():
-    env = ReachEnv(episode_steps=3)
+def test_hold_reward_is_one_less_the_error_and_the_control_cost():
+    for weight, fall in ((0.1, 1.0), (0.5, 0.4)):
+        env = HoldEnv(ctrl_cost_weight=weight, fall_angle=fall, disturbance_torque=0.0)
+        env.reset(seed=1)
+        target = np.array(env.target)
+        for action in (np.array([0.3, -0.1], np.float32), np.array([-0.2, 0.6], np.float32)):
+            _, reward, terminated, _, info = env.step(action)
+            a = action.astype(np.float64)
+            e = info["positions"] - target
+            assert reward == pytest.approx(1.0 - np.linalg.norm(e) / fall - weight * float(a @ a), rel=1e-12)
+            assert terminated == bool(np.any(np.abs(e) > fall))
+
+
+def test_the_env_does_not_truncate_itself_the_registration_does():
+    env = ReachEnv()
     env.reset(seed=0)
-    assert [env.step(np.zeros(2))[3] for _ in range(3)] == [False, False, True]
+    assert not any(env.step(np.zeros(2, np.float32))[3] for _ in range(150))  # past 100: no TimeLimit
+    env = gym.make("twor_sim/Reach-v0", max_episode_steps=3)
+    env.reset(seed=0)
+    assert [env.step(np.zeros(2, np.float32))[3] for _ in range(3)] == [False, False, True]
+
+
+def test_hold_disturbance_rows_are_the_seeds_normals_whatever_the_length():
+    d = Disturbance(42, 5.0)
+    first = d[0].copy()
+    rows = d.rows(40)  # past a block of 16
+    assert np.array_equal(rows, 5.0 * np.random.default_rng(42).standard_normal((40, 2)))
+    assert np.array_equal(rows[0], first) and np.array_equal(d[33], rows[33])
+
+
+def test_hold_adds_its_disturbance_to_the_command():
+    env = HoldEnv(disturbance_period=3, effort_limits=(1000.0, 1000.0))
+    env.reset(seed=4)
+    for k in range(8):
+        q1, q2 = env.unwrapped._last.measured_positions  # the sample the action answers
+        g1, g2 = gravity(q1, q2)
+        _, _, _, _, info = env.step(np.array([0.01, 0.02], np.float32))
+        d = env.disturbance[k // 3]
+        want = [g1 + float(np.float32(0.01)) * 1000.0 + d[0], g2 + float(np.float32(0.02)) * 1000.0 + d[1]]
+        assert info["effort"].tolist() == pytest.approx(want, rel=1e-12)
 
 
 def test_hold_terminates_when_the_arm_falls_away_from_the_pose():
     env = HoldEnv(gravity=9.81, disturbance_torque=0.0)
     env.reset(seed=2)
-    ends = [env.step(np.zeros(2))[2] for _ in range(200)]  # no torque: it falls
+    ends = [env.step(-np.ones(2, np.float32))[2] for _ in range(200)]  # full torque down: it falls
     assert any(ends)
 
 
@@ -112,7 +219,7 @@ def test_fixed_start_state_and_noise_seed_arguments():
     (dict(publish_rate=5000.0), "publish_rate must be >= 1 and <= physics_rate"),
     (dict(command_delay=-1), "command_delay must be a whole number of samples >= 0"),
     (dict(integrator="euler"), "integrator must be one of rk4, symplectic_euler"),
-    (dict(episode_steps=0), "episode_steps must be a whole number >= 1"),
+    (dict(ctrl_cost_weight=-1.0), "ctrl_cost_weight must be finite and >= 0"),
 ])
 def test_bad_arguments_are_refused_with_the_simulators_sentence(arguments, sentence):
     with pytest.raises(InvalidValue, match=sentence):

@@ -34,13 +34,13 @@ def kernel(request, monkeypatch):
 
 def test_reach_with_imperfections(kernel):
     vector = functools.partial(ReachVectorEnv, kernel=kernel)
-    assert assert_vector_is_singles(ReachEnv, vector, dict(IMPERFECT, episode_steps=120), n=7) > 0
+    assert assert_vector_is_singles(ReachEnv, vector, dict(IMPERFECT, max_episode_steps=120), n=7) > 0
 
 
 def test_reach_in_the_stops_with_per_arm_parameters(kernel):
     vector = functools.partial(ReachVectorEnv, kernel=kernel)
     arms = [dict(masses=(1.0 + 0.1 * i, 0.8), coulomb_friction=(0.1 * (i % 3), 0.0)) for i in range(5)]
-    stops = dict(position_limits=(-2.5, 0.0, -0.6, 0.6), episode_steps=100)
+    stops = dict(position_limits=(-2.5, 0.0, -0.6, 0.6), max_episode_steps=100)
     assert_vector_is_singles(ReachEnv, vector, stops, steps=250, arm_arguments=arms)
 
 

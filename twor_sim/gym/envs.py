@@ -3,7 +3,6 @@ simulator's own sample loop, the one ``simulator_node`` drives), one env step pe
 
 from __future__ import annotations
 
-import math
 from dataclasses import fields, replace
 
 import gymnasium as gym
@@ -13,9 +12,11 @@ from gymnasium import spaces
 from ._config import EPISODE_ARGUMENTS, SIM_ARGUMENTS, build
 from ._loop import make_loop
 from .render import draw_arm
-from .tasks import Episode, Hold, Reach
+from ..model.kinematics import forward_kinematics
+from .tasks import Controller, Disturbance, Episode, Hold, Reach
 
-__all__ = ["TworSimEnv", "ReachEnv", "HoldEnv", "split_arguments", "episode_start"]
+__all__ = ["TworSimEnv", "ReachEnv", "HoldEnv", "split_arguments", "episode_start", "observation_space",
+           "action_space"]
 
 
 def split_arguments(task_class, kwargs: dict):
@@ -39,13 +40,15 @@ def episode_start(ep: Episode, fixed: dict) -> tuple:
             fixed.get("noise_seed", ep.noise_seed))
 
 
-def observation_space() -> spaces.Box:
-    return spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
+def observation_space(task) -> spaces.Box:
+    """The task's observation space (see :meth:`~twor_sim.gym.tasks.Reach.observe`)."""
+    return spaces.Box(-np.inf, np.inf, shape=(task.size,), dtype=np.float64)
 
 
-def action_space(effort_limits) -> spaces.Box:
-    lim = np.asarray(effort_limits, dtype=np.float64)
-    return spaces.Box(-lim, lim, dtype=np.float64)
+def action_space() -> spaces.Box:
+    """[−1, 1]², float32: the residual torque around gravity compensation as a fraction of
+    ``effort_limits`` (:class:`~twor_sim.gym.tasks.Controller`)."""
+    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
 class TworSimEnv(gym.Env):
@@ -63,9 +66,11 @@ class TworSimEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": self._timing.publish_rate}
         self._limits = self._base.effort_limits
-        self._params = self._base.params
-        self.action_space = action_space(self._base.effort_limits)
-        self.observation_space = observation_space()
+        self._params = p = self._base.params
+        self._lengths = (p.l1, p.l2)
+        self.controller = Controller(p, self._limits)
+        self.action_space = action_space()
+        self.observation_space = observation_space(self.task)
         self._loop = None
         self._target = self._disturbance = None  # the episode's, from reset()
 
@@ -80,29 +85,32 @@ class TworSimEnv(gym.Env):
 
     @property
     def target(self) -> tuple[float, float] | None:
-        """The episode's target, observation 6, 7 (Reach: x, y in m; Hold: θ1*, θ2* in rad);
-        None before :meth:`reset`."""
+        """The episode's target (Reach: x, y in m; Hold: θ1*, θ2* in rad); None before
+        :meth:`reset`."""
         return self._target
 
     @property
-    def disturbance(self) -> np.ndarray | None:
-        """Hold's disturbance torques of the episode, an (n, 2) array (N·m): step k adds row
-        ``k // disturbance_period`` (the last row past it) to the action; None for Reach and
-        before :meth:`reset`. The env's own array: read it, do not change it."""
+    def disturbance(self) -> Disturbance | None:
+        """Hold's disturbance torques of the episode (:class:`~twor_sim.gym.tasks.Disturbance`:
+        ``disturbance[j]`` is the pair, N·m, that step k adds to the command for
+        k // disturbance_period = j); None for Reach and before :meth:`reset`."""
         return self._disturbance
 
     def _observe(self, s):
         (p1, p2), (v1, v2) = s.measured_positions, s.measured_velocities
         (e1, e2), (t1, t2) = s.effort, self._target
-        obs = np.array([p1, p2, v1, v2, e1, e2, t1, t2], dtype=np.float64)
+        obs = self.task.observe(p1, p2, v1, v2, e1, e2, t1, t2, self._lengths, self._limits)
         info = {"positions": np.array(s.positions), "velocities": np.array(s.velocities),
-                "time": s.time_ns * 1e-9}
+                "time": s.time_ns * 1e-9, "measured_positions": np.array(s.measured_positions),
+                "measured_velocities": np.array(s.measured_velocities), "effort": np.array(s.effort)}
+        if isinstance(self.task, Reach):
+            (q1, q2) = s.positions
+            info["distance"] = float(self.task.distance(q1, q2, t1, t2, self._lengths))
         return obs, info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        p = self._base.params
-        ep = self.task.start(self.np_random, (p.l1, p.l2))
+        ep = self.task.start(self.np_random, self._lengths)
         positions, velocities, noise_seed = episode_start(ep, self._fixed)
         config = replace(self._base, initial_positions=positions, initial_velocities=velocities,
                          noise_seed=noise_seed)
@@ -111,26 +119,28 @@ class TworSimEnv(gym.Env):
         self._last = s = self._loop.publish()
         return self._observe(s)
 
+    def command(self, action) -> tuple[float, float, float, float]:
+        """(τ1, τ2, a1, a2) the action commands now: the torques (N·m, disturbance excluded)
+        and the action clipped to [−1, 1], from the last sample's measured angles."""
+        a1, a2 = action.tolist() if isinstance(action, np.ndarray) else action
+        q1, q2 = self._last.measured_positions
+        return self.controller.torque(float(a1), float(a2), q1, q2)
+
     def step(self, action):
         if self._loop is None:
             raise RuntimeError("call reset() before step()")
-        # (floats: the vector env's numpy elementwise operations give the same)
-        a1, a2 = action.tolist() if isinstance(action, np.ndarray) else action
-        (l1, l2) = self._limits
-        tau1, tau2 = min(max(float(a1), -l1), l1), min(max(float(a2), -l2), l2)
+        tau1, tau2, a1, a2 = self.command(action)
         command = (tau1, tau2)
         if self._disturbance is not None:
-            d = self._disturbance  # (past the episode's end: its last period's)
-            d1, d2 = d[min(self._k // self.task.disturbance_period, len(d) - 1)].tolist()
+            d1, d2 = self._disturbance[self._k // self.task.disturbance_period].tolist()
             command = (tau1 + d1, tau2 + d2)
         self._loop.command(command)  # raises CommandRejected
         self._last = s = self._loop.step_sample()
         (q1, q2), (v1, v2), (t1, t2) = s.positions, s.velocities, self._target
-        p = self._params
-        reward, terminated = self.task.reward(q1, q2, v1, v2, tau1, tau2, t1, t2, p.l1, p.l2)
+        reward, terminated = self.task.reward(q1, q2, v1, v2, a1, a2, t1, t2, self._lengths)
         self._k += 1
         obs, info = self._observe(s)
-        return obs, float(reward), bool(terminated), self._k >= self.task.episode_steps, info
+        return obs, float(reward), bool(terminated), False, info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -139,8 +149,7 @@ class TworSimEnv(gym.Env):
         q = self._last.positions if self._loop is not None else self._base.initial_positions
         t = self._target if self._loop is not None else None
         if t is not None and isinstance(self.task, Hold):
-            t = (p.l1 * math.cos(t[0]) + p.l2 * math.cos(t[0] + t[1]),
-                 p.l1 * math.sin(t[0]) + p.l2 * math.sin(t[0] + t[1]))
+            t = tuple(forward_kinematics(np.array(t), self._lengths)[1].tolist())  # the pose's tip
         return draw_arm(q[0], q[1], p.l1, p.l2, t)
 
 

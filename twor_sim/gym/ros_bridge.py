@@ -2,8 +2,10 @@
 answering ``simulator_node``'s samples, and the simulator parameters that reproduce an
 env's episode. In lockstep the ROS run is the env's rollout, bit for bit: the same sample
 loop (:class:`~twor_sim.sim.sample_loop.SampleLoop`), the same configuration and noise
-seed, the same observations (a ``joint_states`` sample is observation 0–5), the same
-commands (the policy's action clamped to ``effort_limits``).
+seed, the same observations (the task's features computed from a ``joint_states`` sample by
+the env's own code: :meth:`~twor_sim.gym.tasks.Reach.observe`), the same commands (the
+action through the env's :class:`~twor_sim.gym.tasks.Controller`: gravity compensation at
+the sample's angles plus the action times ``effort_limits``, clamped).
 
     env = gym.make("twor_sim/Reach-v0", coulomb_friction=[0.2, 0.1]).unwrapped
     obs, _ = env.reset(seed=3)
@@ -46,18 +48,23 @@ def simulator_parameters(env) -> dict:
 
 
 class PolicyNode(Node):
-    """Answers every ``joint_states`` sample with ``policy(observation)`` on
-    ``effort_commands``: the observation is the env's (position, velocity, effort of the
-    sample, then the episode's target), the command the action clamped to ±effort_limits,
-    plus the episode's disturbance for ``twor_sim/Hold-v0`` (sample k's, k counted from
-    the stamp of the first sample heard, which must be the episode's first). ``env``: the
-    single env after its reset (its target, disturbances, limits and publish rate);
-    ``kwargs`` go to :class:`rclpy.node.Node`."""
+    """Answers every ``joint_states`` sample with the command of ``policy(observation)`` on
+    ``effort_commands``: the observation is the env's, computed from the sample (its
+    measured position, velocity and effort) and the episode's target; the command is the
+    env's for that action (:meth:`TworSimEnv.command <twor_sim.gym.envs.TworSimEnv.command>`:
+    G(θ̂) + a · effort_limits, clamped), plus the episode's disturbance for
+    ``twor_sim/Hold-v0`` (sample k's, k counted from the stamp of the first sample heard,
+    which must be the episode's first). ``env``: the single env after its reset (its task,
+    target, disturbances, limits and publish rate); ``kwargs`` go to
+    :class:`rclpy.node.Node`."""
 
     def __init__(self, policy: Callable, env, node_name: str = "policy", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         e = env.unwrapped
         self._policy = policy
+        self._task, self._controller = e.task, e.controller
+        p = e.config.params
+        self._lengths = (p.l1, p.l2)
         self._target = tuple(float(x) for x in e.target)
         self._limits = e.config.effort_limits
         self._disturbance = e.disturbance
@@ -69,15 +76,16 @@ class PolicyNode(Node):
 
     def _on_sample(self, msg: JointState) -> None:
         p, v, e = msg.position, msg.velocity, msg.effort
-        obs = np.array([p[0], p[1], v[0], v[1], e[0], e[1], *self._target], dtype=np.float64)
-        a1, a2 = self._policy(obs)
-        l1, l2 = self._limits
-        tau = [min(max(float(a1), -l1), l1), min(max(float(a2), -l2), l2)]
+        t1, t2 = self._target
+        obs = self._task.observe(p[0], p[1], v[0], v[1], e[0], e[1], t1, t2, self._lengths, self._limits)
+        a1, a2 = np.asarray(self._policy(obs)).tolist()
+        tau1, tau2, _, _ = self._controller.torque(float(a1), float(a2), p[0], p[1])
+        tau = [tau1, tau2]
         if self._disturbance is not None:
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             if self._first_ns is None:
                 self._first_ns = stamp
             k = round((stamp - self._first_ns) * 1e-9 * self._rate)
-            d1, d2 = self._disturbance[min(k // self._period, len(self._disturbance) - 1)].tolist()
+            d1, d2 = self._disturbance[k // self._period].tolist()
             tau = [tau[0] + d1, tau[1] + d2]
         self._pub.publish(Float64MultiArray(data=tau))

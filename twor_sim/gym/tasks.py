@@ -1,8 +1,18 @@
-"""The tasks, written once for the single env and the vector env: what an episode draws at
-its start (from the env's ``np_random``, in a fixed order) and the reward and end of a
-sample, the same code on floats (the single env: :mod:`math`) and on arrays of shape (N,)
-(the vector env: :func:`twor_sim.gym._exact.exact`'s cos and sin, numpy's sqrt), so both
-envs compute the same floats."""
+"""The tasks, written once for the single env, the vector env and the ROS bridge: what an
+episode draws at its start (from the env's ``np_random``, in a fixed order), the observation
+a learner sees, the torque an action commands, and the reward and end of a sample: the same
+code on floats (the single env, the bridge) and on arrays of shape (N,) (the vector env), so
+all compute the same floats. Geometry and gravity come from :mod:`twor_sim.model`
+(:func:`~twor_sim.model.kinematics.forward_kinematics`,
+:func:`~twor_sim.model.dynamics.make_gravity`): no trigonometry of joint angles here.
+
+The action is a residual around gravity compensation: ``a`` in [−1, 1]² commands
+τ = clamp(G(θ̂) + a ⊙ effort_limits, ±effort_limits), G the arm's gravity torque at the
+measured angles θ̂ of the sample the action answers (what a controller in ROS sees). a = 0
+holds the arm where it is (up to noise and friction), so a learner's first random policy
+explores around a still arm instead of watching it fall, and learns the task rather than
+the arm's weight; the full torque range stays reachable.
+"""
 
 from __future__ import annotations
 
@@ -11,30 +21,60 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.dynamics import SCALAR, ArmParams, Backend, make_gravity
+from ..model.kinematics import forward_kinematics
 from ..validation import InvalidValue, real_number
 
-__all__ = ["Episode", "Reach", "Hold", "TASKS"]
+__all__ = ["Episode", "Reach", "Hold", "TASKS", "Disturbance", "VELOCITY_SCALE", "Controller"]
+
+#: Observed velocities are θ̇ · VELOCITY_SCALE (s/rad): order 1 for a network's input.
+VELOCITY_SCALE = 0.1
 
 
 @dataclass(frozen=True)
 class Episode:
     """An episode's start: state (rad, rad/s), the target (Reach: x, y in m; Hold: θ1, θ2 in
-    rad), the noise seed, and the disturbance torques (Hold: one pair per period, N·m)."""
+    rad), the noise seed, and Hold's disturbance torques."""
 
     positions: tuple[float, float]
     velocities: tuple[float, float]
     target: tuple[float, float]
     noise_seed: int
-    disturbance: np.ndarray | None = None
+    disturbance: Disturbance | None = None
 
 
-def _noise_seed(rng) -> int:
+class Disturbance:
+    """Hold's disturbance torques of one episode, N(0, ``torque``) N·m on each joint: row j
+    (a pair, N·m) acts over period j (samples j·period … (j + 1)·period − 1), drawn on demand
+    from ``numpy.random.default_rng(seed)`` in blocks, so any episode length has its rows and
+    row j is the same whoever asks first. ``d[j]`` is row j; :meth:`rows` the first m."""
+
+    BLOCK = 16
+
+    def __init__(self, seed: int, torque: float) -> None:
+        self.seed, self.torque = seed, torque
+        self._rng = np.random.default_rng(seed)
+        self._rows = np.zeros((0, 2))
+
+    def rows(self, m: int) -> np.ndarray:
+        while len(self._rows) < m:
+            block = self.torque * self._rng.standard_normal((self.BLOCK, 2))
+            self._rows = np.concatenate([self._rows, block])
+        out = self._rows[:m]
+        out.flags.writeable = False
+        return out
+
+    def __getitem__(self, j: int) -> np.ndarray:
+        return self.rows(j + 1)[j]
+
+
+def _seed(rng) -> int:
     return int(rng.integers(0, 2**63))
 
 
 def _check(task) -> None:
     """Every task argument valid, or InvalidValue naming it."""
-    for name in ("episode_steps", "disturbance_period"):
+    for name in ("disturbance_period",):
         v = getattr(task, name, 1)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise InvalidValue(name, f"must be a whole number >= 1 (got {v!r})")
@@ -46,13 +86,71 @@ def _check(task) -> None:
                                                            strict=True))
 
 
+def _stack(columns):
+    """The observation: columns (floats, or arrays (N,)) side by side, float64."""
+    return np.stack(np.broadcast_arrays(*columns), axis=-1).astype(np.float64, copy=False)
+
+
+def _unit(angle):
+    """(cos, sin) of an absolute link angle (float or array (N,)): the elbow of a unit link 1
+    at that angle, by the model's forward kinematics."""
+    angle = np.asarray(angle, dtype=float)
+    elbow, _ = forward_kinematics(np.stack([angle, np.zeros_like(angle)], axis=-1), (1.0, 1.0))
+    return elbow[..., 0], elbow[..., 1]
+
+
+def _links(q1, q2, lengths):
+    """The links' directions (cos θ1, sin θ1, cos(θ1 + θ2), sin(θ1 + θ2)) and the tip (x, y)
+    in m: :func:`~twor_sim.model.kinematics.forward_kinematics`'s floats, for lengths that
+    are floats or arrays (N,) (each arm its own)."""
+    l1, l2 = lengths
+    c1, s1 = _unit(q1)
+    c12, s12 = _unit(q1 + q2)
+    return (c1, s1, c12, s12), (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12)
+
+
+def _common(q1, q2, v1, v2, e1, e2, lengths, limits):
+    """The features every task observes: the links' directions, the scaled velocities, the
+    applied torques as fractions of ``effort_limits``; and the tip (m)."""
+    lim1, lim2 = limits
+    directions, tip = _links(q1, q2, lengths)
+    cols = [*directions, v1 * VELOCITY_SCALE, v2 * VELOCITY_SCALE, e1 / lim1, e2 / lim2]
+    return cols, tip
+
+
+class Controller:
+    """What turns an action into the command, for one arm (floats) or N arms (arrays):
+    τ = clamp(G(θ̂) + clip(a, −1, 1) ⊙ effort_limits, ±effort_limits), G of the arm's
+    parameters (:func:`~twor_sim.model.dynamics.make_gravity`) at the measured angles θ̂.
+    ``backend``: the model's SCALAR (math, floats) or one that gives math's floats on arrays."""
+
+    def __init__(self, params: ArmParams, limits, backend: Backend = SCALAR) -> None:
+        self._gravity = make_gravity(params, backend)
+        self.limits = tuple(float(x) for x in limits)
+
+    def torque(self, a1, a2, q1, q2):
+        """(τ1, τ2, a1, a2): the clamped torques and the clipped action."""
+        (l1, l2) = self.limits
+        if isinstance(a1, float):
+            a1, a2 = min(max(a1, -1.0), 1.0), min(max(a2, -1.0), 1.0)
+            g1, g2 = self._gravity(q1, q2)
+            return (min(max(g1 + a1 * l1, -l1), l1), min(max(g2 + a2 * l2, -l2), l2), a1, a2)
+        a1, a2 = np.clip(a1, -1.0, 1.0), np.clip(a2, -1.0, 1.0)
+        g1, g2 = self._gravity(q1, q2)
+        return np.clip(g1 + a1 * l1, -l1, l1), np.clip(g2 + a2 * l2, -l2, l2), a1, a2
+
+
 @dataclass(frozen=True)
 class Reach:
     """Bring the end effector to a target point against gravity."""
 
-    episode_steps: int = 200
-    ctrl_cost_weight: float = 1e-4
+    ctrl_cost_weight: float = 0.1
     start_spread: float = 0.1
+
+    #: The registered episode length (``max_episode_steps``): 1 s at the default 100 Hz.
+    max_episode_steps = 100
+    #: The observation's size.
+    size = 12
 
     def __post_init__(self) -> None:
         _check(self)
@@ -71,53 +169,70 @@ class Reach:
         r = inner + (outer - inner) * (0.1 + 0.8 * u5)
         angle = math.pi * (2.0 * u6 - 1.0)
         target = (r * math.cos(angle), r * math.sin(angle))
-        return Episode(positions, velocities, target, _noise_seed(rng))
+        return Episode(positions, velocities, target, _seed(rng))
 
-    def reward(self, q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2, ops=math):
-        """(−distance(end effector, target) − ctrl_cost_weight (τ1² + τ2²), never terminated);
-        ``ops``: cos, sin, sqrt (:mod:`math` on floats)."""
-        cos, sin = ops.cos, ops.sin
-        q12 = q1 + q2
-        x = l1 * cos(q1) + l2 * cos(q12)
-        y = l1 * sin(q1) + l2 * sin(q12)
+    def observe(self, q1, q2, v1, v2, e1, e2, t1, t2, lengths, limits) -> np.ndarray:
+        """The observation (12,) or (N, 12) from a sample's measured angles, velocities,
+        applied torques and the target: the links' directions, θ̇ · VELOCITY_SCALE,
+        τ / effort_limits, tip − target (m), target (m)."""
+        cols, tip = _common(q1, q2, v1, v2, e1, e2, lengths, limits)
+        return _stack(cols + [tip[0] - t1, tip[1] - t2, t1, t2])
+
+    def distance(self, q1, q2, t1, t2, lengths):
+        """‖p(θ) − target‖ (m), p the tip."""
+        _, (x, y) = _links(q1, q2, lengths)
         dx, dy = x - t1, y - t2
-        r = -ops.sqrt(dx * dx + dy * dy) - self.ctrl_cost_weight * (tau1 * tau1 + tau2 * tau2)
-        return r, (False if isinstance(r, float) else np.zeros(np.shape(r), dtype=bool))
+        return np.sqrt(dx * dx + dy * dy)
+
+    def reward(self, q1, q2, v1, v2, a1, a2, t1, t2, lengths):
+        """(−‖p(θ) − target‖ − ctrl_cost_weight (a1² + a2²), never terminated), θ the true
+        angles, a the clipped action."""
+        d = self.distance(q1, q2, t1, t2, lengths)
+        r = -d - self.ctrl_cost_weight * (a1 * a1 + a2 * a2)
+        return r, np.zeros(np.shape(r), dtype=bool)
 
 
 @dataclass(frozen=True)
 class Hold:
     """Hold a joint pose while random torques push the arm."""
 
-    episode_steps: int = 500
-    ctrl_cost_weight: float = 1e-4
+    ctrl_cost_weight: float = 0.1
     start_spread: float = 0.05
     disturbance_torque: float = 5.0
     disturbance_period: int = 50
     fall_angle: float = 1.0
+
+    max_episode_steps = 500
+    size = 10
 
     def __post_init__(self) -> None:
         _check(self)
 
     def start(self, rng, lengths: tuple[float, float]) -> Episode:
         """The target pose θ* ~ U(−π, π) × U(−π/2, π/2); the start θ* + U(±spread) rad at
-        rest; then the noise seed; then the disturbances, N(0, disturbance_torque) on each
-        joint, one pair per disturbance_period samples. (The uniforms: one ``rng.random(4)``.)"""
+        rest; then the noise seed; then the disturbances' seed. (The uniforms: one
+        ``rng.random(4)``.)"""
         u1, u2, u3, u4 = rng.random(4).tolist()
         target = (math.pi * (2.0 * u1 - 1.0), 0.5 * math.pi * (2.0 * u2 - 1.0))
         s = self.start_spread
         positions = (target[0] + s * (2.0 * u3 - 1.0), target[1] + s * (2.0 * u4 - 1.0))
-        seed = _noise_seed(rng)
-        periods = -(-self.episode_steps // self.disturbance_period)
-        d = self.disturbance_torque * rng.standard_normal((periods, 2))
-        return Episode(positions, (0.0, 0.0), target, seed, d)
+        seed = _seed(rng)
+        return Episode(positions, (0.0, 0.0), target, seed, Disturbance(_seed(rng), self.disturbance_torque))
 
-    def reward(self, q1, q2, v1, v2, tau1, tau2, t1, t2, l1, l2, ops=math):
-        """(1 − (e1² + e2²) / (2 fall_angle²) − ctrl_cost_weight (τ1² + τ2²), terminated when
-        |e1| or |e2| > fall_angle), e = θ − θ* (rad, true positions)."""
+    def observe(self, q1, q2, v1, v2, e1, e2, t1, t2, lengths, limits) -> np.ndarray:
+        """The observation (10,) or (N, 10): the links' directions, θ̇ · VELOCITY_SCALE,
+        τ / effort_limits, θ̂ − θ* (rad, measured angles)."""
+        cols, _ = _common(q1, q2, v1, v2, e1, e2, lengths, limits)
+        return _stack(cols + [q1 - t1, q2 - t2])
+
+    def reward(self, q1, q2, v1, v2, a1, a2, t1, t2, lengths):
+        """(1 − ‖e‖ / fall_angle − ctrl_cost_weight (a1² + a2²), terminated when |e1| or |e2|
+        > fall_angle), e = θ − θ* (rad, true angles), a the clipped action. (Linear in ‖e‖,
+        as Reach's in the distance: a steady gradient down to e = 0, so holding tighter
+        always pays.)"""
         e1, e2 = q1 - t1, q2 - t2
         f = self.fall_angle
-        r = 1.0 - (e1 * e1 + e2 * e2) / (2.0 * f * f) - self.ctrl_cost_weight * (tau1 * tau1 + tau2 * tau2)
+        r = 1.0 - np.sqrt(e1 * e1 + e2 * e2) / f - self.ctrl_cost_weight * (a1 * a1 + a2 * a2)
         return r, (abs(e1) > f) | (abs(e2) > f)
 
 

@@ -14,22 +14,22 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..model.dynamics import Backend
 from ..sim.command_input import CommandRejected
-from ..validation import torque_pair
+from ..validation import InvalidValue, torque_pair
 from ._batch import BatchArms, pairs
 from ._config import build
 from ._exact import exact
 from .envs import action_space, episode_start, observation_space, split_arguments
-from .tasks import Hold, Reach
+from .tasks import Controller, Hold, Reach
 
 __all__ = ["TworSimVectorEnv", "ReachVectorEnv", "HoldVectorEnv"]
 
 
-class _Ops:
-    """The tasks' cos, sin, sqrt on arrays, each giving :mod:`math`'s float elementwise."""
-
-    def __init__(self) -> None:
-        self.cos, self.sin, self.sqrt = exact("cos"), exact("sin"), np.sqrt
+def _exact_backend() -> Backend:
+    """The model's kernels on arrays with :mod:`math`'s floats elementwise (the controller's
+    gravity compensation: the single env's floats)."""
+    return Backend(exact("cos"), exact("sin"), lambda x: float(np.max(np.abs(x))), exact("tanh"))
 
 
 class TworSimVectorEnv(VectorEnv):
@@ -48,22 +48,30 @@ class TworSimVectorEnv(VectorEnv):
     1.x's default): the step after an arm's episode ended resets that arm (its action is
     ignored; reward 0, terminated and truncated False, the reset's observation and info).
     ``reset(options={"reset_mask": mask})`` resets only the arms of a boolean mask (N,).
-    ``info``: ``positions``, ``velocities`` (N, 2), ``time`` (N,), each with its ``_`` mask.
+    ``max_episode_steps``: truncate each arm's episode after that many steps (default: the
+    registered one, the task's ``max_episode_steps``; ``gymnasium.make_vec`` passes its own).
+    ``info``: the single env's keys as arrays with their ``_`` masks: ``positions``,
+    ``velocities``, ``measured_positions``, ``measured_velocities``, ``effort`` (N, 2),
+    ``time`` (N,), Reach's ``distance`` (N,).
     """
 
     task_class = Reach
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, arm_arguments=None,
-                 threads: int = 1, kernel: str = "auto", **kwargs) -> None:
+                 threads: int = 1, kernel: str = "auto", max_episode_steps: int | None = None,
+                 **kwargs) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1 (got {num_envs!r})")
         if render_mode is not None:
             raise ValueError(f"the vector env does not render (render_mode must be None, "
                              f"got {render_mode!r})")
-        kwargs.pop("max_episode_steps", None)  # (make_vec passes the spec's; episode_steps is the task's)
         self.num_envs = n = num_envs
         self.task, sim, fixed = split_arguments(self.task_class, kwargs)
+        steps = self.task.max_episode_steps if max_episode_steps is None else max_episode_steps
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+            raise InvalidValue("max_episode_steps", f"must be a whole number >= 1 (got {steps!r})")
+        self.max_episode_steps = int(steps)
         if arm_arguments is None:
             base, self._timing = build(sim)
             configs, self._fixed = [base] * n, [fixed] * n
@@ -83,22 +91,25 @@ class TworSimVectorEnv(VectorEnv):
         self._has_limits = [c.joints.has_limits for c in configs]  # (then the start is checked)
         self.render_mode = None
         self.metadata = {**self.metadata}
-        self.single_observation_space = observation_space()
-        self.single_action_space = action_space(configs[0].effort_limits)
+        self.single_observation_space = observation_space(self.task)
+        self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self._arms = BatchArms(configs, self._timing, threads, kernel)
-        self._ops = _Ops()
-        self._limits = np.asarray(configs[0].effort_limits)
+        self._limits = configs[0].effort_limits
         self._lengths = [(c.params.l1, c.params.l2) for c in configs]
+        backend = _exact_backend()
+        self._controllers = _Controllers(configs, backend)
+        self._mpos = np.zeros((n, 2))  # the last sample's measured angles (the controller's input)
+        self._mvel = np.zeros((n, 2))
         self._rngs: list = [None] * n
         self._target = np.zeros((n, 2))
         self._k = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
         self._hold = isinstance(self.task, Hold)
         if self._hold:
-            periods = -(-self.task.episode_steps // self.task.disturbance_period)
-            self._disturbance = np.zeros((n, periods, 2))
+            self._disturbances: list = [None] * n
+            self._current = np.zeros((n, 2))  # each arm's disturbance of its current period
         self._started = False
 
     @property
@@ -132,22 +143,39 @@ class TworSimVectorEnv(VectorEnv):
             seeds.append(s)
             self._target[i] = ep.target
             if self._hold:
-                self._disturbance[i] = ep.disturbance
+                self._disturbances[i] = ep.disturbance
+                self._current[i] = ep.disturbance[0]
         a = self._arms
         a.reset_arms(index, positions, velocities, seeds)
         self._k[index] = 0
         return a.measure(index)
 
     def _observation(self, pos, vel, rows=slice(None)):
-        return np.concatenate([pos, vel, self._arms.effort[rows], self._target[rows]], axis=1)
+        """The task's observation of arms ``rows`` from their measured angles and velocities;
+        keeps the angles for the next action's gravity compensation."""
+        self._mpos[rows] = pos
+        self._mvel[rows] = vel
+        e, t = self._arms.effort[rows], self._target[rows]
+        lengths = self._arms.lengths
+        if not isinstance(rows, slice):
+            lengths = tuple(np.broadcast_to(x, (self.num_envs,))[rows] for x in lengths)
+        return self.task.observe(pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1], e[:, 0], e[:, 1],
+                                 t[:, 0], t[:, 1], lengths, self._limits)
 
     def _info(self):
         a = self._arms
         n = self.num_envs
         ok = np.ones(n, dtype=bool)
-        return {"positions": pairs(a.q1, a.q2), "_positions": ok,
+        info = {"positions": pairs(a.q1, a.q2), "_positions": ok,
                 "velocities": pairs(a.v1, a.v2), "_velocities": ok,
-                "time": a.time_ns() * 1e-9, "_time": ok}
+                "time": a.time_ns() * 1e-9, "_time": ok,
+                "measured_positions": self._mpos.copy(), "_measured_positions": ok,
+                "measured_velocities": self._mvel.copy(), "_measured_velocities": ok,
+                "effort": np.array(a.effort), "_effort": ok}
+        if not self._hold:
+            info["distance"] = self.task.distance(a.q1, a.q2, self._target[:, 0], self._target[:, 1], a.lengths)
+            info["_distance"] = ok
+        return info
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         """Reset every arm (or those of ``options["reset_mask"]``): ``seed`` an int s gives
@@ -172,7 +200,7 @@ class TworSimVectorEnv(VectorEnv):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
         index = np.flatnonzero(mask)
         pos, vel = self._reset_arms(index)
-        obs = self._obs.copy() if self._started else np.zeros((n, 8))  # (not the array last returned)
+        obs = self._obs.copy() if self._started else np.zeros((n, self.task.size))  # (not the array last returned)
         self._started = True
         obs[index] = self._observation(pos, vel, index)
         self._obs = obs
@@ -183,7 +211,8 @@ class TworSimVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
-        tau = np.clip(actions, -self._limits, self._limits)
+        tau1, tau2, a1, a2 = self._controllers.torque(actions[:, 0], actions[:, 1], self._mpos[:, 0], self._mpos[:, 1])
+        tau = pairs(tau1, tau2)
         resetting = self._autoreset
         bad = ~np.isfinite(tau).all(axis=1) & ~resetting
         if bad.any():
@@ -195,18 +224,20 @@ class TworSimVectorEnv(VectorEnv):
         command = tau
         k = self._k
         if self._hold:
-            period = np.minimum(k // self.task.disturbance_period, self._disturbance.shape[1] - 1)  # (k = the
-            command = tau + self._disturbance[np.arange(self.num_envs), period]  # end for a resetting arm)
+            p = self.task.disturbance_period
+            for i in np.flatnonzero((k % p == 0) & (k > 0) & ~resetting).tolist():  # a new period
+                self._current[i] = self._disturbances[i][int(k[i]) // p]
+            command = tau + self._current
         if resetting.any():
             command = np.where(resetting[:, None], 0.0, command)
         a = self._arms
         a.step_sample(command)
         pos, vel = a.measure()
         l1, l2 = a.lengths
-        reward, terminated = self.task.reward(a.q1, a.q2, a.v1, a.v2, tau[:, 0], tau[:, 1],
-                                              self._target[:, 0], self._target[:, 1], l1, l2, self._ops)
+        reward, terminated = self.task.reward(a.q1, a.q2, a.v1, a.v2, a1, a2,
+                                              self._target[:, 0], self._target[:, 1], (l1, l2))
         self._k = k = k + 1
-        truncated = k >= self.task.episode_steps
+        truncated = k >= self.max_episode_steps
         obs = self._observation(pos, vel)
         if resetting.any():
             index = np.flatnonzero(resetting)
@@ -217,6 +248,24 @@ class TworSimVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         self._obs = obs
         return obs, reward, terminated, truncated, self._info()
+
+
+class _Controllers:
+    """The arms' :class:`~twor_sim.gym.tasks.Controller`: one when the arms share their
+    parameters, else each arm's own gravity on its rows (the same floats as its single env)."""
+
+    def __init__(self, configs, backend) -> None:
+        params = [c.params for c in configs]
+        limits = configs[0].effort_limits
+        self._shared = len(set(params)) == 1
+        self._each = [Controller(params[0], limits, backend)] if self._shared else \
+            [Controller(p, limits, backend) for p in params]
+
+    def torque(self, a1, a2, q1, q2):
+        if self._shared:
+            return self._each[0].torque(a1, a2, q1, q2)
+        rows = [c.torque(a1[i:i + 1], a2[i:i + 1], q1[i:i + 1], q2[i:i + 1]) for i, c in enumerate(self._each)]
+        return tuple(np.concatenate(col) for col in zip(*rows))
 
 
 class ReachVectorEnv(TworSimVectorEnv):
