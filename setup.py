@@ -18,7 +18,10 @@ setup(
     install_requires=["setuptools"],
     # twor_sim.gym (the Gymnasium envs): optional, the core never imports it. numba: the
     # vector env's compiled RK4 (without it the env runs its numpy kernel, the same floats).
-    extras_require={"gym": ["gymnasium>=1.0", "numba>=0.61"]},
+    # [sb3]: Stable-Baselines3 (and torch) for twor_sim.gym.SB3VecEnv and examples/learn_reach.py;
+    # matplotlib for the example's picture.
+    extras_require={"gym": ["gymnasium>=1.0", "numba>=0.61"],
+                    "sb3": ["gymnasium>=1.0", "numba>=0.61", "stable-baselines3>=2.4", "matplotlib>=3.8"]},
     zip_safe=True,
     maintainer="twor_sim developers",
     maintainer_email="twor_sim@example.com",

@@ -7,7 +7,7 @@ NAME``, one torch thread), ``LEARN_JOBS`` (default 2) at a time; wall times are 
 run on that machine. Every policy is scored on 20 deterministic episodes, seeds
 10000–10019: the final tip distance (m: Reach's ``info["distance"]``, Reacher-v5's
 fingertip − target) and the return; the hand-made policies beside them on the same seeds
-(Reach: the example's Jacobian-transpose PD + G; Hold: a joint PD + G, the same gains).
+(:mod:`twor_sim.gym.baselines`: Reach's Jacobian-transpose PD + G, Hold's joint PD + G).
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ import numpy as np
 
 EVAL_SEEDS = tuple(range(10000, 10020))
 SAC_STEPS, PPO_STEPS = 30_000, 100_000
-KP, KD = 150.0, 20.0  # the example's hand gains (N·m per m or rad, N·m·s/rad)
 
 #: name: (algorithm, env id, seed, steps, how: "single" | "make_vec_env")
 JOBS = {
@@ -53,25 +52,13 @@ def _missing() -> str | None:
 
 
 def _hand_policy(env_id: str):
-    """The hand-made policy of a twor_sim env on its observation (an action in [−1, 1]),
-    or None. Reach: τ = Jᵀ KP (target − tip) − KD θ̇ + G; Hold: τ = KP (θ* − θ) − KD θ̇ + G
-    (the env adds G: the action is the rest over effort_limits)."""
-    from twor_sim.gym.tasks import VELOCITY_SCALE
+    """The hand PD + G policy of a twor_sim env (:func:`twor_sim.gym.baselines.pd_policy`),
+    or None."""
+    import gymnasium as gym
 
-    lim = 100.0  # the default effort_limits
+    from twor_sim.gym.baselines import pd_policy
 
-    def reach(obs):
-        c1, s1, c12, s12 = obs[0:4]
-        v = obs[4:6] / VELOCITY_SCALE
-        ex, ey = -obs[8], -obs[9]
-        f1, f2 = -s1 * ex + c1 * ey, -s12 * ex + c12 * ey  # Jᵀe of unit links (l = 1 m)
-        return np.clip(np.array([KP * (f1 + f2) - KD * v[0], KP * f2 - KD * v[1]]) / lim, -1, 1)
-
-    def hold(obs):
-        v = obs[4:6] / VELOCITY_SCALE
-        return np.clip((-KP * obs[8:10] - KD * v) / lim, -1, 1)
-
-    return {"twor_sim/Reach-v0": reach, "twor_sim/Hold-v0": hold}.get(env_id)
+    return pd_policy(gym.make(env_id)) if env_id.startswith("twor_sim/") else None
 
 
 def _final_distance(env, info) -> float | None:

@@ -40,7 +40,7 @@ def test_check_env_passes(env_id, arguments):
 @pytest.mark.parametrize("env_id", twor_sim.gym.ENV_IDS)
 def test_stable_baselines3_check_env_passes_without_a_warning(env_id):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker",
-                                      reason="Stable-Baselines3 not installed (pip install stable-baselines3)")
+                                      reason="Stable-Baselines3 not installed")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sb3_checker.check_env(gym.make(env_id), warn=True)
@@ -102,7 +102,8 @@ def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
         measured = np.concatenate(sensors.measure(sim.positions, sim.velocities))
         assert info["positions"].tolist() == list(sim.positions)
         assert info["velocities"].tolist() == list(sim.velocities)
-        assert np.array_equal(np.concatenate([info["measured_positions"], info["measured_velocities"]]), measured)
+        got = np.concatenate([info["measured_positions"], info["measured_velocities"]])
+        assert np.array_equal(got, measured)
         assert info["effort"].tolist() == list(sim.last_applied_effort)
         assert info["time"] == sim.time
     assert sim.last_applied_effort == (20.0, -5.0)  # clamped to effort_limits, as the node does

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("gymnasium")
-pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 not installed (pip install stable-baselines3)")
+pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 not installed (pip install -e .[sb3])")
 
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.vec_env import VecEnv  # noqa: E402
@@ -54,7 +54,8 @@ def test_reach_through_truncations():
 
 
 def test_hold_through_terminations_and_truncations():
-    ends = assert_adapter_is_make_vec_env("twor_sim/Hold-v0", dict(IMPERFECT, disturbance_torque=15.0), scale=0.02,
+    ends = assert_adapter_is_make_vec_env("twor_sim/Hold-v0", dict(IMPERFECT, disturbance_torque=15.0),
+                                          scale=0.02,
                                           max_episode_steps=60, steps=250, n=6)
     assert ends["truncated"] > 0 and ends["terminated"] > 0
 

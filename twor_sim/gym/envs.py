@@ -9,10 +9,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..model.kinematics import forward_kinematics
 from ._config import EPISODE_ARGUMENTS, SIM_ARGUMENTS, build
 from ._loop import make_loop
 from .render import draw_arm
-from ..model.kinematics import forward_kinematics
 from .tasks import Controller, Disturbance, Episode, Hold, Reach
 
 __all__ = ["TworSimEnv", "ReachEnv", "HoldEnv", "split_arguments", "episode_start", "observation_space",
@@ -161,9 +161,10 @@ def _task_arguments(task_class) -> str:
 _ARGUMENTS = """
     ## Arguments
 
-    ``gymnasium.make("twor_sim/{name}-v0", render_mode=None, **arguments)``. Every argument
-    is a keyword; an unknown name raises TypeError, a bad value the simulator's own
-    :class:`~twor_sim.validation.InvalidValue` (a ValueError) naming it.
+    ``gymnasium.make("twor_sim/{name}-v0", render_mode=None, max_episode_steps=None,
+    **arguments)``. Every argument is a keyword; an unknown name raises TypeError, a bad
+    value the simulator's own :class:`~twor_sim.validation.InvalidValue` (a ValueError)
+    naming it.
 
     * The task's: {task}.
     * Every simulator parameter, by the ``simulator`` node's name and with its default
@@ -178,30 +179,32 @@ _ARGUMENTS = """
     * ``render_mode``: None or ``"rgb_array"`` (a 256 × 256 picture of the arm).
 
     The episode's simulator configuration is :attr:`config`: ``simulator_node`` run with it
-    in lockstep, fed this env's actions, publishes this env's observations bit for bit.
-    After :meth:`reset`, :attr:`target` is the episode's target (observation 6, 7) and
-    :attr:`disturbance` Hold's disturbance torques (N·m, one row per period; None for Reach).
+    in lockstep, fed this env's commands, publishes the samples of this env's observations
+    bit for bit (:mod:`twor_sim.gym.ros_bridge`). After :meth:`reset`, :attr:`target` is
+    the episode's target and :attr:`disturbance` Hold's disturbance torques (None for Reach).
 """
 
-_COMMON = """
+_ACTION = """
     ## Action Space
 
-    ``Box(-effort_limits, effort_limits, (2,), float64)``: the joint torques τ1, τ2 (N·m),
-    clamped to ±``effort_limits`` as ``simulator_node`` clamps a command, held over the
-    sample (zero-order hold; with ``command_delay`` d it acts d samples later). A NaN
-    raises :class:`~twor_sim.sim.command_input.CommandRejected`.
+    ``Box(-1, 1, (2,), float32)``: a residual torque around gravity compensation,
+    τ = clamp(G(θ̂) + a ⊙ effort_limits, ±effort_limits) (N·m), G the arm's gravity torque
+    at the measured angles θ̂ of the sample the action answers (what a controller in ROS
+    sees), a clipped to [−1, 1]; clamped as ``simulator_node`` clamps a command, held over
+    the sample (zero-order hold; with ``command_delay`` d it acts d samples later). a = 0
+    holds the arm still. A NaN raises :class:`~twor_sim.sim.command_input.CommandRejected`.
+"""
 
-    ## Observation Space
+_INFO = """
+    ``info`` (reset and step): ``measured_positions``, ``measured_velocities``, ``effort``
+    (what ``joint_states`` carries: the measured state, noise and ``encoder_resolution``
+    included, and the torque applied over the sample, N·m), ``positions``, ``velocities``
+    (the true state), ``time`` (the sample's simulated time, s), each pair an array (2,).
+"""
 
-    ``Box(-inf, inf, (8,), float64)``: what ``joint_states`` carries, then the target:
-
-    | 0, 1 | position of joints 1, 2 (rad), measured: noise, ``encoder_resolution`` |
-    | 2, 3 | velocity of joints 1, 2 (rad/s), measured: noise                        |
-    | 4, 5 | effort: the torque applied over the sample's steps (N·m)                |
-    | 6, 7 | the target (see Description)                                             |
-
-    ``info`` (reset and step): ``positions``, ``velocities`` (the true state, rad, rad/s,
-    arrays (2,)) and ``time`` (the sample's simulated time, s).
+_LINKS = """    | 0–3   | cos θ1, sin θ1, cos(θ1 + θ2), sin(θ1 + θ2): the links' directions |
+    | 4, 5  | θ̇1, θ̇2 × ``VELOCITY_SCALE`` (0.1 s/rad)                          |
+    | 6, 7  | the applied torque / ``effort_limits``                               |
 """
 
 
@@ -213,12 +216,20 @@ class ReachEnv(TworSimEnv):
     The arm of Modern Robotics ch. 8 (point masses at the links' ends, gravity along −y),
     simulated by twor_sim's own sample loop, the one ``simulator_node`` runs: exact
     closed-form dynamics, RK4 at ``physics_rate``, the imperfections when configured. The
-    target (observation 6, 7) is a point (x, y) in m in the base frame.
-""" + _COMMON + """
+    target is a point (x, y) in m in the base frame.
+""" + _ACTION + """
+    ## Observation Space
+
+    ``Box(-inf, inf, (12,), float64)``, from the measured sample (θ the measured angles):
+
+""" + _LINKS + """    | 8, 9  | tip − target (m)                                                     |
+    | 10, 11| the target (m)                                                       |
+""" + _INFO + """    and ``distance``: the true tip's distance from the target (m).
+
     ## Rewards
 
-    ``-‖p(θ) − target‖ − ctrl_cost_weight (τ1² + τ2²)`` per step, p the end effector of
-    the true positions (m), τ the clamped action (N·m).
+    ``−‖p(θ) − target‖ − ctrl_cost_weight ‖a‖²`` per step, p the tip of the true angles
+    (m), a the clipped action.
 
     ## Starting State
 
@@ -229,7 +240,7 @@ class ReachEnv(TworSimEnv):
 
     ## Episode End
 
-    Never terminated; truncated after ``episode_steps`` steps.
+    Never terminated; truncated after ``max_episode_steps`` (registered: 100, 1 s).
 """ + _ARGUMENTS.format(name="Reach", task=_task_arguments(Reach))
     task_class = Reach
 
@@ -239,24 +250,30 @@ class HoldEnv(TworSimEnv):
 
     ## Description
 
-    The arm as in ``twor_sim/Reach-v0``; the target (observation 6, 7) is a pose
-    (θ1*, θ2*) in rad. Every ``disturbance_period`` samples a new disturbance torque,
-    N(0, ``disturbance_torque``) N·m on each joint, is added to the action before the
-    simulator clamps the sum (the simulator sees one command: action + disturbance).
-""" + _COMMON + """
+    The arm as in ``twor_sim/Reach-v0``; the target is a pose (θ1*, θ2*) in rad. Every
+    ``disturbance_period`` samples a new disturbance torque, N(0, ``disturbance_torque``)
+    N·m on each joint, is added to the command before the simulator clamps the sum (the
+    simulator sees one command: τ + disturbance).
+""" + _ACTION + """
+    ## Observation Space
+
+    ``Box(-inf, inf, (10,), float64)``, from the measured sample:
+
+""" + _LINKS + """    | 8, 9  | θ̂ − θ* (rad), the measured angles less the pose                     |
+""" + _INFO + """
     ## Rewards
 
-    ``1 − (e1² + e2²) / (2 fall_angle²) − ctrl_cost_weight (τ1² + τ2²)`` per step,
-    e = θ − θ* of the true positions (rad), τ the clamped action (N·m).
+    ``1 − ‖θ − θ*‖ / fall_angle − ctrl_cost_weight ‖a‖²`` per step, θ the true angles
+    (rad), a the clipped action.
 
     ## Starting State
 
     Drawn from ``np_random`` in this order: θ1* ~ U(−π, π), θ2* ~ U(−π/2, π/2);
-    θ = θ* + U(±start_spread) rad at rest; the noise seed; the disturbances.
+    θ = θ* + U(±start_spread) rad at rest; the noise seed; the disturbances' seed.
 
     ## Episode End
 
-    Terminated when |e1| or |e2| exceeds ``fall_angle`` (rad); truncated after
-    ``episode_steps`` steps.
+    Terminated when |θ1 − θ1*| or |θ2 − θ2*| exceeds ``fall_angle`` (rad); truncated after
+    ``max_episode_steps`` (registered: 500, 5 s).
 """ + _ARGUMENTS.format(name="Hold", task=_task_arguments(Hold))
     task_class = Hold

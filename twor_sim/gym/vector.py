@@ -173,7 +173,8 @@ class TworSimVectorEnv(VectorEnv):
                 "measured_velocities": self._mvel.copy(), "_measured_velocities": ok,
                 "effort": np.array(a.effort), "_effort": ok}
         if not self._hold:
-            info["distance"] = self.task.distance(a.q1, a.q2, self._target[:, 0], self._target[:, 1], a.lengths)
+            t = self._target
+            info["distance"] = self.task.distance(a.q1, a.q2, t[:, 0], t[:, 1], a.lengths)
             info["_distance"] = ok
         return info
 
@@ -200,7 +201,8 @@ class TworSimVectorEnv(VectorEnv):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
         index = np.flatnonzero(mask)
         pos, vel = self._reset_arms(index)
-        obs = self._obs.copy() if self._started else np.zeros((n, self.task.size))  # (not the array last returned)
+        # (a copy: not the array last returned)
+        obs = self._obs.copy() if self._started else np.zeros((n, self.task.size))
         self._started = True
         obs[index] = self._observation(pos, vel, index)
         self._obs = obs
@@ -211,7 +213,8 @@ class TworSimVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
-        tau1, tau2, a1, a2 = self._controllers.torque(actions[:, 0], actions[:, 1], self._mpos[:, 0], self._mpos[:, 1])
+        q = self._mpos  # (the measured angles of the sample the actions answer)
+        tau1, tau2, a1, a2 = self._controllers.torque(actions[:, 0], actions[:, 1], q[:, 0], q[:, 1])
         tau = pairs(tau1, tau2)
         resetting = self._autoreset
         bad = ~np.isfinite(tau).all(axis=1) & ~resetting
@@ -264,7 +267,8 @@ class _Controllers:
     def torque(self, a1, a2, q1, q2):
         if self._shared:
             return self._each[0].torque(a1, a2, q1, q2)
-        rows = [c.torque(a1[i:i + 1], a2[i:i + 1], q1[i:i + 1], q2[i:i + 1]) for i, c in enumerate(self._each)]
+        rows = [c.torque(a1[i:i + 1], a2[i:i + 1], q1[i:i + 1], q2[i:i + 1])
+                for i, c in enumerate(self._each)]
         return tuple(np.concatenate(col) for col in zip(*rows))
 
 
