@@ -37,6 +37,7 @@ JOBS = {
     "ppo_reacher_0": ("PPO", "Reacher-v5", 0, PPO_STEPS, "make_vec_env"),
 }
 N_ENVS = 8
+QUICK = ("sac_reach_0",)  # the smoke run's (--quick; a PPO rollout alone is 16,384 steps)
 
 
 def _missing() -> str | None:
@@ -165,7 +166,7 @@ def run_throughput(quick: bool = False) -> dict:
     samples: dict = {k: [] for k in kinds}
     for _ in range(rounds):
         for k, (make, calls) in kinds.items():
-            samples[k].append(_rollout_rate(make, calls // 10 if quick else calls))
+            samples[k].append(_rollout_rate(make, calls // 30 if quick else calls))
     rates = {k: statistics.median(v) for k, v in samples.items()}
     base = rates["make_vec_env n_envs=8"]
     return {"env": env_id, "rates": rates, "samples": samples,
@@ -183,12 +184,14 @@ def _child(args: list, out: Path) -> subprocess.Popen:
 
 def bench_learn(quick: bool = False, jobs: int | None = None) -> dict:
     """Every training of :data:`JOBS` and the throughput, ``jobs`` child processes at a time
-    (``LEARN_JOBS``, default 2); ``quick``: 1/30 of the steps (a smoke run: no learning)."""
+    (``LEARN_JOBS``, default 2); ``quick``: :data:`QUICK` only, 1/100 of the steps (a smoke
+    run of the code: no learning)."""
     missing = _missing()
     if missing:
         return {"skipped": missing}
     jobs = jobs or int(os.environ.get("LEARN_JOBS", "2"))
-    todo = [([f"--job={n}"] + (["--quick"] if quick else []), n) for n in JOBS]
+    names = QUICK if quick else tuple(JOBS)
+    todo = [([f"--job={n}"] + (["--quick"] if quick else []), n) for n in names]
     todo.append((["--throughput"] + (["--quick"] if quick else []), "throughput"))
     results, running = {}, []
     with tempfile.TemporaryDirectory(prefix="twor_learn_") as tmp:
@@ -206,7 +209,7 @@ def bench_learn(quick: bool = False, jobs: int | None = None) -> dict:
                     results[name] = json.loads(out.read_text()) if proc.returncode == 0 and out.exists() \
                         else {"error": f"exit {proc.returncode}"}
                     print(f"[bench]   learn: {name} done", flush=True)
-    return {"runs": {n: results[n] for n in JOBS}, "throughput": results["throughput"], "jobs": jobs,
+    return {"runs": {n: results[n] for n in names}, "throughput": results["throughput"], "jobs": jobs,
             "quick": quick, "eval_seeds": [EVAL_SEEDS[0], EVAL_SEEDS[-1]]}
 
 
@@ -242,15 +245,50 @@ def learn_rows(s: dict, t) -> None:
                       f"{v / base:.2f}×", "≥ 5×" if big else "—", (v / base >= 5.0) if big else None)
 
 
+def markdown(s: dict) -> str:
+    """The part's results as a Markdown table (for bench/RESULTS.md): one row per training."""
+    lines = ["| run | env | steps | wall (s) | final tip distance, median (mean) m | return, median "
+             "| hand PD + G: distance m, return |", "|---|---|---|---|---|---|---|"]
+    for name, r in s["runs"].items():
+        if "policy" not in r:
+            lines.append(f"| {name} | — | — | — | {r.get('error', r.get('skipped', 'not run'))} | | |")
+            continue
+        p, h = r["policy"], r.get("hand")
+        d = (f"{p['final_distance_median']:.3f} ({p['final_distance_mean']:.3f})"
+             if "final_distance_median" in p else "—")
+        hand = "—"
+        if h:
+            hd = f"{h['final_distance_median']:.3f}, " if "final_distance_median" in h else ""
+            hand = f"{hd}{h['return_median']:.1f}"
+        how = " (make_vec_env × 8)" if r["how"] == "make_vec_env" else ""
+        lines.append(f"| {r['algorithm']}{how}, seed {r['seed']} | {r['env']} | {r['steps']} "
+                     f"| {r['wall_s']:.0f} | {d} | {p['return_median']:.1f} | {hand} |")
+    th = s.get("throughput", {})
+    if "rates" in th:
+        lines += ["", "| PPO rollout, twor_sim/Reach-v0 | env-steps/s | × make_vec_env n_envs = 8 |",
+                  "|---|---|---|"]
+        base = th["rates"]["make_vec_env n_envs=8"]
+        lines += [f"| {k} | {v:.3g} | {v / base:.2f} |" for k, v in th["rates"].items()]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.learn", description=__doc__.split("\n")[0])
     ap.add_argument("--job", choices=sorted(JOBS))
     ap.add_argument("--throughput", action="store_true")
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--markdown", type=Path, default=None, metavar="JSON",
+                    help="print the learn part of a results file (bench/results.json) as Markdown")
     args = ap.parse_args(argv)
+    if args.markdown:
+        results = json.loads(args.markdown.read_text())
+        print(markdown(results.get("learn", results)))
+        return 0
+    if args.out is None:
+        ap.error("--out is required")
     if args.job:
-        steps = JOBS[args.job][3] // 30 if args.quick else None
+        steps = JOBS[args.job][3] // 100 if args.quick else None
         result = run_job(args.job, steps)
     elif args.throughput:
         result = run_throughput(args.quick)
