@@ -112,11 +112,11 @@ def run_job(name: str, steps: int | None = None) -> dict:
     steps = steps or default_steps
     env = make_vec_env(env_id, n_envs=N_ENVS, seed=seed) if how == "make_vec_env" else gym.make(env_id)
     model = getattr(sb3, algo)("MlpPolicy", env, seed=seed, verbose=0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     model.learn(steps)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     result = {"algorithm": algo, "env": env_id, "seed": seed, "steps": steps, "how": how,
-              "wall_s": round(wall, 1), "steps_per_s": round(steps / wall, 1),
+              "wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "steps_per_s": round(steps / wall, 1),
               "policy": evaluate(env_id, lambda o: model.predict(o, deterministic=True)[0])}
     hand = _hand_policy(env_id)
     if hand is not None:
@@ -184,7 +184,7 @@ def _child(args: list, out: Path) -> subprocess.Popen:
 
 def bench_learn(quick: bool = False, jobs: int | None = None) -> dict:
     """Every training of :data:`JOBS` and the throughput, ``jobs`` child processes at a time
-    (``LEARN_JOBS``, default 2); ``quick``: :data:`QUICK` only, 1/100 of the steps (a smoke
+    (``LEARN_JOBS``, default 2); ``quick``: :data:`QUICK` only, 1/150 of the steps (a smoke
     run of the code: no learning)."""
     missing = _missing()
     if missing:
@@ -288,7 +288,7 @@ def main(argv=None) -> int:
     if args.out is None:
         ap.error("--out is required")
     if args.job:
-        steps = JOBS[args.job][3] // 100 if args.quick else None
+        steps = JOBS[args.job][3] // 150 if args.quick else None
         result = run_job(args.job, steps)
     elif args.throughput:
         result = run_throughput(args.quick)
