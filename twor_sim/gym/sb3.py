@@ -22,7 +22,11 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+try:
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+except ImportError as e:
+    raise ImportError("twor_sim.gym.SB3VecEnv needs Stable-Baselines3: pip install -e .[sb3] "
+                      "(or: pip install stable-baselines3)") from e
 
 __all__ = ["SB3VecEnv"]
 
