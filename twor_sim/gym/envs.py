@@ -9,13 +9,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..model.kinematics import end_effector
+from ..model.kinematics import forward_kinematics
 from ._config import EPISODE_ARGUMENTS, SIM_ARGUMENTS, build
 from ._loop import make_loop
 from .render import draw_arm
-from .tasks import Episode, Hold, Reach
+from .tasks import Controller, Disturbance, Episode, Hold, Reach
 
-__all__ = ["TworSimEnv", "ReachEnv", "HoldEnv", "split_arguments", "episode_start"]
+__all__ = ["TworSimEnv", "ReachEnv", "HoldEnv", "split_arguments", "episode_start", "observation_space",
+           "action_space"]
 
 
 def split_arguments(task_class, kwargs: dict):
@@ -39,13 +40,15 @@ def episode_start(ep: Episode, fixed: dict) -> tuple:
             fixed.get("noise_seed", ep.noise_seed))
 
 
-def observation_space() -> spaces.Box:
-    return spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
+def observation_space(task) -> spaces.Box:
+    """The task's observation space (see :meth:`~twor_sim.gym.tasks.Reach.observe`)."""
+    return spaces.Box(-np.inf, np.inf, shape=(task.size,), dtype=np.float64)
 
 
-def action_space(effort_limits) -> spaces.Box:
-    lim = np.asarray(effort_limits, dtype=np.float64)
-    return spaces.Box(-lim, lim, dtype=np.float64)
+def action_space() -> spaces.Box:
+    """[−1, 1]², float32: the residual torque around gravity compensation as a fraction of
+    ``effort_limits`` (:class:`~twor_sim.gym.tasks.Controller`)."""
+    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
 class TworSimEnv(gym.Env):
@@ -63,9 +66,11 @@ class TworSimEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": self._timing.publish_rate}
         self._limits = self._base.effort_limits
-        self._params = self._base.params
-        self.action_space = action_space(self._base.effort_limits)
-        self.observation_space = observation_space()
+        self._params = p = self._base.params
+        self._lengths = (p.l1, p.l2)
+        self.controller = Controller(p, self._limits)
+        self.action_space = action_space()
+        self.observation_space = observation_space(self.task)
         self._loop = None
         self._target = self._disturbance = None  # the episode's, from reset()
 
@@ -80,29 +85,32 @@ class TworSimEnv(gym.Env):
 
     @property
     def target(self) -> tuple[float, float] | None:
-        """The episode's target, observation 6, 7 (Reach: x, y in m; Hold: θ1*, θ2* in rad);
-        None before :meth:`reset`."""
+        """The episode's target (Reach: x, y in m; Hold: θ1*, θ2* in rad); None before
+        :meth:`reset`."""
         return self._target
 
     @property
-    def disturbance(self) -> np.ndarray | None:
-        """Hold's disturbance torques of the episode, an (n, 2) array (N·m): step k adds row
-        ``k // disturbance_period`` (the last row past it) to the action; None for Reach and
-        before :meth:`reset`. The env's own array: read it, do not change it."""
+    def disturbance(self) -> Disturbance | None:
+        """Hold's disturbance torques of the episode (:class:`~twor_sim.gym.tasks.Disturbance`:
+        ``disturbance[j]`` is the pair, N·m, that step k adds to the command for
+        k // disturbance_period = j); None for Reach and before :meth:`reset`."""
         return self._disturbance
 
     def _observe(self, s):
         (p1, p2), (v1, v2) = s.measured_positions, s.measured_velocities
         (e1, e2), (t1, t2) = s.effort, self._target
-        obs = np.array([p1, p2, v1, v2, e1, e2, t1, t2], dtype=np.float64)
+        obs = self.task.observe(p1, p2, v1, v2, e1, e2, t1, t2, self._lengths, self._limits)
         info = {"positions": np.array(s.positions), "velocities": np.array(s.velocities),
-                "time": s.time_ns * 1e-9}
+                "time": s.time_ns * 1e-9, "measured_positions": np.array(s.measured_positions),
+                "measured_velocities": np.array(s.measured_velocities), "effort": np.array(s.effort)}
+        if isinstance(self.task, Reach):
+            (q1, q2) = s.positions
+            info["distance"] = float(self.task.distance(q1, q2, t1, t2, self._lengths))
         return obs, info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        p = self._base.params
-        ep = self.task.start(self.np_random, (p.l1, p.l2))
+        ep = self.task.start(self.np_random, self._lengths)
         positions, velocities, noise_seed = episode_start(ep, self._fixed)
         config = replace(self._base, initial_positions=positions, initial_velocities=velocities,
                          noise_seed=noise_seed)
@@ -111,26 +119,28 @@ class TworSimEnv(gym.Env):
         self._last = s = self._loop.publish()
         return self._observe(s)
 
+    def command(self, action) -> tuple[float, float, float, float]:
+        """(τ1, τ2, a1, a2) the action commands now: the torques (N·m, disturbance excluded)
+        and the action clipped to [−1, 1], from the last sample's measured angles."""
+        a1, a2 = action.tolist() if isinstance(action, np.ndarray) else action
+        q1, q2 = self._last.measured_positions
+        return self.controller.torque(float(a1), float(a2), q1, q2)
+
     def step(self, action):
         if self._loop is None:
             raise RuntimeError("call reset() before step()")
-        # (floats: the vector env's numpy elementwise operations give the same)
-        a1, a2 = action.tolist() if isinstance(action, np.ndarray) else action
-        (l1, l2) = self._limits
-        tau1, tau2 = min(max(float(a1), -l1), l1), min(max(float(a2), -l2), l2)
+        tau1, tau2, a1, a2 = self.command(action)
         command = (tau1, tau2)
         if self._disturbance is not None:
-            d = self._disturbance  # (past the episode's end: its last period's)
-            d1, d2 = d[min(self._k // self.task.disturbance_period, len(d) - 1)].tolist()
+            d1, d2 = self._disturbance[self._k // self.task.disturbance_period].tolist()
             command = (tau1 + d1, tau2 + d2)
         self._loop.command(command)  # raises CommandRejected
         self._last = s = self._loop.step_sample()
         (q1, q2), (v1, v2), (t1, t2) = s.positions, s.velocities, self._target
-        p = self._params
-        reward, terminated = self.task.reward(q1, q2, v1, v2, tau1, tau2, t1, t2, p.l1, p.l2)
+        reward, terminated = self.task.reward(q1, q2, v1, v2, a1, a2, t1, t2, self._lengths)
         self._k += 1
         obs, info = self._observe(s)
-        return obs, float(reward), bool(terminated), self._k >= self.task.episode_steps, info
+        return obs, float(reward), bool(terminated), False, info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -139,7 +149,7 @@ class TworSimEnv(gym.Env):
         q = self._last.positions if self._loop is not None else self._base.initial_positions
         t = self._target if self._loop is not None else None
         if t is not None and isinstance(self.task, Hold):
-            t = end_effector(t[0], t[1], p.l1, p.l2)
+            t = tuple(forward_kinematics(np.array(t), self._lengths)[1].tolist())  # the pose's tip
         return draw_arm(q[0], q[1], p.l1, p.l2, t)
 
 
@@ -151,9 +161,10 @@ def _task_arguments(task_class) -> str:
 _ARGUMENTS = """
     ## Arguments
 
-    ``gymnasium.make("twor_sim/{name}-v0", render_mode=None, **arguments)``. Every argument
-    is a keyword; an unknown name raises TypeError, a bad value the simulator's own
-    :class:`~twor_sim.validation.InvalidValue` (a ValueError) naming it.
+    ``gymnasium.make("twor_sim/{name}-v0", render_mode=None, max_episode_steps=None,
+    **arguments)``. Every argument is a keyword; an unknown name raises TypeError, a bad
+    value the simulator's own :class:`~twor_sim.validation.InvalidValue` (a ValueError)
+    naming it.
 
     * The task's: {task}.
     * Every simulator parameter, by the ``simulator`` node's name and with its default
@@ -168,30 +179,32 @@ _ARGUMENTS = """
     * ``render_mode``: None or ``"rgb_array"`` (a 256 × 256 picture of the arm).
 
     The episode's simulator configuration is :attr:`config`: ``simulator_node`` run with it
-    in lockstep, fed this env's actions, publishes this env's observations bit for bit.
-    After :meth:`reset`, :attr:`target` is the episode's target (observation 6, 7) and
-    :attr:`disturbance` Hold's disturbance torques (N·m, one row per period; None for Reach).
+    in lockstep, fed this env's commands, publishes the samples of this env's observations
+    bit for bit (:mod:`twor_sim.gym.ros_bridge`). After :meth:`reset`, :attr:`target` is
+    the episode's target and :attr:`disturbance` Hold's disturbance torques (None for Reach).
 """
 
-_COMMON = """
+_ACTION = """
     ## Action Space
 
-    ``Box(-effort_limits, effort_limits, (2,), float64)``: the joint torques τ1, τ2 (N·m),
-    clamped to ±``effort_limits`` as ``simulator_node`` clamps a command, held over the
-    sample (zero-order hold; with ``command_delay`` d it acts d samples later). A NaN
-    raises :class:`~twor_sim.sim.command_input.CommandRejected`.
+    ``Box(-1, 1, (2,), float32)``: a residual torque around gravity compensation,
+    τ = clamp(G(θ̂) + a ⊙ effort_limits, ±effort_limits) (N·m), G the arm's gravity torque
+    at the measured angles θ̂ of the sample the action answers (what a controller in ROS
+    sees), a clipped to [−1, 1]; clamped as ``simulator_node`` clamps a command, held over
+    the sample (zero-order hold; with ``command_delay`` d it acts d samples later). a = 0
+    holds the arm still. A NaN raises :class:`~twor_sim.sim.command_input.CommandRejected`.
+"""
 
-    ## Observation Space
+_INFO = """
+    ``info`` (reset and step): ``measured_positions``, ``measured_velocities``, ``effort``
+    (what ``joint_states`` carries: the measured state, noise and ``encoder_resolution``
+    included, and the torque applied over the sample, N·m), ``positions``, ``velocities``
+    (the true state), ``time`` (the sample's simulated time, s), each pair an array (2,).
+"""
 
-    ``Box(-inf, inf, (8,), float64)``: what ``joint_states`` carries, then the target:
-
-    | 0, 1 | position of joints 1, 2 (rad), measured: noise, ``encoder_resolution`` |
-    | 2, 3 | velocity of joints 1, 2 (rad/s), measured: noise                        |
-    | 4, 5 | effort: the torque applied over the sample's steps (N·m)                |
-    | 6, 7 | the target (see Description)                                             |
-
-    ``info`` (reset and step): ``positions``, ``velocities`` (the true state, rad, rad/s,
-    arrays (2,)) and ``time`` (the sample's simulated time, s).
+_LINKS = """    | 0–3   | cos θ1, sin θ1, cos(θ1 + θ2), sin(θ1 + θ2): the links' directions |
+    | 4, 5  | θ̇1, θ̇2 × ``VELOCITY_SCALE`` (0.1 s/rad)                          |
+    | 6, 7  | the applied torque / ``effort_limits``                               |
 """
 
 
@@ -203,12 +216,20 @@ class ReachEnv(TworSimEnv):
     The arm of Modern Robotics ch. 8 (point masses at the links' ends, gravity along −y),
     simulated by twor_sim's own sample loop, the one ``simulator_node`` runs: exact
     closed-form dynamics, RK4 at ``physics_rate``, the imperfections when configured. The
-    target (observation 6, 7) is a point (x, y) in m in the base frame.
-""" + _COMMON + """
+    target is a point (x, y) in m in the base frame.
+""" + _ACTION + """
+    ## Observation Space
+
+    ``Box(-inf, inf, (12,), float64)``, from the measured sample (θ the measured angles):
+
+""" + _LINKS + """    | 8, 9  | tip − target (m)                                                     |
+    | 10, 11| the target (m)                                                       |
+""" + _INFO + """    and ``distance``: the true tip's distance from the target (m).
+
     ## Rewards
 
-    ``-‖p(θ) − target‖ − ctrl_cost_weight (τ1² + τ2²)`` per step, p the end effector of
-    the true positions (m), τ the clamped action (N·m).
+    ``−‖p(θ) − target‖ − ctrl_cost_weight ‖a‖²`` per step, p the tip of the true angles
+    (m), a the clipped action.
 
     ## Starting State
 
@@ -219,7 +240,7 @@ class ReachEnv(TworSimEnv):
 
     ## Episode End
 
-    Never terminated; truncated after ``episode_steps`` steps.
+    Never terminated; truncated after ``max_episode_steps`` (registered: 100, 1 s).
 """ + _ARGUMENTS.format(name="Reach", task=_task_arguments(Reach))
     task_class = Reach
 
@@ -229,24 +250,30 @@ class HoldEnv(TworSimEnv):
 
     ## Description
 
-    The arm as in ``twor_sim/Reach-v0``; the target (observation 6, 7) is a pose
-    (θ1*, θ2*) in rad. Every ``disturbance_period`` samples a new disturbance torque,
-    N(0, ``disturbance_torque``) N·m on each joint, is added to the action before the
-    simulator clamps the sum (the simulator sees one command: action + disturbance).
-""" + _COMMON + """
+    The arm as in ``twor_sim/Reach-v0``; the target is a pose (θ1*, θ2*) in rad. Every
+    ``disturbance_period`` samples a new disturbance torque, N(0, ``disturbance_torque``)
+    N·m on each joint, is added to the command before the simulator clamps the sum (the
+    simulator sees one command: τ + disturbance).
+""" + _ACTION + """
+    ## Observation Space
+
+    ``Box(-inf, inf, (10,), float64)``, from the measured sample:
+
+""" + _LINKS + """    | 8, 9  | θ̂ − θ* (rad), the measured angles less the pose                     |
+""" + _INFO + """
     ## Rewards
 
-    ``1 − (e1² + e2²) / (2 fall_angle²) − ctrl_cost_weight (τ1² + τ2²)`` per step,
-    e = θ − θ* of the true positions (rad), τ the clamped action (N·m).
+    ``1 − ‖θ − θ*‖ / fall_angle − ctrl_cost_weight ‖a‖²`` per step, θ the true angles
+    (rad), a the clipped action.
 
     ## Starting State
 
     Drawn from ``np_random`` in this order: θ1* ~ U(−π, π), θ2* ~ U(−π/2, π/2);
-    θ = θ* + U(±start_spread) rad at rest; the noise seed; the disturbances.
+    θ = θ* + U(±start_spread) rad at rest; the noise seed; the disturbances' seed.
 
     ## Episode End
 
-    Terminated when |e1| or |e2| exceeds ``fall_angle`` (rad); truncated after
-    ``episode_steps`` steps.
+    Terminated when |θ1 − θ1*| or |θ2 − θ2*| exceeds ``fall_angle`` (rad); truncated after
+    ``max_episode_steps`` (registered: 500, 5 s).
 """ + _ARGUMENTS.format(name="Hold", task=_task_arguments(Hold))
     task_class = Hold
