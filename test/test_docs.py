@@ -305,7 +305,7 @@ def test_the_name_check_sees_a_wrong_module_attribute_and_path(tmp_path):
 #: Imports whose rosdep key is not their name; and those with no rosdep key (pip: package.xml's comments).
 _ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
                 "pytest": "python3-pytest"}
-_NO_ROSDEP_KEY = {"viser", "gymnasium", "numba"}
+_NO_ROSDEP_KEY = {"viser", "gymnasium", "numba", "stable_baselines3"}
 
 
 def imported(folder: Path) -> set[str]:
@@ -333,10 +333,6 @@ def test_package_xml_names_every_dependency_once():
 
 #: Module docstrings allowed past the limit: the integrators' equations.
 _LONG_DOCSTRINGS = {"twor_sim/model/integrators.py"}
-#: Past it until issue 33's other branches (one physics source, one sample loop) merge: drop then.
-_SHORTENED_ELSEWHERE = {"twor_sim/gym/_batch.py", "twor_sim/gym/_numba.py", "twor_sim/model/joint_loads.py",
-                        "twor_sim/ros/parts/simulation_control.py", "twor_sim/sim/sample_loop.py",
-                        "twor_sim/sim/simulation.py", "twor_sim/sim/time_modes.py"}
 
 
 def test_every_module_docstring_is_at_most_150_words():
@@ -346,6 +342,6 @@ def test_every_module_docstring_is_at_most_150_words():
     for path in sorted((REPO / "twor_sim").rglob("*.py")):
         where = str(path.relative_to(REPO))
         words = len((ast.get_docstring(ast.parse(path.read_text())) or "").split())
-        if words > 150 and where not in _LONG_DOCSTRINGS | _SHORTENED_ELSEWHERE:
+        if words > 150 and where not in _LONG_DOCSTRINGS:
             long[where] = words
     assert long == {}, f"module docstrings over 150 words: {long}"

@@ -22,6 +22,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
 try:
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 except ImportError as e:

@@ -1,17 +1,14 @@
 """The tasks, written once for the single env, the vector env and the ROS bridge: what an
-episode draws at its start (from the env's ``np_random``, in a fixed order), the observation
-a learner sees, the torque an action commands, and the reward and end of a sample: the same
-code on floats (the single env, the bridge) and on arrays of shape (N,) (the vector env), so
-all compute the same floats. Geometry and gravity come from :mod:`twor_sim.model`
-(:func:`~twor_sim.model.kinematics.forward_kinematics`,
-:func:`~twor_sim.model.dynamics.make_gravity`): no trigonometry of joint angles here.
+episode draws at its start (from the env's ``np_random``, in a fixed order), the observation,
+the torque an action commands, and a sample's reward and end, on floats and on arrays of
+shape (N,) alike, so all compute the same floats. Geometry and gravity come from
+:mod:`twor_sim.model`: no trigonometry of joint angles here.
 
 The action is a residual around gravity compensation: ``a`` in [−1, 1]² commands
-τ = clamp(G(θ̂) + a ⊙ effort_limits, ±effort_limits), G the arm's gravity torque at the
-measured angles θ̂ of the sample the action answers (what a controller in ROS sees). a = 0
-holds the arm where it is (up to noise and friction), so a learner's first random policy
-explores around a still arm instead of watching it fall, and learns the task rather than
-the arm's weight; the full torque range stays reachable.
+τ = clamp(G(θ̂) + a ⊙ effort_limits, ±effort_limits), G the gravity torque at the measured
+angles θ̂ of the sample the action answers. a = 0 holds the arm where it is, so a learner's
+first random policy explores around a still arm instead of watching it fall, and learns the
+task rather than the arm's weight; the full torque range stays reachable.
 """
 
 from __future__ import annotations

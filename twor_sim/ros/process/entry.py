@@ -3,14 +3,11 @@ and the node's ``main()``, so that a SIGINT or SIGTERM from the first moment is 
 (status 0), even during the imports. Once the node has stopped in order, the process ends at
 once, without the interpreter's finalization.
 
-The executables start through setup.py's sh header, which runs the interpreter with ``-S``
-and, where env can, SIGINT and SIGTERM already held (blocked); the scripts hold them as their
-first statement in any case. :func:`run` sets the handlers, runs the site module that ``-S``
-skipped, and only then lets the signals through (:func:`signals.release`): one that came in
-between was pending, and reaches the executable's handler (a quiet exit 0). Held signals stay
-held, and pending, across an ``exec``: the ROS wheels' .pth re-executes the interpreter during
-the site module, and the new one starts with them held (it had started with the default
-actions, and a SIGINT during its start-up was a KeyboardInterrupt traceback).
+The executables start through setup.py's sh header (``-S``, SIGINT and SIGTERM held where
+env can); the scripts hold them as their first statement in any case. :func:`run` sets the
+handlers, runs the site module that ``-S`` skipped (the ROS wheels' .pth re-executes the
+interpreter there; held signals stay pending across the ``exec``), and only then lets them
+through (:func:`signals.release`): one that came in between reaches the handler, a quiet exit 0.
 """
 
 from __future__ import annotations

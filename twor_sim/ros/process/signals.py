@@ -58,8 +58,7 @@ def trace(what: str) -> None:
 def hold() -> None:
     """Hold (block) SIGINT and SIGTERM in the calling thread: one that comes stays pending
     until :func:`release`, also across an ``exec``. The scripts do it as their first
-    statement (with the built-in ``_signal``, before any of this runs; so does
-    ``scripts/00twor_sim_signals.pth`` where pip installed them)."""
+    statement (with the built-in ``_signal``, before any of this runs)."""
     signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
 
 
