@@ -39,6 +39,14 @@ same run so that every figure can be shown as a ratio to its floor.
   with one fixed Float64MultiArray (the same message object each time), the bar beside
   which the controllers' cost per answer is reported.
 
+``--executor single|events`` picks the executor: rclpy's ``SingleThreadedExecutor`` (the
+default) or ``rclpy.experimental.EventsExecutor`` (rclpy's C++ executor, which takes each
+message from the middleware's on-new-message callback instead of rebuilding a wait set per
+wake-up), so that each floor is measured on both. ``fast``, ``cpu_strict`` and
+``cpu_physics`` spin no executor by default; with ``--executor`` their loop runs in a thread
+of its own while that executor spins the (otherwise idle) node in the main thread, as the
+simulator's physics thread runs beside its executor.
+
 Every process exits cleanly on SIGINT / SIGTERM.
 """
 
@@ -47,18 +55,19 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import threading
 import time
 from pathlib import Path
 
 import rclpy
 from builtin_interfaces.msg import Time
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from twor_sim.ros.process.runtime import DEFAULT_QOS, spin_until_shutdown
+from twor_sim.ros.process.runtime import DEFAULT_QOS, EXECUTORS, make_executor, spin_until_shutdown
 from twor_sim.ros.process.subscription_thread import ThreadedSubscriptions
 from twor_sim.sim.simulation import SimConfig, Simulator
 
@@ -204,6 +213,15 @@ class Echo(Node):
                                  DEFAULT_QOS)
 
 
+def _until_shutdown(loop) -> None:
+    """``loop()``, a context shutting down under it being its end."""
+    try:
+        loop()
+    except Exception:
+        if rclpy.ok():
+            raise
+
+
 def _measure_ping(executor, ping: Ping, seconds: float, warmup: float, wait: float,
                   started: Path | None = None) -> dict:
     start = time.monotonic()
@@ -237,17 +255,33 @@ def main(argv=None) -> int:
                     help="ping / pong / pingpong: take the messages on a thread, not the executor")
     ap.add_argument("--started", type=Path, default=None,
                     help="ping / pingpong: touch this file when the measured window starts")
+    ap.add_argument("--executor", choices=EXECUTORS, default=None,
+                    help="the executor that spins the node(s): SingleThreadedExecutor (single, the default "
+                         "of cpu / ping / pong / echo / pingpong) or rclpy.experimental.EventsExecutor "
+                         "(events); fast / cpu_strict / cpu_physics have none unless given one (then their "
+                         "loop runs in a thread of its own while the executor spins the node in the main "
+                         "thread, as the simulator runs)")
     args = ap.parse_args(argv)
     rclpy.init()
-    executor = SingleThreadedExecutor()
+    executor = make_executor(args.executor or "single")
     nodes = []
     try:
         if args.what in ("fast", "cpu_strict", "cpu_physics"):
             nodes.append(Node(f"{args.what}_floor"))
             if args.what == "fast":
-                fast_floor(nodes[0])
+                loop = lambda: fast_floor(nodes[0])  # noqa: E731
             else:
-                cpu_strict_floor(nodes[0], physics=args.what == "cpu_physics")
+                loop = lambda: cpu_strict_floor(nodes[0], physics=args.what == "cpu_physics")  # noqa: E731
+            if args.executor is None:
+                loop()  # (no executor at all: the loop in the main thread)
+                return 0
+            # as the node runs: the loop in a thread of its own, the executor in the main thread
+            worker = threading.Thread(target=_until_shutdown, args=(loop,), name="floor_loop", daemon=True)
+            executor.add_node(nodes[0])
+            worker.start()
+            spin_until_shutdown(executor)
+            rclpy.try_shutdown()  # (ends the loop's ok())
+            worker.join(5.0)
             return 0
         if args.what == "cpu":
             nodes.append(CpuFloor())
@@ -267,6 +301,7 @@ def main(argv=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()  # (first: an EventsExecutor holds callbacks on the nodes' entities)
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()

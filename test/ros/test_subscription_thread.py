@@ -147,3 +147,36 @@ def test_stopping_the_shared_thread_ends_it_and_every_path(ros_context, talker, 
         assert not h.path.is_alive
         h.path.stop()  # (returns at once: nothing to wait for)
         h.node.destroy_node()
+
+
+@pytest.mark.parametrize("executor", ["single", "events"])
+def test_no_executor_spinning_the_node_takes_a_message_of_the_path(ros_context, talker, executor):
+    """rclpy's EventsExecutor ignores callback groups and takes every subscription the node
+    lists: the path's must not be listed, so that every message still reaches the path's
+    thread while either executor spins the node (a service call needs it spun)."""
+    from twor_sim.ros.process.runtime import make_executor
+
+    a = _Hosted(ros_context, f"spun_{executor}", f"spun_in_{executor}")
+    ex_taken = lambda: any(name != f"own_spun_{executor}" for _v, name in a.got)  # noqa: E731
+    ex = make_executor(executor, context=ros_context)
+    ex.add_node(a.node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.05)
+
+    spinner = threading.Thread(target=spin, name="the_executor", daemon=True)
+    spinner.start()
+    try:
+        for v in range(20):  # one at a time (a keep-last queue of 10 could drop a burst)
+            talker(f"spun_in_{executor}", float(v))
+            wait_until(lambda: len(a.got) == v + 1 or ex_taken(), 10.0, f"message {v}")
+        assert a.got == [(float(v), f"own_spun_{executor}") for v in range(20)]
+    finally:
+        stop.set()
+        spinner.join(5.0)
+        a.path.stop()
+        ex.shutdown()
+        a.node.destroy_node()
+    assert not list(a.node.subscriptions)

@@ -8,6 +8,7 @@ line, no traceback); 1 when a node reports ``failed``.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -33,6 +34,33 @@ POLL = 1.0
 
 #: Every topic's QoS: reliable, depth 10 (the nodes' ``qos=`` takes another profile).
 DEFAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+#: The environment variable that selects the executor of the executables and the kit.
+EXECUTOR_ENV = "TWOR_SIM_EXECUTOR"
+#: The executors it may name: rclpy's ``SingleThreadedExecutor`` (``single``) and
+#: ``rclpy.experimental.EventsExecutor`` (``events``).
+EXECUTORS = ("single", "events")
+#: The executor when :data:`EXECUTOR_ENV` is unset or empty.
+DEFAULT_EXECUTOR = "single"
+
+
+def executor_name(name: str | None = None) -> str:
+    """``name``, or :data:`EXECUTOR_ENV`'s value, or :data:`DEFAULT_EXECUTOR`; a name not in
+    :data:`EXECUTORS` is a ``ValueError`` that says which are."""
+    chosen = (name if name is not None else os.environ.get(EXECUTOR_ENV, "")).strip().lower()
+    chosen = chosen or DEFAULT_EXECUTOR
+    if chosen not in EXECUTORS:
+        raise ValueError(f"{EXECUTOR_ENV}={chosen!r}: choose one of {', '.join(EXECUTORS)}")
+    return chosen
+
+
+def make_executor(name: str | None = None, context=None):
+    """A new executor on ``context`` (None: the default): :func:`executor_name` ``(name)``."""
+    if executor_name(name) == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
 class CountedLock:
@@ -230,7 +258,12 @@ def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
         return  # a signal before any node: nothing started, a quiet exit
     signals.trace("starting ROS")
     nodes: list[Node] = []
-    executor = SingleThreadedExecutor()
+    try:
+        executor = make_executor()
+    except ValueError as e:  # a TWOR_SIM_EXECUTOR that names no executor: said on one line
+        print(f"[{name}] invalid environment: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        raise SystemExit(2) from None
     wake = _Wake(executor)
     unregister = signals.on_stop(wake.trigger)
     invalid: ConfigurationError | None = None

@@ -210,6 +210,11 @@ class ThreadedSubscriptions:
         sub = self._node.create_subscription(
             msg_type, topic, callback, qos, callback_group=self._group,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        # Out of the node's list of subscriptions, which is what every executor reads: rclpy's
+        # EventsExecutor takes each subscription the node lists and ignores callback groups
+        # (its C++ sets a new-message callback on each), so the group above keeps only a
+        # SingleThreadedExecutor away. The path destroys it (:meth:`stop`), the node does not.
+        self._node._subscriptions.remove(sub)
         self._subs.append(sub)
         return sub
 
@@ -236,12 +241,16 @@ class ThreadedSubscriptions:
             self._thread.ask_stop()
 
     def stop(self, timeout: float = STOP_WAIT) -> None:
-        """Take no more messages; returns once the thread holds none of this path's
-        subscriptions (an own thread: once it has ended), or after ``timeout`` s."""
+        """Take no more messages and destroy the path's subscriptions; returns once the
+        thread holds none of them (an own thread: once it has ended), or after ``timeout``
+        s (a subscription still held then goes when the thread lets it go)."""
         if self._own:
             self._thread.stop(timeout)
         else:
             self._thread.detach(self, timeout)
+        subs, self._subs = self._subs, []
+        for sub in subs:
+            sub.destroy()  # (rclpy's: once no thread holds its handle)
 
     def fail(self, error: BaseException) -> None:
         """A callback raised ``error`` (called in its except block): hand it to ``on_error``."""
