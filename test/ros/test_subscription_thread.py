@@ -171,7 +171,7 @@ def test_no_executor_spinning_the_node_takes_a_message_of_the_path(ros_context, 
     try:
         for v in range(20):  # one at a time (a keep-last queue of 10 could drop a burst)
             talker(f"spun_in_{executor}", float(v))
-            wait_until(lambda: len(a.got) == v + 1 or ex_taken(), 10.0, f"message {v}")
+            wait_until(lambda n=v + 1: len(a.got) == n or ex_taken(), 10.0, f"message {v}")
         assert a.got == [(float(v), f"own_spun_{executor}") for v in range(20)]
     finally:
         stop.set()
