@@ -5,7 +5,9 @@ controllers' cost per answer beside a bare echo node (``controllers``)."""
 from __future__ import annotations
 
 import json
+import os
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +15,8 @@ import numpy as np
 from . import nodes
 from .nodes import CTRL, FLOORS, SIM, START_TIMEOUT, _cpu_seconds, _load, _pct, _probe, _psutil, _ratio
 from .procs import BenchError, Processes, ros_args
+
+EXECUTOR_ENV = "TWOR_SIM_EXECUTOR"  # twor_sim.ros.process.runtime's (read here without rclpy)
 
 __all__ = ["bench_latency", "bench_memory", "bench_lockstep", "bench_controllers", "latency_stats"]
 
@@ -147,6 +151,22 @@ def bench_memory(logdir: Path, minutes: float) -> dict:
 # ---------------------------------------------------------------------- lockstep
 
 
+@contextmanager
+def node_executor(name: str | None):
+    """The processes started inside spin their nodes on ``name`` (TWOR_SIM_EXECUTOR, inherited
+    through :func:`bench.procs.ros_env`); None: as this process's environment says."""
+    old = os.environ.get(EXECUTOR_ENV)
+    if name is not None:
+        os.environ[EXECUTOR_ENV] = name
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(EXECUTOR_ENV, None)
+        else:
+            os.environ[EXECUTOR_ENV] = old
+
+
 def _ping(logdir: Path, label: str, seconds: float, answerer: tuple | None, *flags: str) -> dict:
     """``bench.floors ping`` against ``answerer`` = (name, argv) in a process of its own
     (None: ping and pong in one process); with an answerer, also its CPU time per answer
@@ -197,49 +217,80 @@ def _median(runs: list, key: str) -> float:
     return float(np.median([r[key] for r in runs]))
 
 
+#: The lockstep part's floors, each run every round: (key, ping-pong flags, answerer's flags or
+#: None for both sides in one process). ``_events``: the same on rclpy's EventsExecutor.
+LOCKSTEP_FLOORS = (
+    ("floor_two_processes", (), ()),
+    ("floor_two_processes_events", ("--executor", "events"), ("--executor", "events")),
+    ("floor_answer_path", ("--answer-path",), ("--answer-path",)),
+    ("floor_one_process", (), None),
+    ("floor_one_process_events", ("--executor", "events"), None),
+)
+#: The lockstep loops, each run every round: (key, the floors it is held to: the faster of them
+#: in each round, and each one's ratio beside). ``_events``: both nodes on the EventsExecutor.
+LOCKSTEP_LOOPS = {
+    "two_processes": ("floor_two_processes", "floor_two_processes_events"),
+    "two_processes_events": ("floor_two_processes", "floor_two_processes_events"),
+    "one_process": ("floor_one_process", "floor_one_process_events"),
+}
+
+
+def _lockstep_run(logdir: Path, key: str, k: int, seconds: float, params: dict) -> dict:
+    name = f"lockstep_{key}_{k}"
+    if key.startswith("one_process"):
+        return _record_lockstep(logdir, name, seconds, ["-m", FLEET, "host", "--arms", "1", "--lockstep"])
+    with node_executor("events" if key.endswith("_events") else "single"):
+        return _record_lockstep(logdir, name, seconds, ["-m", SIM, *ros_args(params)],
+                                others=(("ctrl_lockstep", ["-m", CTRL]),))
+
+
 def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     """The lockstep loop (real_time_factor 0, the other parameters at their defaults) in
     simulated s per wall s, the controller out of process against the two-process
-    ping-pong floor (two bare rclpy nodes answering each other's JointState /
-    Float64MultiArray as fast as they can) and in process against the one-process one.
-    ``rounds`` interleaved rounds (each: floor, loop, floor, loop); figures are medians, and
-    each ratio the median of the rounds' ratios to the floor measured beside."""
+    ping-pong floors (two bare rclpy nodes answering each other's JointState /
+    Float64MultiArray as fast as they can, on SingleThreadedExecutor and on EventsExecutor),
+    and in process against the one-process ones; the out-of-process loop with both nodes on
+    each executor (TWOR_SIM_EXECUTOR). ``rounds`` interleaved rounds (each: every floor, then
+    every loop); figures are medians, and each ratio the median of the rounds' ratios to the
+    floor measured in that round: ``ratio_vs_floor`` to the faster of the two executors'."""
     out = {"method": (f"{rounds} interleaved rounds; round trips counted by the pinging side over "
                       f"{seconds:g} s after {nodes.WARMUP:g} s; lockstep: a best-effort joint_states "
                       "subscriber records the simulator's stamps over DDS receive time; floor in simulated s "
                       "per wall s = round trips per s / publish_rate (one answered sample per round trip); "
+                      "each floor on SingleThreadedExecutor and (_events) on "
+                      "rclpy.experimental.EventsExecutor; "
+                      "ratio_vs_floor: to the faster of the two in the same round; "
                       "cpu_percent: simulator (and controller) processes, % of a core; medians over rounds"),
            "rounds": []}
     params = {"lockstep": True, "real_time_factor": 0.0}
     for k in range(rounds):
-        floor2 = _ping(logdir, f"pingpong_two_processes_{k}", seconds,
-                       ("pingpong_pong", ["-m", FLOORS, "pong"]))
-        two = _record_lockstep(logdir, f"lockstep_two_processes_{k}", seconds,
-                               ["-m", SIM, *ros_args(params)], others=(("ctrl_lockstep", ["-m", CTRL]),))
-        strict = _ping(logdir, f"pingpong_answer_path_{k}", seconds,
-                       ("pingpong_pong", ["-m", FLOORS, "pong", "--answer-path"]), "--answer-path")
-        floor1 = _ping(logdir, f"pingpong_one_process_{k}", seconds, None)
-        one = _record_lockstep(logdir, f"lockstep_one_process_{k}", seconds,
-                               ["-m", FLEET, "host", "--arms", "1", "--lockstep"])
-        f2, f1 = floor2["sim_seconds_per_wall_second"], floor1["sim_seconds_per_wall_second"]
-        two["ratio_vs_floor"] = _ratio(two["sim_seconds_per_wall_second"], f2)
-        two["ratio_vs_answer_path_floor"] = _ratio(two["sim_seconds_per_wall_second"],
-                                                   strict["sim_seconds_per_wall_second"])
-        one["ratio_vs_floor"] = _ratio(one["sim_seconds_per_wall_second"], f1)
-        one["ratio_vs_two_process_floor"] = _ratio(one["sim_seconds_per_wall_second"], f2)
-        out["rounds"].append({"floor_two_processes": floor2, "two_processes": two,
-                              "floor_answer_path": strict, "floor_one_process": floor1, "one_process": one})
-    for key in ("floor_two_processes", "floor_answer_path", "floor_one_process"):
+        rnd: dict = {}
+        for key, flags, answerer_flags in LOCKSTEP_FLOORS:
+            answerer = None if answerer_flags is None else (
+                "pingpong_pong", ["-m", FLOORS, "pong", *answerer_flags])
+            rnd[key] = _ping(logdir, f"ping{key}_{k}", seconds, answerer, *flags)
+        for key, floor_keys in LOCKSTEP_LOOPS.items():
+            run = _lockstep_run(logdir, key, k, seconds, params)
+            floors = {f: rnd[f]["sim_seconds_per_wall_second"] for f in floor_keys}
+            fastest = max(floors, key=floors.get)
+            run["floor"] = fastest
+            run["ratio_vs_floor"] = _ratio(run["sim_seconds_per_wall_second"], floors[fastest])
+            for f, v in floors.items():
+                run[f"ratio_vs_{f}"] = _ratio(run["sim_seconds_per_wall_second"], v)
+            if key.startswith("two_processes"):
+                run["ratio_vs_floor_answer_path"] = _ratio(run["sim_seconds_per_wall_second"],
+                                                           rnd["floor_answer_path"]["sim_seconds_per_wall_second"])
+            rnd[key] = run
+        out["rounds"].append(rnd)
+    for key, _flags, _answerer in LOCKSTEP_FLOORS:
         runs = [r[key] for r in out["rounds"]]
         out[key] = {"round_trips_per_s": _median(runs, "round_trips_per_s"),
                     "sim_seconds_per_wall_second": _median(runs, "sim_seconds_per_wall_second")}
     out["lockstep"] = {"params": params}
-    for key in ("two_processes", "one_process"):
+    for key in LOCKSTEP_LOOPS:
         runs = [r[key] for r in out["rounds"]]
-        out["lockstep"][key] = {"sim_seconds_per_wall_second": _median(runs, "sim_seconds_per_wall_second"),
-                                "ratio_vs_floor": _median(runs, "ratio_vs_floor")}
-    out["lockstep"]["two_processes"]["ratio_vs_answer_path_floor"] = _median(
-        [r["two_processes"] for r in out["rounds"]], "ratio_vs_answer_path_floor")
+        out["lockstep"][key] = {k: _median(runs, k) for k in runs[0] if k.startswith(("ratio_", "sim_"))}
+        out["lockstep"][key]["floors"] = [r["floor"] for r in runs]
     return out
 
 

@@ -35,6 +35,10 @@ CTRL = "twor_sim.ros.gravity_compensation_node"
 NAIVE = "bench.naive_node"
 PROBE = "bench.probe"
 FLOORS = "bench.floors"
+#: The executors the node parts run the nodes on (TWOR_SIM_EXECUTOR), and the physics floors
+#: of ``node_cpu``: suffix -> bench.floors flags ("": no executor at all).
+EXECUTOR_CASES = ("single", "events")
+PHYSICS_CASES = {"": (), "_single": ("--executor", "single"), "_events": ("--executor", "events")}
 START_TIMEOUT = 30.0  # s for a node to come up and publish its first message
 WARMUP = 2.0  # s discarded after the first message (discovery, caches, first allocations); run.py
 #               shortens it for --quick
@@ -144,57 +148,96 @@ def _measure_cpu(logdir: Path, label: str, module: str, params: dict, seconds: f
         }
 
 
+def _with_executor(name: str | None):
+    """The processes started inside spin their nodes on ``name`` (see :func:`bench.loops.node_executor`)."""
+    from .loops import node_executor
+
+    return node_executor(name)
+
+
 def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
-    """CPU % of one core of simulator_node at defaults vs the naive node and vs the two CPU
-    floors (an rclpy timer node publishing a JointState at 100 Hz; a sleeping thread doing
-    the same with no executor; that thread also stepping the physics of each sample), one
-    subscriber each; and the wake-ups per second of each
-    one's threads. The simulator runs ``rounds`` times interleaved with the strict floor
-    (floor, simulator, floor, ..., floor): each simulator run is held to the mean of the
-    floor runs either side of it (the machine's load drifts), and the ratio given is the
-    median of those; the simulator's figures are those of its median run."""
+    """CPU % of one core of simulator_node at defaults vs the naive node and vs the CPU
+    floors (an rclpy timer node publishing a JointState at 100 Hz, on SingleThreadedExecutor
+    and on EventsExecutor; a sleeping thread doing the same with no executor; that thread
+    also stepping the physics of each sample, with no executor and beside an idle executor of
+    each kind), one subscriber each; and the wake-ups per second of each one's threads. The
+    simulator runs ``rounds`` times on each executor (TWOR_SIM_EXECUTOR), interleaved with the
+    strict floor (floor, physics floors, simulator, ..., floor): each simulator run is held to
+    the mean of the floor runs either side of it and to the physics floors of its round (the
+    machine's load drifts), and the ratio given is the median of those; the simulator's
+    figures are those of its median run."""
     naive = _measure_cpu(logdir, "naive_node", NAIVE, {}, seconds)
     floor = _measure_cpu(logdir, "cpu_floor", FLOORS, {}, seconds, extra=["cpu"])
+    floor_events = _measure_cpu(logdir, "cpu_floor_events", FLOORS, {}, seconds,
+                                extra=["cpu", "--executor", "events"])
     strict = [_measure_cpu(logdir, "cpu_strict_floor_0", FLOORS, {}, seconds, extra=["cpu_strict"])]
-    sims, physics = [], []
+    sims: dict = {ex: [] for ex in EXECUTOR_CASES}
+    physics: dict = {ex: [] for ex in PHYSICS_CASES}
     for i in range(rounds):
-        physics.append(_measure_cpu(logdir, f"cpu_physics_floor_{i}", FLOORS, {}, seconds,
-                                    extra=["cpu_physics"]))
-        sims.append(_measure_cpu(logdir, f"simulator_node_{i}", SIM, {}, seconds))
+        for case, flags in PHYSICS_CASES.items():
+            physics[case].append(_measure_cpu(logdir, f"cpu_physics_floor{case}_{i}", FLOORS, {}, seconds,
+                                              extra=["cpu_physics", *flags]))
+        for ex in EXECUTOR_CASES:
+            with _with_executor(ex):
+                sims[ex].append(_measure_cpu(logdir, f"simulator_node_{ex}_{i}", SIM, {}, seconds))
         strict.append(_measure_cpu(logdir, f"cpu_strict_floor_{i + 1}", FLOORS, {}, seconds,
                                    extra=["cpu_strict"]))
     strict_pct = sum(s["cpu_percent"] for s in strict) / len(strict)
     beside = [0.5 * (strict[i]["cpu_percent"] + strict[i + 1]["cpu_percent"]) for i in range(rounds)]
-    pairs = [_ratio(sim["cpu_percent"], beside[i]) for i, sim in enumerate(sims)]
-    physics_pairs = [_ratio(p["cpu_percent"], beside[i]) for i, p in enumerate(physics)]
-    over_physics = [_ratio(sim["cpu_percent"], physics[i]["cpu_percent"]) for i, sim in enumerate(sims)]
-    sim = sorted(sims, key=lambda r: r["cpu_percent"])[(len(sims) - 1) // 2]
-    return {
+
+    def median_run(runs):
+        return sorted(runs, key=lambda r: r["cpu_percent"])[(len(runs) - 1) // 2]
+
+    def node(ex: str) -> dict:
+        runs = sims[ex]
+        sim = median_run(runs)
+        out = {**sim, "runs": runs,
+               "ratio_vs_naive": _ratio(sim["cpu_percent"], naive["cpu_percent"]),
+               "ratio_vs_floor": _ratio(sim["cpu_percent"], floor["cpu_percent"]),
+               "ratio_vs_floor_events": _ratio(sim["cpu_percent"], floor_events["cpu_percent"]),
+               "ratio_vs_strict_floor": float(np.median([_ratio(r["cpu_percent"], beside[i])
+                                                         for i, r in enumerate(runs)])),
+               "ratios_vs_strict_floor": [_ratio(r["cpu_percent"], beside[i]) for i, r in enumerate(runs)]}
+        for case in PHYSICS_CASES:
+            out[f"ratio_vs_physics_floor{case}"] = float(np.median(
+                [_ratio(r["cpu_percent"], physics[case][i]["cpu_percent"]) for i, r in enumerate(runs)]))
+        return out
+
+    default = node("single")
+    result = {
         "method": (f"psutil user+system CPU time of the node process over {seconds:g} s, after "
                    f"{WARMUP:g} s warm-up; one reliable joint_states subscriber (bench.probe) in its "
                    "own process; naive node, CPU floor (bench.floors cpu: an rclpy timer publishing a "
-                   "JointState at 100 Hz), then the strict CPU floor (bench.floors cpu_strict: a sleeping "
-                   "thread publishing a reused JointState at 100 Hz, no executor), the physics floor "
+                   "JointState at 100 Hz) on SingleThreadedExecutor and (cpu_floor_events) on "
+                   "EventsExecutor, then the strict CPU floor (bench.floors cpu_strict: a sleeping "
+                   "thread publishing a reused JointState at 100 Hz, no executor), the physics floors "
                    "(bench.floors cpu_physics: the same thread stepping the Simulator one sample, 10 steps, "
-                   "before each publish) and simulator_node interleaved, each simulator run after a physics "
-                   f"floor run, {rounds} of them between {rounds + 1} strict floor runs, one at a time; "
+                   "before each publish; with no executor, and (_single, _events) beside an idle executor "
+                   "of each kind in the main thread) and simulator_node on each executor (TWOR_SIM_EXECUTOR) "
+                   f"interleaved, {rounds} rounds between {rounds + 1} strict floor runs, one at a time; "
                    "ratio to the strict floor: median over the simulator's runs of its CPU over the mean "
-                   "of the two floor runs beside it; simulator figures: its median run; wake-ups: "
-                   "voluntary context switches per s"),
-        "simulator_node": sim,
-        "simulator_node_runs": sims,
+                   "of the two floor runs beside it; to a physics floor: median over the rounds; simulator "
+                   "figures: its median run; wake-ups: voluntary context switches per s"),
+        "simulator_node": default,
+        "simulator_node_runs": sims["single"],
+        "simulator_node_events": node("events"),
         "naive_node": naive,
         "cpu_floor": floor,
+        "cpu_floor_events": floor_events,
         "cpu_strict_floor": {"cpu_percent": strict_pct, "runs": strict},
-        "ratio_vs_naive": _ratio(sim["cpu_percent"], naive["cpu_percent"]),
-        "ratio_vs_floor": _ratio(sim["cpu_percent"], floor["cpu_percent"]),
-        "ratio_vs_strict_floor": float(np.median(pairs)),
-        "ratios_vs_strict_floor": pairs,
-        "cpu_physics_floor": {"cpu_percent": sum(p["cpu_percent"] for p in physics) / len(physics),
-                              "runs": physics},
-        "physics_floor_vs_strict_floor": float(np.median(physics_pairs)),
-        "ratio_vs_physics_floor": float(np.median(over_physics)),
+        "ratio_vs_naive": default["ratio_vs_naive"],
+        "ratio_vs_floor": default["ratio_vs_floor"],
+        "ratio_vs_strict_floor": default["ratio_vs_strict_floor"],
+        "ratios_vs_strict_floor": default["ratios_vs_strict_floor"],
+        "ratio_vs_physics_floor": default["ratio_vs_physics_floor"],
     }
+    for case in PHYSICS_CASES:
+        runs = physics[case]
+        result[f"cpu_physics_floor{case}"] = {"cpu_percent": sum(p["cpu_percent"] for p in runs) / len(runs),
+                                              "runs": runs}
+        result[f"physics_floor{case}_vs_strict_floor"] = float(np.median(
+            [_ratio(p["cpu_percent"], beside[i]) for i, p in enumerate(runs)]))
+    return result
 
 
 # --------------------------------------------------------------------- real time
@@ -289,11 +332,13 @@ FAST_PARAMS = {"real_time_factor": 0.0, "publish_clock": True}
 FAST_SUBSCRIBERS = {"best_effort": ("--best-effort",), "subscriber_attached": ()}
 
 
-def _fast_run(logdir: Path, name: str, seconds: float, flags: tuple, floor: bool) -> dict:
-    """One fast-mode run of the node (or its floor) under one probe: rate from the stamps
-    received over their DDS receive times, and the process's CPU per simulated second."""
-    argv = ["-m", FLOORS, "fast"] if floor else None
-    data, cpu = _record_simulator(logdir, name, {} if floor else FAST_PARAMS, seconds, *flags, argv=argv)
+def _fast_run(logdir: Path, name: str, seconds: float, flags: tuple, floor: tuple | None) -> dict:
+    """One fast-mode run of the node (``floor`` None) or its floor (``floor``: bench.floors
+    flags) under one probe: rate from the stamps received over their DDS receive times, and
+    the process's CPU per simulated second."""
+    argv = ["-m", FLOORS, "fast", *floor] if floor is not None else None
+    params = {} if floor is not None else FAST_PARAMS
+    data, cpu = _record_simulator(logdir, name, params, seconds, *flags, argv=argv)
     st = realtime_stats(data)
     rate = st["sim_per_wall"]
     return {"sim_seconds_per_wall_second": rate, "received_messages": st["messages"],
@@ -301,44 +346,73 @@ def _fast_run(logdir: Path, name: str, seconds: float, flags: tuple, floor: bool
             "cpu_ms_per_sim_second": _ratio(10.0 * cpu, rate)}
 
 
-def _fast_case(runs: list, floors: list) -> dict:
-    """The median run of the node and of the floor, and the medians of the pairs' ratios."""
-    def median_run(rs):
-        return sorted(rs, key=lambda r: r["sim_seconds_per_wall_second"])[(len(rs) - 1) // 2]
+def _median_run(rs: list) -> dict:
+    return sorted(rs, key=lambda r: r["sim_seconds_per_wall_second"])[(len(rs) - 1) // 2]
 
-    node, floor = median_run(runs), median_run(floors)
+
+def _fast_case(runs: list, floors: dict) -> dict:
+    """The median run of the node and of each floor, and the medians of the rounds' ratios:
+    to the faster floor of each round (``ratio_vs_floor``) and to each floor."""
+    node = _median_run(runs)
+    out = {**node, "runs": runs}
+    fastest = [max(floors, key=lambda f: floors[f][i]["sim_seconds_per_wall_second"])
+               for i in range(len(runs))]
+    for key, fl in floors.items():
+        out[key] = {**_median_run(fl), "runs": fl}
+        out[f"ratio_vs_{key}"] = float(np.median([_ratio(n["sim_seconds_per_wall_second"],
+                                                         f["sim_seconds_per_wall_second"])
+                                                  for n, f in zip(runs, fl)]))
+    best = [floors[f][i] for i, f in enumerate(fastest)]
     rate_ratios = [_ratio(n["sim_seconds_per_wall_second"], f["sim_seconds_per_wall_second"])
-                   for n, f in zip(runs, floors)]
-    cpu_ratios = [_ratio(f["cpu_ms_per_sim_second"], n["cpu_ms_per_sim_second"])
-                  for n, f in zip(runs, floors)]
-    return {**node, "runs": runs,
-            "floor": {**floor, "runs": floors},
-            "ratio_vs_floor": float(np.median(rate_ratios)), "ratios_vs_floor": rate_ratios,
-            "cpu_ratio_vs_floor": float(np.median(cpu_ratios)), "cpu_ratios_vs_floor": cpu_ratios}
+                   for n, f in zip(runs, best)]
+    cpu_ratios = [_ratio(f["cpu_ms_per_sim_second"], n["cpu_ms_per_sim_second"]) for n, f in zip(runs, best)]
+    out.update({"faster_floor": fastest,
+                "ratio_vs_floor": float(np.median(rate_ratios)), "ratios_vs_floor": rate_ratios,
+                "cpu_ratio_vs_floor": float(np.median(cpu_ratios)), "cpu_ratios_vs_floor": cpu_ratios})
+    return out
+
+
+#: The fast part's floors: key -> bench.floors flags (no executor; beside an idle one of each kind).
+FAST_FLOORS = {"floor": (), "floor_single": ("--executor", "single"),
+               "floor_events": ("--executor", "events")}
 
 
 def bench_fast(logdir: Path, seconds: float, rounds: int = 2) -> dict:
-    """Fast mode vs its floor (bench.floors fast: step and publish back to back in one
-    thread), each under one subscriber of its own process: a best-effort one, and a
-    reliable one (the subscriber attached); ``rounds`` rounds of floor, node, floor, node.
-    The ratios are medians over the rounds of the node's figure over the floor's beside it:
-    simulated s per wall s, and (load-robust) the floor's CPU per simulated second over
-    the node's."""
-    runs: dict = {case: ([], []) for case in FAST_SUBSCRIBERS}
+    """Fast mode vs its floors (bench.floors fast: step and publish back to back in one
+    thread; with no executor, and beside an idle SingleThreadedExecutor or EventsExecutor
+    spinning the node, as the simulator runs), with the node on each executor
+    (TWOR_SIM_EXECUTOR), each under one subscriber of its own process: a best-effort one, and
+    a reliable one (the subscriber attached); ``rounds`` rounds of the floors then the nodes.
+    The ratios are medians over the rounds of the node's figure over the faster floor of its
+    round: simulated s per wall s, and (load-robust) the floor's CPU per simulated second
+    over the node's."""
+    runs: dict = {(case, ex): [] for case in FAST_SUBSCRIBERS for ex in EXECUTOR_CASES}
+    floors: dict = {case: {key: [] for key in FAST_FLOORS} for case in FAST_SUBSCRIBERS}
     for i in range(rounds):
         for case, flags in FAST_SUBSCRIBERS.items():
-            nodes_, floors = runs[case]
-            floors.append(_fast_run(logdir, f"fast_floor_{case}_{i}", seconds, flags, floor=True))
-            nodes_.append(_fast_run(logdir, f"fast_{case}_{i}", seconds, flags, floor=False))
-    best_effort = _fast_case(*runs["best_effort"])
+            for key, floor_flags in FAST_FLOORS.items():
+                floors[case][key].append(_fast_run(logdir, f"fast_{key}_{case}_{i}", seconds, flags,
+                                                   floor=floor_flags))
+            for ex in EXECUTOR_CASES:
+                with _with_executor(ex):
+                    runs[case, ex].append(_fast_run(logdir, f"fast_{ex}_{case}_{i}", seconds, flags,
+                                                    floor=None))
+    best_effort = _fast_case(runs["best_effort", "single"], floors["best_effort"])
     return {"params": FAST_PARAMS,
             "method": (f"one joint_states subscriber (bench.probe) in its own process records {seconds:g} s "
                        f"after {WARMUP:g} s warm-up: best-effort (it may drop messages; only the stamps of "
                        "the first and last count) and, as subscriber_attached, reliable (depth 10, the "
                        "simulator's QoS); simulated time from the header stamps received over their DDS "
                        "receive times; CPU: psutil user+system time of the publishing process over the "
-                       "recording, per simulated second; the floor (bench.floors fast) and simulator_node "
-                       f"one after the other under each subscriber, {rounds} round(s); figures: the median "
-                       "run; ratios: median over the rounds of node / floor beside it (CPU: floor / node)"),
+                       "recording, per simulated second; the floors (bench.floors fast: with no executor, "
+                       "and "
+                       "beside an idle SingleThreadedExecutor / EventsExecutor) and simulator_node on each "
+                       f"executor one after the other under each subscriber, {rounds} round(s); figures: the "
+                       "median run; ratios: median over the rounds of node / the faster floor of its round "
+                       "(CPU: floor / node); _events: the node on EventsExecutor"),
             **best_effort,
-            "subscriber_attached": _fast_case(*runs["subscriber_attached"])}
+            "events": _fast_case(runs["best_effort", "events"], floors["best_effort"]),
+            "subscriber_attached": _fast_case(runs["subscriber_attached", "single"],
+                                              floors["subscriber_attached"]),
+            "subscriber_attached_events": _fast_case(runs["subscriber_attached", "events"],
+                                                     floors["subscriber_attached"])}

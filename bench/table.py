@@ -16,6 +16,10 @@ def _f(x, fmt="{:.3g}") -> str:
     return fmt.format(x)
 
 
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else float("nan")
+
+
 class Rows(list):
     """The table's rows, each a dict of :data:`COLUMNS`."""
 
@@ -96,13 +100,42 @@ def node_cpu_rows(c: dict, t: Rows) -> None:
         t.row("  vs strict CPU floor: sleeping thread publishing, no executor", f"{sim:.1f}",
               f"floor {c['cpu_strict_floor']['cpu_percent']:.1f}", f"{sr:.2f}× floor", "≤ 1.25× floor",
               sr <= 1.25)
+    if "cpu_floor_events" in c:
+        fe = c["cpu_floor_events"]["cpu_percent"]
+        t.row("  CPU floor on EventsExecutor: the same timer node", f"{fe:.1f}",
+              f"SingleThreadedExecutor {c['cpu_floor']['cpu_percent']:.1f}",
+              f"{_ratio(fe, c['cpu_floor']['cpu_percent']):.2f}×", "reported")
     if "cpu_physics_floor" in c:
         pf = c["cpu_physics_floor"]["cpu_percent"]
         t.row("  physics floor: that thread also stepping each sample (10 RK4 steps)", f"{pf:.1f}",
               f"strict floor {c['cpu_strict_floor']['cpu_percent']:.1f}",
               f"{c['physics_floor_vs_strict_floor']:.2f}× floor", "—")
+        for case, label in (("_single", "SingleThreadedExecutor"), ("_events", "EventsExecutor")):
+            if f"cpu_physics_floor{case}" in c:
+                t.row(f"  physics floor beside an idle {label}",
+                      f"{c[f'cpu_physics_floor{case}']['cpu_percent']:.1f}",
+                      f"strict floor {c['cpu_strict_floor']['cpu_percent']:.1f}",
+                      f"{c[f'physics_floor{case}_vs_strict_floor']:.2f}× floor", "reported")
+        target = "cpu_physics_floor_single" in c  # (issue 19's target, set with the executors' floors)
+        r = c["ratio_vs_physics_floor"]
         t.row("  vs physics floor (what the node costs beyond publishing and physics)", f"{sim:.1f}",
-              f"floor {pf:.1f}", f"{c['ratio_vs_physics_floor']:.2f}× floor", "—")
+              f"floor {pf:.1f}", f"{r:.2f}× floor", "≤ 1.15× floor" if target else "—",
+              r <= 1.15 if target else None)
+    ev = c.get("simulator_node_events")
+    if ev is not None:
+        r = ev["ratio_vs_physics_floor"]
+        t.row("simulator_node on EventsExecutor (TWOR_SIM_EXECUTOR=events), CPU at defaults",
+              f"{ev['cpu_percent']:.1f}",
+              f"physics floor {c['cpu_physics_floor']['cpu_percent']:.1f}; "
+              f"on SingleThreadedExecutor {sim:.1f}",
+              f"{r:.2f}× floor", "≤ 1.15× floor", r <= 1.15)
+        t.row("  vs physics floor beside an idle EventsExecutor", f"{ev['cpu_percent']:.1f}",
+              f"floor {c['cpu_physics_floor_events']['cpu_percent']:.1f}",
+              f"{ev['ratio_vs_physics_floor_events']:.2f}× floor", "reported")
+    if "ratio_vs_physics_floor_single" in c.get("simulator_node", {}):
+        t.row("  simulator_node (SingleThreadedExecutor) vs physics floor beside an idle one", f"{sim:.1f}",
+              f"floor {c['cpu_physics_floor_single']['cpu_percent']:.1f}",
+              f"{c['simulator_node']['ratio_vs_physics_floor_single']:.2f}× floor", "reported")
     if wakes is not None:
         floor_w = [r["wakeups_per_s"] for r in c.get("cpu_strict_floor", {}).get("runs", [])]
         by = ", ".join(f"{k} {v:g}" for k, v in sorted(c["simulator_node"]["wakeups_per_s_by_thread"].items(),
@@ -122,21 +155,39 @@ def realtime_rows(rt: dict, t: Rows) -> None:
           f"p50 {rt['interval_ms_source']['p50']:.3f}, max {rt['interval_ms_source']['max']:.2f}")
 
 
+_FAST_FLOORS = (("floor", "no executor"), ("floor_single", "beside a SingleThreadedExecutor"),
+                ("floor_events", "beside an EventsExecutor"))
+
+
 def fast_rows(f: dict, t: Rows) -> None:
     v = f["sim_seconds_per_wall_second"]
     t.row("fast mode (rtf 0, /clock): sim s per wall s", f"{v:.1f}", "real time 1.0", f"{v:.1f}×", "≥ 100",
           v >= 100)
-    cases = ((f, "best-effort subscriber"), (f.get("subscriber_attached"), "reliable subscriber attached"))
+    cases = ((f, "best-effort subscriber"),
+             (f.get("events"), "best-effort subscriber, node on EventsExecutor"),
+             (f.get("subscriber_attached"), "reliable subscriber attached"),
+             (f.get("subscriber_attached_events"), "reliable subscriber attached, node on EventsExecutor"))
     for case, label in cases:
         if case is None:
             continue
         fr, fl = case["ratio_vs_floor"], case["floor"]
-        t.row(f"  vs fast-mode floor (step + publish back to back, one thread), {label}",
-              f"{case['sim_seconds_per_wall_second']:.1f}", f"floor {fl['sim_seconds_per_wall_second']:.1f}",
-              f"{fr:.2f}× floor", "≥ 0.9× floor", fr >= 0.9)
+        floors = [(k, lab) for k, lab in _FAST_FLOORS if f"ratio_vs_{k}" in case]
+        if floors:
+            shown = "; ".join(f"{lab.removeprefix('beside an ').removeprefix('beside a ')} "
+                              f"{case[k]['sim_seconds_per_wall_second']:.1f}" for k, lab in floors)
+            t.row(f"  vs the faster fast-mode floor (step + publish back to back), {label}",
+                  f"{case['sim_seconds_per_wall_second']:.1f}", f"floors: {shown}", f"{fr:.2f}× floor",
+                  "≥ 0.9× floor", fr >= 0.9)
+        else:  # (a results file from before the executors' floors)
+            t.row(f"  vs fast-mode floor (step + publish back to back, one thread), {label}",
+                  f"{case['sim_seconds_per_wall_second']:.1f}",
+                  f"floor {fl['sim_seconds_per_wall_second']:.1f}", f"{fr:.2f}× floor", "≥ 0.9× floor",
+                  fr >= 0.9)
         if "cpu_ratio_vs_floor" in case:
+            best = case.get("faster_floor", ["floor"])
+            ref = case[best[0]] if best[0] in case else fl
             t.row("    CPU per simulated second (ms)", f"{case['cpu_ms_per_sim_second']:.1f}",
-                  f"floor {fl['cpu_ms_per_sim_second']:.1f}",
+                  f"faster floor {ref['cpu_ms_per_sim_second']:.1f}",
                   f"{case['cpu_ratio_vs_floor']:.2f} (floor / node)", "reported")
 
 
@@ -160,28 +211,55 @@ def memory_rows(m: dict, t: Rows) -> None:
               "within 5%", abs(v["growth_percent"]) <= 5.0)
 
 
+#: The ping-pong floors of the lockstep part, as the table names them.
+PINGPONG_FLOORS = (
+    ("floor_two_processes", "two processes, SingleThreadedExecutor"),
+    ("floor_two_processes_events", "two processes, EventsExecutor"),
+    ("floor_one_process", "one process, SingleThreadedExecutor"),
+    ("floor_one_process_events", "one process, EventsExecutor"),
+    ("floor_answer_path", "two processes, each on a subscription thread"),
+)
+_EXECUTOR = {"floor_two_processes": "SingleThreadedExecutor", "floor_two_processes_events": "EventsExecutor",
+             "floor_one_process": "SingleThreadedExecutor", "floor_one_process_events": "EventsExecutor"}
+
+
 def lockstep_rows(ls: dict, t: Rows) -> None:
-    for key, label in (("floor_two_processes", "two processes"), ("floor_one_process", "one process"),
-                       ("floor_answer_path", "two processes, each on a subscription thread")):
+    for key, label in PINGPONG_FLOORS:
         if key not in ls:
             continue
         fl = ls[key]
         t.row(f"ping-pong, {label}: round trips per wall s", f"{fl['round_trips_per_s']:.0f}",
               f"= {fl['sim_seconds_per_wall_second']:.2f} sim s/wall s at 100 Hz", "—", "reported")
     lk = ls["lockstep"]
-    for key, floor_key, label, target in (
-            ("two_processes", "floor_two_processes", "controller out of process", 0.8),
-            ("one_process", "floor_one_process", "controller in process", 0.9)):
-        v, floor = lk[key], ls[floor_key]["sim_seconds_per_wall_second"]
-        where = "two-process" if key == "two_processes" else "one-process"
-        t.row(f"lockstep loop (rtf 0), {label}: sim s per wall s", f"{v['sim_seconds_per_wall_second']:.2f}",
-              f"{where} ping-pong floor {floor:.2f}", f"{v['ratio_vs_floor']:.2f}× floor",
-              f"≥ {target}× floor", v["ratio_vs_floor"] >= target)
-        if "ratio_vs_answer_path_floor" in v:
-            t.row("  vs ping-pong on subscription threads (the least this design can do)",
-                  f"{v['sim_seconds_per_wall_second']:.2f}",
-                  f"floor {ls['floor_answer_path']['sim_seconds_per_wall_second']:.2f}",
-                  f"{v['ratio_vs_answer_path_floor']:.2f}× floor", "reported")
+    for key, label, target, single_target in (
+            ("two_processes", "controller out of process", 1.0, 2.0),
+            ("two_processes_events", "controller out of process, both nodes on EventsExecutor", 1.0, 2.0),
+            ("one_process", "controller in process", 0.9, None)):
+        if key not in lk:
+            continue
+        v = lk[key]
+        sim = v["sim_seconds_per_wall_second"]
+        floors = [k for k in _EXECUTOR if f"ratio_vs_{k}" in v]
+        if not floors:  # (a results file from before both executors were measured)
+            floors = ["floor_two_processes" if key.startswith("two") else "floor_one_process"]
+            v = {**v, f"ratio_vs_{floors[0]}": v["ratio_vs_floor"]}
+        shown = ", ".join(f"{_EXECUTOR[k].removesuffix('Executor')} "
+                          f"{ls[k]['sim_seconds_per_wall_second']:.2f}" for k in floors)
+        t.row(f"lockstep loop (rtf 0), {label}: sim s per wall s", f"{sim:.2f}",
+              f"faster ping-pong floor ({shown})", f"{v['ratio_vs_floor']:.2f}× floor",
+              f"≥ {target}× the faster floor", v["ratio_vs_floor"] >= target)
+        for k in floors:
+            single = _EXECUTOR[k] == "SingleThreadedExecutor"
+            goal = single_target if single else None
+            t.row(f"  vs the {_EXECUTOR[k]} ping-pong floor", f"{sim:.2f}",
+                  f"floor {ls[k]['sim_seconds_per_wall_second']:.2f}", f"{v[f'ratio_vs_{k}']:.2f}× floor",
+                  f"≥ {goal}× floor" if goal else "reported",
+                  v[f"ratio_vs_{k}"] >= goal if goal else None)
+        if "ratio_vs_floor_answer_path" in v or "ratio_vs_answer_path_floor" in v:
+            r = v.get("ratio_vs_floor_answer_path", v.get("ratio_vs_answer_path_floor"))
+            t.row("  vs ping-pong on subscription threads (the least this design can do)", f"{sim:.2f}",
+                  f"floor {ls['floor_answer_path']['sim_seconds_per_wall_second']:.2f}", f"{r:.2f}× floor",
+                  "reported")
 
 
 def controllers_rows(c: dict, t: Rows) -> None:

@@ -1,6 +1,8 @@
-"""Nodes spun by one ``SingleThreadedExecutor`` in a background thread, for a test's (or a
-tool's) thread to drive them meanwhile. A callback that raises stops the spinning; the
-exception is kept (:attr:`Spinner.error`) and handed to ``on_error``.
+"""Nodes spun by one executor in a background thread, for a test's (or a tool's) thread to
+drive them meanwhile. A callback that raises stops the spinning; the exception is kept
+(:attr:`Spinner.error`) and handed to ``on_error``. The executor is the executables' own
+(:func:`~twor_sim.ros.process.runtime.make_executor`: ``SingleThreadedExecutor``, or rclpy's
+``EventsExecutor`` with ``TWOR_SIM_EXECUTOR=events``), unless ``executor`` names one.
 """
 
 from __future__ import annotations
@@ -8,7 +10,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 __all__ = ["Spinner"]
@@ -18,13 +20,16 @@ JOIN_TIMEOUT = 10.0
 
 
 class Spinner:
-    """An executor on ``context`` and, once :meth:`start` is called, a daemon thread
-    spinning it (``spin_once`` every 50 ms at most, so that it notices a stop)."""
+    """An executor on ``context`` (``executor``: ``"single"`` or ``"events"``; None: as
+    ``TWOR_SIM_EXECUTOR`` says) and, once :meth:`start` is called, a daemon thread spinning
+    it (``spin_once`` every 50 ms at most, so that it notices a stop)."""
 
     def __init__(self, context, on_error: Callable[[BaseException], None] = lambda e: None,
-                 name: str = "twor_sim_executor") -> None:
+                 name: str = "twor_sim_executor", executor: str | None = None) -> None:
+        from ..ros.process.runtime import make_executor
+
         self._context, self._on_error, self._name = context, on_error, name
-        self.executor = SingleThreadedExecutor(context=context)
+        self.executor = make_executor(executor, context=context)
         self.nodes: list[Node] = []
         self.error: BaseException | None = None
         self._stop = threading.Event()
@@ -68,9 +73,9 @@ class Spinner:
         from ..ros.process.runtime import stop_threads
 
         attempt(stop_threads, list(reversed(self.nodes)))  # the runtime's stop order: physics first
+        attempt(self.executor.shutdown)  # (before the nodes go: an EventsExecutor holds their entities)
         for node in reversed(self.nodes):
             attempt(self.executor.remove_node, node)
             attempt(node.destroy_node)
         self.nodes = []
-        attempt(self.executor.shutdown)
         return errors
