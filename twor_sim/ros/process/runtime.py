@@ -297,17 +297,25 @@ def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
 
 
 class _Wake:
-    """Wakes the executor's wait (its own guard condition, :meth:`Executor.wake`); safe
-    from any thread until :meth:`destroy`, after which it does nothing."""
+    """Ends the executor's wait for a stop; safe from any thread until :meth:`destroy`, after
+    which it does nothing. A ``SingleThreadedExecutor``: :meth:`Executor.wake` (its own
+    guard condition). rclpy's ``EventsExecutor``, whose ``wake()`` only queues a look at the
+    nodes' entities, which does not end a ``spin_once``: ``shutdown(timeout_sec=0)``, which
+    stops its queue at once (the spin returns) and, when no spin holds it, lets go of the
+    nodes' entities (the stop shuts it down next anyway)."""
 
     def __init__(self, executor) -> None:
         self._lock = threading.Lock()
         self._executor = executor
+        self._events = not isinstance(executor, SingleThreadedExecutor)
 
     def trigger(self) -> None:
         with self._lock:
             if self._executor is not None:
-                self._executor.wake()
+                if self._events:
+                    self._executor.shutdown(timeout_sec=0.0)
+                else:
+                    self._executor.wake()
 
     def destroy(self) -> None:
         with self._lock:
