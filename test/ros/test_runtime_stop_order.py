@@ -105,3 +105,30 @@ def test_the_fleet_imports_its_nodes_modules_before_it_starts_ros():
     assert out.returncode == 0, out.stderr
     for module in ("simulator_node", "gravity_compensation_node", "computed_torque_node"):
         assert f"twor_sim.ros.{module}" in out.stdout, out.stdout
+
+
+def test_the_executor_is_chosen_by_name_or_by_twor_sim_executor(monkeypatch):
+    from twor_sim.ros.process.runtime import EXECUTOR_ENV, executor_name
+
+    monkeypatch.delenv(EXECUTOR_ENV, raising=False)
+    assert executor_name() == "single"
+    monkeypatch.setenv(EXECUTOR_ENV, " Events ")
+    assert executor_name() == "events" and executor_name("single") == "single"
+    monkeypatch.setenv(EXECUTOR_ENV, "multi")
+    with pytest.raises(ValueError, match=r"TWOR_SIM_EXECUTOR='multi': choose one of single, events"):
+        executor_name()
+
+
+def test_an_executable_given_an_unknown_executor_refuses_to_start_in_one_line():
+    import os
+    import subprocess
+    import sys
+
+    from conftest import REPO, refusal
+
+    env = {**os.environ, "TWOR_SIM_EXECUTOR": "multi"}
+    proc = subprocess.Popen([sys.executable, "-m", "twor_sim.ros.gravity_compensation_node"], cwd=REPO,
+                            env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    reason = refusal(proc, "gravity_compensation", 60.0)
+    assert reason == "TWOR_SIM_EXECUTOR='multi': choose one of single, events"

@@ -261,7 +261,7 @@ def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
     try:
         executor = make_executor()
     except ValueError as e:  # a TWOR_SIM_EXECUTOR that names no executor: said on one line
-        print(f"[{name}] invalid environment: {e}", file=sys.stderr)
+        print(f"[{name}] invalid configuration: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     wake = _Wake(executor)
