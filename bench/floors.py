@@ -11,8 +11,8 @@ same run so that every figure can be shown as a ratio to its floor.
     python -m bench.floors pingpong --out F.json --seconds S            # both sides in one process
 
 * ``cpu``: an rclpy timer at the simulator's default publish rate (100 Hz) publishing a
-  JointState filled as the simulator fills it, spun by a SingleThreadedExecutor, nothing
-  else: what any rclpy node publishing at that rate costs here.
+  JointState filled as the simulator fills it, spun by a SingleThreadedExecutor (or the
+  ``--executor``), nothing else: what any rclpy node publishing at that rate costs here.
 * ``cpu_strict``: the least a process publishing joint_states at 100 Hz can cost: one
   thread sleeping to each deadline and publishing one reused JointState (stamp and arrays
   refilled in place), no executor, no timer, nothing else woken.
