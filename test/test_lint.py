@@ -91,6 +91,10 @@ PRIVATE_ALLOWED = {
     # rclpy keeps the overrides a node was given only there: no public listing of them
     # (twor_sim/ros/params/overrides.py: a misspelled -p name is otherwise ignored silently)
     "node._parameter_overrides",
+    # rclpy's list of a node's subscriptions, the one every executor reads: the EventsExecutor
+    # ignores callback groups, so a subscription thread's subscriptions are kept out of it
+    # (twor_sim/ros/process/subscription_thread.py); rclpy has no public way to do that
+    "node._subscriptions",
 }
 
 
