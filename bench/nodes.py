@@ -155,7 +155,7 @@ def _with_executor(name: str | None):
     return node_executor(name)
 
 
-def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
+def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2, quick: bool = False) -> dict:
     """CPU % of one core of simulator_node at defaults vs the naive node and vs the CPU
     floors (an rclpy timer node publishing a JointState at 100 Hz, on SingleThreadedExecutor
     and on EventsExecutor; a sleeping thread doing the same with no executor; that thread
@@ -165,16 +165,18 @@ def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     strict floor (floor, physics floors, simulator, ..., floor): each simulator run is held to
     the mean of the floor runs either side of it and to the physics floors of its round (the
     machine's load drifts), and the ratio given is the median of those; the simulator's
-    figures are those of its median run."""
+    figures are those of its median run. ``quick``: no physics floor beside an idle
+    SingleThreadedExecutor (the smoke run's time)."""
+    cases = {k: v for k, v in PHYSICS_CASES.items() if not (quick and k == "_single")}
     naive = _measure_cpu(logdir, "naive_node", NAIVE, {}, seconds)
     floor = _measure_cpu(logdir, "cpu_floor", FLOORS, {}, seconds, extra=["cpu"])
     floor_events = _measure_cpu(logdir, "cpu_floor_events", FLOORS, {}, seconds,
                                 extra=["cpu", "--executor", "events"])
     strict = [_measure_cpu(logdir, "cpu_strict_floor_0", FLOORS, {}, seconds, extra=["cpu_strict"])]
     sims: dict = {ex: [] for ex in EXECUTOR_CASES}
-    physics: dict = {ex: [] for ex in PHYSICS_CASES}
+    physics: dict = {ex: [] for ex in cases}
     for i in range(rounds):
-        for case, flags in PHYSICS_CASES.items():
+        for case, flags in cases.items():
             physics[case].append(_measure_cpu(logdir, f"cpu_physics_floor{case}_{i}", FLOORS, {}, seconds,
                                               extra=["cpu_physics", *flags]))
         for ex in EXECUTOR_CASES:
@@ -198,7 +200,7 @@ def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
                "ratio_vs_strict_floor": float(np.median([_ratio(r["cpu_percent"], beside[i])
                                                          for i, r in enumerate(runs)])),
                "ratios_vs_strict_floor": [_ratio(r["cpu_percent"], beside[i]) for i, r in enumerate(runs)]}
-        for case in PHYSICS_CASES:
+        for case in cases:
             out[f"ratio_vs_physics_floor{case}"] = float(np.median(
                 [_ratio(r["cpu_percent"], physics[case][i]["cpu_percent"]) for i, r in enumerate(runs)]))
         return out
@@ -231,7 +233,7 @@ def bench_node_cpu(logdir: Path, seconds: float, rounds: int = 2) -> dict:
         "ratios_vs_strict_floor": default["ratios_vs_strict_floor"],
         "ratio_vs_physics_floor": default["ratio_vs_physics_floor"],
     }
-    for case in PHYSICS_CASES:
+    for case in cases:
         runs = physics[case]
         result[f"cpu_physics_floor{case}"] = {"cpu_percent": sum(p["cpu_percent"] for p in runs) / len(runs),
                                               "runs": runs}
@@ -377,7 +379,7 @@ FAST_FLOORS = {"floor": (), "floor_single": ("--executor", "single"),
                "floor_events": ("--executor", "events")}
 
 
-def bench_fast(logdir: Path, seconds: float, rounds: int = 2) -> dict:
+def bench_fast(logdir: Path, seconds: float, rounds: int = 2, quick: bool = False) -> dict:
     """Fast mode vs its floors (bench.floors fast: step and publish back to back in one
     thread; with no executor, and beside an idle SingleThreadedExecutor or EventsExecutor
     spinning the node, as the simulator runs), with the node on each executor
@@ -385,12 +387,14 @@ def bench_fast(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     a reliable one (the subscriber attached); ``rounds`` rounds of the floors then the nodes.
     The ratios are medians over the rounds of the node's figure over the faster floor of its
     round: simulated s per wall s, and (load-robust) the floor's CPU per simulated second
-    over the node's."""
+    over the node's. ``quick``: no floor beside an idle SingleThreadedExecutor (the smoke
+    run's time)."""
+    fast_floors = {k: v for k, v in FAST_FLOORS.items() if not (quick and k == "floor_single")}
     runs: dict = {(case, ex): [] for case in FAST_SUBSCRIBERS for ex in EXECUTOR_CASES}
-    floors: dict = {case: {key: [] for key in FAST_FLOORS} for case in FAST_SUBSCRIBERS}
+    floors: dict = {case: {key: [] for key in fast_floors} for case in FAST_SUBSCRIBERS}
     for i in range(rounds):
         for case, flags in FAST_SUBSCRIBERS.items():
-            for key, floor_flags in FAST_FLOORS.items():
+            for key, floor_flags in fast_floors.items():
                 floors[case][key].append(_fast_run(logdir, f"fast_{key}_{case}_{i}", seconds, flags,
                                                    floor=floor_flags))
             for ex in EXECUTOR_CASES:

@@ -116,7 +116,7 @@ def node_cpu_rows(c: dict, t: Rows) -> None:
                       f"{c[f'cpu_physics_floor{case}']['cpu_percent']:.1f}",
                       f"strict floor {c['cpu_strict_floor']['cpu_percent']:.1f}",
                       f"{c[f'physics_floor{case}_vs_strict_floor']:.2f}× floor", "reported")
-        target = "cpu_physics_floor_single" in c  # (issue 19's target, set with the executors' floors)
+        target = "cpu_physics_floor_events" in c  # (issue 19's target, set with the executors' floors)
         r = c["ratio_vs_physics_floor"]
         t.row("  vs physics floor (what the node costs beyond publishing and physics)", f"{sim:.1f}",
               f"floor {pf:.1f}", f"{r:.2f}× floor", "≤ 1.15× floor" if target else "—",

@@ -49,9 +49,8 @@ def test_quick_benchmark_writes_every_part(tmp_path):
         assert results["lockstep"]["floor_one_process"]["round_trips_per_s"] > 0
         # every floor on both executors, in the same run
         assert results["node_cpu"]["cpu_floor_events"]["cpu_percent"] > 0
-        for case in ("_single", "_events"):
-            assert results["node_cpu"][f"cpu_physics_floor{case}"]["cpu_percent"] > 0
-            assert results["fast"][f"floor{case}"]["sim_seconds_per_wall_second"] > 0
+        assert results["node_cpu"]["cpu_physics_floor_events"]["cpu_percent"] > 0  # (_single: not --quick)
+        assert results["fast"]["floor_events"]["sim_seconds_per_wall_second"] > 0
         assert results["lockstep"]["floor_two_processes_events"]["round_trips_per_s"] > 0
         assert results["lockstep"]["floor_one_process_events"]["round_trips_per_s"] > 0
         assert results["lockstep"]["lockstep"]["two_processes_events"]["sim_seconds_per_wall_second"] > 0
