@@ -244,7 +244,7 @@ def _lockstep_run(logdir: Path, key: str, k: int, seconds: float, params: dict) 
                                 others=(("ctrl_lockstep", ["-m", CTRL]),))
 
 
-def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2) -> dict:
+def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2, quick: bool = False) -> dict:
     """The lockstep loop (real_time_factor 0, the other parameters at their defaults) in
     simulated s per wall s, the controller out of process against the two-process
     ping-pong floors (two bare rclpy nodes answering each other's JointState /
@@ -252,7 +252,12 @@ def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     and in process against the one-process ones; the out-of-process loop with both nodes on
     each executor (TWOR_SIM_EXECUTOR). ``rounds`` interleaved rounds (each: every floor, then
     every loop); figures are medians, and each ratio the median of the rounds' ratios to the
-    floor measured in that round: ``ratio_vs_floor`` to the faster of the two executors'."""
+    floor measured in that round: ``ratio_vs_floor`` to the faster of the two executors'.
+    ``quick``: the in-process loop against the SingleThreadedExecutor floor only, and the
+    out-of-process loop on SingleThreadedExecutor only (the smoke run's time)."""
+    floor_set = [f for f in LOCKSTEP_FLOORS if not (quick and f[0] == "floor_one_process_events")]
+    loops = {k: tuple(f for f in v if not (quick and f == "floor_one_process_events"))
+             for k, v in LOCKSTEP_LOOPS.items() if not (quick and k == "two_processes_events")}
     out = {"method": (f"{rounds} interleaved rounds; round trips counted by the pinging side over "
                       f"{seconds:g} s after {nodes.WARMUP:g} s; lockstep: a best-effort joint_states "
                       "subscriber records the simulator's stamps over DDS receive time; floor in simulated s "
@@ -265,11 +270,11 @@ def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2) -> dict:
     params = {"lockstep": True, "real_time_factor": 0.0}
     for k in range(rounds):
         rnd: dict = {}
-        for key, flags, answerer_flags in LOCKSTEP_FLOORS:
+        for key, flags, answerer_flags in floor_set:
             answerer = None if answerer_flags is None else (
                 "pingpong_pong", ["-m", FLOORS, "pong", *answerer_flags])
             rnd[key] = _ping(logdir, f"ping{key}_{k}", seconds, answerer, *flags)
-        for key, floor_keys in LOCKSTEP_LOOPS.items():
+        for key, floor_keys in loops.items():
             run = _lockstep_run(logdir, key, k, seconds, params)
             floors = {f: rnd[f]["sim_seconds_per_wall_second"] for f in floor_keys}
             fastest = max(floors, key=floors.get)
@@ -282,12 +287,12 @@ def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2) -> dict:
                                                            rnd["floor_answer_path"]["sim_seconds_per_wall_second"])
             rnd[key] = run
         out["rounds"].append(rnd)
-    for key, _flags, _answerer in LOCKSTEP_FLOORS:
+    for key, _flags, _answerer in floor_set:
         runs = [r[key] for r in out["rounds"]]
         out[key] = {"round_trips_per_s": _median(runs, "round_trips_per_s"),
                     "sim_seconds_per_wall_second": _median(runs, "sim_seconds_per_wall_second")}
     out["lockstep"] = {"params": params}
-    for key in LOCKSTEP_LOOPS:
+    for key in loops:
         runs = [r[key] for r in out["rounds"]]
         out["lockstep"][key] = {k: _median(runs, k) for k in runs[0] if k.startswith(("ratio_", "sim_"))}
         out["lockstep"][key]["floors"] = [r["floor"] for r in runs]

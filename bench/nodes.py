@@ -387,17 +387,23 @@ def bench_fast(logdir: Path, seconds: float, rounds: int = 2, quick: bool = Fals
     a reliable one (the subscriber attached); ``rounds`` rounds of the floors then the nodes.
     The ratios are medians over the rounds of the node's figure over the faster floor of its
     round: simulated s per wall s, and (load-robust) the floor's CPU per simulated second
-    over the node's. ``quick``: no floor beside an idle SingleThreadedExecutor (the smoke
-    run's time)."""
+    over the node's. ``quick``: no floor beside an idle SingleThreadedExecutor, and the
+    reliable subscriber's case on SingleThreadedExecutor with no executor's floor only (the
+    smoke run's time)."""
     fast_floors = {k: v for k, v in FAST_FLOORS.items() if not (quick and k == "floor_single")}
     runs: dict = {(case, ex): [] for case in FAST_SUBSCRIBERS for ex in EXECUTOR_CASES}
-    floors: dict = {case: {key: [] for key in fast_floors} for case in FAST_SUBSCRIBERS}
+    floors: dict = {case: {key: [] for key in fast_floors
+                           if not (quick and case != "best_effort" and key != "floor")}
+                    for case in FAST_SUBSCRIBERS}
     for i in range(rounds):
         for case, flags in FAST_SUBSCRIBERS.items():
+            brief = quick and case != "best_effort"  # --quick: the executors' cases best-effort only
             for key, floor_flags in fast_floors.items():
+                if brief and key != "floor":
+                    continue
                 floors[case][key].append(_fast_run(logdir, f"fast_{key}_{case}_{i}", seconds, flags,
                                                    floor=floor_flags))
-            for ex in EXECUTOR_CASES:
+            for ex in EXECUTOR_CASES[:1] if brief else EXECUTOR_CASES:
                 with _with_executor(ex):
                     runs[case, ex].append(_fast_run(logdir, f"fast_{ex}_{case}_{i}", seconds, flags,
                                                     floor=None))
@@ -418,5 +424,5 @@ def bench_fast(logdir: Path, seconds: float, rounds: int = 2, quick: bool = Fals
             "events": _fast_case(runs["best_effort", "events"], floors["best_effort"]),
             "subscriber_attached": _fast_case(runs["subscriber_attached", "single"],
                                               floors["subscriber_attached"]),
-            "subscriber_attached_events": _fast_case(runs["subscriber_attached", "events"],
-                                                     floors["subscriber_attached"])}
+            **({} if quick else {"subscriber_attached_events": _fast_case(
+                runs["subscriber_attached", "events"], floors["subscriber_attached"])})}

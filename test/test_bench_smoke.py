@@ -52,8 +52,7 @@ def test_quick_benchmark_writes_every_part(tmp_path):
         assert results["node_cpu"]["cpu_physics_floor_events"]["cpu_percent"] > 0  # (_single: not --quick)
         assert results["fast"]["floor_events"]["sim_seconds_per_wall_second"] > 0
         assert results["lockstep"]["floor_two_processes_events"]["round_trips_per_s"] > 0
-        assert results["lockstep"]["floor_one_process_events"]["round_trips_per_s"] > 0
-        assert results["lockstep"]["lockstep"]["two_processes_events"]["sim_seconds_per_wall_second"] > 0
+        assert results["fast"]["events"]["sim_seconds_per_wall_second"] > 0
         assert results["node_cpu"]["simulator_node_events"]["cpu_percent"] > 0
         assert results["controllers"]["echo"]["answerer_us_per_answer"] > 0
     for mode in results["fleet"].get("modes", {}):
