@@ -16,6 +16,8 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 
+from twor_sim import discovery
+
 REPO = Path(__file__).resolve().parent.parent
 
 __all__ = ["REPO", "ros_env", "ros_args", "Processes", "BenchError"]
@@ -26,13 +28,15 @@ class BenchError(RuntimeError):
 
 
 def ros_env() -> dict:
-    """The environment for every ROS process: the network rule and this checkout."""
+    """The environment for every ROS process: the network rule, the project's discovery
+    profile (twor_sim.discovery) and this checkout."""
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = os.environ.get("ROS_DOMAIN_ID") or "43"  # bench.run sets it before anything else
     others = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), *others])
     env["PYTHONUNBUFFERED"] = "1"
+    discovery.apply(env)  # the project's discovery profile, unless one is set
     return env
 
 

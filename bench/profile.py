@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from twor_sim import discovery
+
 from .nodes import CTRL, SIM
 from .procs import Processes, ros_args
 
@@ -70,6 +72,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = os.environ.get("ROS_DOMAIN_ID") or "43"
+    discovery.apply()  # the project's discovery profile, unless one is set
     spy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
     out = args.out or Path(tempfile.mkdtemp(prefix="twor_profile_"))
     out.mkdir(parents=True, exist_ok=True)

@@ -20,6 +20,10 @@ import os
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = os.environ.get("ROS_DOMAIN_ID") or "43"
 
+from twor_sim import discovery  # noqa: E402
+
+discovery.apply()  # the project's discovery profile (0.5 s announcements), unless one is set
+
 import argparse  # noqa: E402
 import datetime  # noqa: E402
 import json  # noqa: E402

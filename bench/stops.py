@@ -45,6 +45,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from twor_sim import discovery
+
 REPO = Path(__file__).resolve().parent.parent
 
 __all__ = ["CRASH_WORDS", "SCENARIOS", "FLEET_16", "Stop", "StopReport", "cpu_hog", "run_stops",
@@ -398,6 +400,7 @@ def installed_env(prefix: Path) -> dict:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("ROS_DOMAIN_ID", "45")
     env["PYTHONUNBUFFERED"] = "1"
+    discovery.apply(env)  # the project's discovery profile, unless one is set
     return env
 
 

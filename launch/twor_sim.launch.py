@@ -29,10 +29,11 @@ import tempfile
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from twor_sim import discovery
 from twor_sim.defaults import VIEWER_PORT
 from twor_sim.launch_args import BOOLS, as_bool, refuse
 from twor_sim.names import CONTROLLERS, FLEET, SIMULATOR, VIEWER, arm_namespaces
@@ -219,4 +220,6 @@ def generate_launch_description():
         kwargs = {"choices": choices} if choices else {}
         declared.append(DeclareLaunchArgument(name, default_value=default, description=description,
                                               **kwargs))
-    return LaunchDescription([*declared, OpaqueFunction(function=_launch_nodes)])
+    # The project's discovery profile for every node (0.5 s announcements), unless one is set.
+    env = [SetEnvironmentVariable(k, v) for k, v in discovery.discovery_env().items()]
+    return LaunchDescription([*declared, *env, OpaqueFunction(function=_launch_nodes)])

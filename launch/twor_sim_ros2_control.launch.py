@@ -37,10 +37,12 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import Event, EventHandler, LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueCoroutine, OpaqueFunction, RegisterEventHandler
+from launch.actions import (DeclareLaunchArgument, OpaqueCoroutine, OpaqueFunction, RegisterEventHandler,
+                            SetEnvironmentVariable)
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from twor_sim import discovery
 from twor_sim.launch_args import BOOLS, as_bool, refuse
 
 #: The simulator's topics remapped (its name -> the name ros2_control and RViz setups use).
@@ -221,4 +223,6 @@ def generate_launch_description():
     for name, default, text, choices in _arguments(share):
         kwargs = {"choices": choices} if choices else {}
         declared.append(DeclareLaunchArgument(name, default_value=default, description=text, **kwargs))
-    return LaunchDescription([*declared, OpaqueFunction(function=_launch_nodes)])
+    # The project's discovery profile for every node (0.5 s announcements), unless one is set.
+    env = [SetEnvironmentVariable(k, v) for k, v in discovery.discovery_env().items()]
+    return LaunchDescription([*declared, *env, OpaqueFunction(function=_launch_nodes)])

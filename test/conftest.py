@@ -22,6 +22,11 @@ pytest_plugins = twor_testing.plugins_unless_installed()
 _SESSION_DOMAIN = None if os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") else twor_testing.claim_domain_id()
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = os.environ.get("TWOR_SIM_TEST_DOMAIN_ID") or str(_SESSION_DOMAIN.id)
+# The project's discovery profile (0.5 s announcements: a late match <= ~0.9 s, not 3 s), for the
+# tests' own participants and every process they start, unless the caller named a profile.
+from twor_sim import discovery  # noqa: E402
+
+DISCOVERY_ADDED = discovery.apply()
 
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402

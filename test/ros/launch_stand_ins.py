@@ -39,7 +39,8 @@ def stand_ins(share: str) -> dict:
     mods["launch"].LaunchDescription = type("LaunchDescription", (_Recorded,), {})
     mods["launch"].Event = type("Event", (), {})
     mods["launch"].EventHandler = type("EventHandler", (_Recorded,), {})
-    for action in ("DeclareLaunchArgument", "OpaqueFunction", "OpaqueCoroutine", "RegisterEventHandler"):
+    for action in ("DeclareLaunchArgument", "OpaqueFunction", "OpaqueCoroutine", "RegisterEventHandler",
+                   "SetEnvironmentVariable"):
         setattr(mods["launch.actions"], action, type(action, (_Recorded,), {}))
     mods["launch.substitutions"].LaunchConfiguration = _LaunchConfiguration
     mods["launch_ros.actions"].Node = type("Node", (_Recorded,), {})

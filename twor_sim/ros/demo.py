@@ -112,6 +112,9 @@ def main(argv=None) -> int:
 
 
 def _main(args) -> int:
+    from .. import discovery
+
+    discovery.apply()  # before the first participant: the 0.5 s announcements (unless a profile is set)
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
 

@@ -1,7 +1,8 @@
 """An arm's own piece of the ROS graph: a ``ROS_DOMAIN_ID`` no other arm (or test run) on this
 machine holds (:func:`claim_domain_id`, an flock per id), and an rclpy context on it with
 discovery on LOCALHOST for its ``rclpy.init`` only (:func:`isolated_context`), whatever the
-environment says. Importing this module imports no rclpy.
+environment says, and the project's discovery profile (:mod:`twor_sim.discovery`: 0.5 s
+announcements) unless a profile is named. Importing this module imports no rclpy.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ import fcntl
 import os
 import threading
 from dataclasses import dataclass
+
+from .. import discovery
 
 __all__ = ["DOMAIN_IDS", "DomainClaim", "claim_domain_id", "isolated_context"]
 
@@ -70,11 +73,15 @@ def claim_domain_id(ids: range = DOMAIN_IDS) -> DomainClaim:
 
 def isolated_context(domain_id: int):
     """A new, initialised rclpy context on ``domain_id``, discovery on LOCALHOST (read by
-    rcl_init: the environment is set for that call only, under a lock, and put back)."""
+    rcl_init: the environment is set for that call only, under a lock, and put back).
+    The project's discovery profile is added to the process's environment and kept, unless
+    ``FASTDDS_DEFAULT_PROFILES_FILE``/``FASTRTPS_DEFAULT_PROFILES_FILE`` is set (Fast DDS reads
+    it at the process's first participant, which rmw creates with the first node, after this)."""
     import rclpy
 
     context = rclpy.Context()
     with _ENV_LOCK:
+        discovery.apply()
         before = os.environ.get(_DISCOVERY)
         os.environ[_DISCOVERY] = "LOCALHOST"
         try:

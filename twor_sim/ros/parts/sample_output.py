@@ -20,6 +20,7 @@ from ...model.urdf import arm_urdf
 from ...sim.sample_loop import Sample
 from ...stamps import ns_to_sec_nanosec, stamp_to_ns
 from ..process.subscription_thread import NO_PUBLISHER_EVENTS
+from .first_match import FirstMatch
 
 __all__ = ["SampleOutput", "DESCRIPTION_QOS"]
 
@@ -40,6 +41,9 @@ class SampleOutput:
         self._description_pub = node.create_publisher(String, "robot_description", DESCRIPTION_QOS,
                                                       event_callbacks=events)
         self._description: str | None = None
+        # Until joint_states' first subscriber: one info line then, with how late (FirstMatch).
+        self._first_match: FirstMatch | None = FirstMatch(self._js_pub, self._js_pub.topic_name,
+                                                          node.get_logger().info)
         self._msg = JointState(position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
         self._true_msg: JointState | None = None  # the truth, while the sensors are imperfect
         self._clock_msg = Clock()
@@ -74,6 +78,8 @@ class SampleOutput:
     def republish(self) -> None:
         """The last sample again, unchanged."""
         self._js_pub.publish(self._msg)
+        if self._first_match is not None:
+            self._first_match = self._first_match.published()
         if self._true_msg is not None and self._true_pub.get_subscription_count():  # (no one: no cost)
             self._true_pub.publish(self._true_msg)
         if self._clock_pub is not None:
