@@ -70,7 +70,7 @@ def _count(domain: int, seconds: float) -> tuple[collections.Counter, bool]:
     while time.monotonic() < end:
         try:
             pkt, addr = s.recvfrom(65535)
-        except socket.timeout:
+        except TimeoutError:
             continue
         if addr[0] == "lo" and addr[2] == socket.PACKET_OUTGOING:
             continue  # loopback shows each datagram twice
@@ -127,14 +127,16 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--modes", default="profile,none")
     ap.add_argument("--rounds", type=int, default=1, help="each mode this many times, in turn")
-    ap.add_argument("--domains", default="140-159")
+    ap.add_argument("--domains", default="110-209", help="ROS domain ids to claim one of (default 110-209)")
     args = ap.parse_args(argv)
     lo, hi = (int(x) for x in args.domains.split("-"))
     for r in range(args.rounds):
         for mode in [m.strip() for m in args.modes.split(",") if m.strip()]:
             m = measure(mode, args.participants, args.seconds, range(lo, hi + 1))
-            dgrams = f"{m['loopback_per_s']:.0f} loopback datagrams/s" if m["counted"] else "(datagrams: root only)"
-            print(f"round {r + 1} {mode:8s} {m['participants']} participants: {dgrams}, CPU {m['cpu_ms']:.0f} ms "
+            dgrams = (f"{m['loopback_per_s']:.0f} loopback datagrams/s" if m["counted"]
+                      else "(datagrams: root only)")
+            print(f"round {r + 1} {mode:8s} {m['participants']} participants: {dgrams}, "
+                  f"CPU {m['cpu_ms']:.0f} ms "
                   f"in {m['seconds']:g} s (all of them); off loopback {m['off_loopback'] or 'none'}; "
                   f"multicast {m['multicast'] or 'none'}", flush=True)
     return 0

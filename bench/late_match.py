@@ -1,7 +1,7 @@
 """Bench (not a test): how late a subscriber that is up first gets a new simulator's samples
 (issue 35, docs/networking.md "The late match").
 
-    python -m bench.late_match [--runs 50] [--modes profile,none] [--hog 0] [--domains 140-159]
+    python -m bench.late_match [--runs 50] [--modes profile,none] [--hog 0] [--domains 110-209]
 
 Each run, on a ROS domain of its own (DDS on loopback): a plain rclpy process subscribes to
 ``/joint_states`` and says so; after a random 0.5-3.5 s (so the start falls anywhere in its
@@ -60,8 +60,9 @@ CATCH_UP = "fell behind real time"
 
 def _env(mode: str, domain: int) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in discovery.PROFILE_VARIABLES}
+    path = [str(REPO), *filter(None, env.get("PYTHONPATH", "").split(os.pathsep))]
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1",
-               PYTHONPATH=os.pathsep.join([str(REPO), *filter(None, env.get("PYTHONPATH", "").split(os.pathsep))]))
+               PYTHONPATH=os.pathsep.join(path))
     if mode == "profile":
         discovery.apply(env)
         assert discovery.PROFILE_VARIABLES[0] in env, "the profile was not found"
@@ -141,7 +142,8 @@ def summary(rows: list[dict], bound: float) -> dict:
     q = statistics.quantiles(late, n=10, method="inclusive") if len(late) > 1 else late * 9
     return {"runs": len(rows), "errors": errors, "within_bound": sum(v <= bound for v in late),
             "min": late[0], "p10": q[0], "median": statistics.median(late), "p90": q[-1], "max": late[-1],
-            "over_0.4": sum(v > 0.4 for v in late), "catch_up_runs": sum(bool(r.get("catch_up")) for r in rows)}
+            "over_0.4": sum(v > 0.4 for v in late),
+            "catch_up_runs": sum(bool(r.get("catch_up")) for r in rows)}
 
 
 def main(argv=None) -> int:
@@ -149,7 +151,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=50, help="runs per mode (default 50)")
     ap.add_argument("--modes", default="profile,none", help="profile, none or both (default profile,none)")
     ap.add_argument("--hog", type=int, default=0, help="busy-loop processes for the whole bench")
-    ap.add_argument("--domains", default="140-159", help="ROS domain ids to claim runs from (default 140-159)")
+    ap.add_argument("--domains", default="110-209",
+                    help="ROS domain ids each run claims one of (default: the testing kit's, 110-209)")
     ap.add_argument("--bound", type=float, default=1.0, help="the bound reported (default 1.0 s)")
     ap.add_argument("--timeout", type=float, default=30.0, help="s to wait for a run's first sample")
     ap.add_argument("--seed", type=int, default=35)
@@ -177,7 +180,8 @@ def main(argv=None) -> int:
     for mode in modes:
         s = summary([r for r in rows if r["mode"] == mode], args.bound)
         result[mode] = s
-        print(mode + ": " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in s.items()))
+        print(mode + ": " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                                      for k, v in s.items()))
     if args.json:
         args.json.write_text(json.dumps({"summary": result, "runs": rows}, indent=1))
     return 0

@@ -39,7 +39,7 @@ def test_the_profile_sets_only_the_announcement_period_of_the_default_participan
     (participant,) = root.iter(NS + "participant")
     assert participant.get("is_default_profile") == "true"
     leaves = [(e.tag.replace(NS, ""), (e.text or "").strip()) for e in participant.iter() if len(e) == 0]
-    assert leaves == [("sec", "0"), ("nanosec", "500000000")]  # nothing but the period: no transport, no peers
+    assert leaves == [("sec", "0"), ("nanosec", "500000000")]  # only the period: no transport, no peers
     assert [e.tag.replace(NS, "") for e in participant.iter()] == [
         "participant", "rtps", "builtin", "discovery_config", "leaseAnnouncement", "sec", "nanosec"]
 
@@ -99,7 +99,7 @@ def _announcements(env: dict, seconds: float) -> list[float]:
                 while time.monotonic() - t0 < seconds:
                     try:
                         data, _ = s.recvfrom(65535)
-                    except socket.timeout:
+                    except TimeoutError:
                         assert proc.poll() is None, "the participant's process ended"
                         continue
                     if data[:4] == b"RTPS" and b"\x00\x01\x00\xc2" in data:  # from the SPDP writer
@@ -130,7 +130,8 @@ def test_the_installed_package_finds_its_installed_profile(colcon_install):
     env = installed_env(colcon_install)
     for name in discovery.PROFILE_VARIABLES:
         env.pop(name, None)
-    out = subprocess.run([sys.executable, "-c", "from twor_sim import discovery; print(discovery.discovery_env())"],
-                         env=env, cwd="/", capture_output=True, text=True, timeout=60, check=True).stdout
+    code = "from twor_sim import discovery; print(discovery.discovery_env())"
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd="/", capture_output=True, text=True,
+                         timeout=60, check=True).stdout
     assert out.strip() == repr({"FASTDDS_DEFAULT_PROFILES_FILE": str(share)})
     assert Path(discovery.__file__).resolve().is_relative_to(REPO)  # (this session's copy: the source tree's)

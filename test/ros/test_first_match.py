@@ -5,7 +5,6 @@ import subprocess
 import sys
 
 from conftest import REPO, stop_cleanly, wait_until
-
 from twor_sim.ros.parts.first_match import FirstMatch
 
 
@@ -31,7 +30,8 @@ def test_says_once_how_long_after_the_first_sample_and_how_many_went_to_no_one()
 
 def test_a_subscriber_there_at_the_first_sample_gets_zero_and_no_warning_words():
     lines = []
-    assert FirstMatch(_Publisher([2]), "/arm0/joint_states", lines.append, clock=lambda: 5.0).published() is None
+    watch = FirstMatch(_Publisher([2]), "/arm0/joint_states", lines.append, clock=lambda: 5.0)
+    assert watch.published() is None
     assert lines == ["/arm0/joint_states: first subscriber matched 0.000 s after the first sample"]
 
 
@@ -61,4 +61,5 @@ def test_simulator_node_logs_its_first_match_once(tmp_path):
         rclpy.shutdown(context=ctx)
     _, err = stop_cleanly(proc, name="simulator_node")
     said = [line for line in err.splitlines() if "first subscriber matched" in line]
-    assert len(said) == 1 and "[INFO]" in said[0] and "/joint_states: first subscriber matched" in said[0], err
+    assert len(said) == 1, err
+    assert "[INFO]" in said[0] and "/joint_states: first subscriber matched" in said[0], err
