@@ -81,19 +81,23 @@ def test_the_launch_files_set_it_for_their_nodes_unless_the_user_named_one(monke
     assert env == ([] if user else [("FASTDDS_DEFAULT_PROFILES_FILE", str(PROFILE))])
 
 
-def _announcements(env: dict, seconds: float) -> list[float]:
-    """Arrival times (s after start) of the SPDP announcements of one new participant (a plain
-    rclpy node started with ``env``), alone on a domain of its own, at participant 3's
-    metatraffic port (LOCALHOST: Fast DDS announces to participants 0..3 of the domain on
-    127.0.0.1; this one is participant 0)."""
+#: A plain rclpy participant.
+ANNOUNCER = [sys.executable, "-c", "import rclpy, time; rclpy.init(); node = rclpy.create_node('announcer'); "
+             "time.sleep(60)"]
+
+
+def _announcements(env: dict, seconds: float, cmd=ANNOUNCER) -> list[float]:
+    """Arrival times (s after start) of the SPDP announcements of the one participant of the
+    process ``cmd`` (default: a plain rclpy node) started with ``env``, alone on a domain of its
+    own, at participant 3's metatraffic port (LOCALHOST: Fast DDS announces to participants 0..3
+    of the domain on 127.0.0.1; this one is participant 0)."""
     with claim_domain_id() as claim:
         port = 7400 + 250 * claim.id + 10 + 2 * 3
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", port))
             s.settimeout(0.1)
             env = {**env, "ROS_DOMAIN_ID": str(claim.id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-            proc = subprocess.Popen([sys.executable, "-c", "import rclpy, time; rclpy.init(); "
-                                     "node = rclpy.create_node('announcer'); time.sleep(60)"], env=env)
+            proc = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.DEVNULL)
             try:
                 t0, got = time.monotonic(), []
                 while time.monotonic() - t0 < seconds:
@@ -135,3 +139,31 @@ def test_the_installed_package_finds_its_installed_profile(colcon_install):
                          timeout=60, check=True).stdout
     assert out.strip() == repr({"FASTDDS_DEFAULT_PROFILES_FILE": str(share)})
     assert Path(discovery.__file__).resolve().is_relative_to(REPO)  # (this session's copy: the source tree's)
+
+
+def _without_a_profile() -> dict:
+    return {k: v for k, v in os.environ.items() if k not in discovery.PROFILE_VARIABLES}
+
+
+def test_the_demo_announces_every_half_second_and_not_over_a_users_profile(tmp_path):
+    """``make run``'s process (python -m twor_sim.ros.demo) sets the profile for itself; a profile
+    the user named (here an empty one: Fast DDS's defaults) is kept."""
+    demo = [sys.executable, "-m", "twor_sim.ros.demo", "--no-viewer", "--duration", "30"]
+    env = {**_without_a_profile(), "PYTHONPATH": str(REPO)}
+    periods = _periods(_announcements(env, 8.0, demo))
+    assert len(periods) >= 4 and all(0.3 < p < 0.9 for p in periods), periods
+    mine = tmp_path / "mine.xml"
+    mine.write_text('<?xml version="1.0"?><dds xmlns="http://www.eprosima.com"><profiles/></dds>\n')
+    periods = _periods(_announcements({**env, "FASTDDS_DEFAULT_PROFILES_FILE": str(mine)}, 8.0, demo))
+    assert periods and all(p > 2.5 for p in periods), periods  # Fast DDS's 3 s
+
+
+def test_the_kits_context_sets_the_profile_for_its_process_unless_one_is_named():
+    code = ("import os; from twor_sim.testing.domain import isolated_context, claim_domain_id; "
+            "c = claim_domain_id(); ctx = isolated_context(c.id); "
+            "print(os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE')); ctx.try_shutdown()")
+    env = {**_without_a_profile(), "PYTHONPATH": str(REPO)}
+    run = lambda env: subprocess.run([sys.executable, "-c", code], env=env, cwd="/", capture_output=True,  # noqa: E731
+                                     text=True, timeout=60, check=True).stdout.strip()
+    assert run(env) == str(PROFILE)
+    assert run({**env, "FASTRTPS_DEFAULT_PROFILES_FILE": "/x.xml"}) == "None"
