@@ -19,10 +19,10 @@ def test_ruff_finds_nothing():
 # The ROS-free core is a rule about folders: every module below these (and the shared basics
 # at the package's top level) imports without rclpy.
 CORE_FOLDERS = ("model", "sim", "control", "view")
-TOP_LEVEL_CORE = ("validation", "stamps", "defaults", "names", "cli", "urdf", "launch_args")
+TOP_LEVEL_CORE = ("validation", "stamps", "defaults", "names", "cli", "urdf", "launch_args", "discovery")
 #: The shared basics: the folders import them, so they import nothing of the folders (data
 #: flows down; ``cli`` and ``urdf`` are entry points over the folders, not basics).
-BASICS = ("validation", "stamps", "defaults", "names", "launch_args")
+BASICS = ("validation", "stamps", "defaults", "names", "launch_args", "discovery")
 
 
 def core_modules() -> list[str]:
