@@ -11,7 +11,14 @@ then until "held" (HOLD_S s at most) = over the last second every simulator samp
 the simulator's own wait_for_command hold applies zero torque); then one SIGINT to the
 process group.
 Counts per run the simulator's "rejected" lines and the controller's "non-finite" lines.
-``--hog K`` runs K busy-loop processes for the whole bench.
+``--hog K`` runs K busy-loop processes for the whole bench. ``--late S``: the simulator starts
+S s after everything else (a launch prefix on it alone, as the forced-order test does).
+``--no-profile``: every process on Fast DDS's defaults (an empty profile named, which the
+launch file keeps) instead of the project's discovery profile (twor_sim.discovery).
+``--shim PATH``: the simulator runs with ``LD_PRELOAD=PATH`` (../shared/tools/discovery/rxshim.so:
+its log, in the run's log directory, names each message Fast DDS dropped before its receivers
+were registered). Per run: the first torque the simulator applied (s after the activation line),
+the simulator's first-match line, the tail of the launch log when not held.
 """
 
 from __future__ import annotations
@@ -48,12 +55,31 @@ def _busy():
         pass
 
 
-def one_run(setup: Path, install: Path, launch: str, args: list[str], logs: Path) -> dict:
+EMPTY_PROFILE = '<?xml version="1.0"?><dds xmlns="http://www.eprosima.com"><profiles/></dds>\n'
+
+
+def _launch_line(launch: str, args: list[str], late: float, shim: Path | None, logs: Path) -> str:
+    line = f"ros2 launch {launch} {' '.join(args)}"
+    if late or shim:
+        pre = f"sleep {late:g}; " if late else ""
+        if shim:
+            pre += f"export LD_PRELOAD={shim} RXSHIM_LOG={logs}/rx; "
+        prefix = f"""'bash -c "{pre}exec \\"$0\\" \\"$@\\""'"""
+        line += f" --launch-prefix {prefix} --launch-prefix-filter simulator_node"
+    return line
+
+
+def one_run(setup: Path, install: Path, launch: str, args: list[str], logs: Path, late: float = 0.0,
+            profile: bool = True, shim: Path | None = None) -> dict:
     shell = RosShell(setup, install, logs)
+    if not profile:
+        (logs / "empty.xml").write_text(EMPTY_PROFILE)
+        shell.env = {**shell.env, "FASTDDS_DEFAULT_PROFILES_FILE": str(logs / "empty.xml")}
+        shell.env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
     probe = Probe(shell.domain_id)
     try:
         rows = probe.joint_states("/twor_sim/joint_states")
-        cmd = shell.start(f"ros2 launch {launch} {' '.join(args)}")
+        cmd = shell.start(_launch_line(launch, args, late, shim, logs))
         t0 = time.monotonic()
         deadline = t0 + 60
         while "activated joint_trajectory_controller" not in cmd.log():
@@ -93,7 +119,14 @@ def one_run(setup: Path, install: Path, launch: str, args: list[str], logs: Path
                 "rc": rc,
                 "sag_pose": sag, "settle_s": settle,
                 "rejected": log.count("rejected"), "non_finite": log.count("non-finite"),
-                "samples": len(rows)}
+                "samples": len(rows),
+                "first_torque_after_activation_s": (round(data[first][0] - t0 - t_act, 2)
+                                                    if first is not None else None),
+                "first_match": [ln.split("]: ", 1)[-1] for ln in log.splitlines()
+                                if "first subscriber matched" in ln],
+                "dropped_before_receivers": sum(p.read_text().count("UNREGISTERED_RX")
+                                                for p in logs.glob("rx.*")),
+                **({} if held else {"log": log[-4000:]})}
     finally:
         probe.close()
         shell.close()
@@ -106,6 +139,10 @@ def main() -> int:
     ap.add_argument("--launch-file", default="twor_sim twor_sim_ros2_control.launch.py")
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--hog", type=int, default=0)
+    ap.add_argument("--late", type=float, default=0.0, help="start the simulator this many s late")
+    ap.add_argument("--no-profile", dest="profile", action="store_false",
+                    help="Fast DDS's defaults instead of the project's discovery profile")
+    ap.add_argument("--shim", type=Path, default=None, help="LD_PRELOAD this into the simulator")
     ap.add_argument("args", nargs="*")
     a = ap.parse_args()
     hogs = [multiprocessing.Process(target=_busy, daemon=True) for _ in range(a.hog)]
@@ -115,7 +152,8 @@ def main() -> int:
     try:
         for i in range(a.runs):
             with tempfile.TemporaryDirectory() as logs:
-                r = one_run(a.setup, a.install, a.launch_file, a.args, Path(logs))
+                r = one_run(a.setup, a.install, a.launch_file, a.args, Path(logs), a.late, a.profile,
+                            a.shim)
             results.append(r)
             print(json.dumps({"run": i, **{k: v for k, v in r.items() if k != "log"}}), flush=True)
             if "log" in r:
@@ -124,7 +162,8 @@ def main() -> int:
         for h in hogs:
             h.terminate()
     held = sum(r["held"] for r in results)
-    print(f"HELD {held} of {len(results)} (hog={a.hog}, launch={a.launch_file}, args={a.args})", flush=True)
+    print(f"HELD {held} of {len(results)} (hog={a.hog}, late={a.late}, profile={a.profile}, "
+          f"launch={a.launch_file}, args={a.args})", flush=True)
     return 0 if held == len(results) else 1
 
 
