@@ -10,7 +10,6 @@ the README's table; a Ctrl-C (SIGINT to the process group) ends every process wi
 from __future__ import annotations
 
 import re
-import subprocess
 import time
 
 import pytest
@@ -224,11 +223,14 @@ def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
     ros_shell.wait_in_graph("topic", "/computed_torque/desired")
     for _ in range(5):  # untyped, it gives up at once ("Could not determine the type") while its
         echo = ros_shell.start(as_written("ros2 topic echo /computed_torque/desired"))  # daemon is new
-        try:
-            echo.proc.wait(timeout=3.0)
-        except subprocess.TimeoutExpired:
-            break  # echoing
-    assert echo.proc.poll() is None, echo.log()
+        # Echoing once it has printed a message (the controller publishes one per sample): its
+        # subscription has matched the controller's publisher, so it misses nothing from here on.
+        # (Started after the controller, it may match it late: docs/networking.md "The late match".)
+        wait_until(lambda echo=echo: "---" in echo.log() or echo.proc.poll() is not None, 60.0,
+                   "`ros2 topic echo` to print the controller's first desired state, or to give up")
+        if echo.proc.poll() is None:
+            break
+    assert echo.proc.poll() is None and "---" in echo.log(), echo.log()
     # `ros2 topic pub --once` publishes as soon as its publisher has matched the controller's
     # subscription; a reader that has not yet matched that new writer drops the one message
     # (volatile, reliable), so it is sent again, as typed, until the move starts.
