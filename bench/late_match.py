@@ -11,7 +11,8 @@ sample it receives: how long after the simulator's first sample it got its first
 the simulator's own clock. Then both are stopped. Modes, run in turn in the same sitting:
 ``profile``: both processes with the project's environment (twor_sim.discovery: the 0.5 s
 announcement profile); ``none``: without it (Fast DDS's 3 s). The simulator's log is checked
-for a catch-up warning (stamps would then run behind the wall clock: such runs are counted).
+for a catch-up warning (stamps would then run behind the wall clock: such runs are counted),
+and its first-match line is printed beside the measurement (the same gap, by the wall clock).
 Prints per mode the distribution and how many runs are within ``--bound`` (1.0 s).
 ``--hog K`` runs K busy-loop processes for the whole bench.
 """
@@ -23,6 +24,7 @@ import json
 import multiprocessing
 import os
 import random
+import re
 import signal
 import statistics
 import subprocess
@@ -126,7 +128,10 @@ def one_run(mode: str, domains: range, rng: random.Random, timeout: float) -> di
         finally:
             _stop(sub)
             if sim is not None:
-                row["catch_up"] = CATCH_UP in _stop(sim)
+                log = _stop(sim)
+                row["catch_up"] = CATCH_UP in log
+                said = re.search(r"first subscriber matched ([0-9.]+) s after the first sample", log)
+                row["sim_says_s"] = float(said.group(1)) if said else None  # its own log line
 
 
 def _busy():
@@ -171,7 +176,8 @@ def main(argv=None) -> int:
                 row = one_run(mode, range(lo, hi + 1), rng, args.timeout)
                 rows.append(row)
                 print(f"{i + 1:3d} {mode:8s} " + (f"late {row['late_s']:.3f} s  exec->first "
-                      f"{row['exec_to_first_s']:.2f} s" if "late_s" in row else row["error"]), flush=True)
+                      f"{row['exec_to_first_s']:.2f} s  (the simulator's log: {row.get('sim_says_s')} s)"
+                      if "late_s" in row else row["error"]), flush=True)
     finally:
         for h in hogs:
             h.terminate()
