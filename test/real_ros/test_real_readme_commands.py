@@ -232,20 +232,14 @@ def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
             break
     assert echo.proc.poll() is None and "---" in echo.log(), echo.log()
     # `ros2 topic pub --once` publishes as soon as its publisher has matched the controller's
-    # subscription; a reader that has not yet matched that new writer drops the one message
-    # (volatile, reliable), so it is sent again, as typed, until the move starts.
-    for attempt in range(3):
-        t0 = time.monotonic()
-        out = ros_shell.stdout_of(as_written("ros2 topic pub --once /joint_trajectory"))
-        assert "publishing #1" in out, out
-        try:
-            wait_until(lambda t0=t0: any(near(r, (1.2, 0.3), 0.1)
-                                         for r in probe.since("/computed_torque/desired", t0)),
-                       20.0, "θ_d on its way to [1.2, 0.3]")
-            break
-        except BaseException:
-            if attempt == 2:
-                raise
+    # subscription; the controller's subscription may match that new publisher a moment later
+    # and drop what came before (volatile, reliable): the docs' --keep-alive 2 keeps the
+    # publisher there to send it again then. Sent once.
+    t0 = time.monotonic()
+    out = ros_shell.stdout_of(as_written("ros2 topic pub --once --keep-alive 2 /joint_trajectory"))
+    assert "publishing #1" in out, out
+    wait_until(lambda: any(near(r, (1.2, 0.3), 0.1) for r in probe.since("/computed_torque/desired", t0)),
+               20.0, "θ_d on its way to [1.2, 0.3]")
     wait_until(lambda: any(near(r, (1.2, 0.3), 0.02) for r in probe.since("/joint_states", t0)), 60.0,
                "the arm through [1.2, 0.3]")
     wait_until(lambda: near(probe.latest("/joint_states"), POSE, 0.005), 60.0, "the arm back at [0.3, -0.5]")

@@ -233,7 +233,7 @@ def _fill(msg, values: dict) -> None:
 
 
 def test_the_docs_example_moves_the_arm_out_and_back(executor, setup):
-    """docs/nodes.md's `ros2 topic pub --once /joint_trajectory ...` line, parsed as ros2 topic
+    """docs/nodes.md's `ros2 topic pub --once --keep-alive 2 /joint_trajectory ...` line, parsed as ros2 topic
     pub parses it, is accepted: out to (1.2, 0.3) at 2 s, back at 4 s, cubic, at rest."""
     import shlex
 
@@ -242,12 +242,12 @@ def test_the_docs_example_moves_the_arm_out_and_back(executor, setup):
     from conftest import REPO
 
     line = next(ln for ln in (REPO / "docs" / "nodes.md").read_text().splitlines()
-                if ln.startswith("ros2 topic pub --once /joint_trajectory"))
+                if ln.startswith("ros2 topic pub --once --keep-alive 2 /joint_trajectory"))
     args = shlex.split(line)
-    assert args[4:6] == ["/joint_trajectory", "trajectory_msgs/msg/JointTrajectory"]
+    assert args[6:8] == ["/joint_trajectory", "trajectory_msgs/msg/JointTrajectory"]
     ctl, probe = setup()
     msg = probe.JointTrajectory()
-    _fill(msg, yaml.safe_load(args[6]))
+    _fill(msg, yaml.safe_load(args[8]))
     q0 = (0.3, -0.5)
     answer(executor, probe, S, q0)
     probe.traj.publish(msg)
