@@ -50,6 +50,11 @@ def gravity(q, m1=1.0, m2=1.0, l1=1.0, l2=1.0, g=9.81):
             m2 * g * l2 * math.cos(q[0] + q[1]))
 
 
+def _off(q) -> float:
+    """The largest joint angle from POSE, on the circle (test_real_ros2_control.off_pose)."""
+    return max(abs(math.remainder(q[i] - POSE[i], 2 * math.pi)) for i in range(2))
+
+
 def _busy():
     while True:
         pass
@@ -92,7 +97,7 @@ def one_run(setup: Path, install: Path, launch: str, args: list[str], logs: Path
         def held_now():
             last = [by_name(r, NAMES) for r in probe.since("/twor_sim/joint_states", time.monotonic() - 1.0)]
             return len(last) > 50 and all(
-                max(abs(q[i] - POSE[i]) for i in range(2)) < 1e-3
+                _off(q) < 1e-3
                 and all(abs(tau[i] - g[i]) < 0.02 * abs(g[i]) for i in range(2)) for q, _, tau in last), last
 
         deadline = time.monotonic() + HOLD_S
@@ -103,14 +108,14 @@ def one_run(setup: Path, install: Path, launch: str, args: list[str], logs: Path
         t_held = round(time.monotonic() - t0 - t_act, 2) if held else None
         log = cmd.log()
         rc = cmd.ctrl_c(timeout=20)
-        worst = max((max(abs(q[i] - POSE[i]) for i in range(2)) for q, _, _ in last), default=math.nan)
+        worst = max((_off(q) for q, _, _ in last), default=math.nan)
         # The sag: from the controller's first torque, the largest deviation and when the arm
         # came back within 1e-3 rad for good (receive times, wall).
         data = [(r[0], *by_name(r, NAMES)) for r in rows]
         first = next((i for i, d in enumerate(data) if d[3] != (0.0, 0.0)), None)
         sag = settle = None
         if first is not None:
-            errs = [(t, max(abs(q[i] - POSE[i]) for i in range(2)), q) for t, q, _, _ in data[first:]]
+            errs = [(t, _off(q), q) for t, q, _, _ in data[first:]]
             sag = max(errs, key=lambda e: e[1])
             out = [t for t, e, _ in errs if e >= 1e-3]
             settle = round((out[-1] if out else errs[0][0]) - errs[0][0], 2)

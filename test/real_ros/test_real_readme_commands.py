@@ -210,7 +210,6 @@ def test_lockstep_simulator_and_gravity_compensation_faster_than_real_time(ros_s
     assert len(rows) > 10
 
 
-@pytest.mark.flaky(reruns=1)  # the real tools' start-up races (issue 28's note); a rerun is reported
 def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
     src = ros_shell.cwd / "src" / "twor_sim"  # the README's relative config/twor_sim.yaml: the checkout
     probe.joint_states("/joint_states")

@@ -45,13 +45,24 @@ def gravity(q):
     return ((M1 + M2) * L1 * G * math.cos(q[0]) + M2 * G * L2 * c12, M2 * G * L2 * c12)
 
 
+def off_pose(q) -> float:
+    """The largest joint angle from POSE, on the circle: the joints have no limits, so
+    joint_trajectory_controller treats them as continuous (ros2_control's "angle wraparound:
+    true") and θ + 2πk is the same pose of the arm. (Under a machine loaded past the
+    controller manager's rate, its loops take 30-60 ms, the saturated PID limit-cycles and the
+    arm swings whole turns before the integral catches it: held at the pose minus 8π and 2π
+    in one run.)"""
+    return max(abs(math.remainder(q[i] - POSE[i], 2.0 * math.pi)) for i in range(2))
+
+
 def held_by_the_controller(probe, topic="/twor_sim/joint_states", window=1.0) -> bool:
-    """Over the last ``window`` s of the simulator's samples: at the pose within HOLD_TOL and
-    the applied torque G(θ) within 2 % (the integral has taken the weight)."""
+    """Over the last ``window`` s of the simulator's samples: at the pose within HOLD_TOL (on
+    the circle: :func:`off_pose`) and the applied torque G(θ) within 2 % (the integral has
+    taken the weight)."""
     rows = [by_name(r, NAMES) for r in probe.since(topic, time.monotonic() - window)]
     if len(rows) < 0.5 * 100 * window:
         return False
-    return all(max(abs(q[i] - POSE[i]) for i in range(2)) < HOLD_TOL
+    return all(off_pose(q) < HOLD_TOL
                and all(abs(tau[i] - g) < 0.02 * abs(g) for i, g in enumerate(gravity(q)))
                for q, _, tau in rows)
 
@@ -127,7 +138,6 @@ def test_the_launch_holds_the_arm_tracks_a_trajectory_switches_to_efforts_and_st
     assert "Traceback" not in launch.log()
 
 
-@pytest.mark.flaky(reruns=1)  # not held within HOLD_WAIT in ~1 run of 3 here: not yet understood (issue 28)
 def test_the_controller_is_activated_only_after_the_arms_state_whatever_the_start_order(ros_shell, probe):
     """The race of issue 28, forced: the simulator starts 8 s after everything else (a launch
     prefix on it alone, ros2 launch's own option), long after the controller manager and
