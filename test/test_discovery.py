@@ -99,16 +99,18 @@ def _announcements(env: dict, seconds: float, cmd=ANNOUNCER) -> list[float]:
             env = {**env, "ROS_DOMAIN_ID": str(claim.id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
             proc = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.DEVNULL)
             try:
+                # ``seconds`` from its first announcement (however long its start-up takes; 120 s at most)
                 t0, got = time.monotonic(), []
-                while time.monotonic() - t0 < seconds:
+                while time.monotonic() - (got[0] if got else t0 + 120.0 - seconds) < seconds:
                     try:
                         data, _ = s.recvfrom(65535)
                     except TimeoutError:
                         assert proc.poll() is None, "the participant's process ended"
                         continue
                     if data[:4] == b"RTPS" and b"\x00\x01\x00\xc2" in data:  # from the SPDP writer
-                        got.append(time.monotonic() - t0)
-                return got
+                        got.append(time.monotonic())
+                assert got, "no announcement within 120 s"
+                return [t - t0 for t in got]
             finally:
                 proc.kill()
                 proc.wait(timeout=20)
@@ -148,7 +150,7 @@ def _without_a_profile() -> dict:
 def test_the_demo_announces_every_half_second_and_not_over_a_users_profile(tmp_path):
     """``make run``'s process (python -m twor_sim.ros.demo) sets the profile for itself; a profile
     the user named (here an empty one: Fast DDS's defaults) is kept."""
-    demo = [sys.executable, "-m", "twor_sim.ros.demo", "--no-viewer", "--duration", "30"]
+    demo = [sys.executable, "-m", "twor_sim.ros.demo", "--no-viewer", "--duration", "180"]
     env = {**_without_a_profile(), "PYTHONPATH": str(REPO)}
     periods = _periods(_announcements(env, 8.0, demo))
     assert len(periods) >= 4 and all(0.3 < p < 0.9 for p in periods), periods
