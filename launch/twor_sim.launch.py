@@ -29,10 +29,11 @@ import tempfile
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from twor_sim import discovery
 from twor_sim.defaults import VIEWER_PORT
 from twor_sim.launch_args import TWOR_SIM, as_bool, declarations, refuse
 from twor_sim.names import CONTROLLERS, FLEET, SIMULATOR, VIEWER, arm_namespaces
@@ -179,4 +180,6 @@ def _launch_nodes(context):
 def generate_launch_description():
     share = get_package_share_directory("twor_sim")
     declared = [DeclareLaunchArgument(name, **kw) for name, kw in declarations(TWOR_SIM, share)]
-    return LaunchDescription([*declared, OpaqueFunction(function=_launch_nodes)])
+    # The project's discovery profile for every node (0.5 s announcements), unless one is set.
+    env = [SetEnvironmentVariable(k, v) for k, v in discovery.discovery_env().items()]
+    return LaunchDescription([*declared, *env, OpaqueFunction(function=_launch_nodes)])

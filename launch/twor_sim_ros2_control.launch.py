@@ -37,10 +37,17 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import Event, EventHandler, LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueCoroutine, OpaqueFunction, RegisterEventHandler
+from launch.actions import (
+    DeclareLaunchArgument,
+    OpaqueCoroutine,
+    OpaqueFunction,
+    RegisterEventHandler,
+    SetEnvironmentVariable,
+)
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from twor_sim import discovery
 from twor_sim.launch_args import ROS2_CONTROL, as_bool, declarations, refuse
 from twor_sim.launch_args import ROS2_CONTROLLERS as CONTROLLERS
 
@@ -190,4 +197,6 @@ def _launch_nodes(context):
 def generate_launch_description():
     share = get_package_share_directory("twor_sim")
     declared = [DeclareLaunchArgument(name, **kw) for name, kw in declarations(ROS2_CONTROL, share)]
-    return LaunchDescription([*declared, OpaqueFunction(function=_launch_nodes)])
+    # The project's discovery profile for every node (0.5 s announcements), unless one is set.
+    env = [SetEnvironmentVariable(k, v) for k, v in discovery.discovery_env().items()]
+    return LaunchDescription([*declared, *env, OpaqueFunction(function=_launch_nodes)])

@@ -10,7 +10,6 @@ the README's table; a Ctrl-C (SIGINT to the process group) ends every process wi
 from __future__ import annotations
 
 import re
-import subprocess
 import time
 
 import pytest
@@ -211,7 +210,6 @@ def test_lockstep_simulator_and_gravity_compensation_faster_than_real_time(ros_s
     assert len(rows) > 10
 
 
-@pytest.mark.flaky(reruns=1)  # the real tools' start-up races (issue 28's note); a rerun is reported
 def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
     src = ros_shell.cwd / "src" / "twor_sim"  # the README's relative config/twor_sim.yaml: the checkout
     probe.joint_states("/joint_states")
@@ -224,26 +222,23 @@ def test_computed_torque_follows_the_readme_trajectory(ros_shell, probe):
     ros_shell.wait_in_graph("topic", "/computed_torque/desired")
     for _ in range(5):  # untyped, it gives up at once ("Could not determine the type") while its
         echo = ros_shell.start(as_written("ros2 topic echo /computed_torque/desired"))  # daemon is new
-        try:
-            echo.proc.wait(timeout=3.0)
-        except subprocess.TimeoutExpired:
-            break  # echoing
-    assert echo.proc.poll() is None, echo.log()
-    # `ros2 topic pub --once` publishes as soon as its publisher has matched the controller's
-    # subscription; a reader that has not yet matched that new writer drops the one message
-    # (volatile, reliable), so it is sent again, as typed, until the move starts.
-    for attempt in range(3):
-        t0 = time.monotonic()
-        out = ros_shell.stdout_of(as_written("ros2 topic pub --once /joint_trajectory"))
-        assert "publishing #1" in out, out
-        try:
-            wait_until(lambda t0=t0: any(near(r, (1.2, 0.3), 0.1)
-                                         for r in probe.since("/computed_torque/desired", t0)),
-                       20.0, "θ_d on its way to [1.2, 0.3]")
+        # Echoing once it has printed a message (the controller publishes one per sample): its
+        # subscription has matched the controller's publisher, so it misses nothing from here on.
+        # (Started after the controller, it may match it late: docs/networking.md "The late match".)
+        wait_until(lambda echo=echo: "---" in echo.log() or echo.proc.poll() is not None, 60.0,
+                   "`ros2 topic echo` to print the controller's first desired state, or to give up")
+        if echo.proc.poll() is None:
             break
-        except BaseException:
-            if attempt == 2:
-                raise
+    assert echo.proc.poll() is None and "---" in echo.log(), echo.log()
+    # `ros2 topic pub --once` publishes as soon as its publisher has matched the controller's
+    # subscription; the controller's subscription may match that new publisher a moment later
+    # and drop what came before (volatile, reliable): the docs' --keep-alive 2 keeps the
+    # publisher there to send it again then. Sent once.
+    t0 = time.monotonic()
+    out = ros_shell.stdout_of(as_written("ros2 topic pub --once --keep-alive 2 /joint_trajectory"))
+    assert "publishing #1" in out, out
+    wait_until(lambda: any(near(r, (1.2, 0.3), 0.1) for r in probe.since("/computed_torque/desired", t0)),
+               20.0, "θ_d on its way to [1.2, 0.3]")
     wait_until(lambda: any(near(r, (1.2, 0.3), 0.02) for r in probe.since("/joint_states", t0)), 60.0,
                "the arm through [1.2, 0.3]")
     wait_until(lambda: near(probe.latest("/joint_states"), POSE, 0.005), 60.0, "the arm back at [0.3, -0.5]")
