@@ -1,10 +1,9 @@
 """The DDS discovery environment every process the project starts gets (ROS-free, no rclpy).
 
 Fast DDS 3.2.2 (the Kilted wheels) sends a new participant's first announcement before it
-registers its receivers; a running participant answers a new one once, and when that reply
-lands in the window it is dropped: the two then meet at the running participant's next
-periodic announcement, up to 3 s later (Fast DDS's default period), and a subscriber started
-first loses every sample published until then. ``config/fastdds_discovery.xml`` shortens the
+registers its receivers; a running participant's one reply that lands in that window is
+dropped, and the two meet at its next periodic announcement, up to 3 s later: a subscriber
+started first loses every sample published until then. ``config/fastdds_discovery.xml`` shortens the
 period to 0.5 s (late matches ≤ ~0.9 s). docs/networking.md, "The late match", has the
 measurements and the cost.
 
