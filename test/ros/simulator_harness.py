@@ -76,12 +76,15 @@ class Sample:
 
 
 class Harness:
-    """A SimulatorNode plus a test node in one context and executor."""
+    """A SimulatorNode plus a test node in one context and executor. The simulator starts
+    (``autostart``) only once the test node's joint_states subscription and effort_commands
+    publisher have matched it, so the test sees every sample from the first: in fast mode
+    a simulator started before the match published hundreds of samples to no one."""
 
     def __init__(self, ros_context, executor, *, autostart=True, on_sample=None, physics=None, **params):
         self.executor = executor
         overrides = [Parameter(k, value=v) for k, v in params.items()]
-        self.sim = SimulatorNode(context=ros_context, parameter_overrides=overrides, autostart=autostart,
+        self.sim = SimulatorNode(context=ros_context, parameter_overrides=overrides, autostart=False,
                                  physics=physics)
         executor.add_node(self.sim)
         self.rate = self.sim.get_parameter("physics_rate").value
@@ -101,6 +104,8 @@ class Harness:
         self.spin_until(lambda: self.cmd_pub.get_subscription_count() > 0
                         and self.js_sub.get_publisher_count() > 0,
                         what="discovery of the simulator's topics")
+        if autostart:
+            self.sim.start()
 
     def _on_js(self, msg: JointState) -> None:
         ns = stamp_to_ns(msg.header.stamp) - self.sim.start_time_ns

@@ -83,8 +83,8 @@ class _Samples(dict):
         from sensor_msgs.msg import JointState
 
         super().__init__()
-        node.create_subscription(JointState, topic, self._on,
-                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        self.subscription = node.create_subscription(JointState, topic, self._on, qos)
 
     def _on(self, m) -> None:
         self[m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec] = (
@@ -224,11 +224,37 @@ def test_three_arms_in_lockstep_are_each_the_zero_delay_loop(fleet_on, tmp_path)
         "/**/gravity_compensation": {"ros__parameters": {
             "kp": list(KP), "kd": list(KD), "target_positions": list(TARGET)}},
     }))
-    r = fleet_on("--params-file", CONFIG, "--params-file", str(params), "-p", "arms:=3")
-    recorders = [_Samples(r.node(f"fleet_recorder_{k}"), f"/arm{k}/joint_states") for k in range(3)]
-    sims = r.fleet.simulators
-    r.spin_until(lambda: all(max(rec, default=-1) - s.start_time_ns >= 2 * 10**9
-                             for s, rec in zip(sims, recorders)), 180.0, "2 s simulated on every arm")
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    r = fleet_on("--params-file", CONFIG, "--params-file", str(params), "-p", "arms:=3", autostart=False)
+    # The recorders on an executor of their own, on a thread: on the fleet's executor (six
+    # nodes' services and parameters in its wait set) they took a sample per wait and fell so
+    # far behind lockstep that the simulators' reliable depth-10 history dropped samples
+    # (arm 1: samples 3 to 3116 never arrived, a CI run).
+    node = Node("fleet_recorders", context=r.context)
+    rec_executor = SingleThreadedExecutor(context=r.context)
+    rec_executor.add_node(node)
+    recorders = [_Samples(node, f"/arm{k}/joint_states") for k in range(3)]
+    done = threading.Event()
+    spinner = threading.Thread(target=lambda: [rec_executor.spin_once(timeout_sec=0.05) for _ in
+                                               iter(done.is_set, True)], daemon=True)
+    spinner.start()
+    try:
+        # The arms start once every recorder has matched its arm (a recorder made after the
+        # start misses the samples published before it matched).
+        r.spin_until(lambda: all(rec.subscription.get_publisher_count() > 0 for rec in recorders), 30.0,
+                     "the recorders matched to every arm's joint_states")
+        r.fleet.start()
+        sims = r.fleet.simulators
+        r.spin_until(lambda: all(max(rec, default=-1) - s.start_time_ns >= 2 * 10**9
+                                 for s, rec in zip(sims, recorders)), 180.0, "2 s simulated on every arm")
+    finally:
+        done.set()
+        spinner.join(5.0)
+        rec_executor.remove_node(node)
+        node.destroy_node()
+        rec_executor.shutdown()
     period = round(1e9 / ls.PUBLISH_RATE)
     for k, (sim, rec) in enumerate(zip(sims, recorders)):
         indexed = {}
