@@ -1,4 +1,4 @@
-"""The batch kernel's floats are the scalar kernel's: the vector env's cos, sin and tanh give
+"""The batch kernel's floats are the scalar kernel's: the vector env's cos and sin give
 :mod:`math`'s float on every element, and one batch step of many random arms equals each arm's
 scalar step (``model.integrators.rk4``: what the Simulator runs) bit for bit."""
 
@@ -15,7 +15,7 @@ from twor_sim.gym._exact import exact  # noqa: E402
 N = 20_000
 
 
-@pytest.mark.parametrize("name", ["cos", "sin", "tanh"])
+@pytest.mark.parametrize("name", ["cos", "sin"])
 def test_elementwise_functions_equal_math_over_random_arguments(name):
     rng = np.random.default_rng(3)
     x = np.concatenate([rng.normal(0.0, s, N) for s in (1e-6, 0.3, 3.0, 30.0, 300.0)])

@@ -23,8 +23,9 @@ import numpy as np
 
 from ..model.integrators import make_stepper, run_steps
 from ..sim.command_input import clamped, timeout_steps
-from ..sim.config import MAX_SPEED, SimConfig
+from ..sim.config import MAX_SPEED, SimConfig, keepable
 from ..sim.pacing import ns_of_steps, sample_step
+from ..sim.sensors import reading
 from ..sim.simulation import StateDiverged
 from ..sim.time_modes import Timing
 from . import _numba
@@ -168,12 +169,8 @@ class BatchArms:
         def per(c):
             return c if np.ndim(c) == 0 else c[sl]
 
-        x1, x2 = q1 + per(self.sp1) * nz[:, 0], q2 + per(self.sp2) * nz[:, 1]
-        r1, r2 = self.r1[sl], self.r2[sl]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x1 = np.where(r1 > 0.0, r1 * np.rint(x1 / r1), x1)
-            x2 = np.where(r2 > 0.0, r2 * np.rint(x2 / r2), x2)
-        y1, y2 = v1 + per(self.sv1) * nz[:, 2], v2 + per(self.sv2) * nz[:, 3]
+        x1, y1 = reading(q1, v1, per(self.sp1), per(self.sv1), self.r1[sl], nz[:, 0], nz[:, 2], np.rint)
+        x2, y2 = reading(q2, v2, per(self.sp2), per(self.sv2), self.r2[sl], nz[:, 1], nz[:, 3], np.rint)
         pos = np.where(active[:, None], pairs(x1, x2), pairs(q1, q2))
         vel = np.where(active[:, None], pairs(y1, y2), pairs(v1, v2))
         return pos, vel
@@ -229,7 +226,7 @@ class BatchArms:
             v1, v2 = np.where(held, 0.0, v1), np.where(held, 0.0, v2)
             e1, e2 = np.where(held, 0.0, e1), np.where(held, 0.0, e2)
         with np.errstate(invalid="ignore"):
-            bad = ~((np.abs(v1) <= MAX_SPEED) & (np.abs(v2) <= MAX_SPEED) & np.isfinite(q1 + q2))
+            bad = ~keepable(q1, q2, v1, v2, np.isfinite)
         if bad.any():
             arms = np.flatnonzero(bad)
             raise StateDiverged(f"the state of arm(s) {arms[:10].tolist()} diverged (more than "

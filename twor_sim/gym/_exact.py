@@ -1,13 +1,13 @@
-"""Elementwise cos, sin and tanh on arrays that give the floats :mod:`math` gives on each
+"""Elementwise cos and sin on arrays that give the floats :mod:`math` gives on each
 element: the vector env's task rewards (the end effector, :mod:`twor_sim.model.kinematics`)
 must be the single env's, which calls ``math.cos`` and ``math.sin``, bit for bit.
 
 numpy's ufuncs call the C library for float64 cos and sin on most builds, but use their own
-SIMD code on some (AVX-512, and tanh on AVX2), which can differ in the last bit. Each
-function here is chosen once, the first time it is asked for, by probing candidates
-against :mod:`math` over many arguments of every magnitude the arm meets: the ufunc itself,
-then (for tanh) fdlibm's formula over ``expm1`` (the C library's own algorithm), then a
-plain loop over :mod:`math` (always exact, ~10x slower). test/gym/test_exact.py holds the
+SIMD code on some (AVX-512), which can differ in the last bit. Each function here is
+chosen once, the first time it is asked for, by probing candidates against :mod:`math`
+over many arguments of every magnitude the arm meets: the ufunc itself, then a plain loop
+over :mod:`math` (always exact, ~10x slower). (The joints' tanh runs in the compiled
+kernel or on floats: :mod:`twor_sim.gym._numba`.) test/gym/test_exact.py holds the
 choice to :mod:`math` over random states.
 """
 
@@ -27,20 +27,6 @@ def _probe() -> np.ndarray:
     return np.concatenate(parts + [np.array([0.0, -0.0, 22.0, -22.0, 1.0, -1.0, 2.0 ** -56])])
 
 
-def _tanh_fdlibm(x):
-    """fdlibm's tanh (glibc's ``s_tanh.c``) in numpy: for |x| < 22, with t = expm1(±2|x|),
-    1 − 2/(t + 2) above 1 and −t/(t + 2) below; x(1 + x) below 2⁻⁵⁵; ±1 from 22 on."""
-    x = np.asarray(x, dtype=float)
-    ax = np.abs(x)
-    with np.errstate(over="ignore", invalid="ignore"):
-        t_big = np.expm1(2.0 * ax)
-        t_small = np.expm1(-2.0 * ax)
-        z = np.where(ax >= 1.0, 1.0 - 2.0 / (t_big + 2.0), -t_small / (t_small + 2.0))
-    z = np.where(ax >= 22.0, 1.0, z)
-    z = np.where(x < 0.0, -z, z)
-    return np.where(ax < 2.0 ** -55, x * (1.0 + x), z)
-
-
 def _loop(f):
     u = np.frompyfunc(f, 1, 1)
 
@@ -54,13 +40,12 @@ def _loop(f):
 _CANDIDATES = {
     "cos": (math.cos, [np.cos]),
     "sin": (math.sin, [np.sin]),
-    "tanh": (math.tanh, [np.tanh, _tanh_fdlibm]),
 }
 
 
 @cache
 def exact(name: str):
-    """The fastest of the candidates for ``name`` ("cos", "sin" or "tanh") that gives, on
+    """The fastest of the candidates for ``name`` ("cos" or "sin") that gives, on
     every probe argument, the float :mod:`math` gives; a loop over :mod:`math` if none does.
     Raises KeyError for another name."""
     reference, candidates = _CANDIDATES[name]

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.dynamics import SCALAR, ArmParams, Backend, make_gravity
-from ..model.kinematics import forward_kinematics
+from ..model.kinematics import link_directions, tip
+from ..sim.command_input import clamped
 from ..validation import InvalidValue, real_number
 
 __all__ = ["Episode", "Reach", "Hold", "TASKS", "Disturbance", "VELOCITY_SCALE", "Controller"]
@@ -88,22 +89,12 @@ def _stack(columns):
     return np.stack(np.broadcast_arrays(*columns), axis=-1).astype(np.float64, copy=False)
 
 
-def _unit(angle):
-    """(cos, sin) of an absolute link angle (float or array (N,)): the elbow of a unit link 1
-    at that angle, by the model's forward kinematics."""
-    angle = np.asarray(angle, dtype=float)
-    elbow, _ = forward_kinematics(np.stack([angle, np.zeros_like(angle)], axis=-1), (1.0, 1.0))
-    return elbow[..., 0], elbow[..., 1]
-
-
 def _links(q1, q2, lengths):
     """The links' directions (cos θ1, sin θ1, cos(θ1 + θ2), sin(θ1 + θ2)) and the tip (x, y)
-    in m: :func:`~twor_sim.model.kinematics.forward_kinematics`'s floats, for lengths that
-    are floats or arrays (N,) (each arm its own)."""
-    l1, l2 = lengths
-    c1, s1 = _unit(q1)
-    c12, s12 = _unit(q1 + q2)
-    return (c1, s1, c12, s12), (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12)
+    in m, by :mod:`twor_sim.model.kinematics` with numpy's cos and sin on floats and on arrays
+    (N,) alike (lengths floats or arrays: each arm its own), so both envs get the same floats."""
+    directions = link_directions(q1, q2, np)
+    return directions, tip(directions, *lengths)
 
 
 def _common(q1, q2, v1, v2, e1, e2, lengths, limits):
@@ -127,14 +118,11 @@ class Controller:
 
     def torque(self, a1, a2, q1, q2):
         """(τ1, τ2, a1, a2): the clamped torques and the clipped action."""
-        (l1, l2) = self.limits
-        if isinstance(a1, float):
-            a1, a2 = min(max(a1, -1.0), 1.0), min(max(a2, -1.0), 1.0)
-            g1, g2 = self._gravity(q1, q2)
-            return (min(max(g1 + a1 * l1, -l1), l1), min(max(g2 + a2 * l2, -l2), l2), a1, a2)
-        a1, a2 = np.clip(a1, -1.0, 1.0), np.clip(a2, -1.0, 1.0)
+        l1, l2 = self.limits
+        ops = (min, max) if isinstance(a1, float) else (np.minimum, np.maximum)
+        a1, a2 = clamped(a1, 1.0, *ops), clamped(a2, 1.0, *ops)
         g1, g2 = self._gravity(q1, q2)
-        return np.clip(g1 + a1 * l1, -l1, l1), np.clip(g2 + a2 * l2, -l2, l2), a1, a2
+        return clamped(g1 + a1 * l1, l1, *ops), clamped(g2 + a2 * l2, l2, *ops), a1, a2
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ __all__ = ["TworSimVectorEnv", "ReachVectorEnv", "HoldVectorEnv"]
 def _exact_backend() -> Backend:
     """The model's kernels on arrays with :mod:`math`'s floats elementwise (the controller's
     gravity compensation: the single env's floats)."""
-    return Backend(exact("cos"), exact("sin"), lambda x: float(np.max(np.abs(x))), exact("tanh"))
+    return Backend(exact("cos"), exact("sin"), lambda x: float(np.max(np.abs(x))))
 
 
 class TworSimVectorEnv(VectorEnv):

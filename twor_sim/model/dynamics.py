@@ -51,13 +51,12 @@ class Backend(NamedTuple):
     cos: Callable
     sin: Callable
     amax: Callable  # largest absolute value, as a float
-    tanh: Callable = math.tanh  # (the joints' friction, model.joint_loads)
 
 
 #: The kernels on floats (one arm; :mod:`math`).
 SCALAR = Backend(math.cos, math.sin, abs)
 #: The kernels on numpy arrays (a batch of arms).
-ARRAY = Backend(np.cos, np.sin, lambda x: float(np.max(np.abs(x))), np.tanh)
+ARRAY = Backend(np.cos, np.sin, lambda x: float(np.max(np.abs(x))))
 
 
 class Coefficients(NamedTuple):

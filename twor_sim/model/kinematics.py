@@ -15,7 +15,7 @@ from collections import deque
 
 import numpy as np
 
-__all__ = ["forward_kinematics", "elbow", "end_effector", "TraceBuffer"]
+__all__ = ["forward_kinematics", "elbow", "link_directions", "tip", "end_effector", "TraceBuffer"]
 
 
 def elbow(q1, l1, ops=math):
@@ -24,15 +24,26 @@ def elbow(q1, l1, ops=math):
     return l1 * ops.cos(q1), l1 * ops.sin(q1)
 
 
+def link_directions(q1, q2, ops=math):
+    """(cos θ1, sin θ1, cos(θ1 + θ2), sin(θ1 + θ2)): the unit vectors along the two links
+    (``ops`` as for :func:`elbow`)."""
+    q12 = q1 + q2
+    return ops.cos(q1), ops.sin(q1), ops.cos(q12), ops.sin(q12)
+
+
+def tip(directions, l1, l2):
+    """(x, y) of the tip from the links' :func:`link_directions`."""
+    c1, s1, c12, s12 = directions
+    return l1 * c1 + l2 * c12, l1 * s1 + l2 * s12
+
+
 def end_effector(q1, q2, l1, l2, ops=math):
     """(x, y) of the tip (``ops`` as for :func:`elbow`).
 
     >>> end_effector(math.pi / 2, -math.pi / 2, 2.0, 1.0)  # up 2, then 1 along +x
     (1.0000000000000002, 2.0)
     """
-    x, y = elbow(q1, l1, ops)
-    q12 = q1 + q2
-    return x + l2 * ops.cos(q12), y + l2 * ops.sin(q12)
+    return tip(link_directions(q1, q2, ops), l1, l2)
 
 
 def forward_kinematics(q, lengths) -> tuple[np.ndarray, np.ndarray]:

@@ -19,10 +19,16 @@ from ..model.stability import check_conditioning, check_step
 from ..validation import InvalidValue, real_number, real_pair, shown_number
 from .sensors import SensorConfig
 
-__all__ = ["SimConfig", "MAX_SPEED"]
+__all__ = ["SimConfig", "MAX_SPEED", "keepable"]
 
 #: Joint speed (rad/s) above which a state is taken as diverged: far beyond any arm, far below overflow.
 MAX_SPEED = 1e6
+
+
+def keepable(q1, q2, v1, v2, isfinite=math.isfinite):
+    """Whether a state may be kept: finite, and no joint faster than :data:`MAX_SPEED` (NaN
+    fails every comparison, inf the speed test). Floats, or arrays with ``numpy.isfinite``."""
+    return (abs(v1) <= MAX_SPEED) & (abs(v2) <= MAX_SPEED) & isfinite(q1 + q2)
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..validation import InvalidValue, real_pair
 
-__all__ = ["SensorConfig", "Sensors", "quantise"]
+__all__ = ["SensorConfig", "Sensors", "quantise", "reading"]
 
 
 @dataclass(frozen=True)
@@ -48,13 +48,23 @@ class SensorConfig:
         return self._active
 
 
-def quantise(x: float, r: float) -> float:
-    """q_r(x) = r · rint(x / r) for r > 0 (rint: to the nearest, ties to even), else x.
+def quantise(x, r, rint=round):
+    """q_r(x) = r · rint(x / r) for r > 0 (rint: to the nearest, ties to even), else x. On
+    floats, or on arrays with ``rint`` numpy.rint (each element its own r).
 
     >>> quantise(0.0249, 0.01), quantise(0.025, 0.01) == 0.02, quantise(0.3, 0.0)
     (0.02, True, 0.3)
     """
-    return r * round(x / r) if r > 0.0 else x
+    if rint is round:
+        return r * round(x / r) if r > 0.0 else x
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(r > 0.0, r * rint(x / r), x)
+
+
+def reading(position, velocity, sp, sv, r, n_p, n_v, rint=round):
+    """One joint's published (position, velocity) from the true ones and two standard normal
+    draws: (q_r(θ + σp n_p), θ̇ + σv n_v). Floats, or arrays as for :func:`quantise`."""
+    return quantise(position + sp * n_p, r, rint), velocity + sv * n_v
 
 
 class Sensors:
@@ -91,7 +101,8 @@ class Sensors:
         n = self._rng.standard_normal(4)
         (sp1, sp2), (sv1, sv2), (r1, r2) = c.position_noise, c.velocity_noise, c.encoder_resolution
         n1, n2, n3, n4 = n.tolist()
-        return ((quantise(positions[0] + sp1 * n1, r1), quantise(positions[1] + sp2 * n2, r2)),
-                (velocities[0] + sv1 * n3, velocities[1] + sv2 * n4))
+        (x1, y1), (x2, y2) = (reading(positions[0], velocities[0], sp1, sv1, r1, n1, n3),
+                              reading(positions[1], velocities[1], sp2, sv2, r2, n2, n4))
+        return (x1, x2), (y1, y2)
 
 

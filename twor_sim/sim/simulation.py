@@ -27,7 +27,7 @@ from ..model.integrators import make_stepper, run_steps
 from ..model.joint_loads import friction_torque, limit_torque
 from ..validation import shown_number, shown_pair
 from .command_input import CommandInput, CommandRejected, CommandStatus
-from .config import MAX_SPEED, SimConfig
+from .config import MAX_SPEED, SimConfig, keepable
 from .pacing import ns_of_steps
 
 __all__ = ["CommandRejected", "StateDiverged", "SimConfig", "Simulator", "CommandStatus", "MAX_SPEED",
@@ -219,8 +219,7 @@ class Simulator:
                     s = self._run_steps(to - steps, *self._state, *cmd.applied)
                 except (ArithmeticError, ValueError):  # 1/0, math.cos(inf): diverged on the way
                     s = (math.nan,) * 4
-                # Once per segment (cheap): NaN fails every comparison, inf the speed test.
-                if not (abs(s[2]) <= MAX_SPEED and abs(s[3]) <= MAX_SPEED and math.isfinite(s[0] + s[1])):
+                if not keepable(*s):  # once per segment (cheap)
                     self._diverged(min(end, boundary) - back[1], s, back)
                 self._state = s
             cmd.last_applied = cmd.applied  # the torque of every step of this segment
