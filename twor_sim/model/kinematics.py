@@ -15,7 +15,7 @@ from collections import deque
 
 import numpy as np
 
-__all__ = ["forward_kinematics", "elbow", "link_directions", "tip", "end_effector", "TraceBuffer"]
+__all__ = ["forward_kinematics", "elbow", "link_directions", "tip", "end_effector", "about_z", "TraceBuffer"]
 
 
 def elbow(q1, l1, ops=math):
@@ -44,6 +44,16 @@ def end_effector(q1, q2, l1, l2, ops=math):
     (1.0000000000000002, 2.0)
     """
     return tip(link_directions(q1, q2, ops), l1, l2)
+
+
+def about_z(angle: float) -> tuple[float, float, float, float]:
+    """The unit quaternion (w, x, y, z) of a rotation by ``angle`` about +z (a link's frame
+    for the 3-D view: its absolute angle θ1 or θ1 + θ2).
+
+    >>> about_z(0.0)
+    (1.0, 0.0, 0.0, 0.0)
+    """
+    return (math.cos(angle / 2.0), 0.0, 0.0, math.sin(angle / 2.0))
 
 
 def forward_kinematics(q, lengths) -> tuple[np.ndarray, np.ndarray]:

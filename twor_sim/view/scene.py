@@ -10,10 +10,10 @@ import math
 import numpy as np
 
 from ..model.dynamics import ArmParams
-from ..model.kinematics import forward_kinematics
+from ..model.kinematics import about_z, elbow, forward_kinematics
 from .history import CAMERA_FOV, camera_distance
 
-__all__ = ["ArmDrawing", "draw_world", "place_camera", "about_z", "stop_arc", "MASS_COLOURS", "LINK_COLOUR",
+__all__ = ["ArmDrawing", "draw_world", "place_camera", "stop_arc", "MASS_COLOURS", "LINK_COLOUR",
            "TRACE_COLOUR", "BASE_COLOUR", "STOP_COLOUR", "STOP_RADIUS"]
 
 #: RGB of the masses: m1 (elbow) red, m2 (end effector) blue.
@@ -42,20 +42,10 @@ def stop_arc(lo: float, hi: float, radius: float, points: int = 48) -> tuple[np.
     a = lo if math.isfinite(lo) else hi - 2 * math.pi
     b = min(hi if math.isfinite(hi) else a + 2 * math.pi, a + 2 * math.pi)
     angles = np.linspace(a, b, points + 1)
-    xy = radius * np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
+    xy = np.stack([*elbow(angles, radius, np), np.zeros_like(angles)], axis=1)
     arc = np.stack([xy[:-1], xy[1:]], axis=1)
-    ticks = np.array([[(0.6 * radius * math.cos(x), 0.6 * radius * math.sin(x), 0.0),
-                       (1.4 * radius * math.cos(x), 1.4 * radius * math.sin(x), 0.0)] for x in finite])
+    ticks = np.array([[(*elbow(x, 0.6 * radius), 0.0), (*elbow(x, 1.4 * radius), 0.0)] for x in finite])
     return arc, ticks
-
-
-def about_z(angle: float) -> tuple[float, float, float, float]:
-    """The unit quaternion (w, x, y, z) of a rotation by ``angle`` about +z.
-
-    >>> about_z(0.0)
-    (1.0, 0.0, 0.0, 0.0)
-    """
-    return (math.cos(angle / 2.0), 0.0, 0.0, math.sin(angle / 2.0))
 
 
 def draw_world(scene, reach: float) -> None:
