@@ -53,10 +53,9 @@ class GravityCompensationConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.params, ArmParams):
             raise InvalidValue("params", "must be an ArmParams")
-        object.__setattr__(self, "joint_names",
-                           joint_name_pair("joint_names", self.joint_names))
-        object.__setattr__(self, "kp", real_pair("kp", self.kp, nonnegative=True))
-        object.__setattr__(self, "kd", real_pair("kd", self.kd, nonnegative=True))
+        object.__setattr__(self, "joint_names", joint_name_pair("joint_names", self.joint_names))
+        for name in ("kp", "kd"):
+            object.__setattr__(self, name, real_pair(name, getattr(self, name), nonnegative=True))
         target = self.target_positions
         if target is not None:
             empty = is_sequence(target) and len(target) == 0  # an empty list: no target either

@@ -117,16 +117,8 @@ class _Anchored:
 
 class TrajectoryFollower:
     """The desired state over time, from the trajectories submitted, with
-    joint_trajectory_controller's semantics:
-
-    * a trajectory starts at its ``start_ns`` (0: the next sample's time); before that, what
-      was followed before goes on (at start-up: the first measured pose, held at rest);
-    * from the start time to the first point it moves from the desired state it had then
-      (a first point with ``time_from_start`` 0: it jumps to it);
-    * between points it interpolates by what *both* give: quintic with positions,
-      velocities and accelerations, cubic with positions and velocities, linear otherwise;
-    * after the last point it holds that position at rest;
-    * a new trajectory replaces the current one from its own start time.
+    joint_trajectory_controller's semantics (docs/interface.md, node ``computed_torque``,
+    "Trajectories"): a trajectory starts at its ``start_ns`` (0: the next sample's time).
 
     Times are integer ns and must not go backwards; :meth:`reset` starts again from nothing
     (the node does so when the sample times jump back: a new time base).

@@ -38,9 +38,7 @@ def trajectory_from_msg(msg: JointTrajectory, joint_names) -> Trajectory:
 
 
 class ComputedTorqueNode(ControllerNode):
-    """The ``computed_torque`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
-    parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
-    parameters, before creating any topic."""
+    """The ``computed_torque`` node; arguments and errors as :class:`ControllerNode`'s."""
 
     def __init__(self, *, node_name: str = COMPUTED_TORQUE, qos: QoSProfile | None = None,
                  **kwargs) -> None:

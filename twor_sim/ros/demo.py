@@ -161,9 +161,8 @@ def _main(args) -> int:
 
     init_or_exit("twor_sim demo", ros_args, own_signals=signals.installed())
     nodes = []
-    monitor = fleet = None
+    monitor = fleet = executor = None
     status = 0
-    executor = None
     try:
         if args.arms > 1:  # the fleet_node code, hosting every arm
             fleet = FleetNode(parameter_overrides=[Parameter("arms", value=args.arms),

@@ -156,11 +156,6 @@ class FleetNode(Node):
         super().destroy_node()
 
 
-#: Wall seconds of the fleet executor's bounded waits (a stop or a shutdown wakes it at once;
-#: each wake-up rebuilds a wait set of every entity of every hosted node: few of them).
-SPIN_POLL = 1.0
-
-
 def main(args=None) -> None:
     """``fleet_node``: :func:`twor_sim.ros.process.runtime.run_nodes` with every hosted node on the
     one executor; the stop order stops the physics thread before any node is destroyed."""
@@ -173,7 +168,7 @@ def main(args=None) -> None:
         fleet = FleetNode()
         return [*fleet.nodes, fleet]
 
-    run_nodes(make_nodes, FLEET, args, poll=SPIN_POLL)
+    run_nodes(make_nodes, FLEET, args)
 
 
 if __name__ == "__main__":

@@ -29,9 +29,7 @@ __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
 
 
 class GravityCompensationNode(ControllerNode):
-    """The ``gravity_compensation`` node. ``kwargs`` go to :class:`rclpy.node.Node`
-    (context, parameter_overrides, namespace, ...). Raises :class:`ConfigurationError`
-    for invalid parameters, before creating any topic."""
+    """The ``gravity_compensation`` node; arguments and errors as :class:`ControllerNode`'s."""
 
     def __init__(self, *, node_name: str = GRAVITY_COMPENSATION, qos: QoSProfile | None = None,
                  **kwargs) -> None:

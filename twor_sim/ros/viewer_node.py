@@ -20,11 +20,10 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from ..names import VIEWER
-from ..validation import InvalidValue
 from ..view import server as serving
 from ..view.history import RunHistory, ViewerConfig, status_line, status_table
 from ..view.page import Page
-from .params.binding import ConfigurationError, ParameterBinding
+from .params.binding import ConfigurationError, ParameterBinding, reason_of
 from .params.viewer import SPECS, build_config
 from .parts.arm_controls import ArmControls
 from .parts.fleet_page import FleetPage
@@ -43,10 +42,6 @@ LIMITS_EVERY = 40
 SCAN_EVERY = 20
 
 
-def _startup_error(e: ValueError) -> ConfigurationError:
-    return ConfigurationError(e.as_parameter() if isinstance(e, InvalidValue) else str(e))
-
-
 class ViewerNode(Node):
     """The ``viewer`` node; ``kwargs`` go to :class:`rclpy.node.Node`. Raises
     :class:`ConfigurationError` for invalid parameters (or viser missing), before
@@ -59,20 +54,15 @@ class ViewerNode(Node):
         try:
             serving.import_viser()
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
-        except serving.ServeError as e:
+        except (serving.ServeError, ConfigurationError) as e:  # viser missing, or invalid parameters
             super().destroy_node()
-            raise _startup_error(e) from None
-        except ConfigurationError:
-            super().destroy_node()
-            raise
-        cfg: ViewerConfig = self._binding.config
-        self._cfg = cfg
+            raise ConfigurationError(reason_of(e)) from None
+        self._cfg = cfg = self._binding.config
         self._history = RunHistory(cfg.history, cfg.params)
         self._inputs = ViewerInputs(self, lambda: self._cfg, self._history)
         self._had_pages = False
         self._actions: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._ticks = 0
-        self._message = ""
         own = ArmControls(self, cfg.simulator_node_name, cfg.controller_node_name, qos,
                      say=self._say, on_reset=self._history.clear, joint_names=cfg.joint_names)
         self._fleet: FleetPage | None = None
@@ -80,7 +70,7 @@ class ViewerNode(Node):
             self._server = serving.serve(cfg.host, cfg.port)
         except ValueError as e:  # InvalidValue (host) or ServeError
             super().destroy_node()
-            raise _startup_error(e) from None
+            raise ConfigurationError(reason_of(e)) from None
         try:
             shown = _SelectedArmControls(lambda: own if self._fleet is None else self._fleet.controls)
             self._page = Page(self._server, cfg.params, shown, self._actions.put)
@@ -113,19 +103,18 @@ class ViewerNode(Node):
     @property
     def status(self) -> str:
         """The status in one line, as of now (the page shows it as :attr:`status_table`)."""
-        h = self._history
-        t_now = float(h.times()[-1]) if len(h) else None
-        return status_line(t_now, h.real_time_factor(), self._inputs.diagnostics,
-                           self._inputs.diagnostics_note)
+        return self._status(status_line)
 
     @property
     def status_table(self) -> str:
         """The page's status as a small table (state, simulated time, real-time factor,
         command, fault), as of now."""
-        h = self._history
+        return self._status(status_table)
+
+    def _status(self, show: Callable[..., str]) -> str:
+        h, inputs = self._history, self._inputs
         t_now = float(h.times()[-1]) if len(h) else None
-        return status_table(t_now, h.real_time_factor(), self._inputs.diagnostics,
-                            self._inputs.diagnostics_note)
+        return show(t_now, h.real_time_factor(), inputs.diagnostics, inputs.diagnostics_note)
 
     @property
     def inputs(self) -> ViewerInputs:
@@ -183,11 +172,6 @@ class ViewerNode(Node):
         ``computed_torque``: the one that publishes ``~/desired``)."""
         return self._page.controller
 
-    @property
-    def message(self) -> str:
-        """The page's last answer line (a service's reply or a refusal's reason)."""
-        return self._message
-
     def _apply(self, cfg: ViewerConfig) -> None:
         old = self._cfg
         self._cfg = cfg
@@ -198,7 +182,6 @@ class ViewerNode(Node):
             self._actions.put(lambda: self._page.redraw_model(cfg.params))
 
     def _say(self, text: str) -> None:
-        self._message = text
         self._page.show_answer(text)
         self.get_logger().info(f"page: {text}")
 

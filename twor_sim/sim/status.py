@@ -85,21 +85,9 @@ def _headline(sim: Simulator, c: Counters) -> tuple[int, str]:
 
 
 def simulator_status(sim: Simulator, counters: Counters) -> Status:
-    """The simulator's status now (call with its lock held, for a consistent reading). Its
-    level is diagnostic_msgs' (OK 0, WARN 1, ERROR 2); its message the first that applies of:
-
-    =====================================  =====  ==============================================
-    state                                  level  message
-    =====================================  =====  ==============================================
-    the state diverged (Simulator.fault)   ERROR  ``non-finite state: paused until ~/reset``
-    paused (~/set_paused)                  OK     ``paused``
-    lockstep, no answer for WAIT_WARN_S    WARN   ``waiting for the controller``
-    lockstep, gone on without answers      WARN   ``running without the controller ...``
-    simulated time dropped lately          WARN   ``fell behind real time``
-    the command timed out                  WARN   ``no valid command for ...: zero torque``
-    held (wait_for_command)                OK     ``held until the first command``
-    otherwise                              OK     ``running``
-    =====================================  =====  ==============================================
+    """The simulator's status now (call with its lock held, for a consistent reading): the
+    level (diagnostic_msgs': OK 0, WARN 1, ERROR 2) and message of the first state that
+    applies, and the key/values, as docs/interface.md ("Diagnostics") tabulates them.
 
     >>> from twor_sim.sim.config import SimConfig
     >>> s = simulator_status(Simulator(SimConfig(wait_for_command=True)), Counters(paused=False))

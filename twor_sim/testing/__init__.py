@@ -48,14 +48,9 @@ def plugins_unless_installed() -> list[str]:
 def simulated_arm(**parameters) -> Iterator[Arm]:
     """An isolated simulated arm: yields a started :class:`~twor_sim.testing.arm.Arm`,
     and leaves no node, thread, context or domain claim behind on exit (also on error).
-
-    ``parameters`` are the simulator's (``initial_positions=[0.3, -0.5]``, ``gravity=0``,
-    ...; lists as Python lists or numpy arrays, ints accepted for doubles). ``lockstep``
-    defaults to True (then ``real_time_factor`` to 0: as fast as the loop goes);
-    ``lockstep=False`` runs the simulator on its own clock. In lockstep ``lockstep_timeout``
-    defaults to 10 s (a controller starting up on a loaded machine may take more than the
-    simulator's 1 s to hear its first sample). An unknown or invalid
-    parameter raises ``ValueError`` with the simulator's sentence before anything runs.
+    ``parameters`` are the simulator's, with the kit's defaults
+    (:func:`~twor_sim.testing.parameters.simulator_overrides`); an unknown or invalid one
+    raises ``ValueError`` with the simulator's sentence before anything runs.
     """
     from .arm import Arm
 

@@ -151,10 +151,13 @@ class Arm:
                     raise RuntimeError(f"timed out after {timeout:g} s (wall) waiting for {what}")
                 self._cond.wait(0.05)
 
-    def _call(self, client, request, what: str):
+    def _call(self, client, request, what: str) -> None:
+        """Call a simulator service; ``RuntimeError`` with its message if it refuses."""
         future = client.call_async(request)
         self._wait(future.done, SERVICE_TIMEOUT, f"the simulator to answer {what}")
-        return future.result()
+        response = future.result()
+        if not response.success:
+            raise RuntimeError(f"the simulator refused {what}: {response.message}")
 
     # ------------------------------------------------------------------------ API
     @property
@@ -252,11 +255,6 @@ class Arm:
                 f"t = {start_ns * 1e-9:g} s: in lockstep every joint_states sample needs a valid command "
                 f"on effort_commands ({hint})")
 
-    def _set_paused(self, flag: bool) -> None:
-        response = self._call(self._helper.pause_client, SetBool.Request(data=flag), "~/set_paused")
-        if not response.success:
-            raise RuntimeError(f"the simulator refused ~/set_paused: {response.message}")
-
     @property
     def trajectory(self) -> Recording:
         """Every sample so far (see :class:`~twor_sim.testing.recording.Recording`)."""
@@ -286,14 +284,12 @@ class Arm:
         runs on). Returns with :attr:`positions` the initial ones; in lockstep the reset
         state is the sample the next run starts from (published, and answered, then)."""
         self._check()
-        response = self._call(self._helper.reset_client, Trigger.Request(), "~/reset")
-        if not response.success:
-            raise RuntimeError(f"the simulator refused ~/reset: {response.message}")
+        self._call(self._helper.reset_client, Trigger.Request(), "~/reset")
 
     def set_paused(self, flag: bool) -> None:
         """The simulator's ``~/set_paused``; :meth:`run` refuses to run while paused."""
         self._check()
-        self._set_paused(bool(flag))
+        self._call(self._helper.pause_client, SetBool.Request(data=bool(flag)), "~/set_paused")
         self._paused = bool(flag)
 
     def set_parameters(self, **values) -> None:

@@ -19,21 +19,12 @@ __all__ = ["Recording", "Recorder", "Trajectory"]
 
 @dataclass(frozen=True)
 class Recording:
-    """Every sample recorded so far, in order (a snapshot: later runs do not change it).
-
-    ``t`` (N,): simulated seconds since the start (0 for the first sample);
-    ``positions``, ``velocities`` (N, 2): θ, θ̇; ``efforts`` (N, 2): the torque the
-    simulator applied over the period that *ended* at each sample (JointState's
-    ``effort``; 0 at the first), so in lockstep ``efforts[k + 1]`` is the answer to sample
-    k, clamped to ``effort_limits``. ``params``: the arm's model (for energies); ``t_ns``:
-    ``t`` in integer nanoseconds, exact (to compare times with ``==``).
-    After :meth:`Arm.reset <twor_sim.testing.arm.Arm.reset>` in lockstep the reset state is
-    a sample of its own, at the same ``t`` as the one before it.
-
-    ``positions`` and ``velocities`` are the true state; ``measured_positions``,
-    ``measured_velocities`` what ``joint_states`` carried: the same unless the simulator's
-    ``position_noise``, ``velocity_noise`` or ``encoder_resolution`` is set (the truth then
-    comes from its ``~/true_joint_states``).
+    """Every sample recorded so far, in order (a snapshot: later runs do not change it), as
+    docs/interface.md ("Testing kit", ``Arm.trajectory``) specifies: ``t`` (N,) simulated s
+    since the start, ``t_ns`` the same in exact integer ns; ``positions``, ``velocities``
+    (N, 2) the true θ, θ̇, ``measured_*`` what ``joint_states`` carried; ``efforts`` (N, 2)
+    the torque applied over the period that *ended* at each sample (0 at the first: in
+    lockstep ``efforts[k + 1]`` answers sample k); ``params`` the arm's model.
     """
 
     t: np.ndarray

@@ -83,7 +83,6 @@ class FleetGrid:
         self.status: dict = {}  # base markers by namespace
         self.levels: dict = {}  # the /diagnostics level shown, by namespace
         self.cells: dict[str, tuple[float, float]] = {}
-        self.scale = 1.0
         self._frames: list = []
 
     def set_arms(self, namespaces: list[str]) -> None:
@@ -102,8 +101,8 @@ class FleetGrid:
         self.clear()
         reach = self._params.l1 + self._params.l2
         centres, side = grid_cells(len(namespaces), reach)
-        self.scale = SMALL_SCALE * side / reach
-        small = replace(self._params, l1=self._params.l1 * self.scale, l2=self._params.l2 * self.scale)
+        scale = SMALL_SCALE * side / reach
+        small = replace(self._params, l1=self._params.l1 * scale, l2=self._params.l2 * scale)
         scene = self._server.scene
         for k, (ns, (x, y)) in enumerate(zip(namespaces, centres)):
             cell = f"/fleet/cell{k}"

@@ -156,12 +156,7 @@ class ArmDrawing:
 
     def rebuild(self, params: ArmParams) -> None:
         """Drawn again for a changed model (lengths, masses); the trace starts afresh."""
-        for handle in self._handles + self._stops:
-            handle.remove()
-        self._stops = []
-        if self._trace is not None:
-            self._trace.remove()
-            self._trace = None
+        self.remove()
         self._build(params)
 
     def draw(self, q) -> None:

@@ -30,7 +30,7 @@ class ConfigurationError(ValueError):
     """A node's parameters are invalid; the message is the sentence to show the user."""
 
 
-def _reason(error: ValueError) -> str:
+def reason_of(error: ValueError) -> str:
     """The sentence refusing a configuration ``build`` raised ``error`` for: an
     :class:`~twor_sim.validation.InvalidValue` of the core (whose fields are named after
     the parameters) is phrased as a parameter's, any other error says it itself."""
@@ -85,7 +85,7 @@ class ParameterBinding:
         try:
             self.config = build(self.values())
         except ValueError as e:
-            raise ConfigurationError(_reason(e)) from None
+            raise ConfigurationError(reason_of(e)) from None
         node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
@@ -137,7 +137,7 @@ class ParameterBinding:
             try:
                 pending = self._build(values)
             except ValueError as e:
-                reason = _reason(e)
+                reason = reason_of(e)
         if reason is not None:
             self._restore_descriptor_types(mine)
             return SetParametersResult(successful=False, reason=reason)

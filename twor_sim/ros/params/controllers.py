@@ -32,14 +32,8 @@ GRAVITY_COMPENSATION_SPECS = ROBOT_SPECS + [
 def build_gravity_compensation_config(values: dict) -> GravityCompensationConfig:
     """The node's configuration from parameter values; ValueError names the parameter
     (:class:`GravityCompensationConfig` validates the values, its fields being these parameters)."""
-    return GravityCompensationConfig(
-        params=arm_params_from(values),
-        joint_names=values["joint_names"],
-        kp=values["kp"],
-        kd=values["kd"],
-        target_positions=values["target_positions"],  # empty: no position term
-        feedforward_timeout=values["feedforward_timeout"],
-    )
+    return GravityCompensationConfig(params=arm_params_from(values), **{name: values[name] for name in (
+        "joint_names", "kp", "kd", "target_positions", "feedforward_timeout")})  # target []: no position term
 
 
 _COMPUTED = ComputedTorqueConfig
@@ -57,6 +51,5 @@ COMPUTED_TORQUE_SPECS = ROBOT_SPECS + [
 
 def build_computed_torque_config(values: dict) -> ComputedTorqueConfig:
     """The node's configuration from parameter values; ValueError names the parameter."""
-    return ComputedTorqueConfig(params=arm_params_from(values), joint_names=values["joint_names"],
-                                kp=values["kp"], kd=values["kd"], ki=values["ki"],
-                                effort_limits=values["effort_limits"])
+    return ComputedTorqueConfig(params=arm_params_from(values), **{name: values[name] for name in (
+        "joint_names", "kp", "kd", "ki", "effort_limits")})

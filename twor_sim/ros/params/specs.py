@@ -38,10 +38,6 @@ def _num(x: float) -> str:
     return format(x, ".15g")
 
 
-def _is_array(t: Parameter.Type) -> bool:
-    return t in _ELEMENT
-
-
 def parameter_value(value: Any) -> Any:
     """A core default as a ROS parameter value: tuples (and other sequences) as lists,
     None (the core's "none", e.g. no position target) as the empty list.
@@ -49,11 +45,7 @@ def parameter_value(value: Any) -> Any:
     >>> parameter_value((0.0, 0.5)), parameter_value(None), parameter_value("rk4"), parameter_value(1000.0)
     ([0.0, 0.5], [], 'rk4', 1000.0)
     """
-    if value is None:
-        return []
-    if isinstance(value, (str, bytes, bool, int, float)):
-        return value
-    return list(value)
+    return [] if value is None else plain(value)
 
 
 @dataclass(frozen=True)
@@ -138,7 +130,7 @@ def _shown(param: Parameter) -> str:
     kind, value = param.type_, plain(param.value)
     if kind == T.NOT_SET:
         return "no value"
-    if _is_array(kind):
+    if kind in _ELEMENT:
         if not value:
             return "an empty list"
         if kind == T.BOOL_ARRAY:
@@ -166,7 +158,7 @@ def coerce(spec: ParamSpec, param: Parameter) -> Parameter:
         return Parameter(param.name, T.DOUBLE, float(param.value))
     if want == T.DOUBLE_ARRAY and param.type_ == T.INTEGER_ARRAY:
         return Parameter(param.name, T.DOUBLE_ARRAY, [float(x) for x in param.value])
-    if _is_array(want) and _is_array(param.type_) and param.type_ != want and len(param.value) == 0:
+    if want in _ELEMENT and param.type_ in _ELEMENT and param.type_ != want and len(param.value) == 0:
         return Parameter(param.name, want, [])
     return param
 

@@ -18,7 +18,7 @@ from ...view.fleet import FLEET_CENTRE, FLEET_REACH, FleetGrid, find_arms, natur
 from .arm_controls import ArmControls
 from .viewer_inputs import ViewerInputs
 
-__all__ = ["FleetWatch", "FleetPage", "controller_of", "NO_STOPS"]
+__all__ = ["FleetPage", "controller_of", "NO_STOPS"]
 
 #: ``position_limits`` without any stop (an arm just selected shows none until its own are read).
 NO_STOPS = [-math.inf, math.inf, -math.inf, math.inf]
@@ -34,45 +34,11 @@ def controller_of(nodes, ns: str, default: str) -> str:
     return default
 
 
-class FleetWatch:
-    """The arms below ``node``'s namespace. :meth:`scan` (call it every second or so) adds
-    arms that appeared; after :meth:`follow`, ``on_sample(ns, msg)`` gets every arm's
-    joint_states."""
-
-    def __init__(self, node: Node, qos: QoSProfile, on_sample: Callable[[str, JointState], None]) -> None:
-        self._node, self._qos, self._on_sample = node, qos, on_sample
-        self.arms: list[str] = []
-        self.nodes: list = []  # (name, namespace) as of the last scan
-        self._subs: dict = {}
-
-    def scan(self) -> bool:
-        """Look at the graph again; True if arms appeared (arms are added, never dropped)."""
-        node = self._node
-        topics = [name for name, _ in node.get_topic_names_and_types()]
-        self.nodes = node.get_node_names_and_namespaces()
-        arms = find_arms(topics, self.nodes, SIMULATOR, under=node.get_namespace())
-        new = [ns for ns in arms if ns not in self.arms]
-        if new:
-            self.arms = sorted(self.arms + new, key=natural_order)
-        return bool(new)
-
-    def follow(self) -> None:
-        """Subscribe to every arm's joint_states (once each): for a fleet's page only."""
-        for ns in self.arms:
-            if ns not in self._subs:
-                self._subs[ns] = self._node.create_subscription(
-                    JointState, f"{ns.rstrip('/')}/joint_states",
-                    lambda msg, ns=ns: self._on_sample(ns, msg), self._qos)
-
-    def controller(self, ns: str, default: str) -> str:
-        return controller_of(self.nodes, ns, default)
-
-
 class FleetPage:
-    """The viewer's fleet on its page: the grid of the arms its :class:`FleetWatch` finds, the
-    selected one drawn large, the page's plots and controls (:attr:`controls`) re-targeted to it.
-    Without arms in other namespaces than the node's own it does nothing (the page is one arm's).
-    Every method runs in the executor's thread."""
+    """The viewer's fleet on its page: the grid of the arms found below ``node``'s namespace
+    (:meth:`scan`), the selected one drawn large, the page's plots and controls
+    (:attr:`controls`) re-targeted to it. Without arms in other namespaces than the node's own
+    it does nothing (the page is one arm's). Every method runs in the executor's thread."""
 
     def __init__(self, node: Node, qos: QoSProfile, config, inputs: ViewerInputs, page, server,
                  queue_action: Callable, say: Callable[[str], None], own: ArmControls,
@@ -80,9 +46,11 @@ class FleetPage:
         self._node, self._qos, self._config, self._inputs = node, qos, config, inputs
         self._page, self._server, self._queue_action, self._say = page, server, queue_action, say
         self._on_reset = on_reset
-        self._watch = FleetWatch(node, qos, self._on_sample)
+        self._found: list[str] = []  # every arm found so far (added, never dropped)
+        self._graph_nodes: list = []  # (name, namespace) as of the last scan
         self._grid: FleetGrid | None = None
         self._poses: dict = {}  # newest pose of each arm not yet drawn in the grid
+        self._joint_states: dict = {}  # every fleet arm's joint_states subscription
         self._subs: dict = {}
         self._by_arm: dict = {None: own}  # by arm namespace (None: the node's own arm)
         self.controls = own  # the ArmControls of the arm shown
@@ -121,17 +89,25 @@ class FleetPage:
     def scan(self) -> None:
         """Look at the ROS graph for arms (about once a second); the first fleet arm found is
         selected."""
-        if not self._watch.scan():
+        node, own = self._node, self._node.get_namespace()
+        topics = [name for name, _ in node.get_topic_names_and_types()]
+        self._graph_nodes = node.get_node_names_and_namespaces()
+        found = find_arms(topics, self._graph_nodes, SIMULATOR, under=own)
+        new = [ns for ns in found if ns not in self._found]
+        if not new:
             return
-        own = self._node.get_namespace()
-        arms = self._watch.arms
+        arms = self._found = sorted(self._found + new, key=natural_order)
         if not any(ns != own for ns in arms):
             return  # the node's own arm only: a one-arm page
         if self._grid is None:
             self._grid = FleetGrid(self._server, self._config().params, self.select, self._queue_action)
             self._page.set_view(FLEET_CENTRE, FLEET_REACH)
         self._grid.set_arms(arms)
-        self._watch.follow()
+        for ns in arms:
+            if ns not in self._joint_states:
+                self._joint_states[ns] = node.create_subscription(
+                    JointState, f"{ns.rstrip('/')}/joint_states", lambda msg, ns=ns: self._on_sample(ns, msg),
+                    self._qos)
         if self._inputs.arm is None:
             self.select(arms[0])
 
@@ -142,7 +118,8 @@ class FleetPage:
             return
         cfg = self._config()
         prefix = ns.rstrip("/")
-        controller = self._watch.controller(ns, cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1])
+        default = cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1]
+        controller = controller_of(self._graph_nodes, ns, default)
         simulator = f"{prefix}/{SIMULATOR}"
         if ns not in self._by_arm:
             self._by_arm[ns] = ArmControls(self._node, simulator, f"{prefix}/{controller}", self._qos,

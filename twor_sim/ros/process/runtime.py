@@ -96,7 +96,7 @@ class CountedLock:
             self._lock.release()
 
 
-def exit_on_configuration_error(node_name: str, error: ConfigurationError) -> None:
+def exit_on_configuration_error(node_name: str, error: ValueError) -> None:
     """Print the reason (no traceback) and exit with status 2."""
     print(f"[{node_name}] invalid configuration: {error}", file=sys.stderr)
     raise SystemExit(2)
@@ -213,15 +213,15 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     run_nodes(lambda: [make_node()], name, args)
 
 
-def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None, poll: float = POLL) -> None:
+def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None) -> None:
     """Init, build the nodes (``make_nodes()``: if it raises, it destroys what it made
-    first), spin them until a stop (:func:`spin_until_shutdown` with ``poll``), stop in
+    first), spin them on one executor until a stop (:func:`spin_until_shutdown`), stop in
     order (:func:`close`), exit: status 0, 2 for invalid parameters, 1 when a node reports
     ``failed``."""
     kept = signals.installed()  # (by the console script: for the whole process)
     own = signals.install(name)
     try:
-        _run_nodes(make_nodes, name, args, own, poll)
+        _run_nodes(make_nodes, name, args, own)
     finally:
         if not kept:
             signals.uninstall()
@@ -248,7 +248,7 @@ def warm_up() -> None:
     inspect.getframeinfo(inspect.currentframe())
 
 
-def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
+def _run_nodes(make_nodes, name: str, args, own: bool) -> None:
     if signals.requested():
         return  # a signal during the imports: nothing started yet, a quiet exit
     init_or_exit(name, args, own_signals=own)
@@ -261,9 +261,8 @@ def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
     try:
         executor = make_executor()
     except ValueError as e:  # a TWOR_SIM_EXECUTOR that names no executor: said on one line
-        print(f"[{name}] invalid configuration: {e}", file=sys.stderr)
         rclpy.try_shutdown()
-        raise SystemExit(2) from None
+        exit_on_configuration_error(name, e)
     wake = _Wake(executor)
     unregister = signals.on_stop(wake.trigger)
     invalid: ConfigurationError | None = None
@@ -274,7 +273,7 @@ def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
             for node in nodes:
                 executor.add_node(node)
             signals.trace("nodes built, spinning")
-            spin_until_shutdown(executor, poll)
+            spin_until_shutdown(executor)
             signals.trace("spin left")
     except ConfigurationError as e:
         invalid = e
