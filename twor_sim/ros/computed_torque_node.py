@@ -54,7 +54,6 @@ class ComputedTorqueNode(ControllerNode):
                                    velocity=[0.0, 0.0], effort=[0.0, 0.0])
         self._answer_joint_states(self._on_joint_state)
 
-    # ----------------------------------------------------------------- read-only view
     @property
     def config(self) -> ComputedTorqueConfig:
         return self._ctl.config
@@ -62,8 +61,6 @@ class ComputedTorqueNode(ControllerNode):
     @property
     def trajectories_accepted(self) -> int:
         return self._trajectories
-
-    # ---------------------------------------------------------------------- callbacks
 
     def _on_joint_state(self, msg: JointState) -> None:
         with self._lock:

@@ -40,12 +40,9 @@ class GravityCompensationNode(ControllerNode):
         self.create_subscription(Float64MultiArray, "feedforward_efforts", self._on_feedforward, self._qos)
         self._answer_joint_states(self._on_joint_state)
 
-    # ----------------------------------------------------------------- read-only view
     @property
     def config(self) -> GravityCompensationConfig:
         return self._cfg
-
-    # ---------------------------------------------------------------------- callbacks
 
     def _on_joint_state(self, msg: JointState) -> None:
         with self._lock:

@@ -90,9 +90,6 @@ class Arm:
         self._sim = SimulatorNode(context=self._context, autostart=False, parameter_overrides=self._overrides,
                                   qos=RECORD_QOS, enable_rosout=False)
         self._spinner.add_node(self._sim)
-        if self._lockstep and not self._sim.has_parameter("lockstep"):
-            raise RuntimeError("this twor_sim's simulator has no 'lockstep' parameter: "
-                               "pass lockstep=False to simulated_arm() / twor_arm()")
         check_simulator_names(self._sim, self._names)
         # Sample 0 went out when the simulator was built, before anyone listened: it is the
         # simulator's initial state, as published (with sensor noise, beside the truth).

@@ -27,8 +27,6 @@ DESIRED_OPACITY = 0.3
 MEASURED_OPACITY = 0.45
 #: The page's fields that show a remote node's parameter of the same name.
 SETTINGS = ("kp", "kd", "target_positions", "real_time_factor")
-#: ArmControls settings the page draws (not fields): the simulator's joint stops.
-DRAWN_SETTINGS = ("position_limits",)
 #: The legend while sensor noise is on (the simulator publishes ~/true_joint_states).
 NOISE_LEGEND = ("**sensor noise on** — solid arm: the true state (`~/true_joint_states`, what the "
                 "physics does); faint arm: what `joint_states` measured (what the controller sees). "

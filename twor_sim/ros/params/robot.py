@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 from ...defaults import DEFAULT_JOINT_NAMES
@@ -12,23 +11,17 @@ from ...model.arm_params import DEFAULT_ARM, ArmParams
 from ...validation import joint_name_pair, real_number, real_pair
 from .specs import ParamSpec
 
-__all__ = ["ROBOT_SPECS", "robot_specs", "arm_params_from", "joint_names_from"]
-
-
-def robot_specs(params: ArmParams, joint_names: Sequence[str]) -> list[ParamSpec]:
-    """The robot model's parameters (``masses``, ``lengths``, ``gravity``, ``joint_names``)
-    with the defaults of ``params`` and ``joint_names``."""
-    return [
-        ParamSpec("masses", [params.m1, params.m2],
-                  "m1, m2: point masses at the ends of links 1 and 2 (kg), > 0"),
-        ParamSpec("lengths", [params.l1, params.l2], "L1, L2: link lengths (m), > 0"),
-        ParamSpec("gravity", params.g, "gravity (m/s^2) along -y of the base frame", range=(-1000.0, 1000.0)),
-        ParamSpec("joint_names", list(joint_names), "names of the two joints in JointState"),
-    ]
+__all__ = ["ROBOT_SPECS", "arm_params_from", "joint_names_from"]
 
 
 #: The robot model's parameters, alike on every node (defaults: ``DEFAULT_ARM``, ``DEFAULT_JOINT_NAMES``).
-ROBOT_SPECS = robot_specs(DEFAULT_ARM, DEFAULT_JOINT_NAMES)
+ROBOT_SPECS = [
+    ParamSpec("masses", [DEFAULT_ARM.m1, DEFAULT_ARM.m2],
+              "m1, m2: point masses at the ends of links 1 and 2 (kg), > 0"),
+    ParamSpec("lengths", [DEFAULT_ARM.l1, DEFAULT_ARM.l2], "L1, L2: link lengths (m), > 0"),
+    ParamSpec("gravity", DEFAULT_ARM.g, "gravity (m/s^2) along -y of the base frame", range=(-1000.0, 1000.0)),
+    ParamSpec("joint_names", list(DEFAULT_JOINT_NAMES), "names of the two joints in JointState"),
+]
 
 
 def arm_params_from(values: dict[str, Any]) -> ArmParams:

@@ -1,24 +1,35 @@
-"""What the ``simulator`` node says about itself: ``/diagnostics`` and the log lines of the
-command status and of the loop's trouble (docs/interface.md, node ``simulator``)."""
+"""What the ``simulator`` node says about itself: ``/diagnostics`` (one status named after the
+node, hardware_id ``twor_sim``) and the log lines of the command status and of the loop's
+trouble (docs/interface.md, node ``simulator``)."""
 
 from __future__ import annotations
 
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from std_msgs.msg import Header
 
 from ...sim.sample_loop import SampleLoop
-from ...sim.status import StatusMonitor, command_status_log, plan_warnings
+from ...sim.status import Status, StatusMonitor, command_status_log, plan_warnings
 from ...sim.time_modes import Plan
 from ..process.subscription_thread import NO_PUBLISHER_EVENTS
-from .diagnostics import diagnostic_array
 
-__all__ = ["SimulatorStatus", "WARN_EVERY_NS"]
+__all__ = ["SimulatorStatus", "WARN_EVERY_NS", "HARDWARE_ID", "diagnostic_array"]
 
 #: At most one warning of the loop's trouble (fell behind, no answer) this often.
 WARN_EVERY_NS = 5_000_000_000
+#: The ``hardware_id`` of every status the package publishes on /diagnostics.
+HARDWARE_ID = "twor_sim"
+
+
+def diagnostic_array(status: Status, name: str, stamp: Time) -> DiagnosticArray:
+    """``status`` as a DiagnosticArray; ``name`` is the node's fully qualified name."""
+    return DiagnosticArray(header=Header(stamp=stamp), status=[DiagnosticStatus(
+        level=bytes([status.level]), name=name, message=status.message, hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=k, value=v) for k, v in status.values])])
 
 
 class SimulatorStatus:
