@@ -17,16 +17,19 @@ from collections.abc import Callable
 import numpy as np
 import rclpy
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from ..ros.process.runtime import DEFAULT_QOS
 from ..ros.simulator_node import SimulatorNode
 from .domain import DomainClaim, claim_domain_id, isolated_context
-from .helper import RECORD_QOS, HelperNode
 from .parameters import check_simulator_names, ros_parameter, simulator_overrides
 from .recording import Recorder, Recording, Trajectory
 from .spinner import Spinner
 
-__all__ = ["Arm", "Recording", "Trajectory", "NoAnswer"]
+__all__ = ["Arm", "Recording", "Trajectory", "NoAnswer", "HelperNode", "RECORD_QOS"]
 
 #: Wall seconds to wait for the ROS graph to connect, or a service to answer.
 CONNECT_TIMEOUT = 30.0
@@ -39,8 +42,27 @@ STALL_TIMEOUT = 30.0
 FREE_RUN_SLACK = 30.0
 
 
+#: The arm's QoS (the simulator's topics, the recorder's subscription): reliable, deep enough to drop none.
+RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
 class NoAnswer(RuntimeError):
     """``run()`` in lockstep: the controller did not answer a sample within ``lockstep_timeout``."""
+
+
+class HelperNode(Node):
+    """``arm.node``: records every sample the simulator publishes and its truth (never dropping
+    one: :data:`RECORD_QOS`), counts the controller's answers in lockstep, calls the
+    simulator's ``~/reset`` and ``~/set_paused``. The user may add publishers and subscriptions."""
+
+    def __init__(self, recorder: Recorder, context, lockstep: bool, truth_topic: str) -> None:
+        super().__init__("twor_sim_test", context=context, enable_rosout=False)
+        self.samples = self.create_subscription(JointState, "joint_states", recorder.on_sample, RECORD_QOS)
+        self.truth = self.create_subscription(JointState, truth_topic, recorder.on_truth, RECORD_QOS)
+        if lockstep:
+            self.create_subscription(Float64MultiArray, "effort_commands", recorder.on_command, DEFAULT_QOS)
+        self.reset_client = self.create_client(Trigger, "/simulator/reset")
+        self.pause_client = self.create_client(SetBool, "/simulator/set_paused")
 
 
 class Arm:
