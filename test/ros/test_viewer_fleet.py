@@ -71,12 +71,12 @@ def _history_at(viewer, q, tol=1e-6):
 
 def test_the_viewer_finds_every_arm_and_selecting_one_switches_the_plots(fleet):
     v = fleet.viewer
-    wait_until(lambda: v.arms == list(POSES), 60.0, "the three arms found from the graph")
-    wait_until(lambda: v.selected == "/arm0" and _history_at(v, POSES["/arm0"]), 30.0,
+    wait_until(lambda: v.fleet.arms == list(POSES), 60.0, "the three arms found from the graph")
+    wait_until(lambda: v.fleet.selected == "/arm0" and _history_at(v, POSES["/arm0"]), 30.0,
                "/arm0 selected, its samples plotted")
     assert v.controller_kind == "gravity_compensation"
-    v._actions.put(lambda: v.select("/arm2"))
-    wait_until(lambda: v.selected == "/arm2" and _history_at(v, POSES["/arm2"]), 30.0,
+    v._actions.put(lambda: v.fleet.select("/arm2"))
+    wait_until(lambda: v.fleet.selected == "/arm2" and _history_at(v, POSES["/arm2"]), 30.0,
                "/arm2 selected: only its samples plotted")
     grid = v.fleet.grid
     assert list(grid.arms) == list(POSES) and grid.dropdown.value == "/arm2"
@@ -96,7 +96,8 @@ def test_every_arm_of_the_fleet_is_drawn_where_forward_kinematics_says(fleet, tm
         pytest.skip(f"{CHROMIUM} is not installed")
     sync_api = pytest.importorskip("playwright.sync_api")
     v = fleet.viewer
-    wait_until(lambda: v.arms == list(POSES) and v.selected == "/arm0", 60.0, "the fleet on the page")
+    wait_until(lambda: v.fleet.arms == list(POSES) and v.fleet.selected == "/arm0", 60.0,
+               "the fleet on the page")
 
     def pixels(box, q, lengths, base):
         """Closed form z = base + L1 e^{iθ1} (+ L2 e^{i(θ1+θ2)}), pinhole projection of the
@@ -138,7 +139,7 @@ def test_every_arm_of_the_fleet_is_drawn_where_forward_kinematics_says(fleet, tm
                        "every arm, and /arm0 large, where forward kinematics says", poll=lambda: None)
             page.get_by_role("combobox", name="arm", exact=True).click()
             page.get_by_role("option", name="/arm1").click()
-            wait_until(lambda: v.selected == "/arm1" and _history_at(v, POSES["/arm1"]), 30.0,
+            wait_until(lambda: v.fleet.selected == "/arm1" and _history_at(v, POSES["/arm1"]), 30.0,
                        "/arm1 selected from the page: its plots")
             wait_until(lambda: drawn("/arm1"), 60.0, "/arm1 drawn large", poll=lambda: None)
         except BaseException:

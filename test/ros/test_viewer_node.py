@@ -128,11 +128,11 @@ def test_computed_torques_desired_pose_is_taken_and_the_status_is_a_table(ros_co
     desired = probe.create_publisher(JointState, "/ct/computed_torque/desired", 10)
     spin_until(executor, lambda: desired.get_subscription_count() > 0,
                what="the viewer's ~/desired subscription")
-    assert viewer.desired is None
+    assert viewer.inputs.desired is None
     desired.publish(JointState(name=["joint1"], position=[0.4], velocity=[0.0]))  # a joint missing
     desired.publish(JointState(name=["joint2", "joint1"], position=[-0.3, 0.9], velocity=[0.0, 0.0]))
-    spin_until(executor, lambda: viewer.desired is not None, what="θ_d taken")
-    assert tuple(viewer.desired) == (0.9, -0.3)
+    spin_until(executor, lambda: viewer.inputs.desired is not None, what="θ_d taken")
+    assert tuple(viewer.inputs.desired) == (0.9, -0.3)
     assert viewer.status_table.splitlines()[2] == "| state | waiting for joint_states |"
 
 
@@ -146,7 +146,7 @@ def test_the_simulators_stops_are_read_and_noise_draws_the_truth_beside_the_meas
     a = ViewedArm(ros_context, sim_params={"position_limits": STOPS, "position_noise": [1e-2, 1e-2]})
     try:
         wait_until(lambda: a.viewer._page.arm.limits == tuple(STOPS), 30.0, "the stops read")
-        wait_until(lambda: a.viewer.noisy, 30.0, "~/true_joint_states taken")
+        wait_until(lambda: a.viewer.inputs.noisy, 30.0, "~/true_joint_states taken")
         truth, measured = a.viewer.inputs.truth[0], a.viewer.inputs.pose
         assert truth != measured and max(abs(x - y) for x, y in zip(truth, measured)) < 0.1
     finally:
@@ -155,7 +155,7 @@ def test_the_simulators_stops_are_read_and_noise_draws_the_truth_beside_the_meas
     try:
         wait_until(lambda: b.viewer._page.arm.limits is not None and len(b.viewer.history) > 5, 30.0,
                    "the (infinite) stops read, and samples")
-        assert not b.viewer.noisy and b.viewer._page.arm._stops == []  # ±inf: nothing drawn
+        assert not b.viewer.inputs.noisy and b.viewer._page.arm._stops == []  # ±inf: nothing drawn
     finally:
         b.close()
 
@@ -449,7 +449,8 @@ def test_page_connects_and_draws_the_arm_where_forward_kinematics_says(browser, 
 def test_target_slider_sets_the_controllers_target_and_the_arm_settles_there(browser, arm, tmp_path):
     target = (0.2, -0.4)
     with opened(browser, arm, tmp_path) as page:
-        wait_until(lambda: arm.viewer.synced, 30.0, "the page to read the controller's settings")
+        wait_until(lambda: arm.viewer.fleet.controls.synced, 30.0,
+                   "the page to read the controller's settings")
         kp, kd = _row_inputs(page, "kp (N·m/rad)"), _row_inputs(page, "kd (N·m·s/rad)")
         for j in (0, 1):
             _type(page, kp.nth(j), "40")
@@ -475,7 +476,8 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
         wait_until(lambda: arm.latest is not None, 20.0, "joint_states")
         page.get_by_role("button", name="τ1 +").click()
         wait_until(lambda: abs(arm.latest[0][0] - POSE[0]) > 0.05, 20.0, "the push to move the arm")
-        wait_until(lambda: not arm.viewer.pushing, 20.0, "the push's closing zero feed-forward")
+        wait_until(lambda: not arm.viewer.fleet.controls.pushing, 20.0,
+                   "the push's closing zero feed-forward")
         page.get_by_role("button", name="Reset").click()
         page.get_by_text("reset: state reset").wait_for(timeout=PAGE_TIMEOUT)
         wait_until(lambda: max(abs(a - b) for a, b in zip(arm.latest[0], POSE)) < 1e-9, 20.0,
@@ -495,7 +497,8 @@ def test_push_reset_and_pause_act(browser, arm, tmp_path):
 @pytest.mark.slow
 def test_a_refused_parameter_shows_its_reason_and_an_accepted_one_acts(browser, arm, tmp_path):
     with opened(browser, arm, tmp_path) as page:
-        wait_until(lambda: arm.viewer.synced, 30.0, "the page to read the controller's settings")
+        wait_until(lambda: arm.viewer.fleet.controls.synced, 30.0,
+                   "the page to read the controller's settings")
         _type(page, _row_inputs(page, "kp (N·m/rad)").first, "-1")
         page.get_by_text("parameter 'kp' must be").wait_for(timeout=PAGE_TIMEOUT)
         assert arm.controller.config.kp == (0.0, 0.0)
@@ -600,8 +603,8 @@ def test_computed_torque_has_its_own_controls_its_move_moves_the_arm_and_its_des
             wait_until(lambda: at(goal, 2e-3), 60.0, f"the arm moved to {goal} (joint_states)")
             beyond = (-1.6, 0.9)  # θ1 past the stop lo1 = -1.0: the arm stays at the stop
             move(beyond)
-            wait_until(lambda: a.viewer.desired is not None and abs(a.viewer.desired[0] - beyond[0]) < 1e-9,
-                       60.0, "θ_d at the goal")
+            wait_until(lambda: a.viewer.inputs.desired is not None
+                       and abs(a.viewer.inputs.desired[0] - beyond[0]) < 1e-9, 60.0, "θ_d at the goal")
             # pressed against the stop (its spring's give: the clamped command over k), far from θ_d
             wait_until(lambda: abs(a.latest[0][0] - STOPS[0]) < 0.05, 60.0, "the arm at joint 1's stop")
             box = page.locator("canvas").first.bounding_box()

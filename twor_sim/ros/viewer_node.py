@@ -122,49 +122,14 @@ class ViewerNode(Node):
         return self._inputs
 
     @property
-    def noisy(self) -> bool:
-        """The shown arm's sensors are noisy (its truth is drawn, the measurement a ghost)."""
-        return self._inputs.noisy
-
-    @property
-    def desired(self) -> tuple[float, float] | None:
-        """θ_d of the controller's latest ``~/desired`` (computed_torque), None before any."""
-        return self._inputs.desired
-
-    @property
-    def arms(self) -> list[str]:
-        """The fleet's arms (namespaces) on the page; [] without a fleet."""
-        return self._fleet.arms
-
-    @property
-    def selected(self) -> str | None:
-        """The fleet's arm drawn large (its plots and controls), None without a fleet."""
-        return self._fleet.selected
-
-    @property
     def fleet(self) -> FleetPage:
         """The page's fleet (its grid, the arm selected, every arm's ArmControls)."""
         return self._fleet
-
-    def select(self, ns: str) -> None:
-        """Draw the fleet's arm ``ns`` large; the controls act on it (executor's thread)."""
-        self._fleet.select(ns)
 
     @property
     def history(self) -> RunHistory:
         """The samples behind the plots and the trace (read it from the executor's thread)."""
         return self._history
-
-    @property
-    def pushing(self) -> bool:
-        """A push button's feed-forward pulse is being sent (its closing zero not yet)."""
-        return self._fleet.controls.pushing
-
-    @property
-    def synced(self) -> bool:
-        """The page has asked the controller and the simulator for their settings in force
-        (kp, kd, target_positions, real_time_factor) to show them (again after a refusal)."""
-        return self._fleet.controls.synced
 
     @property
     def controller_kind(self) -> str:
