@@ -169,8 +169,7 @@ class ComputedTorqueController:
         non-finite result."""
         if dq is None:
             raise Rejected("JointState has no velocities (computed torque needs them)")
-        restarted = self.latest_ns is not None and t_ns < self.latest_ns
-        if restarted:
+        if self.latest_ns is not None and t_ns < self.latest_ns:  # a new time base
             self.follower.reset()
             self.integral = ErrorIntegral()
         desired = self.follower.desired(t_ns, q)

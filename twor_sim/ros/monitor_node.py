@@ -44,19 +44,18 @@ class MonitorNode(Node):
         self.lines = 0
         self.create_subscription(JointState, "joint_states", self._on_js, 10)
         self._ff = self.create_publisher(Float64MultiArray, "feedforward_efforts", 10) if push else None
-        self._push_state = "before"
+        self._pushed = False  # the push and its closing zero sent
         self.create_timer(1.0 / rate, self._show)
 
     def _push(self, t):
-        if self._ff is None or self._push_state == "done" or t < PUSH_START_SIM_S:
+        if self._ff is None or self._pushed or t < PUSH_START_SIM_S:
             return
         if t < PUSH_START_SIM_S + PUSH_DURATION_SIM_S:
             tau1, tau2 = self._push_torque
             self._ff.publish(Float64MultiArray(data=[float(tau1), float(tau2)]))
-            self._push_state = "pushing"
         else:
             self._ff.publish(Float64MultiArray(data=[0.0, 0.0]))
-            self._push_state = "done"
+            self._pushed = True
 
     def _on_js(self, msg):
         params, names = self._binding.config

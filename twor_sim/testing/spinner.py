@@ -57,25 +57,18 @@ class Spinner:
 
     def close(self) -> list[Exception]:
         """Stop spinning, destroy the nodes (newest first) and the executor; the errors met."""
+        from ..ros.process.runtime import attempt, stop_threads
+
         errors: list[Exception] = []
-
-        def attempt(fn: Callable, *args) -> None:
-            try:
-                fn(*args)
-            except Exception as e:  # go on cleaning up
-                errors.append(e)
-
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=JOIN_TIMEOUT)
             if self._thread.is_alive():
                 errors.append(RuntimeError(f"the executor thread did not stop within {JOIN_TIMEOUT:g} s"))
-        from ..ros.process.runtime import stop_threads
-
-        attempt(stop_threads, list(reversed(self.nodes)))  # the runtime's stop order: physics first
-        attempt(self.executor.shutdown)  # (before the nodes go: an EventsExecutor holds their entities)
+        attempt(errors, stop_threads, list(reversed(self.nodes)))  # the runtime's stop order: physics first
+        attempt(errors, self.executor.shutdown)  # (before the nodes go: EventsExecutor holds their entities)
         for node in reversed(self.nodes):
-            attempt(self.executor.remove_node, node)
-            attempt(node.destroy_node)
+            attempt(errors, self.executor.remove_node, node)
+            attempt(errors, node.destroy_node)
         self.nodes = []
         return errors

@@ -138,27 +138,28 @@ def close(nodes: Sequence, executors: Iterable = (), context=None) -> list[BaseE
     (2) ``executors`` shut down, (3) ``nodes`` destroyed (last first), (4) ``context``
     (None: the default) shut down. Goes on past an error; returns the errors, first first."""
     errors: list[BaseException] = []
-
-    def attempt(fn: Callable, *args) -> None:
-        try:
-            fn(*args)
-        except Exception as e:
-            errors.append(e)
-
     signals.trace("stopping")
     for node in nodes:
-        attempt(ask_threads, [node])
+        attempt(errors, ask_threads, [node])
     for node in nodes:
-        attempt(stop_threads, [node])
+        attempt(errors, stop_threads, [node])
     for executor in executors:
-        attempt(executor.shutdown)
+        attempt(errors, executor.shutdown)
     signals.trace("executors shut down")
     for node in reversed(nodes):
-        attempt(node.destroy_node)
+        attempt(errors, node.destroy_node)
     signals.trace(f"{len(nodes)} nodes destroyed")
-    attempt(lambda: rclpy.try_shutdown(context=context))
+    attempt(errors, lambda: rclpy.try_shutdown(context=context))
     signals.trace("context shut down")
     return errors
+
+
+def attempt(errors: list, fn: Callable, *args) -> None:
+    """``fn(*args)``, its exception (if any) appended to ``errors``: a stop goes on past it."""
+    try:
+        fn(*args)
+    except Exception as e:
+        errors.append(e)
 
 
 def _name(node) -> str:
@@ -168,18 +169,16 @@ def _name(node) -> str:
         return repr(node)
 
 
-def spin_until_shutdown(executor, poll: float = POLL, *, until: Callable[[], bool] = lambda: False,
-                        context=None) -> None:
+def spin_until_shutdown(executor, poll: float = POLL, *, until: Callable[[], bool] = lambda: False) -> None:
     """Spin ``executor`` until a stop is asked for (:mod:`~twor_sim.ros.process.signals`), the
-    context (None: the default) shuts down, or ``until()`` is true."""
-    ok = (lambda: rclpy.ok()) if context is None else context.ok
-    while ok() and not signals.requested() and not until():
+    default context shuts down, or ``until()`` is true."""
+    while rclpy.ok() and not signals.requested() and not until():
         try:
             executor.spin_once(timeout_sec=poll)
         except ExternalShutdownException:
             break
         except Exception:
-            if signals.requested() or not _still_up(ok):
+            if signals.requested() or not _still_up(rclpy.ok):
                 break  # a stop, or the context went down mid-wait (the simulator's failure): an exit
             raise
 
