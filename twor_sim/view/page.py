@@ -11,6 +11,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 from ..model.dynamics import ArmParams
+from ..names import COMPUTED_TORQUE, GRAVITY_COMPENSATION  # the controller kinds
 from .computed_torque_panel import ComputedTorquePanel
 from .history import RunHistory, decimate
 from .live_plots import PLOT_POINTS, LivePlots
@@ -18,8 +19,6 @@ from .scene import ArmDrawing, draw_world, place_camera
 
 __all__ = ["Page", "Controls", "PLOT_POINTS", "SETTINGS", "push_torque", "GRAVITY_COMPENSATION",
            "COMPUTED_TORQUE"]
-
-GRAVITY_COMPENSATION, COMPUTED_TORQUE = "gravity_compensation", "computed_torque"  # controller kinds
 
 #: The desired pose θ_d: a faint arm behind the measured one.
 DESIRED_OPACITY = 0.3
