@@ -138,8 +138,7 @@ class ViewerNode(Node):
         return self._page.controller
 
     def _apply(self, cfg: ViewerConfig) -> None:
-        old = self._cfg
-        self._cfg = cfg
+        old, self._cfg = self._cfg, cfg
         self._history.params = cfg.params
         if cfg.history != old.history:
             self._history.window = cfg.history
@@ -152,12 +151,8 @@ class ViewerNode(Node):
 
     # --------------------------------------------------------------- the steady timer
     def _tick(self) -> None:
-        while True:
-            try:
-                action = self._actions.get_nowait()
-            except queue.Empty:
-                break
-            action()
+        while not self._actions.empty():  # (this thread alone takes from the queue)
+            self._actions.get_nowait()()
         fleet, controls, page, inputs = self._fleet, self._fleet.controls, self._page, self._inputs
         for r in fleet.all_controls:  # a push on an arm no longer selected still ends
             r.tick()
