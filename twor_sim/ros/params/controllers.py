@@ -32,8 +32,8 @@ GRAVITY_COMPENSATION_SPECS = ROBOT_SPECS + [
 def build_gravity_compensation_config(values: dict) -> GravityCompensationConfig:
     """The node's configuration from parameter values; ValueError names the parameter
     (:class:`GravityCompensationConfig` validates the values, its fields being these parameters)."""
-    return GravityCompensationConfig(params=arm_params_from(values), **{name: values[name] for name in (
-        "joint_names", "kp", "kd", "target_positions", "feedforward_timeout")})  # target []: no position term
+    own = ("joint_names", "kp", "kd", "target_positions", "feedforward_timeout")  # target []: no position term
+    return GravityCompensationConfig(params=arm_params_from(values), **{name: values[name] for name in own})
 
 
 _COMPUTED = ComputedTorqueConfig
@@ -51,5 +51,5 @@ COMPUTED_TORQUE_SPECS = ROBOT_SPECS + [
 
 def build_computed_torque_config(values: dict) -> ComputedTorqueConfig:
     """The node's configuration from parameter values; ValueError names the parameter."""
-    return ComputedTorqueConfig(params=arm_params_from(values), **{name: values[name] for name in (
-        "joint_names", "kp", "kd", "ki", "effort_limits")})
+    own = ("joint_names", "kp", "kd", "ki", "effort_limits")
+    return ComputedTorqueConfig(params=arm_params_from(values), **{name: values[name] for name in own})

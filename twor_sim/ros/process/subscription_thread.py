@@ -214,8 +214,7 @@ class ThreadedSubscriptions:
         # EventsExecutor takes each subscription the node lists and ignores callback groups
         # (its C++ sets a new-message callback on each), so the group above keeps only a
         # SingleThreadedExecutor away. The path destroys it (:meth:`stop`), the node does not.
-        node = self._node
-        node._subscriptions.remove(sub)
+        self._node._subscriptions.remove(sub)
         self._subs.append(sub)
         return sub
 
