@@ -32,7 +32,7 @@ GRAVITY_COMPENSATION_SPECS = ROBOT_SPECS + [
 def build_gravity_compensation_config(values: dict) -> GravityCompensationConfig:
     """The node's configuration from parameter values; ValueError names the parameter
     (:class:`GravityCompensationConfig` validates the values, its fields being these parameters)."""
-    own = ("joint_names", "kp", "kd", "target_positions", "feedforward_timeout")  # target []: no position term
+    own = ("joint_names", "kp", "kd", "target_positions", "feedforward_timeout")  # target []: none
     return GravityCompensationConfig(params=arm_params_from(values), **{name: values[name] for name in own})
 
 
