@@ -18,20 +18,10 @@ from ...view.fleet import FLEET_CENTRE, FLEET_REACH, FleetGrid, find_arms, natur
 from .arm_controls import ArmControls
 from .viewer_inputs import ViewerInputs
 
-__all__ = ["FleetPage", "controller_of", "NO_STOPS"]
+__all__ = ["FleetPage", "NO_STOPS"]
 
 #: ``position_limits`` without any stop (an arm just selected shows none until its own are read).
 NO_STOPS = [-math.inf, math.inf, -math.inf, math.inf]
-
-
-def controller_of(nodes, ns: str, default: str) -> str:
-    """The controller node's name in namespace ``ns`` (computed_torque, else
-    gravity_compensation, else ``default``), from ``nodes`` (name, namespace)."""
-    here = {name for name, space in nodes if (space.rstrip("/") or "/") == ns}
-    for name in (COMPUTED_TORQUE, GRAVITY_COMPENSATION):
-        if name in here:
-            return name
-    return default
 
 
 class FleetPage:
@@ -118,8 +108,10 @@ class FleetPage:
             return
         cfg = self._config()
         prefix = ns.rstrip("/")
-        default = cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1]
-        controller = controller_of(self._graph_nodes, ns, default)
+        # its controller: computed_torque, else gravity_compensation, else the configured one's name
+        here = {name for name, space in self._graph_nodes if (space.rstrip("/") or "/") == ns}
+        controller = next((c for c in (COMPUTED_TORQUE, GRAVITY_COMPENSATION) if c in here),
+                          cfg.controller_node_name.rstrip("/").rsplit("/", 1)[-1])
         simulator = f"{prefix}/{SIMULATOR}"
         if ns not in self._by_arm:
             self._by_arm[ns] = ArmControls(self._node, simulator, f"{prefix}/{controller}", self._qos,
