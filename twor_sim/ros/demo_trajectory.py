@@ -47,7 +47,6 @@ class DemoTrajectoryNode(Node):
         self._offset, self._move, self._pause, self._lead = offset, move, pause, lead
         self._home = None
         self._next_start_ns = None
-        self.cycles = 0
         self._pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
         self.create_subscription(JointState, "joint_states", self._on_js, 10)
 
@@ -73,4 +72,3 @@ class DemoTrajectoryNode(Node):
             pt.time_from_start.sec, pt.time_from_start.nanosec = ns_to_sec_nanosec(t)
             msg.points.append(pt)
         self._pub.publish(msg)
-        self.cycles += 1

@@ -82,7 +82,7 @@ class ViewerNode(Node):
             self._stop_server()
             super().destroy_node()
             raise
-        self._timer = self.create_timer(TICK, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(TICK, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"the arm in the browser: {self.url}")
         self._inputs.listen(qos)  # subscribed last, once the page exists (a test can wait for this)
 

@@ -19,7 +19,8 @@ ROBOT_SPECS = [
     ParamSpec("masses", [DEFAULT_ARM.m1, DEFAULT_ARM.m2],
               "m1, m2: point masses at the ends of links 1 and 2 (kg), > 0"),
     ParamSpec("lengths", [DEFAULT_ARM.l1, DEFAULT_ARM.l2], "L1, L2: link lengths (m), > 0"),
-    ParamSpec("gravity", DEFAULT_ARM.g, "gravity (m/s^2) along -y of the base frame", range=(-1000.0, 1000.0)),
+    ParamSpec("gravity", DEFAULT_ARM.g, "gravity (m/s^2) along -y of the base frame",
+              range=(-1000.0, 1000.0)),
     ParamSpec("joint_names", list(DEFAULT_JOINT_NAMES), "names of the two joints in JointState"),
 ]
 
