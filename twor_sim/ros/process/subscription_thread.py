@@ -214,7 +214,8 @@ class ThreadedSubscriptions:
         # EventsExecutor takes each subscription the node lists and ignores callback groups
         # (its C++ sets a new-message callback on each), so the group above keeps only a
         # SingleThreadedExecutor away. The path destroys it (:meth:`stop`), the node does not.
-        self._node._subscriptions.remove(sub)
+        node = self._node
+        node._subscriptions.remove(sub)
         self._subs.append(sub)
         return sub
 
