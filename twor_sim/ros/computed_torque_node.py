@@ -38,9 +38,7 @@ def trajectory_from_msg(msg: JointTrajectory, joint_names) -> Trajectory:
 
 
 class ComputedTorqueNode(ControllerNode):
-    """The ``computed_torque`` node. ``kwargs`` go to :class:`rclpy.node.Node` (context,
-    parameter_overrides, namespace, ...). Raises :class:`ConfigurationError` for invalid
-    parameters, before creating any topic."""
+    """The ``computed_torque`` node; arguments and errors as :class:`ControllerNode`'s."""
 
     def __init__(self, *, node_name: str = COMPUTED_TORQUE, qos: QoSProfile | None = None,
                  **kwargs) -> None:
@@ -56,7 +54,6 @@ class ComputedTorqueNode(ControllerNode):
                                    velocity=[0.0, 0.0], effort=[0.0, 0.0])
         self._answer_joint_states(self._on_joint_state)
 
-    # ----------------------------------------------------------------- read-only view
     @property
     def config(self) -> ComputedTorqueConfig:
         return self._ctl.config
@@ -64,8 +61,6 @@ class ComputedTorqueNode(ControllerNode):
     @property
     def trajectories_accepted(self) -> int:
         return self._trajectories
-
-    # ---------------------------------------------------------------------- callbacks
 
     def _on_joint_state(self, msg: JointState) -> None:
         with self._lock:

@@ -29,9 +29,7 @@ __all__ = ["GravityCompensationNode", "main", "SPECS", "build_config"]
 
 
 class GravityCompensationNode(ControllerNode):
-    """The ``gravity_compensation`` node. ``kwargs`` go to :class:`rclpy.node.Node`
-    (context, parameter_overrides, namespace, ...). Raises :class:`ConfigurationError`
-    for invalid parameters, before creating any topic."""
+    """The ``gravity_compensation`` node; arguments and errors as :class:`ControllerNode`'s."""
 
     def __init__(self, *, node_name: str = GRAVITY_COMPENSATION, qos: QoSProfile | None = None,
                  **kwargs) -> None:
@@ -42,12 +40,9 @@ class GravityCompensationNode(ControllerNode):
         self.create_subscription(Float64MultiArray, "feedforward_efforts", self._on_feedforward, self._qos)
         self._answer_joint_states(self._on_joint_state)
 
-    # ----------------------------------------------------------------- read-only view
     @property
     def config(self) -> GravityCompensationConfig:
         return self._cfg
-
-    # ---------------------------------------------------------------------- callbacks
 
     def _on_joint_state(self, msg: JointState) -> None:
         with self._lock:

@@ -20,11 +20,10 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from ..names import VIEWER
-from ..validation import InvalidValue
 from ..view import server as serving
 from ..view.history import RunHistory, ViewerConfig, status_line, status_table
 from ..view.page import Page
-from .params.binding import ConfigurationError, ParameterBinding
+from .params.binding import ConfigurationError, ParameterBinding, reason_of
 from .params.viewer import SPECS, build_config
 from .parts.arm_controls import ArmControls
 from .parts.fleet_page import FleetPage
@@ -43,10 +42,6 @@ LIMITS_EVERY = 40
 SCAN_EVERY = 20
 
 
-def _startup_error(e: ValueError) -> ConfigurationError:
-    return ConfigurationError(e.as_parameter() if isinstance(e, InvalidValue) else str(e))
-
-
 class ViewerNode(Node):
     """The ``viewer`` node; ``kwargs`` go to :class:`rclpy.node.Node`. Raises
     :class:`ConfigurationError` for invalid parameters (or viser missing), before
@@ -59,20 +54,15 @@ class ViewerNode(Node):
         try:
             serving.import_viser()
             self._binding = ParameterBinding(self, SPECS, build_config, apply=self._apply)
-        except serving.ServeError as e:
+        except (serving.ServeError, ConfigurationError) as e:  # viser missing, or invalid parameters
             super().destroy_node()
-            raise _startup_error(e) from None
-        except ConfigurationError:
-            super().destroy_node()
-            raise
-        cfg: ViewerConfig = self._binding.config
-        self._cfg = cfg
+            raise ConfigurationError(reason_of(e)) from None
+        self._cfg = cfg = self._binding.config
         self._history = RunHistory(cfg.history, cfg.params)
         self._inputs = ViewerInputs(self, lambda: self._cfg, self._history)
         self._had_pages = False
         self._actions: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._ticks = 0
-        self._message = ""
         own = ArmControls(self, cfg.simulator_node_name, cfg.controller_node_name, qos,
                      say=self._say, on_reset=self._history.clear, joint_names=cfg.joint_names)
         self._fleet: FleetPage | None = None
@@ -80,7 +70,7 @@ class ViewerNode(Node):
             self._server = serving.serve(cfg.host, cfg.port)
         except ValueError as e:  # InvalidValue (host) or ServeError
             super().destroy_node()
-            raise _startup_error(e) from None
+            raise ConfigurationError(reason_of(e)) from None
         try:
             shown = _SelectedArmControls(lambda: own if self._fleet is None else self._fleet.controls)
             self._page = Page(self._server, cfg.params, shown, self._actions.put)
@@ -92,7 +82,7 @@ class ViewerNode(Node):
             self._stop_server()
             super().destroy_node()
             raise
-        self._timer = self.create_timer(TICK, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(TICK, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"the arm in the browser: {self.url}")
         self._inputs.listen(qos)  # subscribed last, once the page exists (a test can wait for this)
 
@@ -113,19 +103,18 @@ class ViewerNode(Node):
     @property
     def status(self) -> str:
         """The status in one line, as of now (the page shows it as :attr:`status_table`)."""
-        h = self._history
-        t_now = float(h.times()[-1]) if len(h) else None
-        return status_line(t_now, h.real_time_factor(), self._inputs.diagnostics,
-                           self._inputs.diagnostics_note)
+        return self._status(status_line)
 
     @property
     def status_table(self) -> str:
         """The page's status as a small table (state, simulated time, real-time factor,
         command, fault), as of now."""
-        h = self._history
+        return self._status(status_table)
+
+    def _status(self, show: Callable[..., str]) -> str:
+        h, inputs = self._history, self._inputs
         t_now = float(h.times()[-1]) if len(h) else None
-        return status_table(t_now, h.real_time_factor(), self._inputs.diagnostics,
-                            self._inputs.diagnostics_note)
+        return show(t_now, h.real_time_factor(), inputs.diagnostics, inputs.diagnostics_note)
 
     @property
     def inputs(self) -> ViewerInputs:
@@ -133,33 +122,9 @@ class ViewerNode(Node):
         return self._inputs
 
     @property
-    def noisy(self) -> bool:
-        """The shown arm's sensors are noisy (its truth is drawn, the measurement a ghost)."""
-        return self._inputs.noisy
-
-    @property
-    def desired(self) -> tuple[float, float] | None:
-        """θ_d of the controller's latest ``~/desired`` (computed_torque), None before any."""
-        return self._inputs.desired
-
-    @property
-    def arms(self) -> list[str]:
-        """The fleet's arms (namespaces) on the page; [] without a fleet."""
-        return self._fleet.arms
-
-    @property
-    def selected(self) -> str | None:
-        """The fleet's arm drawn large (its plots and controls), None without a fleet."""
-        return self._fleet.selected
-
-    @property
     def fleet(self) -> FleetPage:
         """The page's fleet (its grid, the arm selected, every arm's ArmControls)."""
         return self._fleet
-
-    def select(self, ns: str) -> None:
-        """Draw the fleet's arm ``ns`` large; the controls act on it (executor's thread)."""
-        self._fleet.select(ns)
 
     @property
     def history(self) -> RunHistory:
@@ -167,30 +132,13 @@ class ViewerNode(Node):
         return self._history
 
     @property
-    def pushing(self) -> bool:
-        """A push button's feed-forward pulse is being sent (its closing zero not yet)."""
-        return self._fleet.controls.pushing
-
-    @property
-    def synced(self) -> bool:
-        """The page has asked the controller and the simulator for their settings in force
-        (kp, kd, target_positions, real_time_factor) to show them (again after a refusal)."""
-        return self._fleet.controls.synced
-
-    @property
     def controller_kind(self) -> str:
         """The controller whose controls the page shows (``gravity_compensation`` or
         ``computed_torque``: the one that publishes ``~/desired``)."""
         return self._page.controller
 
-    @property
-    def message(self) -> str:
-        """The page's last answer line (a service's reply or a refusal's reason)."""
-        return self._message
-
     def _apply(self, cfg: ViewerConfig) -> None:
-        old = self._cfg
-        self._cfg = cfg
+        old, self._cfg = self._cfg, cfg
         self._history.params = cfg.params
         if cfg.history != old.history:
             self._history.window = cfg.history
@@ -198,18 +146,13 @@ class ViewerNode(Node):
             self._actions.put(lambda: self._page.redraw_model(cfg.params))
 
     def _say(self, text: str) -> None:
-        self._message = text
         self._page.show_answer(text)
         self.get_logger().info(f"page: {text}")
 
     # --------------------------------------------------------------- the steady timer
     def _tick(self) -> None:
-        while True:
-            try:
-                action = self._actions.get_nowait()
-            except queue.Empty:
-                break
-            action()
+        while not self._actions.empty():  # (this thread alone takes from the queue)
+            self._actions.get_nowait()()
         fleet, controls, page, inputs = self._fleet, self._fleet.controls, self._page, self._inputs
         for r in fleet.all_controls:  # a push on an arm no longer selected still ends
             r.tick()

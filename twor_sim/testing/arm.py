@@ -17,16 +17,19 @@ from collections.abc import Callable
 import numpy as np
 import rclpy
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from ..ros.process.runtime import DEFAULT_QOS
 from ..ros.simulator_node import SimulatorNode
 from .domain import DomainClaim, claim_domain_id, isolated_context
-from .helper import RECORD_QOS, HelperNode
 from .parameters import check_simulator_names, ros_parameter, simulator_overrides
 from .recording import Recorder, Recording, Trajectory
 from .spinner import Spinner
 
-__all__ = ["Arm", "Recording", "Trajectory", "NoAnswer"]
+__all__ = ["Arm", "Recording", "Trajectory", "NoAnswer", "HelperNode", "RECORD_QOS"]
 
 #: Wall seconds to wait for the ROS graph to connect, or a service to answer.
 CONNECT_TIMEOUT = 30.0
@@ -39,8 +42,27 @@ STALL_TIMEOUT = 30.0
 FREE_RUN_SLACK = 30.0
 
 
+#: The arm's QoS (the simulator's topics, the recorder's subscription): reliable, deep enough to drop none.
+RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
 class NoAnswer(RuntimeError):
     """``run()`` in lockstep: the controller did not answer a sample within ``lockstep_timeout``."""
+
+
+class HelperNode(Node):
+    """``arm.node``: records every sample the simulator publishes and its truth (never dropping
+    one: :data:`RECORD_QOS`), counts the controller's answers in lockstep, calls the
+    simulator's ``~/reset`` and ``~/set_paused``. The user may add publishers and subscriptions."""
+
+    def __init__(self, recorder: Recorder, context, lockstep: bool, truth_topic: str) -> None:
+        super().__init__("twor_sim_test", context=context, enable_rosout=False)
+        self.samples = self.create_subscription(JointState, "joint_states", recorder.on_sample, RECORD_QOS)
+        self.truth = self.create_subscription(JointState, truth_topic, recorder.on_truth, RECORD_QOS)
+        if lockstep:
+            self.create_subscription(Float64MultiArray, "effort_commands", recorder.on_command, DEFAULT_QOS)
+        self.reset_client = self.create_client(Trigger, "/simulator/reset")
+        self.pause_client = self.create_client(SetBool, "/simulator/set_paused")
 
 
 class Arm:
@@ -90,9 +112,6 @@ class Arm:
         self._sim = SimulatorNode(context=self._context, autostart=False, parameter_overrides=self._overrides,
                                   qos=RECORD_QOS, enable_rosout=False)
         self._spinner.add_node(self._sim)
-        if self._lockstep and not self._sim.has_parameter("lockstep"):
-            raise RuntimeError("this twor_sim's simulator has no 'lockstep' parameter: "
-                               "pass lockstep=False to simulated_arm() / twor_arm()")
         check_simulator_names(self._sim, self._names)
         # Sample 0 went out when the simulator was built, before anyone listened: it is the
         # simulator's initial state, as published (with sensor noise, beside the truth).
@@ -151,10 +170,13 @@ class Arm:
                     raise RuntimeError(f"timed out after {timeout:g} s (wall) waiting for {what}")
                 self._cond.wait(0.05)
 
-    def _call(self, client, request, what: str):
+    def _call(self, client, request, what: str) -> None:
+        """Call a simulator service; ``RuntimeError`` with its message if it refuses."""
         future = client.call_async(request)
         self._wait(future.done, SERVICE_TIMEOUT, f"the simulator to answer {what}")
-        return future.result()
+        response = future.result()
+        if not response.success:
+            raise RuntimeError(f"the simulator refused {what}: {response.message}")
 
     # ------------------------------------------------------------------------ API
     @property
@@ -252,11 +274,6 @@ class Arm:
                 f"t = {start_ns * 1e-9:g} s: in lockstep every joint_states sample needs a valid command "
                 f"on effort_commands ({hint})")
 
-    def _set_paused(self, flag: bool) -> None:
-        response = self._call(self._helper.pause_client, SetBool.Request(data=flag), "~/set_paused")
-        if not response.success:
-            raise RuntimeError(f"the simulator refused ~/set_paused: {response.message}")
-
     @property
     def trajectory(self) -> Recording:
         """Every sample so far (see :class:`~twor_sim.testing.recording.Recording`)."""
@@ -286,14 +303,12 @@ class Arm:
         runs on). Returns with :attr:`positions` the initial ones; in lockstep the reset
         state is the sample the next run starts from (published, and answered, then)."""
         self._check()
-        response = self._call(self._helper.reset_client, Trigger.Request(), "~/reset")
-        if not response.success:
-            raise RuntimeError(f"the simulator refused ~/reset: {response.message}")
+        self._call(self._helper.reset_client, Trigger.Request(), "~/reset")
 
     def set_paused(self, flag: bool) -> None:
         """The simulator's ``~/set_paused``; :meth:`run` refuses to run while paused."""
         self._check()
-        self._set_paused(bool(flag))
+        self._call(self._helper.pause_client, SetBool.Request(data=bool(flag)), "~/set_paused")
         self._paused = bool(flag)
 
     def set_parameters(self, **values) -> None:

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 from ..model.dynamics import ArmParams
+from ..names import COMPUTED_TORQUE, GRAVITY_COMPENSATION  # the controller kinds
 from .computed_torque_panel import ComputedTorquePanel
 from .history import RunHistory, decimate
 from .live_plots import PLOT_POINTS, LivePlots
@@ -19,16 +20,12 @@ from .scene import ArmDrawing, draw_world, place_camera
 __all__ = ["Page", "Controls", "PLOT_POINTS", "SETTINGS", "push_torque", "GRAVITY_COMPENSATION",
            "COMPUTED_TORQUE"]
 
-GRAVITY_COMPENSATION, COMPUTED_TORQUE = "gravity_compensation", "computed_torque"  # controller kinds
-
 #: The desired pose θ_d: a faint arm behind the measured one.
 DESIRED_OPACITY = 0.3
 #: With sensor noise: what joint_states measured, a ghost beside the truth.
 MEASURED_OPACITY = 0.45
 #: The page's fields that show a remote node's parameter of the same name.
 SETTINGS = ("kp", "kd", "target_positions", "real_time_factor")
-#: ArmControls settings the page draws (not fields): the simulator's joint stops.
-DRAWN_SETTINGS = ("position_limits",)
 #: The legend while sensor noise is on (the simulator publishes ~/true_joint_states).
 NOISE_LEGEND = ("**sensor noise on** — solid arm: the true state (`~/true_joint_states`, what the "
                 "physics does); faint arm: what `joint_states` measured (what the controller sees). "

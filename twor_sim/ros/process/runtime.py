@@ -96,7 +96,7 @@ class CountedLock:
             self._lock.release()
 
 
-def exit_on_configuration_error(node_name: str, error: ConfigurationError) -> None:
+def exit_on_configuration_error(node_name: str, error: ValueError) -> None:
     """Print the reason (no traceback) and exit with status 2."""
     print(f"[{node_name}] invalid configuration: {error}", file=sys.stderr)
     raise SystemExit(2)
@@ -138,27 +138,28 @@ def close(nodes: Sequence, executors: Iterable = (), context=None) -> list[BaseE
     (2) ``executors`` shut down, (3) ``nodes`` destroyed (last first), (4) ``context``
     (None: the default) shut down. Goes on past an error; returns the errors, first first."""
     errors: list[BaseException] = []
-
-    def attempt(fn: Callable, *args) -> None:
-        try:
-            fn(*args)
-        except Exception as e:
-            errors.append(e)
-
     signals.trace("stopping")
     for node in nodes:
-        attempt(ask_threads, [node])
+        attempt(errors, ask_threads, [node])
     for node in nodes:
-        attempt(stop_threads, [node])
+        attempt(errors, stop_threads, [node])
     for executor in executors:
-        attempt(executor.shutdown)
+        attempt(errors, executor.shutdown)
     signals.trace("executors shut down")
     for node in reversed(nodes):
-        attempt(node.destroy_node)
+        attempt(errors, node.destroy_node)
     signals.trace(f"{len(nodes)} nodes destroyed")
-    attempt(lambda: rclpy.try_shutdown(context=context))
+    attempt(errors, lambda: rclpy.try_shutdown(context=context))
     signals.trace("context shut down")
     return errors
+
+
+def attempt(errors: list, fn: Callable, *args) -> None:
+    """``fn(*args)``, its exception (if any) appended to ``errors``: a stop goes on past it."""
+    try:
+        fn(*args)
+    except Exception as e:
+        errors.append(e)
 
 
 def _name(node) -> str:
@@ -168,18 +169,16 @@ def _name(node) -> str:
         return repr(node)
 
 
-def spin_until_shutdown(executor, poll: float = POLL, *, until: Callable[[], bool] = lambda: False,
-                        context=None) -> None:
+def spin_until_shutdown(executor, poll: float = POLL, *, until: Callable[[], bool] = lambda: False) -> None:
     """Spin ``executor`` until a stop is asked for (:mod:`~twor_sim.ros.process.signals`), the
-    context (None: the default) shuts down, or ``until()`` is true."""
-    ok = (lambda: rclpy.ok()) if context is None else context.ok
-    while ok() and not signals.requested() and not until():
+    default context shuts down, or ``until()`` is true."""
+    while rclpy.ok() and not signals.requested() and not until():
         try:
             executor.spin_once(timeout_sec=poll)
         except ExternalShutdownException:
             break
         except Exception:
-            if signals.requested() or not _still_up(ok):
+            if signals.requested() or not _still_up(rclpy.ok):
                 break  # a stop, or the context went down mid-wait (the simulator's failure): an exit
             raise
 
@@ -213,15 +212,15 @@ def run_node(make_node: Callable[[], Node], name: str, args=None) -> None:
     run_nodes(lambda: [make_node()], name, args)
 
 
-def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None, poll: float = POLL) -> None:
+def run_nodes(make_nodes: Callable[[], Sequence[Node]], name: str, args=None) -> None:
     """Init, build the nodes (``make_nodes()``: if it raises, it destroys what it made
-    first), spin them until a stop (:func:`spin_until_shutdown` with ``poll``), stop in
+    first), spin them on one executor until a stop (:func:`spin_until_shutdown`), stop in
     order (:func:`close`), exit: status 0, 2 for invalid parameters, 1 when a node reports
     ``failed``."""
     kept = signals.installed()  # (by the console script: for the whole process)
     own = signals.install(name)
     try:
-        _run_nodes(make_nodes, name, args, own, poll)
+        _run_nodes(make_nodes, name, args, own)
     finally:
         if not kept:
             signals.uninstall()
@@ -248,7 +247,7 @@ def warm_up() -> None:
     inspect.getframeinfo(inspect.currentframe())
 
 
-def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
+def _run_nodes(make_nodes, name: str, args, own: bool) -> None:
     if signals.requested():
         return  # a signal during the imports: nothing started yet, a quiet exit
     init_or_exit(name, args, own_signals=own)
@@ -261,9 +260,8 @@ def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
     try:
         executor = make_executor()
     except ValueError as e:  # a TWOR_SIM_EXECUTOR that names no executor: said on one line
-        print(f"[{name}] invalid configuration: {e}", file=sys.stderr)
         rclpy.try_shutdown()
-        raise SystemExit(2) from None
+        exit_on_configuration_error(name, e)
     wake = _Wake(executor)
     unregister = signals.on_stop(wake.trigger)
     invalid: ConfigurationError | None = None
@@ -274,7 +272,7 @@ def _run_nodes(make_nodes, name: str, args, own: bool, poll: float) -> None:
             for node in nodes:
                 executor.add_node(node)
             signals.trace("nodes built, spinning")
-            spin_until_shutdown(executor, poll)
+            spin_until_shutdown(executor)
             signals.trace("spin left")
     except ConfigurationError as e:
         invalid = e
