@@ -250,7 +250,7 @@ def test_run_refuses_negative_or_infinite_seconds(twor_arm):
 
 
 def test_trajectory_plot_saves_a_picture_of_the_run(twor_arm, tmp_path):
-    """arm.trajectory is a Recording (also importable by its former name, Trajectory); its
+    """arm.trajectory is a Recording; its
     plot hands every sample and the arm's model to twor_sim.view.plotting.plot_trajectory
     (tested on its own in test_plotting.py)."""
     import twor_sim.testing
@@ -258,7 +258,7 @@ def test_trajectory_plot_saves_a_picture_of_the_run(twor_arm, tmp_path):
     arm = twor_arm(lockstep=False, initial_positions=list(START), real_time_factor=5.0)
     arm.run(0.1)
     assert isinstance(arm.trajectory, twor_sim.testing.Recording)
-    assert twor_sim.testing.Trajectory is twor_sim.testing.Recording
+    assert not hasattr(twor_sim.testing, "Trajectory")  # the former name is gone (0.1.0, never released)
     path = arm.trajectory.plot(tmp_path / "run.png", title="a fall")
     assert path == tmp_path / "run.png" and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

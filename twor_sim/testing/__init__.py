@@ -25,9 +25,9 @@ from .domain import DOMAIN_IDS, DomainClaim, claim_domain_id
 
 if TYPE_CHECKING:  # pragma: no cover
     from .arm import Arm, NoAnswer
-    from .recording import Recording, Trajectory
+    from .recording import Recording
 
-__all__ = ["simulated_arm", "claim_domain_id", "DomainClaim", "Arm", "Recording", "Trajectory", "NoAnswer",
+__all__ = ["simulated_arm", "claim_domain_id", "DomainClaim", "Arm", "Recording", "NoAnswer",
            "plugins_unless_installed", "DOMAIN_IDS"]
 
 #: The module to give ``pytest -p`` (or ``pytest_plugins``) when the package is not installed.
@@ -59,12 +59,11 @@ def simulated_arm(**parameters) -> Iterator[Arm]:
 
 
 def __getattr__(name: str):
-    """``Arm``, ``NoAnswer`` (with rclpy), ``Recording`` and its former name ``Trajectory``
-    (with numpy): imported on first use."""
+    """``Arm``, ``NoAnswer`` (with rclpy) and ``Recording`` (with numpy): imported on first use."""
     if name in ("Arm", "NoAnswer"):
         from . import arm
         return getattr(arm, name)
-    if name in ("Recording", "Trajectory"):
+    if name == "Recording":
         from . import recording
         return getattr(recording, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

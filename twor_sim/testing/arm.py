@@ -26,7 +26,7 @@ from ..ros.process.runtime import DEFAULT_QOS
 from ..ros.simulator_node import SimulatorNode
 from .domain import DomainClaim, claim_domain_id, isolated_context
 from .parameters import check_simulator_names, ros_parameter, simulator_overrides
-from .recording import Recorder, Recording, Trajectory
+from .recording import Recorder, Recording
 from .spinner import Spinner
 
 __all__ = ["Arm", "Recording", "Trajectory", "NoAnswer", "HelperNode", "RECORD_QOS"]

@@ -14,7 +14,7 @@ from ..model.dynamics import ArmParams
 from ..stamps import stamp_to_ns
 from ..validation import torque_pair
 
-__all__ = ["Recording", "Recorder", "Trajectory"]
+__all__ = ["Recording", "Recorder"]
 
 
 @dataclass(frozen=True)
@@ -52,10 +52,6 @@ class Recording:
 
         return plot_trajectory(path, self.t, self.positions, self.velocities, self.efforts, self.params,
                                title=title)
-
-
-#: The name :class:`Recording` had before (``twor_sim.testing.Trajectory``); kept importable.
-Trajectory = Recording
 
 
 class Recorder:
