@@ -152,11 +152,11 @@ class StopReport:
 
 
 class cpu_hog:
-    """``n`` busy-loop processes (one per core by default) for the ``with`` block, killed
-    by their pids on exit."""
+    """``n`` busy-loop processes (one per core by default; 0: none) for the ``with`` block,
+    killed by their pids on exit."""
 
     def __init__(self, n: int | None = None) -> None:
-        self.n = n or os.cpu_count() or 2
+        self.n = (os.cpu_count() or 2) if n is None else n
         self.procs: list[subprocess.Popen] = []
 
     def __enter__(self) -> cpu_hog:

@@ -21,6 +21,8 @@ from twor_sim.testing.domain import claim_domain_id
 
 PROFILE = REPO / "config" / "fastdds_discovery.xml"
 NS = "{http://www.eprosima.com}"
+#: A profile file with no profile in it: Fast DDS's defaults.
+EMPTY = '<?xml version="1.0"?><dds xmlns="http://www.eprosima.com"><profiles/></dds>\n'
 
 
 def test_a_profile_the_user_named_always_wins():
@@ -32,6 +34,26 @@ def test_a_profile_the_user_named_always_wins():
     env = {"FASTDDS_DEFAULT_PROFILES_FILE": ""}  # set but empty: nothing named
     assert discovery.apply(env) == ours and env == ours
     assert discovery.discovery_env({}) == ours
+
+
+@pytest.mark.parametrize("name", discovery.USER_CHOICES)
+def test_xml_qos_or_a_skipped_default_file_is_the_users_choice_too(name, tmp_path):
+    """RMW_FASTRTPS_USE_QOS_FROM_XML=1 (rmw takes the QoS from the user's XML) or
+    SKIP_DEFAULT_XML_FILE=1 (no default XML wanted): nothing added."""
+    env = {name: "1"}
+    assert discovery.user_profile(env, tmp_path) == name
+    assert discovery.apply(env, tmp_path) == {} and env == {name: "1"}
+    assert discovery.discovery_env({name: ""}, tmp_path) == {"FASTDDS_DEFAULT_PROFILES_FILE": str(PROFILE)}
+
+
+@pytest.mark.parametrize("name", discovery.DEFAULT_FILES)
+def test_a_default_profile_file_in_the_working_directory_is_the_users_choice(name, tmp_path):
+    """Fast DDS loads DEFAULT_FASTDDS_PROFILES.xml (or the older name) from the working
+    directory: a user's file there is kept, ours not added over it."""
+    assert discovery.discovery_env({}, tmp_path) == {"FASTDDS_DEFAULT_PROFILES_FILE": str(PROFILE)}
+    (tmp_path / name).write_text(EMPTY)
+    assert discovery.user_profile({}, tmp_path) == name
+    assert discovery.discovery_env({}, tmp_path) == {}
 
 
 def test_the_profile_sets_only_the_announcement_period_of_the_default_participant():
@@ -157,6 +179,21 @@ def test_the_demo_announces_every_half_second_and_not_over_a_users_profile(tmp_p
     mine = tmp_path / "mine.xml"
     mine.write_text('<?xml version="1.0"?><dds xmlns="http://www.eprosima.com"><profiles/></dds>\n')
     periods = _periods(_announcements({**env, "FASTDDS_DEFAULT_PROFILES_FILE": str(mine)}, 8.0, demo))
+    assert periods and all(p > 2.5 for p in periods), periods  # Fast DDS's 3 s
+
+
+def test_an_executable_started_by_hand_announces_every_half_second_and_not_over_a_users_choice(
+        colcon_install, tmp_path):
+    """``ros2 run twor_sim simulator_node`` typed in a shell that names no profile: the
+    executable sets the profile for itself before its participant; a profile the user named
+    (an empty one: Fast DDS's defaults) is kept."""
+    cmd = [str(colcon_install / "lib" / "twor_sim" / "simulator_node")]
+    env = {k: v for k, v in installed_env(colcon_install).items() if k not in discovery.PROFILE_VARIABLES}
+    periods = _periods(_announcements(env, 6.0, cmd))
+    assert len(periods) >= 4 and all(0.3 < p < 0.9 for p in periods), periods
+    mine = tmp_path / "mine.xml"
+    mine.write_text(EMPTY)
+    periods = _periods(_announcements({**env, "FASTDDS_DEFAULT_PROFILES_FILE": str(mine)}, 7.0, cmd))
     assert periods and all(p > 2.5 for p in periods), periods  # Fast DDS's 3 s
 
 

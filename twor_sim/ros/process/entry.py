@@ -8,6 +8,8 @@ env can); the scripts hold them as their first statement in any case. :func:`run
 handlers, runs the site module that ``-S`` skipped (the ROS wheels' .pth re-executes the
 interpreter there; held signals stay pending across the ``exec``), and only then lets them
 through (:func:`signals.release`): one that came in between reaches the handler, a quiet exit 0.
+Then the project's discovery profile (:func:`twor_sim.discovery.apply`, never over the user's)
+and the node.
 """
 
 from __future__ import annotations
@@ -47,6 +49,10 @@ def _run(module: str, name: str):
     if signals.requested():  # (the imports below take a while on a loaded machine)
         _exit(0)
     from importlib import import_module
+
+    from ... import discovery
+
+    discovery.apply()  # before rclpy makes the participant: the 0.5 s profile, unless the user chose one
 
     try:
         status = import_module(f"twor_sim.ros.{module}").main()
