@@ -394,6 +394,7 @@ class EarlyStop:
     ours: float | None = None  # s after exec when its own code first held or caught SIGINT/SIGTERM
     returncode: int | None = None
     output: str = ""
+    stuck: str = ""  # a process still there after EXIT_LIMIT: what it ran, its state and stacks
 
     @property
     def bad(self) -> bool:
@@ -413,8 +414,23 @@ class EarlyStop:
         ours = "never" if self.ours is None else f"{self.ours:.3f} s"
         crash = _crash_word(self.output)
         said = f", printed {crash!r}" if crash else ""
+        stuck = f"; still running after {EXIT_LIMIT:g} s: {self.stuck}" if self.stuck else ""
         return (f"{self.executable}: {self.signal} {self.delay:.3f} s after exec (own handling from {ours}): "
-                f"exit {self.returncode}{said}")
+                f"exit {self.returncode}{said}{stuck}")
+
+
+def _where(pid: int) -> str:
+    """What process ``pid`` runs and where it waits: its command line, state and signal
+    masks (/proc), and every thread's stack when it is the interpreter (py-spy)."""
+    try:
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        rows = Path(f"/proc/{pid}/status").read_text().splitlines()
+        wchan = Path(f"/proc/{pid}/wchan").read_text()
+    except OSError:
+        return "(gone)"
+    keep = ("State", "Threads", "SigPnd", "ShdPnd", "SigBlk", "SigIgn", "SigCgt")
+    status = "; ".join(r.replace(":\t", " ") for r in rows if r.split(":")[0] in keep)
+    return f"{cmd.strip()} | {status} | wchan {wchan}{_stacks(pid) if 'python' in cmd else ''}"
 
 
 def _own_mask(pid: int) -> bool:
@@ -464,9 +480,11 @@ def early_stops(bindir: Path, env: dict, count: int, seed: int, window: float = 
         try:
             stop.output, _ = proc.communicate(timeout=EXIT_LIMIT)
             stop.returncode = proc.returncode
-        except subprocess.TimeoutExpired:
+        except subprocess.TimeoutExpired:  # bad: say what the process was doing, then end it
+            stop.stuck = _where(proc.pid)
             proc.kill()
-            stop.output, _ = proc.communicate()
+            out, _ = proc.communicate()
+            stop.output = (stop.output or "") + out
         done.set()
         watcher.join()
         stops.append(stop)
