@@ -61,7 +61,9 @@ def bench_gym(quick: bool) -> dict:
     def add(name, run, n_envs):
         loops[name], per_iteration[name] = run, n_envs
 
-    reach = gym.make("twor_sim/Reach-v0")
+    # at the node's publish_rate, 10 RK4 steps per env step (the envs' own default is 20 Hz)
+    node_rate = {"publish_rate": 100.0}
+    reach = gym.make("twor_sim/Reach-v0", **node_rate)
     add("twor_sim Reach-v0", _single(reach, rng.uniform(-50.0, 50.0, (1000, 2))), 1)
     errors = {}
     try:
@@ -75,23 +77,23 @@ def bench_gym(quick: bool) -> dict:
     add("Acrobot-v1", _single(acrobot, rng.integers(0, 3, 1000)), 1)
     kernels = {}
     for n in sizes:
-        envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point", **node_rate)
         kernels[n] = envs.unwrapped.kernel
         add(f"twor_sim Reach-v0 vector N={n}", _vector(envs, rng.uniform(-50.0, 50.0, (8, n, 2))), n)
     if not quick:
         n = SIZES[-1]
         envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                            threads=2)
+                            threads=2, **node_rate)
         add(f"twor_sim Reach-v0 vector N={n} threads=2", _vector(envs, rng.uniform(-50, 50, (8, n, 2))), n)
     if "numba" in kernels.values():  # the numpy kernel beside it (what runs without numba)
         for n in sizes[1:]:
             envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                                kernel="numpy")
+                                kernel="numpy", **node_rate)
             pool = rng.uniform(-50, 50, (8, n, 2))
             add(f"twor_sim Reach-v0 vector N={n} kernel=numpy", _vector(envs, pool), n)
     n_imp = 1024
     envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n_imp, vectorization_mode="vector_entry_point",
-                        **IMPERFECT)
+                        **IMPERFECT, **node_rate)
     add(f"twor_sim Reach-v0 vector N={n_imp} imperfect", _vector(envs, rng.uniform(-50, 50, (8, n_imp, 2))),
         n_imp)
 
@@ -107,7 +109,7 @@ def bench_gym(quick: bool) -> dict:
     return {
         "method": (f"median of {rounds} interleaved rounds of ~{seconds} s per env; random actions drawn "
                    "beforehand; single envs through gymnasium.make (its wrappers), reset at episode end; "
-                   "vector envs autoreset (kernel 'auto' unless named); twor_sim at its defaults "
+                   "vector envs autoreset (kernel 'auto' unless named); twor_sim at the node's defaults "
                    "(physics_rate 1000 Hz, publish_rate 100 Hz: 10 RK4 steps per env step)"),
         "gymnasium": gym.__version__,
         "exact_functions": choice(),

@@ -84,11 +84,14 @@ def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
     env = ReachEnv(effort_limits=(20.0, 5.0), position_noise=(0.01, 0.02), velocity_noise=(0.1, 0.1))
     obs, info = env.reset(seed=3)
     config = env.config
-    timing = Timing(config.physics_rate)
+    assert env.timing.publish_rate == 20.0  # the task's control rate: 50 physics steps a sample
+    per_sample = 50
+    timing = Timing(config.physics_rate, publish_rate=20.0)
     sim, sensors = Simulator(config, schedule=timing.schedule), Sensors(config.sensors)
     measured = np.concatenate(sensors.measure(sim.positions, sim.velocities))
     assert np.array_equal(np.concatenate([info["measured_positions"], info["measured_velocities"]]), measured)
     assert info["effort"].tolist() == [0.0, 0.0] and info["time"] == 0.0
+    applied = []
     for k in range(30):
         action = np.array([1.0, -1.0], np.float32) if k % 2 else np.array([0.15, 0.1], np.float32)
         q1, q2 = measured[:2]
@@ -98,7 +101,7 @@ def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
         obs, reward, terminated, truncated, info = env.step(action)
         assert info["effort"].tolist() == pytest.approx(want, rel=1e-12, abs=1e-12)
         sim.set_command(info["effort"].tolist())  # (the env's own floats, to compare states bit for bit)
-        sim.step(10)
+        sim.step(per_sample)
         measured = np.concatenate(sensors.measure(sim.positions, sim.velocities))
         assert info["positions"].tolist() == list(sim.positions)
         assert info["velocities"].tolist() == list(sim.velocities)
@@ -106,7 +109,8 @@ def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
         assert np.array_equal(got, measured)
         assert info["effort"].tolist() == list(sim.last_applied_effort)
         assert info["time"] == sim.time
-    assert sim.last_applied_effort == (20.0, -5.0)  # clamped to effort_limits, as the node does
+        applied.append(sim.last_applied_effort)
+    assert (20.0, -5.0) in applied  # clamped to effort_limits, as the node does
 
 
 def _tip(q1, q2, l1=1.0, l2=1.0):
@@ -175,10 +179,41 @@ def test_hold_reward_is_one_less_the_error_and_the_control_cost():
 def test_the_env_does_not_truncate_itself_the_registration_does():
     env = ReachEnv()
     env.reset(seed=0)
-    assert not any(env.step(np.zeros(2, np.float32))[3] for _ in range(150))  # past 100: no TimeLimit
+    assert not any(env.step(np.zeros(2, np.float32))[3] for _ in range(150))  # past 60: no TimeLimit
     env = gym.make("twor_sim/Reach-v0", max_episode_steps=3)
     env.reset(seed=0)
     assert [env.step(np.zeros(2, np.float32))[3] for _ in range(3)] == [False, False, True]
+
+
+def test_the_envs_run_at_their_tasks_control_rate_unless_given():
+    for env_id in twor_sim.gym.ENV_IDS:
+        env = gym.make(env_id)
+        assert env.unwrapped.timing.publish_rate == env.unwrapped.task.publish_rate == 20.0
+        env.reset(seed=0)
+        assert env.step(np.zeros(2, np.float32))[4]["time"] == pytest.approx(0.05, abs=1e-15)
+        envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+        envs.reset(seed=0)
+        assert envs.step(np.zeros((2, 2), np.float32))[4]["time"] == pytest.approx([0.05, 0.05], abs=1e-15)
+    assert gym.make("twor_sim/Reach-v0", publish_rate=100.0).unwrapped.timing.publish_rate == 100.0
+
+
+def test_the_hand_pd_finishes_a_reach_within_the_registered_episode():
+    """The task can be done in its episode (Reach's target may be above the shoulder of the
+    arm hanging down, a swing of up to π rad): the hand PD + G ends within 2 cm of the target,
+    median of 20 episodes. (At the former 100 samples of 10 ms, 1 s, it ended at 16 cm.)"""
+    from twor_sim.gym.baselines import pd_policy
+
+    env = gym.make("twor_sim/Reach-v0")
+    policy, final, ends = pd_policy(env), [], []
+    for seed in range(20):
+        obs, info = env.reset(seed=seed)
+        truncated = False
+        while not truncated:
+            obs, _, _, truncated, info = env.step(policy(obs))
+        final.append(info["distance"])
+        ends.append(info["time"])
+    assert np.median(final) <= 0.02, final
+    assert ends == pytest.approx([3.0] * 20)
 
 
 def test_hold_disturbance_rows_are_the_seeds_normals_whatever_the_length():

@@ -126,7 +126,7 @@ def test_a_seed_list_gives_each_arm_its_seed():
 @pytest.mark.parametrize("env_id", ["twor_sim/Reach-v0", "twor_sim/Hold-v0"])
 def test_max_episode_steps_is_registered_and_honoured_by_make_and_make_vec(env_id):
     registered = gym.spec(env_id).max_episode_steps
-    assert registered == {"twor_sim/Reach-v0": 100, "twor_sim/Hold-v0": 500}[env_id]
+    assert registered == {"twor_sim/Reach-v0": 60, "twor_sim/Hold-v0": 100}[env_id]
     hold = env_id.endswith("Hold-v0")
     kw = dict(disturbance_torque=0.0) if hold else {}  # (a still arm: Hold does not fall)
     for steps in (None, 7):
@@ -147,7 +147,7 @@ def test_max_episode_steps_is_registered_and_honoured_by_make_and_make_vec(env_i
 
 
 def test_the_native_vector_env_defaults_to_the_registered_length_and_refuses_a_bad_one():
-    assert ReachVectorEnv(num_envs=1).max_episode_steps == 100
-    assert HoldVectorEnv(num_envs=1).max_episode_steps == 500
+    assert ReachVectorEnv(num_envs=1).max_episode_steps == 60
+    assert HoldVectorEnv(num_envs=1).max_episode_steps == 100
     with pytest.raises(InvalidValue, match="max_episode_steps must be a whole number >= 1"):
         ReachVectorEnv(num_envs=1, max_episode_steps=0)

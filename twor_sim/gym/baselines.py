@@ -5,7 +5,7 @@ laws on top of the gravity compensation that the action already rides on.
 * Reach: τ = Jᵀ(θ̂) kp (target − tip) − kd θ̇ + G(θ̂), a Jacobian-transpose PD;
 * Hold: τ = kp (θ* − θ̂) − kd θ̇ + G(θ̂), a joint PD;
 
-with the gains of the example (kp = 150 N·m per m or per rad, kd = 20 N·m·s/rad): the
+with each task's gains (:data:`GAINS`, the best of a grid at the registered 20 Hz): the
 action is (τ − G) / effort_limits, clipped to [−1, 1].
 """
 
@@ -15,18 +15,30 @@ import numpy as np
 
 from .tasks import VELOCITY_SCALE
 
-__all__ = ["pd_policy"]
+__all__ = ["pd_policy", "GAINS"]
+
+#: (kp, kd) of each task (N·m per m or per rad, N·m·s/rad): the best mean return of a grid
+#: (Reach: kp 50 … 900, kd 2 … 30; Hold: kp 50 … 700, kd 2 … 20) over seeds 0–19 at the
+#: registered publish_rate (20 Hz). Hold's kd is bounded by the arm's lightest mode:
+#: stretched out, M(θ)'s smaller eigenvalue is 0.17 kg·m², and with kd · 50 ms / 0.17 kg·m²
+#: near 2 the held command overshoots (the example's former kp = 150, kd = 20, tuned for
+#: 100 Hz, loses 29 % of Hold's median return at 20 Hz).
+GAINS = {"reach": (250.0, 20.0), "hold": (220.0, 7.0)}
 
 
-def pd_policy(env, kp: float = 150.0, kd: float = 20.0):
+def pd_policy(env, kp: float | None = None, kd: float | None = None):
     """The hand PD + G policy of ``env`` (a twor_sim env, single or vector: its task, arm
-    lengths and effort limits): a callable observation (…, size) → action (…, 2), float32."""
+    lengths and effort limits), gains :data:`GAINS` of its task unless given: a callable
+    observation (…, size) → action (…, 2), float32."""
     e = env.unwrapped
     task = e.task
     config = e.config if hasattr(e, "config") else e.configs[0]
     l1, l2 = config.params.l1, config.params.l2
     lim = np.asarray(config.effort_limits)
     hold = task.size == 10
+    gains = GAINS["hold" if hold else "reach"]
+    kp = gains[0] if kp is None else kp
+    kd = gains[1] if kd is None else kd
 
     def policy(obs):
         obs = np.asarray(obs)

@@ -21,10 +21,11 @@ __all__ = ["TworSimEnv", "ReachEnv", "HoldEnv", "split_arguments", "episode_star
 
 def split_arguments(task_class, kwargs: dict):
     """(the task, the simulator's parameters, the episode arguments given) from an env's
-    keyword arguments; TypeError for a name that is neither."""
+    keyword arguments; TypeError for a name that is neither. ``publish_rate`` is the task's
+    (its control rate) unless given."""
     names = {f.name for f in fields(task_class)}
     task = task_class(**{k: v for k, v in kwargs.items() if k in names})
-    sim = {k: v for k, v in kwargs.items() if k not in names}
+    sim = {"publish_rate": task_class.publish_rate, **{k: v for k, v in kwargs.items() if k not in names}}
     unknown = sorted(set(sim) - set(SIM_ARGUMENTS))
     if unknown:
         raise TypeError(f"unknown argument(s) {', '.join(unknown)}: an env takes the task's "
@@ -170,7 +171,8 @@ _ARGUMENTS = """
     * Every simulator parameter, by the ``simulator`` node's name and with its default
       (:class:`~twor_sim.sim.config.SimConfig`, :class:`~twor_sim.sim.time_modes.Timing`):
       ``masses``, ``lengths``, ``gravity``, ``physics_rate``, ``publish_rate`` (one env step
-      is one sample, 1/publish_rate s), ``integrator``, ``damping``, ``effort_limits``,
+      is one sample, 1/publish_rate s; the env's default is the task's control rate,
+      {rate:g} Hz, not the node's 100 Hz), ``integrator``, ``damping``, ``effort_limits``,
       ``command_timeout``, ``wait_for_command``, ``coulomb_friction``,
       ``friction_velocity``, ``position_limits``, ``limit_stiffness``, ``limit_damping``,
       ``position_noise``, ``velocity_noise``, ``encoder_resolution``, ``command_delay``.
@@ -240,8 +242,9 @@ class ReachEnv(TworSimEnv):
 
     ## Episode End
 
-    Never terminated; truncated after ``max_episode_steps`` (registered: 100, 1 s).
-""" + _ARGUMENTS.format(name="Reach", task=_task_arguments(Reach))
+    Never terminated; truncated after ``max_episode_steps`` (registered: 60, 3 s at the
+    default 20 Hz: time to swing the arm up to a target above it and settle there).
+""" + _ARGUMENTS.format(name="Reach", task=_task_arguments(Reach), rate=Reach.publish_rate)
     task_class = Reach
 
 
@@ -274,6 +277,6 @@ class HoldEnv(TworSimEnv):
     ## Episode End
 
     Terminated when |θ1 − θ1*| or |θ2 − θ2*| exceeds ``fall_angle`` (rad); truncated after
-    ``max_episode_steps`` (registered: 500, 5 s).
-""" + _ARGUMENTS.format(name="Hold", task=_task_arguments(Hold))
+    ``max_episode_steps`` (registered: 100, 5 s at the default 20 Hz).
+""" + _ARGUMENTS.format(name="Hold", task=_task_arguments(Hold), rate=Hold.publish_rate)
     task_class = Hold

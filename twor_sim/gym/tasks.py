@@ -144,8 +144,14 @@ class Reach:
     ctrl_cost_weight: float = 0.1
     start_spread: float = 0.1
 
-    #: The registered episode length (``max_episode_steps``): 1 s at the default 100 Hz.
-    max_episode_steps = 100
+    #: The env's publish_rate unless given (Hz): one env step is 1/publish_rate s. 20 Hz (a
+    #: 50 ms hold, as Reacher-v5 acts every 20 ms): a reach of the 2 m arm takes about a
+    #: second, and at the node's 100 Hz a learner's critic (γ = 0.99: a 1 s horizon) could
+    #: hardly tell one step's actions apart; 30k steps were 300 s of experience.
+    publish_rate = 20.0
+    #: The registered episode length (``max_episode_steps``): 3 s at 20 Hz, time to swing
+    #: the arm up to a target above it and settle there.
+    max_episode_steps = 60
     #: The observation's size.
     size = 12
 
@@ -196,10 +202,12 @@ class Hold:
     ctrl_cost_weight: float = 0.1
     start_spread: float = 0.05
     disturbance_torque: float = 5.0
-    disturbance_period: int = 50
+    disturbance_period: int = 10
     fall_angle: float = 1.0
 
-    max_episode_steps = 500
+    publish_rate = 20.0
+    #: 5 s at 20 Hz (a disturbance every 0.5 s: ``disturbance_period`` samples).
+    max_episode_steps = 100
     size = 10
 
     def __post_init__(self) -> None:
