@@ -56,7 +56,7 @@ def test_reach_through_truncations():
 def test_hold_through_terminations_and_truncations():
     ends = assert_adapter_is_make_vec_env("twor_sim/Hold-v0", dict(IMPERFECT, disturbance_torque=15.0),
                                           scale=0.02,
-                                          max_episode_steps=60, steps=250, n=6)
+                                          max_episode_steps=12, steps=250, n=6)  # (0.6 s at 20 Hz)
     assert ends["truncated"] > 0 and ends["terminated"] > 0
 
 
