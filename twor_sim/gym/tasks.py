@@ -126,25 +126,32 @@ class Controller:
 
 
 @dataclass(frozen=True)
-class Reach:
-    """Bring the end effector to a target point against gravity."""
+class _Task:
+    """What both tasks have: the action's cost weight, the control rate, the checks."""
 
     ctrl_cost_weight: float = 0.1
-    start_spread: float = 0.1
 
     #: The env's publish_rate unless given (Hz): one env step is 1/publish_rate s. 20 Hz (a
     #: 50 ms hold, as Reacher-v5 acts every 20 ms): a reach of the 2 m arm takes about a
     #: second, and at the node's 100 Hz a learner's critic (γ = 0.99: a 1 s horizon) could
     #: hardly tell one step's actions apart; 30k steps were 300 s of experience.
     publish_rate = 20.0
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+
+@dataclass(frozen=True)
+class Reach(_Task):
+    """Bring the end effector to a target point against gravity."""
+
+    start_spread: float = 0.1
+
     #: The registered episode length (``max_episode_steps``): 3 s at 20 Hz, time to swing
     #: the arm up to a target above it and settle there.
     max_episode_steps = 60
     #: The observation's size.
     size = 12
-
-    def __post_init__(self) -> None:
-        _check(self)
 
     def start(self, rng, lengths: tuple[float, float]) -> Episode:
         """Hanging down, (−π/2, 0) + U(±spread) rad, velocities U(±spread) rad/s; the
@@ -184,22 +191,17 @@ class Reach:
 
 
 @dataclass(frozen=True)
-class Hold:
+class Hold(_Task):
     """Hold a joint pose while random torques push the arm."""
 
-    ctrl_cost_weight: float = 0.1
     start_spread: float = 0.05
     disturbance_torque: float = 5.0
     disturbance_period: int = 10
     fall_angle: float = 1.0
 
-    publish_rate = 20.0
     #: 5 s at 20 Hz (a disturbance every 0.5 s: ``disturbance_period`` samples).
     max_episode_steps = 100
     size = 10
-
-    def __post_init__(self) -> None:
-        _check(self)
 
     def start(self, rng, lengths: tuple[float, float]) -> Episode:
         """The target pose θ* ~ U(−π, π) × U(−π/2, π/2); the start θ* + U(±spread) rad at
