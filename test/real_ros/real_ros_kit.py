@@ -32,10 +32,14 @@ from twor_sim.testing import claim_domain_id
 #: (ros2cli/cli.py): 2 (SIGINT's number) if it raised KeyboardInterrupt, 15 (SIGTERM's) if
 #: rclpy's own handler shut the context down first (ExternalShutdownException), 0 if the verb's
 #: loop saw that shutdown and returned. All three seen here under a two-core hog; and 1 when
-#: the shutdown lands while rclpy builds a wait set (rcl's RCLError, a RuntimeError, which
-#: ros2cli prints and returns): only with :data:`CLI_SHUTDOWN_RACE` as its last words.
+#: the shutdown lands inside rclpy's C++ while the verb spins, a RuntimeError that ros2cli
+#: prints and returns: only with one of :data:`CLI_SHUTDOWN_RACES` as its last words (rcl's
+#: RCLError while rclpy builds a wait set; pybind11's cast error while it takes a message, in
+#: ``ros2 topic echo``: once in 3 runs of the 15 real_ros tests, at load 11-24). Neither is twor_sim's:
+#: both come after the verb printed what the test checks.
 CLI_CTRL_C = (0, signal.SIGINT, signal.SIGTERM)
-CLI_SHUTDOWN_RACE = "failed to initialize wait set: the given context is not valid"
+CLI_SHUTDOWN_RACES = ("failed to initialize wait set: the given context is not valid",
+                      "Unable to convert call argument '0' to Python object")
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
@@ -78,7 +82,8 @@ class Command:
         ``timeout`` s with one of :data:`CLI_CTRL_C` and no traceback. Returns the status."""
         rc = self.ctrl_c(timeout)
         log = self.log()
-        raced = rc == 1 and CLI_SHUTDOWN_RACE in log.strip().splitlines()[-1]
+        last = log.strip().splitlines()[-1] if log.strip() else ""
+        raced = rc == 1 and any(race in last for race in CLI_SHUTDOWN_RACES)
         assert (rc in CLI_CTRL_C or raced) and "Traceback" not in log, (rc, log[-2000:])
         return rc
 
