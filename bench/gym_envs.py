@@ -77,7 +77,8 @@ def bench_gym(quick: bool) -> dict:
     add("Acrobot-v1", _single(acrobot, rng.integers(0, 3, 1000)), 1)
     kernels = {}
     for n in sizes:
-        envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point", **node_rate)
+        envs = gym.make_vec("twor_sim/Reach-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                            **node_rate)
         kernels[n] = envs.unwrapped.kernel
         add(f"twor_sim Reach-v0 vector N={n}", _vector(envs, rng.uniform(-50.0, 50.0, (8, n, 2))), n)
     if not quick:

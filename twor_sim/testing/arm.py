@@ -29,7 +29,7 @@ from .parameters import check_simulator_names, ros_parameter, simulator_override
 from .recording import Recorder, Recording
 from .spinner import Spinner
 
-__all__ = ["Arm", "Recording", "Trajectory", "NoAnswer", "HelperNode", "RECORD_QOS"]
+__all__ = ["Arm", "Recording", "NoAnswer", "HelperNode", "RECORD_QOS"]
 
 #: Wall seconds to wait for the ROS graph to connect, or a service to answer.
 CONNECT_TIMEOUT = 30.0
