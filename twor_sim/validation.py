@@ -24,20 +24,8 @@ from typing import Any
 
 from .stamps import NS_PER_SEC
 
-__all__ = [
-    "InvalidValue",
-    "parameter_message",
-    "is_real",
-    "is_sequence",
-    "real_number",
-    "one_of",
-    "real_pair",
-    "torque_pair",
-    "joint_name_pair",
-    "shown_number",
-    "shown_pair",
-    "shown_seconds",
-]
+__all__ = ["InvalidValue", "parameter_message", "is_real", "is_sequence", "real_number", "one_of",
+           "real_pair", "torque_pair", "joint_name_pair", "shown_number", "shown_pair", "shown_seconds"]
 
 Pair = tuple[float, float]
 

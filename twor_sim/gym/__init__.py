@@ -12,13 +12,11 @@ each with a native vector env (:mod:`twor_sim.gym.vector`) as its ``vector_entry
     env = gym.make("twor_sim/Reach-v0", coulomb_friction=[0.2, 0.1])
     envs = gym.make_vec("twor_sim/Reach-v0", num_envs=1024, vectorization_mode="vector_entry_point")
 
-``max_episode_steps`` (registered: Reach 60, Hold 100: 3 s and 5 s at the envs' 20 Hz)
-truncates the single env (Gymnasium's TimeLimit) and the native vector env alike. With Stable-Baselines3 installed,
-:class:`twor_sim.gym.SB3VecEnv` is the native vector env as an SB3 ``VecEnv``.
-
-One env step is one sample of ``simulator_node`` (1/publish_rate s; the envs' publish_rate
-is the task's, 20 Hz, unless given), bit for bit; arm i of
-the vector env reset with seed s is the single env reset with seed s + i. docs/gym.md.
+``max_episode_steps`` (registered: Reach 60, Hold 100) truncates the single env (Gymnasium's
+TimeLimit) and the native vector env alike. With Stable-Baselines3 installed,
+:class:`twor_sim.gym.SB3VecEnv` is the native vector env as an SB3 ``VecEnv``. One env step
+is one sample of ``simulator_node``, bit for bit; arm i of the vector env reset with seed s
+is the single env reset with seed s + i. docs/gym.md.
 """
 
 from __future__ import annotations

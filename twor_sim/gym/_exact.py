@@ -37,10 +37,7 @@ def _loop(f):
     return g
 
 
-_CANDIDATES = {
-    "cos": (math.cos, [np.cos]),
-    "sin": (math.sin, [np.sin]),
-}
+_CANDIDATES = {"cos": (math.cos, [np.cos]), "sin": (math.sin, [np.sin])}
 
 
 @cache

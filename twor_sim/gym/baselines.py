@@ -19,10 +19,9 @@ __all__ = ["pd_policy", "GAINS"]
 
 #: (kp, kd) of each task (N·m per m or per rad, N·m·s/rad): the best mean return of a grid
 #: (Reach: kp 50 … 900, kd 2 … 30; Hold: kp 50 … 700, kd 2 … 20) over seeds 0–19 at the
-#: registered publish_rate (20 Hz). Hold's kd is bounded by the arm's lightest mode:
-#: stretched out, M(θ)'s smaller eigenvalue is 0.17 kg·m², and with kd · 50 ms / 0.17 kg·m²
-#: near 2 the held command overshoots (the example's former kp = 150, kd = 20, tuned for
-#: 100 Hz, loses 29 % of Hold's median return at 20 Hz).
+#: registered publish_rate (20 Hz). Hold's kd is bounded by the arm's lightest mode (M(θ)'s
+#: smaller eigenvalue, 0.17 kg·m² stretched out): near kd · 50 ms / 0.17 kg·m² = 2 the held
+#: command overshoots.
 GAINS = {"reach": (250.0, 20.0), "hold": (220.0, 7.0)}
 
 

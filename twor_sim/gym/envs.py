@@ -10,8 +10,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ..model.kinematics import forward_kinematics
+from ..sim.sample_loop import SampleLoop
 from ._config import EPISODE_ARGUMENTS, SIM_ARGUMENTS, build
-from ._loop import make_loop
 from .render import draw_arm
 from .tasks import Controller, Disturbance, Episode, Hold, Reach
 
@@ -115,7 +115,7 @@ class TworSimEnv(gym.Env):
         positions, velocities, noise_seed = episode_start(ep, self._fixed)
         config = replace(self._base, initial_positions=positions, initial_velocities=velocities,
                          noise_seed=noise_seed)
-        self._loop = make_loop(config, self._timing)
+        self._loop = SampleLoop(config, self._timing, clock=lambda: 0)  # no wall time: clock at 0
         self._target, self._disturbance, self._k = ep.target, ep.disturbance, 0
         self._last = s = self._loop.publish()
         return self._observe(s)

@@ -27,6 +27,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ..sim.config import SimConfig
+from ..stamps import stamp_to_ns
 
 __all__ = ["PolicyNode", "simulator_parameters"]
 
@@ -82,7 +83,7 @@ class PolicyNode(Node):
         tau1, tau2, _, _ = self._controller.torque(float(a1), float(a2), p[0], p[1])
         tau = [tau1, tau2]
         if self._disturbance is not None:
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = stamp_to_ns(msg.header.stamp)
             if self._first_ns is None:
                 self._first_ns = stamp
             k = round((stamp - self._first_ns) * 1e-9 * self._rate)

@@ -72,10 +72,9 @@ def _seed(rng) -> int:
 
 def _check(task) -> None:
     """Every task argument valid, or InvalidValue naming it."""
-    for name in ("disturbance_period",):
-        v = getattr(task, name, 1)
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise InvalidValue(name, f"must be a whole number >= 1 (got {v!r})")
+    v = getattr(task, "disturbance_period", 1)
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise InvalidValue("disturbance_period", f"must be a whole number >= 1 (got {v!r})")
     for name in ("ctrl_cost_weight", "start_spread", "disturbance_torque"):
         if hasattr(task, name):
             object.__setattr__(task, name, real_number(name, getattr(task, name), minimum=0.0))
@@ -131,10 +130,9 @@ class _Task:
 
     ctrl_cost_weight: float = 0.1
 
-    #: The env's publish_rate unless given (Hz): one env step is 1/publish_rate s. 20 Hz (a
-    #: 50 ms hold, as Reacher-v5 acts every 20 ms): a reach of the 2 m arm takes about a
-    #: second, and at the node's 100 Hz a learner's critic (γ = 0.99: a 1 s horizon) could
-    #: hardly tell one step's actions apart; 30k steps were 300 s of experience.
+    #: The env's publish_rate unless given (Hz): one env step is 1/publish_rate s. 20 Hz: a
+    #: reach takes about a second, and at the node's 100 Hz a critic with γ = 0.99 (a 1 s
+    #: horizon) could hardly tell one step's actions apart.
     publish_rate = 20.0
 
     def __post_init__(self) -> None:

@@ -26,33 +26,19 @@ from .tasks import Controller, Hold, Reach
 __all__ = ["TworSimVectorEnv", "ReachVectorEnv", "HoldVectorEnv"]
 
 
-def _exact_backend() -> Backend:
-    """The model's kernels on arrays with :mod:`math`'s floats elementwise (the controller's
-    gravity compensation: the single env's floats)."""
-    return Backend(exact("cos"), exact("sin"), lambda x: float(np.max(np.abs(x))))
-
-
 class TworSimVectorEnv(VectorEnv):
-    """``num_envs`` arms of the task ``task_class``; ``kwargs`` as the single env's (shared
-    by every arm), ``arm_arguments``: None, or ``num_envs`` dicts of simulator parameters,
-    arm i's on top of ``kwargs`` (domain randomisation: masses, friction, command_delay, ...
-    per arm). physics_rate, publish_rate, command_timeout and wait_for_command are shared,
-    the integrator is rk4; otherwise ValueError. ``render_mode`` must be None. ``threads``:
-    integrate slices of the arms in that many threads (the same floats; worth it with free
-    cores and N in the thousands). ``kernel``: "numba" (the core's RK4 compiled by numba, an
-    optional dependency: ``pip install twor_sim[gym]``), "numpy" (each arm through the core's
-    stepper on floats), or "auto" (numba when installed and exact on this machine, else
-    numpy); both give the same floats. :attr:`kernel` says which runs.
+    """``num_envs`` arms of the task ``task_class`` (docs/gym.md, "The vector environment");
+    ``kwargs`` as the single env's, shared by every arm; ``arm_arguments``: None, or
+    ``num_envs`` dicts of simulator parameters, arm i's on top of ``kwargs``. physics_rate,
+    publish_rate, command_timeout and wait_for_command are shared, the integrator is rk4;
+    otherwise ValueError. ``render_mode`` must be None. ``threads``: integrate slices of the
+    arms in that many threads; ``kernel``: "numba", "numpy" or "auto" (numba when installed
+    and exact here), the same floats; :attr:`kernel` says which runs.
 
-    Autoreset: :attr:`AutoresetMode.NEXT_STEP <gymnasium.vector.AutoresetMode>` (Gymnasium
-    1.x's default): the step after an arm's episode ended resets that arm (its action is
-    ignored; reward 0, terminated and truncated False, the reset's observation and info).
-    ``reset(options={"reset_mask": mask})`` resets only the arms of a boolean mask (N,).
-    ``max_episode_steps``: truncate each arm's episode after that many steps (default: the
-    registered one, the task's ``max_episode_steps``; ``gymnasium.make_vec`` passes its own).
-    ``info``: the single env's keys as arrays with their ``_`` masks: ``positions``,
-    ``velocities``, ``measured_positions``, ``measured_velocities``, ``effort`` (N, 2),
-    ``time`` (N,), Reach's ``distance`` (N,).
+    Autoreset: ``AutoresetMode.NEXT_STEP`` (the step after an arm's episode ended resets it:
+    action ignored, reward 0, terminated and truncated False). ``reset(options={"reset_mask":
+    mask})`` resets only the arms of a boolean mask (N,). ``max_episode_steps``: truncation
+    (default: the task's). ``info``: the single env's keys as arrays, with their ``_`` masks.
     """
 
     task_class = Reach
@@ -98,7 +84,8 @@ class TworSimVectorEnv(VectorEnv):
         self._arms = BatchArms(configs, self._timing, threads, kernel)
         self._limits = configs[0].effort_limits
         self._lengths = [(c.params.l1, c.params.l2) for c in configs]
-        backend = _exact_backend()
+        # the controller's gravity on arrays with math's floats elementwise: the single env's floats
+        backend = Backend(exact("cos"), exact("sin"), lambda x: float(np.max(np.abs(x))))
         self._controllers = _Controllers(configs, backend)
         self._mpos = np.zeros((n, 2))  # the last sample's measured angles (the controller's input)
         self._mvel = np.zeros((n, 2))

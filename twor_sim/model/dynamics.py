@@ -26,23 +26,9 @@ import numpy as np
 from .arm_params import ArmParams
 from .joint_loads import NO_LOADS, JointLoads, friction_and_stops
 
-__all__ = [
-    "ArmParams",
-    "mass_matrix",
-    "coriolis",
-    "gravity",
-    "forward_dynamics",
-    "inverse_dynamics",
-    "energy",
-    "accel",
-    "make_accel",
-    "make_gravity",
-    "make_manipulator",
-    "make_canonical",
-    "Backend",
-    "SCALAR",
-    "ARRAY",
-]
+__all__ = ["ArmParams", "mass_matrix", "coriolis", "gravity", "forward_dynamics", "inverse_dynamics",
+           "energy", "accel", "make_accel", "make_gravity", "make_manipulator", "make_canonical", "Backend",
+           "SCALAR", "ARRAY"]
 
 
 class Backend(NamedTuple):
@@ -149,12 +135,11 @@ def make_accel(params: ArmParams, backend: Backend = SCALAR):
 
         return bound
 
-    k = coefficients(params)
+    terms = make_manipulator(params, backend)
 
     def composed(q1, q2, dq1, dq2, tau1, tau2):
-        c1, c2 = _coriolis(k, q2, dq1, dq2, backend)
-        gr1, gr2 = _gravity(k, q1, q2, backend)
-        return _solve(*_mass(k, q2, backend), tau1 - (c1 + gr1), tau2 - (c2 + gr2))
+        m, (h1, h2) = terms(q1, q2, dq1, dq2)
+        return _solve(*m, tau1 - h1, tau2 - h2)
 
     return composed
 
@@ -275,12 +260,7 @@ def gravity(q, params: ArmParams) -> np.ndarray:
 
 def _manipulator_terms(q, dq, params: ArmParams):
     """((M11, M12, M22), (h1, h2)) with h = C(θ, θ̇)θ̇ + G(θ), on arrays."""
-    q1, q2 = _split(q, "q")
-    dq1, dq2 = _split(dq, "dq")
-    k = coefficients(params)
-    c1, c2 = _coriolis(k, q2, dq1, dq2, ARRAY)
-    g1, g2 = _gravity(k, q1, q2, ARRAY)
-    return _mass(k, q2, ARRAY), (c1 + g1, c2 + g2)
+    return make_manipulator(params, ARRAY)(*_split(q, "q"), *_split(dq, "dq"))
 
 
 def forward_dynamics(q, dq, tau, params: ArmParams) -> np.ndarray:

@@ -125,18 +125,16 @@ unstable; raise physics_rate, or use larger masses or lengths, less gravity or d
     if rate / physics_rate <= STIFFNESS_LIMIT:
         return
     pair, num = shown_pair, shown_number
-    if joints is None or not (joints.has_friction or joints.has_limits):
-        raise InvalidValue("physics_rate", (
-            f"must be at least {num(rate / STIFFNESS_LIMIT)} for masses {pair(params.m1, params.m2)}, "
-            f"lengths {pair(params.l1, params.l2)}, gravity {num(params.g)} and damping {pair(*damping)} "
-            f"(got {num(physics_rate)}): steps of 1/physics_rate would make the integration unstable; raise "
-            "physics_rate, or use larger masses or lengths, less gravity or damping"))
+    arm = (f"must be at least {num(rate / STIFFNESS_LIMIT)} for masses {pair(params.m1, params.m2)}, "
+           f"lengths {pair(params.l1, params.l2)}, gravity {num(params.g)}")
+    unstable = f" (got {num(physics_rate)}): steps of 1/physics_rate would make the integration unstable"
     j = joints
+    if j is None or not (j.has_friction or j.has_limits):
+        raise InvalidValue("physics_rate", f"{arm} and damping {pair(*damping)}{unstable}; raise "
+                           "physics_rate, or use larger masses or lengths, less gravity or damping")
     stops = (f", position_limits with limit_stiffness {num(j.limit_stiffness)} and limit_damping "
              f"{num(j.limit_damping)}" if j.has_limits else "")
     raise InvalidValue("physics_rate", (
-        f"must be at least {num(rate / STIFFNESS_LIMIT)} for masses {pair(params.m1, params.m2)}, "
-        f"lengths {pair(params.l1, params.l2)}, gravity {num(params.g)}, damping {pair(*j.damping)}, "
-        f"coulomb_friction {pair(*j.coulomb_friction)} with friction_velocity {num(j.friction_velocity)}"
-        f"{stops} (got {num(physics_rate)}): steps of 1/physics_rate would make the integration unstable; "
-        "raise physics_rate or friction_velocity, or use less friction, softer or less damped stops"))
+        f"{arm}, damping {pair(*j.damping)}, coulomb_friction {pair(*j.coulomb_friction)} with "
+        f"friction_velocity {num(j.friction_velocity)}{stops}{unstable}; raise physics_rate or "
+        "friction_velocity, or use less friction, softer or less damped stops"))

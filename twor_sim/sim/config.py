@@ -16,7 +16,7 @@ from ..model.arm_params import DEFAULT_ARM, ArmParams
 from ..model.integrators import INTEGRATORS
 from ..model.joint_loads import JointLoads
 from ..model.stability import check_conditioning, check_step
-from ..validation import InvalidValue, real_number, real_pair, shown_number
+from ..validation import InvalidValue, one_of, real_number, real_pair, shown_number
 from .sensors import SensorConfig
 
 __all__ = ["SimConfig", "MAX_SPEED", "keepable"]
@@ -65,9 +65,7 @@ class SimConfig:
             raise InvalidValue("params", "must be an ArmParams")
         object.__setattr__(self, "physics_rate",
                            real_number("physics_rate", self.physics_rate, minimum=0.0, strict=True))
-        if self.integrator not in INTEGRATORS:
-            raise InvalidValue("integrator",
-                               f"must be one of {', '.join(INTEGRATORS)} (got {self.integrator!r})")
+        one_of("integrator", self.integrator, INTEGRATORS)
         for name in ("initial_positions", "initial_velocities"):
             object.__setattr__(self, name, real_pair(name, getattr(self, name)))
         object.__setattr__(self, "damping", real_pair("damping", self.damping, nonnegative=True))

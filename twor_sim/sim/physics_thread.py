@@ -71,11 +71,9 @@ class PhysicsThread:
         self._members_lock = threading.Lock()
         self._event = _Wakeup()
         self._stopping = False  # set once by ask_stop (from any thread), read by the loop
-        # The member whose tick runs (None: none), under _turn; remove() waits on _turn for
-        # it to be another. (Not a lock held for each tick: the thread takes such a lock
-        # again within microseconds of letting it go, and a plain lock is not fair, so a
-        # remove() under load waited out its whole timeout while fast mode went on ticking.)
-        # (The loop takes the Condition's lock itself: a plain lock's ``with`` is C code.)
+        # The member whose tick runs (None: none), under _turn; remove() waits on _turn for it
+        # to be another. (Not a lock held per tick: a plain lock is not fair, and the loop would
+        # take it again at once.) The loop takes the Condition's lock itself (C code's ``with``).
         self._turn_lock = threading.Lock()
         self._turn = threading.Condition(self._turn_lock)
         self._in_tick: _Member | None = None

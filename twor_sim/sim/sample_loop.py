@@ -5,12 +5,9 @@ A :class:`SampleLoop` owns a :class:`~twor_sim.sim.simulation.Simulator`, its
 :class:`~twor_sim.sim.sensors.Sensors`, the time mode (:mod:`twor_sim.sim.time_modes`), the
 publish schedule and the exact steps while paused (:mod:`twor_sim.sim.exact_steps`). Its
 driver calls :meth:`SampleLoop.tick` at each wake-up and :meth:`SampleLoop.command` for each
-command; the time mode says how many steps, :meth:`Simulator.run
-<twor_sim.sim.simulation.Simulator.run>` runs them (publishing each sample boundary, looking
-for a stop request, keeping a faulting sample out), and every sample that goes out is handed
-to ``on_sample`` as a :class:`Sample`. Not thread-safe: the driver serialises calls (the node
-holds its lock around each). Wall time comes from ``clock`` (integer ns, steady), so tests
-run without waiting.
+command; every sample that goes out is handed to ``on_sample`` as a :class:`Sample`. Not
+thread-safe: the driver serialises calls (the node holds its lock around each). Wall time
+comes from ``clock`` (integer ns, steady), so tests run without waiting.
 
 >>> from twor_sim.sim.time_modes import Timing
 >>> out = []

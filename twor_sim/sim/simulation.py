@@ -268,7 +268,5 @@ class Simulator:
         stamps stay monotonic."""
         c = self._config
         self._fault: str | None = None
-        self._state = (*c.initial_positions, *c.initial_velocities)
-        if c.wait_for_command:
-            self._state = (*c.initial_positions, 0.0, 0.0)
+        self._state = (*c.initial_positions, *((0.0, 0.0) if c.wait_for_command else c.initial_velocities))
         self._commands.clear(self._steps)
