@@ -1,15 +1,12 @@
 """The batch RK4: the core's own step compiled by numba (optional: ``pip install
 twor_sim[gym]`` pins it; without it the vector env steps each arm through the same Python).
 
-No physics here: :func:`~twor_sim.model.integrators.rk4`, the
-:func:`~twor_sim.model.dynamics.accel` it calls and the
-:func:`~twor_sim.model.joint_loads.friction_and_stops` that calls are compiled as written
-(each function's globals pointing at the others' compiled versions), inside one loop over
-the arms that reads each arm's constants from a table. No fast-math, and numba calls the C
-library's cos, sin and tanh as CPython does, so each arm gets the simulator's floats.
-:func:`kernel` checks that on a probe (random states, ideal and loaded, in and past the
-stops) the first time it is asked for, and gives None when numba is missing or the probe
-fails.
+No physics here: :func:`~twor_sim.model.integrators.rk4`, the :func:`~twor_sim.model.dynamics.accel`
+it calls and the :func:`~twor_sim.model.joint_loads.friction_and_stops` that calls are compiled
+as written (each one's globals pointing at the others' compiled versions), in one loop over
+the arms reading each arm's constants from a table. No fast-math, and numba calls the C
+library's cos, sin and tanh as CPython does, so each arm gets the simulator's floats;
+:func:`kernel` checks that on a probe, and gives None when numba is missing or it fails.
 """
 
 from __future__ import annotations

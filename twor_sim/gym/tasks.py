@@ -4,11 +4,9 @@ the torque an action commands, and a sample's reward and end, on floats and on a
 shape (N,) alike, so all compute the same floats. Geometry and gravity come from
 :mod:`twor_sim.model`: no trigonometry of joint angles here.
 
-The action is a residual around gravity compensation: ``a`` in [−1, 1]² commands
-τ = clamp(G(θ̂) + a ⊙ effort_limits, ±effort_limits), G the gravity torque at the measured
-angles θ̂ of the sample the action answers. a = 0 holds the arm where it is, so a learner's
-first random policy explores around a still arm instead of watching it fall, and learns the
-task rather than the arm's weight; the full torque range stays reachable.
+The action is a residual around gravity compensation (:class:`Controller`): a = 0 holds the
+arm where it is, so a learner's first random policy explores around a still arm instead of
+watching it fall, and learns the task rather than the arm's weight.
 """
 
 from __future__ import annotations
@@ -75,12 +73,10 @@ def _check(task) -> None:
     v = getattr(task, "disturbance_period", 1)
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise InvalidValue("disturbance_period", f"must be a whole number >= 1 (got {v!r})")
-    for name in ("ctrl_cost_weight", "start_spread", "disturbance_torque"):
-        if hasattr(task, name):
-            object.__setattr__(task, name, real_number(name, getattr(task, name), minimum=0.0))
-    if hasattr(task, "fall_angle"):
-        object.__setattr__(task, "fall_angle", real_number("fall_angle", task.fall_angle, minimum=0.0,
-                                                           strict=True))
+    for name in ("ctrl_cost_weight", "start_spread", "disturbance_torque", "fall_angle"):
+        if hasattr(task, name):  # fall_angle > 0, the others >= 0
+            value = real_number(name, getattr(task, name), minimum=0.0, strict=name == "fall_angle")
+            object.__setattr__(task, name, value)
 
 
 def _stack(columns):

@@ -248,8 +248,7 @@ class _Controllers:
         params = [c.params for c in configs]
         limits = configs[0].effort_limits
         self._shared = len(set(params)) == 1
-        self._each = [Controller(params[0], limits, backend)] if self._shared else \
-            [Controller(p, limits, backend) for p in params]
+        self._each = [Controller(p, limits, backend) for p in (params[:1] if self._shared else params)]
 
     def torque(self, a1, a2, q1, q2):
         if self._shared:

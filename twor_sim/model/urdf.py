@@ -37,8 +37,7 @@ LINK_RADIUS = 0.02
 MASS_RADIUS = 0.06
 #: rad/s: the velocity of every ``<limit>`` (URDF requires one; the arm has no velocity limit).
 VELOCITY_LIMIT = 1e6
-#: The ros2_control hardware plugin of the ``<ros2_control>`` block (the topic hardware
-#: interface, formerly ``topic_based_ros2_control/TopicBasedSystem``).
+#: The ros2_control hardware plugin of the ``<ros2_control>`` block (the topic hardware interface).
 HARDWARE_PLUGIN = "joint_state_topic_hardware_interface/JointStateTopicSystem"
 #: The ``name`` of the ``<ros2_control>`` block.
 ROS2_CONTROL_NAME = "twor_arm"

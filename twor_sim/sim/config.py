@@ -76,10 +76,9 @@ class SimConfig:
         if not isinstance(self.wait_for_command, bool):
             raise InvalidValue("wait_for_command", f"must be true or false (got {self.wait_for_command!r})")
         check_conditioning(self.params)
-        for v in self.initial_velocities:
-            if abs(v) > MAX_SPEED:
-                raise InvalidValue("initial_velocities", f"must be at most {MAX_SPEED:g} rad/s in magnitude "
-                                                         f"(got {list(self.initial_velocities)})")
+        if any(abs(v) > MAX_SPEED for v in self.initial_velocities):
+            raise InvalidValue("initial_velocities", f"must be at most {MAX_SPEED:g} rad/s in magnitude "
+                                                     f"(got {list(self.initial_velocities)})")
         joints = JointLoads(self.damping, self.coulomb_friction, self.friction_velocity, self.position_limits,
                             self.limit_stiffness, self.limit_damping)
         for name in ("friction_velocity", "position_limits", "limit_stiffness", "limit_damping"):

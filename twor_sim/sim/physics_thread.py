@@ -21,8 +21,7 @@ __all__ = ["PhysicsThread", "STOP_WAIT"]
 #: Fast mode's switch interval (ns): the most other threads wait for the GIL (CPython's starved subscribers).
 YIELD_NS = 500_000
 #: Longest wall time (s) :meth:`PhysicsThread.stop` and :meth:`~PhysicsThread.remove` wait by
-#: default: a tick in flight ends soon after its owner asks for a stop (the simulator's
-#: checks between chunks of steps), so this bounds only a stuck one.
+#: default: a tick ends soon after its owner asks for a stop, so this bounds only a stuck one.
 STOP_WAIT = 2.0
 
 

@@ -240,27 +240,24 @@ class Simulator:
         return n
 
     def _diverged(self, n: int, state: tuple, back: tuple) -> None:
-        """Go back to ``back`` (state, steps, commands), record why and raise StateDiverged."""
+        """Go back to ``back`` (state, steps, commands), record why (``n`` steps from there
+        diverged to ``state``: the command and parameters) and raise StateDiverged."""
         cmd = self._commands
         command, applied = cmd.command, cmd.applied
         self._state, self._steps, snapshot = back
         cmd.restore(snapshot)
-        self._fault = self._divergence(n, state, command, applied)
-        raise StateDiverged(self._fault)
-
-    def _divergence(self, n: int, state: tuple, command, applied) -> str:
-        """Why ``n`` steps from now diverged to ``state``: the command and parameters."""
         c, p = self._config, self._config.params
         q1, q2, v1, v2 = state
         pair, num = shown_pair, shown_number
         said = "no command" if command is None else f"the command {pair(*command)} N*m"
-        return (
+        self._fault = (
             f"the state diverged in the {n} step(s) after t = {self.time:.6f} s (reached positions "
             f"{pair(q1, q2)} rad, velocities {pair(v1, v2)} rad/s; more than {MAX_SPEED:g} rad/s or not "
             f"finite) under {said}, applied as {pair(*applied)} N*m (effort_limits "
             f"{pair(*c.effort_limits)}), with masses {pair(p.m1, p.m2)}, lengths {pair(p.l1, p.l2)}, "
             f"gravity {num(p.g)}, damping {pair(*c.damping)}, integrator {c.integrator} at physics_rate "
             f"{num(c.physics_rate)}; kept the last finite state (t = {self.time:.6f} s)")
+        raise StateDiverged(self._fault)
 
     def reset(self) -> None:
         """Back to the initial state, commands cleared (hold re-engages with

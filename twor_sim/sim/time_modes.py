@@ -1,12 +1,9 @@
 """The simulator's time modes: *when* it steps, publishes and takes commands.
 
 ROS-free and clock-free, like :mod:`twor_sim.sim.pacing`: callers pass the steady wall time
-in nanoseconds, so the logic is tested without waiting. :class:`Timing` holds the time
-parameters, validated, and makes the mode they select. A mode answers, at wall time ``now``,
-"how many steps now, when to wake up again, what to (re)publish" (``plan``, a :class:`Plan`)
-and "is this command an answer" (``takes_command``, ``answered``): :class:`FreeRunning` runs
-in real time or as fast as possible, :class:`Lockstep` waits for the controller's answer to
-every sample. :class:`Halt` says why not to step.
+in nanoseconds. :class:`Timing` holds the validated time parameters and makes the mode they
+select, :class:`FreeRunning` or :class:`Lockstep`; its ``plan`` (a :class:`Plan`) says what
+to do at a wake-up, ``takes_command`` and ``answered`` whether a command is an answer.
 
 Every plan ends on a sample boundary, so commands, services and parameter changes act at
 boundaries; only exact steps while paused (:mod:`twor_sim.sim.exact_steps`) may leave the
