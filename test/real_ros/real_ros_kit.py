@@ -110,6 +110,12 @@ class Command:
         second = {pid for name, pid in re.findall(
             r"\[ERROR\] \[(robot_state_publisher|ros2_control_node)-\d+\]: process has died \[pid (\d+), "
             r"exit code -2,", log)}
+        # ros2_control_node may segfault in its own teardown, after its last line "Shutting down
+        # the controller manager." (ros-controls/ros2_control#2012, ros2_controllers#2561, open;
+        # seen here once in 8 runs of the real_ros tests on a quiet machine): its, not twor_sim's.
+        if "Shutting down the controller manager." in log:
+            second |= set(re.findall(r"\[ERROR\] \[ros2_control_node-\d+\]: process has died \[pid (\d+), "
+                                     r"exit code -11,", log))
         died = len(re.findall(r"process has died", log))
         assert started and started == clean | second and died == len(second), log[-3000:]
 
