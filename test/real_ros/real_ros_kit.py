@@ -35,11 +35,13 @@ from twor_sim.testing import claim_domain_id
 #: the shutdown lands inside rclpy's C++ while the verb spins, a RuntimeError that ros2cli
 #: prints and returns: only with one of :data:`CLI_SHUTDOWN_RACES` as its last words (rcl's
 #: RCLError while rclpy builds a wait set; pybind11's cast error while it takes a message, in
-#: ``ros2 topic echo``: once in 3 runs of the 15 real_ros tests, at load 11-24). Neither is twor_sim's:
-#: both come after the verb printed what the test checks.
+#: ``ros2 topic echo``: once in 3 runs of the real_ros tests, at load 11-24; ros2cli's own
+#: DirectNode, asked for the node after the shutdown, ros2cli/node/direct.py: once, ``ros2
+#: topic echo`` under a two-core hog). None is twor_sim's: each comes after the verb printed
+#: what the test checks.
 CLI_CTRL_C = (0, signal.SIGINT, signal.SIGTERM)
 CLI_SHUTDOWN_RACES = ("failed to initialize wait set: the given context is not valid",
-                      "Unable to convert call argument '0' to Python object")
+                      "Unable to convert call argument '0' to Python object", "!rclpy.ok()")
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
