@@ -6,6 +6,7 @@ the child tells the test when it is ready on stdout."""
 
 from __future__ import annotations
 
+import shlex
 import signal
 import subprocess
 import sys
@@ -111,6 +112,25 @@ def test_a_signal_held_before_the_handling_is_set_reaches_it_once_released(sig, 
                             stderr=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "ready", proc.communicate(timeout=TIMEOUT)
     proc.send_signal(sig)  # held: pending, the process goes on
+    sent.touch()
+    out, err = proc.communicate(timeout=TIMEOUT)
+    assert (proc.returncode, out, err) == (0, "", "")
+
+
+def test_a_sigint_held_in_a_process_started_with_sigint_ignored_still_stops_it(tmp_path):
+    """Started as a script's ``cmd &`` does (SIGINT ignored, inherited through exec): a SIGINT
+    that comes while held is kept (the kernel never discards a held signal), and once the
+    handling replaces the inherited SIG_IGN and lets it through, it is the quiet exit 0. (Only
+    one sent while /bin/sh still runs the executables' header is discarded, as asked.)"""
+    sent = tmp_path / "sent"
+    cmd = f"trap '' INT; exec {shlex.quote(sys.executable)} -c {shlex.quote(HELD)} {shlex.quote(str(sent))}"
+    proc = subprocess.Popen(["/bin/sh", "-c", cmd], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready", proc.communicate(timeout=TIMEOUT)
+    with open(f"/proc/{proc.pid}/status") as f:  # the premise: SIGINT came in ignored
+        ignored = int(next(line for line in f if line.startswith("SigIgn:")).split()[1], 16)
+    assert ignored & (1 << (signal.SIGINT - 1))
+    proc.send_signal(signal.SIGINT)
     sent.touch()
     out, err = proc.communicate(timeout=TIMEOUT)
     assert (proc.returncode, out, err) == (0, "", "")
