@@ -14,8 +14,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # oracles, conftest helpers
 sys.path.insert(1, str(Path(__file__).resolve().parent.parent))  # twor_sim and bench from the source tree
 
-from twor_sim import testing as twor_testing  # noqa: E402  (lazy: no ROS imported)
 import bench  # noqa: E402,F401  (SIGINT at its default for every process the suite starts: bench/__init__.py)
+from twor_sim import testing as twor_testing  # noqa: E402  (lazy: no ROS imported)
 
 # The kit's plugin (fixture twor_arm), unless pip/colcon installed it already (entry point);
 # ci_guard: under CI=true a skip is a failure, unless it says where the test runs instead.
