@@ -69,7 +69,7 @@ class TworSimEnv(gym.Env):
         self._limits = self._base.effort_limits
         self._params = p = self._base.params
         self._lengths = (p.l1, p.l2)
-        self.controller = Controller(p, self._limits)
+        self.controller = Controller(p, self._limits, self.task.base_damping)
         self.action_space = action_space()
         self.observation_space = observation_space(self.task)
         self._loop = None
@@ -124,8 +124,8 @@ class TworSimEnv(gym.Env):
         """(τ1, τ2, a1, a2) the action commands now: the torques (N·m, disturbance excluded)
         and the action clipped to [−1, 1], from the last sample's measured angles."""
         a1, a2 = action.tolist() if isinstance(action, np.ndarray) else action
-        q1, q2 = self._last.measured_positions
-        return self.controller.torque(float(a1), float(a2), q1, q2)
+        (q1, q2), (v1, v2) = self._last.measured_positions, self._last.measured_velocities
+        return self.controller.torque(float(a1), float(a2), q1, q2, v1, v2)
 
     def step(self, action):
         if self._loop is None:

@@ -4,9 +4,10 @@ the torque an action commands, and a sample's reward and end, on floats and on a
 shape (N,) alike, so all compute the same floats. Geometry and gravity come from
 :mod:`twor_sim.model`: no trigonometry of joint angles here.
 
-The action is a residual around gravity compensation (:class:`Controller`): a = 0 holds the
-arm where it is, so a learner's first random policy explores around a still arm instead of
-watching it fall, and learns the task rather than the arm's weight.
+The action is a residual around gravity compensation with joint damping (:class:`Controller`):
+a = 0 holds the arm, damped, where it is, so a learner's first random policy explores around a
+still arm instead of watching it fall, and learns the task rather than the arm's weight or how
+to stop it.
 """
 
 from __future__ import annotations
@@ -73,7 +74,7 @@ def _check(task) -> None:
     v = getattr(task, "disturbance_period", 1)
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise InvalidValue("disturbance_period", f"must be a whole number >= 1 (got {v!r})")
-    for name in ("ctrl_cost_weight", "start_spread", "disturbance_torque", "fall_angle"):
+    for name in ("ctrl_cost_weight", "base_damping", "start_spread", "disturbance_torque", "fall_angle"):
         if hasattr(task, name):  # fall_angle > 0, the others >= 0
             value = real_number(name, getattr(task, name), minimum=0.0, strict=name == "fall_angle")
             object.__setattr__(task, name, value)
@@ -103,28 +104,41 @@ def _common(q1, q2, v1, v2, e1, e2, lengths, limits):
 
 class Controller:
     """What turns an action into the command, for one arm (floats) or N arms (arrays):
-    τ = clamp(G(θ̂) + clip(a, −1, 1) ⊙ effort_limits, ±effort_limits), G of the arm's
-    parameters (:func:`~twor_sim.model.dynamics.make_gravity`) at the measured angles θ̂.
+    τ = clamp(G(θ̂) − damping · θ̂̇ + clip(a, −1, 1) ⊙ effort_limits, ±effort_limits), G of the
+    arm's parameters (:func:`~twor_sim.model.dynamics.make_gravity`) at the measured angles θ̂,
+    θ̂̇ the measured velocities, ``damping`` in N·m·s/rad (the task's ``base_damping``).
     ``backend``: the model's SCALAR (math, floats) or one that gives math's floats on arrays."""
 
-    def __init__(self, params: ArmParams, limits, backend: Backend = SCALAR) -> None:
+    def __init__(self, params: ArmParams, limits, damping: float = 0.0, backend: Backend = SCALAR) -> None:
         self._gravity = make_gravity(params, backend)
         self.limits = tuple(float(x) for x in limits)
+        self.damping = float(damping)
 
-    def torque(self, a1, a2, q1, q2):
+    def base(self, q1, q2, v1, v2):
+        """The torques of a = 0 (N·m, before the clamp): G(θ̂) − damping · θ̂̇."""
+        g1, g2 = self._gravity(q1, q2)
+        d = self.damping
+        return g1 - d * v1, g2 - d * v2
+
+    def torque(self, a1, a2, q1, q2, v1, v2):
         """(τ1, τ2, a1, a2): the clamped torques and the clipped action."""
         l1, l2 = self.limits
         ops = (min, max) if isinstance(a1, float) else (np.minimum, np.maximum)
         a1, a2 = clamped(a1, 1.0, *ops), clamped(a2, 1.0, *ops)
-        g1, g2 = self._gravity(q1, q2)
-        return clamped(g1 + a1 * l1, l1, *ops), clamped(g2 + a2 * l2, l2, *ops), a1, a2
+        b1, b2 = self.base(q1, q2, v1, v2)
+        return clamped(b1 + a1 * l1, l1, *ops), clamped(b2 + a2 * l2, l2, *ops), a1, a2
 
 
 @dataclass(frozen=True)
 class _Task:
-    """What both tasks have: the action's cost weight, the control rate, the checks."""
+    """What both tasks have: the action's cost weight, the base controller's damping, the
+    control rate, the checks."""
 
     ctrl_cost_weight: float = 0.1
+    #: N·m·s/rad: the joint damping of the base controller (:class:`Controller`) that the action
+    #: rides on with gravity compensation. 3: well damped and safe at 20 Hz, 3 · 50 ms below the
+    #: lightest mode's 0.17 kg·m² (docs/gym.md, "Task design"); 0: gravity compensation alone.
+    base_damping: float = 3.0
 
     #: The env's publish_rate unless given (Hz): one env step is 1/publish_rate s. 20 Hz: a
     #: reach takes about a second, and at the node's 100 Hz a critic with γ = 0.99 (a 1 s

@@ -86,7 +86,7 @@ class TworSimVectorEnv(VectorEnv):
         self._lengths = [(c.params.l1, c.params.l2) for c in configs]
         # the controller's gravity on arrays with math's floats elementwise: the single env's floats
         backend = Backend(exact("cos"), exact("sin"), lambda x: float(np.max(np.abs(x))))
-        self._controllers = _Controllers(configs, backend)
+        self._controllers = _Controllers(configs, self.task.base_damping, backend)
         self._mpos = np.zeros((n, 2))  # the last sample's measured angles (the controller's input)
         self._mvel = np.zeros((n, 2))
         self._rngs: list = [None] * n
@@ -200,8 +200,9 @@ class TworSimVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
-        q = self._mpos  # (the measured angles of the sample the actions answer)
-        tau1, tau2, a1, a2 = self._controllers.torque(actions[:, 0], actions[:, 1], q[:, 0], q[:, 1])
+        q, v = self._mpos, self._mvel  # (the measured state of the sample the actions answer)
+        tau1, tau2, a1, a2 = self._controllers.torque(actions[:, 0], actions[:, 1], q[:, 0], q[:, 1],
+                                                      v[:, 0], v[:, 1])
         tau = pairs(tau1, tau2)
         resetting = self._autoreset
         bad = ~np.isfinite(tau).all(axis=1) & ~resetting
@@ -244,17 +245,16 @@ class _Controllers:
     """The arms' :class:`~twor_sim.gym.tasks.Controller`: one when the arms share their
     parameters, else each arm's own gravity on its rows (the same floats as its single env)."""
 
-    def __init__(self, configs, backend) -> None:
+    def __init__(self, configs, damping: float, backend) -> None:
         params = [c.params for c in configs]
         limits = configs[0].effort_limits
         self._shared = len(set(params)) == 1
-        self._each = [Controller(p, limits, backend) for p in (params[:1] if self._shared else params)]
+        self._each = [Controller(p, limits, damping, backend) for p in (params[:1] if self._shared else params)]
 
-    def torque(self, a1, a2, q1, q2):
+    def torque(self, a1, a2, q1, q2, v1, v2):
         if self._shared:
-            return self._each[0].torque(a1, a2, q1, q2)
-        rows = [c.torque(a1[i:i + 1], a2[i:i + 1], q1[i:i + 1], q2[i:i + 1])
-                for i, c in enumerate(self._each)]
+            return self._each[0].torque(a1, a2, q1, q2, v1, v2)
+        rows = [c.torque(*(x[i:i + 1] for x in (a1, a2, q1, q2, v1, v2))) for i, c in enumerate(self._each)]
         return tuple(np.concatenate(col) for col in zip(*rows))
 
 
