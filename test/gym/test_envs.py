@@ -79,8 +79,8 @@ def gravity(q1, q2, m1=1.0, m2=1.0, l1=1.0, l2=1.0, g=9.81):
 
 def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
     """The env against the core pieces run by hand: Simulator stepped to the sample
-    boundary, Sensors seeded with the episode's noise seed, the command G(θ̂) − 3 θ̂̇ + a · limits
-    (θ̂, θ̂̇ the measured state the action answers; 3 N·m·s/rad the base controller's damping)
+    boundary, Sensors seeded with the episode's noise seed, the command G(θ̂) − 4 θ̂̇ + a · limits
+    (θ̂, θ̂̇ the measured state the action answers; 4 N·m·s/rad the base controller's damping)
     clamped to effort_limits."""
     env = ReachEnv(effort_limits=(20.0, 5.0), position_noise=(0.01, 0.02), velocity_noise=(0.1, 0.1))
     obs, info = env.reset(seed=3)
@@ -92,14 +92,14 @@ def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
     measured = np.concatenate(sensors.measure(sim.positions, sim.velocities))
     assert np.array_equal(np.concatenate([info["measured_positions"], info["measured_velocities"]]), measured)
     assert info["effort"].tolist() == [0.0, 0.0] and info["time"] == 0.0
-    assert env.task.base_damping == 3.0  # the documented default
+    assert env.task.base_damping == 4.0  # the documented default
     applied = []
     for k in range(30):
         action = np.array([1.0, -1.0], np.float32) if k % 2 else np.array([0.15, 0.1], np.float32)
         q1, q2, v1, v2 = measured
         g1, g2 = gravity(q1, q2)
-        want = (min(max(g1 - 3.0 * v1 + float(action[0]) * 20.0, -20.0), 20.0),
-                min(max(g2 - 3.0 * v2 + float(action[1]) * 5.0, -5.0), 5.0))
+        want = (min(max(g1 - 4.0 * v1 + float(action[0]) * 20.0, -20.0), 20.0),
+                min(max(g2 - 4.0 * v2 + float(action[1]) * 5.0, -5.0), 5.0))
         obs, reward, terminated, truncated, info = env.step(action)
         assert info["effort"].tolist() == pytest.approx(want, rel=1e-12, abs=1e-12)
         sim.set_command(info["effort"].tolist())  # (the env's own floats, to compare states bit for bit)

@@ -136,9 +136,10 @@ class _Task:
 
     ctrl_cost_weight: float = 0.1
     #: N·m·s/rad: the joint damping of the base controller (:class:`Controller`) that the action
-    #: rides on with gravity compensation. 3: well damped and safe at 20 Hz, 3 · 50 ms below the
-    #: lightest mode's 0.17 kg·m² (docs/gym.md, "Task design"); 0: gravity compensation alone.
-    base_damping: float = 3.0
+    #: rides on with gravity compensation; 0: gravity compensation alone. 4: stable at 20 Hz
+    #: (held 50 ms on the lightest mode, M(θ)'s 0.17 kg·m², a velocity ends at −0.18× itself);
+    #: the best of 3, 4, 5 for SB3's defaults (docs/gym.md, "Task design").
+    base_damping: float = 4.0
 
     #: The env's publish_rate unless given (Hz): one env step is 1/publish_rate s. 20 Hz: a
     #: reach takes about a second, and at the node's 100 Hz a critic with γ = 0.99 (a 1 s
