@@ -1,7 +1,6 @@
 """Hand-made policies of the envs, on the envs' own observations and actions (the baselines a
 learner is compared with; bench/learn.py, examples/learn_reach.py): proportional-derivative
-laws on top of the gravity compensation that the action already rides on (the action adds the
-base controller's damping back: each law's torque is what it commands).
+laws on top of the gravity compensation that the action already rides on (its damping added back).
 
 * Reach: τ = Jᵀ(θ̂) kp (target − tip) − kd θ̇ + G(θ̂), a Jacobian-transpose PD;
 * Hold: τ = kp (θ* − θ̂) − kd θ̇ + G(θ̂), a joint PD;
@@ -39,7 +38,6 @@ def pd_policy(env, kp: float | None = None, kd: float | None = None):
     gains = GAINS["hold" if hold else "reach"]
     kp = gains[0] if kp is None else kp
     kd = gains[1] if kd is None else kd
-    base = task.base_damping  # what the env's controller takes off: added back
 
     def policy(obs):
         obs = np.asarray(obs)
@@ -53,6 +51,6 @@ def pd_policy(env, kp: float | None = None, kd: float | None = None):
             j2 = l2 * (-s12 * ex + c12 * ey)
             j1 = l1 * (-s1 * ex + c1 * ey) + j2
             tau = kp * np.stack([j1, j2], axis=-1) - kd * v
-        return np.clip((tau + base * v) / lim, -1.0, 1.0).astype(np.float32)
+        return np.clip((tau + task.base_damping * v) / lim, -1.0, 1.0).astype(np.float32)
 
     return policy

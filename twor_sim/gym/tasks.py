@@ -5,9 +5,8 @@ shape (N,) alike, so all compute the same floats. Geometry and gravity come from
 :mod:`twor_sim.model`: no trigonometry of joint angles here.
 
 The action is a residual around gravity compensation with joint damping (:class:`Controller`):
-a = 0 holds the arm, damped, where it is, so a learner's first random policy explores around a
-still arm instead of watching it fall, and learns the task rather than the arm's weight or how
-to stop it.
+a = 0 holds the arm, damped, so a learner's first random policy explores around a still arm
+instead of watching it fall, and learns the task rather than the arm's weight or its braking.
 """
 
 from __future__ import annotations
@@ -105,8 +104,7 @@ def _common(q1, q2, v1, v2, e1, e2, lengths, limits):
 class Controller:
     """What turns an action into the command, for one arm (floats) or N arms (arrays):
     τ = clamp(G(θ̂) − damping · θ̂̇ + clip(a, −1, 1) ⊙ effort_limits, ±effort_limits), G of the
-    arm's parameters (:func:`~twor_sim.model.dynamics.make_gravity`) at the measured angles θ̂,
-    θ̂̇ the measured velocities, ``damping`` in N·m·s/rad (the task's ``base_damping``).
+    arm's parameters (:func:`~twor_sim.model.dynamics.make_gravity`) at the measured state θ̂, θ̂̇.
     ``backend``: the model's SCALAR (math, floats) or one that gives math's floats on arrays."""
 
     def __init__(self, params: ArmParams, limits, damping: float = 0.0, backend: Backend = SCALAR) -> None:
@@ -114,31 +112,22 @@ class Controller:
         self.limits = tuple(float(x) for x in limits)
         self.damping = float(damping)
 
-    def base(self, q1, q2, v1, v2):
-        """The torques of a = 0 (N·m, before the clamp): G(θ̂) − damping · θ̂̇."""
-        g1, g2 = self._gravity(q1, q2)
-        d = self.damping
-        return g1 - d * v1, g2 - d * v2
-
     def torque(self, a1, a2, q1, q2, v1, v2):
         """(τ1, τ2, a1, a2): the clamped torques and the clipped action."""
         l1, l2 = self.limits
         ops = (min, max) if isinstance(a1, float) else (np.minimum, np.maximum)
         a1, a2 = clamped(a1, 1.0, *ops), clamped(a2, 1.0, *ops)
-        b1, b2 = self.base(q1, q2, v1, v2)
-        return clamped(b1 + a1 * l1, l1, *ops), clamped(b2 + a2 * l2, l2, *ops), a1, a2
+        (g1, g2), d = self._gravity(q1, q2), self.damping
+        return clamped(g1 - d * v1 + a1 * l1, l1, *ops), clamped(g2 - d * v2 + a2 * l2, l2, *ops), a1, a2
 
 
 @dataclass(frozen=True)
 class _Task:
-    """What both tasks have: the action's cost weight, the base controller's damping, the
-    control rate, the checks."""
+    """What both tasks have: the action's cost weight, the base's damping, the rate, the checks."""
 
     ctrl_cost_weight: float = 0.1
-    #: N·m·s/rad: the joint damping of the base controller (:class:`Controller`) that the action
-    #: rides on with gravity compensation; 0: gravity compensation alone. 4: stable at 20 Hz
-    #: (held 50 ms on the lightest mode, M(θ)'s 0.17 kg·m², a velocity ends at −0.18× itself);
-    #: the best of 3, 4, 5 for SB3's defaults (docs/gym.md, "Task design").
+    #: N·m·s/rad, the damping of the action's base (:class:`Controller`; 0: gravity compensation
+    #: alone): the best of 3, 4, 5 for SB3, stable at 20 Hz (docs/gym.md, "Task design").
     base_damping: float = 4.0
 
     #: The env's publish_rate unless given (Hz): one env step is 1/publish_rate s. 20 Hz: a

@@ -249,8 +249,7 @@ class _Controllers:
         params = [c.params for c in configs]
         limits = configs[0].effort_limits
         self._shared = len(set(params)) == 1
-        own = params[:1] if self._shared else params
-        self._each = [Controller(p, limits, damping, backend) for p in own]
+        self._each = [Controller(p, limits, damping, backend) for p in params[:1 if self._shared else None]]
 
     def torque(self, a1, a2, q1, q2, v1, v2):
         if self._shared:
