@@ -34,6 +34,9 @@ JOBS = {
     "sac_hold_0": ("SAC", "twor_sim/Hold-v0", 0, SAC_STEPS, "single"),
     "sac_reacher_0": ("SAC", "Reacher-v5", 0, SAC_STEPS, "single"),
     "ppo_reach_0": ("PPO", "twor_sim/Reach-v0", 0, PPO_STEPS, "make_vec_env"),
+    "ppo_reach_1": ("PPO", "twor_sim/Reach-v0", 1, PPO_STEPS, "make_vec_env"),
+    "ppo_reach_2": ("PPO", "twor_sim/Reach-v0", 2, PPO_STEPS, "make_vec_env"),
+    "ppo_reach_3": ("PPO", "twor_sim/Reach-v0", 3, PPO_STEPS, "make_vec_env"),
     "ppo_reacher_0": ("PPO", "Reacher-v5", 0, PPO_STEPS, "make_vec_env"),
 }
 N_ENVS = 8
@@ -226,10 +229,13 @@ def learn_rows(s: dict, t) -> None:
         t.row("SAC 30k, Reach-v0: median final tip distance (m), seeds 0 / 1",
               f"{sac[0]:.3f} / {sac[1]:.3f}", f"Reacher-v5 {reacher:.3f}" if reacher else "—", "—",
               "≤ 0.10 m", med <= 0.10)
-    ppo, ppo_reacher = dist("ppo_reach_0"), dist("ppo_reacher_0")
-    if ppo is not None:
-        t.row("PPO 100k make_vec_env ×8, Reach-v0: final tip distance (m)", f"{ppo:.3f}",
-              f"Reacher-v5 {ppo_reacher:.3f}" if ppo_reacher else "—", "—", "≤ 0.30 m", ppo <= 0.30)
+    ppo = [d for d in (dist(f"ppo_reach_{k}") for k in range(4)) if d is not None]
+    ppo_reacher = dist("ppo_reacher_0")
+    if ppo:
+        med = statistics.median(ppo)
+        t.row(f"PPO 100k make_vec_env ×8, Reach-v0: final tip distance (m), seeds 0–{len(ppo) - 1}, median",
+              f"{' / '.join(f'{d:.3f}' for d in ppo)}: {med:.3f}",
+              f"Reacher-v5 {ppo_reacher:.3f}" if ppo_reacher else "—", "—", "≤ 0.30 m", med <= 0.30)
     hold = runs.get("sac_hold_0", {})
     if "policy" in hold:
         r, h = hold["policy"]["return_median"], hold["hand"]["return_median"]

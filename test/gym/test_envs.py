@@ -79,10 +79,13 @@ def gravity(q1, q2, m1=1.0, m2=1.0, l1=1.0, l2=1.0, g=9.81):
 
 def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
     """The env against the core pieces run by hand: Simulator stepped to the sample
-    boundary, Sensors seeded with the episode's noise seed, the command G(θ̂) − 4 θ̂̇ + a · limits
-    (θ̂, θ̂̇ the measured state the action answers; 4 N·m·s/rad the base controller's damping)
-    clamped to effort_limits."""
-    env = ReachEnv(effort_limits=(20.0, 5.0), position_noise=(0.01, 0.02), velocity_noise=(0.1, 0.1))
+    boundary, Sensors seeded with the episode's noise seed, the command G(θ̂) − 4 θ̂̇ + s a · limits
+    (θ̂, θ̂̇ the measured state the action answers; 4 N·m·s/rad the base controller's damping,
+    s the action's span: 1 here, so that a = ±1 meets the clamp) clamped to effort_limits."""
+    task = ReachEnv().task
+    assert (task.base_damping, task.action_scale) == (4.0, 0.5)  # the documented defaults
+    env = ReachEnv(effort_limits=(20.0, 5.0), position_noise=(0.01, 0.02), velocity_noise=(0.1, 0.1),
+                   action_scale=1.0)
     obs, info = env.reset(seed=3)
     config = env.config
     assert env.timing.publish_rate == 20.0  # the task's control rate: 50 physics steps a sample
@@ -92,7 +95,6 @@ def test_one_step_is_one_sample_of_the_simulator_with_its_sensors():
     measured = np.concatenate(sensors.measure(sim.positions, sim.velocities))
     assert np.array_equal(np.concatenate([info["measured_positions"], info["measured_velocities"]]), measured)
     assert info["effort"].tolist() == [0.0, 0.0] and info["time"] == 0.0
-    assert env.task.base_damping == 4.0  # the documented default
     applied = []
     for k in range(30):
         action = np.array([1.0, -1.0], np.float32) if k % 2 else np.array([0.15, 0.1], np.float32)
@@ -149,16 +151,17 @@ def test_hold_observation_is_built_from_the_measured_sample():
 
 def test_reach_reward_is_minus_the_distance_and_the_control_cost():
     """With actions that cost (issue 35: a zero action never checked the control cost) and
-    with a ctrl_cost_weight of its own: −‖tip − target‖ − w ‖a‖², a clipped to [−1, 1]."""
-    for weight in (0.1, 0.37):
-        env = ReachEnv(ctrl_cost_weight=weight)
+    with a ctrl_cost_weight and a span of its own: −‖tip − target‖ − w ‖s a‖², a clipped to
+    [−1, 1], s the action_scale (the cost of the torque added, as a fraction of the limits)."""
+    for weight, scale in ((0.1, 0.5), (0.37, 1.0)):
+        env = ReachEnv(ctrl_cost_weight=weight, action_scale=scale)
         env.reset(seed=0)
         target = np.array(env.target)
         actions = [np.array([0.5, -0.25], np.float32), np.array([-0.8, 0.3], np.float32),
                    np.array([2.0, -3.0], np.float32)]  # (the last clipped to [1, -1])
         for action in actions:
             _, reward, terminated, truncated, info = env.step(action)
-            a = np.clip(action.astype(np.float64), -1.0, 1.0)
+            a = scale * np.clip(action.astype(np.float64), -1.0, 1.0)
             want = -np.linalg.norm(_tip(*info["positions"]) - target) - weight * float(a @ a)
             assert reward == pytest.approx(want, rel=1e-12)
             assert not terminated and not truncated
@@ -166,13 +169,13 @@ def test_reach_reward_is_minus_the_distance_and_the_control_cost():
 
 
 def test_hold_reward_is_one_less_the_error_and_the_control_cost():
-    for weight, fall in ((0.1, 1.0), (0.5, 0.4)):
-        env = HoldEnv(ctrl_cost_weight=weight, fall_angle=fall, disturbance_torque=0.0)
+    for weight, fall, scale in ((0.1, 1.0, 0.5), (0.5, 0.4, 0.8)):
+        env = HoldEnv(ctrl_cost_weight=weight, fall_angle=fall, disturbance_torque=0.0, action_scale=scale)
         env.reset(seed=1)
         target = np.array(env.target)
         for action in (np.array([0.3, -0.1], np.float32), np.array([-0.2, 0.6], np.float32)):
             _, reward, terminated, _, info = env.step(action)
-            a = action.astype(np.float64)
+            a = scale * action.astype(np.float64)
             e = info["positions"] - target
             assert reward == pytest.approx(1.0 - np.linalg.norm(e) / fall - weight * float(a @ a), rel=1e-12)
             assert terminated == bool(np.any(np.abs(e) > fall))
@@ -229,7 +232,7 @@ def test_hold_disturbance_rows_are_the_seeds_normals_whatever_the_length():
 def test_hold_adds_its_disturbance_to_the_command():
     env = HoldEnv(disturbance_period=3, effort_limits=(1000.0, 1000.0))
     env.reset(seed=4)
-    damping = env.task.base_damping
+    damping, span = env.task.base_damping, env.task.action_scale * 1000.0
     for k in range(8):
         last = env.unwrapped._last  # the sample the action answers
         (q1, q2), (v1, v2) = last.measured_positions, last.measured_velocities
@@ -237,7 +240,7 @@ def test_hold_adds_its_disturbance_to_the_command():
         b1, b2 = g1 - damping * v1, g2 - damping * v2  # the base controller: G(θ̂) − damping θ̂̇
         _, _, _, _, info = env.step(np.array([0.01, 0.02], np.float32))
         d = env.disturbance[k // 3]
-        want = [b1 + float(np.float32(0.01)) * 1000.0 + d[0], b2 + float(np.float32(0.02)) * 1000.0 + d[1]]
+        want = [b1 + float(np.float32(0.01)) * span + d[0], b2 + float(np.float32(0.02)) * span + d[1]]
         assert info["effort"].tolist() == pytest.approx(want, rel=1e-12)
 
 
@@ -261,6 +264,7 @@ def test_fixed_start_state_and_noise_seed_arguments():
     (dict(command_delay=-1), "command_delay must be a whole number of samples >= 0"),
     (dict(integrator="euler"), "integrator must be one of rk4, symplectic_euler"),
     (dict(ctrl_cost_weight=-1.0), "ctrl_cost_weight must be finite and >= 0"),
+    (dict(action_scale=0.0), "action_scale must be finite and > 0"),
 ])
 def test_bad_arguments_are_refused_with_the_simulators_sentence(arguments, sentence):
     with pytest.raises(InvalidValue, match=sentence):

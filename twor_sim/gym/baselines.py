@@ -6,7 +6,7 @@ laws on top of the gravity compensation that the action already rides on (its da
 * Hold: τ = kp (θ* − θ̂) − kd θ̇ + G(θ̂), a joint PD;
 
 with each task's gains (:data:`GAINS`, the best of a grid at the registered 20 Hz): the
-action is (τ − G + base_damping · θ̂̇) / effort_limits, clipped to [−1, 1].
+action is (τ − G + base_damping · θ̂̇) / (action_scale · effort_limits), clipped to [−1, 1].
 """
 
 from __future__ import annotations
@@ -51,6 +51,7 @@ def pd_policy(env, kp: float | None = None, kd: float | None = None):
             j2 = l2 * (-s12 * ex + c12 * ey)
             j1 = l1 * (-s1 * ex + c1 * ey) + j2
             tau = kp * np.stack([j1, j2], axis=-1) - kd * v
-        return np.clip((tau + task.base_damping * v) / lim, -1.0, 1.0).astype(np.float32)
+        span = task.action_scale * lim
+        return np.clip((tau + task.base_damping * v) / span, -1.0, 1.0).astype(np.float32)
 
     return policy

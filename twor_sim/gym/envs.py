@@ -69,7 +69,7 @@ class TworSimEnv(gym.Env):
         self._limits = self._base.effort_limits
         self._params = p = self._base.params
         self._lengths = (p.l1, p.l2)
-        self.controller = Controller(p, self._limits, self.task.base_damping)
+        self.controller = Controller(p, self._limits, self.task.base_damping, self.task.action_scale)
         self.action_space = action_space()
         self.observation_space = observation_space(self.task)
         self._loop = None
@@ -189,12 +189,12 @@ _ARGUMENTS = """
 _ACTION = """
     ## Action Space
 
-    ``Box(-1, 1, (2,), float32)``: a residual torque around gravity compensation,
-    τ = clamp(G(θ̂) + a ⊙ effort_limits, ±effort_limits) (N·m), G the arm's gravity torque
-    at the measured angles θ̂ of the sample the action answers (what a controller in ROS
-    sees), a clipped to [−1, 1]; clamped as ``simulator_node`` clamps a command, held over
-    the sample (zero-order hold; with ``command_delay`` d it acts d samples later). a = 0
-    holds the arm still. A NaN raises :class:`~twor_sim.sim.command_input.CommandRejected`.
+    ``Box(-1, 1, (2,), float32)``: a residual torque around damped gravity compensation,
+    τ = clamp(G(θ̂) − base_damping θ̂̇ + action_scale a ⊙ effort_limits, ±effort_limits) (N·m),
+    G the arm's gravity torque at the measured state θ̂, θ̂̇ of the sample the action answers
+    (what a controller in ROS sees), a clipped to [−1, 1]; clamped as ``simulator_node`` clamps
+    a command, held over the sample (zero-order hold; with ``command_delay`` d it acts d samples
+    later). a = 0 holds the arm still. A NaN raises :class:`~twor_sim.sim.command_input.CommandRejected`.
 """
 
 _INFO = """
@@ -230,8 +230,8 @@ class ReachEnv(TworSimEnv):
 
     ## Rewards
 
-    ``−‖p(θ) − target‖ − ctrl_cost_weight ‖a‖²`` per step, p the tip of the true angles
-    (m), a the clipped action.
+    ``−‖p(θ) − target‖ − ctrl_cost_weight ‖s a‖²`` per step, p the tip of the true angles
+    (m), a the clipped action, s = ``action_scale``.
 
     ## Starting State
 
@@ -266,8 +266,8 @@ class HoldEnv(TworSimEnv):
 """ + _INFO + """
     ## Rewards
 
-    ``1 − ‖θ − θ*‖ / fall_angle − ctrl_cost_weight ‖a‖²`` per step, θ the true angles
-    (rad), a the clipped action.
+    ``1 − ‖θ − θ*‖ / fall_angle − ctrl_cost_weight ‖s a‖²`` per step, θ the true angles
+    (rad), a the clipped action, s = ``action_scale``.
 
     ## Starting State
 

@@ -73,9 +73,10 @@ def _check(task) -> None:
     v = getattr(task, "disturbance_period", 1)
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise InvalidValue("disturbance_period", f"must be a whole number >= 1 (got {v!r})")
-    for name in ("ctrl_cost_weight", "base_damping", "start_spread", "disturbance_torque", "fall_angle"):
-        if hasattr(task, name):  # fall_angle > 0, the others >= 0
-            value = real_number(name, getattr(task, name), minimum=0.0, strict=name == "fall_angle")
+    positive = ("action_scale", "fall_angle")  # > 0; the others >= 0
+    for name in ("ctrl_cost_weight", "base_damping", "start_spread", "disturbance_torque", *positive):
+        if hasattr(task, name):
+            value = real_number(name, getattr(task, name), minimum=0.0, strict=name in positive)
             object.__setattr__(task, name, value)
 
 
@@ -103,32 +104,34 @@ def _common(q1, q2, v1, v2, e1, e2, lengths, limits):
 
 class Controller:
     """What turns an action into the command, for one arm (floats) or N arms (arrays):
-    τ = clamp(G(θ̂) − damping · θ̂̇ + clip(a, −1, 1) ⊙ effort_limits, ±effort_limits), G of the
-    arm's parameters (:func:`~twor_sim.model.dynamics.make_gravity`) at the measured state θ̂, θ̂̇.
-    ``backend``: the model's SCALAR (math, floats) or one that gives math's floats on arrays."""
+    τ = clamp(G(θ̂) − damping · θ̂̇ + clip(a, −1, 1) ⊙ scale · effort_limits, ±effort_limits), G
+    of the arm's parameters (:func:`~twor_sim.model.dynamics.make_gravity`) at the measured state
+    θ̂, θ̂̇. ``backend``: the model's SCALAR (math, floats) or one that gives math's floats on arrays."""
 
-    def __init__(self, params: ArmParams, limits, damping: float = 0.0, backend: Backend = SCALAR) -> None:
+    def __init__(self, params: ArmParams, limits, damping=0.0, scale=1.0, backend: Backend = SCALAR) -> None:
         self._gravity = make_gravity(params, backend)
         self.limits = tuple(float(x) for x in limits)
-        self.damping = float(damping)
+        self.damping, self.span = float(damping), tuple(float(scale) * x for x in self.limits)
 
     def torque(self, a1, a2, q1, q2, v1, v2):
         """(τ1, τ2, a1, a2): the clamped torques and the clipped action."""
-        l1, l2 = self.limits
+        (l1, l2), (s1, s2) = self.limits, self.span
         ops = (min, max) if isinstance(a1, float) else (np.minimum, np.maximum)
         a1, a2 = clamped(a1, 1.0, *ops), clamped(a2, 1.0, *ops)
         (g1, g2), d = self._gravity(q1, q2), self.damping
-        return clamped(g1 - d * v1 + a1 * l1, l1, *ops), clamped(g2 - d * v2 + a2 * l2, l2, *ops), a1, a2
+        return clamped(g1 - d * v1 + a1 * s1, l1, *ops), clamped(g2 - d * v2 + a2 * s2, l2, *ops), a1, a2
 
 
 @dataclass(frozen=True)
 class _Task:
-    """What both tasks have: the action's cost weight, the base's damping, the rate, the checks."""
+    """What both tasks have: the action's cost weight, the base's damping and span, the rate, the checks."""
 
     ctrl_cost_weight: float = 0.1
     #: N·m·s/rad, the damping of the action's base (:class:`Controller`; 0: gravity compensation
     #: alone): the best of 3, 4, 5 for SB3, stable at 20 Hz (docs/gym.md, "Task design").
     base_damping: float = 4.0
+    #: The torque a = ±1 adds to the base, a fraction of ``effort_limits`` (> 0; docs/gym.md, "Task design").
+    action_scale: float = 0.5
 
     #: The env's publish_rate unless given (Hz): one env step is 1/publish_rate s. 20 Hz: a
     #: reach takes about a second, and at the node's 100 Hz a critic with γ = 0.99 (a 1 s
@@ -137,6 +140,9 @@ class _Task:
 
     def __post_init__(self) -> None:
         _check(self)
+
+    def _cost(self, a1, a2):  # the action's: on the torque it adds, over effort_limits (s·a)
+        return self.ctrl_cost_weight * (self.action_scale * self.action_scale) * (a1 * a1 + a2 * a2)
 
 
 @dataclass(frozen=True)
@@ -181,10 +187,10 @@ class Reach(_Task):
         return np.sqrt(dx * dx + dy * dy)
 
     def reward(self, q1, q2, v1, v2, a1, a2, t1, t2, lengths):
-        """(−‖p(θ) − target‖ − ctrl_cost_weight (a1² + a2²), never terminated), θ the true
-        angles, a the clipped action."""
+        """(−‖p(θ) − target‖ − ctrl_cost_weight ‖s a‖², never terminated), θ the true angles, a
+        the clipped action, s = ``action_scale`` (the cost of the torque added, over effort_limits)."""
         d = self.distance(q1, q2, t1, t2, lengths)
-        r = -d - self.ctrl_cost_weight * (a1 * a1 + a2 * a2)
+        r = -d - self._cost(a1, a2)
         return r, np.zeros(np.shape(r), dtype=bool)
 
 
@@ -219,13 +225,13 @@ class Hold(_Task):
         return _stack(cols + [q1 - t1, q2 - t2])
 
     def reward(self, q1, q2, v1, v2, a1, a2, t1, t2, lengths):
-        """(1 − ‖e‖ / fall_angle − ctrl_cost_weight (a1² + a2²), terminated when |e1| or |e2|
-        > fall_angle), e = θ − θ* (rad, true angles), a the clipped action. (Linear in ‖e‖,
+        """(1 − ‖e‖ / fall_angle − ctrl_cost_weight s² (a1² + a2²), terminated when |e1| or |e2|
+        > fall_angle), e = θ − θ* (rad, true angles), a the clipped action, s as Reach's. (Linear in ‖e‖,
         as Reach's in the distance: a steady gradient down to e = 0, so holding tighter
         always pays.)"""
         e1, e2 = q1 - t1, q2 - t2
         f = self.fall_angle
-        r = 1.0 - np.sqrt(e1 * e1 + e2 * e2) / f - self.ctrl_cost_weight * (a1 * a1 + a2 * a2)
+        r = 1.0 - np.sqrt(e1 * e1 + e2 * e2) / f - self._cost(a1, a2)
         return r, (abs(e1) > f) | (abs(e2) > f)
 
 

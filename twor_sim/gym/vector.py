@@ -86,7 +86,7 @@ class TworSimVectorEnv(VectorEnv):
         self._lengths = [(c.params.l1, c.params.l2) for c in configs]
         # the controller's gravity on arrays with math's floats elementwise: the single env's floats
         backend = Backend(exact("cos"), exact("sin"), lambda x: float(np.max(np.abs(x))))
-        self._controllers = _Controllers(configs, self.task.base_damping, backend)
+        self._controllers = _Controllers(configs, self.task, backend)
         self._mpos = np.zeros((n, 2))  # the last sample's measured angles (the controller's input)
         self._mvel = np.zeros((n, 2))
         self._rngs: list = [None] * n
@@ -245,11 +245,12 @@ class _Controllers:
     """The arms' :class:`~twor_sim.gym.tasks.Controller`: one when the arms share their
     parameters, else each arm's own gravity on its rows (the same floats as its single env)."""
 
-    def __init__(self, configs, damping: float, backend) -> None:
+    def __init__(self, configs, task, backend) -> None:
         params = [c.params for c in configs]
         limits = configs[0].effort_limits
         self._shared = len(set(params)) == 1
-        self._each = [Controller(p, limits, damping, backend) for p in params[:1 if self._shared else None]]
+        self._each = [Controller(p, limits, task.base_damping, task.action_scale, backend)
+                      for p in params[:1 if self._shared else None]]
 
     def torque(self, a1, a2, q1, q2, v1, v2):
         if self._shared:
