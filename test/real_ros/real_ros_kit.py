@@ -16,10 +16,12 @@ import math
 import os
 import re
 import shlex
+import shutil
 import signal
 import subprocess
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import psutil
@@ -42,6 +44,9 @@ from twor_sim.testing import claim_domain_id
 CLI_CTRL_C = (0, signal.SIGINT, signal.SIGTERM)
 CLI_SHUTDOWN_RACES = ("failed to initialize wait set: the given context is not valid",
                       "Unable to convert call argument '0' to Python object", "!rclpy.ok()")
+
+#: The launched nodes that are not twor_sim's (rclcpp, C++): their teardown is theirs.
+UPSTREAM = ("robot_state_publisher", "ros2_control_node")
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
@@ -77,7 +82,26 @@ class Command:
         """One SIGINT to the process group (a terminal's Ctrl-C); waits ``timeout`` s for every
         process of the group to end. Returns the command's exit status."""
         os.killpg(self.proc.pid, signal.SIGINT)
-        return self.wait_all(timeout)
+        deadline = time.monotonic() + timeout
+        self._stacks_of_hung(4.0)
+        return self.wait_all(max(0.1, deadline - time.monotonic()))
+
+    def _stacks_of_hung(self, after: float) -> None:
+        """An upstream node (:data:`UPSTREAM`) still running ``after`` s after the Ctrl-C: its
+        threads' stacks by gdb (where installed) into ``<log>.<pid>.gdb.txt``, for the warning of
+        :meth:`launched_processes_finished_cleanly` (a hang in its teardown: what it waits on)."""
+        t_end = time.monotonic() + after
+        while time.monotonic() < t_end and self.group():
+            time.sleep(0.05)
+        for p in self.group():
+            try:
+                hung = any(name in " ".join(p.cmdline()[:1]) for name in UPSTREAM)
+            except psutil.Error:
+                continue
+            if hung and shutil.which("gdb"):
+                out = subprocess.run(["gdb", "-p", str(p.pid), "-batch", "-ex", "thread apply all bt"],
+                                     capture_output=True, text=True, timeout=120).stdout
+                self.log_path.with_suffix(f".{p.pid}.gdb.txt").write_text(out)
 
     def cli_ctrl_c(self, timeout: float = 20.0) -> int:
         """:meth:`ctrl_c` for a ros2cli verb (``ros2 topic pub/echo``): it must end within
@@ -118,6 +142,20 @@ class Command:
         if "Shutting down the controller manager." in log:
             second |= set(re.findall(r"\[ERROR\] \[ros2_control_node-\d+\]: process has died \[pid (\d+), "
                                      r"exit code -11,", log))
+        # Either may also hang in its own teardown, past SIGINT and SIGTERM: launch then kills
+        # it (SIGKILL, exit -9). Seen once, robot_state_publisher in the real_ros2_control test on
+        # a CI machine (2026-12-24), in ~90 runs of it and its Ctrl-C here since: not reproduced.
+        # Its own, not twor_sim's (every process of ours had finished cleanly); the symptoms of
+        # Fast DDS's open teardown deadlocks (eProsima/Fast-DDS#6502, #6193). Warned, not hidden.
+        for name, pid in re.findall(rf"\[ERROR\] \[((?:{'|'.join(UPSTREAM)})-\d+)\]: "
+                                    r"process has died \[pid (\d+), exit code -9,", log):
+            if f"process[{name}] failed to terminate '10.0' seconds after receiving 'SIGTERM'" in log:
+                second.add(pid)
+                stacks = self.log_path.with_suffix(f".{pid}.gdb.txt")
+                stacks = stacks.read_text()[-6000:] if stacks.exists() else "(no gdb: no stacks)"
+                warnings.warn(f"{name} hung in its teardown after Ctrl-C and was killed by launch "
+                              f"(upstream: see real_ros_kit.py):\n{log[-2000:]}\nIts threads 4 s after "
+                              f"the Ctrl-C:\n{stacks}", stacklevel=2)
         died = len(re.findall(r"process has died", log))
         assert started and started == clean | second and died == len(second), log[-3000:]
 

@@ -132,7 +132,7 @@ def test_the_launch_holds_the_arm_tracks_a_trajectory_switches_to_efforts_and_st
     pub.cli_ctrl_c()
 
     log = launch.log()
-    assert launch.ctrl_c(timeout=20.0) == 0, launch.log()[-3000:]
+    assert launch.ctrl_c(timeout=30.0) == 0, launch.log()[-3000:]
     launch.launched_processes_finished_cleanly()
     assert "rejected" not in log and "non-finite" not in log, log[-3000:]
     assert "Traceback" not in launch.log()
@@ -158,7 +158,7 @@ def test_the_controller_is_activated_only_after_the_arms_state_whatever_the_star
         print("DEBUG last second:", len(rows), rows[-3:] if rows else None, file=sys.stderr)
         print("DEBUG log:", launch.log()[-3000:], file=sys.stderr)
         raise
-    assert launch.ctrl_c(timeout=20.0) == 0
+    assert launch.ctrl_c(timeout=30.0) == 0
     launch.launched_processes_finished_cleanly()
     log = launch.log()
     assert "rejected" not in log and "non-finite" not in log, log[-4000:]
