@@ -2,13 +2,12 @@
 element: the vector env's task rewards (the end effector, :mod:`twor_sim.model.kinematics`)
 must be the single env's, which calls ``math.cos`` and ``math.sin``, bit for bit.
 
-numpy's ufuncs call the C library for float64 cos and sin on most builds, but use their own
-SIMD code on some (AVX-512), which can differ in the last bit. Each function here is
-chosen once, the first time it is asked for, by probing candidates against :mod:`math`
-over many arguments of every magnitude the arm meets: the ufunc itself, then a plain loop
-over :mod:`math` (always exact, ~10x slower). (The joints' tanh runs in the compiled
-kernel or on floats: :mod:`twor_sim.gym._numba`.) test/gym/test_exact.py holds the
-choice to :mod:`math` over random states.
+numpy's ufuncs call the C library for float64 cos and sin on most builds, but use their own SIMD code on
+some (AVX-512), which can differ in the last bit. Each function here is chosen once, the first time it is
+asked for, by probing candidates against :mod:`math` over many arguments of every magnitude the arm meets:
+the ufunc itself, then a plain loop over :mod:`math` (always exact, ~10x slower). (The joints' tanh runs
+in the compiled kernel or on floats: :mod:`twor_sim.gym._numba`.) test/gym/test_exact.py holds the choice
+to :mod:`math` over random states.
 """
 
 from __future__ import annotations

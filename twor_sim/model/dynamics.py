@@ -6,12 +6,11 @@ along −y of the base frame:
 
     M(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = τ
 
-The only place the equations are written. :func:`accel`, θ̈ on floats (the joints' torque
-of :mod:`~twor_sim.model.joint_loads` added), its constants explicit tuples, is what every
-integrator calls, on one arm and (compiled by numba) in the
-batch kernel; the terms M, Cθ̇, G are also written as *kernels* on
-floats or numpy arrays alike, whose numpy front are the public functions (a state of shape
-(2,) or a batch (N, 2)); the tests hold the two forms to each other and to oracles.
+The only place the equations are written. :func:`accel`, θ̈ on floats (the joints' torque of
+:mod:`~twor_sim.model.joint_loads` added), its constants explicit tuples, is what every integrator calls,
+on one arm and (compiled by numba) in the batch kernel; the terms M, Cθ̇, G are also written as *kernels*
+on floats or numpy arrays alike, whose numpy front are the public functions (a state of shape (2,) or a
+batch (N, 2)); the tests hold the two forms to each other and to oracles.
 """
 
 from __future__ import annotations

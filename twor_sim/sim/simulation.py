@@ -1,17 +1,15 @@
 """A ROS-free simulator of one 2R arm: state, simulated time, commands, limits, stepping.
 
-Everything that decides what the arm does lives here (the node is a thin shell). Time is an
-integer count of fixed steps of ``dt = 1 / physics_rate``; simulated time is derived from
-it, exactly, in integer nanoseconds. The commands are a
-:class:`~twor_sim.sim.command_input.CommandInput` the simulator holds. Friction and joint
-stops are terms of the ODE (:mod:`twor_sim.model.joint_loads`); the encoders' imperfections
-are the publisher's (:mod:`twor_sim.sim.sensors`).
+Everything that decides what the arm does lives here (the node is a thin shell). Time is an integer count
+of fixed steps of ``dt = 1 / physics_rate``; simulated time is derived from it, exactly, in integer
+nanoseconds. The commands are a :class:`~twor_sim.sim.command_input.CommandInput` the simulator holds.
+Friction and joint stops are terms of the ODE (:mod:`twor_sim.model.joint_loads`); the encoders'
+imperfections are the publisher's (:mod:`twor_sim.sim.sensors`).
 
-One loop runs every step: :meth:`Simulator.run`, in segments up to the next sample boundary,
-command timeout, delayed command due or stop check. Finite or nothing: a segment whose state
-is not finite, or faster than :data:`MAX_SPEED`, is never kept; the simulator goes back to the
-last good state, records :attr:`Simulator.fault`, raises :class:`StateDiverged` and steps no
-more until :meth:`Simulator.reset`.
+One loop runs every step: :meth:`Simulator.run`, in segments up to the next sample boundary, command
+timeout, delayed command due or stop check. Finite or nothing: a segment whose state is not finite, or
+faster than :data:`MAX_SPEED`, is never kept; the simulator goes back to the last good state, records
+:attr:`Simulator.fault`, raises :class:`StateDiverged` and steps no more until :meth:`Simulator.reset`.
 """
 
 from __future__ import annotations
@@ -183,10 +181,9 @@ class Simulator:
             stop: Callable[[], bool] | None = None) -> int:
         """Run ``n`` steps (n ≥ 0) in segments, each up to the next of: the end, the command
         timeout, the next delayed command due, and, when given, the next sample boundary of
-        :attr:`schedule` (``on_boundary()`` is called there: the sample goes out, and a later
-        fault goes back to it) and :data:`STOP_CHECK_STEPS` past the last look at ``stop()``
-        (asked at each boundary too, not before the first segment: True ends the run there).
-        Returns the steps run.
+        :attr:`schedule` (``on_boundary()`` is called there: the sample goes out, and a later fault goes
+        back to it) and :data:`STOP_CHECK_STEPS` past the last look at ``stop()`` (asked at each boundary
+        too, not before the first segment: True ends the run there). Returns the steps run.
 
         A segment whose state is not finite, or faster than :data:`MAX_SPEED`, is not kept:
         state, time and commands go back to the last boundary reached (or the call's start),

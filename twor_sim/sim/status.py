@@ -1,9 +1,8 @@
 """What the simulator says about itself on ``/diagnostics``, without ROS.
 
-:func:`simulator_status` turns the Simulator and the node's :class:`Counters` into one
-:class:`Status` (a level, a message, key/value pairs); :class:`StatusMonitor` says when to send
-one (once per wall second, and at once on a change) and measures the achieved real-time
-factor between reports.
+:func:`simulator_status` turns the Simulator and the node's :class:`Counters` into one :class:`Status` (a
+level, a message, key/value pairs); :class:`StatusMonitor` says when to send one (once per wall second,
+and at once on a change) and measures the achieved real-time factor between reports.
 
 >>> from twor_sim.sim.simulation import Simulator
 >>> s = simulator_status(Simulator(), Counters())

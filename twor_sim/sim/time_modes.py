@@ -5,10 +5,9 @@ in nanoseconds. :class:`Timing` holds the validated time parameters and makes th
 select, :class:`FreeRunning` or :class:`Lockstep`; its ``plan`` (a :class:`Plan`) says what
 to do at a wake-up, ``takes_command`` and ``answered`` whether a command is an answer.
 
-Every plan ends on a sample boundary, so commands, services and parameter changes act at
-boundaries; only exact steps while paused (:mod:`twor_sim.sim.exact_steps`) may leave the
-count between two: stepping on from there, every mode runs to the next boundary (real time:
-when it is due, counted from the resume).
+Every plan ends on a sample boundary, so commands, services and parameter changes act at boundaries; only
+exact steps while paused (:mod:`twor_sim.sim.exact_steps`) may leave the count between two: stepping on
+from there, every mode runs to the next boundary (real time: when it is due, counted from the resume).
 """
 
 from __future__ import annotations

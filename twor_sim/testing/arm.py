@@ -1,11 +1,10 @@
 """The simulated arm of :func:`twor_sim.testing.simulated_arm`: one rclpy context, one executor
 thread, the ``simulator`` node, a helper node (``arm.node``) and the user's nodes.
 
-Between runs the simulator holds at a run limit (time stands still); :meth:`Arm.run` moves
-the limit on and returns once the sample there is recorded. In lockstep (the default) every
-sample on the way is answered by the controller first: the exact zero-delay sampled-data
-loop. An exception raised in a callback stops the executor and is raised again by the arm's
-next call.
+Between runs the simulator holds at a run limit (time stands still); :meth:`Arm.run` moves the limit on
+and returns once the sample there is recorded. In lockstep (the default) every sample on the way is
+answered by the controller first: the exact zero-delay sampled-data loop. An exception raised in a
+callback stops the executor and is raised again by the arm's next call.
 """
 
 from __future__ import annotations

@@ -1,10 +1,9 @@
 """A node's parameters bound to its core configuration: declared, validated as a whole, applied.
 
-Every refusal is one sentence of ours naming the parameter. rclpy's own checks (type, range,
-read-only) would answer first and in its words, so the parameters are declared with dynamic
-typing and without rclpy's read-only flag, and :class:`ParameterBinding` checks type, range
-and "fixed after start-up" itself; the descriptor still carries the description, range and
-constraints for ``ros2 param describe``.
+Every refusal is one sentence of ours naming the parameter. rclpy's own checks (type, range, read-only)
+would answer first and in its words, so the parameters are declared with dynamic typing and without
+rclpy's read-only flag, and :class:`ParameterBinding` checks type, range and "fixed after start-up"
+itself; the descriptor still carries the description, range and constraints for ``ros2 param describe``.
 """
 
 from __future__ import annotations

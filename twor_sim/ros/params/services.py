@@ -1,9 +1,8 @@
 """A node's parameter services, made safe against requests rclpy itself cannot read.
 
-:func:`guard_parameter_services` wraps ``set_parameters`` and ``set_parameters_atomically``
-so that a value whose type byte is no ``rcl_interfaces/msg/ParameterType`` is refused with a
-reason, instead of raising in rclpy's callback (which would end the executor's spin, and
-the process with it).
+:func:`guard_parameter_services` wraps ``set_parameters`` and ``set_parameters_atomically`` so that a
+value whose type byte is no ``rcl_interfaces/msg/ParameterType`` is refused with a reason, instead of
+raising in rclpy's callback (which would end the executor's spin, and the process with it).
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
 """ROS parameters as a contract: each one's spec, its descriptor, and the words that refuse it.
 
 A node lists its parameters as :class:`ParamSpec` objects, each default taken from the core
-(:meth:`ParamSpec.from_field`); :func:`coerce` reads a value offered (integer literals for
-doubles, ``[]`` for any list) and :func:`refusal` gives the sentence that refuses one,
-naming the parameter.
+(:meth:`ParamSpec.from_field`); :func:`coerce` reads a value offered (integer literals for doubles, ``[]``
+for any list) and :func:`refusal` gives the sentence that refuses one, naming the parameter.
 """
 
 from __future__ import annotations

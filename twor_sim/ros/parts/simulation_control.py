@@ -4,13 +4,12 @@ Gazebo, Isaac Sim and O3DE implement) for one ``simulator`` node, under its priv
 ``~/set_simulation_state``, ``~/step_simulation`` and the action ``~/simulate_steps``.
 docs/interface.md ("The ROS simulation standard") is the contract.
 
-:func:`offer` makes them where the package is importable (it is optional) and otherwise says
-so in one info line per process. Requests are taken on the node's executor, in a reentrant
-callback group of their own. Exact steps (:class:`~twor_sim.sim.exact_steps.ExactSteps`) run
-in chunks on the physics thread; the step service and the action's execute callback are
-coroutines that await the run's progress, so neither the executor nor the lock is held while
-it runs, a cancel is taken between two chunks, and a stop of the node ends the physics thread
-at its next chunk.
+:func:`offer` makes them where the package is importable (it is optional) and otherwise says so in one
+info line per process. Requests are taken on the node's executor, in a reentrant callback group of their
+own. Exact steps (:class:`~twor_sim.sim.exact_steps.ExactSteps`) run in chunks on the physics thread; the
+step service and the action's execute callback are coroutines that await the run's progress, so neither
+the executor nor the lock is held while it runs, a cancel is taken between two chunks, and a stop of the
+node ends the physics thread at its next chunk.
 """
 
 from __future__ import annotations

@@ -3,13 +3,12 @@ and the node's ``main()``, so that a SIGINT or SIGTERM from the first moment is 
 (status 0), even during the imports. Once the node has stopped in order, the process ends at
 once, without the interpreter's finalization.
 
-The executables start through setup.py's sh header (``-S``, SIGINT and SIGTERM held where
-env can); the scripts hold them as their first statement in any case. :func:`run` sets the
-handlers, runs the site module that ``-S`` skipped (the ROS wheels' .pth re-executes the
-interpreter there; held signals stay pending across the ``exec``), and only then lets them
-through (:func:`signals.release`): one that came in between reaches the handler, a quiet exit 0.
-Then the project's discovery profile (:func:`twor_sim.discovery.apply`, never over the user's)
-and the node.
+The executables start through setup.py's sh header (``-S``, SIGINT and SIGTERM held where env can); the
+scripts hold them as their first statement in any case. :func:`run` sets the handlers, runs the site
+module that ``-S`` skipped (the ROS wheels' .pth re-executes the interpreter there; held signals stay
+pending across the ``exec``), and only then lets them through (:func:`signals.release`): one that came in
+between reaches the handler, a quiet exit 0. Then the project's discovery profile
+(:func:`twor_sim.discovery.apply`, never over the user's) and the node.
 """
 
 from __future__ import annotations

@@ -1,10 +1,9 @@
 """The executables' own SIGINT and SIGTERM handling, set before rclpy is imported. ROS-free.
 
-Nothing is ever raised into the main thread. The first signal *asks* for a stop
-(:func:`requested`, the wake-ups of :func:`on_stop`); the second is ignored (status stays 0);
-a third, while the stop still runs, ends the process at once with status 128 + the signal's
-number. ``TWOR_SIM_TRACE_STOP=1`` in the environment: :func:`trace` writes each phase of a
-stop to stderr.
+Nothing is ever raised into the main thread. The first signal *asks* for a stop (:func:`requested`, the
+wake-ups of :func:`on_stop`); the second is ignored (status stays 0); a third, while the stop still runs,
+ends the process at once with status 128 + the signal's number. ``TWOR_SIM_TRACE_STOP=1`` in the
+environment: :func:`trace` writes each phase of a stop to stderr.
 """
 
 from __future__ import annotations
