@@ -32,6 +32,7 @@ JOBS = {
     "sac_reach_0": ("SAC", "twor_sim/Reach-v0", 0, SAC_STEPS, "single"),
     "sac_reach_1": ("SAC", "twor_sim/Reach-v0", 1, SAC_STEPS, "single"),
     "sac_hold_0": ("SAC", "twor_sim/Hold-v0", 0, SAC_STEPS, "single"),
+    "sac_hold_1": ("SAC", "twor_sim/Hold-v0", 1, SAC_STEPS, "single"),
     "sac_reacher_0": ("SAC", "Reacher-v5", 0, SAC_STEPS, "single"),
     "ppo_reach_0": ("PPO", "twor_sim/Reach-v0", 0, PPO_STEPS, "make_vec_env"),
     "ppo_reach_1": ("PPO", "twor_sim/Reach-v0", 1, PPO_STEPS, "make_vec_env"),
@@ -236,10 +237,12 @@ def learn_rows(s: dict, t) -> None:
         t.row(f"PPO 100k make_vec_env ×8, Reach-v0: final tip distance (m), seeds 0–{len(ppo) - 1}, median",
               f"{' / '.join(f'{d:.3f}' for d in ppo)}: {med:.3f}",
               f"Reacher-v5 {ppo_reacher:.3f}" if ppo_reacher else "—", "—", "≤ 0.30 m", med <= 0.30)
-    hold = runs.get("sac_hold_0", {})
-    if "policy" in hold:
-        r, h = hold["policy"]["return_median"], hold["hand"]["return_median"]
-        t.row("SAC 30k, Hold-v0: median return", f"{r:.1f}", f"joint PD + G {h:.1f}", f"{r - h:+.1f}",
+    hold = [runs[n] for n in ("sac_hold_0", "sac_hold_1") if "policy" in runs.get(n, {})]
+    if hold:
+        rs, h = [x["policy"]["return_median"] for x in hold], hold[0]["hand"]["return_median"]
+        r = statistics.median(rs)
+        t.row(f"SAC 30k, Hold-v0: median return, seeds 0–{len(rs) - 1}, median",
+              f"{' / '.join(f'{x:.2f}' for x in rs)}: {r:.2f}", f"joint PD + G {h:.2f}", f"{r - h:+.2f}",
               "> PD + G", r > h)
     th = s.get("throughput", {})
     if "rates" in th:

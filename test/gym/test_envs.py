@@ -170,7 +170,8 @@ def test_reach_reward_is_minus_the_distance_and_the_control_cost():
 
 def test_hold_reward_is_one_less_the_error_and_the_control_cost():
     for weight, fall, scale in ((0.1, 1.0, 0.5), (0.5, 0.4, 0.8)):
-        env = HoldEnv(ctrl_cost_weight=weight, fall_angle=fall, disturbance_torque=0.0, action_scale=scale)
+        env = HoldEnv(ctrl_cost_weight=weight, fall_angle=fall, disturbance_torque=0.0, action_scale=scale,
+                      base_pd=None)
         env.reset(seed=1)
         target = np.array(env.target)
         for action in (np.array([0.3, -0.1], np.float32), np.array([-0.2, 0.6], np.float32)):
@@ -230,7 +231,7 @@ def test_hold_disturbance_rows_are_the_seeds_normals_whatever_the_length():
 
 
 def test_hold_adds_its_disturbance_to_the_command():
-    env = HoldEnv(disturbance_period=3, effort_limits=(1000.0, 1000.0))
+    env = HoldEnv(disturbance_period=3, effort_limits=(1000.0, 1000.0), base_pd=None)
     env.reset(seed=4)
     damping, span = env.task.base_damping, env.task.action_scale * 1000.0
     for k in range(8):
@@ -244,8 +245,37 @@ def test_hold_adds_its_disturbance_to_the_command():
         assert info["effort"].tolist() == pytest.approx(want, rel=1e-12)
 
 
+def test_holds_base_is_the_hand_joint_pd_and_the_cost_is_on_the_whole_command():
+    """Hold's action rides on the hand joint PD + G toward θ* (base_pd = GAINS["hold"]): a = 0
+    commands G(θ̂) + kp (θ* − θ̂) − kd θ̂̇ (unclipped here), pd_policy is a = 0, and the cost is on
+    that whole command a' (as a fraction of effort_limits, times the span)."""
+    from twor_sim.gym.baselines import GAINS, pd_policy
+
+    env = HoldEnv(disturbance_torque=0.0)
+    kp, kd = env.task.base_pd
+    assert (kp, kd) == GAINS["hold"]
+    obs, _ = env.reset(seed=5)
+    t1, t2 = env.target
+    span = env.task.action_scale * np.asarray(env.config.effort_limits)
+    policy = pd_policy(env)
+    for _ in range(5):
+        assert not policy(obs).any()
+        last = env.unwrapped._last
+        (q1, q2), (v1, v2) = last.measured_positions, last.measured_velocities
+        g1, g2 = gravity(q1, q2)
+        want = np.array([g1 + kp * (t1 - q1) - kd * v1, g2 + kp * (t2 - q2) - kd * v2])
+        obs, reward, _, _, info = env.step(np.zeros(2, np.float32))
+        assert info["effort"] == pytest.approx(want, rel=1e-9, abs=1e-9)
+        # the cost's s a' = what the command adds to the damped base G − D θ̂̇, over the limits
+        d = env.task.base_damping
+        sa = (want - np.array([g1 - d * v1, g2 - d * v2])) / span * env.task.action_scale
+        e = info["positions"] - np.array([t1, t2])
+        cost = env.task.ctrl_cost_weight * float(sa @ sa)
+        assert reward == pytest.approx(1.0 - np.linalg.norm(e) / env.task.fall_angle - cost, rel=1e-9)
+
+
 def test_hold_terminates_when_the_arm_falls_away_from_the_pose():
-    env = HoldEnv(gravity=9.81, disturbance_torque=0.0)
+    env = HoldEnv(gravity=9.81, disturbance_torque=0.0, base_pd=None)  # (the hand PD base would hold it)
     env.reset(seed=2)
     ends = [env.step(-np.ones(2, np.float32))[2] for _ in range(200)]  # full torque down: it falls
     assert any(ends)

@@ -52,6 +52,10 @@ def pd_policy(env, kp: float | None = None, kd: float | None = None):
             j1 = l1 * (-s1 * ex + c1 * ey) + j2
             tau = kp * np.stack([j1, j2], axis=-1) - kd * v
         span = task.action_scale * lim
-        return np.clip((tau + task.base_damping * v) / span, -1.0, 1.0).astype(np.float32)
+        a = np.clip((tau + task.base_damping * v) / span, -1.0, 1.0)
+        if getattr(task, "base_pd", None) is not None:  # less the base's own PD action (0 at its gains)
+            bp, bd = task.base_pd
+            a = a - np.clip((-bp * obs[..., 8:10] - bd * v + task.base_damping * v) / span, -1.0, 1.0)
+        return a.astype(np.float32)
 
     return policy

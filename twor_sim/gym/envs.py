@@ -69,7 +69,7 @@ class TworSimEnv(gym.Env):
         self._limits = self._base.effort_limits
         self._params = p = self._base.params
         self._lengths = (p.l1, p.l2)
-        self.controller = Controller(p, self._limits, self.task.base_damping, self.task.action_scale)
+        self.controller = Controller(p, self._limits, self.task)
         self.action_space = action_space()
         self.observation_space = observation_space(self.task)
         self._loop = None
@@ -125,7 +125,7 @@ class TworSimEnv(gym.Env):
         and the action clipped to [−1, 1], from the last sample's measured angles."""
         a1, a2 = action.tolist() if isinstance(action, np.ndarray) else action
         (q1, q2), (v1, v2) = self._last.measured_positions, self._last.measured_velocities
-        return self.controller.torque(float(a1), float(a2), q1, q2, v1, v2)
+        return self.controller.torque(float(a1), float(a2), q1, q2, v1, v2, *self._target)
 
     def step(self, action):
         if self._loop is None:
@@ -159,6 +159,9 @@ def _task_arguments(task_class) -> str:
     return ", ".join(f"``{f.name}`` ({f.default!r})" for f in fields(task_class))
 
 
+_SIM = ", ".join(f"``{n}``" for n in SIM_ARGUMENTS if n not in EPISODE_ARGUMENTS)
+
+
 _ARGUMENTS = """
     ## Arguments
 
@@ -170,12 +173,8 @@ _ARGUMENTS = """
     * The task's: {task}.
     * Every simulator parameter, by the ``simulator`` node's name and with its default
       (:class:`~twor_sim.sim.config.SimConfig`, :class:`~twor_sim.sim.time_modes.Timing`):
-      ``masses``, ``lengths``, ``gravity``, ``physics_rate``, ``publish_rate`` (one env step
-      is one sample, 1/publish_rate s; the env's default is the task's control rate,
-      {rate:g} Hz, not the node's 100 Hz), ``integrator``, ``damping``, ``effort_limits``,
-      ``command_timeout``, ``wait_for_command``, ``coulomb_friction``,
-      ``friction_velocity``, ``position_limits``, ``limit_stiffness``, ``limit_damping``,
-      ``position_noise``, ``velocity_noise``, ``encoder_resolution``, ``command_delay``.
+      {sim}. One env step is one sample, 1/publish_rate s; the env's publish_rate unless
+      given is the task's control rate, {rate:g} Hz, not the node's 100 Hz.
     * ``initial_positions``, ``initial_velocities``, ``noise_seed``: None (default) draws
       them at every reset (Starting State); a value fixes them for every episode.
     * ``render_mode``: None or ``"rgb_array"`` (a 256 × 256 picture of the arm).
@@ -195,6 +194,10 @@ _ACTION = """
     (what a controller in ROS sees), a clipped to [−1, 1]; clamped as ``simulator_node`` clamps
     a command, held over the sample (zero-order hold; with ``command_delay`` d it acts d samples
     later). a = 0 holds the arm still. A NaN raises :class:`~twor_sim.sim.command_input.CommandRejected`.
+"""
+_HOLD_BASE = """    Hold's a rides on the hand joint PD toward θ* (``base_pd`` (kp, kd); None: none):
+    a' = clip(a + clip(p)), p = (kp (θ* − θ̂) − (kd − base_damping) θ̂̇) / (action_scale effort_limits),
+    is a above and in the cost, so a = 0 is the hand PD + G (:mod:`twor_sim.gym.baselines`).
 """
 
 _INFO = """
@@ -244,7 +247,7 @@ class ReachEnv(TworSimEnv):
 
     Never terminated; truncated after ``max_episode_steps`` (registered: 60, 3 s at the
     default 20 Hz: time to swing the arm up to a target above it and settle there).
-""" + _ARGUMENTS.format(name="Reach", task=_task_arguments(Reach), rate=Reach.publish_rate)
+""" + _ARGUMENTS.format(name="Reach", task=_task_arguments(Reach), sim=_SIM, rate=Reach.publish_rate)
     task_class = Reach
 
 
@@ -257,7 +260,7 @@ class HoldEnv(TworSimEnv):
     ``disturbance_period`` samples a new disturbance torque, N(0, ``disturbance_torque``)
     N·m on each joint, is added to the command before the simulator clamps the sum (the
     simulator sees one command: τ + disturbance).
-""" + _ACTION + """
+""" + _ACTION + _HOLD_BASE + """
     ## Observation Space
 
     ``Box(-inf, inf, (10,), float64)``, from the measured sample:
@@ -266,8 +269,8 @@ class HoldEnv(TworSimEnv):
 """ + _INFO + """
     ## Rewards
 
-    ``1 − ‖θ − θ*‖ / fall_angle − ctrl_cost_weight ‖s a‖²`` per step, θ the true angles
-    (rad), a the clipped action, s = ``action_scale``.
+    ``1 − ‖θ − θ*‖ / fall_angle − ctrl_cost_weight ‖s a'‖²`` per step, θ the true angles
+    (rad), a' the action the command carries (above), s = ``action_scale``.
 
     ## Starting State
 
@@ -278,5 +281,5 @@ class HoldEnv(TworSimEnv):
 
     Terminated when |θ1 − θ1*| or |θ2 − θ2*| exceeds ``fall_angle`` (rad); truncated after
     ``max_episode_steps`` (registered: 100, 5 s at the default 20 Hz).
-""" + _ARGUMENTS.format(name="Hold", task=_task_arguments(Hold), rate=Hold.publish_rate)
+""" + _ARGUMENTS.format(name="Hold", task=_task_arguments(Hold), sim=_SIM, rate=Hold.publish_rate)
     task_class = Hold

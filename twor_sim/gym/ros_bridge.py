@@ -80,7 +80,7 @@ class PolicyNode(Node):
         t1, t2 = self._target
         obs = self._task.observe(p[0], p[1], v[0], v[1], e[0], e[1], t1, t2, self._lengths, self._limits)
         a1, a2 = np.asarray(self._policy(obs)).tolist()
-        tau1, tau2, _, _ = self._controller.torque(float(a1), float(a2), p[0], p[1], v[0], v[1])
+        tau1, tau2, _, _ = self._controller.torque(float(a1), float(a2), p[0], p[1], v[0], v[1], t1, t2)
         tau = [tau1, tau2]
         if self._disturbance is not None:
             stamp = stamp_to_ns(msg.header.stamp)

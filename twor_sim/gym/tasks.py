@@ -19,7 +19,7 @@ import numpy as np
 from ..model.dynamics import SCALAR, ArmParams, Backend, make_gravity
 from ..model.kinematics import link_directions, tip
 from ..sim.command_input import clamped
-from ..validation import InvalidValue, real_number
+from ..validation import InvalidValue, real_number, real_pair
 
 __all__ = ["Episode", "Reach", "Hold", "TASKS", "Disturbance", "VELOCITY_SCALE", "Controller"]
 
@@ -78,6 +78,8 @@ def _check(task) -> None:
         if hasattr(task, name):
             value = real_number(name, getattr(task, name), minimum=0.0, strict=name in positive)
             object.__setattr__(task, name, value)
+    if getattr(task, "base_pd", None) is not None:  # None, or the gains (kp, kd), each >= 0
+        object.__setattr__(task, "base_pd", real_pair("base_pd", task.base_pd, nonnegative=True))
 
 
 def _stack(columns):
@@ -103,22 +105,26 @@ def _common(q1, q2, v1, v2, e1, e2, lengths, limits):
 
 
 class Controller:
-    """What turns an action into the command, for one arm (floats) or N arms (arrays):
-    τ = clamp(G(θ̂) − damping · θ̂̇ + clip(a, −1, 1) ⊙ scale · effort_limits, ±effort_limits), G
-    of the arm's parameters (:func:`~twor_sim.model.dynamics.make_gravity`) at the measured state
-    θ̂, θ̂̇. ``backend``: the model's SCALAR (math, floats) or one that gives math's floats on arrays."""
+    """An action to a command, for one arm (floats) or N arms (arrays; ``backend`` with math's floats):
+    τ = clamp(G(θ̂) − damping θ̂̇ + a' ⊙ span, ±effort_limits), a' = clip(a, −1, 1), or with Hold's
+    base_pd (kp, kd) clip(a + clip(p)), p = (kp (θ* − θ̂) − (kd − damping) θ̂̇) / span (docs/gym.md)."""
 
-    def __init__(self, params: ArmParams, limits, damping=0.0, scale=1.0, backend: Backend = SCALAR) -> None:
+    def __init__(self, params: ArmParams, limits, task, backend: Backend = SCALAR) -> None:
         self._gravity = make_gravity(params, backend)
         self.limits = tuple(float(x) for x in limits)
-        self.damping, self.span = float(damping), tuple(float(scale) * x for x in self.limits)
+        self.damping, self.span = task.base_damping, tuple(task.action_scale * x for x in self.limits)
+        self.pd = getattr(task, "base_pd", None)
 
-    def torque(self, a1, a2, q1, q2, v1, v2):
-        """(τ1, τ2, a1, a2): the clamped torques and the clipped action."""
+    def torque(self, a1, a2, q1, q2, v1, v2, t1=0.0, t2=0.0):
+        """(τ1, τ2, a1', a2'): the clamped torques and the action a' they carry (the cost's)."""
         (l1, l2), (s1, s2) = self.limits, self.span
         ops = (min, max) if isinstance(a1, float) else (np.minimum, np.maximum)
-        a1, a2 = clamped(a1, 1.0, *ops), clamped(a2, 1.0, *ops)
-        (g1, g2), d = self._gravity(q1, q2), self.damping
+        (g1, g2), d, c = self._gravity(q1, q2), self.damping, lambda x: clamped(x, 1.0, *ops)
+        a1, a2 = c(a1), c(a2)
+        if self.pd is not None:
+            (kp, kd) = self.pd
+            a1 = c(a1 + c((kp * (t1 - q1) - (kd - d) * v1) / s1))
+            a2 = c(a2 + c((kp * (t2 - q2) - (kd - d) * v2) / s2))
         return clamped(g1 - d * v1 + a1 * s1, l1, *ops), clamped(g2 - d * v2 + a2 * s2, l2, *ops), a1, a2
 
 
@@ -199,6 +205,8 @@ class Hold(_Task):
     """Hold a joint pose while random torques push the arm."""
 
     start_spread: float = 0.05
+    #: The hand joint PD (kp, kd) the action rides on (baselines.GAINS; docs/gym.md, "Task design").
+    base_pd: tuple = (220.0, 7.0)
     disturbance_torque: float = 5.0
     disturbance_period: int = 10
     fall_angle: float = 1.0
@@ -226,9 +234,9 @@ class Hold(_Task):
 
     def reward(self, q1, q2, v1, v2, a1, a2, t1, t2, lengths):
         """(1 − ‖e‖ / fall_angle − ctrl_cost_weight s² (a1² + a2²), terminated when |e1| or |e2|
-        > fall_angle), e = θ − θ* (rad, true angles), a the clipped action, s as Reach's. (Linear in ‖e‖,
-        as Reach's in the distance: a steady gradient down to e = 0, so holding tighter
-        always pays.)"""
+        > fall_angle), e = θ − θ* (rad, true angles), a the command's a' (:class:`Controller`), s as
+        Reach's. (Linear in ‖e‖, as Reach's in the distance: a steady gradient down to e = 0, so
+        holding tighter always pays.)"""
         e1, e2 = q1 - t1, q2 - t2
         f = self.fall_angle
         r = 1.0 - np.sqrt(e1 * e1 + e2 * e2) / f - self._cost(a1, a2)

@@ -202,7 +202,7 @@ class TworSimVectorEnv(VectorEnv):
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
         q, v = self._mpos, self._mvel  # (the measured state of the sample the actions answer)
         tau1, tau2, a1, a2 = self._controllers.torque(actions[:, 0], actions[:, 1], q[:, 0], q[:, 1],
-                                                      v[:, 0], v[:, 1])
+                                                      v[:, 0], v[:, 1], *self._target.T)
         tau = pairs(tau1, tau2)
         resetting = self._autoreset
         bad = ~np.isfinite(tau).all(axis=1) & ~resetting
@@ -246,16 +246,14 @@ class _Controllers:
     parameters, else each arm's own gravity on its rows (the same floats as its single env)."""
 
     def __init__(self, configs, task, backend) -> None:
-        params = [c.params for c in configs]
-        limits = configs[0].effort_limits
+        params, limits = [c.params for c in configs], configs[0].effort_limits
         self._shared = len(set(params)) == 1
-        self._each = [Controller(p, limits, task.base_damping, task.action_scale, backend)
-                      for p in params[:1 if self._shared else None]]
+        self._each = [Controller(p, limits, task, backend) for p in params[:1 if self._shared else None]]
 
-    def torque(self, a1, a2, q1, q2, v1, v2):
+    def torque(self, *columns):  # a1, a2, q1, q2, v1, v2, t1, t2: arrays (N,)
         if self._shared:
-            return self._each[0].torque(a1, a2, q1, q2, v1, v2)
-        rows = [c.torque(*(x[i:i + 1] for x in (a1, a2, q1, q2, v1, v2))) for i, c in enumerate(self._each)]
+            return self._each[0].torque(*columns)
+        rows = [c.torque(*(x[i:i + 1] for x in columns)) for i, c in enumerate(self._each)]
         return tuple(np.concatenate(col) for col in zip(*rows))
 
 
