@@ -32,7 +32,10 @@ same run so that every figure can be shown as a ratio to its floor.
   one process on one executor. ``--answer-path``: each side takes its messages on a
   :class:`~twor_sim.ros.process.subscription_thread.ThreadedSubscriptions`
    (a wait set of that one subscription),
-  as twor_sim's nodes do: the least this design can do. ``--started FILE``: ``ping``
+  as twor_sim's nodes do: the least this design can do. ``--physics``: ``ping`` also steps the
+  Simulator one sample (10 steps at the defaults, the answer as its torque) before each publish
+  and sends that state, as the lockstep simulator does: the least the lockstep loop itself can
+  do on that path (the loop beside it shows what its nodes cost beyond). ``--started FILE``: ``ping``
   touches it when its measured window starts (after the warm-up), so that the bench can
   sample the answerer's CPU over the same window.
 * ``echo``: the least a controller can do per answer: ``pong`` answering every JointState
@@ -165,8 +168,9 @@ class _Floor(Node):
 class Ping(_Floor):
     """Publishes the next JointState as soon as the answer to the last one arrives."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, physics: bool = False, **kwargs) -> None:
         super().__init__("ping_floor", **kwargs)
+        self.sim = Simulator(SimConfig(command_timeout=0.0)) if physics else None
         self.k = 0
         self.answers = 0
         self.first_answer: float | None = None
@@ -185,6 +189,14 @@ class Ping(_Floor):
             self.kick.cancel()
         self.answers += 1
         self.k += 1
+        sim = self.sim
+        if sim is not None:
+            sim.set_command(msg.data)
+            sim.step(SAMPLE_STEPS)
+            m = self.msg
+            m.position[0], m.position[1] = sim.positions
+            m.velocity[0], m.velocity[1] = sim.velocities
+            m.effort[0], m.effort[1] = sim.last_applied_effort
         self.send()
 
 
@@ -253,6 +265,8 @@ def main(argv=None) -> int:
     ap.add_argument("--wait", type=float, default=30.0, help="ping / pingpong: give up without an answer")
     ap.add_argument("--answer-path", action="store_true",
                     help="ping / pong / pingpong: take the messages on a thread, not the executor")
+    ap.add_argument("--physics", action="store_true",
+                    help="ping: step the Simulator one sample before each publish (the lockstep's physics)")
     ap.add_argument("--started", type=Path, default=None,
                     help="ping / pingpong: touch this file when the measured window starts")
     ap.add_argument("--executor", choices=EXECUTORS, default=None,
@@ -290,7 +304,7 @@ def main(argv=None) -> int:
         if args.what == "echo":
             nodes.append(Echo())
         if args.what in ("ping", "pingpong"):
-            nodes.append(Ping(answer_path=args.answer_path))
+            nodes.append(Ping(answer_path=args.answer_path, physics=args.physics))
         for n in nodes:
             executor.add_node(n)
         if args.what in ("ping", "pingpong"):

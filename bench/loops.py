@@ -195,13 +195,18 @@ def _ping(logdir: Path, label: str, seconds: float, answerer: tuple | None, *fla
     return result
 
 
-def _record_lockstep(logdir: Path, name: str, seconds: float, argv: list, others: tuple = ()) -> dict:
+def _record_lockstep(logdir: Path, name: str, seconds: float, argv: list, others: tuple = (),
+                     diagnostics: bool = True) -> dict:
+    """The loop's simulated s per wall s: from the simulator's /diagnostics reports (1 Hz: nothing
+    else on joint_states, as nothing else is on the floors' topics), or (not ``diagnostics``, for
+    windows too short for that) from a best-effort joint_states subscriber's receive times."""
     psutil = _psutil()
     with Processes(logdir) as ps:
         for other, other_argv in others:
             ps.start(other, other_argv)
         node = ps.start(f"sim_{name}", argv)
-        out = _probe(ps, logdir, f"{name}_probe", nodes.WARMUP + seconds, "--best-effort")
+        out = _probe(ps, logdir, f"{name}_probe", nodes.WARMUP + seconds,
+                     "--diagnostics" if diagnostics else "--best-effort")
         ps.wait_for_file(Path(str(out) + ".ready"), START_TIMEOUT, watch=(f"sim_{name}", f"{name}_probe"))
         procs = [psutil.Process(node.pid)] + [psutil.Process(ps.procs[o].pid) for o, _ in others]
         c0, t0 = [_cpu_seconds(p) for p in procs], time.monotonic()
@@ -223,6 +228,7 @@ LOCKSTEP_FLOORS = (
     ("floor_two_processes", (), ()),
     ("floor_two_processes_events", ("--executor", "events"), ("--executor", "events")),
     ("floor_answer_path", ("--answer-path",), ("--answer-path",)),
+    ("floor_answer_path_physics", ("--answer-path", "--physics"), ("--answer-path",)),
     ("floor_one_process", (), None),
     ("floor_one_process_events", ("--executor", "events"), None),
 )
@@ -236,12 +242,13 @@ LOCKSTEP_LOOPS = {
 
 
 def _lockstep_run(logdir: Path, key: str, k: int, seconds: float, params: dict) -> dict:
-    name = f"lockstep_{key}_{k}"
+    name, diagnostics = f"lockstep_{key}_{k}", seconds >= 5.0
     if key.startswith("one_process"):
-        return _record_lockstep(logdir, name, seconds, ["-m", FLEET, "host", "--arms", "1", "--lockstep"])
+        return _record_lockstep(logdir, name, seconds, ["-m", FLEET, "host", "--arms", "1", "--lockstep"],
+                                diagnostics=diagnostics)
     with node_executor("events" if key.endswith("_events") else "single"):
         return _record_lockstep(logdir, name, seconds, ["-m", SIM, *ros_args(params)],
-                                others=(("ctrl_lockstep", ["-m", CTRL]),))
+                                others=(("ctrl_lockstep", ["-m", CTRL]),), diagnostics=diagnostics)
 
 
 def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2, quick: bool = False) -> dict:
@@ -259,8 +266,9 @@ def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2, quick: bool = 
     loops = {k: tuple(f for f in v if not (quick and f == "floor_one_process_events"))
              for k, v in LOCKSTEP_LOOPS.items() if not (quick and k == "two_processes_events")}
     out = {"method": (f"{rounds} interleaved rounds; round trips counted by the pinging side over "
-                      f"{seconds:g} s after {nodes.WARMUP:g} s; lockstep: a best-effort joint_states "
-                      "subscriber records the simulator's stamps over DDS receive time; floor in simulated s "
+                      f"{seconds:g} s after {nodes.WARMUP:g} s; lockstep: the simulated time of the "
+                      "simulator's /diagnostics reports (1 Hz) over their DDS receive time (windows under "
+                      "5 s: a best-effort joint_states subscriber's); floor in simulated s "
                       "per wall s = round trips per s / publish_rate (one answered sample per round trip); "
                       "each floor on SingleThreadedExecutor and (_events) on "
                       "rclpy.experimental.EventsExecutor; "
@@ -283,8 +291,9 @@ def bench_lockstep(logdir: Path, seconds: float, rounds: int = 2, quick: bool = 
             for f, v in floors.items():
                 run[f"ratio_vs_{f}"] = _ratio(run["sim_seconds_per_wall_second"], v)
             if key.startswith("two_processes"):
-                run["ratio_vs_floor_answer_path"] = _ratio(run["sim_seconds_per_wall_second"],
-                                                           rnd["floor_answer_path"]["sim_seconds_per_wall_second"])
+                for f in ("floor_answer_path", "floor_answer_path_physics"):
+                    run[f"ratio_vs_{f}"] = _ratio(run["sim_seconds_per_wall_second"],
+                                                  rnd[f]["sim_seconds_per_wall_second"])
             rnd[key] = run
         out["rounds"].append(rnd)
     for key, _flags, _answerer in floor_set:

@@ -218,6 +218,8 @@ PINGPONG_FLOORS = (
     ("floor_one_process", "one process, SingleThreadedExecutor"),
     ("floor_one_process_events", "one process, EventsExecutor"),
     ("floor_answer_path", "two processes, each on a subscription thread"),
+    ("floor_answer_path_physics", "two processes, each on a subscription thread, the pinging side stepping "
+                                  "the sample's physics"),
 )
 _EXECUTOR = {"floor_two_processes": "SingleThreadedExecutor", "floor_two_processes_events": "EventsExecutor",
              "floor_one_process": "SingleThreadedExecutor", "floor_one_process_events": "EventsExecutor"}
@@ -260,6 +262,10 @@ def lockstep_rows(ls: dict, t: Rows) -> None:
             t.row("  vs ping-pong on subscription threads (the least this design can do)", f"{sim:.2f}",
                   f"floor {ls['floor_answer_path']['sim_seconds_per_wall_second']:.2f}", f"{r:.2f}× floor",
                   "reported")
+        if "ratio_vs_floor_answer_path_physics" in v:
+            t.row("  vs that ping-pong with the sample's physics (the least this loop can do)", f"{sim:.2f}",
+                  f"floor {ls['floor_answer_path_physics']['sim_seconds_per_wall_second']:.2f}",
+                  f"{v['ratio_vs_floor_answer_path_physics']:.2f}× floor", "reported")
 
 
 def controllers_rows(c: dict, t: Rows) -> None:

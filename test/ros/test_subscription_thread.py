@@ -6,7 +6,8 @@ Checked with plain rclpy nodes on the test's own context: every message reaches 
 callback in the subscription thread (none through the executor, which is never spun here); one
 shared thread serves every node attached to it; a stopped path holds no subscription (its
 node goes at once and the graph shows no subscriber left); a callback that raises ends its
-own path only (on_error gets the exception), and the thread serves the others on.
+own path only (on_error gets the exception), and the thread serves the others on; a burst,
+and messages queued before the thread starts, all arrive in order.
 """
 
 from __future__ import annotations
@@ -86,6 +87,24 @@ def test_a_path_of_its_own_takes_every_message_in_its_own_thread(ros_context, ta
     a.path.stop()
     assert not a.path.is_alive and _threads("own_alone") == 0
     a.node.destroy_node()
+
+
+def test_a_burst_and_the_messages_before_the_start_all_arrive_in_order(ros_context, talker):
+    """Eight published back to back, the first three before the thread starts (they wait in the
+    subscription's queue of 10): every one is taken, in order, none twice."""
+    from twor_sim.ros.process.subscription_thread import ThreadedSubscriptions
+
+    node, got = Node("burst", context=ros_context), []
+    path = ThreadedSubscriptions(node, "own_burst")
+    path.subscribe(Float64MultiArray, "burst_in", lambda msg: got.append(msg.data[0]), QOS)
+    for v in range(8):
+        talker("burst_in", float(v))
+        if v == 2:
+            path.start()
+    wait_until(lambda: len(got) >= 8, 10.0, "eight messages")
+    assert got == [float(v) for v in range(8)] and path.is_alive
+    path.stop()
+    node.destroy_node()
 
 
 def test_one_shared_thread_serves_every_node_attached(ros_context, talker, shared):
