@@ -109,6 +109,7 @@ def run_job(name: str, steps: int | None = None) -> dict:
     import gymnasium as gym
     import stable_baselines3 as sb3
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
 
     import twor_sim.gym  # noqa: F401
 
@@ -116,6 +117,7 @@ def run_job(name: str, steps: int | None = None) -> dict:
     steps = steps or default_steps
     env = make_vec_env(env_id, n_envs=N_ENVS, seed=seed) if how == "make_vec_env" else gym.make(env_id)
     model = getattr(sb3, algo)("MlpPolicy", env, seed=seed, verbose=0)
+    model.set_logger(Logger(None, []))  # (else SB3 makes a /tmp/SB3-<date> folder per learn())
     t0, c0 = time.perf_counter(), time.process_time()
     model.learn(steps)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -134,6 +136,7 @@ def _rollout_rate(make_env, calls: int) -> float:
     training)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
 
     class Clock(BaseCallback):
         def _on_step(self) -> bool:
@@ -145,7 +148,9 @@ def _rollout_rate(make_env, calls: int) -> float:
             return True
 
     clock = Clock()
-    PPO("MlpPolicy", make_env(), seed=0, verbose=0).learn(10**9, callback=clock)
+    model = PPO("MlpPolicy", make_env(), seed=0, verbose=0)
+    model.set_logger(Logger(None, []))  # (else SB3 makes a /tmp/SB3-<date> folder per learn())
+    model.learn(10**9, callback=clock)
     return clock.rate
 
 

@@ -56,8 +56,10 @@ def test_a_fixed_linear_policy_in_ros_lockstep_is_the_env_rollout_bit_for_bit(tw
 def test_a_stable_baselines3_policy_in_ros_lockstep_is_the_env_rollout_bit_for_bit(twor_arm):
     sb3 = pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 not installed")
     import gymnasium as gym
+    from stable_baselines3.common.logger import Logger
 
     model = sb3.SAC("MlpPolicy", gym.make("twor_sim/Reach-v0", **IMPERFECT), learning_starts=50, seed=0)
+    model.set_logger(Logger(None, []))  # (else SB3 makes a /tmp/SB3-<date> folder per learn())
     model.learn(150)  # (a few gradient steps: a policy SAC made, not its initial one)
     env = ReachEnv(**IMPERFECT)
     assert_replays_bit_for_bit(twor_arm, env, lambda obs: model.predict(obs, deterministic=True)[0])

@@ -71,10 +71,12 @@ def test_seed_then_reset_then_fresh_generators():
 
 def test_sb3_trains_on_it():
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecMonitor
 
     env = VecMonitor(SB3VecEnv("twor_sim/Hold-v0", n_envs=16, seed=0, max_episode_steps=20))
     model = PPO("MlpPolicy", env, n_steps=16, batch_size=64, n_epochs=1, seed=0)
+    model.set_logger(Logger(None, []))  # (else SB3 makes a /tmp/SB3-<date> folder per learn())
     model.learn(512)
     assert model.num_timesteps >= 512 and len(model.ep_info_buffer) > 0
 
