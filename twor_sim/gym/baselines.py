@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .tasks import VELOCITY_SCALE
+from .tasks import VELOCITY_SCALE, Controller
 
 __all__ = ["pd_policy", "GAINS"]
 
@@ -35,27 +35,23 @@ def pd_policy(env, kp: float | None = None, kd: float | None = None):
     l1, l2 = config.params.l1, config.params.l2
     lim = np.asarray(config.effort_limits)
     hold = task.size == 10
-    gains = GAINS["hold" if hold else "reach"]
-    kp = gains[0] if kp is None else kp
-    kd = gains[1] if kd is None else kd
+    kp, kd = (g if x is None else x for g, x in zip(GAINS["hold" if hold else "reach"], (kp, kd)))
+    base = Controller(config.params, lim, task)
 
     def policy(obs):
         obs = np.asarray(obs)
         v = obs[..., 4:6] / VELOCITY_SCALE
-        if hold:
-            tau = -kp * obs[..., 8:10] - kd * v
-        else:
-            c1, s1, c12, s12 = (obs[..., i] for i in range(4))
-            ex, ey = -obs[..., 8], -obs[..., 9]  # target − tip
-            # Jᵀ e: J's columns (−l1 s1 − l2 s12, l1 c1 + l2 c12) and (−l2 s12, l2 c12)
-            j2 = l2 * (-s12 * ex + c12 * ey)
-            j1 = l1 * (-s1 * ex + c1 * ey) + j2
-            tau = kp * np.stack([j1, j2], axis=-1) - kd * v
-        span = task.action_scale * lim
-        a = np.clip((tau + task.base_damping * v) / span, -1.0, 1.0)
-        if getattr(task, "base_pd", None) is not None:  # less the base's own PD action (0 at its gains)
-            bp, bd = task.base_pd
-            a = a - np.clip((-bp * obs[..., 8:10] - bd * v + task.base_damping * v) / span, -1.0, 1.0)
-        return a.astype(np.float32)
+        if hold:  # the joint PD toward θ*, less the base's own PD if any (a = 0 at its gains)
+            e = (-obs[..., 8], -obs[..., 9], v[..., 0], v[..., 1])
+            a = np.stack(base.pd_action(kp, kd, *e), axis=-1)
+            less = np.stack(base.pd_action(*task.base_pd, *e), axis=-1) if task.base_pd else 0.0
+            return (a - less).astype(np.float32)
+        c1, s1, c12, s12 = (obs[..., i] for i in range(4))
+        ex, ey = -obs[..., 8], -obs[..., 9]  # target − tip
+        # Jᵀ e: J's columns (−l1 s1 − l2 s12, l1 c1 + l2 c12) and (−l2 s12, l2 c12)
+        j2 = l2 * (-s12 * ex + c12 * ey)
+        j1 = l1 * (-s1 * ex + c1 * ey) + j2
+        tau = kp * np.stack([j1, j2], axis=-1) - kd * v
+        return np.clip((tau + base.damping * v) / (task.action_scale * lim), -1.0, 1.0).astype(np.float32)
 
     return policy

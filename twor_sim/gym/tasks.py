@@ -122,10 +122,15 @@ class Controller:
         (g1, g2), d, c = self._gravity(q1, q2), self.damping, lambda x: clamped(x, 1.0, *ops)
         a1, a2 = c(a1), c(a2)
         if self.pd is not None:
-            (kp, kd) = self.pd
-            a1 = c(a1 + c((kp * (t1 - q1) - (kd - d) * v1) / s1))
-            a2 = c(a2 + c((kp * (t2 - q2) - (kd - d) * v2) / s2))
+            p1, p2 = self.pd_action(*self.pd, t1 - q1, t2 - q2, v1, v2)
+            a1, a2 = c(a1 + p1), c(a2 + p2)
         return clamped(g1 - d * v1 + a1 * s1, l1, *ops), clamped(g2 - d * v2 + a2 * s2, l2, *ops), a1, a2
+
+    def pd_action(self, kp, kd, e1, e2, v1, v2):
+        """A joint PD's action on this base, clip((kp e − (kd − damping) θ̂̇) / span), e = θ* − θ̂."""
+        ops = (min, max) if isinstance(e1, float) else (np.minimum, np.maximum)
+        c = lambda e, v, s: clamped((kp * e - (kd - self.damping) * v) / s, 1.0, *ops)  # noqa: E731
+        return c(e1, v1, self.span[0]), c(e2, v2, self.span[1])
 
 
 @dataclass(frozen=True)
