@@ -52,6 +52,6 @@ def pd_policy(env, kp: float | None = None, kd: float | None = None):
         j2 = l2 * (-s12 * ex + c12 * ey)
         j1 = l1 * (-s1 * ex + c1 * ey) + j2
         tau = kp * np.stack([j1, j2], axis=-1) - kd * v
-        return np.clip((tau + base.damping * v) / (task.action_scale * lim), -1.0, 1.0).astype(np.float32)
+        return np.clip((tau + base.damping * v) / np.asarray(base.span), -1.0, 1.0).astype(np.float32)
 
     return policy
